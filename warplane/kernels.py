@@ -1,0 +1,258 @@
+"""Warp kernels of warplane: pair force, friction + drive, the velocity-Verlet halves, reductions.
+
+The kernels hold no policy (when to rebuild, what to record): see ``neighbors.py`` and
+``simulation.py``.  One set of kernels is generated per floating-point precision by
+:func:`get_kernels` (float32 or float64); every kernel works on a batch of R independent replicas of
+n particles each (particle i belongs to replica i // n), so a single system is the case R = 1.
+
+Positions are stored as vec3 with z = 0 so that ``wp.HashGrid`` builds directly on them.
+
+Integrator (paper eq. cov, velocity Verlet with dt).  Per axis, with friction a (a_x for x, a_y for
+y), drive target w (s V0 for x, 0 for y), h = a dt / (2m) and the conservative force F:
+
+    v_{n+1/2} = v_n + dt/(2m) [F(x_n) - a (v_n - w)]                       (explicit half-kick)
+    x_{n+1}   = x_n + dt v_{n+1/2}                                           (drift)
+    v_{n+1}   = [v_{n+1/2} + dt/(2m) (F(x_{n+1}) + a w)] / (1 + h)           (implicit half-kick)
+
+The friction is thus integrated by the trapezoidal rule: the scheme is second order in dt, exact
+for a free particle up to O(dt^3) per step, and the friction part is stable for any a dt
+(the free-particle map v -> w + (v - w)(1 - h)/(1 + h) contracts for every h > 0).
+
+One fused kernel (:func:`step`) does, per particle, the force at x_n from the neighbour list, the
+implicit half-kick that completes v_n, the next explicit half-kick and the drift into the other
+position buffer.  The state carried between steps is therefore (x_n, v_{n-1/2}); ``finish``
+computes v_n (and F_n, per-particle energy) at x_n without advancing.
+"""
+
+
+import functools
+
+import warp as wp
+
+__all__ = ["get_kernels", "ERR_NONFINITE", "ERR_FAST"]
+
+#: Error bits of the status array.
+ERR_NONFINITE = wp.constant(1)  # a position or velocity became NaN/inf
+ERR_FAST = wp.constant(2)  # a particle moved more than half the skin in one step (list invalid)
+#: status array layout (int32): [error_bits, list_overflow, max_count]; the rebuild request lives
+#: in its own one-element array (the condition of a conditional CUDA-graph node).
+ST_ERROR = wp.constant(0)
+ST_OVERFLOW = wp.constant(1)
+ST_MAXCOUNT = wp.constant(2)
+ST_SIZE = 3
+
+
+class _Kernels:
+    """Namespace of kernels for one precision."""
+
+
+@functools.cache
+def get_kernels(dtype) -> _Kernels:
+    """Kernels specialised to ``wp.float32`` or ``wp.float64`` (compiled on first use, then cached)."""
+    vec3 = wp.vec3d if dtype == wp.float64 else wp.vec3f
+    vec2 = wp.vec2d if dtype == wp.float64 else wp.vec2f
+    ns = _Kernels()
+    ns.dtype, ns.vec3, ns.vec2 = dtype, vec3, vec2
+
+    @wp.func
+    def min_image(d: dtype, L: dtype):
+        return d - L * wp.round(d / L)
+
+    @wp.func
+    def pair_force_energy(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
+                          nbr_count: wp.array(dtype=int), L: dtype, rc2: dtype, sigma2: dtype,
+                          eps: dtype, shift: dtype):
+        """Sum of the pair forces on i, and half its pair energy: phi = 4 eps [(s/r)^12 - (s/r)^6] + shift."""
+        xi = x[i]
+        fx = dtype(0.0)
+        fy = dtype(0.0)
+        e = dtype(0.0)
+        m = wp.min(nbr_count[i], nbr.shape[1])
+        for kk in range(m):
+            j = nbr[i, kk]
+            xj = x[j]
+            dx = min_image(xi[0] - xj[0], L)
+            dy = min_image(xi[1] - xj[1], L)
+            r2 = dx * dx + dy * dy
+            if r2 < rc2:
+                s2 = sigma2 / r2
+                s6 = s2 * s2 * s2
+                # -dphi/dr / r
+                ff = dtype(24.0) * eps * s6 * (dtype(2.0) * s6 - dtype(1.0)) / r2
+                fx += ff * dx
+                fy += ff * dy
+                e += dtype(0.5) * (dtype(4.0) * eps * s6 * (s6 - dtype(1.0)) + shift)
+        return vec3(fx, fy, e)
+
+    @wp.func
+    def implicit_kick(vh: dtype, f: dtype, a: dtype, w: dtype, half_dt_m: dtype):
+        """v_{n} = [v_{n-1/2} + dt/(2m)(F + a w)] / (1 + a dt/(2m))."""
+        return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
+
+    @wp.kernel(module="unique")
+    def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+             nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+             V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
+             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
+             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), half_skin2: dtype,
+             x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+             status: wp.array(dtype=int)):
+        """One velocity-Verlet step of particle i (see module docstring); writes x_{n+1}, v_{n+1/2}."""
+        i = wp.tid()
+        r = i // n_per_replica
+        fe = pair_force_energy(i, x, nbr, nbr_count, L, rc2, sigma2, eps, shift)
+        a_x = ax[r]
+        a_y = ay[r]
+        w = dtype(species[i]) * V0[r]
+        v = vh[i]
+        # complete v_n (implicit half-kick), then the explicit half-kick to v_{n+1/2}
+        u = implicit_kick(v[0], fe[0], a_x, w, half_dt_m)
+        vv = implicit_kick(v[1], fe[1], a_y, dtype(0.0), half_dt_m)
+        u = u + half_dt_m * (fe[0] - a_x * (u - w))
+        vv = vv + half_dt_m * (fe[1] - a_y * vv)
+        vh[i] = vec2(u, vv)
+        xi = x[i]
+        nx = xi[0] + dt * u
+        ny = xi[1] + dt * vv
+        if not (wp.isfinite(nx) and wp.isfinite(ny) and wp.isfinite(u) and wp.isfinite(vv)):
+            wp.atomic_or(status, ST_ERROR, ERR_NONFINITE)
+            x_out[i] = xi
+            return
+        if dt * dt * (u * u + vv * vv) > half_skin2:
+            wp.atomic_or(status, ST_ERROR, ERR_FAST)
+        # wrap into [0, L) and count images
+        img = image[i]
+        kx = wp.floor(nx / L)
+        ky = wp.floor(ny / L)
+        nx = nx - kx * L
+        ny = ny - ky * L
+        if nx >= L:
+            nx = nx - L
+            kx = kx + dtype(1.0)
+        if ny >= L:
+            ny = ny - L
+            ky = ky + dtype(1.0)
+        if kx != dtype(0.0) or ky != dtype(0.0):
+            image[i] = wp.vec2i(img[0] + int(kx), img[1] + int(ky))
+        x_out[i] = vec3(nx, ny, dtype(0.0))
+        xb = x_build[i]
+        dx = min_image(nx - xb[0], L)
+        dy = min_image(ny - xb[1], L)
+        if dx * dx + dy * dy > half_skin2:
+            rebuild[0] = 1
+
+    @wp.kernel(module="unique")
+    def finish(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+               nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+               V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
+               n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
+               half_dt_m: dtype, v_out: wp.array(dtype=vec2), f_out: wp.array(dtype=vec2),
+               e_out: wp.array(dtype=dtype)):
+        """v_n, F_n and the per-particle pair energy at x_n, without advancing."""
+        i = wp.tid()
+        r = i // n_per_replica
+        fe = pair_force_energy(i, x, nbr, nbr_count, L, rc2, sigma2, eps, shift)
+        w = dtype(species[i]) * V0[r]
+        v = vh[i]
+        v_out[i] = vec2(implicit_kick(v[0], fe[0], ax[r], w, half_dt_m),
+                        implicit_kick(v[1], fe[1], ay[r], dtype(0.0), half_dt_m))
+        f_out[i] = vec2(fe[0], fe[1])
+        e_out[i] = fe[2]
+
+    @wp.kernel(module="unique")
+    def half_step_velocity(x: wp.array(dtype=vec3), v: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+                           nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                           V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
+                           n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
+                           shift: dtype, half_dt_m: dtype, vh_out: wp.array(dtype=vec2)):
+        """Inverse of the implicit half-kick: v_{n-1/2} from v_n and F(x_n) (to start from a given state)."""
+        i = wp.tid()
+        r = i // n_per_replica
+        fe = pair_force_energy(i, x, nbr, nbr_count, L, rc2, sigma2, eps, shift)
+        w = dtype(species[i]) * V0[r]
+        vi = v[i]
+        a_x = ax[r]
+        a_y = ay[r]
+        vh_out[i] = vec2(vi[0] * (dtype(1.0) + a_x * half_dt_m) - half_dt_m * (fe[0] + a_x * w),
+                         vi[1] * (dtype(1.0) + a_y * half_dt_m) - half_dt_m * fe[1])
+
+    @wp.kernel(module="unique")
+    def build_list(grid: wp.uint64, x: wp.array(dtype=vec3), group: wp.array(dtype=int), L: dtype,
+                   r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                   x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+        """Verlet list: every j != i of the same replica within r_list (minimum image)."""
+        tid = wp.tid()
+        i = wp.hash_grid_point_id(grid, tid)
+        xi = x[i]
+        g = group[i]
+        cap = nbr.shape[1]
+        c = int(0)
+        r2max = r_list * r_list
+        q = wp.hash_grid_query(grid, xi, r_list, g)
+        j = int(0)
+        while wp.hash_grid_query_next(q, j):
+            if j != i:
+                xj = x[j]
+                dx = min_image(xi[0] - xj[0], L)
+                dy = min_image(xi[1] - xj[1], L)
+                if dx * dx + dy * dy < r2max:
+                    if c < cap:
+                        nbr[i, c] = j
+                    c += 1
+        nbr_count[i] = c
+        x_build[i] = xi
+        if c > cap:
+            status[ST_OVERFLOW] = 1
+        wp.atomic_max(status, ST_MAXCOUNT, c)
+
+    @wp.kernel(module="unique")
+    def clear_rebuild(rebuild: wp.array(dtype=int)):
+        rebuild[0] = 0
+
+    # ---- reductions (per replica, float64 accumulators) -------------------------------------
+    @wp.kernel(module="unique")
+    def sum_kinetic(v: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8), e_pair: wp.array(dtype=dtype),
+                    n_per_replica: int, out: wp.array2d(dtype=wp.float64)):
+        """Per replica: [sum v_x^2, sum v_y^2, sum s u, sum u, sum v, sum pair energy]."""
+        i = wp.tid()
+        r = i // n_per_replica
+        vi = v[i]
+        u = wp.float64(vi[0])
+        w = wp.float64(vi[1])
+        wp.atomic_add(out, r, 0, u * u)
+        wp.atomic_add(out, r, 1, w * w)
+        wp.atomic_add(out, r, 2, wp.float64(species[i]) * u)
+        wp.atomic_add(out, r, 3, u)
+        wp.atomic_add(out, r, 4, w)
+        wp.atomic_add(out, r, 5, wp.float64(e_pair[i]))
+
+    @wp.kernel(module="unique")
+    def strip_counts(x: wp.array(dtype=vec3), species: wp.array(dtype=wp.int8), n_per_replica: int,
+                     strip_width: dtype, n_strips: int, counts: wp.array3d(dtype=int)):
+        """counts[r, axis, strip*2 + (s<0)]: particles per strip of width sigma, strips parallel to x
+        (axis 0, binned in y) and parallel to y (axis 1, binned in x) -- paper eq. def-phi."""
+        i = wp.tid()
+        r = i // n_per_replica
+        xi = x[i]
+        sp = int(0)
+        if species[i] < wp.int8(0):
+            sp = 1
+        by = wp.min(int(xi[1] / strip_width), n_strips - 1)
+        bx = wp.min(int(xi[0] / strip_width), n_strips - 1)
+        wp.atomic_add(counts, r, 0, by * 2 + sp, 1)
+        wp.atomic_add(counts, r, 1, bx * 2 + sp, 1)
+
+    @wp.kernel(module="unique")
+    def strip_order(counts: wp.array3d(dtype=int), out: wp.array3d(dtype=wp.float64)):
+        """out[r, axis, 0] += |n+ - n-| / (n+ + n-) over non-empty strips, out[r, axis, 1] += 1."""
+        r, a, s = wp.tid()
+        npl = counts[r, a, 2 * s]
+        nmi = counts[r, a, 2 * s + 1]
+        if npl + nmi > 0:
+            wp.atomic_add(out, r, a, 0, wp.float64(wp.abs(npl - nmi)) / wp.float64(npl + nmi))
+            wp.atomic_add(out, r, a, 1, wp.float64(1.0))
+
+    for name, obj in list(locals().items()):
+        if isinstance(obj, wp.Kernel):
+            setattr(ns, name, obj)
+    return ns

@@ -1,0 +1,195 @@
+"""Model parameters of the oppositely driven binary mixture (Ikeda, Wada & Hayakawa, EPL 99, 68005).
+
+Units are the paper's: energy ``epsilon``, length ``sigma``, mass ``mass`` (all default 1).
+The equation of motion (paper eq. cov) is
+
+    m dv_i/dt = -a_x (u_i - s_i V0) e_x - a_y v_i e_y - sum_j dphi(|x_i - x_j|)/dx_i
+
+The paper gives only the ratio a_y/a_x (``friction_ratio``) and V0 = F/a_x; it never states a_x
+itself, so ``ax`` defaults to 1.0.
+
+This module does not touch Warp.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import tomllib
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+__all__ = ["Params", "POTENTIALS", "WCA_CUTOFF", "LJ_CUTOFF"]
+
+#: Cut-off of the WCA potential, 2^(1/6) sigma (paper eq. wca).
+WCA_CUTOFF = 2.0 ** (1.0 / 6.0)
+#: Cut-off of the (shifted) Lennard-Jones option, in units of sigma.
+LJ_CUTOFF = 2.5
+POTENTIALS = ("wca", "lj")
+
+#: Largest time step accepted, in units of sqrt(m sigma^2 / epsilon).  The paper uses 0.001.
+DT_MAX = 0.01
+#: Above this time step a warning is issued (the WCA core is stiff at |v| ~ 6).
+DT_WARN = 0.005
+#: Closest lattice spacing of the initial protocol, in sigma: denser boxes start with overlaps
+#: whose WCA forces cannot be integrated at any sensible dt.
+MIN_LATTICE_SPACING = 0.85
+
+
+def _number(name: str, value: Any, *, low: float | None = None, low_open: bool = False,
+            high: float | None = None, allowed: str) -> float:
+    """Validate a real scalar parameter and return it as float."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"parameter '{name}' must be a number ({allowed}), got {value!r} "
+                         f"of type {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"parameter '{name}' must be finite ({allowed}), got {value!r}")
+    if low is not None and (value <= low if low_open else value < low):
+        raise ValueError(f"parameter '{name}' must be {allowed}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"parameter '{name}' must be {allowed}, got {value!r}")
+    return value
+
+
+def _integer(name: str, value: Any, *, low: int, allowed: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise ValueError(f"parameter '{name}' must be an integer ({allowed}), got {value!r}")
+    value = int(value)
+    if value < low:
+        raise ValueError(f"parameter '{name}' must be {allowed}, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Params:
+    """Validated parameters of one state point.
+
+    Attributes
+    ----------
+    L : box side (periodic square box), sigma.
+    density : number density rho = N / L^2; N must come out an even integer.
+    V0 : drive speed V0 = F / a_x (paper's tilde V0); species s=+1 move to +x, s=-1 to -x.
+    ax : longitudinal friction a_x.  Not stated in the paper; default 1.0.
+    friction_ratio : a_y / a_x (may be 0).
+    mass, sigma, epsilon : particle mass, diameter, interaction energy.
+    dt : velocity-Verlet time step (paper: 0.001).
+    potential : "wca" (paper eq. wca, cut at 2^(1/6) sigma) or "lj" (cut at 2.5 sigma, shifted).
+    v_init : speed |v_i| of the initial velocities, random directions (paper: 6).
+    init_steps : steps of undamped, undriven integration of the initial protocol (paper: 1000).
+    """
+
+    L: float = 80.0
+    density: float = 1.0
+    V0: float = 4.0
+    ax: float = 1.0
+    friction_ratio: float = 1.0
+    mass: float = 1.0
+    sigma: float = 1.0
+    epsilon: float = 1.0
+    dt: float = 0.001
+    potential: str = "wca"
+    v_init: float = 6.0
+    init_steps: int = 1000
+
+    def __post_init__(self) -> None:
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        set_("sigma", _number("sigma", self.sigma, low=0.0, low_open=True, allowed="> 0"))
+        set_("epsilon", _number("epsilon", self.epsilon, low=0.0, low_open=True, allowed="> 0"))
+        set_("mass", _number("mass", self.mass, low=0.0, low_open=True, allowed="> 0"))
+        if not isinstance(self.potential, str) or self.potential.lower() not in POTENTIALS:
+            raise ValueError(f"parameter 'potential' must be one of {POTENTIALS}, got {self.potential!r}")
+        set_("potential", self.potential.lower())
+        min_L = 4.0 * self.cutoff
+        set_("L", _number("L", self.L, low=min_L, allowed=f">= {min_L:.4g} (4 interaction cut-offs)"))
+        set_("density", _number("density", self.density, low=0.0, low_open=True, allowed="> 0"))
+        set_("V0", _number("V0", self.V0, low=0.0, allowed=">= 0"))
+        set_("ax", _number("ax", self.ax, low=0.0, allowed=">= 0"))
+        set_("friction_ratio", _number("friction_ratio", self.friction_ratio, low=0.0, allowed=">= 0"))
+        tau = math.sqrt(self.mass * self.sigma ** 2 / self.epsilon)
+        set_("dt", _number("dt", self.dt, low=0.0, low_open=True, high=DT_MAX * tau,
+                           allowed=f"in (0, {DT_MAX * tau:.4g}] (stability of the WCA core)"))
+        if self.dt > DT_WARN * tau:
+            warnings.warn(f"dt = {self.dt} is large for the stiff WCA core (paper: 0.001); "
+                          "watch the energy conservation", RuntimeWarning, stacklevel=3)
+        set_("v_init", _number("v_init", self.v_init, low=0.0, allowed=">= 0"))
+        set_("init_steps", _integer("init_steps", self.init_steps, low=0, allowed=">= 0"))
+        # particle number: an even integer
+        n_float = self.density * self.L ** 2
+        n = round(n_float)
+        if abs(n_float - n) > 1e-6 * max(1.0, n_float):
+            raise ValueError(f"parameter 'density': density * L^2 = {n_float:.6g} must be an integer "
+                             "particle number N")
+        if n < 2 or n % 2:
+            raise ValueError(f"parameter 'density': N = density * L^2 = {n} must be even and >= 2 "
+                             "(half the particles have s=+1, half s=-1)")
+        spacing = self.L / math.ceil(math.sqrt(n))
+        if spacing < MIN_LATTICE_SPACING * self.sigma:
+            n_max = int((self.L / (MIN_LATTICE_SPACING * self.sigma)) ** 2)
+            raise ValueError(
+                f"parameter 'density': the initial square lattice would have spacing {spacing:.3f} sigma "
+                f"< {MIN_LATTICE_SPACING} sigma; allowed: density <= {n_max / self.L ** 2:.4g} for L = {self.L:g}")
+
+    # ---- derived values -------------------------------------------------------------------
+    @property
+    def N(self) -> int:
+        """Number of particles, density * L^2."""
+        return round(self.density * self.L ** 2)
+
+    @property
+    def ay(self) -> float:
+        """Transverse friction a_y = friction_ratio * a_x."""
+        return self.friction_ratio * self.ax
+
+    @property
+    def cutoff(self) -> float:
+        """Interaction cut-off radius (absolute units)."""
+        return (WCA_CUTOFF if self.potential == "wca" else LJ_CUTOFF) * self.sigma
+
+    @property
+    def energy_shift(self) -> float:
+        """Constant added to 4 eps [(s/r)^12 - (s/r)^6] so that phi(cutoff) = 0."""
+        sr6 = (self.sigma / self.cutoff) ** 6
+        return -4.0 * self.epsilon * (sr6 * sr6 - sr6)
+
+    # ---- conversion -----------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Params":
+        """Build from a mapping; unknown keys raise ValueError listing the allowed keys."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"parameters must be a table/mapping, got {type(data).__name__}")
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {unknown}; allowed: {names}")
+        return cls(**dict(data))
+
+    @classmethod
+    def from_toml(cls, path: str | Path, table: str | None = None) -> "Params":
+        """Load from a TOML file (top level, or the sub-table ``table``, e.g. "params")."""
+        path = Path(path)
+        try:
+            with path.open("rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError:
+            raise ValueError(f"parameter file {str(path)!r} does not exist") from None
+        except tomllib.TOMLDecodeError as err:
+            raise ValueError(f"parameter file {str(path)!r} is not valid TOML: {err}") from None
+        if table is not None:
+            if table not in data:
+                raise ValueError(f"parameter file {str(path)!r} has no [{table}] table")
+            data = data[table]
+        return cls.from_dict(data)
+
+    def replace(self, **changes: Any) -> "Params":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,96 @@
+"""Host-side state: the :class:`Snapshot` and the paper's initial configuration.
+
+No kernels run here.  The initial protocol of the paper (Model section) is
+
+1. particles placed randomly on the sites of a square lattice (random species labels, half s=+1);
+2. |v_i| = v_init in uniformly random directions;
+3. ``init_steps`` steps of undamped, undriven integration (a_x = a_y = V0 = 0) -- done by the
+   simulation, see :class:`warplane.Simulation`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .params import Params
+
+__all__ = ["Snapshot", "lattice_configuration"]
+
+
+@dataclass
+class Snapshot:
+    """One instantaneous state, as host numpy arrays (float64).
+
+    positions : (N, 2) wrapped into [0, L)
+    velocities : (N, 2), (u, v)
+    species : (N,) int8, s = +1 (driven to +x) or -1 (driven to -x)
+    L : box side
+    time : simulated time since the end of the initial protocol
+    step : steps since the end of the initial protocol
+    images : (N, 2) int32 periodic image counters (unwrapped = positions + images * L), optional
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    species: np.ndarray
+    L: float
+    time: float = 0.0
+    step: int = 0
+    images: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        self.positions = np.ascontiguousarray(self.positions, dtype=np.float64)
+        self.velocities = np.ascontiguousarray(self.velocities, dtype=np.float64)
+        self.species = np.ascontiguousarray(self.species, dtype=np.int8)
+        self.L = float(self.L)
+        n = self.positions.shape[0]
+        if self.positions.shape != (n, 2):
+            raise ValueError(f"snapshot 'positions' must have shape (N, 2), got {self.positions.shape}")
+        if self.velocities.shape != (n, 2):
+            raise ValueError(f"snapshot 'velocities' must have shape ({n}, 2), got {self.velocities.shape}")
+        if self.species.shape != (n,):
+            raise ValueError(f"snapshot 'species' must have shape ({n},), got {self.species.shape}")
+        if not np.all(np.abs(self.species) == 1):
+            raise ValueError("snapshot 'species' must contain only +1 and -1")
+        if not (np.all(np.isfinite(self.positions)) and np.all(np.isfinite(self.velocities))):
+            raise ValueError("snapshot 'positions' and 'velocities' must be finite")
+        if self.images is not None:
+            self.images = np.ascontiguousarray(self.images, dtype=np.int32).reshape(n, 2)
+
+    @property
+    def N(self) -> int:
+        return self.positions.shape[0]
+
+    def unwrapped_positions(self) -> np.ndarray:
+        """Positions with the periodic images added back (for displacements / diffusion)."""
+        if self.images is None:
+            raise ValueError("this snapshot carries no image counters")
+        return self.positions + self.images * self.L
+
+    def copy(self) -> "Snapshot":
+        return Snapshot(self.positions.copy(), self.velocities.copy(), self.species.copy(), self.L,
+                        self.time, self.step, None if self.images is None else self.images.copy())
+
+
+def lattice_configuration(params: Params, rng: np.random.Generator) -> Snapshot:
+    """Paper's initial state before the undamped relaxation: random species on square-lattice sites.
+
+    The lattice has ceil(sqrt(N))^2 sites of spacing L / ceil(sqrt(N)); when N is smaller than the
+    number of sites, N sites are drawn at random.  Velocities have magnitude ``v_init`` and uniformly
+    random directions.
+    """
+    n = params.N
+    side = math.ceil(math.sqrt(n))
+    a = params.L / side
+    ix, iy = np.meshgrid(np.arange(side), np.arange(side), indexing="ij")
+    sites = np.stack([ix.ravel(), iy.ravel()], axis=1).astype(np.float64) * a + 0.5 * a
+    if sites.shape[0] > n:
+        sites = sites[np.sort(rng.choice(sites.shape[0], size=n, replace=False))]
+    species = np.repeat(np.array([1, -1], dtype=np.int8), n // 2)
+    species = rng.permutation(species)
+    angle = rng.uniform(0.0, 2.0 * np.pi, size=n)
+    velocities = params.v_init * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    return Snapshot(sites, velocities, species, params.L, 0.0, 0, np.zeros((n, 2), np.int32))
