@@ -1,0 +1,9 @@
+"""The paper's measurements on snapshots and time series (pure numpy; no Warp).
+
+Ikeda, Wada & Hayakawa, EPL 99, 68005 (2012).  Functions for one-shot use, small compute objects
+with ``accumulate(...)`` for time averages, results as numpy arrays, ``plot(ax=None)`` helpers.
+"""
+
+from .fields import VelocityField, cell_sums, velocity_field
+
+__all__ = ["VelocityField", "velocity_field", "cell_sums"]
