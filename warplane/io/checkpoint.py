@@ -1,0 +1,103 @@
+"""Exact checkpoints: :meth:`warplane.Simulation.state_dict` in an ``.npz`` file, written atomically.
+
+File layout (numpy ``.npz``, no pickles):
+
+* every array entry of the state dict (``x``, ``vh``, ``image``, ``species``, ``nbr``, ...) as an array;
+* ``meta``: a JSON string with the checkpoint format version, the warplane version, the non-array
+  entries of the state dict (params, seeds, precision, skin, step, ...) and an optional ``extra``
+  mapping given by the caller (the command line keeps its run bookkeeping there).
+
+Loading it with :func:`load_checkpoint` on the same kind of device continues the run bit for bit
+(checked on CPU).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .atomic import atomic_write
+
+__all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "load_checkpoint", "read_checkpoint"]
+
+#: Version tag stored in every checkpoint; files with another tag are refused.
+CHECKPOINT_FORMAT = "warplane-checkpoint-1"
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def _write_npz(fh, arrays: Mapping[str, np.ndarray]) -> None:
+    np.savez(fh, **arrays)
+
+
+def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | None = None) -> Path:
+    """Write ``sim.state_dict()`` (+ ``extra``, JSON-serialisable) atomically to ``path``.
+
+    On any error (disk full, ...) the previous file at ``path`` is left intact and the error is
+    re-raised as :class:`OSError` naming the file.
+    """
+    from .. import __version__
+
+    path = Path(path)
+    state = sim.state_dict()
+    arrays = {k: np.asarray(v) for k, v in state.items() if isinstance(v, np.ndarray)}
+    scalars = {k: _jsonable(v) for k, v in state.items() if not isinstance(v, np.ndarray)}
+    meta = {"checkpoint_format": CHECKPOINT_FORMAT, "warplane_version": __version__,
+            "state": scalars, "extra": _jsonable(dict(extra or {}))}
+    try:
+        meta_text = json.dumps(meta)
+    except TypeError as err:
+        raise ValueError(f"checkpoint 'extra' must be JSON-serialisable: {err}") from None
+    if "meta" in arrays:
+        raise ValueError("state dict may not contain an array named 'meta'")
+    arrays["meta"] = np.array(meta_text)
+    try:
+        with atomic_write(path, "wb") as fh:
+            _write_npz(fh, arrays)
+    except OSError as err:
+        raise OSError(err.errno, f"could not write checkpoint {str(path)!r} "
+                                 f"(the previous checkpoint is left intact): {err.strerror or err}") from err
+    return path
+
+
+def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
+    """Return ``(state, extra)``: the state dict for :meth:`Simulation.from_state_dict` and the
+    caller's extra mapping.  Raises ValueError for a file that is not a warplane checkpoint."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"checkpoint {str(path)!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if "meta" not in data.files:
+                raise ValueError(f"{str(path)!r} is not a warplane checkpoint (no 'meta' entry)")
+            meta = json.loads(str(data["meta"][()]))
+            arrays = {k: data[k].copy() for k in data.files if k != "meta"}
+    except (zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError) as err:
+        raise ValueError(f"{str(path)!r} is not a readable warplane checkpoint: {err}") from None
+    if meta.get("checkpoint_format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{str(path)!r}: checkpoint format {meta.get('checkpoint_format')!r} is not "
+                         f"supported (expected {CHECKPOINT_FORMAT!r})")
+    state = dict(meta["state"])
+    state.update(arrays)
+    return state, dict(meta.get("extra") or {})
+
+
+def load_checkpoint(path: str | os.PathLike, device: str = "cpu"):
+    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint` on ``device``."""
+    from ..simulation import Simulation
+
+    state, _ = read_checkpoint(path)
+    return Simulation.from_state_dict(state, device=device)
