@@ -7,7 +7,9 @@ with ``accumulate(...)`` for time averages, results as numpy arrays, ``plot(ax=N
 from .fields import VelocityField, cell_sums, velocity_field
 from .order import (OrderParameter, order_parameter, order_parameter_series, random_mixture_order_parameter,
                     strip_composition, time_average)
+from .profiles import Profiles, profiles
 
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "order_parameter", "strip_composition", "random_mixture_order_parameter", "OrderParameter",
-           "order_parameter_series", "time_average"]
+           "order_parameter_series", "time_average",
+           "Profiles", "profiles"]

@@ -1,0 +1,191 @@
+"""Strip profiles along y: density rho_A, temperature T_A, mean velocity <u> (paper eq. T-def, Fig. 3(b)).
+
+A is a horizontal strip of width sigma (here ``strip_width``; n = round(L / strip_width) strips of
+width w = L / n tile the box) and length L.  Over frames t in a window [t_min, t_max]:
+
+    rho_A = mean_t N_A(t) / (w L)
+    <u>(y_A) = V_A,x,   V_A = mean_t <v>_A(t)                    (the paper's overline{<v>}_A)
+    T_A   = mean_t < (m/2) |v_i - V_A|^2 >_A(t)                  (eq. T-def)
+
+with <O>_A(t) = (1/N_A(t)) sum_{i in A} O_i at frame t.
+
+Reading of eq. T-def: the velocity subtracted is the strip's TIME-AVERAGED mean velocity V_A
+(overline applied to <v>_A), not the instantaneous <v>_A(t); so T_A also contains the temporal
+fluctuations of the strip mean.  ``temperature_instantaneous`` gives the other reading,
+mean_t < (m/2) |v_i - <v>_A(t)|^2 >_A(t), for comparison; the two differ by
+(m/2) mean_t |<v>_A(t) - V_A|^2.  T_A is the kinetic energy per particle in the co-moving frame
+(two velocity components: k_B T by equipartition in 2D).  Time means of strip averages run over the
+frames in which the strip is occupied (N_A > 0); rho_A over all frames.  Everything is
+accumulated in one pass with the identity T_A = (m/2) [mean_t <|v|^2>_A - |V_A|^2].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._common import bin_index, check_snapshot, n_bins, positive
+
+__all__ = ["Profiles", "profiles"]
+
+
+class Profiles:
+    """Time-averaged strip profiles along y (eq. T-def; paper Fig. 3(b)).
+
+    Parameters
+    ----------
+    L : box side
+    strip_width : strip width (default 1 = sigma); n = round(L / strip_width) strips
+    mass : particle mass m
+    t_min, t_max : only frames with t_min <= snapshot.time <= t_max are accumulated (the paper:
+        5000..10000); None = no bound
+    """
+
+    def __init__(self, L: float, strip_width: float = 1.0, mass: float = 1.0,
+                 t_min: float | None = None, t_max: float | None = None):
+        self.L = positive("L", L)
+        self.n_strips = n_bins(self.L, strip_width, "strip_width")
+        self.strip_width = self.L / self.n_strips
+        self.mass = positive("mass", mass)
+        self.t_min, self.t_max = t_min, t_max
+        if t_min is not None and t_max is not None and t_max < t_min:
+            raise ValueError(f"t_max must be >= t_min, got t_min = {t_min}, t_max = {t_max}")
+        n = self.n_strips
+        self.n_frames = 0
+        self._count = np.zeros(n)                    # sum_t N_A
+        self._count_pm = np.zeros((2, n))            # sum_t N_A for s = +1, -1
+        self._occupied = np.zeros(n)                 # number of frames with N_A > 0
+        self._mean_v = np.zeros((n, 2))              # sum_t <v>_A
+        self._mean_v2 = np.zeros((n, 2))             # sum_t <u^2>_A, <v^2>_A
+        self._inst = np.zeros((n, 2))                # sum_t (<u^2>_A - <u>_A^2), same for v
+
+    def accumulate(self, snapshot) -> bool:
+        """Add one frame; returns False (and adds nothing) when its time is outside [t_min, t_max]."""
+        x, v, s, L = check_snapshot(snapshot)
+        if abs(L - self.L) > 1e-9 * self.L:
+            raise ValueError(f"snapshot box L = {L:g} differs from the profiles' L = {self.L:g}")
+        t = float(getattr(snapshot, "time", 0.0))
+        if (self.t_min is not None and t < self.t_min) or (self.t_max is not None and t > self.t_max):
+            return False
+        n = self.n_strips
+        idx = bin_index(x[:, 1], L, n)
+        cnt = np.bincount(idx, minlength=n).astype(np.float64)
+        occ = cnt > 0
+        inv = np.divide(1.0, cnt, out=np.zeros(n), where=occ)
+        mv = np.stack([np.bincount(idx, weights=v[:, k], minlength=n) for k in range(2)], axis=1) * inv[:, None]
+        mv2 = np.stack([np.bincount(idx, weights=v[:, k] ** 2, minlength=n) for k in range(2)], axis=1) * inv[:, None]
+        self._count += cnt
+        self._count_pm[0] += np.bincount(idx[s > 0], minlength=n)
+        self._count_pm[1] += np.bincount(idx[s < 0], minlength=n)
+        self._occupied += occ
+        self._mean_v += mv
+        self._mean_v2 += mv2
+        self._inst += np.where(occ[:, None], mv2 - mv ** 2, 0.0)
+        self.n_frames += 1
+        return True
+
+    # ---------------------------------------------------------------- results
+    def _need_frames(self):
+        if self.n_frames == 0:
+            raise ValueError("no frames accumulated (check t_min / t_max against the snapshots' times)")
+
+    def _strip_time_mean(self, a):
+        occ = self._occupied
+        out = np.full(a.shape, np.nan)
+        m = occ > 0
+        out[m] = a[m] / (occ[m][:, None] if a.ndim == 2 else occ[m])
+        return out
+
+    @property
+    def y(self) -> np.ndarray:
+        """Strip centres (n_strips,)."""
+        return (np.arange(self.n_strips) + 0.5) * self.strip_width
+
+    @property
+    def density(self) -> np.ndarray:
+        """rho_A = mean_t N_A / (w L)."""
+        self._need_frames()
+        return self._count / (self.n_frames * self.strip_width * self.L)
+
+    @property
+    def density_plus(self) -> np.ndarray:
+        """Partial density of s = +1 particles per strip."""
+        self._need_frames()
+        return self._count_pm[0] / (self.n_frames * self.strip_width * self.L)
+
+    @property
+    def density_minus(self) -> np.ndarray:
+        """Partial density of s = -1 particles per strip."""
+        self._need_frames()
+        return self._count_pm[1] / (self.n_frames * self.strip_width * self.L)
+
+    @property
+    def mean_velocity(self) -> np.ndarray:
+        """V_A = mean_t <v>_A, (n_strips, 2); NaN for strips never occupied."""
+        self._need_frames()
+        return self._strip_time_mean(self._mean_v)
+
+    @property
+    def mean_u(self) -> np.ndarray:
+        """x component of the strip's time-averaged mean velocity, overline{<u>}(y) (Fig. 3(b), right)."""
+        return self.mean_velocity[:, 0]
+
+    @property
+    def mean_v(self) -> np.ndarray:
+        """y component of the strip's time-averaged mean velocity."""
+        return self.mean_velocity[:, 1]
+
+    @property
+    def temperature_components(self) -> np.ndarray:
+        """(m/2) mean_t <(u - V_x)^2>_A and (m/2) mean_t <(v - V_y)^2>_A, (n_strips, 2)."""
+        self._need_frames()
+        mv = self._strip_time_mean(self._mean_v)
+        mv2 = self._strip_time_mean(self._mean_v2)
+        return 0.5 * self.mass * np.maximum(mv2 - mv ** 2, 0.0)
+
+    @property
+    def temperature(self) -> np.ndarray:
+        """T_A of eq. T-def (time-averaged strip velocity subtracted), (n_strips,)."""
+        return self.temperature_components.sum(axis=1)
+
+    @property
+    def temperature_instantaneous(self) -> np.ndarray:
+        """mean_t <(m/2)|v - <v>_A(t)|^2>_A (instantaneous strip velocity subtracted), (n_strips,)."""
+        self._need_frames()
+        return 0.5 * self.mass * self._strip_time_mean(self._inst).sum(axis=1)
+
+    def as_dict(self) -> dict:
+        return {"y": self.y, "density": self.density, "temperature": self.temperature,
+                "mean_u": self.mean_u, "mean_v": self.mean_v, "density_plus": self.density_plus,
+                "density_minus": self.density_minus}
+
+    def plot(self, axes=None):
+        """The paper's Fig. 3(b): left rho_A and T_A against y, right <u> against y. Returns the two axes."""
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            _, axes = plt.subplots(1, 2, figsize=(7, 3), constrained_layout=True)
+        a, b = axes
+        a.plot(self.y, self.density, "-", label=r"$\rho_A$")
+        a.plot(self.y, self.temperature, "--", label=r"$T_A$")
+        a.set_xlabel(r"$y/\sigma$")
+        a.legend(frameon=False)
+        b.plot(self.y, self.mean_u, "-")
+        b.axhline(0.0, color="0.8", lw=0.5, zorder=0)
+        b.set_xlabel(r"$y/\sigma$")
+        b.set_ylabel(r"$\overline{\langle u \rangle}$")
+        for ax in axes:
+            ax.set_xlim(0, self.L)
+        return axes
+
+
+def profiles(snapshots, L: float | None = None, strip_width: float = 1.0, mass: float = 1.0,
+             t_min: float | None = None, t_max: float | None = None) -> Profiles:
+    """Profiles of an iterable of snapshots (L taken from the first one when not given)."""
+    snapshots = list(snapshots)
+    if not snapshots:
+        raise ValueError("snapshots must contain at least one snapshot")
+    prof = Profiles(check_snapshot(snapshots[0])[3] if L is None else L, strip_width, mass, t_min, t_max)
+    for s in snapshots:
+        prof.accumulate(s)
+    prof._need_frames()
+    return prof
