@@ -8,8 +8,9 @@ from .fields import VelocityField, cell_sums, velocity_field
 from .order import (OrderParameter, order_parameter, order_parameter_series, random_mixture_order_parameter,
                     strip_composition, time_average)
 from .profiles import Profiles, profiles
+from .correlation import VelocityCorrelation, first_zero_crossing
 
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "order_parameter", "strip_composition", "random_mixture_order_parameter", "OrderParameter",
            "order_parameter_series", "time_average",
-           "Profiles", "profiles"]
+           "Profiles", "profiles", "VelocityCorrelation", "first_zero_crossing"]

@@ -1,0 +1,82 @@
+"""C_yy (eq. correlation): plane wave (analytic cosine), white field (delta), direct-sum reference."""
+
+import math
+
+import numpy as np
+import pytest
+
+from warplane import Snapshot
+from warplane.analysis import VelocityCorrelation, first_zero_crossing, velocity_field
+
+
+def _one_per_cell(L, v_of_xy):
+    g = np.arange(int(L)) + 0.5
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    pos = np.column_stack([X.ravel(), Y.ravel()])
+    vel = np.column_stack([np.zeros(len(pos)), v_of_xy(pos[:, 0], pos[:, 1])])
+    return Snapshot(pos, vel, np.where(np.arange(len(pos)) % 2 == 0, 1, -1), L)
+
+
+@pytest.mark.parametrize("L, lam", [(20.0, 20.0), (18.0, 18.0), (24.0, 8.0)])
+def test_plane_wave_gives_cosine(L, lam):
+    c = VelocityCorrelation(cell_size=1.0)
+    c.accumulate(_one_per_cell(L, lambda x, y: np.cos(2 * np.pi * x / lam)))
+    np.testing.assert_allclose(c.along_x, np.cos(2 * np.pi * c.lags / lam), atol=1e-12)
+    np.testing.assert_allclose(c.along_y, 1.0, atol=1e-12)      # no variation along y
+    assert c.first_zero_x == pytest.approx(lam / 4, abs=1e-9)   # quarter wavelength (exact by symmetry)
+    assert math.isnan(c.first_zero_y)
+    # the centred map: origin at [n//2, n//2], rows are y lags
+    n = c.n
+    assert c.map[n // 2, n // 2] == pytest.approx(1.0)
+    np.testing.assert_allclose(c.map[n // 2], np.cos(2 * np.pi * c.x / lam), atol=1e-12)
+    assert c.x[n // 2] == 0.0
+
+
+def test_matches_direct_sum():
+    rng = np.random.default_rng(4)
+    L, N = 12.0, 300
+    snaps = [Snapshot(rng.uniform(0, L, (N, 2)), rng.normal(size=(N, 2)), np.repeat([1, -1], N // 2), L)
+             for _ in range(2)]
+    c = VelocityCorrelation(cell_size=2.0)
+    num, den = np.zeros((6, 6)), 0.0
+    for s in snaps:
+        c.accumulate(s)
+        v = velocity_field(s, 2.0).v
+        for dj in range(6):
+            for di in range(6):
+                num[dj, di] += np.mean(v * np.roll(np.roll(v, -dj, axis=0), -di, axis=1))
+        den += np.mean(v * v)
+    np.testing.assert_allclose(c.map_origin_first, num / den, atol=1e-12)
+
+
+def test_white_field_is_a_delta():
+    rng = np.random.default_rng(5)
+    L, N, frames = 40.0, 3200, 20
+    c = VelocityCorrelation(cell_size=1.0)
+    for _ in range(frames):
+        s = Snapshot(rng.uniform(0, L, (N, 2)), rng.normal(size=(N, 2)), np.repeat([1, -1], N // 2), L)
+        c.accumulate(s)
+    m = c.map_origin_first
+    off = np.delete(m.ravel(), 0)
+    # independent cells: each off-origin value has standard deviation ~ 1/sqrt(cells * frames)
+    sd = 1.0 / math.sqrt(c.n ** 2 * frames)
+    assert m[0, 0] == pytest.approx(1.0)
+    assert abs(off.mean()) < 5 * sd / math.sqrt(off.size / 2)
+    assert 0.8 * sd < off.std() < 1.25 * sd
+    assert np.abs(off).max() < 6 * sd
+
+
+def test_first_zero_crossing_and_invalid_inputs():
+    assert first_zero_crossing([0, 1, 2, 3], [1.0, 0.5, -0.5, -1]) == pytest.approx(1.5)
+    assert math.isnan(first_zero_crossing([0, 1, 2], [1.0, 0.5, 0.1]))
+    with pytest.raises(ValueError, match="cell_size"):
+        VelocityCorrelation(cell_size=0)
+    with pytest.raises(ValueError, match="no frames"):
+        VelocityCorrelation().along_x
+    c = VelocityCorrelation(cell_size=1.0)
+    c.accumulate(_one_per_cell(10.0, lambda x, y: np.sin(x)))
+    with pytest.raises(ValueError, match="L"):
+        c.accumulate(_one_per_cell(12.0, lambda x, y: np.sin(x)))
+    z = VelocityCorrelation(cell_size=1.0).accumulate(_one_per_cell(10.0, lambda x, y: 0 * x))
+    with pytest.raises(ValueError, match="zero"):
+        z.map

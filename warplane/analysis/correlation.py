@@ -1,0 +1,153 @@
+"""Spatial correlation of the transverse velocity, C_yy(x, y) (paper eq. correlation, Fig. 6).
+
+    C_yy(x, y) = < v(x0, y0, t) v(x0 + x, y0 + y, t) > / < v(x0, y0, t)^2 >      (eq. correlation)
+
+with <...> the average over time t and positions (x0, y0).  Here v is the coarse-grained y velocity
+of :func:`warplane.analysis.velocity_field` (mean v of the particles in square cells tiling the
+box; 0 in empty cells).  The spatial average over the periodic box is done by FFT
+(Wiener-Khinchin: sum_r v(r) v(r + d) = IFFT |FFT v|^2), numerator and denominator are each averaged
+over the accumulated frames, then divided (so C_yy(0, 0) = 1).  The mean of v is not subtracted
+(sum_i v_i = 0 in the steady state, paper's Discussion), unless ``subtract_mean=True``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._common import positive
+from .fields import VelocityField, velocity_field
+
+__all__ = ["VelocityCorrelation", "first_zero_crossing"]
+
+
+def first_zero_crossing(lags, values) -> float:
+    """First lag at which ``values`` goes from > 0 to <= 0, linearly interpolated; NaN if it never does."""
+    c = np.asarray(values, dtype=np.float64)
+    r = np.asarray(lags, dtype=np.float64)
+    below = np.nonzero(c <= 0.0)[0]
+    if below.size == 0 or below[0] == 0:
+        return float("nan") if below.size == 0 else float(r[0])
+    k = below[0]
+    c0, c1 = c[k - 1], c[k]
+    return float(r[k - 1] + (r[k] - r[k - 1]) * c0 / (c0 - c1))
+
+
+class VelocityCorrelation:
+    """Time-averaged C_yy(x, y) of the coarse-grained transverse velocity (eq. correlation).
+
+    Parameters
+    ----------
+    cell_size : coarse-graining cell (default 2 sigma); n = round(L / cell_size) cells per side
+    subtract_mean : subtract the frame's spatial mean of v before correlating
+
+    ``accumulate(snapshot)`` (or a :class:`VelocityField`) adds a frame.  Results:
+
+    map : (n, n) C_yy, ORIGIN-CENTRED: ``map[j, i]`` is the lag (x[i], y[j]) with x = y =
+        (arange(n) - n // 2) * dx (so the origin is at index [n // 2, n // 2]); rows are y lags
+    x, y : lag coordinates of the map's columns / rows
+    dx : lag spacing = cell width L / n
+    lags : (n // 2 + 1,) non-negative lags 0, dx, ..., (n // 2) dx
+    along_x : C_yy(x, 0) at ``lags`` (transverse correlation, the paper's red line)
+    along_y : C_yy(0, y) at ``lags`` (longitudinal, green dashed line)
+    first_zero_x, first_zero_y : first zero crossings of along_x / along_y (the paper's x_c ~ 16,
+        y_c ~ 30 at L = 80), linearly interpolated; NaN if none within half the box
+    """
+
+    def __init__(self, cell_size: float = 2.0, subtract_mean: bool = False):
+        self.cell_size = positive("cell_size", cell_size)
+        self.subtract_mean = bool(subtract_mean)
+        self.L = None
+        self.n = None
+        self.n_frames = 0
+        self._num = None
+        self._var = 0.0
+
+    def accumulate(self, frame) -> "VelocityCorrelation":
+        """Add one snapshot (coarse-grained here) or an already coarse-grained VelocityField."""
+        field = frame if isinstance(frame, VelocityField) else velocity_field(frame, self.cell_size)
+        n = field.v.shape[0]
+        if self.L is None:
+            self.L, self.n = field.L, n
+            self._num = np.zeros((n, n))
+        elif abs(field.L - self.L) > 1e-9 * self.L or n != self.n:
+            raise ValueError(f"frame has L = {field.L:g} and {n} cells per side; earlier frames had "
+                             f"L = {self.L:g} and {self.n}")
+        v = field.v - field.v.mean() if self.subtract_mean else field.v
+        fv = np.fft.rfft2(v)
+        self._num += np.fft.irfft2(fv * np.conj(fv), s=v.shape) / v.size
+        self._var += float(np.mean(v * v))
+        self.n_frames += 1
+        return self
+
+    def _need(self):
+        if self.n_frames == 0:
+            raise ValueError("no frames accumulated")
+        if self._var <= 0.0:
+            raise ValueError("the transverse velocity field is identically zero: C_yy is undefined")
+
+    @property
+    def dx(self) -> float:
+        self._need()
+        return self.L / self.n
+
+    @property
+    def map_origin_first(self) -> np.ndarray:
+        """C_yy with the FFT layout: ``[j, i]`` is the lag (i dx, j dx) modulo L."""
+        self._need()
+        return self._num / self._var
+
+    @property
+    def map(self) -> np.ndarray:
+        return np.fft.fftshift(self.map_origin_first)
+
+    @property
+    def x(self) -> np.ndarray:
+        self._need()
+        return (np.arange(self.n) - self.n // 2) * self.dx
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.x
+
+    @property
+    def lags(self) -> np.ndarray:
+        return np.arange(self.n // 2 + 1) * self.dx
+
+    @property
+    def along_x(self) -> np.ndarray:
+        """C_yy(x, y=0), x = lags."""
+        return self.map_origin_first[0, : self.n // 2 + 1].copy()
+
+    @property
+    def along_y(self) -> np.ndarray:
+        """C_yy(x=0, y), y = lags."""
+        return self.map_origin_first[: self.n // 2 + 1, 0].copy()
+
+    @property
+    def first_zero_x(self) -> float:
+        return first_zero_crossing(self.lags, self.along_x)
+
+    @property
+    def first_zero_y(self) -> float:
+        return first_zero_crossing(self.lags, self.along_y)
+
+    def plot(self, ax=None, inset: bool = True):
+        """The paper's Fig. 6: C_yy(x, 0) (red, solid) and C_yy(0, y) (green, dashed), 2D map inset."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(5, 3.5))
+        ax.plot(self.lags, self.along_x, "r-", label=r"$C_{yy}(x, 0)$")
+        ax.plot(self.lags, self.along_y, "g--", label=r"$C_{yy}(0, y)$")
+        ax.axhline(0.0, color="0.7", lw=0.5, zorder=0)
+        ax.set_xlabel(r"$x/\sigma,\ y/\sigma$")
+        ax.set_ylabel(r"$C_{yy}$")
+        ax.legend(frameon=False, loc="upper right")
+        if inset:
+            ins = ax.inset_axes([0.45, 0.35, 0.3, 0.4])
+            h = 0.5 * self.dx
+            ins.imshow(self.map, origin="lower", cmap="RdBu_r", vmin=-1, vmax=1,
+                       extent=(self.x[0] - h, self.x[-1] + h, self.y[0] - h, self.y[-1] + h))
+            ins.set_xticks([])
+            ins.set_yticks([])
+        return ax
