@@ -1,0 +1,605 @@
+"""The ``warplane`` command line: run, resume, movie, analyze, bench.
+
+Exit codes: 0 success; 1 file-system error (disk full, permission ...); 2 usage or configuration
+error; 3 the simulation went bad (:class:`warplane.SimulationError`); 130 interrupted (SIGINT /
+SIGTERM; a checkpoint was written).  User errors print ``warplane: error: ...``, no traceback.
+Every configuration key and command is documented in docs/cli.md.  No physics here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import signal
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Sequence
+
+EXIT_OK = 0
+EXIT_IO = 1
+EXIT_USAGE = 2
+EXIT_RUN = 3
+EXIT_INTERRUPTED = 130
+
+#: Files a run directory holds (``--overwrite`` removes exactly these, nothing else).
+CONFIG_FILE = "config.toml"
+TRAJECTORY_FILE = "trajectory.gsd"
+THERMO_FILE = "thermo.csv"
+CHECKPOINT_FILE = "checkpoint.npz"
+MOVIE_FILE = "movie.mp4"
+PHI_PLOT_FILE = "order_parameter.png"
+ANALYSIS_DIR = "analysis"
+RUN_FILES = (CONFIG_FILE, TRAJECTORY_FILE, THERMO_FILE, CHECKPOINT_FILE, MOVIE_FILE, PHI_PLOT_FILE)
+
+
+class UsageError(ValueError):
+    """A command-line or configuration error (exit code 2)."""
+
+
+class NotAvailableError(RuntimeError):
+    """A command whose implementation is not in this installation (exit code 2)."""
+
+
+def _say(quiet: bool, *msg) -> None:
+    if not quiet:
+        print(*msg, file=sys.stderr, flush=True)
+
+
+def _warn(message: str) -> None:
+    print(f"warplane: warning: {message}", file=sys.stderr, flush=True)
+
+
+# ------------------------------------------------------------------------------------ signals
+class _StopFlag:
+    """SIGINT/SIGTERM set a flag checked between chunks of steps (a second SIGINT aborts at once)."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._old: dict = {}
+
+    def _handler(self, signum, frame):
+        if self.signum is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handler)
+            except ValueError:  # not the main thread: no handlers
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        return False
+
+
+# ------------------------------------------------------------------------------------ thermo CSV
+class _ThermoCSV:
+    """thermo.csv: one row per ``thermo_every`` steps, floats written with full precision (repr)."""
+
+    def __init__(self, path: Path, mode: str):
+        self.path = path
+        self._fh = path.open(mode, newline="", encoding="utf-8")
+        self._writer = csv.writer(self._fh)
+        self._header: list[str] | None = None
+        if mode == "a":
+            with path.open(newline="", encoding="utf-8") as fh:
+                first = next(csv.reader(fh), None)
+            self._header = first
+
+    def write(self, row: dict) -> None:
+        if self._header is None:
+            self._header = list(row)
+            self._writer.writerow(self._header)
+        self._writer.writerow([_fmt(row[k]) for k in self._header])
+
+    def sync(self) -> None:
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.flush()
+            self._fh.close()
+
+
+def _fmt(value) -> str:
+    import numpy as np
+
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        return str(int(value))
+    return repr(float(value))
+
+
+def read_thermo(path: str | os.PathLike) -> dict:
+    """thermo.csv as {column: numpy array} (``step`` as int64)."""
+    import numpy as np
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        return {}
+    header, body = rows[0], rows[1:]
+    cols = list(zip(*body)) if body else [() for _ in header]
+    return {h: np.array(c, dtype=np.int64 if h == "step" else np.float64) for h, c in zip(header, cols)}
+
+
+def _truncate_thermo(path: Path, last_step: int) -> int:
+    """Drop rows with step > last_step (written after the checkpoint); returns rows kept."""
+    from .io.atomic import atomic_write
+
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        return 0
+    header, body = rows[0], [r for r in rows[1:] if r]
+    try:
+        i = header.index("step")
+        keep = [r for r in body if int(r[i]) <= last_step]
+    except (ValueError, IndexError):
+        raise UsageError(f"{path}: not a warplane thermo file (no readable 'step' column)") from None
+    if len(keep) != len(body):
+        with atomic_write(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            w.writerows(keep)
+    return len(keep)
+
+
+# ------------------------------------------------------------------------------------ run loop
+def _run_directory_check(out: Path, overwrite: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"output path {str(out)!r} exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise UsageError(f"output directory {str(out)!r} already exists and is not empty; use --overwrite "
+                             f"to replace its warplane files, or 'warplane resume {out}' to continue that run")
+        for name in RUN_FILES:
+            p = out / name
+            if p.is_file():
+                p.unlink()
+
+
+def _simulation_error_message(err, out: Path, checkpoint_step: int | None) -> str:
+    hint = (f"the last good checkpoint (step {checkpoint_step}) is kept in {out / CHECKPOINT_FILE}"
+            if checkpoint_step is not None else "no checkpoint was written")
+    return (f"the simulation failed at step {err.step}: {err}\n"
+            f"warplane: {hint}; fix the configuration (e.g. a smaller dt) and start again, "
+            f"or 'warplane resume {out}' to retry from the checkpoint")
+
+
+class _Run:
+    """One run in a directory: the simulation, its writers and its bookkeeping."""
+
+    def __init__(self, out: Path, config, sim, resume: bool, quiet: bool):
+        from .io import GSDWriter
+
+        self.out, self.config, self.sim, self.quiet = out, config, sim, quiet
+        rc = config.run
+        self.every = {"thermo": rc.thermo_every, "trajectory": rc.trajectory_every,
+                      "checkpoint": rc.checkpoint_every}
+        self.chunk = 200 if sim.device == "cpu" else 1000
+        self.checkpoint_step: int | None = sim.step if resume else None
+        mode = "a" if resume else "x"
+        self.gsd = GSDWriter(out / TRAJECTORY_FILE, sim, mode=mode)
+        self.thermo = _ThermoCSV(out / THERMO_FILE, "a" if resume else "x")
+        if not resume:
+            self._record(events=("thermo", "trajectory", "checkpoint"))
+
+    def _record(self, events) -> None:
+        sim = self.sim
+        row = sim.thermo() if ("thermo" in events or "trajectory" in events) else None
+        if "thermo" in events:
+            self.thermo.write(row)
+        if "trajectory" in events:
+            self.gsd.write(sim.snapshot(), log=row)
+        if "checkpoint" in events:
+            self.save_checkpoint()
+
+    def save_checkpoint(self) -> None:
+        """Make the trajectory and thermo files durable up to this step, then write the checkpoint."""
+        from .io import save_checkpoint
+        from .io.atomic import fsync_path
+
+        self.gsd.flush()
+        fsync_path(self.gsd.path)
+        self.thermo.sync()
+        save_checkpoint(self.sim, self.out / CHECKPOINT_FILE,
+                        extra={"run_name": self.config.run.name, "steps": self.config.run.steps})
+        self.checkpoint_step = self.sim.step
+
+    def loop(self, stop: _StopFlag) -> None:
+        from tqdm import tqdm
+
+        sim = self.sim
+        end = self.config.run.steps
+        dt = self.config.params.dt
+        bar = tqdm(total=end, initial=sim.step, unit="step", disable=self.quiet, dynamic_ncols=True,
+                   file=sys.stderr, desc=self.config.run.name, mininterval=0.5, smoothing=0.1)
+        try:
+            while sim.step < end and stop.signum is None:
+                s = sim.step
+                nxt = min([end, (s // self.chunk + 1) * self.chunk]
+                          + [(s // k + 1) * k for k in self.every.values()])
+                sim.run(nxt - s)
+                events = [name for name, k in self.every.items() if sim.step % k == 0]
+                if events:
+                    self._record(events)
+                bar.update(sim.step - s)
+                bar.set_postfix_str(f"t={sim.step * dt:.1f}/{end * dt:g}", refresh=False)
+        finally:
+            bar.close()
+
+    def close(self) -> None:
+        self.gsd.close()
+        self.thermo.close()
+
+
+def _execute(out: Path, config, sim, resume: bool, quiet: bool) -> int:
+    """Run to config.run.steps with trajectory, thermo and checkpoints; movie and plot at the end."""
+    from .simulation import SimulationError
+
+    run = _Run(out, config, sim, resume, quiet)
+    t0, s0 = time.perf_counter(), sim.step
+    try:
+        with _StopFlag() as stop:
+            try:
+                run.loop(stop)
+            except SimulationError as err:
+                print(f"warplane: error: {_simulation_error_message(err, out, run.checkpoint_step)}",
+                      file=sys.stderr, flush=True)
+                return EXIT_RUN
+            if stop.signum is not None:
+                run.save_checkpoint()
+                name = signal.Signals(stop.signum).name
+                print(f"warplane: interrupted by {name} at step {sim.step} (t = {sim.time:g}); checkpoint "
+                      f"written; continue with 'warplane resume {out}'", file=sys.stderr, flush=True)
+                return EXIT_INTERRUPTED
+            if run.checkpoint_step != sim.step:
+                run.save_checkpoint()
+    finally:
+        run.close()
+    wall = time.perf_counter() - t0
+    rate = (sim.step - s0) / wall if wall > 0 else float("nan")
+    _say(quiet, f"warplane: {config.run.name}: {sim.step - s0} steps in {wall:.1f} s ({rate:.0f} steps/s), "
+                f"t = {sim.time:g}; output in {out}")
+    return _finish_outputs(out, config, quiet)
+
+
+def _finish_outputs(out: Path, config, quiet: bool) -> int:
+    """The Phi(t) plot and the movie of a finished run (failures here are reported, not fatal)."""
+    code = EXIT_OK
+    if config.run.plot:
+        try:
+            plot_order_parameter(out / THERMO_FILE, out / PHI_PLOT_FILE, title=config.run.name)
+            _say(quiet, f"warplane: wrote {out / PHI_PLOT_FILE}")
+        except (OSError, ValueError) as err:
+            _warn(f"could not write the order-parameter plot: {err}")
+    if config.run.movie:
+        try:
+            path = make_movie(out, config, quiet=quiet)
+            _say(quiet, f"warplane: wrote {path}")
+        except NotAvailableError as err:
+            _warn(f"no movie: {err}")
+        except (OSError, ValueError, RuntimeError) as err:
+            _warn(f"could not write the movie: {err}")
+    return code
+
+
+def plot_order_parameter(thermo_path: Path, png_path: Path, title: str = "") -> None:
+    """Phi(t) (eq. def-phi, strips parallel to x) from thermo.csv as a PNG, written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from .io.atomic import atomic_write
+
+    data = read_thermo(thermo_path)
+    if "order_parameter" not in data or data["time"].size == 0:
+        raise ValueError(f"{thermo_path} has no order_parameter rows")
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=120)
+    ax.plot(data["time"], data["order_parameter"], lw=1.2, label=r"$\Phi$ (strips $\parallel x$)")
+    if "order_parameter_y" in data:
+        ax.plot(data["time"], data["order_parameter_y"], lw=0.8, alpha=0.7, label=r"$\Phi_y$ (strips $\parallel y$)")
+    ax.set_xlabel(r"$t\ [\sqrt{m\sigma^2/\epsilon}]$")
+    ax.set_ylabel(r"$\Phi$")
+    ax.set_ylim(0, 1)
+    ax.set_title(title)
+    ax.legend(loc="upper left", frameon=False)
+    fig.tight_layout()
+    try:
+        with atomic_write(png_path, "wb") as fh:
+            fig.savefig(fh, format="png")
+    finally:
+        plt.close(fig)
+
+
+# ------------------------------------------------------------------------------------ commands
+def _load_run_config(args):
+    from .config import default_config, load_config
+
+    config = load_config(args.config) if args.config else default_config()
+    changes = {}
+    if args.steps is not None:
+        changes["steps"] = args.steps
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    if args.device is not None:
+        changes["device"] = args.device
+    if args.name is not None:
+        changes["name"] = args.name
+    if changes:
+        config = config.replace_run(**changes)
+    return config
+
+
+def _make_simulation(config, quiet: bool):
+    from .simulation import Simulation
+
+    rc = config.run
+    _say(quiet, f"warplane: {rc.name}: N = {config.params.N}, L = {config.params.L:g}, V0 = {config.params.V0:g}, "
+                f"a_y/a_x = {config.params.friction_ratio:g}, {rc.steps} steps (t = {rc.steps * config.params.dt:g}) "
+                f"on {rc.device}; initial protocol ({config.params.init_steps} steps) ...")
+    return Simulation(config.params, device=rc.device, seed=rc.seed, precision=rc.sim_precision, skin=rc.skin)
+
+
+def cmd_run(args) -> int:
+    from .io.atomic import atomic_write_text
+    from .simulation import SimulationError
+
+    config = _load_run_config(args)
+    for w in config.warnings:
+        _warn(w)
+    out = Path(args.out) if args.out else Path("runs") / config.run.name
+    _run_directory_check(out, args.overwrite)
+    _check_device(config.run.device)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / CONFIG_FILE, config.to_toml())
+    try:
+        sim = _make_simulation(config, args.quiet)
+    except SimulationError as err:
+        print(f"warplane: error: the initial protocol failed at step {err.step}: {err}", file=sys.stderr)
+        return EXIT_RUN
+    return _execute(out, config, sim, resume=False, quiet=args.quiet)
+
+
+def _check_device(device: str) -> None:
+    from . import _warp
+
+    try:
+        _warp.resolve_device(device)
+    except (ValueError, RuntimeError) as err:
+        raise UsageError(f"device {device!r} is not available: {err}") from None
+
+
+def cmd_resume(args) -> int:
+    from .config import load_config
+    from .io import read_checkpoint, trajectory_length, truncate_trajectory
+    from .io.atomic import atomic_write_text
+    from .io.trajectory import read_log
+    from .simulation import Simulation
+
+    out = Path(args.dir)
+    if not out.is_dir():
+        raise UsageError(f"run directory {str(out)!r} does not exist")
+    for name in (CONFIG_FILE, CHECKPOINT_FILE):
+        if not (out / name).is_file():
+            raise UsageError(f"{str(out)!r} is not a resumable warplane run: {name} is missing")
+    config = load_config(out / CONFIG_FILE)
+    state, extra = read_checkpoint(out / CHECKPOINT_FILE)
+    saved = state["params"][0]
+    if saved != config.params.to_dict():
+        raise UsageError(f"{out / CONFIG_FILE}: [params] differ from the checkpoint's parameters {saved}; "
+                         "a resumed run must keep its parameters")
+    if args.steps is not None:
+        config = config.replace_run(steps=args.steps)
+    if args.device is not None:
+        config = config.replace_run(device=args.device)
+    step = int(state["step"])
+    rc = config.run
+    if step > rc.steps:
+        raise UsageError(f"the checkpoint is at step {step}, beyond the requested total of {rc.steps} steps")
+    # trajectory and thermo: drop what was written after the checkpoint, check nothing is missing
+    for name in (TRAJECTORY_FILE, THERMO_FILE):
+        if not (out / name).is_file():
+            raise UsageError(f"{str(out)!r}: {name} is missing; cannot continue the run's files")
+    truncate_trajectory(out / TRAJECTORY_FILE, step)
+    frames = trajectory_length(out / TRAJECTORY_FILE)
+    rows = _truncate_thermo(out / THERMO_FILE, step)
+    want_frames, want_rows = step // rc.trajectory_every + 1, step // rc.thermo_every + 1
+    if frames != want_frames or rows != want_rows:
+        raise UsageError(f"{str(out)!r}: the trajectory has {frames} frames and thermo.csv {rows} rows up to "
+                         f"step {step}; expected {want_frames} and {want_rows} (trajectory_every = "
+                         f"{rc.trajectory_every}, thermo_every = {rc.thermo_every}); were they changed?")
+    if frames:
+        last = int(read_log(out / TRAJECTORY_FILE)["step"][-1])
+        if last != (step // rc.trajectory_every) * rc.trajectory_every:
+            raise UsageError(f"{str(out)!r}: the last trajectory frame is at step {last}, not at the "
+                             "expected step; the run directory is inconsistent")
+    atomic_write_text(out / CONFIG_FILE, config.to_toml())
+    if step == rc.steps:
+        _say(args.quiet, f"warplane: {rc.name} is already complete ({step} steps)")
+        missing_outputs = ((rc.plot and not (out / PHI_PLOT_FILE).exists())
+                           or (rc.movie and not (out / MOVIE_FILE).exists()))
+        return _finish_outputs(out, config, args.quiet) if missing_outputs else EXIT_OK
+    _check_device(rc.device)
+    sim = Simulation.from_state_dict(state, device=rc.device)
+    _say(args.quiet, f"warplane: resuming {rc.name} at step {step} (t = {sim.time:g}) of {rc.steps}")
+    return _execute(out, config, sim, resume=True, quiet=args.quiet)
+
+
+def make_movie(out: Path, config=None, quiet: bool = True, path: Path | None = None, fps: int | None = None,
+               stride: int | None = None) -> Path:
+    """Render trajectory.gsd of a run directory into an MP4 (needs :mod:`warplane.render`)."""
+    try:
+        from .render import render_movie
+    except ImportError:
+        raise NotAvailableError("movie rendering (warplane.render.render_movie) is not available yet "
+                                "in this installation") from None
+    from .config import load_config
+
+    config = config or load_config(out / CONFIG_FILE)
+    traj = out / TRAJECTORY_FILE
+    if not traj.is_file():
+        raise UsageError(f"{str(out)!r} has no {TRAJECTORY_FILE}")
+    path = path or out / MOVIE_FILE
+    render_movie(traj, path, params=config.params, fps=fps or config.run.movie_fps,
+                 stride=stride or config.run.movie_stride, progress=not quiet)
+    return path
+
+
+def cmd_movie(args) -> int:
+    out = Path(args.dir)
+    if not (out / CONFIG_FILE).is_file():
+        raise UsageError(f"{str(out)!r} is not a warplane run directory ({CONFIG_FILE} is missing)")
+    path = make_movie(out, quiet=args.quiet, path=Path(args.output) if args.output else None, fps=args.fps,
+                      stride=args.stride)
+    _say(args.quiet, f"warplane: wrote {path}")
+    return EXIT_OK
+
+
+def cmd_analyze(args) -> int:
+    raise NotAvailableError("'warplane analyze' is not available yet in this installation")
+
+
+def bench(device: str = "cpu", sizes: Sequence[float] = (40.0, 80.0), steps: int = 2000, quiet: bool = True,
+          seed: int = 0) -> list[dict]:
+    """Time ``sim.run(steps)`` at density 1, V0 = 4, a_y/a_x = 1 for each box side in ``sizes``
+    (L = 40, 80: N = 1600, 6400), after a warm-up run; returns one dict per size."""
+    from .params import Params
+    from .simulation import Simulation
+
+    results = []
+    for L in sizes:
+        p = Params(L=float(L), density=1.0, V0=4.0, friction_ratio=1.0, init_steps=200)
+        sim = Simulation(p, device=device, seed=seed)
+        sim.run(max(200, steps // 10))  # warm-up: kernel compile, neighbour-list growth, graph capture
+        sim.thermo()
+        t0 = time.perf_counter()
+        sim.run(steps)
+        sim.thermo()  # synchronises the device
+        wall = time.perf_counter() - t0
+        row = {"L": float(L), "N": p.N, "device": sim.device, "precision": sim.precision, "steps": steps,
+               "seconds": wall, "steps_per_s": steps / wall, "particle_steps_per_s": steps * p.N / wall}
+        results.append(row)
+        _say(quiet, f"N = {p.N:6d} (L = {L:g}) on {sim.device} ({sim.precision}): {row['steps_per_s']:10.1f} steps/s, "
+                    f"{row['particle_steps_per_s']:.3e} particle-steps/s")
+    return results
+
+
+def cmd_bench(args) -> int:
+    _check_device(args.device)
+    sizes = [math.sqrt(n) for n in args.N]
+    for n, L in zip(args.N, sizes):
+        if not float(L).is_integer() or n % 2:
+            raise UsageError(f"--N values must be even perfect squares (density 1), got {n}")
+    rows = bench(args.device, sizes, args.steps, quiet=False)
+    if args.csv:
+        from .io.atomic import atomic_write
+
+        with atomic_write(args.csv, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------------------------ parser
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="warplane",
+        description="Oppositely driven binary mixture in 2D (Ikeda, Wada & Hayakawa, EPL 99, 68005, 2012).",
+        epilog="Exit codes: 0 ok, 1 file-system error, 2 usage/configuration error, 3 simulation failure, "
+               "130 interrupted. Details: docs/cli.md")
+    parser.add_argument("--version", action="version", version=f"warplane {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("run", help="run a simulation from a TOML configuration (default: a lane-formation example)")
+    p.add_argument("config", nargs="?", help="run configuration (TOML); default: built-in lane example")
+    p.add_argument("--out", "-o", help="output directory (default: runs/<name>)")
+    p.add_argument("--overwrite", action="store_true", help="replace the warplane files of an existing output directory")
+    p.add_argument("--device", help="'cpu' or 'cuda:0' (overrides [run] device)")
+    p.add_argument("--seed", type=_positive_int, help="seed of the initial protocol (overrides [run] seed)")
+    p.add_argument("--steps", type=_positive_int, help="number of steps (overrides [run] steps / t_end)")
+    p.add_argument("--name", help="run name (overrides [run] name)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or progress messages")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("resume", help="continue an interrupted run from its checkpoint")
+    p.add_argument("dir", help="run directory")
+    p.add_argument("--steps", type=_positive_int, help="new total number of steps (extends a finished run)")
+    p.add_argument("--device", help="device to continue on (bit-for-bit continuation only on the same device)")
+    p.add_argument("--quiet", "-q", action="store_true")
+    p.set_defaults(func=cmd_resume)
+
+    p = sub.add_parser("movie", help="render a run's trajectory to an MP4")
+    p.add_argument("dir", help="run directory")
+    p.add_argument("--output", help=f"movie file (default: DIR/{MOVIE_FILE})")
+    p.add_argument("--fps", type=_positive_int, help="frames per second (default: [run] movie_fps)")
+    p.add_argument("--stride", type=_positive_int, help="use every n-th trajectory frame")
+    p.add_argument("--quiet", "-q", action="store_true")
+    p.set_defaults(func=cmd_movie)
+
+    p = sub.add_parser("analyze", help="Phi(t), profiles and C_yy of a run into files and PNGs")
+    p.add_argument("dir", help="run directory")
+    p.add_argument("--skip", type=float, default=None, help="discard frames with t < SKIP (transient)")
+    p.add_argument("--quiet", "-q", action="store_true")
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("bench", help="time the engine at N = 1600 and 6400")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--steps", type=_positive_int, default=2000)
+    p.add_argument("--N", type=_positive_int, nargs="+", default=[1600, 6400], help="particle numbers (even squares)")
+    p.add_argument("--csv", help="also write the results to this CSV file")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``warplane`` console script; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help / usage errors
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
+    from . import _warp  # noqa: F401  (quiet Warp initialisation)
+    warnings.simplefilter("default")
+    try:
+        return int(args.func(args))
+    except NotAvailableError as err:
+        print(f"warplane: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except ValueError as err:
+        print(f"warplane: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as err:
+        print(f"warplane: error: {err}", file=sys.stderr)
+        return EXIT_IO
+    except KeyboardInterrupt:
+        print("warplane: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,210 @@
+"""Run configuration for the command line: a TOML file with a ``[params]`` and a ``[run]`` table.
+
+```toml
+[params]            # warplane.Params fields; missing ones take Params' defaults
+L = 40.0
+V0 = 4.0
+friction_ratio = 1.0
+
+[run]
+t_end = 300.0       # or steps = 300000 (exactly one of the two is required)
+seed = 0
+```
+
+Every key is documented in docs/cli.md.  Unknown keys and wrong types raise ValueError naming the
+key and the allowed keys / values.  This module holds no physics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import re
+import tomllib
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from .params import Params
+
+__all__ = ["RunConfig", "Config", "load_config", "config_from_dict", "default_config", "DEFAULT_CONFIG"]
+
+_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+PRECISIONS = ("auto", "float32", "float64")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """How a run is carried out and what it writes (the ``[run]`` table)."""
+
+    steps: int
+    name: str = "run"
+    device: str = "cpu"
+    precision: str = "auto"
+    seed: int = 0
+    skin: float = 0.4
+    trajectory_every: int = 1000
+    checkpoint_every: int = 10000
+    thermo_every: int = 100
+    movie: bool = True
+    movie_every: int | None = None
+    movie_fps: int = 30
+    plot: bool = True
+
+    def __post_init__(self) -> None:
+        for key in ("steps", "seed", "trajectory_every", "checkpoint_every", "thermo_every", "movie_fps"):
+            _check_int(key, getattr(self, key), low=0 if key in ("steps", "seed") else 1)
+        if self.movie_every is not None:
+            _check_int("movie_every", self.movie_every, low=1)
+            if self.movie_every % self.trajectory_every:
+                raise ValueError(f"run key 'movie_every' ({self.movie_every}) must be a multiple of "
+                                 f"'trajectory_every' ({self.trajectory_every}): the movie is made from the "
+                                 "trajectory frames")
+        _check_str("name", self.name)
+        if not _NAME_RE.match(self.name):
+            raise ValueError(f"run key 'name' must be letters, digits, '_', '-', '.' (starting with a letter "
+                             f"or digit), got {self.name!r}")
+        _check_str("device", self.device)
+        if self.device != "cpu" and not re.match(r"^cuda(:\d+)?$", self.device):
+            raise ValueError(f"run key 'device' must be 'cpu', 'cuda' or 'cuda:<index>', got {self.device!r}")
+        _check_str("precision", self.precision)
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"run key 'precision' must be one of {PRECISIONS}, got {self.precision!r}")
+        if isinstance(self.skin, bool) or not isinstance(self.skin, numbers.Real) or not (
+                math.isfinite(self.skin) and self.skin > 0):
+            raise ValueError(f"run key 'skin' must be a number > 0 (Verlet-list skin in sigma), got {self.skin!r}")
+        object.__setattr__(self, "skin", float(self.skin))
+        for key in ("movie", "plot"):
+            if not isinstance(getattr(self, key), bool):
+                raise ValueError(f"run key '{key}' must be true or false, got {getattr(self, key)!r}")
+
+    @property
+    def movie_stride(self) -> int:
+        """Trajectory frames per movie frame."""
+        return 1 if self.movie_every is None else self.movie_every // self.trajectory_every
+
+    @property
+    def sim_precision(self) -> str | None:
+        return None if self.precision == "auto" else self.precision
+
+
+RUN_KEYS = [f.name for f in dataclasses.fields(RunConfig)] + ["t_end"]
+TOP_KEYS = ["params", "run"]
+
+
+def _check_int(key: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"run key '{key}' must be an integer >= {low}, got {value!r}")
+
+
+def _check_str(key: str, value: Any) -> None:
+    if not isinstance(value, str):
+        raise ValueError(f"run key '{key}' must be a string, got {value!r} of type {type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A complete run configuration: the model's :class:`Params` and the :class:`RunConfig`."""
+
+    params: Params
+    run: RunConfig
+    warnings: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        run = {k: v for k, v in dataclasses.asdict(self.run).items() if v is not None}
+        return {"params": self.params.to_dict(), "run": run}
+
+    def to_toml(self) -> str:
+        """TOML text that :func:`load_config` reads back to an equal Config."""
+        lines = ["# warplane run configuration (see docs/cli.md)", ""]
+        for table, values in self.to_dict().items():
+            lines.append(f"[{table}]")
+            for key, value in values.items():
+                lines.append(f"{key} = {_toml_value(value)}")
+            lines.append("")
+        return "\n".join(lines)
+
+    def replace_run(self, **changes: Any) -> "Config":
+        return Config(self.params, dataclasses.replace(self.run, **changes), self.warnings)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    raise ValueError(f"cannot write {value!r} to TOML")
+
+
+def config_from_dict(data: Mapping[str, Any], name: str | None = None) -> Config:
+    """Validate a parsed TOML document.  ``name`` is the default run name (e.g. the file's stem)."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"configuration must be a table, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(TOP_KEYS))
+    if unknown:
+        raise ValueError(f"unknown top-level key(s) {unknown} in the configuration; allowed tables: {TOP_KEYS}")
+    params_table = data.get("params", {})
+    run_table = data.get("run", {})
+    for table, value in (("params", params_table), ("run", run_table)):
+        if not isinstance(value, Mapping):
+            raise ValueError(f"'{table}' must be a table ([{table}]), got {value!r}")
+    unknown = sorted(set(run_table) - set(RUN_KEYS))
+    if unknown:
+        raise ValueError(f"unknown key(s) {unknown} in [run]; allowed: {RUN_KEYS}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        params = Params.from_dict(params_table)
+    run = dict(run_table)
+    if name is not None and "name" not in run:
+        run["name"] = name if _NAME_RE.match(name) else "run"
+    steps, t_end = run.pop("steps", None), run.pop("t_end", None)
+    if (steps is None) == (t_end is None):
+        raise ValueError("[run] needs exactly one of 'steps' (integer) or 't_end' (simulated time), "
+                         f"got steps = {steps!r}, t_end = {t_end!r}")
+    if t_end is not None:
+        if isinstance(t_end, bool) or not isinstance(t_end, numbers.Real) or not (
+                math.isfinite(t_end) and t_end >= 0):
+            raise ValueError(f"run key 't_end' must be a number >= 0, got {t_end!r}")
+        steps = round(t_end / params.dt)
+        if abs(steps * params.dt - t_end) > 1e-9 * max(1.0, t_end):
+            raise ValueError(f"run key 't_end' = {t_end!r} is not a whole number of time steps dt = {params.dt!r}")
+    cfg = RunConfig(steps=steps, **run)
+    return Config(params, cfg, tuple(str(w.message) for w in caught))
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a run configuration TOML file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ValueError(f"configuration file {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"configuration file {str(path)!r} is a directory") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"configuration file {str(path)!r} is not valid TOML: {err}") from None
+    try:
+        return config_from_dict(data, name=path.stem)
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+#: The built-in example of ``warplane run`` without a configuration file: lane formation at
+#: V0 = 4, a_y/a_x = 1, L = 40 (N = 1600).  Phi grows from ~0.14 (mixed) to ~0.6 by t = 300
+#: (measured on CPU, seed 0; about 2 minutes at ~3000 steps/s).
+DEFAULT_CONFIG = {
+    "params": {"L": 40.0, "density": 1.0, "V0": 4.0, "friction_ratio": 1.0},
+    "run": {"name": "lanes", "t_end": 300.0, "seed": 0, "trajectory_every": 1000,
+            "checkpoint_every": 20000, "thermo_every": 200},
+}
+
+
+def default_config() -> Config:
+    return config_from_dict(DEFAULT_CONFIG)
