@@ -79,13 +79,18 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"checkpoint {str(path)!r} does not exist")
+    with path.open("rb") as fh:
+        if fh.read(4) != b"PK\x03\x04":
+            raise ValueError(f"{str(path)!r} is not a readable warplane checkpoint (not an .npz file)")
     try:
         with np.load(path, allow_pickle=False) as data:
             if "meta" not in data.files:
                 raise ValueError(f"{str(path)!r} is not a warplane checkpoint (no 'meta' entry)")
             meta = json.loads(str(data["meta"][()]))
             arrays = {k: data[k].copy() for k in data.files if k != "meta"}
-    except (zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError) as err:
+    except (zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError, ValueError) as err:
+        if isinstance(err, ValueError) and "warplane checkpoint" in str(err):
+            raise
         raise ValueError(f"{str(path)!r} is not a readable warplane checkpoint: {err}") from None
     if meta.get("checkpoint_format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{str(path)!r}: checkpoint format {meta.get('checkpoint_format')!r} is not "
