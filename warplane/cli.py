@@ -9,6 +9,7 @@ Every configuration key and command is documented in docs/cli.md.  No physics he
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import math
 import os
@@ -348,7 +349,17 @@ def _make_simulation(config, quiet: bool):
     _say(quiet, f"warplane: {rc.name}: N = {config.params.N}, L = {config.params.L:g}, V0 = {config.params.V0:g}, "
                 f"a_y/a_x = {config.params.friction_ratio:g}, {rc.steps} steps (t = {rc.steps * config.params.dt:g}) "
                 f"on {rc.device}; initial protocol ({config.params.init_steps} steps) ...")
-    return Simulation(config.params, device=rc.device, seed=rc.seed, precision=rc.sim_precision, skin=rc.skin)
+    with _dt_warning_shown():
+        return Simulation(config.params, device=rc.device, seed=rc.seed, precision=rc.sim_precision,
+                          skin=rc.skin)
+
+
+@contextlib.contextmanager
+def _dt_warning_shown():
+    """The large-dt warning of Params was printed once already (``warplane: warning:``): hide repeats."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"dt = .* is large", category=RuntimeWarning)
+        yield
 
 
 def cmd_run(args) -> int:
@@ -394,6 +405,8 @@ def cmd_resume(args) -> int:
         if not (out / name).is_file():
             raise UsageError(f"{str(out)!r} is not a resumable warplane run: {name} is missing")
     config = load_config(out / CONFIG_FILE)
+    for w in config.warnings:
+        _warn(w)
     state, extra = read_checkpoint(out / CHECKPOINT_FILE)
     saved = state["params"][0]
     if saved != config.params.to_dict():
@@ -431,7 +444,8 @@ def cmd_resume(args) -> int:
                            or (rc.movie and not (out / MOVIE_FILE).exists()))
         return _finish_outputs(out, config, args.quiet) if missing_outputs else EXIT_OK
     _check_device(rc.device)
-    sim = Simulation.from_state_dict(state, device=rc.device)
+    with _dt_warning_shown():
+        sim = Simulation.from_state_dict(state, device=rc.device)
     _say(args.quiet, f"warplane: resuming {rc.name} at step {step} (t = {sim.time:g}) of {rc.steps}")
     return _execute(out, config, sim, resume=True, quiet=args.quiet)
 
@@ -583,8 +597,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help / usage errors
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
-    from . import _warp  # noqa: F401  (quiet Warp initialisation)
-    warnings.simplefilter("default")
     try:
         return int(args.func(args))
     except NotAvailableError as err:
