@@ -465,9 +465,27 @@ def make_movie(out: Path, config=None, quiet: bool = True, path: Path | None = N
     if not traj.is_file():
         raise UsageError(f"{str(out)!r} has no {TRAJECTORY_FILE}")
     path = path or out / MOVIE_FILE
-    render_movie(traj, path, params=config.params, fps=fps or config.run.movie_fps,
-                 stride=stride or config.run.movie_stride, progress=not quiet)
+    render_movie(_Frames(traj, stride or config.run.movie_stride), path, params=config.params,
+                 fps=fps or config.run.movie_fps, progress=not quiet)
     return path
+
+
+class _Frames:
+    """Lazy, sized view of every ``stride``-th frame of a trajectory (for progress bars)."""
+
+    def __init__(self, path: Path, stride: int):
+        from .io import trajectory_length
+
+        self.path, self.stride = path, max(1, int(stride))
+        self._n = len(range(trajectory_length(path))[:: self.stride])
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __iter__(self):
+        from .io import read_trajectory
+
+        return read_trajectory(self.path, stride=self.stride)
 
 
 def cmd_movie(args) -> int:
@@ -480,8 +498,119 @@ def cmd_movie(args) -> int:
     return EXIT_OK
 
 
+def _save_png(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from .io.atomic import atomic_write
+
+    try:
+        with atomic_write(path, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=120)
+    finally:
+        plt.close(fig)
+
+
+def _write_csv(path: Path, columns: dict) -> None:
+    from .io.atomic import atomic_write
+
+    names = list(columns)
+    with atomic_write(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for row in zip(*(columns[n] for n in names)):
+            w.writerow([_fmt(v) for v in row])
+
+
+def analyze_run(out: Path, t_min: float | None = None, quiet: bool = True) -> dict:
+    """Phi(t), strip profiles (rho_A, T_A, <u>; eq. T-def) and C_yy (eq. correlation) of a run
+    directory into ``DIR/analysis/`` (CSV, NPZ, PNG, summary.json).  Time averages use the frames
+    with t >= t_min (default: the second half of the run).  Returns the summary."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    try:
+        from .analysis import Profiles, VelocityCorrelation, time_average
+    except ImportError:
+        raise NotAvailableError("the analysis package (warplane.analysis: Profiles, VelocityCorrelation) "
+                                "is not available yet in this installation") from None
+    from .config import load_config
+    from .io import read_trajectory, trajectory_length
+    from .io.atomic import atomic_write, atomic_write_text
+
+    if not (out / CONFIG_FILE).is_file():
+        raise UsageError(f"{str(out)!r} is not a warplane run directory ({CONFIG_FILE} is missing)")
+    config = load_config(out / CONFIG_FILE)
+    for name in (THERMO_FILE, TRAJECTORY_FILE):
+        if not (out / name).is_file():
+            raise UsageError(f"{str(out)!r} has no {name}")
+    thermo = read_thermo(out / THERMO_FILE)
+    if not thermo or thermo["time"].size == 0:
+        raise UsageError(f"{out / THERMO_FILE} has no rows")
+    t_end = float(thermo["time"][-1])
+    if t_min is None:
+        t_min = 0.5 * t_end
+    if t_min > t_end:
+        raise UsageError(f"--t-min {t_min:g} is beyond the end of the run (t = {t_end:g})")
+    adir = out / ANALYSIS_DIR
+    adir.mkdir(exist_ok=True)
+
+    # Phi(t): the device-reduced series of thermo.csv (eq. def-phi)
+    phi_mean = time_average(thermo["time"], thermo["order_parameter"], t_min)
+    _write_csv(adir / "order_parameter.csv", {k: thermo[k] for k in ("step", "time", "order_parameter",
+                                                                      "order_parameter_y")})
+    plot_order_parameter(out / THERMO_FILE, adir / "order_parameter.png", title=config.run.name)
+
+    # profiles and C_yy: one pass over the stored frames
+    p = config.params
+    prof = Profiles(p.L, strip_width=p.sigma, mass=p.mass, t_min=t_min)
+    corr = VelocityCorrelation(cell_size=2.0 * p.sigma)
+    from tqdm import tqdm
+
+    n_frames = trajectory_length(out / TRAJECTORY_FILE)
+    for snap in tqdm(read_trajectory(out / TRAJECTORY_FILE), total=n_frames, disable=quiet, unit="frame",
+                     desc="analyze", file=sys.stderr):
+        if prof.accumulate(snap):
+            corr.accumulate(snap)
+    if prof.n_frames == 0:
+        raise UsageError(f"no trajectory frame has t >= {t_min:g}; lower --t-min")
+    _write_csv(adir / "profiles.csv", prof.as_dict())
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2), constrained_layout=True)
+    prof.plot(axes)
+    fig.suptitle(f"{config.run.name}: strip profiles, t >= {t_min:g} ({prof.n_frames} frames)")
+    _save_png(fig, adir / "profiles.png")
+
+    summary = {"run": config.run.name, "t_min": t_min, "t_end": t_end, "frames_averaged": prof.n_frames,
+               "order_parameter_mean": phi_mean}
+    try:
+        _write_csv(adir / "velocity_correlation.csv",
+                   {"lag": corr.lags, "C_yy_x": corr.along_x, "C_yy_y": corr.along_y})
+        with atomic_write(adir / "velocity_correlation.npz", "wb") as fh:
+            np.savez(fh, map=corr.map, x=corr.x, y=corr.y, lags=corr.lags, along_x=corr.along_x,
+                     along_y=corr.along_y)
+        fig, ax = plt.subplots(figsize=(5, 3.5), constrained_layout=True)
+        corr.plot(ax)
+        ax.set_title(f"{config.run.name}: $C_{{yy}}$, t >= {t_min:g}")
+        _save_png(fig, adir / "velocity_correlation.png")
+        summary.update(correlation_first_zero_x=corr.first_zero_x, correlation_first_zero_y=corr.first_zero_y)
+    except ValueError as err:  # e.g. a field with v = 0 everywhere
+        _warn(f"no velocity correlation: {err}")
+    summary = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in summary.items()}
+    atomic_write_text(adir / "summary.json", json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
 def cmd_analyze(args) -> int:
-    raise NotAvailableError("'warplane analyze' is not available yet in this installation")
+    out = Path(args.dir)
+    summary = analyze_run(out, args.t_min, quiet=args.quiet)
+    _say(args.quiet, f"warplane: {summary['run']}: mean Phi over t >= {summary['t_min']:g} = "
+                     f"{summary['order_parameter_mean']:.3f} ({summary['frames_averaged']} frames); "
+                     f"files in {out / ANALYSIS_DIR}")
+    return EXIT_OK
 
 
 def bench(device: str = "cpu", sizes: Sequence[float] = (40.0, 80.0), steps: int = 2000, quiet: bool = True,
@@ -577,7 +706,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("analyze", help="Phi(t), profiles and C_yy of a run into files and PNGs")
     p.add_argument("dir", help="run directory")
-    p.add_argument("--skip", type=float, default=None, help="discard frames with t < SKIP (transient)")
+    p.add_argument("--t-min", type=float, default=None, dest="t_min",
+                   help="average over t >= T_MIN (default: the second half of the run)")
     p.add_argument("--quiet", "-q", action="store_true")
     p.set_defaults(func=cmd_analyze)
 
