@@ -1,0 +1,214 @@
+"""Movies of a run: frames streamed to ffmpeg (the binary shipped in the imageio-ffmpeg wheel).
+
+``.mp4``: H.264 (libx264, yuv420p); ``.gif``: ffmpeg's GIF encoder with a palette made per frame
+(streamed: no frame is held back).  Frames go to a temporary file next to the target, renamed onto
+the target when the writer closes; a writer closed by an exception removes it and leaves any old
+target untouched.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..params import Params
+from ._checks import positive_int, positive_number
+from .frame import FrameRenderer
+
+__all__ = ["MovieWriter", "render_movie", "MOVIE_SUFFIXES"]
+
+MOVIE_SUFFIXES = (".mp4", ".gif")
+_GIF_FILTER = "split[a][b];[a]palettegen=stats_mode=single:reserve_transparent=0[p];[b][p]paletteuse=new=1"
+
+
+class MovieWriter:
+    """Stream frames to an MP4 (H.264) or GIF file, chosen by the suffix of ``path``.
+
+    Parameters
+    ----------
+    path : target file, suffix ``.mp4`` or ``.gif``
+    fps : frames per second of the movie (0 < fps <= 120)
+    renderer : a :class:`FrameRenderer`; default one is made at the first frame from ``params`` (or,
+        in :meth:`capture`, from the simulation's parameters) with ``renderer_options``
+    params : :class:`warplane.Params` for the default renderer
+    crf : H.264 constant rate factor, 0 (lossless) .. 51 (worst); MP4 only
+    preset : x264 preset (speed/size trade-off), e.g. "veryfast", "medium"; MP4 only
+    progress : show a tqdm bar of frames written (``total`` frames expected, optional)
+    **renderer_options : passed to the default :class:`FrameRenderer` (cell_size, width_px, speed_max, cmap)
+
+    Use as a context manager, or call :meth:`close` (and :meth:`abort` to discard).  From a live run::
+
+        with MovieWriter("lanes.mp4", fps=20) as movie:
+            sim.attach(movie.capture, every=500)
+            sim.run(100_000)
+    """
+
+    def __init__(self, path, fps: float = 20.0, renderer: FrameRenderer | None = None,
+                 params: Params | None = None, crf: int = 23, preset: str = "veryfast",
+                 progress: bool = False, total: int | None = None, **renderer_options):
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in MOVIE_SUFFIXES:
+            raise ValueError(f"path must end in one of {MOVIE_SUFFIXES} (the movie format), got {str(path)!r}")
+        if not path.parent.exists() and str(path.parent) != "":
+            raise ValueError(f"path: directory {str(path.parent)!r} does not exist")
+        self.path = path
+        self.format = suffix[1:]
+        self.fps = positive_number("fps", fps)
+        if self.fps > 120:
+            raise ValueError(f"fps must be in (0, 120], got {fps!r}")
+        if renderer is not None and not isinstance(renderer, FrameRenderer):
+            raise ValueError(f"renderer must be a warplane.render.FrameRenderer or None, got {type(renderer).__name__}")
+        if renderer is not None and renderer_options:
+            raise ValueError(f"renderer options {sorted(renderer_options)} apply only without a renderer")
+        if params is not None and not isinstance(params, Params):
+            raise ValueError(f"params must be a warplane.Params or None, got {type(params).__name__}")
+        self.crf = positive_int("crf", crf, low=0, high=51)
+        if not isinstance(preset, str) or preset not in ("ultrafast", "superfast", "veryfast", "faster", "fast",
+                                                         "medium", "slow", "slower", "veryslow"):
+            raise ValueError(f"preset must be an x264 preset name (ultrafast .. veryslow), got {preset!r}")
+        self.preset = preset
+        if total is not None:
+            total = positive_int("total", total, low=0)
+        if renderer is None:
+            FrameRenderer(None, **renderer_options).close()   # check the options now, not at frame 1
+        self.renderer = renderer
+        self.params = params
+        self._renderer_options = renderer_options
+        self._progress = bool(progress)
+        self._total = total
+        self._bar = None
+        self._gen = None
+        self._tmp: str | None = None
+        self._size = None
+        self.frames_written = 0
+        self.closed = False
+
+    # ------------------------------------------------------------------ frames in
+    def capture(self, sim) -> None:
+        """Render and write ``sim.snapshot()``: the callback for ``sim.attach(movie.capture, every=k)``."""
+        if self.renderer is None:
+            self.renderer = FrameRenderer(self.params if self.params is not None else sim.params,
+                                          **self._renderer_options)
+        self.write(sim.snapshot())
+
+    def write(self, snapshot) -> None:
+        """Render one snapshot and append its frame."""
+        if self.renderer is None:
+            self.renderer = FrameRenderer(self.params, **self._renderer_options)
+        self.append_frame(self.renderer.render(snapshot))
+
+    def append_frame(self, frame: np.ndarray) -> None:
+        """Append one (H, W, 3) uint8 frame; every frame must have the size of the first."""
+        if self.closed:
+            raise ValueError("this MovieWriter is closed")
+        frame = np.asarray(frame)
+        if frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 3:
+            raise ValueError(f"frame must be an (H, W, 3) uint8 array, got {frame.dtype} {frame.shape}")
+        if self._gen is None:
+            self._open(frame.shape)
+        elif frame.shape != self._size:
+            raise ValueError(f"frame size {frame.shape} differs from the first frame's {self._size}")
+        try:
+            self._gen.send(np.ascontiguousarray(frame))
+        except Exception:
+            self.abort()
+            raise
+        self.frames_written += 1
+        if self._bar is not None:
+            self._bar.update(1)
+
+    def _open(self, shape) -> None:
+        import imageio_ffmpeg
+
+        h, w = shape[0], shape[1]
+        if self.format == "mp4" and (h % 2 or w % 2):
+            raise ValueError(f"frame height and width must be even for H.264, got {shape}")
+        fd, self._tmp = tempfile.mkstemp(dir=self.path.parent if str(self.path.parent) else ".",
+                                         prefix=f".{self.path.name}.", suffix=f".part.{self.format}")
+        os.close(fd)
+        if self.format == "mp4":
+            kw = dict(codec="libx264", pix_fmt_out="yuv420p", quality=None,
+                      output_params=["-crf", str(self.crf), "-preset", self.preset])
+        else:
+            kw = dict(codec="gif", pix_fmt_out="pal8", quality=None,
+                      output_params=["-filter_complex", _GIF_FILTER])
+        self._gen = imageio_ffmpeg.write_frames(self._tmp, (w, h), pix_fmt_in="rgb24", fps=self.fps,
+                                                macro_block_size=1, ffmpeg_log_level="error", **kw)
+        self._gen.send(None)
+        self._size = tuple(shape)
+        if self._progress:
+            from tqdm.auto import tqdm
+
+            self._bar = tqdm(total=self._total, unit="frame", desc=self.path.name)
+
+    # ------------------------------------------------------------------ finish
+    def close(self) -> Path:
+        """Finish the file and rename it onto ``path``; returns ``path``.  A movie needs >= 1 frame."""
+        if self.closed:
+            return self.path
+        if self._gen is None:
+            self.closed = True
+            self._close_bar()
+            raise ValueError(f"no frames were written to {str(self.path)!r}")
+        try:
+            self._gen.close()
+        except Exception:
+            self.abort()
+            raise
+        self._gen = None
+        os.replace(self._tmp, self.path)
+        self._tmp = None
+        self.closed = True
+        self._close_bar()
+        return self.path
+
+    def abort(self) -> None:
+        """Stop writing and delete the temporary file (the target is left as it was)."""
+        if self._gen is not None:
+            try:
+                self._gen.close()
+            except Exception:
+                pass
+            self._gen = None
+        if self._tmp is not None and os.path.exists(self._tmp):
+            os.remove(self._tmp)
+        self._tmp = None
+        self.closed = True
+        self._close_bar()
+
+    def _close_bar(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self) -> "MovieWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def render_movie(snapshots, path, fps: float = 20.0, params: Params | None = None,
+                 renderer: FrameRenderer | None = None, progress: bool = False, crf: int = 23,
+                 preset: str = "veryfast", **renderer_options) -> Path:
+    """Render every snapshot of an iterable (e.g. a stored trajectory) into a movie at ``path``.
+
+    Same options as :class:`MovieWriter`; the progress bar's total is ``len(snapshots)`` when known.
+    Returns ``path``.
+    """
+    try:
+        total = len(snapshots)
+    except TypeError:
+        total = None
+    with MovieWriter(path, fps=fps, renderer=renderer, params=params, crf=crf, preset=preset,
+                     progress=progress, total=total, **renderer_options) as movie:
+        for snap in snapshots:
+            movie.write(snap)
+    return movie.path
