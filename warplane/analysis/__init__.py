@@ -9,8 +9,10 @@ from .order import (OrderParameter, order_parameter, order_parameter_series, ran
                     strip_composition, time_average)
 from .profiles import Profiles, profiles
 from .correlation import VelocityCorrelation, first_zero_crossing
+from .energy import EnergyBalance, energy_balance, energy_rates, pair_potential_energy
 
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "order_parameter", "strip_composition", "random_mixture_order_parameter", "OrderParameter",
            "order_parameter_series", "time_average",
-           "Profiles", "profiles", "VelocityCorrelation", "first_zero_crossing"]
+           "Profiles", "profiles", "VelocityCorrelation", "first_zero_crossing",
+           "EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy"]
