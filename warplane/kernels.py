@@ -33,13 +33,16 @@ __all__ = ["get_kernels", "ERR_NONFINITE", "ERR_FAST"]
 
 #: Error bits of the status array.
 ERR_NONFINITE = wp.constant(1)  # a position or velocity became NaN/inf
-ERR_FAST = wp.constant(2)  # a particle moved more than half the skin in one step (list invalid)
-#: status array layout (int32): [error_bits, list_overflow, max_count]; the rebuild request lives
-#: in its own one-element array (the condition of a conditional CUDA-graph node).
+ERR_FAST = wp.constant(2)  # a particle moved more than max_step in one step (the integration blew up)
+#: status array layout (int32): [error_bits, list_overflow, list_max_count, cell_overflow,
+#: cell_max_count]; the rebuild request lives in its own one-element array (the condition of a
+#: conditional CUDA-graph node).
 ST_ERROR = wp.constant(0)
 ST_OVERFLOW = wp.constant(1)
 ST_MAXCOUNT = wp.constant(2)
-ST_SIZE = 3
+ST_CELL_OVERFLOW = wp.constant(3)
+ST_CELL_MAXCOUNT = wp.constant(4)
+ST_SIZE = 5
 
 
 class _Kernels:
@@ -67,9 +70,9 @@ def get_kernels(dtype) -> _Kernels:
         fx = dtype(0.0)
         fy = dtype(0.0)
         e = dtype(0.0)
-        m = wp.min(nbr_count[i], nbr.shape[1])
+        m = wp.min(nbr_count[i], nbr.shape[0])
         for kk in range(m):
-            j = nbr[i, kk]
+            j = nbr[kk, i]
             xj = x[j]
             dx = min_image(xi[0] - xj[0], L)
             dy = min_image(xi[1] - xj[1], L)
@@ -94,7 +97,7 @@ def get_kernels(dtype) -> _Kernels:
              nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
              V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
              n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
-             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), half_skin2: dtype,
+             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), half_skin2: dtype, max_step2: dtype,
              x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
              status: wp.array(dtype=int)):
         """One velocity-Verlet step of particle i (see module docstring); writes x_{n+1}, v_{n+1/2}."""
@@ -118,7 +121,7 @@ def get_kernels(dtype) -> _Kernels:
             wp.atomic_or(status, ST_ERROR, ERR_NONFINITE)
             x_out[i] = xi
             return
-        if dt * dt * (u * u + vv * vv) > half_skin2:
+        if dt * dt * (u * u + vv * vv) > max_step2:
             wp.atomic_or(status, ST_ERROR, ERR_FAST)
         # wrap into [0, L) and count images
         img = image[i]
@@ -180,12 +183,12 @@ def get_kernels(dtype) -> _Kernels:
     def build_list(grid: wp.uint64, x: wp.array(dtype=vec3), group: wp.array(dtype=int), L: dtype,
                    r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
-        """Verlet list: every j != i of the same replica within r_list (minimum image)."""
+        """Verlet list nbr[k, i]: every j != i of the same replica within r_list (minimum image)."""
         tid = wp.tid()
         i = wp.hash_grid_point_id(grid, tid)
         xi = x[i]
         g = group[i]
-        cap = nbr.shape[1]
+        cap = nbr.shape[0]
         c = int(0)
         r2max = r_list * r_list
         q = wp.hash_grid_query(grid, xi, r_list, g)
@@ -197,8 +200,64 @@ def get_kernels(dtype) -> _Kernels:
                 dy = min_image(xi[1] - xj[1], L)
                 if dx * dx + dy * dy < r2max:
                     if c < cap:
-                        nbr[i, c] = j
+                        nbr[c, i] = j
                     c += 1
+        nbr_count[i] = c
+        x_build[i] = xi
+        if c > cap:
+            status[ST_OVERFLOW] = 1
+        wp.atomic_max(status, ST_MAXCOUNT, c)
+
+    # ---- cell-list builder: kernels only, so that it can run inside a conditional CUDA-graph node
+    # (HashGrid.build allocates memory, which a conditional graph body may not do).
+    @wp.kernel(module="unique")
+    def bin_particles(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+                      cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
+                      status: wp.array(dtype=int)):
+        """Append particle i to its cell (cell_count must be zero before)."""
+        i = wp.tid()
+        xi = x[i]
+        cx = wp.min(int(xi[0] / cell_width), dims - 1)
+        cy = wp.min(int(xi[1] / cell_width), dims - 1)
+        c = (group[i] * dims + cy) * dims + cx
+        slot = wp.atomic_add(cell_count, c, 1)
+        if slot < cell_members.shape[1]:
+            cell_members[c, slot] = i
+        else:
+            status[ST_CELL_OVERFLOW] = 1
+        wp.atomic_max(status, ST_CELL_MAXCOUNT, slot + 1)
+
+    @wp.kernel(module="unique")
+    def build_list_cells(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+                         cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
+                         r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                         x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+        """Verlet list nbr[k, i] from the 3 x 3 surrounding cells (periodic), same result set as build_list."""
+        i = wp.tid()
+        xi = x[i]
+        cx = wp.min(int(xi[0] / cell_width), dims - 1)
+        cy = wp.min(int(xi[1] / cell_width), dims - 1)
+        base = group[i] * dims * dims
+        cap = nbr.shape[0]
+        ccap = cell_members.shape[1]
+        r2max = r_list * r_list
+        c = int(0)
+        for oy in range(-1, 2):
+            yy = (cy + oy + dims) % dims
+            for ox in range(-1, 2):
+                xx = (cx + ox + dims) % dims
+                cell = base + yy * dims + xx
+                m = wp.min(cell_count[cell], ccap)
+                for s in range(m):
+                    j = cell_members[cell, s]
+                    if j != i:
+                        xj = x[j]
+                        dx = min_image(xi[0] - xj[0], L)
+                        dy = min_image(xi[1] - xj[1], L)
+                        if dx * dx + dy * dy < r2max:
+                            if c < cap:
+                                nbr[c, i] = j
+                            c += 1
         nbr_count[i] = c
         x_build[i] = xi
         if c > cap:

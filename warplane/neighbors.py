@@ -9,6 +9,12 @@ HashGrid cell indices wrap modulo the grid dimension, so the periodic box is exa
 dims * cell_width == L: we use dims = floor(L / r_list), cell_width = L / dims (>= r_list), and
 require dims >= 3 so that a query never visits the same cell twice.
 Replicas share one grid through HashGrid groups (group = replica index).
+
+Two builders fill the same list (same neighbour sets, possibly in another order):
+``"hashgrid"`` queries a ``wp.HashGrid`` (the default on CPU), ``"cells"`` bins particles into the
+same dims x dims cells with atomics and scans the 3 x 3 surrounding cells.  ``"cells"`` uses kernels
+only, so it can run inside a conditional node of a CUDA graph (``HashGrid.build`` allocates memory,
+which a conditional graph body may not do): it is the default on CUDA.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import math
 import numpy as np
 import warp as wp
 
-from .kernels import ST_MAXCOUNT, ST_OVERFLOW
+from .kernels import ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_MAXCOUNT, ST_OVERFLOW
 
 __all__ = ["NeighborList", "grid_dims"]
 
@@ -36,8 +42,11 @@ def grid_dims(L: float, r_list: float) -> tuple[int, float]:
 class NeighborList:
     """Verlet list with a skin, rebuilt from a grouped ``wp.HashGrid``."""
 
+    BUILDERS = ("hashgrid", "cells")
+
     def __init__(self, kernels, n_total: int, L: float, cutoff: float, skin: float, groups: wp.array,
-                 density: float, device: str, capacity: int | None = None):
+                 density: float, device: str, capacity: int | None = None, builder: str | None = None,
+                 n_groups: int = 1):
         if not (isinstance(skin, (int, float)) and not isinstance(skin, bool) and 0.0 <= skin <= cutoff * 2):
             raise ValueError(f"skin must be a number in [0, {2 * cutoff:g}] (twice the cut-off), got {skin!r}")
         self.k = kernels
@@ -48,28 +57,56 @@ class NeighborList:
         self.skin = float(skin)
         self.r_list = self.cutoff + self.skin
         self.dims, self.cell_width = grid_dims(self.L, self.r_list)
+        if builder is None:
+            builder = "hashgrid" if device == "cpu" else "cells"
+        if builder not in self.BUILDERS:
+            raise ValueError(f"neighbour-list builder must be one of {self.BUILDERS}, got {builder!r}")
+        self.builder = builder
         self.groups = groups
-        self.grid = wp.HashGrid(self.dims, self.dims, 1, device=device, dtype=kernels.dtype)
-        self.grid.reserve(n_total)
+        self.n_groups = int(n_groups)
+        if builder == "hashgrid":
+            self.grid = wp.HashGrid(self.dims, self.dims, 1, device=device, dtype=kernels.dtype)
+            self.grid.reserve(n_total)
+        else:
+            self.cell_capacity = int(math.ceil(self.cell_width ** 2 * max(density, 0.5) * 3.0)) + 8
+            self.cell_count = wp.zeros(self.n_groups * self.dims ** 2, dtype=int, device=device)
+            self.cell_members = wp.zeros((self.n_groups * self.dims ** 2, self.cell_capacity), dtype=int,
+                                         device=device)
         if capacity is None:
             capacity = int(math.ceil(math.pi * self.r_list ** 2 * max(density, 0.5) * 2.0)) + 8
         self.capacity = int(capacity)
-        self.nbr = wp.zeros((n_total, self.capacity), dtype=int, device=device)
+        self.nbr = wp.zeros((self.capacity, n_total), dtype=int, device=device)
         self.count = wp.zeros(n_total, dtype=int, device=device)
         self.x_build = wp.zeros(n_total, dtype=kernels.vec3, device=device)
         self.builds = 0
 
-    def grow(self, needed: int) -> None:
-        """Enlarge the per-particle capacity to hold ``needed`` neighbours (plus head-room)."""
-        self.capacity = int(needed * 1.25) + 4
-        self.nbr = wp.zeros((self.n_total, self.capacity), dtype=int, device=self.device)
+    def grow(self, status_host: np.ndarray) -> None:
+        """Enlarge whatever overflowed (per-particle list or per-cell capacity), with head-room."""
+        if status_host[ST_OVERFLOW]:
+            self.capacity = int(status_host[ST_MAXCOUNT] * 1.25) + 4
+            self.nbr = wp.zeros((self.capacity, self.n_total), dtype=int, device=self.device)
+        if status_host[ST_CELL_OVERFLOW]:
+            self.cell_capacity = int(status_host[ST_CELL_MAXCOUNT] * 1.25) + 4
+            self.cell_members = wp.zeros((self.cell_count.shape[0], self.cell_capacity), dtype=int,
+                                         device=self.device)
 
     def launch_build(self, x: wp.array, rebuild: wp.array, status: wp.array) -> None:
-        """Build the grid and the list at positions ``x`` (kernels only: capturable in a CUDA graph)."""
-        self.grid.build(x, self.cell_width, groups=self.groups)
-        wp.launch(self.k.build_list, dim=self.n_total,
-                  inputs=[self.grid.id, x, self.groups, self.k.dtype(self.L), self.k.dtype(self.r_list),
-                          self.nbr, self.count, self.x_build, status], device=self.device)
+        """Build the list at positions ``x`` and clear the rebuild request (no host synchronisation)."""
+        d = self.k.dtype
+        if self.builder == "hashgrid":
+            self.grid.build(x, self.cell_width, groups=self.groups)
+            wp.launch(self.k.build_list, dim=self.n_total,
+                      inputs=[self.grid.id, x, self.groups, d(self.L), d(self.r_list),
+                              self.nbr, self.count, self.x_build, status], device=self.device)
+        else:
+            self.cell_count.zero_()
+            wp.launch(self.k.bin_particles, dim=self.n_total,
+                      inputs=[x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members,
+                              status], device=self.device)
+            wp.launch(self.k.build_list_cells, dim=self.n_total,
+                      inputs=[x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members,
+                              d(self.L), d(self.r_list), self.nbr, self.count, self.x_build, status],
+                      device=self.device)
         wp.launch(self.k.clear_rebuild, dim=1, inputs=[rebuild], device=self.device)
 
     def build(self, x: wp.array, rebuild: wp.array, status: wp.array) -> None:
@@ -78,9 +115,9 @@ class NeighborList:
             self.launch_build(x, rebuild, status)
             self.builds += 1
             st = status.numpy()
-            if not st[ST_OVERFLOW]:
+            if not (st[ST_OVERFLOW] or st[ST_CELL_OVERFLOW]):
                 return
-            self.grow(int(st[ST_MAXCOUNT]))
+            self.grow(st)
             reset = np.array(st)
-            reset[ST_OVERFLOW] = 0
+            reset[ST_OVERFLOW] = reset[ST_CELL_OVERFLOW] = 0
             status.assign(reset)

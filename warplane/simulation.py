@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from . import _warp
-from .kernels import ERR_FAST, ERR_NONFINITE, ST_ERROR, ST_SIZE, get_kernels
+from .kernels import ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, get_kernels
 from .neighbors import NeighborList
 from .params import Params
 from .state import Snapshot, lattice_configuration
@@ -24,6 +24,8 @@ from .state import Snapshot, lattice_configuration
 __all__ = ["Simulation", "SimulationError"]
 
 STATE_FORMAT = "warplane-state-1"
+#: A particle that moves farther than MAX_STEP * sigma in one step stops the run (blow-up).
+MAX_STEP = 0.25
 
 
 class SimulationError(RuntimeError):
@@ -57,6 +59,7 @@ class Simulation:
     precision : "float64" / "float32"; default float64 on CPU, float32 on CUDA
     skin : Verlet-list skin in sigma (list radius = cut-off + skin)
     graph_block : steps per captured CUDA graph (even; CUDA only)
+    neighbor_builder : "hashgrid" (default on CPU) or "cells" (default on CUDA), see neighbors.py
 
     The constructor runs the paper's initial protocol: random species on square-lattice sites,
     |v| = v_init in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.  Time and
@@ -64,8 +67,8 @@ class Simulation:
     """
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
-                 skin: float = 0.4, graph_block: int = 200):
-        self._setup([params], [seed], device, precision, skin, graph_block)
+                 skin: float = 0.4, graph_block: int = 200, neighbor_builder: str | None = None):
+        self._setup([params], [seed], device, precision, skin, graph_block, neighbor_builder)
         snaps = [lattice_configuration(params, np.random.default_rng(s)) for s in self._seeds]
         self._load_snapshots(snaps)
         self._initial_protocol()
@@ -74,16 +77,16 @@ class Simulation:
     @classmethod
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",
                       precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
-                      seed: int = 0) -> "Simulation":
+                      seed: int = 0, neighbor_builder: str | None = None) -> "Simulation":
         """Start from a given state (no initial protocol); time and step are taken from the snapshot."""
         self = cls.__new__(cls)
-        self._setup([params], [seed], device, precision, skin, graph_block)
+        self._setup([params], [seed], device, precision, skin, graph_block, neighbor_builder)
         self._load_snapshots([snapshot])
         self._step = int(snapshot.step)
         return self
 
     def _setup(self, params_list: Sequence[Params], seeds: Sequence[int], device, precision, skin,
-               graph_block) -> None:
+               graph_block, neighbor_builder=None) -> None:
         if not params_list:
             raise ValueError("at least one parameter set is needed")
         for p in params_list:
@@ -126,7 +129,9 @@ class Simulation:
         self._V0 = wp.zeros(self._R, dtype=dtype, device=dev)
         self._ax = wp.zeros(self._R, dtype=dtype, device=dev)
         self._ay = wp.zeros(self._R, dtype=dtype, device=dev)
-        self._nlist = NeighborList(k, self._N, p0.L, p0.cutoff, skin, self._groups, p0.density, dev)
+        self._nlist = NeighborList(k, self._N, p0.L, p0.cutoff, skin, self._groups, p0.density, dev,
+                                   builder=neighbor_builder, n_groups=self._R)
+        self._backup = None
         self._graphs: dict = {}
         self._set_param_arrays(self._params)
 
@@ -189,11 +194,19 @@ class Simulation:
                 self._n, d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon), d(p.energy_shift),
                 d(0.5 * p.dt / p.mass)]
 
+    def _ensure_list(self) -> None:
+        """Rebuild a pending (stale) list before a host-requested force evaluation.  The next step
+        would rebuild at the same positions, so the trajectory is unchanged."""
+        if self._rebuild.numpy()[0]:
+            self._nlist.build(self._x[self._parity], self._rebuild, self._status)
+
     def _launch_pair(self, kernel, v_in, out) -> None:
+        self._ensure_list()
         inp = self._pair_inputs()
         wp.launch(kernel, dim=self._N, inputs=[inp[0], v_in] + inp[1:] + [out], device=self._device)
 
     def _finish(self) -> None:
+        self._ensure_list()
         inp = self._pair_inputs()
         wp.launch(self._k.finish, dim=self._N, inputs=[inp[0], self._vh] + inp[1:] + [self._v, self._f, self._e],
                   device=self._device)
@@ -205,7 +218,7 @@ class Simulation:
         x_in, x_out = self._x[parity], self._x[1 - parity]
         inputs = [x_in, self._vh, self._species, nl.nbr, nl.count, self._V0, self._ax, self._ay, self._n,
                   d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon), d(p.energy_shift),
-                  d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build, d((0.5 * nl.skin) ** 2),
+                  d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build, d((0.5 * nl.skin) ** 2), d((MAX_STEP * p.sigma) ** 2),
                   x_out, self._image, self._rebuild, self._status]
         return wp.launch(self._k.step, dim=self._N, inputs=inputs, device=self._device, record_cmd=True)
 
@@ -237,7 +250,7 @@ class Simulation:
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step)
 
     def _cmds(self):
-        key = ("cmds", self._nlist.capacity)
+        key = ("cmds", self._nlist.capacity, self._nlist.cell_capacity if self._nlist.builder == "cells" else 0)
         if self._graphs.get("cmds_key") != key:
             self._graphs["cmds"] = [self._step_cmd(0), self._step_cmd(1)]
             self._graphs["cmds_key"] = key
@@ -245,7 +258,7 @@ class Simulation:
 
     def _graph(self):
         """A captured CUDA graph of graph_block steps with device-side conditional list rebuilds."""
-        key = (self._nlist.capacity, self._parity)
+        key = (self._nlist.capacity, getattr(self._nlist, "cell_capacity", 0), self._parity)
         if key not in self._graphs:
             cmds = self._cmds()
             nl = self._nlist
@@ -260,18 +273,22 @@ class Simulation:
 
     def _advance_cuda(self, steps: int) -> None:
         B = self._graph_block
+        if self._backup is None:
+            self._backup = [wp.empty_like(a) for a in (self._x[0], self._vh, self._image)]
         while steps >= B:
-            saved = [wp.clone(a) for a in (self._x[self._parity], self._vh, self._image)]
-            graph = self._graph()
-            wp.capture_launch(graph)
+            live = (self._x[self._parity], self._vh, self._image)
+            for dst, src in zip(self._backup, live):
+                wp.copy(dst, src)
+            wp.capture_launch(self._graph())
             status = self._status.numpy()
             if status[ST_ERROR]:
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
-            if status[1]:  # list overflow inside the block: grow, restore, redo the block
-                self._nlist.grow(int(status[2]))
-                status[1] = 0
+            if status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW]:
+                # a list or cell overflowed inside the block: grow, restore the block's start, redo it
+                self._nlist.grow(status)
+                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = 0
                 self._status.assign(status)
-                for dst, src in zip((self._x[self._parity], self._vh, self._image), saved):
+                for dst, src in zip(live, self._backup):
                     wp.copy(dst, src)
                 self._rebuild.fill_(1)
                 continue
@@ -285,7 +302,7 @@ class Simulation:
         if bits & ERR_NONFINITE:
             why = "a position or velocity became NaN/inf"
         else:
-            why = "a particle moved more than half the neighbour-list skin in one step"
+            why = f"a particle moved more than {MAX_STEP} sigma in one step (the integration blew up)"
         raise SimulationError(f"simulation went bad {when} (t = {t:g}): {why}. Hint: reduce dt "
                               f"(now {self._params[0].dt:g}) or check the initial state and parameters.", last)
 
@@ -462,9 +479,9 @@ class Simulation:
         self._vh.assign(np.asarray(state["vh"], dtype=npd))
         self._image.assign(np.asarray(state["image"], dtype=np.int32))
         self._species.assign(np.asarray(state["species"], dtype=np.int8))
-        if state["nbr"].shape[1] != nl.capacity:
-            nl.capacity = int(state["nbr"].shape[1])
-            nl.nbr = wp.zeros((self._N, nl.capacity), dtype=int, device=self._device)
+        if state["nbr"].shape[0] != nl.capacity:
+            nl.capacity = int(state["nbr"].shape[0])
+            nl.nbr = wp.zeros((nl.capacity, self._N), dtype=int, device=self._device)
         nl.nbr.assign(np.asarray(state["nbr"], dtype=np.int32))
         nl.count.assign(np.asarray(state["nbr_count"], dtype=np.int32))
         nl.x_build.assign(np.asarray(state["x_build"], dtype=npd))

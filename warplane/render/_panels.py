@@ -56,20 +56,21 @@ class ParticleArtist:
     of diameter sigma - 2 * edge.  Three PathPatches, created once, get new paths each frame.
     """
 
-    def __init__(self, ax, sigma: float = 1.0, edge_px: float | None = None, vertices: int | None = None,
-                 animated: bool = False):
+    def __init__(self, ax, sigma: float = 1.0, edge: float | None = None, vertices: int | None = None,
+                 animated: bool = False, rasterized: bool = False):
         self.ax = ax
         self.sigma = float(sigma)
         L = ax.get_xlim()[1] - ax.get_xlim()[0]
         px = ax.get_window_extent().width / L * self.sigma          # disc diameter in pixels
-        if edge_px is None:
-            edge_px = max(0.6, px / 14.0)
-        self.edge = min(edge_px / px * self.sigma, 0.25 * self.sigma)  # edge width in data units
+        if edge is None:      # edge width in data units: ~1/14 of the diameter, at least 0.6 px
+            edge = max(0.6, px / 14.0) / px * self.sigma
+        self.edge = min(float(edge), 0.25 * self.sigma)
         if vertices is None:
             vertices = int(np.clip(round(1.3 * px), 12, 64))
         ang = np.linspace(0.0, 2.0 * np.pi, int(vertices), endpoint=False)
         self._unit = np.column_stack([np.cos(ang), np.sin(ang)])
-        kw = dict(transform=ax.transData, animated=animated, linewidth=0.0, antialiased=True)
+        kw = dict(transform=ax.transData, animated=animated, linewidth=0.0, antialiased=True,
+                  rasterized=rasterized)
         empty = Path(np.zeros((1, 2)))
         self.blue = PathPatch(empty, facecolor=BLUE, **kw)
         self.white_edge = PathPatch(empty, facecolor=EDGE, **kw)

@@ -1,0 +1,368 @@
+"""Core engine against independent references: O(N^2) numpy forces, analytic free-particle
+relaxation, exact momentum decay, energy conservation, reproducibility."""
+
+import math
+
+import numpy as np
+import pytest
+
+import warplane as wl
+from warplane.params import LJ_CUTOFF, WCA_CUTOFF
+
+# ---------------------------------------------------------------------------------- references
+
+
+def reference_forces(pos, L, potential="wca", eps=1.0, sigma=1.0):
+    """All-pairs minimum-image forces and total energy, numpy, float64."""
+    rc = (WCA_CUTOFF if potential == "wca" else LJ_CUTOFF) * sigma
+    sr6c = (sigma / rc) ** 6
+    shift = -4 * eps * (sr6c ** 2 - sr6c)
+    d = pos[:, None, :] - pos[None, :, :]
+    d -= L * np.round(d / L)
+    r2 = np.sum(d * d, axis=-1)
+    np.fill_diagonal(r2, np.inf)
+    inside = r2 < rc * rc
+    s6 = np.where(inside, (sigma ** 2 / r2) ** 3, 0.0)
+    ff = np.where(inside, 24 * eps * s6 * (2 * s6 - 1) / r2, 0.0)
+    f = np.sum(ff[:, :, None] * d, axis=1)
+    e = np.where(inside, 4 * eps * s6 * (s6 - 1) + shift, 0.0)
+    return f, 0.5 * e.sum()
+
+
+def snapshot_of(pos, L, vel=None, species=None):
+    n = len(pos)
+    if species is None:
+        species = np.tile([1, -1], n // 2)
+    if vel is None:
+        vel = np.zeros((n, 2))
+    return wl.Snapshot(pos, vel, species, L)
+
+
+def random_gas(n, L, rng, rmin=0.85, fixed=()):
+    """``fixed`` points plus a randomly jittered square lattice (no pair closer than ~rmin)."""
+    fixed = np.asarray(fixed, float).reshape(-1, 2)
+    side = int(np.floor(L / (rmin + 0.2)))
+    a = L / side
+    g = (np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2) + 0.5) * a
+    g += rng.uniform(-(a - rmin) / 2, (a - rmin) / 2, g.shape)
+    d = g[:, None, :] - fixed[None, :, :]
+    d -= L * np.round(d / L)
+    keep = np.all(np.sum(d * d, -1) > rmin ** 2, axis=1) if len(fixed) else np.ones(len(g), bool)
+    g = rng.permutation(g[keep])[: n - len(fixed)]
+    assert len(g) == n - len(fixed)
+    return np.concatenate([fixed, g])
+
+
+# ---------------------------------------------------------------------------------- forces
+
+
+@pytest.mark.parametrize("potential", ["wca", "lj"])
+@pytest.mark.parametrize("builder", ["hashgrid", "cells"])
+def test_forces_and_energy_match_all_pairs_reference(potential, builder):
+    rng = np.random.default_rng(3)
+    L = 12.0
+    # pairs across the periodic boundary and right at the cut-off, then a random gas around them
+    rc = WCA_CUTOFF if potential == "wca" else LJ_CUTOFF
+    fixed = [[0.05, 5.0], [L - 0.9, 5.0],  # distance 0.95 across x = 0
+             [6.0, 0.1], [6.0, L - 0.95],  # distance 1.05 across y = 0
+             [3.0, 3.0], [3.0 + rc - 1e-7, 3.0],  # just inside the cut-off
+             [9.0, 9.0], [9.0 + rc + 1e-7, 9.0]]  # just outside
+    pos = random_gas(80, L, rng, rmin=0.85 if potential == "wca" else 0.9, fixed=fixed)
+    p = wl.Params(L=L, density=len(pos) / L ** 2, potential=potential)
+    sim = wl.Simulation.from_snapshot(p, snapshot_of(pos, L), neighbor_builder=builder)
+    f_ref, e_ref = reference_forces(pos, L, potential)
+    np.testing.assert_allclose(sim.forces(), f_ref, rtol=1e-10, atol=1e-10)
+    assert sim.potential_energy() == pytest.approx(e_ref, rel=1e-12, abs=1e-12)
+    # Newton's third law: the total force vanishes
+    assert np.abs(sim.forces().sum(axis=0)).max() < 1e-9
+
+
+def test_pair_force_value_across_boundary():
+    L = 10.0
+    pos = np.array([[0.05, 5.0], [L - 0.95, 5.0], [5.0, 1.0], [5.0, 8.0]])  # first pair at r = 1
+    p = wl.Params(L=L, density=4 / L ** 2)
+    f = wl.Simulation.from_snapshot(p, snapshot_of(pos, L)).forces()
+    # WCA at r = sigma: |F| = 24 eps (2 - 1) / sigma = 24, repulsive: particle 0 pushed to +x
+    np.testing.assert_allclose(f[0], [24.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(f[1], [-24.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(f[2:], 0.0, atol=0)
+
+
+# ---------------------------------------------------------------------------------- free particle
+
+
+def free_pair(ax, friction_ratio, V0, dt, v0=(0.5, 3.0)):
+    L = 10.0
+    p = wl.Params(L=L, density=2 / L ** 2, V0=V0, ax=ax, friction_ratio=friction_ratio, dt=dt)
+    vel = np.array([v0, v0], dtype=float)
+    snap = snapshot_of(np.array([[2.0, 2.0], [7.0, 7.0]]), L, vel=vel, species=np.array([1, -1]))
+    return wl.Simulation.from_snapshot(p, snap, skin=0.3), p
+
+
+@pytest.mark.parametrize("friction_ratio", [1.0, 0.2, 0.0])
+def test_free_particle_relaxes_exponentially(friction_ratio):
+    """u -> s V0 and v -> 0 with rates a_x/m and a_y/m (eq. cov without interactions)."""
+    ax, V0, t = 1.5, 5.0, 1.0
+    sim, p = free_pair(ax, friction_ratio, V0, 0.001)
+    sim.run(1000)
+    v = sim.snapshot().velocities
+    s = np.array([1, -1])
+    u_exact = s * V0 + (0.5 - s * V0) * math.exp(-ax * t)
+    v_exact = 3.0 * math.exp(-p.ay * t)
+    assert np.max(np.abs(v[:, 0] - u_exact)) < 1e-5
+    assert np.max(np.abs(v[:, 1] - v_exact)) < 1e-5
+    if friction_ratio == 0.0:
+        assert np.all(v[:, 1] == 3.0)
+
+
+def test_free_particle_error_is_second_order():
+    ax, V0 = 1.5, 5.0
+    errs = []
+    for dt in (0.004, 0.002):
+        sim, _ = free_pair(ax, 1.0, V0, dt)
+        sim.run(round(1.0 / dt))
+        u = sim.snapshot().velocities[0, 0]
+        errs.append(abs(u - (V0 + (0.5 - V0) * math.exp(-ax))))
+    order = math.log2(errs[0] / errs[1])
+    assert 1.9 < order < 2.1, (errs, order)
+
+
+def test_free_particle_position_matches_analytic():
+    ax, V0, t = 1.5, 5.0, 1.0
+    sim, _ = free_pair(ax, 1.0, V0, 0.001)
+    x0 = 2.0
+    sim.run(1000)
+    snap = sim.snapshot()
+    x_exact = x0 + V0 * t + (0.5 - V0) * (1 - math.exp(-ax * t)) / ax
+    assert abs(snap.unwrapped_positions()[0, 0] - x_exact) < 1e-5
+
+
+# ---------------------------------------------------------------------------------- momentum, energy
+
+
+def test_total_transverse_momentum_decays_exactly():
+    """Pair forces cancel, so sum v_y obeys d/dt sum v_y = -a_y/m sum v_y: per step the factor is
+    exactly (1 - h)/(1 + h), h = a_y dt / 2m, of the trapezoidal friction update."""
+    p = wl.Params(L=12.0, V0=3.0, friction_ratio=0.5, init_steps=300)
+    sim = wl.Simulation(p, seed=4)
+    vy0 = sim.snapshot().velocities[:, 1].sum()
+    assert abs(vy0) > 1.0  # the initial protocol does not zero the momentum (paper does not either)
+    n = 2000
+    sim.run(n)
+    h = p.ay * p.dt / (2 * p.mass)
+    expected = vy0 * ((1 - h) / (1 + h)) ** n
+    vy = sim.snapshot().velocities[:, 1].sum()
+    assert vy == pytest.approx(expected, rel=1e-8, abs=1e-9)
+    assert abs(vy) < abs(vy0) * math.exp(-p.ay * n * p.dt) * 1.001
+
+
+@pytest.mark.parametrize("potential", ["wca", "lj"])
+def test_energy_conserved_without_friction_and_drive(potential):
+    """With a_x = a_y = V0 = 0 velocity Verlet conserves E up to O(dt^2) fluctuations."""
+    p = wl.Params(L=10.0, density=0.8, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=2.0, init_steps=0,
+                  potential=potential)
+    sim = wl.Simulation(p, seed=2)
+    e = []
+    kinetic0 = sim.kinetic_energy()
+    for _ in range(20):
+        th = sim.thermo()
+        e.append(th["total_energy"])
+        sim.run(250)
+    e = np.array(e)
+    drift = np.max(np.abs(e - e[0])) / kinetic0
+    # bound: |E(t) - E(0)| below 1e-4 of the initial kinetic energy over t = 5 at dt = 0.001
+    # (measured: WCA ~1e-5, LJ ~5e-5)
+    assert drift < 1e-4, drift
+
+
+def test_energy_error_shrinks_quadratically_with_dt():
+    errs = []
+    for dt in (0.002, 0.001):
+        p = wl.Params(L=10.0, density=0.8, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=2.0, init_steps=0, dt=dt)
+        sim = wl.Simulation(p, seed=2)
+        e0 = sim.thermo()["total_energy"]
+        worst = 0.0
+        for _ in range(10):
+            sim.run(round(0.2 / dt))
+            worst = max(worst, abs(sim.thermo()["total_energy"] - e0))
+        errs.append(worst)
+    assert 2.5 < errs[0] / errs[1] < 6.0, errs
+
+
+# ---------------------------------------------------------------------------------- protocol
+
+
+def test_initial_protocol_state():
+    p = wl.Params(L=10.0, V0=2.0, init_steps=0)
+    snap = wl.Simulation(p, seed=7).snapshot()
+    assert snap.N == 100 and np.sum(snap.species == 1) == 50
+    np.testing.assert_allclose(np.hypot(snap.velocities[:, 0], snap.velocities[:, 1]), 6.0, rtol=1e-12)
+    # square lattice of spacing 1
+    frac = np.mod(snap.positions - 0.5, 1.0)
+    np.testing.assert_allclose(np.minimum(frac, 1 - frac), 0.0, atol=1e-12)
+    assert snap.step == 0 and snap.time == 0.0
+
+
+def test_undamped_initial_relaxation_conserves_energy():
+    p = wl.Params(L=10.0, init_steps=0)
+    sim0 = wl.Simulation(p, seed=5)
+    e0 = sim0.kinetic_energy() + sim0.potential_energy()
+    sim = wl.Simulation(p.replace(init_steps=1000), seed=5)
+    # after init, the state has the production parameters; energy of the undamped phase is kept
+    e1 = sim.kinetic_energy() + sim.potential_energy()
+    assert e1 == pytest.approx(e0, rel=1e-4)
+    assert sim.step == 0
+
+
+def test_same_seed_same_bits_different_seed_differs():
+    p = wl.Params(L=10.0, V0=4.0, init_steps=200)
+    a = wl.Simulation(p, seed=11).run(500).snapshot()
+    b = wl.Simulation(p, seed=11).run(500).snapshot()
+    c = wl.Simulation(p, seed=12).run(500).snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+    assert not np.array_equal(a.positions, c.positions)
+
+
+def test_state_dict_resume_is_bitwise():
+    p = wl.Params(L=10.0, V0=4.0, friction_ratio=0.5, init_steps=100)
+    ref = wl.Simulation(p, seed=3).run(800).snapshot()
+    sim = wl.Simulation(p, seed=3).run(400)
+    sim2 = wl.Simulation.from_state_dict(sim.state_dict())
+    out = sim2.run(400).snapshot()
+    assert out.step == 800
+    assert np.array_equal(out.positions, ref.positions) and np.array_equal(out.velocities, ref.velocities)
+
+
+def test_from_snapshot_roundtrip_keeps_velocities():
+    p = wl.Params(L=10.0, V0=4.0, init_steps=100)
+    snap = wl.Simulation(p, seed=1).run(100).snapshot()
+    again = wl.Simulation.from_snapshot(p, snap).snapshot()
+    np.testing.assert_allclose(again.velocities, snap.velocities, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(again.positions, snap.positions)
+    assert again.step == snap.step
+
+
+# ---------------------------------------------------------------------------------- neighbour list
+
+
+def test_list_reuse_matches_rebuild_every_step():
+    """skin = 0 rebuilds the list at every step; a skin reuses it: same trajectory to rounding."""
+    p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=0)
+    snap = wl.Simulation(p, seed=9).snapshot()
+    every = wl.Simulation.from_snapshot(p, snap, skin=0.0)
+    reuse = wl.Simulation.from_snapshot(p, snap, skin=0.4)
+    every.run(600)
+    reuse.run(600)
+    assert every.neighbor_list_builds >= 600
+    assert reuse.neighbor_list_builds < 60
+    a, b = every.snapshot(), reuse.snapshot()
+    np.testing.assert_allclose(a.positions, b.positions, atol=1e-9)
+    np.testing.assert_allclose(a.velocities, b.velocities, atol=1e-7)
+
+
+def test_cell_builder_matches_hashgrid_builder():
+    p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=200)
+    snap = wl.Simulation(p, seed=9).snapshot()
+    a = wl.Simulation.from_snapshot(p, snap, neighbor_builder="hashgrid").run(500).snapshot()
+    b = wl.Simulation.from_snapshot(p, snap, neighbor_builder="cells").run(500).snapshot()
+    np.testing.assert_allclose(a.positions, b.positions, atol=1e-10)
+
+
+def test_list_capacity_grows_when_crowded():
+    p = wl.Params(L=12.0, density=1.0, V0=4.0, init_steps=0)
+    snap = wl.Simulation(p, seed=1).snapshot()
+    sim = wl.Simulation.from_snapshot(p, snap)
+    sim._nlist.capacity = 2  # force an overflow on the next build
+    sim._nlist.grow(np.array([0, 1, 2, 0, 0]))
+    sim._rebuild.fill_(1)
+    sim.run(10)
+    assert sim._nlist.capacity > 2
+    ref = wl.Simulation.from_snapshot(p, snap).run(10).snapshot()
+    np.testing.assert_allclose(sim.snapshot().positions, ref.positions, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------- float32, lanes
+
+
+def test_float32_follows_float64_for_a_short_run():
+    p = wl.Params(L=10.0, V0=4.0, init_steps=0)
+    snap = wl.Simulation(p, seed=2).snapshot()
+    a = wl.Simulation.from_snapshot(p, snap, precision="float64").run(200).snapshot()
+    b = wl.Simulation.from_snapshot(p, snap, precision="float32").run(200).snapshot()
+    d = b.positions - a.positions
+    d -= 10.0 * np.round(d / 10.0)
+    assert np.abs(d).max() < 1e-3
+
+
+def simple_order_parameter(snap, n_strips):
+    """Eq. def-phi, independent numpy version: strips of width L/n_strips parallel to x."""
+    strip = np.minimum((snap.positions[:, 1] / (snap.L / n_strips)).astype(int), n_strips - 1)
+    plus = np.bincount(strip[snap.species == 1], minlength=n_strips)
+    minus = np.bincount(strip[snap.species == -1], minlength=n_strips)
+    tot = plus + minus
+    ok = tot > 0
+    return np.mean(np.abs(plus - minus)[ok] / tot[ok])
+
+
+@pytest.mark.slow
+def test_small_system_forms_lanes():
+    """L = 20, V0 = 4, a_y/a_x = 1: starts mixed (Phi ~ 0.15), ends laned (Phi > 0.8)."""
+    p = wl.Params(L=20.0, V0=4.0, friction_ratio=1.0)
+    sim = wl.Simulation(p, seed=0)
+    phi0 = simple_order_parameter(sim.snapshot(), 20)
+    assert phi0 < 0.3
+    assert sim.order_parameter() == pytest.approx(phi0, abs=1e-12)
+    sim.run(60000)
+    snap = sim.snapshot()
+    phi = simple_order_parameter(snap, 20)
+    assert phi == pytest.approx(sim.order_parameter(), abs=1e-12)
+    assert phi > 0.8, phi
+    th = sim.thermo()
+    assert th["drift_velocity"] > 1.0  # particles flow along their drive
+
+
+# ---------------------------------------------------------------------------------- errors
+
+
+def test_cuda_request_without_cuda_is_a_clear_error():
+    import warp as wp
+
+    if wp.is_cuda_available():
+        pytest.skip("CUDA present")
+    with pytest.raises(ValueError, match="CUDA is not available"):
+        wl.Simulation(wl.Params(L=10.0, init_steps=0), device="cuda:0")
+
+
+def test_blow_up_stops_with_step_and_reason():
+    L = 10.0
+    pos = np.array([[5.0, 5.0], [5.3, 5.0], [1.0, 1.0], [8.0, 8.0]])  # r = 0.3: F ~ 5e7
+    p = wl.Params(L=L, density=4 / L ** 2, V0=0.0, init_steps=0)
+    sim = wl.Simulation.from_snapshot(p, snapshot_of(pos, L))
+    with pytest.raises(wl.SimulationError, match="at step") as err:
+        sim.run(100)
+    assert 1 <= err.value.step <= 100
+
+
+def test_bad_run_arguments():
+    sim = wl.Simulation(wl.Params(L=10.0, init_steps=0))
+    with pytest.raises(ValueError, match="steps"):
+        sim.run(-1)
+    with pytest.raises(ValueError, match="every"):
+        sim.attach(lambda s: None, every=0)
+    with pytest.raises(ValueError, match="skin"):
+        wl.Simulation(wl.Params(L=10.0, init_steps=0), skin=-0.1)
+    with pytest.raises(ValueError, match="precision"):
+        wl.Simulation(wl.Params(L=10.0, init_steps=0), precision="float16")
+    with pytest.raises(ValueError, match="seed"):
+        wl.Simulation(wl.Params(L=10.0, init_steps=0), seed=-3)
+    with pytest.raises(ValueError, match="too small"):
+        wl.Simulation(wl.Params(L=5.0, density=0.4, potential="wca", init_steps=0), skin=1.0)
+
+
+def test_attach_fires_on_multiples():
+    sim = wl.Simulation(wl.Params(L=10.0, init_steps=0))
+    seen = []
+    sim.attach(lambda s: seen.append(s.step), every=7)
+    sim.run(30)
+    sim.run(5)
+    assert seen == [7, 14, 21, 28, 35]
