@@ -325,3 +325,61 @@ def test_bench_small(capsys):
     assert rows[0]["N"] == 100 and rows[0]["steps_per_s"] > 0
     assert run_main(["bench", "--N", "100", "--steps", "100"], capsys)[0] == 0
     assert run_main(["bench", "--N", "101"], capsys)[0] == 2
+
+
+# ------------------------------------------------------------------ movie, analyze, examples
+def test_movie_and_analyze(tmp_path, capsys):
+    cfg = write_config(tmp_path / "c.toml", run={**RUN, "steps": 1000, "trajectory_every": 250, "movie": True,
+                                                   "plot": True})
+    out = tmp_path / "out"
+    code, err = run_main(["run", cfg, "--out", out, "-q"], capsys)
+    assert code == 0, err
+    movie = (out / "movie.mp4").read_bytes()
+    assert movie[4:8] == b"ftyp"  # an MP4 container
+    code, err = run_main(["movie", out, "--output", out / "again.gif", "--stride", "2", "-q"], capsys)
+    assert code == 0 and (out / "again.gif").read_bytes()[:3] == b"GIF"
+
+    code, err = run_main(["analyze", out, "--t-min", "0.5", "-q"], capsys)
+    assert code == 0, err
+    a = out / "analysis"
+    import json
+
+    summary = json.loads((a / "summary.json").read_text())
+    thermo = cli.read_thermo(out / "thermo.csv")
+    late = thermo["time"] >= 0.5
+    assert summary["order_parameter_mean"] == pytest.approx(thermo["order_parameter"][late].mean(), rel=1e-12)
+    assert summary["frames_averaged"] == 3  # frames at t = 0.5, 0.75, 1.0
+    prof = cli.read_thermo(a / "profiles.csv")  # plain CSV reader
+    # strips of width sigma tile the box: the strip-averaged density is N / L^2 exactly
+    assert prof["density"].mean() == pytest.approx(1.0, rel=1e-12)
+    np.testing.assert_allclose(prof["density_plus"] + prof["density_minus"], prof["density"], rtol=1e-12)
+    with np.load(a / "velocity_correlation.npz") as corr:
+        n = corr["map"].shape[0]
+        assert corr["map"][n // 2, n // 2] == pytest.approx(1.0)  # C_yy(0, 0) = 1 by normalisation
+    for name in ("order_parameter.png", "profiles.png", "velocity_correlation.png"):
+        assert (a / name).read_bytes()[:4] == b"\x89PNG"
+
+    code, err = run_main(["analyze", out, "--t-min", "50"], capsys)
+    assert code == 2 and "beyond the end of the run" in err
+    code, err = run_main(["movie", tmp_path], capsys)
+    assert code == 2 and "not a warplane run directory" in err
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "examples").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_examples_are_valid(path):
+    cfg = load_config(path)
+    assert cfg.run.steps > 0 and cfg.run.name == path.stem
+
+
+def test_lanes_example_is_the_default():
+    example = load_config(Path(__file__).parents[1] / "examples" / "lanes.toml")
+    assert example.params == default_config().params and example.run == default_config().run
+
+
+def test_docs_list_every_config_key():
+    from warplane.config import RUN_KEYS
+
+    text = (Path(__file__).parents[1] / "docs" / "cli.md").read_text()
+    for key in RUN_KEYS + list(wl.Params().to_dict()):
+        assert f"| `{key}` |" in text, key
