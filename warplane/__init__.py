@@ -3,6 +3,7 @@
 from .params import Params
 from .state import Snapshot
 from .simulation import Simulation, SimulationError
+from .ensemble import Ensemble
 
-__all__ = ["Params", "Snapshot", "Simulation", "SimulationError"]
+__all__ = ["Params", "Snapshot", "Simulation", "SimulationError", "Ensemble"]
 __version__ = "0.1.0"

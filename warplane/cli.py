@@ -34,6 +34,8 @@ CHECKPOINT_FILE = "checkpoint.npz"
 MOVIE_FILE = "movie.mp4"
 PHI_PLOT_FILE = "order_parameter.png"
 ANALYSIS_DIR = "analysis"
+ANALYSIS_FILES = ("order_parameter.csv", "order_parameter.png", "profiles.csv", "profiles.png",
+                  "velocity_correlation.csv", "velocity_correlation.npz", "velocity_correlation.png", "summary.json")
 RUN_FILES = (CONFIG_FILE, TRAJECTORY_FILE, THERMO_FILE, CHECKPOINT_FILE, MOVIE_FILE, PHI_PLOT_FILE)
 
 
@@ -75,9 +77,14 @@ class _StopFlag:
                 pass
         return self
 
-    def __exit__(self, *exc):
+    def release(self) -> None:
+        """Give the signals back their previous handlers (idempotent)."""
         for sig, old in self._old.items():
             signal.signal(sig, old)
+        self._old = {}
+
+    def __exit__(self, *exc):
+        self.release()
         return False
 
 
@@ -162,7 +169,7 @@ def _run_directory_check(out: Path, overwrite: bool) -> None:
         if not overwrite:
             raise UsageError(f"output directory {str(out)!r} already exists and is not empty; use --overwrite "
                              f"to replace its warplane files, or 'warplane resume {out}' to continue that run")
-        for name in RUN_FILES:
+        for name in RUN_FILES + tuple(f"{ANALYSIS_DIR}/{f}" for f in ANALYSIS_FILES):
             p = out / name
             if p.is_file():
                 p.unlink()
@@ -243,34 +250,35 @@ class _Run:
         self.thermo.close()
 
 
-def _execute(out: Path, config, sim, resume: bool, quiet: bool) -> int:
-    """Run to config.run.steps with trajectory, thermo and checkpoints; movie and plot at the end."""
+def _execute(out: Path, config, sim, resume: bool, quiet: bool, stop: "_StopFlag") -> int:
+    """Run to config.run.steps with trajectory, thermo and checkpoints; movie and plot at the end.
+    A signal caught by ``stop`` (also one that came before the loop) ends the run with a checkpoint."""
     from .simulation import SimulationError
 
     run = _Run(out, config, sim, resume, quiet)
     t0, s0 = time.perf_counter(), sim.step
     try:
-        with _StopFlag() as stop:
-            try:
-                run.loop(stop)
-            except SimulationError as err:
-                print(f"warplane: error: {_simulation_error_message(err, out, run.checkpoint_step)}",
-                      file=sys.stderr, flush=True)
-                return EXIT_RUN
-            if stop.signum is not None:
-                run.save_checkpoint()
-                name = signal.Signals(stop.signum).name
-                print(f"warplane: interrupted by {name} at step {sim.step} (t = {sim.time:g}); checkpoint "
-                      f"written; continue with 'warplane resume {out}'", file=sys.stderr, flush=True)
-                return EXIT_INTERRUPTED
-            if run.checkpoint_step != sim.step:
-                run.save_checkpoint()
+        try:
+            run.loop(stop)
+        except SimulationError as err:
+            print(f"warplane: error: {_simulation_error_message(err, out, run.checkpoint_step)}",
+                  file=sys.stderr, flush=True)
+            return EXIT_RUN
+        if stop.signum is not None:
+            run.save_checkpoint()
+            name = signal.Signals(stop.signum).name
+            print(f"warplane: interrupted by {name} at step {sim.step} (t = {sim.time:g}); checkpoint "
+                  f"written; continue with 'warplane resume {out}'", file=sys.stderr, flush=True)
+            return EXIT_INTERRUPTED
+        if run.checkpoint_step != sim.step:
+            run.save_checkpoint()
     finally:
         run.close()
     wall = time.perf_counter() - t0
     rate = (sim.step - s0) / wall if wall > 0 else float("nan")
     _say(quiet, f"warplane: {config.run.name}: {sim.step - s0} steps in {wall:.1f} s ({rate:.0f} steps/s), "
                 f"t = {sim.time:g}; output in {out}")
+    stop.release()  # the run is complete and checkpointed: Ctrl-C during the movie stops at once
     return _finish_outputs(out, config, quiet)
 
 
@@ -372,14 +380,15 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / config.run.name
     _run_directory_check(out, args.overwrite)
     _check_device(config.run.device)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / CONFIG_FILE, config.to_toml())
-    try:
-        sim = _make_simulation(config, args.quiet)
-    except SimulationError as err:
-        print(f"warplane: error: the initial protocol failed at step {err.step}: {err}", file=sys.stderr)
-        return EXIT_RUN
-    return _execute(out, config, sim, resume=False, quiet=args.quiet)
+    with _StopFlag() as stop:
+        try:
+            sim = _make_simulation(config, args.quiet)
+        except SimulationError as err:
+            print(f"warplane: error: the initial protocol failed at step {err.step}: {err}", file=sys.stderr)
+            return EXIT_RUN
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / CONFIG_FILE, config.to_toml())
+        return _execute(out, config, sim, resume=False, quiet=args.quiet, stop=stop)
 
 
 def _check_device(device: str) -> None:
@@ -447,7 +456,8 @@ def cmd_resume(args) -> int:
     with _dt_warning_shown():
         sim = Simulation.from_state_dict(state, device=rc.device)
     _say(args.quiet, f"warplane: resuming {rc.name} at step {step} (t = {sim.time:g}) of {rc.steps}")
-    return _execute(out, config, sim, resume=True, quiet=args.quiet)
+    with _StopFlag() as stop:
+        return _execute(out, config, sim, resume=True, quiet=args.quiet, stop=stop)
 
 
 def make_movie(out: Path, config=None, quiet: bool = True, path: Path | None = None, fps: int | None = None,

@@ -88,6 +88,20 @@ def get_kernels(dtype) -> _Kernels:
         return vec3(fx, fy, e)
 
     @wp.func
+    def sort_row(nbr: wp.array2d(dtype=int), i: int, count: int):
+        """Insertion sort of particle i's neighbours by index.  The force sum then runs over j in
+        increasing order whatever the build time or builder, so trajectories do not depend on the
+        rebuild schedule (bitwise), nor on the replica batch."""
+        m = wp.min(count, nbr.shape[0])
+        for a in range(1, m):
+            key = nbr[a, i]
+            b = a - 1
+            while b >= 0 and nbr[b, i] > key:
+                nbr[b + 1, i] = nbr[b, i]
+                b -= 1
+            nbr[b + 1, i] = key
+
+    @wp.func
     def implicit_kick(vh: dtype, f: dtype, a: dtype, w: dtype, half_dt_m: dtype):
         """v_{n} = [v_{n-1/2} + dt/(2m)(F + a w)] / (1 + a dt/(2m))."""
         return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
@@ -202,6 +216,7 @@ def get_kernels(dtype) -> _Kernels:
                     if c < cap:
                         nbr[c, i] = j
                     c += 1
+        sort_row(nbr, i, c)
         nbr_count[i] = c
         x_build[i] = xi
         if c > cap:
@@ -258,6 +273,7 @@ def get_kernels(dtype) -> _Kernels:
                             if c < cap:
                                 nbr[c, i] = j
                             c += 1
+        sort_row(nbr, i, c)
         nbr_count[i] = c
         x_build[i] = xi
         if c > cap:

@@ -10,9 +10,14 @@ from .order import (OrderParameter, order_parameter, order_parameter_series, ran
 from .profiles import Profiles, profiles
 from .correlation import VelocityCorrelation, first_zero_crossing
 from .energy import EnergyBalance, energy_balance, energy_rates, pair_potential_energy
+from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, drift_velocity, particle_current,
+                     phase_features, species_mean_velocity)
+from .recorder import Recorder
 
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "order_parameter", "strip_composition", "random_mixture_order_parameter", "OrderParameter",
            "order_parameter_series", "time_average",
            "Profiles", "profiles", "VelocityCorrelation", "first_zero_crossing",
-           "EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy"]
+           "EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy",
+           "PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
+           "drift_velocity", "particle_current", "species_mean_velocity", "Recorder"]

@@ -9,5 +9,9 @@ All measurements come from :mod:`warplane.analysis`; nothing here re-computes th
 
 from .frame import FrameRenderer, render_frame
 from .movie import MovieWriter, render_movie
+from .figures import (figure_correlation, figure_lanes, figure_order_parameter, figure_phase_diagram,
+                      save_figure)
 
-__all__ = ["FrameRenderer", "render_frame", "MovieWriter", "render_movie"]
+__all__ = ["FrameRenderer", "render_frame", "MovieWriter", "render_movie",
+           "figure_lanes", "figure_order_parameter", "figure_correlation", "figure_phase_diagram",
+           "save_figure"]

@@ -67,8 +67,10 @@ class ParticleArtist:
         self.edge = min(float(edge), 0.25 * self.sigma)
         if vertices is None:
             vertices = int(np.clip(round(1.3 * px), 12, 64))
-        ang = np.linspace(0.0, 2.0 * np.pi, int(vertices), endpoint=False)
-        self._unit = np.column_stack([np.cos(ang), np.sin(ang)])
+        nv = int(vertices)
+        ang = np.linspace(0.0, 2.0 * np.pi, nv, endpoint=False)
+        area_match = np.sqrt(2.0 * np.pi / (nv * np.sin(2.0 * np.pi / nv)))   # polygon area = disc area
+        self._unit = area_match * np.column_stack([np.cos(ang), np.sin(ang)])
         kw = dict(transform=ax.transData, animated=animated, linewidth=0.0, antialiased=True,
                   rasterized=rasterized)
         empty = Path(np.zeros((1, 2)))

@@ -1,0 +1,73 @@
+"""Parameter validation: every invalid value raises ValueError naming the parameter."""
+
+import warnings
+
+import pytest
+
+import warplane as wl
+
+
+def test_defaults_follow_the_paper():
+    p = wl.Params()
+    assert (p.L, p.density, p.N, p.dt, p.v_init, p.init_steps, p.potential) == (80.0, 1.0, 6400, 0.001, 6.0, 1000, "wca")
+    assert p.ax == 1.0 and p.ay == p.friction_ratio * p.ax
+    assert p.cutoff == pytest.approx(2 ** (1 / 6))
+    assert p.energy_shift == pytest.approx(1.0)  # WCA: +epsilon
+    lj = wl.Params(potential="lj")
+    assert lj.cutoff == 2.5 and lj.energy_shift == pytest.approx(-4 * (2.5 ** -12 - 2.5 ** -6))
+
+
+@pytest.mark.parametrize("name,value,match", [
+    ("L", 0.0, "'L'"), ("L", -5.0, "'L'"), ("L", float("nan"), "'L'"), ("L", "80", "'L'"), ("L", 3.0, "'L'"),
+    ("density", 0.0, "'density'"), ("density", -1.0, "'density'"), ("density", 3.0, "'density'"),
+    ("V0", -1.0, "'V0'"), ("V0", float("inf"), "'V0'"), ("V0", True, "'V0'"),
+    ("ax", -0.1, "'ax'"), ("friction_ratio", -0.5, "'friction_ratio'"),
+    ("mass", 0.0, "'mass'"), ("sigma", -1.0, "'sigma'"), ("epsilon", 0.0, "'epsilon'"),
+    ("dt", 0.0, "'dt'"), ("dt", 0.05, "'dt'"), ("dt", -0.001, "'dt'"),
+    ("potential", "morse", "'potential'"), ("potential", 3, "'potential'"),
+    ("v_init", -6.0, "'v_init'"), ("init_steps", -1, "'init_steps'"), ("init_steps", 2.5, "'init_steps'"),
+])
+def test_invalid_values_name_the_parameter(name, value, match):
+    with pytest.raises(ValueError, match=match):
+        wl.Params(**{name: value})
+
+
+def test_particle_number_must_be_even_integer():
+    with pytest.raises(ValueError, match="even"):
+        wl.Params(L=9.0, density=1.0)  # N = 81
+    with pytest.raises(ValueError, match="integer particle number"):
+        wl.Params(L=10.0, density=0.555)
+
+
+def test_density_the_lattice_cannot_place():
+    with pytest.raises(ValueError, match="spacing") as err:
+        wl.Params(L=10.0, density=1.5)
+    assert "density <=" in str(err.value)
+
+
+def test_large_dt_warns():
+    with pytest.warns(RuntimeWarning, match="dt"):
+        wl.Params(dt=0.008)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        wl.Params(dt=0.001)
+
+
+def test_from_dict_and_toml(tmp_path):
+    p = wl.Params.from_dict({"L": 20, "V0": 5, "friction_ratio": 0.2})
+    assert p.L == 20.0 and p.V0 == 5.0 and p.ay == pytest.approx(0.2)
+    assert wl.Params.from_dict(p.to_dict()) == p
+    with pytest.raises(ValueError, match="unknown parameter.*'Vzero'"):
+        wl.Params.from_dict({"Vzero": 3})
+    f = tmp_path / "p.toml"
+    f.write_text('[params]\nL = 20.0\nV0 = 5.0\npotential = "lj"\n')
+    q = wl.Params.from_toml(f, table="params")
+    assert (q.L, q.V0, q.potential) == (20.0, 5.0, "lj")
+    with pytest.raises(ValueError, match="does not exist"):
+        wl.Params.from_toml(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("L = = 3")
+    with pytest.raises(ValueError, match="not valid TOML"):
+        wl.Params.from_toml(bad)
+    with pytest.raises(ValueError, match=r"no \[run\] table"):
+        wl.Params.from_toml(f, table="run")

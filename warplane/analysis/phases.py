@@ -1,0 +1,188 @@
+"""Particle flow and the classification of the paper's five dynamical phases (Fig. 4).
+
+Phases (paper, section "Phase diagram"): "no-flow" (randomly mixed, almost the initial
+configuration; V0 < 2), "jammed" (segregated, interfaces perpendicular to the drive, no current),
+"lane" (Phi ~ 1, current), "gas" (uniform, gas-like, high temperature), "turbulence"
+(turbulence-like convective flow, large-scale transverse velocity correlations; includes the
+intermittent lane break-up of Fig. 5).  See :func:`classify_features` for the criteria.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ._common import check_snapshot
+from .correlation import VelocityCorrelation
+from .order import order_parameter
+
+__all__ = ["drift_velocity", "particle_current", "species_mean_velocity", "PhaseFeatures", "phase_features",
+           "classify_features", "classify_phase", "PHASES"]
+
+PHASES = ("no-flow", "jammed", "lane", "gas", "turbulence")
+
+#: |<u_d>| / V0 below this: no macroscopic current.
+FLOW_MIN = 0.1
+#: Phi (or Phi_y) at or above this: segregated / laned (the paper's upper two Phi bins, 0.5-1).
+PHI_ORDERED = 0.5
+#: standard deviation of Phi(t) at or above this: lane order comes and goes (Fig. 5).
+PHI_FLUCTUATION = 0.15
+#: first zero of C_yy(x, 0) at or above this many coarse-graining cells: large-scale correlation.
+CORRELATION_MIN_CELLS = 3.0
+
+
+def drift_velocity(snapshot) -> float:
+    """u_d = (1/N) sum_i s_i u_i (paper's Discussion): the mean speed along each species' drive."""
+    _, v, s, _ = check_snapshot(snapshot)
+    return float(np.mean(s * v[:, 0])) if len(s) else 0.0
+
+
+def particle_current(snapshot) -> float:
+    """Species current density along x, j = (1/L^2) sum_i s_i u_i = rho u_d (particles per unit length
+    and time crossing a line x = const, counted with the sign of their drive)."""
+    _, v, s, L = check_snapshot(snapshot)
+    return float(np.sum(s * v[:, 0]) / L ** 2)
+
+
+def species_mean_velocity(snapshot) -> dict:
+    """Mean velocity (u, v) of each species: {+1: array(2), -1: array(2)} (NaN for an absent species)."""
+    _, v, s, _ = check_snapshot(snapshot)
+    return {k: (v[s == k].mean(axis=0) if np.any(s == k) else np.full(2, np.nan)) for k in (1, -1)}
+
+
+@dataclass(frozen=True)
+class PhaseFeatures:
+    """Steady-state averages used by :func:`classify_features`.
+
+    flow : <u_d> / V0 (NaN when V0 = 0)
+    phi, phi_std : mean and standard deviation of Phi(t) (strips parallel to x, eq. def-phi)
+    phi_y : mean Phi with strips parallel to y
+    temperature_x : (1/N) sum (m/2) (delta u_i)^2, delta u_i = u_i - s_i u_d
+    temperature_y : (1/N) sum (m/2) v_i^2
+    correlation_x : first zero of C_yy(x, 0) (eq. correlation), NaN if not measured or none
+    correlation_cell : the coarse-graining cell of that C_yy (NaN if not measured)
+    """
+
+    flow: float
+    phi: float
+    phi_std: float
+    phi_y: float
+    temperature_x: float
+    temperature_y: float
+    correlation_x: float = float("nan")
+    correlation_cell: float = float("nan")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _series(source):
+    data = source.as_dict() if hasattr(source, "as_dict") else source
+    need = ("time", "drift_velocity", "order_parameter", "order_parameter_y", "kinetic_energy_x",
+            "kinetic_energy_y")
+    if not isinstance(data, dict) or any(k not in data for k in need):
+        raise ValueError(f"source must be a Recorder or a mapping with the series {list(need)}")
+    return {k: np.asarray(data[k], dtype=np.float64) for k in need}
+
+
+def phase_features(source=None, params=None, snapshots=None, t_min: float | None = None,
+                   cell_size: float = 2.0) -> PhaseFeatures:
+    """Features of a run from recorded series and/or snapshots, averaged over t >= t_min.
+
+    source : Recorder or mapping of ``Simulation.thermo()`` series (None: use the snapshots)
+    params : the run's Params (V0, mass, N); required
+    snapshots : optional snapshots; they give C_yy's first zero (and all features when source is None)
+    t_min : start of the steady-state window (default: the middle of the record)
+    """
+    if params is None or not hasattr(params, "V0"):
+        raise ValueError("params must be the run's warplane.Params (V0, mass, N)")
+    V0, m = float(params.V0), float(getattr(params, "mass", 1.0))
+    snaps = list(snapshots) if snapshots is not None else []
+    if source is not None:
+        d = _series(source)
+    elif snaps:
+        n = snaps[0].positions.shape[0]
+        d = {"time": np.array([float(s.time) for s in snaps]),
+             "drift_velocity": np.array([drift_velocity(s) for s in snaps]),
+             "order_parameter": np.array([order_parameter(s, "x") for s in snaps]),
+             "order_parameter_y": np.array([order_parameter(s, "y") for s in snaps]),
+             "kinetic_energy_x": np.array([0.5 * m * np.sum(s.velocities[:, 0] ** 2) for s in snaps]),
+             "kinetic_energy_y": np.array([0.5 * m * np.sum(s.velocities[:, 1] ** 2) for s in snaps])}
+    else:
+        raise ValueError("give a recorded series (source) or snapshots")
+    t = d["time"]
+    if t.size == 0:
+        raise ValueError("the record is empty")
+    if t_min is None:
+        t_min = 0.5 * (t[0] + t[-1])
+    w = t >= t_min
+    if not w.any():
+        raise ValueError(f"no samples at t >= t_min = {t_min} (record ends at {t[-1]})")
+    n = int(params.N) if hasattr(params, "N") else snaps[0].positions.shape[0]
+    ud = d["drift_velocity"][w]
+    tx = (d["kinetic_energy_x"][w] - 0.5 * m * n * ud ** 2) / n
+    ty = d["kinetic_energy_y"][w] / n
+    xc, cell = float("nan"), float("nan")
+    late = [s for s in snaps if float(s.time) >= t_min]
+    if late:
+        c = VelocityCorrelation(cell_size=cell_size)
+        for s in late:
+            c.accumulate(s)
+        try:
+            xc, cell = c.first_zero_x, c.dx
+        except ValueError:        # v identically zero: no correlation to speak of
+            xc, cell = 0.0, c.L / c.n
+    phi = d["order_parameter"][w]
+    return PhaseFeatures(flow=float(np.mean(ud) / V0) if V0 > 0 else float("nan"),
+                         phi=float(phi.mean()), phi_std=float(phi.std()),
+                         phi_y=float(d["order_parameter_y"][w].mean()),
+                         temperature_x=float(np.mean(tx)), temperature_y=float(np.mean(ty)),
+                         correlation_x=xc, correlation_cell=cell)
+
+
+def classify_features(f: PhaseFeatures) -> str:
+    """The phase from steady-state features (thresholds are module constants).
+
+    1. No current, |<u_d>| / V0 < FLOW_MIN = 0.1 (or V0 = 0) -- the paper: "when V0 is smaller than
+       2.0 the external force is insufficient to produce any macroscale particle flow":
+         * "jammed" if segregated, max(Phi, Phi_y) >= PHI_ORDERED = 0.5 (the paper's jammed state:
+           particles segregate, interfaces perpendicular to the drive, so Phi_y is large while Phi
+           is "exceptionally small"; a static segregated state of any orientation is counted here);
+         * "no-flow" otherwise (randomly mixed; "Phi around 0.1" at L = 80, in general near the
+           random-mixture floor :func:`~warplane.analysis.random_mixture_order_parameter`).
+    2. Current:
+         * "turbulence" if Phi(t) fluctuates, std >= PHI_FLUCTUATION = 0.15 (Fig. 5: lanes
+           "break up stochastically" and re-form; spikes between Phi ~ 0 and ~ 1);
+         * "lane" if Phi >= PHI_ORDERED = 0.5 (the upper two of the paper's Phi bins; Phi ~ 1 for
+           the stable lanes at L = 80, lower in small boxes whose interfaces are a larger fraction);
+         * otherwise disordered flow: "turbulence" if the transverse velocity is correlated on large
+           scales -- the first zero of C_yy(x, 0) at >= CORRELATION_MIN_CELLS = 3 cells (the paper:
+           x_c ~ 16 sigma, "correlation lengths that significantly exceed the particle size");
+           without a C_yy measurement, if the transverse kinetic energy exceeds the longitudinal
+           one, T_y >= T_x ("the energy is transmitted via the anisotropic dissipation from the x to
+           the y direction").  Else "gas" (uniform gas-like mixture: hot, short-range correlated, the
+           drive heating x more than y).
+    """
+    if not isinstance(f, PhaseFeatures):
+        raise ValueError(f"features must be a PhaseFeatures, got {type(f).__name__}")
+    if not (f.flow >= FLOW_MIN):          # NaN (V0 = 0) counts as no current
+        return "jammed" if max(f.phi, f.phi_y) >= PHI_ORDERED else "no-flow"
+    if f.phi_std >= PHI_FLUCTUATION:
+        return "turbulence"
+    if f.phi >= PHI_ORDERED:
+        return "lane"
+    if not math.isnan(f.correlation_x) or not math.isnan(f.correlation_cell):
+        if not math.isnan(f.correlation_x) and f.correlation_x >= CORRELATION_MIN_CELLS * f.correlation_cell:
+            return "turbulence"
+        if math.isnan(f.correlation_x) and not math.isnan(f.correlation_cell):
+            return "turbulence"       # C_yy(x, 0) stays positive over half the box
+        return "gas"
+    return "turbulence" if f.temperature_y >= f.temperature_x else "gas"
+
+
+def classify_phase(source=None, params=None, snapshots=None, t_min: float | None = None,
+                   cell_size: float = 2.0) -> str:
+    """One of PHASES for a run: :func:`phase_features` then :func:`classify_features`."""
+    return classify_features(phase_features(source, params, snapshots, t_min, cell_size))

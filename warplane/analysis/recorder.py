@@ -1,0 +1,136 @@
+"""Observers during a run: device-reduced scalars every k steps, host accumulators every m steps.
+
+The scalars come from ``Simulation.thermo()`` (on-device reductions: kinetic and potential energy,
+drift velocity u_d, mean velocity, Phi of eq. def-phi for both strip orientations), so recording
+them costs no full copy of the state to the host.  Accumulators (``Profiles``,
+``VelocityCorrelation``, ``OrderParameter`` or anything with ``accumulate(snapshot)``) are fed with
+``sim.snapshot()`` every ``snapshot_every`` steps.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+__all__ = ["Recorder"]
+
+
+def _every(name, value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ValueError(f"{name} must be a positive integer (steps), got {value!r}")
+    return int(value)
+
+
+class Recorder:
+    """Record ``sim.thermo()`` scalars every ``every`` steps (and feed accumulators).
+
+    Parameters
+    ----------
+    sim : a :class:`warplane.Simulation` (anything with ``thermo()``, ``snapshot()``, ``attach``)
+    every : recording interval in steps
+    quantities : names of ``thermo()`` entries to keep (default: all); ``time`` and ``step`` are
+        always kept
+    accumulators : objects with ``accumulate(snapshot)``, fed every ``snapshot_every`` steps
+    snapshot_every : interval of the snapshot feed (default: ``every``)
+    record_initial : record (and feed) the current state at construction, before the run
+
+    Results: ``time``, ``step``, ``recorder[name]`` (numpy arrays), ``as_dict()``, ``plot(name)``.
+    """
+
+    def __init__(self, sim, every: int = 100, quantities=None, accumulators=(), snapshot_every: int | None = None,
+                 record_initial: bool = True):
+        self.sim = sim
+        self.every = _every("every", every)
+        first = sim.thermo()
+        allowed = [k for k in first if k not in ("time", "step")]
+        if quantities is None:
+            quantities = allowed
+        elif isinstance(quantities, str):
+            quantities = (quantities,)
+        quantities = [q for q in quantities if q not in ("time", "step")]
+        bad = [q for q in quantities if q not in allowed]
+        if bad:
+            raise ValueError(f"quantities {bad} are not recorded by thermo(); allowed: {allowed}")
+        self.quantities = tuple(quantities)
+        self.accumulators = tuple(accumulators)
+        for a in self.accumulators:
+            if not callable(getattr(a, "accumulate", None)):
+                raise ValueError(f"accumulators must have an accumulate(snapshot) method, got {type(a).__name__}")
+        self.snapshot_every = self.every if snapshot_every is None else _every("snapshot_every", snapshot_every)
+        self._data = {k: [] for k in ("time", "step") + self.quantities}
+        if record_initial:
+            self._append(first)
+            if self.accumulators:
+                self._feed(sim)
+        sim.attach(self._record, every=self.every)
+        if self.accumulators:
+            sim.attach(self._feed, every=self.snapshot_every)
+        self._attached = True
+
+    # ---- callbacks
+    def _append(self, row: dict) -> None:
+        for k in self._data:
+            self._data[k].append(row[k])
+
+    def _record(self, sim) -> None:
+        self._append(sim.thermo())
+
+    def _feed(self, sim) -> None:
+        snap = sim.snapshot()
+        for a in self.accumulators:
+            a.accumulate(snap)
+
+    def detach(self) -> None:
+        """Stop recording (the data stay)."""
+        if self._attached:
+            self.sim.detach(self._record)
+            if self.accumulators:
+                self.sim.detach(self._feed)
+            self._attached = False
+
+    # ---- results
+    def __len__(self) -> int:
+        return len(self._data["time"])
+
+    def keys(self):
+        return tuple(self._data)
+
+    def __contains__(self, name) -> bool:
+        return name in self._data
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._data:
+            raise KeyError(f"{name!r} is not recorded; recorded: {list(self._data)}")
+        dtype = np.int64 if name == "step" else np.float64
+        return np.asarray(self._data[name], dtype=dtype)
+
+    @property
+    def time(self) -> np.ndarray:
+        return self["time"]
+
+    @property
+    def step(self) -> np.ndarray:
+        return self["step"]
+
+    def as_dict(self) -> dict:
+        """{name: numpy array} of everything recorded."""
+        return {k: self[k] for k in self._data}
+
+    def plot(self, name: str = "order_parameter", ax=None, **kw):
+        """One recorded quantity against time (for Phi: the paper's Fig. 5 style)."""
+        if name in ("order_parameter", "order_parameter_y"):
+            from .order import plot_order_parameter
+
+            ax = plot_order_parameter(self.time, self[name], ax=ax, **kw)
+            if name == "order_parameter_y":
+                ax.set_ylabel(r"$\Phi_y$")
+            return ax
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 2.5))
+        ax.plot(self.time, self[name], **kw)
+        ax.set_xlabel(r"$t$")
+        ax.set_ylabel(name.replace("_", " "))
+        return ax
