@@ -63,9 +63,11 @@ class Recorder:
             self._append(first)
             if self.accumulators:
                 self._feed(sim)
-        sim.attach(self._record, every=self.every)
+        # keep the bound methods: Simulation.detach compares callbacks by identity
+        self._record_cb, self._feed_cb = self._record, self._feed
+        sim.attach(self._record_cb, every=self.every)
         if self.accumulators:
-            sim.attach(self._feed, every=self.snapshot_every)
+            sim.attach(self._feed_cb, every=self.snapshot_every)
         self._attached = True
 
     # ---- callbacks
@@ -84,9 +86,9 @@ class Recorder:
     def detach(self) -> None:
         """Stop recording (the data stay)."""
         if self._attached:
-            self.sim.detach(self._record)
+            self.sim.detach(self._record_cb)
             if self.accumulators:
-                self.sim.detach(self._feed)
+                self.sim.detach(self._feed_cb)
             self._attached = False
 
     # ---- results
