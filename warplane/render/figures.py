@@ -166,12 +166,14 @@ def figure_correlation(corr, title: str | None = None, width_in: float = 5.5) ->
     accumulated; its first zero crossings x_c, y_c are marked when they exist.
     """
     for attr in ("lags", "along_x", "along_y", "map", "x", "y"):
-        if not hasattr(corr, attr):
+        if not hasattr(type(corr), attr):
             raise ValueError(f"corr must be a warplane.analysis.VelocityCorrelation (needs .{attr})")
+    if getattr(corr, "n_frames", 1) == 0:
+        raise ValueError("corr holds no correlation yet (accumulate frames first)")
     try:
         lags, cx, cy = np.asarray(corr.lags), np.asarray(corr.along_x), np.asarray(corr.along_y)
         cmap2d, gx, gy = np.asarray(corr.map), np.asarray(corr.x), np.asarray(corr.y)
-    except (RuntimeError, ValueError) as e:
+    except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"corr holds no correlation yet: {e}") from None
     width_in = positive_number("width_in", width_in)
     fig = Figure(figsize=(width_in, 0.72 * width_in), layout="constrained")
