@@ -1,0 +1,151 @@
+"""Flow and phase classification: synthetic features/series/snapshots, and short real runs."""
+
+import math
+
+import numpy as np
+import pytest
+
+import warplane as wl
+from warplane import Snapshot
+from warplane.analysis import (PhaseFeatures, Profiles, Recorder, classify_features, classify_phase, drift_velocity,
+                               particle_current, phase_features, random_mixture_order_parameter,
+                               species_mean_velocity)
+from warplane.analysis import phases as ph
+
+
+def _f(**kw):
+    base = dict(flow=0.5, phi=0.2, phi_std=0.02, phi_y=0.2, temperature_x=1.0, temperature_y=0.5)
+    base.update(kw)
+    return PhaseFeatures(**base)
+
+
+def test_flow_measures():
+    L = 4.0
+    pos = np.array([[0.5, 0.5], [1.5, 1.5], [2.5, 2.5], [3.5, 3.5]])
+    vel = np.array([[3.0, 1.0], [1.0, -1.0], [-2.0, 0.0], [0.0, 2.0]])
+    s = Snapshot(pos, vel, np.array([1, 1, -1, -1]), L)
+    assert drift_velocity(s) == pytest.approx((3 + 1 + 2 - 0) / 4)
+    assert particle_current(s) == pytest.approx(6 / 16)
+    m = species_mean_velocity(s)
+    np.testing.assert_allclose(m[1], [2.0, 0.0])
+    np.testing.assert_allclose(m[-1], [-1.0, 1.0])
+
+
+def test_classify_synthetic_features():
+    # each branch of the documented criteria, just inside and just outside its threshold
+    assert classify_features(_f(flow=0.01, phi=0.1, phi_y=0.1)) == "no-flow"
+    assert classify_features(_f(flow=float("nan"), phi=0.1, phi_y=0.1)) == "no-flow"      # V0 = 0
+    assert classify_features(_f(flow=0.01, phi=0.05, phi_y=0.9)) == "jammed"
+    assert classify_features(_f(flow=ph.FLOW_MIN * 0.99, phi_y=ph.PHI_ORDERED)) == "jammed"
+    assert classify_features(_f(flow=ph.FLOW_MIN, phi=0.95)) == "lane"
+    assert classify_features(_f(phi=ph.PHI_ORDERED * 0.99)) == "gas"                      # T_y < T_x
+    assert classify_features(_f(phi=0.3, temperature_y=1.5)) == "turbulence"             # T_y >= T_x
+    assert classify_features(_f(phi=0.6, phi_std=ph.PHI_FLUCTUATION)) == "turbulence"    # Fig. 5 spikes
+    # with a C_yy measurement, the correlation length decides between gas and turbulence
+    assert classify_features(_f(correlation_x=2.9 * 2, correlation_cell=2.0, temperature_y=5)) == "gas"
+    assert classify_features(_f(correlation_x=3.0 * 2, correlation_cell=2.0)) == "turbulence"
+    with pytest.raises(ValueError, match="features"):
+        classify_features({"flow": 1})
+
+
+def test_classify_synthetic_series():
+    p = wl.Params(L=16.0, V0=5.0)
+    t = np.linspace(0, 100, 201)
+    n = p.N
+    base = {"time": t, "kinetic_energy_x": np.full_like(t, n * 2.0), "kinetic_energy_y": np.full_like(t, n * 0.5)}
+    lanes = dict(base, drift_velocity=np.full_like(t, 4.0), order_parameter=0.95 + 0.01 * np.sin(t),
+                 order_parameter_y=np.full_like(t, 0.1))
+    assert classify_phase(lanes, p) == "lane"
+    # quasi-periodic break-up (Fig. 5): Phi jumps between ~1 and ~0
+    spikes = dict(lanes, order_parameter=np.where(np.sin(t) > 0, 0.95, 0.05))
+    assert classify_phase(spikes, p) == "turbulence"
+    # only the steady-state window counts: lanes formed after t = 50
+    late = dict(lanes, order_parameter=np.where(t < 50, 0.1, 0.95), drift_velocity=np.where(t < 50, 0.0, 4.0))
+    assert classify_phase(late, p) == "lane"
+    assert classify_phase(late, p, t_min=0.0) == "turbulence"   # the whole record fluctuates
+    with pytest.raises(ValueError, match="t_min"):
+        classify_phase(lanes, p, t_min=200.0)
+    with pytest.raises(ValueError, match="series"):
+        classify_phase({"time": t}, p)
+    with pytest.raises(ValueError, match="params"):
+        classify_phase(lanes, None)
+
+
+def _flowing_snapshot(rng, L, vfield):
+    N = int(L * L)
+    pos = rng.uniform(0, L, (N, 2))
+    s = np.where(np.arange(N) % 2 == 0, 1, -1)
+    u = 3.0 * s + rng.normal(size=N)
+    return Snapshot(pos, np.column_stack([u, vfield(pos, rng)]), s, L)
+
+
+def test_gas_and_turbulence_from_synthetic_snapshots():
+    # flowing, mixed (Phi ~ random floor); transverse velocity either white (gas) or organised in
+    # counter-flowing jets of width L/2 (turbulence-like, C_yy(x, 0) first zero at L/4 = 4 cells)
+    p = wl.Params(L=32.0, V0=4.0)
+    rng = np.random.default_rng(0)
+    white = [_flowing_snapshot(rng, p.L, lambda x, r: r.normal(size=len(x))) for _ in range(4)]
+    jets = [_flowing_snapshot(rng, p.L, lambda x, r: 2 * np.cos(2 * np.pi * x[:, 0] / p.L)) for _ in range(4)]
+    fw = phase_features(None, p, snapshots=white, t_min=0.0)
+    fj = phase_features(None, p, snapshots=jets, t_min=0.0)
+    assert fw.phi < 2 * random_mixture_order_parameter(32)
+    assert fw.flow == pytest.approx(0.75, abs=0.05)
+    assert fw.correlation_x < 3 * fw.correlation_cell
+    assert fj.correlation_x == pytest.approx(p.L / 4, abs=0.5)
+    assert classify_features(fw) == "gas"
+    assert classify_features(fj) == "turbulence"
+
+
+# --------------------------------------------------------------------------------- real runs
+def _lattice_snapshot(L, species_rule, V0, seed=0):
+    n = int(L)
+    g = (np.arange(n) + 0.5) * L / n
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    pos = np.column_stack([X.ravel(), Y.ravel()])
+    pos += np.random.default_rng(seed).uniform(-0.05, 0.05, pos.shape)
+    s = species_rule(pos)
+    return Snapshot(pos, np.column_stack([s * V0, np.zeros(len(s))]), s, L)
+
+
+def test_real_run_no_flow():
+    # V0 = 0.5 < 2: the paper's randomly mixed state without macroscopic flow (L = 16, t = 10)
+    p = wl.Params(L=16.0, V0=0.5, friction_ratio=1.0)
+    sim = wl.Simulation(p, device="cpu", seed=0)
+    rec = Recorder(sim, every=500)
+    sim.run(10_000)
+    f = phase_features(rec, p)
+    assert classify_features(f) == "no-flow", f
+    # Phi stays at the finite-size floor of a random mixture (16 particles per strip: 0.20)
+    assert f.phi < 1.5 * random_mixture_order_parameter(16), f
+
+
+def test_real_run_lane_with_profiles():
+    # V0 = 4, a_y/a_x = 1, started from two lanes (lane formation from the random protocol takes
+    # t >~ 100 in boxes this small); the lanes persist and slide: a "lane" state.  L = 16, t = 10.
+    p = wl.Params(L=16.0, V0=4.0, friction_ratio=1.0)
+    sim = wl.Simulation.from_snapshot(p, _lattice_snapshot(p.L, lambda x: np.where(x[:, 1] < 8, 1, -1), p.V0))
+    prof = Profiles(p.L, t_min=5.0)
+    rec = Recorder(sim, every=200, accumulators=[prof], snapshot_every=1000)
+    sim.run(10_000)
+    f = phase_features(rec, p)
+    assert classify_features(f) == "lane", f
+    # Fig. 3(b): mean u follows the lanes, T_A is higher at the interfaces (y ~ 0, 8) than inside
+    y = prof.y
+    inside = (np.abs(y - 4) < 2) | (np.abs(y - 12) < 2)
+    interface = (np.abs(y - 8) < 1) | (y < 1) | (y > 15)
+    assert np.all(prof.mean_u[np.abs(y - 4) < 2] > 0) and np.all(prof.mean_u[np.abs(y - 12) < 2] < 0)
+    assert prof.temperature[interface].mean() > prof.temperature[inside].mean()
+
+
+def test_real_run_jammed():
+    # domains segregated along x (interfaces perpendicular to the drive), V0 = 3, a_y/a_x = 0.5:
+    # they push against each other and stay put -- the paper's jammed state.  L = 16, t = 6.
+    p = wl.Params(L=16.0, V0=3.0, friction_ratio=0.5)
+    snap = _lattice_snapshot(p.L, lambda x: np.where(x[:, 0] < 8, 1, -1), 0.0)
+    sim = wl.Simulation.from_snapshot(p, snap)
+    rec = Recorder(sim, every=200)
+    sim.run(6000)
+    f = phase_features(rec, p)
+    assert classify_features(f) == "jammed", f
+    assert f.phi_y > 0.9 and f.phi < 0.25 and abs(f.flow) < 0.02
+    assert math.isnan(f.correlation_x)
