@@ -7,8 +7,8 @@ with ``accumulate(...)`` for time averages, results as numpy arrays, ``plot(ax=N
 from .fields import VelocityField, cell_sums, velocity_field
 from .order import (OrderParameter, order_parameter, order_parameter_series, random_mixture_order_parameter,
                     strip_composition, time_average)
-from .profiles import Profiles, profiles
-from .correlation import VelocityCorrelation, first_zero_crossing
+from .profiles import Profiles, profiles, temperature_profile
+from .correlation import VelocityCorrelation, first_zero_crossing, velocity_correlation
 from .energy import EnergyBalance, energy_balance, energy_rates, pair_potential_energy
 from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, drift_velocity, particle_current,
                      phase_features, species_mean_velocity)
@@ -17,7 +17,8 @@ from .recorder import Recorder
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "order_parameter", "strip_composition", "random_mixture_order_parameter", "OrderParameter",
            "order_parameter_series", "time_average",
-           "Profiles", "profiles", "VelocityCorrelation", "first_zero_crossing",
+           "Profiles", "profiles", "temperature_profile", "VelocityCorrelation", "velocity_correlation",
+           "first_zero_crossing",
            "EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy",
            "PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
            "drift_velocity", "particle_current", "species_mean_velocity", "Recorder"]

@@ -17,7 +17,7 @@ import numpy as np
 from ._common import positive
 from .fields import VelocityField, velocity_field
 
-__all__ = ["VelocityCorrelation", "first_zero_crossing"]
+__all__ = ["VelocityCorrelation", "velocity_correlation", "first_zero_crossing"]
 
 
 def first_zero_crossing(lags, values) -> float:
@@ -151,3 +151,13 @@ class VelocityCorrelation:
             ins.set_xticks([])
             ins.set_yticks([])
         return ax
+
+
+def velocity_correlation(snapshots, cell_size: float = 2.0, subtract_mean: bool = False) -> VelocityCorrelation:
+    """C_yy (eq. correlation) averaged over an iterable of snapshots."""
+    c = VelocityCorrelation(cell_size, subtract_mean)
+    for s in snapshots:
+        c.accumulate(s)
+    if c.n_frames == 0:
+        raise ValueError("snapshots must contain at least one snapshot")
+    return c

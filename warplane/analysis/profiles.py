@@ -25,7 +25,7 @@ import numpy as np
 
 from ._common import bin_index, check_snapshot, n_bins, positive
 
-__all__ = ["Profiles", "profiles"]
+__all__ = ["Profiles", "profiles", "temperature_profile"]
 
 
 class Profiles:
@@ -189,3 +189,10 @@ def profiles(snapshots, L: float | None = None, strip_width: float = 1.0, mass: 
         prof.accumulate(s)
     prof._need_frames()
     return prof
+
+
+def temperature_profile(snapshots, strip_width: float = 1.0, mass: float = 1.0, t_min: float | None = None,
+                        t_max: float | None = None):
+    """(y, T_A) of eq. T-def for an iterable of snapshots (see :class:`Profiles`)."""
+    p = profiles(snapshots, None, strip_width, mass, t_min, t_max)
+    return p.y, p.temperature
