@@ -233,7 +233,9 @@ def energy_balance(source, params, potential_energy=None) -> EnergyBalance:
             e = np.asarray(data["total_energy"], dtype=np.float64)
         else:
             e = kx + ky + np.asarray(data["potential_energy"], dtype=np.float64)
-        n = int(getattr(params, "N"))
+        if not hasattr(params, "N"):
+            raise ValueError("params must give the particle number N (a warplane.Params) for recorded series")
+        n = int(params.N)
         ex = ax * np.maximum(2.0 * kx / m - n * ud ** 2, 0.0)
         ey = ay * 2.0 * ky / m
     else:
