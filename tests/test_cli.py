@@ -383,3 +383,13 @@ def test_docs_list_every_config_key():
     text = (Path(__file__).parents[1] / "docs" / "cli.md").read_text()
     for key in RUN_KEYS + list(wl.Params().to_dict()):
         assert f"| `{key}` |" in text, key
+
+
+def test_console_script_is_installed():
+    import shutil
+
+    exe = shutil.which("warplane") or str(Path(sys.executable).with_name("warplane"))
+    if not Path(exe).is_file():
+        pytest.skip("the warplane console script is not installed in this environment")
+    proc = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.startswith("warplane ")

@@ -183,6 +183,15 @@ def _simulation_error_message(err, out: Path, checkpoint_step: int | None) -> st
             f"or 'warplane resume {out}' to retry from the checkpoint")
 
 
+def _graph_block() -> int:
+    """Steps per captured CUDA graph of a Simulation made with the default arguments."""
+    import inspect
+
+    from .simulation import Simulation
+
+    return int(inspect.signature(Simulation.__init__).parameters["graph_block"].default)
+
+
 class _Run:
     """One run in a directory: the simulation, its writers and its bookkeeping."""
 
@@ -194,6 +203,12 @@ class _Run:
         self.every = {"thermo": rc.thermo_every, "trajectory": rc.trajectory_every,
                       "checkpoint": rc.checkpoint_every}
         self.chunk = 200 if sim.device == "cpu" else 1000
+        if sim.device != "cpu":
+            block = _graph_block()
+            odd = [f"{k}_every = {v}" for k, v in self.every.items() if v % block]
+            if odd:
+                _warn(f"{', '.join(odd)} not a multiple of {block}: steps between those events run outside "
+                      "captured CUDA graphs (slower)")
         self.checkpoint_step: int | None = sim.step if resume else None
         mode = "a" if resume else "x"
         self.gsd = GSDWriter(out / TRAJECTORY_FILE, sim, mode=mode)
@@ -416,7 +431,7 @@ def cmd_resume(args) -> int:
     config = load_config(out / CONFIG_FILE)
     for w in config.warnings:
         _warn(w)
-    state, extra = read_checkpoint(out / CHECKPOINT_FILE)
+    state, _ = read_checkpoint(out / CHECKPOINT_FILE)
     saved = state["params"][0]
     if saved != config.params.to_dict():
         raise UsageError(f"{out / CONFIG_FILE}: [params] differ from the checkpoint's parameters {saved}; "
