@@ -35,7 +35,7 @@ class MovieWriter:
         in :meth:`capture`, from the simulation's parameters) with ``renderer_options``
     params : :class:`warplane.Params` for the default renderer
     crf : H.264 constant rate factor, 0 (lossless) .. 51 (worst); MP4 only
-    preset : x264 preset (speed/size trade-off), e.g. "veryfast", "medium"; MP4 only
+    preset : x264 preset (speed/size trade-off), e.g. "superfast" (default), "medium"; MP4 only
     progress : show a tqdm bar of frames written (``total`` frames expected, optional)
     **renderer_options : passed to the default :class:`FrameRenderer` (cell_size, width_px, speed_max, cmap)
 
@@ -47,7 +47,7 @@ class MovieWriter:
     """
 
     def __init__(self, path, fps: float = 20.0, renderer: FrameRenderer | None = None,
-                 params: Params | None = None, crf: int = 23, preset: str = "veryfast",
+                 params: Params | None = None, crf: int = 23, preset: str = "superfast",
                  progress: bool = False, total: int | None = None, **renderer_options):
         path = Path(path)
         suffix = path.suffix.lower()
@@ -130,6 +130,9 @@ class MovieWriter:
         fd, self._tmp = tempfile.mkstemp(dir=self.path.parent if str(self.path.parent) else ".",
                                          prefix=f".{self.path.name}.", suffix=f".part.{self.format}")
         os.close(fd)
+        mask = os.umask(0o022)
+        os.umask(mask)
+        os.chmod(self._tmp, 0o666 & ~mask)     # mkstemp makes 0600; give the movie the usual permissions
         if self.format == "mp4":
             kw = dict(codec="libx264", pix_fmt_out="yuv420p", quality=None,
                       output_params=["-crf", str(self.crf), "-preset", self.preset])
@@ -197,7 +200,7 @@ class MovieWriter:
 
 def render_movie(snapshots, path, fps: float = 20.0, params: Params | None = None,
                  renderer: FrameRenderer | None = None, progress: bool = False, crf: int = 23,
-                 preset: str = "veryfast", **renderer_options) -> Path:
+                 preset: str = "superfast", **renderer_options) -> Path:
     """Render every snapshot of an iterable (e.g. a stored trajectory) into a movie at ``path``.
 
     Same options as :class:`MovieWriter`; the progress bar's total is ``len(snapshots)`` when known.
