@@ -393,3 +393,13 @@ def test_console_script_is_installed():
         pytest.skip("the warplane console script is not installed in this environment")
     proc = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.startswith("warplane ")
+
+
+def test_thermo_truncation_drops_rows_after_checkpoint_and_cut_lines(tmp_path):
+    path = tmp_path / "thermo.csv"
+    path.write_text("step,time,order_parameter\n0,0.0,0.1\n100,0.1,0.2\n200,0.2,0.3\n300,0.3,0.4\n4")
+    assert cli._truncate_thermo(path, 200) == 3
+    assert path.read_text().splitlines() == ["step,time,order_parameter", "0,0.0,0.1", "100,0.1,0.2",
+                                             "200,0.2,0.3"]
+    path.write_text("step,time,order_parameter\n0,0.0,0.1\n100,0.1,0.2\n2")  # a line cut by a kill
+    assert cli._truncate_thermo(path, 1000) == 2

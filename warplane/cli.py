@@ -148,11 +148,19 @@ def _truncate_thermo(path: Path, last_step: int) -> int:
     if not rows:
         return 0
     header, body = rows[0], [r for r in rows[1:] if r]
-    try:
-        i = header.index("step")
-        keep = [r for r in body if int(r[i]) <= last_step]
-    except (ValueError, IndexError):
-        raise UsageError(f"{path}: not a warplane thermo file (no readable 'step' column)") from None
+    if "step" not in header:
+        raise UsageError(f"{path}: not a warplane thermo file (no 'step' column)")
+    i = header.index("step")
+    keep, previous = [], -1
+    for r in body:  # rows up to the checkpoint are complete (fsynced before it); stop at the first odd one
+        try:
+            step = int(r[i])
+        except (ValueError, IndexError):
+            break
+        if len(r) != len(header) or step > last_step or step <= previous:
+            break
+        keep.append(r)
+        previous = step
     if len(keep) != len(body):
         with atomic_write(path, "w", newline="") as fh:
             w = csv.writer(fh)
