@@ -218,7 +218,7 @@ def test_simulation_error_keeps_last_good_checkpoint(tmp_path, capsys, monkeypat
     code, err = run_main(["run", cfg, "--out", out, "-q"], capsys)
     monkeypatch.undo()
     assert code == cli.EXIT_RUN
-    assert "failed at step 1200" in err and "last good checkpoint (step 1000)" in err and "resume" in err
+    assert "failed at step 1200" in err and "last good checkpoint (step 1000)" in err and "smaller dt" in err
     assert read_checkpoint(out / "checkpoint.npz")[0]["step"] == 1000
     # the kept checkpoint is usable
     assert run_main(["resume", out, "-q"], capsys)[0] == 0

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import warplane as wl
-from warplane.io import (GSDWriter, atomic_write, load_checkpoint, read_checkpoint, read_frame, read_log,
+from warplane.io import (GSDWriter, atomic_write, iter_frames, load_checkpoint, read_checkpoint, read_frame, read_log,
                          read_trajectory, save_checkpoint, trajectory_length, truncate_trajectory)
 from warplane.io import checkpoint as checkpoint_module
 
@@ -156,6 +156,9 @@ def test_gsd_frames_follow_hoomd_schema(params, tmp_path):
     assert log["order_parameter"][-1] == pytest.approx(expected[400][1], abs=1e-12)
     snap, last = read_frame(path)
     assert snap.step == 400 and last["step"] == 400
+    pairs = list(iter_frames(path, stride=2))
+    assert [(s.step, lg["step"]) for s, lg in pairs] == [(100, 100), (300, 300)]
+    assert pairs[1][1]["order_parameter"] == pytest.approx(expected[300][1], abs=1e-12)
 
 
 def test_gsd_box_edge_and_explicit_snapshot(params, tmp_path):

@@ -187,8 +187,8 @@ def _simulation_error_message(err, out: Path, checkpoint_step: int | None) -> st
     hint = (f"the last good checkpoint (step {checkpoint_step}) is kept in {out / CHECKPOINT_FILE}"
             if checkpoint_step is not None else "no checkpoint was written")
     return (f"the simulation failed at step {err.step}: {err}\n"
-            f"warplane: {hint}; fix the configuration (e.g. a smaller dt) and start again, "
-            f"or 'warplane resume {out}' to retry from the checkpoint")
+            f"warplane: {hint} (inspect it with warplane.io.load_checkpoint); fix the configuration "
+            f"(e.g. a smaller dt) and start a new run")
 
 
 def _graph_block() -> int:

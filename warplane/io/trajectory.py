@@ -33,7 +33,7 @@ import numpy as np
 from ..params import Params
 from ..state import Snapshot
 
-__all__ = ["GSDWriter", "read_trajectory", "read_frame", "read_log", "trajectory_length",
+__all__ = ["GSDWriter", "read_trajectory", "iter_frames", "read_frame", "read_log", "trajectory_length",
            "truncate_trajectory", "TYPES", "LOG_PREFIX"]
 
 #: Particle type names: "A" is s = +1, "B" is s = -1.
@@ -228,6 +228,15 @@ def read_trajectory(path: str | os.PathLike, start: int = 0, stop: int | None = 
     with _open(path) as traj:
         for i in range(len(traj))[start:stop:stride]:
             yield frame_to_snapshot(traj[i])
+
+
+def iter_frames(path: str | os.PathLike, start: int = 0, stop: int | None = None,
+                stride: int = 1) -> Iterator[tuple[Snapshot, dict[str, float]]]:
+    """Like :func:`read_trajectory`, yielding ``(snapshot, log)`` pairs (log as in :func:`frame_log`)."""
+    with _open(path) as traj:
+        for i in range(len(traj))[start:stop:stride]:
+            frame = traj[i]
+            yield frame_to_snapshot(frame), frame_log(frame)
 
 
 def read_frame(path: str | os.PathLike, index: int = -1) -> tuple[Snapshot, dict[str, float]]:
