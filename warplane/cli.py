@@ -427,7 +427,7 @@ def cmd_resume(args) -> int:
     from .config import load_config
     from .io import read_checkpoint, trajectory_length, truncate_trajectory
     from .io.atomic import atomic_write_text
-    from .io.trajectory import read_log
+    from .io.trajectory import frame_steps
     from .simulation import Simulation
 
     out = Path(args.dir)
@@ -465,7 +465,7 @@ def cmd_resume(args) -> int:
                          f"step {step}; expected {want_frames} and {want_rows} (trajectory_every = "
                          f"{rc.trajectory_every}, thermo_every = {rc.thermo_every}); were they changed?")
     if frames:
-        last = int(read_log(out / TRAJECTORY_FILE)["step"][-1])
+        last = frame_steps(out / TRAJECTORY_FILE)[-1]
         if last != (step // rc.trajectory_every) * rc.trajectory_every:
             raise UsageError(f"{str(out)!r}: the last trajectory frame is at step {last}, not at the "
                              "expected step; the run directory is inconsistent")

@@ -34,7 +34,7 @@ from ..params import Params
 from ..state import Snapshot
 
 __all__ = ["GSDWriter", "read_trajectory", "iter_frames", "read_frame", "read_log", "trajectory_length",
-           "truncate_trajectory", "TYPES", "LOG_PREFIX"]
+           "truncate_trajectory", "frame_steps", "TYPES", "LOG_PREFIX"]
 
 #: Particle type names: "A" is s = +1, "B" is s = -1.
 TYPES = ("A", "B")
@@ -258,12 +258,23 @@ def read_log(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return {k: np.asarray(v, dtype=np.int64 if k == "step" else np.float64) for k, v in out.items()}
 
 
+def frame_steps(path: str | os.PathLike) -> list[int]:
+    """``configuration/step`` of every frame, read without loading the particle data."""
+    with _open(path) as traj:
+        out = []
+        for i in range(len(traj)):
+            if traj.file.chunk_exists(frame=i, name="configuration/step"):
+                out.append(int(traj.file.read_chunk(frame=i, name="configuration/step")[0]))
+            else:  # not stored: the value of frame 0, else the schema default 0
+                out.append(out[0] if out else 0)
+        return out
+
+
 def truncate_trajectory(path: str | os.PathLike, last_step: int) -> tuple[int, int]:
     """Keep only the frames with ``step <= last_step`` (rewrites the file atomically when frames
     must go).  Returns ``(frames kept, frames removed)``."""
     path = Path(path)
-    with _open(path) as traj:
-        steps = [int(traj[i].configuration.step) for i in range(len(traj))]
+    steps = frame_steps(path)
     keep = [i for i, s in enumerate(steps) if s <= last_step]
     if len(keep) == len(steps):
         return len(keep), 0
