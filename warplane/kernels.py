@@ -58,33 +58,57 @@ def get_kernels(dtype) -> _Kernels:
     ns.dtype, ns.vec3, ns.vec2 = dtype, vec3, vec2
 
     @wp.func
-    def min_image(d: dtype, L: dtype):
-        return d - L * wp.round(d / L)
+    def min_image(d: dtype, L: dtype, inv_L: dtype):
+        """Minimum image of a coordinate difference (branch-free)."""
+        return d - L * wp.round(d * inv_L)
+
+    @wp.func
+    def pair_terms(xi: vec3, xj: vec3, L: dtype, inv_L: dtype, rc2: dtype, sigma2: dtype, eps: dtype):
+        """(F_x, F_y, 4 eps s6 (s6 - 1)) of the pair, zero beyond the cut-off; branch-free so that the
+        CPU loop does not mispredict on the cut-off test."""
+        dx = min_image(xi[0] - xj[0], L, inv_L)
+        dy = min_image(xi[1] - xj[1], L, inv_L)
+        r2 = dx * dx + dy * dy
+        s2 = sigma2 / r2
+        s6 = s2 * s2 * s2
+        inside = r2 < rc2
+        # -dphi/dr / r
+        ff = wp.where(inside, dtype(24.0) * eps * s6 * (dtype(2.0) * s6 - dtype(1.0)) / r2, dtype(0.0))
+        e = wp.where(inside, dtype(4.0) * eps * s6 * (s6 - dtype(1.0)), dtype(0.0))
+        return vec3(ff * dx, ff * dy, e), inside
+
+    @wp.func
+    def pair_force(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                   L: dtype, rc2: dtype, sigma2: dtype, eps: dtype):
+        """Sum of the WCA/LJ pair forces on i over its Verlet-list row (paper eq. wca)."""
+        xi = x[i]
+        inv_L = dtype(1.0) / L
+        fx = dtype(0.0)
+        fy = dtype(0.0)
+        m = wp.min(nbr_count[i], nbr.shape[0])
+        for kk in range(m):
+            t, inside = pair_terms(xi, x[nbr[kk, i]], L, inv_L, rc2, sigma2, eps)
+            fx += t[0]
+            fy += t[1]
+        return vec2(fx, fy)
 
     @wp.func
     def pair_force_energy(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
                           nbr_count: wp.array(dtype=int), L: dtype, rc2: dtype, sigma2: dtype,
                           eps: dtype, shift: dtype):
-        """Sum of the pair forces on i, and half its pair energy: phi = 4 eps [(s/r)^12 - (s/r)^6] + shift."""
+        """Pair force on i and half its pair energy, phi = 4 eps [(s/r)^12 - (s/r)^6] + shift."""
         xi = x[i]
+        inv_L = dtype(1.0) / L
         fx = dtype(0.0)
         fy = dtype(0.0)
         e = dtype(0.0)
         m = wp.min(nbr_count[i], nbr.shape[0])
         for kk in range(m):
-            j = nbr[kk, i]
-            xj = x[j]
-            dx = min_image(xi[0] - xj[0], L)
-            dy = min_image(xi[1] - xj[1], L)
-            r2 = dx * dx + dy * dy
-            if r2 < rc2:
-                s2 = sigma2 / r2
-                s6 = s2 * s2 * s2
-                # -dphi/dr / r
-                ff = dtype(24.0) * eps * s6 * (dtype(2.0) * s6 - dtype(1.0)) / r2
-                fx += ff * dx
-                fy += ff * dy
-                e += dtype(0.5) * (dtype(4.0) * eps * s6 * (s6 - dtype(1.0)) + shift)
+            t, inside = pair_terms(xi, x[nbr[kk, i]], L, inv_L, rc2, sigma2, eps)
+            fx += t[0]
+            fy += t[1]
+            if inside:
+                e += dtype(0.5) * (t[2] + shift)
         return vec3(fx, fy, e)
 
     @wp.func
@@ -117,7 +141,7 @@ def get_kernels(dtype) -> _Kernels:
         """One velocity-Verlet step of particle i (see module docstring); writes x_{n+1}, v_{n+1/2}."""
         i = wp.tid()
         r = i // n_per_replica
-        fe = pair_force_energy(i, x, nbr, nbr_count, L, rc2, sigma2, eps, shift)
+        fe = pair_force(i, x, nbr, nbr_count, L, rc2, sigma2, eps)
         a_x = ax[r]
         a_y = ay[r]
         w = dtype(species[i]) * V0[r]
@@ -137,24 +161,40 @@ def get_kernels(dtype) -> _Kernels:
             return
         if dt * dt * (u * u + vv * vv) > max_step2:
             wp.atomic_or(status, ST_ERROR, ERR_FAST)
-        # wrap into [0, L) and count images
-        img = image[i]
-        kx = wp.floor(nx / L)
-        ky = wp.floor(ny / L)
-        nx = nx - kx * L
-        ny = ny - ky * L
-        if nx >= L:
+        # wrap into [0, L) and count images; a step is shorter than MAX_STEP << L (checked above,
+        # a longer one stops the run), so one shift of L suffices
+        kx = int(0)
+        ky = int(0)
+        if nx < dtype(0.0):
+            nx = nx + L
+            kx = -1
+            if nx >= L:  # -tiny + L rounds to L: stay at 0 in this image
+                nx = dtype(0.0)
+                kx = 0
+        elif nx >= L:
             nx = nx - L
-            kx = kx + dtype(1.0)
-        if ny >= L:
+            kx = 1
+        if ny < dtype(0.0):
+            ny = ny + L
+            ky = -1
+            if ny >= L:
+                ny = dtype(0.0)
+                ky = 0
+        elif ny >= L:
             ny = ny - L
-            ky = ky + dtype(1.0)
-        if kx != dtype(0.0) or ky != dtype(0.0):
-            image[i] = wp.vec2i(img[0] + int(kx), img[1] + int(ky))
+            ky = 1
+        if kx != 0 or ky != 0:
+            img = image[i]
+            image[i] = wp.vec2i(img[0] + kx, img[1] + ky)
         x_out[i] = vec3(nx, ny, dtype(0.0))
         xb = x_build[i]
-        dx = min_image(nx - xb[0], L)
-        dy = min_image(ny - xb[1], L)
+        h = dtype(0.5) * L
+        dx = wp.abs(nx - xb[0])
+        dy = wp.abs(ny - xb[1])
+        if dx > h:
+            dx = L - dx
+        if dy > h:
+            dy = L - dy
         if dx * dx + dy * dy > half_skin2:
             rebuild[0] = 1
 
@@ -210,8 +250,8 @@ def get_kernels(dtype) -> _Kernels:
         while wp.hash_grid_query_next(q, j):
             if j != i:
                 xj = x[j]
-                dx = min_image(xi[0] - xj[0], L)
-                dy = min_image(xi[1] - xj[1], L)
+                dx = min_image(xi[0] - xj[0], L, dtype(1.0) / L)
+                dy = min_image(xi[1] - xj[1], L, dtype(1.0) / L)
                 if dx * dx + dy * dy < r2max:
                     if c < cap:
                         nbr[c, i] = j
@@ -267,8 +307,8 @@ def get_kernels(dtype) -> _Kernels:
                     j = cell_members[cell, s]
                     if j != i:
                         xj = x[j]
-                        dx = min_image(xi[0] - xj[0], L)
-                        dy = min_image(xi[1] - xj[1], L)
+                        dx = min_image(xi[0] - xj[0], L, dtype(1.0) / L)
+                        dy = min_image(xi[1] - xj[1], L, dtype(1.0) / L)
                         if dx * dx + dy * dy < r2max:
                             if c < cap:
                                 nbr[c, i] = j

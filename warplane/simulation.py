@@ -331,7 +331,7 @@ class Simulation:
         return callback
 
     def detach(self, callback: Callable) -> None:
-        self._attached = [a for a in self._attached if a.callback is not callback]
+        self._attached = [a for a in self._attached if a.callback != callback]
 
     # ------------------------------------------------------------------ read-out
     @property

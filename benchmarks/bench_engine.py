@@ -1,0 +1,164 @@
+"""Engine benchmark: steps/s and particle-steps/s of warplane against a naive Warp step, same run.
+
+The naive baseline is the textbook Warp step: drift kernel, ``HashGrid.build`` every step, one
+fused force + kick kernel with a HashGrid query per particle (graph-captured on CUDA).
+warplane's step: one fused kernel on a Verlet list (skin 0.4) rebuilt only when needed (on CUDA
+inside a conditional node of a captured graph).
+
+    python benchmarks/bench_engine.py --device cpu
+    python benchmarks/bench_engine.py --device cuda:0 --ensembles 16,64,256 --out DIR
+
+Prints a table last; writes JSON (and the table) into --out if given.
+"""
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import warplane as wl  # noqa: E402
+from warplane import _warp  # noqa: E402
+
+RC = 2.0 ** (1.0 / 6.0)
+
+
+@wp.kernel
+def naive_drift(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), dt: float, L: float):
+    i = wp.tid()
+    p = x[i] + dt * v[i]
+    x[i] = wp.vec3(p[0] - L * wp.floor(p[0] / L), p[1] - L * wp.floor(p[1] / L), 0.0)
+
+
+@wp.kernel
+def naive_force_kick(grid: wp.uint64, x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                     s: wp.array(dtype=float), L: float, dt: float, V0: float, ax: float, ay: float):
+    i = wp.tid()
+    xi = x[i]
+    f = wp.vec3(0.0)
+    q = wp.hash_grid_query(grid, xi, RC, 0)
+    j = int(0)
+    while wp.hash_grid_query_next(q, j):
+        if j != i:
+            d = xi - x[j]
+            d = wp.vec3(d[0] - L * wp.round(d[0] / L), d[1] - L * wp.round(d[1] / L), 0.0)
+            r2 = wp.dot(d, d)
+            if r2 < RC * RC:
+                s6 = 1.0 / (r2 * r2 * r2)
+                f += 24.0 * s6 * (2.0 * s6 - 1.0) / r2 * d
+    vi = v[i]
+    f += wp.vec3(-ax * (vi[0] - s[i] * V0), -ay * vi[1], 0.0)
+    v[i] = vi + dt * f
+
+
+def naive_run(n_side, device, steps):
+    L = float(n_side)
+    n = n_side * n_side
+    g = (np.stack(np.meshgrid(np.arange(n_side), np.arange(n_side)), -1).reshape(-1, 2) + 0.5)
+    rng = np.random.default_rng(0)
+    x = wp.array(np.column_stack([g, np.zeros(n)]), dtype=wp.vec3, device=device)
+    v = wp.array(np.column_stack([rng.normal(size=(n, 2)), np.zeros(n)]), dtype=wp.vec3, device=device)
+    s = wp.array(rng.permutation(np.repeat([1.0, -1.0], n // 2)), dtype=float, device=device)
+    dims = int(L // RC)
+    grid = wp.HashGrid(dims, dims, 1, device=device)
+    grid.reserve(n)
+
+    def step():
+        wp.launch(naive_drift, n, inputs=[x, v, 0.001, L], device=device)
+        grid.build(x, L / dims)
+        wp.launch(naive_force_kick, n, inputs=[grid.id, x, v, s, L, 0.001, 4.0, 1.0, 1.0], device=device)
+
+    for _ in range(10):
+        step()
+    wp.synchronize_device(device)
+    if device == "cpu":
+        t = time.perf_counter()
+        for _ in range(steps):
+            step()
+        return (time.perf_counter() - t) / steps
+    block = 100
+    with wp.ScopedCapture(device=device) as cap:
+        for _ in range(block):
+            step()
+    wp.capture_launch(cap.graph)
+    wp.synchronize_device(device)
+    reps = max(1, steps // block)
+    t = time.perf_counter()
+    for _ in range(reps):
+        wp.capture_launch(cap.graph)
+    wp.synchronize_device(device)
+    return (time.perf_counter() - t) / (reps * block)
+
+
+def warplane_run(L, device, steps, replicas=1, precision=None):
+    base = wl.Params(L=float(L), V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+    if replicas == 1:
+        sim = wl.Simulation(base, device=device, seed=0, precision=precision)
+    else:
+        sim = wl.Ensemble([base.replace(V0=2.0 + 4.0 * r / replicas) for r in range(replicas)],
+                          device=device, precision=precision)
+    sim.run(2000 if device != "cpu" else 200)  # warm-up: flow starts, graphs captured
+    wp.synchronize_device(device)
+    t = time.perf_counter()
+    sim.run(steps)
+    wp.synchronize_device(device)
+    el = (time.perf_counter() - t) / steps
+    return el, sim
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--sizes", default="40,80,160", help="box sides L at density 1 (N = L^2)")
+    ap.add_argument("--ensembles", default="", help="replica counts of L = 80 systems, e.g. 16,64,256")
+    ap.add_argument("--steps", type=int, default=0, help="timed steps (default: 2000 CPU, 20000 CUDA)")
+    ap.add_argument("--precision", default=None)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    _warp.init()
+    dev = wp.get_device(args.device)
+    device = dev.alias
+    name = dev.name if dev.is_cuda else (platform.processor() or platform.machine())
+    steps = args.steps or (2000 if device == "cpu" else 20000)
+    rows = []
+    for L in [int(s) for s in args.sizes.split(",") if s]:
+        n = L * L
+        t_naive = naive_run(L, device, steps)
+        t_wl, sim = warplane_run(L, device, steps, precision=args.precision)
+        rows.append(dict(case=f"single N={n}", N=n, replicas=1, naive_us=t_naive * 1e6, warplane_us=t_wl * 1e6,
+                         steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
+                         list_builds=sim.neighbor_list_builds))
+        print(rows[-1], flush=True)
+    for R in [int(s) for s in args.ensembles.split(",") if s]:
+        n = 6400 * R
+        st = max(200, steps // max(1, R // 4))
+        t_wl, sim = warplane_run(80, device, st, replicas=R, precision=args.precision)
+        rows.append(dict(case=f"ensemble {R}x6400", N=n, replicas=R, naive_us=float("nan"), warplane_us=t_wl * 1e6,
+                         steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
+                         list_builds=sim.neighbor_list_builds))
+        print(rows[-1], flush=True)
+    stamp = datetime.date.today().isoformat()
+    lines = [f"device: {device} ({name}), warp {wp.__version__}, date {stamp}, timed steps {steps}",
+             f"{'case':<22} {'naive us/step':>14} {'warplane us/step':>17} {'steps/s':>10} {'particle-steps/s':>17} {'speed-up':>9}"]
+    for r in rows:
+        sp = r["naive_us"] / r["warplane_us"] if np.isfinite(r["naive_us"]) else float("nan")
+        lines.append(f"{r['case']:<22} {r['naive_us']:>14.1f} {r['warplane_us']:>17.2f} {r['steps_per_s']:>10.0f} "
+                     f"{r['particle_steps_per_s']:>17.3e} {sp:>9.2f}")
+    table = "\n".join(lines)
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        with open(os.path.join(args.out, f"bench_engine_{device.replace(':', '')}.json"), "w") as fh:
+            json.dump(dict(device=device, name=name, date=stamp, rows=rows), fh, indent=1)
+        with open(os.path.join(args.out, f"bench_engine_{device.replace(':', '')}.txt"), "w") as fh:
+            fh.write(table + "\n")
+    print(table)
+
+
+if __name__ == "__main__":
+    main()

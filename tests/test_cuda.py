@@ -1,0 +1,47 @@
+"""CUDA path (skipped without a GPU): the graph-captured loop with device-side conditional
+neighbour-list rebuilds against the host-driven loop and against the CPU."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warplane as wl
+
+pytestmark = pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
+
+
+def test_graph_loop_equals_host_loop_bitwise():
+    p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+    snap = wl.Simulation(p, seed=1).snapshot()
+    graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
+    graph.run(1000)  # ten captured blocks
+    host._advance_host(1000)  # step by step, rebuild decided on the host
+    a, b = graph.snapshot(), host.snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
+def test_cuda_float64_equals_cpu_float64_closely():
+    p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+    snap = wl.Simulation(p, seed=1).snapshot()
+    cpu = wl.Simulation.from_snapshot(p, snap).run(400).snapshot()
+    gpu = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64").run(400).snapshot()
+    np.testing.assert_allclose(gpu.positions, cpu.positions, atol=1e-9)
+
+
+def test_cuda_ensemble_replica_equals_alone():
+    base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=200)
+    params = [base.replace(V0=v) for v in (2.0, 4.0, 6.0)]
+    ens = wl.Ensemble(params, seeds=[0, 1, 2], device="cuda:0").run(600)
+    for r in range(3):
+        alone = wl.Simulation(params[r], seed=r, device="cuda:0").run(600).snapshot()
+        e = ens.snapshot(r)
+        assert np.array_equal(alone.positions, e.positions)
+
+
+def test_cuda_float32_energy_conservation():
+    p = wl.Params(L=20.0, density=0.8, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=2.0, init_steps=0)
+    sim = wl.Simulation(p, device="cuda:0", seed=2)
+    e0, k0 = sim.thermo()["total_energy"], sim.kinetic_energy()
+    sim.run(4000)
+    assert abs(sim.thermo()["total_energy"] - e0) / k0 < 1e-3
