@@ -1,0 +1,72 @@
+"""Make the example movies in media/ on the CPU (see media/README.md for what each shows).
+
+    python media/make_media.py                 # both movies
+    python media/make_media.py lanes           # one of: lanes, buckling
+
+Each movie: a live run with ``MovieWriter.capture`` attached every ``every`` steps; Phi (eq. def-phi,
+device reduction) is recorded at every frame and written next to the movie as a small CSV, and the
+last frame as a PNG still.  Small systems (L = 40, N = 1600) so that each takes minutes on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import imageio.v3 as iio
+
+import warplane as wl
+from warplane.render import FrameRenderer, MovieWriter
+
+HERE = Path(__file__).resolve().parent
+
+MOVIES = {
+    # name: (params, seed, steps, every, fps)
+    "lanes": (wl.Params(L=40.0, V0=4.0, friction_ratio=1.0), 1, 300_000, 1_500, 15),
+    "buckling": (wl.Params(L=40.0, V0=5.0, friction_ratio=0.2), 1, 300_000, 1_500, 15),
+}
+WIDTH_PX = 640
+CRF = 32
+PRESET = "medium"   # slower than the default, smaller files
+
+
+def make(name: str) -> None:
+    params, seed, steps, every, fps = MOVIES[name]
+    sim = wl.Simulation(params, device="cpu", seed=seed)
+    renderer = FrameRenderer(params, width_px=WIDTH_PX, speed_max=params.V0)
+    rows = []
+
+    def record(s):
+        th = s.thermo()
+        rows.append((s.step, s.time, th["order_parameter"], th["order_parameter_y"], th["drift_velocity"]))
+
+    t0 = time.perf_counter()
+    movie = MovieWriter(HERE / f"{name}.mp4", fps=fps, renderer=renderer, crf=CRF, preset=PRESET,
+                        progress=True, total=steps // every + 1)
+    with movie:
+        movie.capture(sim)
+        record(sim)
+        sim.attach(movie.capture, every=every)
+        sim.attach(record, every=every)
+        sim.run(steps)
+    iio.imwrite(HERE / f"{name}-last.png", renderer.render(sim.snapshot()))
+    with open(HERE / f"{name}-phi.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["step", "time", "order_parameter", "order_parameter_y", "drift_velocity"])
+        w.writerows([(a, f"{b:.3f}", f"{c:.4f}", f"{d:.4f}", f"{e:.4f}") for a, b, c, d, e in rows])
+    size = (HERE / f"{name}.mp4").stat().st_size
+    print(f"{name}: {movie.frames_written} frames, {size / 1e6:.2f} MB, t = {sim.time:g}, "
+          f"Phi_end = {rows[-1][2]:.3f}, wall {time.perf_counter() - t0:.0f} s")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", default=list(MOVIES), choices=list(MOVIES))
+    for name in ap.parse_args(argv).names:
+        make(name)
+
+
+if __name__ == "__main__":
+    main()
