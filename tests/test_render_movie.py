@@ -126,3 +126,23 @@ def test_progress_bar_counts_frames(tmp_path, capsys):
     render_movie(random_snapshots(3), tmp_path / "p.gif", width_px=256, progress=True)
     err = capsys.readouterr().err
     assert "3/3" in err
+
+
+def test_render_movie_from_a_stored_gsd_trajectory(tmp_path):
+    """A generator of Snapshots (here warplane.io's GSD reader) renders like the snapshots it stores."""
+    io = pytest.importorskip("warplane.io")
+    p = wl.Params(L=10.0, V0=4.0, init_steps=100)
+    sim = wl.Simulation(p, seed=5)
+    stored = []
+    writer = io.GSDWriter(tmp_path / "traj.gsd", sim, every=50)
+    sim.attach(lambda s: stored.append(s.snapshot()), every=50)
+    sim.run(150)
+    writer.close()
+    frames = io.read_trajectory(tmp_path / "traj.gsd")           # a generator: no len()
+    render_movie(frames, tmp_path / "traj.gif", params=p, width_px=256, progress=True)
+    movie = iio.imread(tmp_path / "traj.gif", index=None)
+    assert movie.shape[0] == len(stored) == 3
+    # GSD stores float32 positions: frames agree with the float64 originals up to sub-pixel moves
+    direct = FrameRenderer(p, width_px=256)
+    for got, snap in zip(movie, stored):
+        assert np.mean(np.abs(got.astype(int) - direct.render(snap))) < 6

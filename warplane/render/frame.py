@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import math
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
-import matplotlib
 
 from ..analysis import velocity_field
 from ..params import Params
@@ -154,7 +154,7 @@ class FrameRenderer:
         if L is None or not hasattr(snapshot, "positions"):
             raise ValueError(f"snapshot must be a warplane.Snapshot, got {type(snapshot).__name__}")
         check_params_snapshot(self.params, snapshot)
-        field = velocity_field(snapshot, cell_size=self.cell_size)    # eq.-free coarse graining, analysis
+        field = velocity_field(snapshot, cell_size=self.cell_size)    # warplane.analysis
         if self.figure is None:
             self._build(float(snapshot.L), len(snapshot.species))
         elif not math.isclose(float(snapshot.L), self.L, rel_tol=1e-9):
