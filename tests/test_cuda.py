@@ -10,9 +10,21 @@ import warplane as wl
 pytestmark = pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
 
 
+def start(p, seed=1):
+    return wl.Simulation(p, seed=seed, device="cuda:0", precision="float64").snapshot()
+
+
+def cpu_available():
+    try:
+        wl.Simulation(wl.Params(L=10.0, init_steps=0))
+        return True
+    except Exception:  # GPU machines without the CPU compiler
+        return False
+
+
 def test_graph_loop_equals_host_loop_bitwise():
     p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
-    snap = wl.Simulation(p, seed=1).snapshot()
+    snap = start(p)
     graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
     graph.run(1000)  # ten captured blocks
@@ -22,6 +34,8 @@ def test_graph_loop_equals_host_loop_bitwise():
 
 
 def test_cuda_float64_equals_cpu_float64_closely():
+    if not cpu_available():
+        pytest.skip("no CPU kernel compiler on this machine")
     p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
     snap = wl.Simulation(p, seed=1).snapshot()
     cpu = wl.Simulation.from_snapshot(p, snap).run(400).snapshot()

@@ -63,15 +63,16 @@ def get_kernels(dtype) -> _Kernels:
         return d - L * wp.round(d * inv_L)
 
     @wp.func
-    def pair_terms(xi: vec3, xj: vec3, L: dtype, inv_L: dtype, rc2: dtype, sigma2: dtype, eps: dtype):
-        """(F_x, F_y, 4 eps s6 (s6 - 1)) of the pair, zero beyond the cut-off; branch-free so that the
-        CPU loop does not mispredict on the cut-off test."""
+    def pair_terms(xi: vec3, xj: vec3, L: dtype, inv_L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
+                   valid: bool):
+        """(F_x, F_y, 4 eps s6 (s6 - 1)) of the pair, zero beyond the cut-off or if not ``valid``;
+        branch-free so that the CPU loop does not mispredict on the cut-off test."""
         dx = min_image(xi[0] - xj[0], L, inv_L)
         dy = min_image(xi[1] - xj[1], L, inv_L)
         r2 = dx * dx + dy * dy
         s2 = sigma2 / r2
         s6 = s2 * s2 * s2
-        inside = r2 < rc2
+        inside = (r2 < rc2) and valid
         # -dphi/dr / r
         ff = wp.where(inside, dtype(24.0) * eps * s6 * (dtype(2.0) * s6 - dtype(1.0)) / r2, dtype(0.0))
         e = wp.where(inside, dtype(4.0) * eps * s6 * (s6 - dtype(1.0)), dtype(0.0))
@@ -85,11 +86,30 @@ def get_kernels(dtype) -> _Kernels:
         inv_L = dtype(1.0) / L
         fx = dtype(0.0)
         fy = dtype(0.0)
-        m = wp.min(nbr_count[i], nbr.shape[0])
-        for kk in range(m):
-            t, inside = pair_terms(xi, x[nbr[kk, i]], L, inv_L, rc2, sigma2, eps)
-            fx += t[0]
-            fy += t[1]
+        cap = nbr.shape[0]
+        m = wp.min(nbr_count[i], cap)
+        # unrolled by 4: four independent gathers in flight (latency-bound on GPUs); entries past
+        # the row's end are masked to exact zeros, so the sum is the plain sequential one
+        for kb in range(0, m, 4):
+            k1 = wp.min(kb + 1, cap - 1)
+            k2 = wp.min(kb + 2, cap - 1)
+            k3 = wp.min(kb + 3, cap - 1)
+            x0 = x[nbr[kb, i]]
+            x1 = x[nbr[k1, i]]
+            x2 = x[nbr[k2, i]]
+            x3 = x[nbr[k3, i]]
+            t0, in0 = pair_terms(xi, x0, L, inv_L, rc2, sigma2, eps, True)
+            t1, in1 = pair_terms(xi, x1, L, inv_L, rc2, sigma2, eps, kb + 1 < m)
+            t2, in2 = pair_terms(xi, x2, L, inv_L, rc2, sigma2, eps, kb + 2 < m)
+            t3, in3 = pair_terms(xi, x3, L, inv_L, rc2, sigma2, eps, kb + 3 < m)
+            fx += t0[0]
+            fy += t0[1]
+            fx += t1[0]
+            fy += t1[1]
+            fx += t2[0]
+            fy += t2[1]
+            fx += t3[0]
+            fy += t3[1]
         return vec2(fx, fy)
 
     @wp.func
@@ -104,7 +124,7 @@ def get_kernels(dtype) -> _Kernels:
         e = dtype(0.0)
         m = wp.min(nbr_count[i], nbr.shape[0])
         for kk in range(m):
-            t, inside = pair_terms(xi, x[nbr[kk, i]], L, inv_L, rc2, sigma2, eps)
+            t, inside = pair_terms(xi, x[nbr[kk, i]], L, inv_L, rc2, sigma2, eps, True)
             fx += t[0]
             fy += t[1]
             if inside:
