@@ -29,7 +29,8 @@ from typing import Any, Mapping
 
 from .params import Params
 
-__all__ = ["RunConfig", "Config", "load_config", "config_from_dict", "default_config", "DEFAULT_CONFIG"]
+__all__ = ["RunConfig", "Config", "load_config", "config_from_dict", "default_config", "DEFAULT_CONFIG",
+           "pop_steps", "read_toml"]
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 PRECISIONS = ("auto", "float32", "float64")
@@ -163,6 +164,14 @@ def config_from_dict(data: Mapping[str, Any], name: str | None = None) -> Config
     run = dict(run_table)
     if name is not None and "name" not in run:
         run["name"] = name if _NAME_RE.match(name) else "run"
+    steps = pop_steps(run, params.dt)
+    cfg = RunConfig(steps=steps, **run)
+    return Config(params, cfg, tuple(str(w.message) for w in caught))
+
+
+def pop_steps(run: dict, dt: float) -> int:
+    """Remove 'steps' / 't_end' from a [run] table and return the number of steps (exactly one of
+    the two must be given; t_end must be a whole number of time steps dt)."""
     steps, t_end = run.pop("steps", None), run.pop("t_end", None)
     if (steps is None) == (t_end is None):
         raise ValueError("[run] needs exactly one of 'steps' (integer) or 't_end' (simulated time), "
@@ -171,25 +180,30 @@ def config_from_dict(data: Mapping[str, Any], name: str | None = None) -> Config
         if isinstance(t_end, bool) or not isinstance(t_end, numbers.Real) or not (
                 math.isfinite(t_end) and t_end >= 0):
             raise ValueError(f"run key 't_end' must be a number >= 0, got {t_end!r}")
-        steps = round(t_end / params.dt)
-        if abs(steps * params.dt - t_end) > 1e-9 * max(1.0, t_end):
-            raise ValueError(f"run key 't_end' = {t_end!r} is not a whole number of time steps dt = {params.dt!r}")
-    cfg = RunConfig(steps=steps, **run)
-    return Config(params, cfg, tuple(str(w.message) for w in caught))
+        steps = round(t_end / dt)
+        if abs(steps * dt - t_end) > 1e-9 * max(1.0, t_end):
+            raise ValueError(f"run key 't_end' = {t_end!r} is not a whole number of time steps dt = {dt!r}")
+    return steps
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and validate a run configuration TOML file."""
+def read_toml(path: str | Path) -> dict:
+    """A TOML file as a dict; a missing, unreadable or malformed file raises ValueError naming it."""
     path = Path(path)
     try:
         with path.open("rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
         raise ValueError(f"configuration file {str(path)!r} does not exist") from None
     except IsADirectoryError:
         raise ValueError(f"configuration file {str(path)!r} is a directory") from None
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"configuration file {str(path)!r} is not valid TOML: {err}") from None
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a run configuration TOML file."""
+    path = Path(path)
+    data = read_toml(path)
     try:
         return config_from_dict(data, name=path.stem)
     except ValueError as err:

@@ -1,0 +1,523 @@
+"""Parameter sweeps over state points (V0, a_y/a_x, a_x, L, seed) and the phase diagram (paper Fig. 4).
+
+A sweep configuration (TOML) has three tables::
+
+    [params]                 # the base warplane.Params
+    L = 20.0
+    [sweep]                  # lists; every combination is a state point
+    V0 = [1.0, 3.0, 5.0]
+    friction_ratio = [0.2, 1.0]
+    seeds = [0, 1]           # or n_seeds = 2; optional: L = [...], ax = [...]
+    [run]
+    t_end = 200.0            # or steps
+    average_from = 100.0     # start of the time averages (default: half the run)
+
+Each state point runs the paper's initial protocol and ``steps`` steps; Phi (eq. def-phi, strips
+parallel to x), Phi_y and the drift velocity u_d are recorded every ``thermo_every`` steps from the
+device reductions of ``thermo()``, averaged over t >= average_from and classified with
+:func:`warplane.analysis.classify_features`.  Every point is written to ``DIR/points/<key>.json``
+(scalars) and ``DIR/points/<key>.npz`` (the series) as soon as it is done, atomically; a restarted
+sweep skips the points already written.  On CPU each point is its own :class:`warplane.Simulation`;
+on CUDA points of equal L run together as :class:`warplane.Ensemble` batches.  docs/cli.md lists
+every key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+import numbers
+import time
+import warnings
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .config import RunConfig, _NAME_RE, pop_steps, read_toml
+from .params import Params
+
+__all__ = ["SweepConfig", "SweepRun", "StatePoint", "run_sweep", "run_points", "load_results", "load_series",
+           "aggregate_seeds", "SWEEP_KEYS", "SWEEP_RUN_KEYS", "POINTS_DIR", "CONFIG_FILE", "CSV_FILE",
+           "FIGURE_FILE"]
+
+POINT_FORMAT = "warplane-sweep-point-1"
+CONFIG_FILE = "sweep.toml"
+POINTS_DIR = "points"
+CSV_FILE = "phase_diagram.csv"
+FIGURE_FILE = "phase_diagram.png"
+
+TOP_KEYS = ("params", "sweep", "run")
+SWEEP_KEYS = ("V0", "friction_ratio", "L", "ax", "seeds", "n_seeds")
+SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "device", "precision",
+                  "replicas_per_batch", "skin")
+#: [run] keys that only say how the points are computed; they may change between a sweep and its resumption.
+EXECUTION_KEYS = ("name", "device", "replicas_per_batch")
+
+
+# ------------------------------------------------------------------------------------ configuration
+@dataclass(frozen=True)
+class SweepRun:
+    """The ``[run]`` table of a sweep (``steps`` resolved from ``t_end``; ``average_from`` in time units)."""
+
+    steps: int
+    average_from: float
+    thermo_every: int = 100
+    name: str = "sweep"
+    device: str = "cpu"
+    precision: str = "auto"
+    replicas_per_batch: int = 64
+    skin: float = 0.4
+
+    @property
+    def sim_precision(self) -> str | None:
+        return None if self.precision == "auto" else self.precision
+
+
+@dataclass(frozen=True)
+class StatePoint:
+    """One state point of a sweep: its Params and the seed of the initial protocol."""
+
+    params: Params
+    seed: int
+
+    @property
+    def key(self) -> str:
+        """File name stem, e.g. ``V0=4.0_ar=1.0_ax=1.0_L=20.0_seed=0`` (ar = a_y/a_x)."""
+        p = self.params
+        return (f"V0={float(p.V0)!r}_ar={float(p.friction_ratio)!r}_ax={float(p.ax)!r}_L={float(p.L)!r}"
+                f"_seed={self.seed}")
+
+
+def _number_list(key: str, value: Any, low: float, integer: bool = False) -> tuple:
+    if not isinstance(value, (list, tuple)):
+        raise ValueError(f"sweep key '{key}' must be a list, e.g. {key} = [1.0, 2.0], got {value!r}")
+    if len(value) == 0:
+        raise ValueError(f"sweep key '{key}' must be a non-empty list")
+    out = []
+    for v in value:
+        if integer:
+            ok = not isinstance(v, bool) and isinstance(v, numbers.Integral) and v >= low
+        else:
+            ok = (not isinstance(v, bool) and isinstance(v, numbers.Real) and math.isfinite(v) and v >= low)
+        if not ok:
+            kind = "integers" if integer else "finite numbers"
+            raise ValueError(f"sweep key '{key}' must hold {kind} >= {low}, got {v!r} in {list(value)!r}")
+        out.append(int(v) if integer else float(v))
+    if len(set(out)) != len(out):
+        raise ValueError(f"sweep key '{key}' has repeated values: {out!r}")
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A validated sweep: base Params, the lists of the swept values and the run settings."""
+
+    params: Params
+    V0: tuple[float, ...]
+    friction_ratio: tuple[float, ...]
+    L: tuple[float, ...]
+    ax: tuple[float, ...]
+    seeds: tuple[int, ...]
+    run: SweepRun
+    warnings: tuple[str, ...] = ()
+
+    # ---- construction
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], name: str | None = None) -> "SweepConfig":
+        """Validate a parsed sweep TOML document (``name``: the default run name, e.g. the file's stem)."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"sweep configuration must be a table, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(TOP_KEYS))
+        if unknown:
+            raise ValueError(f"unknown top-level key(s) {unknown} in the sweep configuration; "
+                             f"allowed tables: {list(TOP_KEYS)}")
+        for table in TOP_KEYS:
+            if not isinstance(data.get(table, {}), Mapping):
+                raise ValueError(f"'{table}' must be a table ([{table}]), got {data[table]!r}")
+        if "sweep" not in data:
+            raise ValueError("the sweep configuration needs a [sweep] table with V0 = [...] and friction_ratio = [...]")
+        sw, rt = dict(data["sweep"]), dict(data.get("run", {}))
+        for table, keys, allowed in (("sweep", sw, SWEEP_KEYS), ("run", rt, SWEEP_RUN_KEYS)):
+            unknown = sorted(set(keys) - set(allowed))
+            if unknown:
+                raise ValueError(f"unknown key(s) {unknown} in [{table}]; allowed: {list(allowed)}")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            base = Params.from_dict(data.get("params", {}))
+        for key in ("V0", "friction_ratio"):
+            if key not in sw:
+                raise ValueError(f"[sweep] needs the list '{key}' (e.g. {key} = [1.0, 2.0])")
+        V0 = _number_list("V0", sw["V0"], 0.0)
+        fr = _number_list("friction_ratio", sw["friction_ratio"], 0.0)
+        L = _number_list("L", sw["L"], 0.0) if "L" in sw else (float(base.L),)
+        ax = _number_list("ax", sw["ax"], 0.0) if "ax" in sw else (float(base.ax),)
+        if "seeds" in sw and "n_seeds" in sw:
+            raise ValueError("[sweep] takes 'seeds' (a list) or 'n_seeds' (a count), not both")
+        if "n_seeds" in sw:
+            n = sw["n_seeds"]
+            if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+                raise ValueError(f"sweep key 'n_seeds' must be an integer >= 1, got {n!r}")
+            seeds = tuple(range(int(n)))
+        else:
+            seeds = _number_list("seeds", sw.get("seeds", [0]), 0, integer=True)
+        for key, values in (("V0", V0), ("friction_ratio", fr), ("L", L), ("ax", ax)):
+            for v in values:            # Params checks each value (range, N = density L^2 even ...)
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        base.replace(**{key: v})
+                except ValueError as err:
+                    raise ValueError(f"sweep key '{key}' value {v!r}: {err}") from None
+        if name is not None and "name" not in rt:
+            rt["name"] = name if _NAME_RE.match(name) else "sweep"
+        steps = pop_steps(rt, base.dt)
+        if steps < 1:
+            raise ValueError(f"run key 'steps' must be >= 1 for a sweep, got {steps}")
+        average_from = rt.pop("average_from", None)
+        rpb = rt.pop("replicas_per_batch", 64)
+        if isinstance(rpb, bool) or not isinstance(rpb, numbers.Integral) or rpb < 1:
+            raise ValueError(f"run key 'replicas_per_batch' must be an integer >= 1, got {rpb!r}")
+        # name, device, precision, skin, thermo_every: the checks of `warplane run`
+        rc = RunConfig(steps=steps, **rt)
+        if steps % rc.thermo_every:
+            raise ValueError(f"run key 'thermo_every' ({rc.thermo_every}) must divide the number of steps "
+                             f"({steps}): the series are sampled at equal intervals up to the end")
+        t_end = steps * base.dt
+        if average_from is None:
+            average_from = 0.5 * t_end
+        if isinstance(average_from, bool) or not isinstance(average_from, numbers.Real) or not (
+                0.0 <= average_from <= t_end):
+            raise ValueError(f"run key 'average_from' must be a time in [0, t_end = {t_end:g}], got {average_from!r}")
+        run = SweepRun(steps=steps, average_from=float(average_from), thermo_every=rc.thermo_every, name=rc.name,
+                       device=rc.device, precision=rc.precision, replicas_per_batch=int(rpb), skin=rc.skin)
+        return cls(base, V0, fr, L, ax, seeds, run, tuple(str(w.message) for w in caught))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SweepConfig":
+        """Read and validate a sweep TOML file."""
+        path = Path(path)
+        data = read_toml(path)
+        try:
+            return cls.from_dict(data, name=path.stem)
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from None
+
+    def replace_run(self, **changes: Any) -> "SweepConfig":
+        return dataclasses.replace(self, run=dataclasses.replace(self.run, **changes))
+
+    # ---- views
+    def points(self) -> list[StatePoint]:
+        """All state points, L slowest, then V0, friction_ratio, ax, seed."""
+        out = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # the large-dt warning was collected once
+            for L, v, fr, ax, s in itertools.product(self.L, self.V0, self.friction_ratio, self.ax, self.seeds):
+                out.append(StatePoint(self.params.replace(L=L, V0=v, friction_ratio=fr, ax=ax), s))
+        return out
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        sweep = {"V0": list(self.V0), "friction_ratio": list(self.friction_ratio), "L": list(self.L),
+                 "ax": list(self.ax), "seeds": list(self.seeds)}
+        return {"params": self.params.to_dict(), "sweep": sweep, "run": dataclasses.asdict(self.run)}
+
+    def to_toml(self) -> str:
+        """TOML text that :meth:`load` reads back to an equal SweepConfig."""
+        lines = ["# warplane sweep configuration (see docs/cli.md)", ""]
+        for table, values in self.to_dict().items():
+            lines.append(f"[{table}]")
+            for key, value in values.items():
+                lines.append(f"{key} = {_toml_value(value)}")
+            lines.append("")
+        return "\n".join(lines)
+
+    def differences(self, other: "SweepConfig") -> list[str]:
+        """'table.key: a -> b' for every result-defining key that differs (execution keys ignored)."""
+        a, b = self.to_dict(), other.to_dict()
+        out = []
+        for table in TOP_KEYS:
+            for key in sorted(set(a[table]) | set(b[table])):
+                if table == "run" and key in EXECUTION_KEYS:
+                    continue
+                if a[table].get(key) != b[table].get(key):
+                    out.append(f"[{table}] {key}: {a[table].get(key)!r} -> {b[table].get(key)!r}")
+        return out
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    raise ValueError(f"cannot write {value!r} to TOML")
+
+
+# ------------------------------------------------------------------------------------ running points
+def _is_cpu(device: str) -> bool:
+    return str(device).split(":")[0] == "cpu"
+
+
+def _batches(points: Sequence[StatePoint], size: int) -> list[list[StatePoint]]:
+    """Points grouped by L (equal N: one Ensemble), in their given order, cut into batches of <= size."""
+    groups: dict[float, list[StatePoint]] = {}
+    for pt in points:
+        groups.setdefault(float(pt.params.L), []).append(pt)
+    out = []
+    for pts in groups.values():
+        out.extend(pts[i:i + size] for i in range(0, len(pts), size))
+    return out
+
+
+def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from: float) -> dict:
+    """The stored scalars of one point: time averages over t >= average_from of Phi, Phi_y, u_d and the
+    phase label of :func:`warplane.analysis.classify_features` (eq. def-phi; u_d = (1/N) sum s_i u_i)."""
+    from .analysis import classify_features, phase_features
+
+    p = point.params
+    start = math.ceil(average_from / p.dt - 1e-9)       # the first sample step of the window
+    t_min = start * p.dt                                 # = that sample's time, bit for bit
+    w = series["step"] >= start
+    f = phase_features(series, p, t_min=t_min)
+    ud = series["drift_velocity"][w]
+    return {"format": POINT_FORMAT, "key": point.key, "V0": float(p.V0), "friction_ratio": float(p.friction_ratio),
+            "ax": float(p.ax), "L": float(p.L), "N": int(p.N), "seed": int(point.seed), "params": p.to_dict(),
+            "steps": int(series["step"][-1]), "t_end": float(series["time"][-1]), "average_from": float(t_min),
+            "samples_averaged": int(w.sum()),
+            "order_parameter": f.phi, "order_parameter_std": f.phi_std, "order_parameter_y": f.phi_y,
+            "drift_velocity": float(ud.mean()), "drift_velocity_std": float(ud.std()),
+            "flow": None if math.isnan(f.flow) else f.flow,
+            "temperature_x": f.temperature_x, "temperature_y": f.temperature_y,
+            "phase": classify_features(f)}
+
+
+def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_every: int, average_from: float,
+               precision: str | None = None, skin: float = 0.4, replicas_per_batch: int = 1,
+               on_done: Callable[[dict, dict], None] | None = None,
+               should_stop: Callable[[], bool] | None = None, progress=None) -> list[dict]:
+    """Run state points on ``device`` and return their results (see :func:`point_result`).
+
+    Points of equal L are run ``replicas_per_batch`` at a time: a batch of one is a
+    :class:`~warplane.Simulation`, a larger one an :class:`~warplane.Ensemble` (a replica follows the
+    trajectory of its system run alone).  ``on_done(result, series)`` is called for each point of a
+    batch when the batch ends; ``should_stop()`` is polled every ``thermo_every`` steps (True: return
+    the results so far, dropping the unfinished batch); ``progress`` gets ``update(point_steps)``.
+    """
+    from .ensemble import Ensemble
+    from .simulation import Simulation
+
+    if isinstance(replicas_per_batch, bool) or not isinstance(replicas_per_batch, int) or replicas_per_batch < 1:
+        raise ValueError(f"replicas_per_batch must be an integer >= 1, got {replicas_per_batch!r}")
+    if steps % thermo_every:
+        raise ValueError(f"thermo_every ({thermo_every}) must divide steps ({steps})")
+    results = []
+    for batch in _batches(points, replicas_per_batch):
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r"dt = .* is large", category=RuntimeWarning)
+            if len(batch) == 1:
+                sim = Simulation(batch[0].params, device=device, seed=batch[0].seed, precision=precision, skin=skin)
+            else:
+                sim = Ensemble([pt.params for pt in batch], seeds=[pt.seed for pt in batch], device=device,
+                               precision=precision, skin=skin)
+        rows = [sim.thermo()]
+        while sim.step < steps:
+            if should_stop is not None and should_stop():
+                return results
+            sim.run(thermo_every)
+            rows.append(sim.thermo())
+            if progress is not None:
+                progress.update(len(batch) * thermo_every)
+        wall = time.perf_counter() - t0
+        cols = {k: np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}   # (samples, R)
+        for i, pt in enumerate(batch):
+            series = {k: v[:, i] for k, v in cols.items()}
+            series["step"] = series["step"].astype(np.int64)
+            res = point_result(pt, series, average_from)
+            res.update(device=sim.device, precision=sim.precision, replicas_in_batch=len(batch),
+                       batch_wall_seconds=wall)
+            results.append(res)
+            if on_done is not None:
+                on_done(res, series)
+    return results
+
+
+# ------------------------------------------------------------------------------------ the sweep directory
+def _write_point(points_dir: Path, result: dict, series: dict) -> None:
+    """The series (.npz) first, then the scalars (.json): a .json file marks a finished point."""
+    from .io.atomic import atomic_write, atomic_write_text
+
+    key = result["key"]
+    with atomic_write(points_dir / f"{key}.npz", "wb") as fh:
+        np.savez(fh, **{k: np.asarray(v) for k, v in series.items()})
+    atomic_write_text(points_dir / f"{key}.json", json.dumps(result, indent=1) + "\n")
+
+
+def _read_point(path: Path) -> dict | None:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return None
+    return data if isinstance(data, dict) and data.get("format") == POINT_FORMAT else None
+
+
+def prepare_directory(config: SweepConfig, out_dir: str | Path, overwrite: bool = False,
+                      resume: bool = False) -> Path:
+    """Create or check a sweep directory.  A directory holding the same sweep (equal result-defining
+    keys) is continued; another sweep, or other files, are refused unless ``overwrite`` (which
+    removes the sweep's files only: sweep.toml, points/*.json|npz, phase_diagram.*)."""
+    from .io.atomic import atomic_write_text
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"output path {str(out)!r} exists and is not a directory")
+    stored_path = out / CONFIG_FILE
+    if overwrite and out.is_dir():
+        for f in list((out / POINTS_DIR).glob("*.json")) + list((out / POINTS_DIR).glob("*.npz")):
+            f.unlink()
+        for f in [stored_path] + list(out.glob("phase_diagram*.png")) + list(out.glob("phase_diagram*.pdf")) + [
+                out / CSV_FILE]:
+            if f.is_file():
+                f.unlink()
+    if stored_path.is_file():
+        stored = SweepConfig.load(stored_path)
+        diff = stored.differences(config)
+        if diff:
+            raise ValueError(f"{stored_path} holds a different sweep ({'; '.join(diff)}); a sweep is continued "
+                             f"only with the same configuration: use --overwrite to start it again, or another "
+                             f"--out directory")
+    else:
+        if resume:
+            raise ValueError(f"{str(out)!r} holds no sweep to resume ({CONFIG_FILE} is missing)")
+        if out.is_dir() and any(out.iterdir()):
+            raise ValueError(f"output directory {str(out)!r} already exists, is not empty and holds no "
+                             f"{CONFIG_FILE}; use --overwrite or another --out directory")
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(stored_path, config.to_toml())
+    (out / POINTS_DIR).mkdir(exist_ok=True)
+    return out
+
+
+def finished_keys(out_dir: str | Path) -> set[str]:
+    """Keys of the points with a complete result file."""
+    d = Path(out_dir) / POINTS_DIR
+    return {p.stem for p in d.glob("*.json") if _read_point(p) is not None} if d.is_dir() else set()
+
+
+def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = None, progress: bool = True,
+              overwrite: bool = False, resume: bool = False, on_point: Callable[[dict], None] | None = None,
+              should_stop: Callable[[], bool] | None = None) -> dict:
+    """Run every state point of ``config`` not yet stored in ``out_dir``; each result is written as
+    soon as it is done.  ``device`` overrides ``[run] device``.  On CPU the points run one by one
+    (one Simulation each); on CUDA points of equal L run in Ensemble batches of
+    ``replicas_per_batch``.  ``on_point(result)`` is called after each point is written.
+    Returns {"computed": [keys], "skipped": [keys], "interrupted": bool, "out": Path, "wall_seconds"}.
+    """
+    from tqdm import tqdm
+
+    if not isinstance(config, SweepConfig):
+        raise ValueError(f"config must be a SweepConfig, got {type(config).__name__}")
+    if device is not None:
+        config = config.replace_run(device=device)
+    rc = config.run
+    out = prepare_directory(config, out_dir, overwrite=overwrite, resume=resume)
+    done = finished_keys(out)
+    points = config.points()
+    todo = [pt for pt in points if pt.key not in done]
+    batch = 1 if _is_cpu(rc.device) else rc.replicas_per_batch
+    computed: list[str] = []
+
+    def on_done(result: dict, series: dict) -> None:
+        _write_point(out / POINTS_DIR, result, series)
+        computed.append(result["key"])
+        if on_point is not None:
+            on_point(result)
+
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress, dynamic_ncols=True,
+               desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
+    try:
+        run_points(todo, rc.device, rc.steps, rc.thermo_every, rc.average_from, precision=rc.sim_precision,
+                   skin=rc.skin, replicas_per_batch=batch, on_done=on_done, should_stop=should_stop, progress=bar)
+    finally:
+        bar.close()
+    return {"computed": computed, "skipped": [pt.key for pt in points if pt.key in done],
+            "interrupted": len(computed) < len(todo), "out": out, "total": len(points),
+            "wall_seconds": time.perf_counter() - t0}
+
+
+# ------------------------------------------------------------------------------------ reading results
+RESULT_FIELDS = (("V0", float), ("friction_ratio", float), ("ax", float), ("L", float), ("N", int),
+                 ("seed", int), ("order_parameter", float), ("order_parameter_std", float),
+                 ("order_parameter_y", float), ("drift_velocity", float), ("drift_velocity_std", float),
+                 ("phase", "U10"), ("key", "U128"))
+
+
+def load_results(out_dir: str | Path, as_array: bool = False):
+    """The finished points of a sweep directory: a list of dicts (the point files), in the sweep's
+    order when ``sweep.toml`` is there, or with ``as_array`` a numpy structured array of RESULT_FIELDS."""
+    out = Path(out_dir)
+    d = out / POINTS_DIR
+    if not d.is_dir():
+        raise ValueError(f"{str(out)!r} is not a sweep directory ({POINTS_DIR}/ is missing)")
+    results = {p.stem: r for p in sorted(d.glob("*.json")) if (r := _read_point(p)) is not None}
+    order = list(results)
+    if (out / CONFIG_FILE).is_file():
+        keys = [pt.key for pt in SweepConfig.load(out / CONFIG_FILE).points()]
+        order = [k for k in keys if k in results] + [k for k in order if k not in set(keys)]
+    rows = [results[k] for k in order]
+    if not as_array:
+        return rows
+    arr = np.zeros(len(rows), dtype=[(n, t) for n, t in RESULT_FIELDS])
+    for i, r in enumerate(rows):
+        for n, _ in RESULT_FIELDS:
+            arr[i][n] = r[n]
+    return arr
+
+
+def load_series(out_dir: str | Path, key: str) -> dict[str, np.ndarray]:
+    """The recorded series of one point (the columns of ``thermo()``: step, time, order_parameter,
+    order_parameter_y, drift_velocity, energies ...)."""
+    path = Path(out_dir) / POINTS_DIR / f"{key}.npz"
+    if not path.is_file():
+        raise ValueError(f"no series file {str(path)!r}")
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+def aggregate_seeds(results: Iterable[dict]) -> list[dict]:
+    """One row per (V0, friction_ratio, ax, L): Phi, Phi_y, u_d averaged over the seeds; ``phase`` is
+    the label most of the seeds got (ties: the first in warplane.analysis.PHASES order), ``phases``
+    all labels, ``n_seeds`` how many seeds were averaged."""
+    from .analysis import PHASES
+
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault((r["V0"], r["friction_ratio"], r["ax"], r["L"]), []).append(r)
+    rows = []
+    for (v, fr, ax, L), rs in groups.items():
+        labels = [r["phase"] for r in rs]
+        count = Counter(labels)
+        top = max(count.values())
+        phase = next(p for p in PHASES if count.get(p) == top) if set(labels) <= set(PHASES) else labels[0]
+        rows.append({"V0": v, "friction_ratio": fr, "ax": ax, "L": L, "seed": ";".join(str(r["seed"]) for r in rs),
+                     "n_seeds": len(rs),
+                     "order_parameter": float(np.mean([r["order_parameter"] for r in rs])),
+                     "order_parameter_y": float(np.mean([r["order_parameter_y"] for r in rs])),
+                     "drift_velocity": float(np.mean([r["drift_velocity"] for r in rs])),
+                     "phase": phase, "phases": ";".join(labels)})
+    return rows
+
+
+def figure_phase(phase: str) -> str:
+    """The label of :func:`warplane.render.figure_phase_diagram`: 'no-flow', 'jammed' or 'flow'."""
+    return phase if phase in ("no-flow", "jammed") else "flow"
