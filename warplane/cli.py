@@ -1,4 +1,4 @@
-"""The ``warplane`` command line: run, resume, movie, analyze, bench.
+"""The ``warplane`` command line: run, resume, movie, analyze, bench, sweep, phase-diagram.
 
 Exit codes: 0 success; 1 file-system error (disk full, permission ...); 2 usage or configuration
 error; 3 the simulation went bad (:class:`warplane.SimulationError`); 130 interrupted (SIGINT /
@@ -688,6 +688,83 @@ def cmd_bench(args) -> int:
     return EXIT_OK
 
 
+def _sweep_config_path(args) -> tuple[Path, Path | None]:
+    """(configuration file, directory given for --resume or None)."""
+    if args.config is None:
+        if not (args.resume and args.out):
+            raise UsageError("give a sweep configuration (TOML), or --resume with --out DIR")
+        return Path(args.out) / "sweep.toml", Path(args.out)
+    path = Path(args.config)
+    if path.is_dir():
+        if not args.resume:
+            raise UsageError(f"{str(path)!r} is a directory; to continue the sweep stored there use "
+                             f"'warplane sweep --resume {path}'")
+        return path / "sweep.toml", path
+    return path, None
+
+
+def cmd_sweep(args) -> int:
+    from .simulation import SimulationError
+    from .sweep import POINTS_DIR, SweepConfig, run_sweep
+
+    path, resume_dir = _sweep_config_path(args)
+    if resume_dir is not None and not path.is_file():
+        raise UsageError(f"{str(resume_dir)!r} holds no sweep to resume (sweep.toml is missing)")
+    config = SweepConfig.load(path)
+    for w in config.warnings:
+        _warn(w)
+    if args.device is not None:
+        config = config.replace_run(device=args.device)
+    out = Path(args.out) if args.out else (resume_dir or Path("runs") / config.run.name)
+    _check_device(config.run.device)
+    rc = config.run
+    n = len(config.points())
+    per_batch = 1 if rc.device == "cpu" else rc.replicas_per_batch
+    how = ("one Simulation per point" if per_batch == 1
+           else f"Ensemble batches of up to {per_batch} replicas per box size")
+    _say(args.quiet, f"warplane: {rc.name}: {n} state points x {rc.steps} steps (t = {rc.steps * config.params.dt:g}, "
+                     f"averages from t = {rc.average_from:g}) on {rc.device}, {how}; results in {out / POINTS_DIR}")
+    with _StopFlag() as stop:
+        try:
+            with _dt_warning_shown():
+                summary = run_sweep(config, out, progress=not args.quiet, overwrite=args.overwrite,
+                                    resume=args.resume, should_stop=lambda: stop.signum is not None)
+        except SimulationError as err:
+            print(f"warplane: error: the simulation failed at step {err.step}: {err}\nwarplane: the finished "
+                  f"points are kept in {out / POINTS_DIR}; fix the configuration (e.g. a smaller dt) and start "
+                  f"again", file=sys.stderr, flush=True)
+            return EXIT_RUN
+    done = len(summary["computed"]) + len(summary["skipped"])
+    if summary["skipped"]:
+        _say(args.quiet, f"warplane: {len(summary['skipped'])} point(s) were already done and were skipped")
+    if summary["interrupted"]:
+        name = signal.Signals(stop.signum).name if stop.signum is not None else "an interrupt"
+        print(f"warplane: interrupted by {name}: {done} of {summary['total']} points done and stored; continue "
+              f"with the same command (or 'warplane sweep --resume {out}')", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
+    _say(args.quiet, f"warplane: {rc.name}: {len(summary['computed'])} point(s) computed in "
+                     f"{summary['wall_seconds']:.1f} s, {done} of {summary['total']} done; draw the phase diagram "
+                     f"with 'warplane phase-diagram {out}'")
+    return EXIT_OK
+
+
+def cmd_phase_diagram(args) -> int:
+    from .sweep import write_phase_diagram
+
+    out = Path(args.dir)
+    if not out.is_dir():
+        raise UsageError(f"sweep directory {str(out)!r} does not exist")
+    info = write_phase_diagram(out, args.output)
+    if info["expected"] is not None and info["points"] < info["expected"]:
+        _warn(f"the sweep is incomplete: {info['points']} of {info['expected']} state points are done")
+    if info["max_seeds"] > 1:
+        _say(args.quiet, f"warplane: several seeds per state point: Phi, Phi_y and u_d are seed averages "
+                         f"(column n_seeds), phase is the majority label (column phases lists all)")
+    _say(args.quiet, f"warplane: wrote {info['csv']} ({info['rows']} rows from {info['points']} point files) and "
+                     + ", ".join(str(f) for f in info["figures"]))
+    return EXIT_OK
+
+
 # ------------------------------------------------------------------------------------ parser
 def _positive_int(text: str) -> int:
     try:
@@ -750,6 +827,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--N", type=_positive_int, nargs="+", default=[1600, 6400], help="particle numbers (even squares)")
     p.add_argument("--csv", help="also write the results to this CSV file")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("sweep", help="run a grid of state points (V0, a_y/a_x, ...): one result file per point")
+    p.add_argument("config", nargs="?", help="sweep configuration (TOML); with --resume also a sweep directory")
+    p.add_argument("--out", "-o", help="sweep directory (default: runs/<name>)")
+    p.add_argument("--device", help="'cpu' or 'cuda:0' (overrides [run] device)")
+    p.add_argument("--overwrite", action="store_true", help="delete the sweep files of DIR and start again")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the sweep stored in DIR (DIR/sweep.toml); refused when there is none")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or progress messages")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("phase-diagram", help="Fig. 4 and phase_diagram.csv from a sweep directory")
+    p.add_argument("dir", help="sweep directory")
+    p.add_argument("--output", help="figure file, .png or .pdf (default: DIR/phase_diagram.png)")
+    p.add_argument("--quiet", "-q", action="store_true")
+    p.set_defaults(func=cmd_phase_diagram)
     return parser
 
 

@@ -313,7 +313,7 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
     the results so far, dropping the unfinished batch); ``progress`` gets ``update(point_steps)``.
     """
     from .ensemble import Ensemble
-    from .simulation import Simulation
+    from .simulation import Simulation, SimulationError
 
     if isinstance(replicas_per_batch, bool) or not isinstance(replicas_per_batch, int) or replicas_per_batch < 1:
         raise ValueError(f"replicas_per_batch must be an integer >= 1, got {replicas_per_batch!r}")
@@ -322,21 +322,26 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
     results = []
     for batch in _batches(points, replicas_per_batch):
         t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=r"dt = .* is large", category=RuntimeWarning)
-            if len(batch) == 1:
-                sim = Simulation(batch[0].params, device=device, seed=batch[0].seed, precision=precision, skin=skin)
-            else:
-                sim = Ensemble([pt.params for pt in batch], seeds=[pt.seed for pt in batch], device=device,
-                               precision=precision, skin=skin)
-        rows = [sim.thermo()]
-        while sim.step < steps:
-            if should_stop is not None and should_stop():
-                return results
-            sim.run(thermo_every)
-            rows.append(sim.thermo())
-            if progress is not None:
-                progress.update(len(batch) * thermo_every)
+        try:
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=r"dt = .* is large", category=RuntimeWarning)
+                if len(batch) == 1:
+                    sim = Simulation(batch[0].params, device=device, seed=batch[0].seed, precision=precision,
+                                     skin=skin)
+                else:
+                    sim = Ensemble([pt.params for pt in batch], seeds=[pt.seed for pt in batch], device=device,
+                                   precision=precision, skin=skin)
+            rows = [sim.thermo()]
+            while sim.step < steps:
+                if should_stop is not None and should_stop():
+                    return results
+                sim.run(thermo_every)
+                rows.append(sim.thermo())
+                if progress is not None:
+                    progress.update(len(batch) * thermo_every)
+        except SimulationError as err:
+            names = ", ".join(pt.key for pt in batch)
+            raise SimulationError(f"state point(s) {names}: {err}", err.step) from None
         wall = time.perf_counter() - t0
         cols = {k: np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}   # (samples, R)
         for i, pt in enumerate(batch):
@@ -443,7 +448,7 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
             on_point(result)
 
     t0 = time.perf_counter()
-    bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress, dynamic_ncols=True,
+    bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress or not todo, dynamic_ncols=True,
                desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
     try:
         run_points(todo, rc.device, rc.steps, rc.thermo_every, rc.average_from, precision=rc.sim_precision,
@@ -521,3 +526,63 @@ def aggregate_seeds(results: Iterable[dict]) -> list[dict]:
 def figure_phase(phase: str) -> str:
     """The label of :func:`warplane.render.figure_phase_diagram`: 'no-flow', 'jammed' or 'flow'."""
     return phase if phase in ("no-flow", "jammed") else "flow"
+
+
+CSV_COLUMNS = ("V0", "friction_ratio", "ax", "L", "seed", "n_seeds", "order_parameter", "order_parameter_y",
+               "drift_velocity", "phase", "phases")
+
+
+def read_phase_csv(path: str | Path) -> list[dict]:
+    """phase_diagram.csv as a list of dicts (numbers as float / int, ``seed`` and ``phases`` as text)."""
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        for k in ("V0", "friction_ratio", "ax", "L", "order_parameter", "order_parameter_y", "drift_velocity"):
+            r[k] = float(r[k])
+        r["n_seeds"] = int(r["n_seeds"])
+    return rows
+
+
+def write_phase_diagram(out_dir: str | Path, output: str | Path | None = None, title: str | None = None) -> dict:
+    """``DIR/phase_diagram.csv`` (one row per state point, seeds averaged, see :func:`aggregate_seeds`)
+    and Fig. 4 (:func:`warplane.render.figure_phase_diagram`: Phi in four bins, own markers for no-flow
+    and jammed) as PNG or PDF (default ``DIR/phase_diagram.png``; one file per (L, a_x) when the sweep
+    has several, named ``<stem>_L=<L>_ax=<ax><suffix>``).  Returns {"csv", "figures", "points",
+    "rows", "expected"}."""
+    import csv
+
+    from .io.atomic import atomic_write
+    from .render import figure_phase_diagram, save_figure
+
+    out = Path(out_dir)
+    results = load_results(out)
+    if not results:
+        raise ValueError(f"{str(out)!r} has no finished state points yet ({POINTS_DIR}/*.json)")
+    output = Path(output) if output is not None else out / FIGURE_FILE
+    if output.suffix.lower() not in (".png", ".pdf"):
+        raise ValueError(f"--output must end in .png or .pdf, got {str(output)!r}")
+    rows = aggregate_seeds(results)
+    with atomic_write(out / CSV_FILE, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for r in rows:
+            w.writerow([repr(r[k]) if isinstance(r[k], float) else str(r[k]) for k in CSV_COLUMNS])
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["L"], r["ax"]), []).append(r)
+    figures = []
+    for (L, ax), rs in groups.items():
+        path = output if len(groups) == 1 else output.with_name(f"{output.stem}_L={L!r}_ax={ax!r}{output.suffix}")
+        seeds = max(r["n_seeds"] for r in rs)
+        label = title or (f"L = {L:g}, $a_x$ = {ax:g}" + (f", mean of {seeds} seeds" if seeds > 1 else ""))
+        fig = figure_phase_diagram([r["V0"] for r in rs], [r["friction_ratio"] for r in rs],
+                                   [r["order_parameter"] for r in rs],
+                                   phase=[figure_phase(r["phase"]) for r in rs], title=label)
+        figures.append(save_figure(fig, path))
+    expected = None
+    if (out / CONFIG_FILE).is_file():
+        expected = len(SweepConfig.load(out / CONFIG_FILE).points())
+    return {"csv": out / CSV_FILE, "figures": figures, "points": len(results), "rows": len(rows),
+            "expected": expected, "max_seeds": max(r["n_seeds"] for r in rows)}
