@@ -695,6 +695,8 @@ def _sweep_config_path(args) -> tuple[Path, Path | None]:
             raise UsageError("give a sweep configuration (TOML), or --resume with --out DIR")
         return Path(args.out) / "sweep.toml", Path(args.out)
     path = Path(args.config)
+    if args.resume and not path.is_file():
+        return path / "sweep.toml", path
     if path.is_dir():
         if not args.resume:
             raise UsageError(f"{str(path)!r} is a directory; to continue the sweep stored there use "

@@ -403,7 +403,7 @@ def prepare_directory(config: SweepConfig, out_dir: str | Path, overwrite: bool 
     else:
         if resume:
             raise ValueError(f"{str(out)!r} holds no sweep to resume ({CONFIG_FILE} is missing)")
-        if out.is_dir() and any(out.iterdir()):
+        if not overwrite and out.is_dir() and any(out.iterdir()):
             raise ValueError(f"output directory {str(out)!r} already exists, is not empty and holds no "
                              f"{CONFIG_FILE}; use --overwrite or another --out directory")
         out.mkdir(parents=True, exist_ok=True)

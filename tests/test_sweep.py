@@ -1,0 +1,249 @@
+"""Parameter sweeps: one result file per state point, exact resume, the Ensemble batch path,
+configuration errors and the phase-diagram command."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warplane import cli, sweep
+from warplane.analysis import classify_phase
+from warplane.sweep import SweepConfig, load_results, load_series, run_points, run_sweep
+
+BASE = {"L": 10.0, "init_steps": 200}
+SWEEP = {"V0": [1.0, 4.0], "friction_ratio": [0.2, 1.0], "seeds": [0, 1]}        # 8 points, N = 100
+RUN = {"steps": 1000, "thermo_every": 100}
+SCALARS = ("order_parameter", "order_parameter_std", "order_parameter_y", "drift_velocity", "drift_velocity_std",
+           "phase")
+
+
+def toml_text(params=BASE, sweep=SWEEP, run=RUN) -> str:
+    from warplane.sweep import _toml_value
+
+    lines = []
+    for name, table in (("params", params), ("sweep", sweep), ("run", run)):
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"
+
+
+def config(**changes) -> SweepConfig:
+    data = {"params": dict(BASE), "sweep": dict(SWEEP), "run": dict(RUN)}
+    for table, values in changes.items():
+        data[table].update(values)
+    return SweepConfig.from_dict(data, name="t")
+
+
+def run_main(args, capsys):
+    code = cli.main([str(a) for a in args])
+    _, err = capsys.readouterr()
+    assert "Traceback" not in err
+    return code, err
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    """An uninterrupted sweep of the 8 points (the reference)."""
+    out = tmp_path_factory.mktemp("straight")
+    summary = run_sweep(config(), out, progress=False)
+    assert len(summary["computed"]) == 8 and not summary["interrupted"]
+    return out
+
+
+def test_one_file_per_point_with_its_averages_and_series(straight):
+    cfg = config()
+    keys = [pt.key for pt in cfg.points()]
+    assert len(set(keys)) == 8
+    assert sorted(p.name for p in (straight / "points").iterdir()) == sorted(
+        [f"{k}.json" for k in keys] + [f"{k}.npz" for k in keys])
+    results = load_results(straight)
+    assert [r["key"] for r in results] == keys
+    for pt, r in zip(cfg.points(), results):
+        assert (r["V0"], r["friction_ratio"], r["seed"]) == (pt.params.V0, pt.params.friction_ratio, pt.seed)
+        assert r["params"] == pt.params.to_dict()
+        s = load_series(straight, r["key"])
+        assert list(s["step"]) == list(range(0, 1001, 100))
+        # averages over t >= average_from (default: half the run), recomputed directly from the series
+        w = s["time"] >= 0.5
+        assert r["samples_averaged"] == 6 == w.sum()
+        assert r["order_parameter"] == pytest.approx(s["order_parameter"][w].mean(), rel=1e-15)
+        assert r["order_parameter_y"] == pytest.approx(s["order_parameter_y"][w].mean(), rel=1e-15)
+        assert r["drift_velocity"] == pytest.approx(s["drift_velocity"][w].mean(), rel=1e-14, abs=1e-15)
+        assert r["drift_velocity_std"] == pytest.approx(s["drift_velocity"][w].std(), rel=1e-12, abs=1e-15)
+        assert r["phase"] == classify_phase(s, pt.params, t_min=0.5)
+    arr = load_results(straight, as_array=True)
+    assert arr.shape == (8,) and np.array_equal(arr["order_parameter"], [r["order_parameter"] for r in results])
+
+
+def test_interrupted_sweep_resumes_skipping_finished_points_and_matches_bitwise(tmp_path, straight, monkeypatch):
+    out = tmp_path / "s"
+    calls = []
+
+    def stop_after_two(result):
+        calls.append(result["key"])
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(config(), out, progress=False, on_point=stop_after_two)
+    first = sorted((out / "points").glob("*.json"))
+    assert len(first) == 2
+    mtimes = {p.name: p.stat().st_mtime_ns for p in first}
+
+    computed = []
+    real = sweep.point_result
+    monkeypatch.setattr(sweep, "point_result", lambda pt, *a: computed.append(pt.key) or real(pt, *a))
+    summary = run_sweep(config(), out, progress=False)
+    assert sorted(summary["skipped"]) == sorted(calls)
+    assert len(computed) == 6 and not set(computed) & set(calls)
+    assert {p.name: p.stat().st_mtime_ns for p in first} == mtimes
+    a, b = load_results(straight), load_results(out)
+    assert [r["key"] for r in a] == [r["key"] for r in b]
+    for ra, rb in zip(a, b):
+        for k in SCALARS:
+            assert ra[k] == rb[k], (ra["key"], k)          # bit for bit (CPU, float64)
+        sa, sb = load_series(straight, ra["key"]), load_series(out, rb["key"])
+        assert all(np.array_equal(sa[k], sb[k]) for k in sa)
+    # a finished sweep run again computes nothing
+    assert run_sweep(config(), out, progress=False)["computed"] == []
+
+
+def test_ensemble_batches_equal_points_run_one_by_one(straight):
+    cfg = config()
+    pts = cfg.points()[::2] + cfg.points()[1::2]      # mixed order: batches are not in sweep order
+    batched = run_points(pts, "cpu", 1000, 100, 0.5, replicas_per_batch=3)
+    assert [r["replicas_in_batch"] for r in batched] == [3, 3, 3, 3, 3, 3, 2, 2]
+    alone = {r["key"]: r for r in load_results(straight)}
+    for r in batched:
+        ref = alone[r["key"]]
+        assert r["order_parameter"] == ref["order_parameter"] and r["order_parameter_y"] == ref["order_parameter_y"]
+        assert r["order_parameter_std"] == ref["order_parameter_std"]
+        assert r["drift_velocity"] == pytest.approx(ref["drift_velocity"], rel=1e-12, abs=1e-14)
+        assert r["phase"] == ref["phase"]
+
+
+def test_batches_group_points_by_box_size():
+    cfg = config(sweep={"L": [10.0, 12.0], "seeds": [0]})
+    batches = sweep._batches(cfg.points(), 3)
+    assert [len(b) for b in batches] == [3, 1, 3, 1]
+    assert all(len({pt.params.L for pt in b}) == 1 for b in batches)
+
+
+def test_changed_config_is_refused_and_execution_keys_may_change(tmp_path, capsys):
+    out = tmp_path / "s"
+    small = toml_text(sweep={"V0": [4.0], "friction_ratio": [1.0]}, run={"steps": 200, "thermo_every": 100})
+    (tmp_path / "a.toml").write_text(small)
+    assert run_main(["sweep", tmp_path / "a.toml", "--out", out, "-q"], capsys)[0] == 0
+    (tmp_path / "b.toml").write_text(small.replace("V0 = [4.0]", "V0 = [4.0, 5.0]"))
+    code, err = run_main(["sweep", tmp_path / "b.toml", "--out", out, "-q"], capsys)
+    assert code == 2 and "holds a different sweep" in err and "[sweep] V0: [4.0] -> [4.0, 5.0]" in err
+    # device / replicas_per_batch / name only say how points are computed
+    (tmp_path / "c.toml").write_text(small + "replicas_per_batch = 8\nname = \"other\"\n")
+    code, err = run_main(["sweep", tmp_path / "c.toml", "--out", out], capsys)
+    assert code == 0 and "already done" in err
+    code, err = run_main(["sweep", tmp_path / "b.toml", "--out", out, "--overwrite", "-q"], capsys)
+    assert code == 0 and len(load_results(out)) == 2
+    code, err = run_main(["sweep", "--resume", out, "-q"], capsys)
+    assert code == 0
+    code, err = run_main(["sweep", "--resume", tmp_path / "nothing", "-q"], capsys)
+    assert code == 2 and "no sweep to resume" in err
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "x.txt").write_text("x")
+    code, err = run_main(["sweep", tmp_path / "a.toml", "--out", tmp_path / "other", "-q"], capsys)
+    assert code == 2 and "not empty" in err
+
+
+BAD = [
+    ({"sweep": {"VO": [1.0]}}, "unknown key(s) ['VO'] in [sweep]; allowed: ['V0', 'friction_ratio'"),
+    ({"run": {"stesp": 10}}, "unknown key(s) ['stesp'] in [run]; allowed: ['name', 'steps'"),
+    ({"sweep": {"V0": []}}, "sweep key 'V0' must be a non-empty list"),
+    ({"sweep": {"friction_ratio": 0.5}}, "sweep key 'friction_ratio' must be a list"),
+    ({"sweep": {"V0": [1.0, -2.0]}}, "sweep key 'V0' must hold finite numbers >= 0.0, got -2.0"),
+    ({"sweep": {"L": [10.0, 3.0]}}, "sweep key 'L' value 3.0:"),
+    ({"sweep": {"seeds": [0, 0]}}, "sweep key 'seeds' has repeated values"),
+    ({"sweep": {"n_seeds": 2}}, "'seeds' (a list) or 'n_seeds' (a count), not both"),
+    ({"run": {"thermo_every": 300}}, "run key 'thermo_every' (300) must divide the number of steps (1000)"),
+    ({"run": {"average_from": 5.0}}, "run key 'average_from' must be a time in [0, t_end = 1]"),
+    ({"run": {"replicas_per_batch": 0}}, "run key 'replicas_per_batch' must be an integer >= 1"),
+    ({"run": {"precision": "half"}}, "run key 'precision' must be one of"),
+]
+
+
+@pytest.mark.parametrize("changes,message", BAD)
+def test_config_errors_exit_2_naming_the_key(tmp_path, capsys, changes, message):
+    tables = {"params": dict(BASE), "sweep": dict(SWEEP), "run": dict(RUN)}
+    for t, v in changes.items():
+        tables[t].update(v)
+    path = tmp_path / "bad.toml"
+    path.write_text(toml_text(**tables))
+    code, err = run_main(["sweep", path, "--out", tmp_path / "o", "-q"], capsys)
+    assert code == 2
+    assert err.startswith("warplane: error:") and message in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_missing_lists_and_top_level_keys(capsys):
+    with pytest.raises(ValueError, match=r"\[sweep\] needs the list 'friction_ratio'"):
+        SweepConfig.from_dict({"sweep": {"V0": [1.0]}, "run": {"steps": 10}})
+    with pytest.raises(ValueError, match=r"allowed tables: \['params', 'sweep', 'run'\]"):
+        SweepConfig.from_dict({"sweep": {"V0": [1.0], "friction_ratio": [1.0]}, "run": {"steps": 10}, "swep": {}})
+
+
+def test_stored_config_reads_back_equal(straight):
+    stored = SweepConfig.load(straight / "sweep.toml")
+    assert stored.to_dict() == config().to_dict()
+
+
+def test_phase_diagram_csv_and_png_equal_the_point_files(straight, tmp_path, capsys):
+    code, err = run_main(["phase-diagram", straight], capsys)
+    assert code == 0 and "seed averages" in err
+    assert (straight / "phase_diagram.png").stat().st_size > 1000
+    with open(straight / "phase_diagram.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == list(sweep.CSV_COLUMNS)
+    points = [json.loads(p.read_text()) for p in (straight / "points").glob("*.json")]
+    assert len(rows) == 4
+    for row in rows:
+        mine = [p for p in points if (p["V0"], p["friction_ratio"]) == (float(row["V0"]), float(row["friction_ratio"]))]
+        assert len(mine) == 2 and int(row["n_seeds"]) == 2
+        assert sorted(row["seed"].split(";")) == ["0", "1"]
+        for col in ("order_parameter", "order_parameter_y", "drift_velocity"):
+            assert float(row[col]) == np.mean([p[col] for p in mine])       # repr round trip: exact
+        assert sorted(row["phases"].split(";")) == sorted(p["phase"] for p in mine)
+    pdf = tmp_path / "fig.pdf"
+    assert run_main(["phase-diagram", straight, "--output", pdf, "-q"], capsys)[0] == 0
+    assert pdf.read_bytes()[:4] == b"%PDF"
+    code, err = run_main(["phase-diagram", straight, "--output", tmp_path / "fig.svg"], capsys)
+    assert code == 2 and ".png or .pdf" in err
+    code, err = run_main(["phase-diagram", tmp_path / "none"], capsys)
+    assert code == 2 and "does not exist" in err
+
+
+def test_sigterm_stops_between_points_and_the_same_command_continues(tmp_path, capsys):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(toml_text(sweep={"V0": [1.0, 2.0, 3.0, 4.0], "friction_ratio": [1.0]},
+                             run={"steps": 20000, "thermo_every": 100}))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "warplane.cli", "sweep", str(cfg), "--out", str(out), "-q"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not list((out / "points").glob("*.json")) if (out / "points").is_dir() else True:
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t0 < 120
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == cli.EXIT_INTERRUPTED, err
+    assert "interrupted by SIGTERM" in err and "Traceback" not in err
+    done = {p.name: p.stat().st_mtime_ns for p in (out / "points").glob("*.json")}
+    assert 1 <= len(done) < 4
+    assert run_main(["sweep", cfg, "--out", out, "-q"], capsys)[0] == 0
+    assert len(load_results(out)) == 4
+    assert {n: (out / "points" / n).stat().st_mtime_ns for n in done} == done
