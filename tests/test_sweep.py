@@ -247,3 +247,9 @@ def test_sigterm_stops_between_points_and_the_same_command_continues(tmp_path, c
     assert run_main(["sweep", cfg, "--out", out, "-q"], capsys)[0] == 0
     assert len(load_results(out)) == 4
     assert {n: (out / "points" / n).stat().st_mtime_ns for n in done} == done
+
+
+def test_example_sweep_is_valid():
+    path = Path(__file__).parents[1] / "examples" / "sweeps" / "sweep.toml"
+    cfg = SweepConfig.load(path)
+    assert len(cfg.points()) == 20 and cfg.run.name == "sweep" and cfg.run.average_from == 100.0
