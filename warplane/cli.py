@@ -722,6 +722,9 @@ def cmd_sweep(args) -> int:
     rc = config.run
     n = len(config.points())
     per_batch = 1 if rc.device == "cpu" else rc.replicas_per_batch
+    if rc.device != "cpu" and rc.thermo_every % _graph_block():
+        _warn(f"thermo_every = {rc.thermo_every} not a multiple of {_graph_block()}: steps between samples run "
+              "outside captured CUDA graphs (slower)")
     how = ("one Simulation per point" if per_batch == 1
            else f"Ensemble batches of up to {per_batch} replicas per box size")
     _say(args.quiet, f"warplane: {rc.name}: {n} state points x {rc.steps} steps (t = {rc.steps * config.params.dt:g}, "
