@@ -42,7 +42,8 @@ ST_OVERFLOW = wp.constant(1)
 ST_MAXCOUNT = wp.constant(2)
 ST_CELL_OVERFLOW = wp.constant(3)
 ST_CELL_MAXCOUNT = wp.constant(4)
-ST_SIZE = 5
+ST_UNSAFE = wp.constant(5)  # a step longer than max_move: a list checked only every k steps may be stale
+ST_SIZE = 6
 
 
 class _Kernels:
@@ -155,10 +156,16 @@ def get_kernels(dtype) -> _Kernels:
              nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
              V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
              n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
-             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), half_skin2: dtype, max_step2: dtype,
+             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
+             max_step2: dtype,
              x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
              status: wp.array(dtype=int)):
-        """One velocity-Verlet step of particle i (see module docstring); writes x_{n+1}, v_{n+1/2}."""
+        """One velocity-Verlet step of particle i (see module docstring); writes x_{n+1}, v_{n+1/2}.
+
+        Requests a list rebuild when x_{n+1} is farther than sqrt(trigger2) from its position at
+        the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
+        checked every k steps and trigger = skin/2 - (k - 1) max_move, with steps longer than
+        max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step)."""
         i = wp.tid()
         r = i // n_per_replica
         fe = pair_force(i, x, nbr, nbr_count, L, rc2, sigma2, eps)
@@ -179,8 +186,11 @@ def get_kernels(dtype) -> _Kernels:
             wp.atomic_or(status, ST_ERROR, ERR_NONFINITE)
             x_out[i] = xi
             return
-        if dt * dt * (u * u + vv * vv) > max_step2:
+        move2 = dt * dt * (u * u + vv * vv)
+        if move2 > max_step2:
             wp.atomic_or(status, ST_ERROR, ERR_FAST)
+        if move2 > max_move2:
+            status[ST_UNSAFE] = 1
         # wrap into [0, L) and count images; a step is shorter than MAX_STEP << L (checked above,
         # a longer one stops the run), so one shift of L suffices
         kx = int(0)
@@ -215,7 +225,7 @@ def get_kernels(dtype) -> _Kernels:
             dx = L - dx
         if dy > h:
             dy = L - dy
-        if dx * dx + dy * dy > half_skin2:
+        if dx * dx + dy * dy > trigger2:
             rebuild[0] = 1
 
     @wp.kernel(module="unique")

@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from . import _warp
-from .kernels import ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, get_kernels
+from .kernels import ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, ST_UNSAFE, get_kernels
 from .neighbors import NeighborList
 from .params import Params
 from .state import Snapshot, lattice_configuration
@@ -26,6 +26,11 @@ __all__ = ["Simulation", "SimulationError"]
 STATE_FORMAT = "warplane-state-1"
 #: A particle that moves farther than MAX_STEP * sigma in one step stops the run (blow-up).
 MAX_STEP = 0.25
+#: On CUDA the rebuild request is checked every CHECK_EVERY steps inside the captured graph (a
+#: conditional node costs ~5 us, as much as the step itself at N = 6400); the list then has to stay
+#: valid for CHECK_EVERY - 1 unchecked steps of at most MAX_MOVE * sigma each.
+CHECK_EVERY = 4
+MAX_MOVE = 0.02
 
 
 class SimulationError(RuntimeError):
@@ -111,6 +116,10 @@ class Simulation:
         self._n = p0.N
         self._N = self._R * self._n
         self._graph_block = graph_block + (graph_block % 2)
+        if self._graph_block % CHECK_EVERY:
+            self._graph_block += CHECK_EVERY - self._graph_block % CHECK_EVERY
+        self._check_every = CHECK_EVERY
+        self.unsafe_blocks = 0  # CUDA blocks redone with a check every step (a step > MAX_MOVE)
         self._step = 0
         self._attached: list[_Attached] = []
         k = self._k = get_kernels(dtype)
@@ -211,14 +220,20 @@ class Simulation:
         wp.launch(self._k.finish, dim=self._N, inputs=[inp[0], self._vh] + inp[1:] + [self._v, self._f, self._e],
                   device=self._device)
 
-    def _step_cmd(self, parity: int):
+    def _step_cmd(self, parity: int, check_every: int = 1):
         p = self._params[0]
         d = self._k.dtype
         nl = self._nlist
         x_in, x_out = self._x[parity], self._x[1 - parity]
+        if check_every == 1:
+            trigger, max_move = 0.5 * nl.skin, 1e30
+        else:
+            max_move = MAX_MOVE * p.sigma
+            trigger = max(0.0, 0.5 * nl.skin - (check_every - 1) * max_move)
         inputs = [x_in, self._vh, self._species, nl.nbr, nl.count, self._V0, self._ax, self._ay, self._n,
                   d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon), d(p.energy_shift),
-                  d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build, d((0.5 * nl.skin) ** 2), d((MAX_STEP * p.sigma) ** 2),
+                  d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build, d(trigger ** 2), d(max_move ** 2),
+                  d((MAX_STEP * p.sigma) ** 2),
                   x_out, self._image, self._rebuild, self._status]
         return wp.launch(self._k.step, dim=self._N, inputs=inputs, device=self._device, record_cmd=True)
 
@@ -249,24 +264,26 @@ class Simulation:
             if status[ST_ERROR]:
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step)
 
-    def _cmds(self):
-        key = ("cmds", self._nlist.capacity, self._nlist.cell_capacity if self._nlist.builder == "cells" else 0)
-        if self._graphs.get("cmds_key") != key:
-            self._graphs["cmds"] = [self._step_cmd(0), self._step_cmd(1)]
-            self._graphs["cmds_key"] = key
-        return self._graphs["cmds"]
-
-    def _graph(self):
-        """A captured CUDA graph of graph_block steps with device-side conditional list rebuilds."""
-        key = (self._nlist.capacity, getattr(self._nlist, "cell_capacity", 0), self._parity)
+    def _cmds(self, check_every: int = 1):
+        key = ("cmds", check_every, self._nlist.capacity,
+               self._nlist.cell_capacity if self._nlist.builder == "cells" else 0)
         if key not in self._graphs:
-            cmds = self._cmds()
+            self._graphs[key] = [self._step_cmd(0, check_every), self._step_cmd(1, check_every)]
+        return self._graphs[key]
+
+    def _graph(self, check_every: int):
+        """A captured CUDA graph of graph_block steps; every ``check_every`` steps a conditional
+        node rebuilds the list if the step kernel requested it (no host synchronisation)."""
+        key = ("graph", check_every, self._nlist.capacity, getattr(self._nlist, "cell_capacity", 0), self._parity)
+        if key not in self._graphs:
+            cmds = self._cmds(check_every)
             nl = self._nlist
             with wp.ScopedCapture(device=self._device) as cap:
                 for s in range(self._graph_block):
                     par = (self._parity + s) % 2
-                    wp.capture_if(self._rebuild,
-                                  on_true=lambda par=par: nl.launch_build(self._x[par], self._rebuild, self._status))
+                    if s % check_every == 0:
+                        wp.capture_if(self._rebuild, on_true=lambda par=par: nl.launch_build(
+                            self._x[par], self._rebuild, self._status))
                     cmds[par].launch()
             self._graphs[key] = cap.graph
         return self._graphs[key]
@@ -275,23 +292,36 @@ class Simulation:
         B = self._graph_block
         if self._backup is None:
             self._backup = [wp.empty_like(a) for a in (self._x[0], self._vh, self._image)]
+        check = self._check_every
         while steps >= B:
             live = (self._x[self._parity], self._vh, self._image)
             for dst, src in zip(self._backup, live):
                 wp.copy(dst, src)
-            wp.capture_launch(self._graph())
+            wp.capture_launch(self._graph(check))
             status = self._status.numpy()
             if status[ST_ERROR]:
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
+            redo = False
             if status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW]:
-                # a list or cell overflowed inside the block: grow, restore the block's start, redo it
+                # a list or cell overflowed inside the block: grow, then redo the block
                 self._nlist.grow(status)
-                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = 0
+                redo = True
+            if status[ST_UNSAFE] and check > 1:
+                # a step longer than MAX_MOVE between two checks: redo the block checking every step
+                check = 1
+                self.unsafe_blocks += 1
+                redo = True
+            if redo:
+                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_UNSAFE] = 0
                 self._status.assign(status)
                 for dst, src in zip(live, self._backup):
                     wp.copy(dst, src)
                 self._rebuild.fill_(1)
                 continue
+            if status[ST_UNSAFE]:
+                status[ST_UNSAFE] = 0
+                self._status.assign(status)
+            check = self._check_every
             self._step += B
             steps -= B
         self._advance_host(steps)

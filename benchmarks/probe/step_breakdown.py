@@ -23,4 +23,6 @@ nl = sim._nlist
 with wp.ScopedCapture(device="cuda:0") as cap3:
     for s in range(200): nl.launch_build(sim._x[0], sim._rebuild, sim._status)
 print("cell-list build (zero+bin+list+clear) us/build", timed(cap3.graph))
-print("full graph us/step", timed(sim._graph()))
+for k in (1, 2, 4, 8):
+    print(f"full graph, rebuild check every {k} steps us/step", timed(sim._graph(k)))
+print("blocks redone (a step longer than MAX_MOVE)", sim.unsafe_blocks)
