@@ -79,8 +79,10 @@ def naive_run(n_side, device, steps):
     wp.synchronize_device(device)
     if device == "cpu":
         t = time.perf_counter()
+        c = time.process_time()
         for _ in range(steps):
             step()
+        naive_run.cpu_seconds_per_step = (time.process_time() - c) / steps
         return (time.perf_counter() - t) / steps
     block = 100
     with wp.ScopedCapture(device=device) as cap:
@@ -106,9 +108,11 @@ def warplane_run(L, device, steps, replicas=1, precision=None):
     sim.run(2000 if device != "cpu" else 200)  # warm-up: flow starts, graphs captured
     wp.synchronize_device(device)
     t = time.perf_counter()
+    c = time.process_time()
     sim.run(steps)
     wp.synchronize_device(device)
     el = (time.perf_counter() - t) / steps
+    sim.cpu_seconds_per_step = (time.process_time() - c) / steps
     return el, sim
 
 
@@ -133,7 +137,9 @@ def main(argv=None):
         t_wl, sim = warplane_run(L, device, steps, precision=args.precision)
         rows.append(dict(case=f"single N={n}", N=n, replicas=1, naive_us=t_naive * 1e6, warplane_us=t_wl * 1e6,
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
-                         list_builds=sim.neighbor_list_builds))
+                         list_builds=sim.neighbor_list_builds,
+                         naive_cpu_us=getattr(naive_run, "cpu_seconds_per_step", float("nan")) * 1e6,
+                         warplane_cpu_us=sim.cpu_seconds_per_step * 1e6))
         print(rows[-1], flush=True)
     for R in [int(s) for s in args.ensembles.split(",") if s]:
         n = 6400 * R
@@ -150,6 +156,11 @@ def main(argv=None):
         sp = r["naive_us"] / r["warplane_us"] if np.isfinite(r["naive_us"]) else float("nan")
         lines.append(f"{r['case']:<22} {r['naive_us']:>14.1f} {r['warplane_us']:>17.2f} {r['steps_per_s']:>10.0f} "
                      f"{r['particle_steps_per_s']:>17.3e} {sp:>9.2f}")
+    if device == "cpu":
+        lines.append("process CPU time per step (robust to other load on the machine), us: " + ", ".join(
+            f"{r['case']}: naive {r['naive_cpu_us']:.0f} / warplane {r['warplane_cpu_us']:.0f}" for r in rows
+            if "naive_cpu_us" in r))
+        lines.append(f"load average at the end: {os.getloadavg()[0]:.2f}")
     table = "\n".join(lines)
     if args.out:
         os.makedirs(args.out, exist_ok=True)

@@ -71,11 +71,12 @@ def get_kernels(dtype) -> _Kernels:
         dx = min_image(xi[0] - xj[0], L, inv_L)
         dy = min_image(xi[1] - xj[1], L, inv_L)
         r2 = dx * dx + dy * dy
-        s2 = sigma2 / r2
+        inv_r2 = dtype(1.0) / r2
+        s2 = sigma2 * inv_r2
         s6 = s2 * s2 * s2
         inside = (r2 < rc2) and valid
         # -dphi/dr / r
-        ff = wp.where(inside, dtype(24.0) * eps * s6 * (dtype(2.0) * s6 - dtype(1.0)) / r2, dtype(0.0))
+        ff = wp.where(inside, dtype(24.0) * eps * s6 * (dtype(2.0) * s6 - dtype(1.0)) * inv_r2, dtype(0.0))
         e = wp.where(inside, dtype(4.0) * eps * s6 * (s6 - dtype(1.0)), dtype(0.0))
         return vec3(ff * dx, ff * dy, e), inside
 
@@ -151,7 +152,7 @@ def get_kernels(dtype) -> _Kernels:
         """v_{n} = [v_{n-1/2} + dt/(2m)(F + a w)] / (1 + a dt/(2m))."""
         return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
              nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
              V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
@@ -228,7 +229,7 @@ def get_kernels(dtype) -> _Kernels:
         if dx * dx + dy * dy > trigger2:
             rebuild[0] = 1
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def finish(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
@@ -246,7 +247,7 @@ def get_kernels(dtype) -> _Kernels:
         f_out[i] = vec2(fe[0], fe[1])
         e_out[i] = fe[2]
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def half_step_velocity(x: wp.array(dtype=vec3), v: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                            nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                            V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
@@ -263,7 +264,7 @@ def get_kernels(dtype) -> _Kernels:
         vh_out[i] = vec2(vi[0] * (dtype(1.0) + a_x * half_dt_m) - half_dt_m * (fe[0] + a_x * w),
                          vi[1] * (dtype(1.0) + a_y * half_dt_m) - half_dt_m * fe[1])
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def build_list(grid: wp.uint64, x: wp.array(dtype=vec3), group: wp.array(dtype=int), L: dtype,
                    r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
@@ -295,7 +296,7 @@ def get_kernels(dtype) -> _Kernels:
 
     # ---- cell-list builder: kernels only, so that it can run inside a conditional CUDA-graph node
     # (HashGrid.build allocates memory, which a conditional graph body may not do).
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def bin_particles(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                       cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
                       status: wp.array(dtype=int)):
@@ -312,7 +313,7 @@ def get_kernels(dtype) -> _Kernels:
             status[ST_CELL_OVERFLOW] = 1
         wp.atomic_max(status, ST_CELL_MAXCOUNT, slot + 1)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def build_list_cells(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                          cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                          r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
@@ -350,12 +351,12 @@ def get_kernels(dtype) -> _Kernels:
             status[ST_OVERFLOW] = 1
         wp.atomic_max(status, ST_MAXCOUNT, c)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def clear_rebuild(rebuild: wp.array(dtype=int)):
         rebuild[0] = 0
 
     # ---- reductions (per replica, float64 accumulators) -------------------------------------
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def sum_kinetic(v: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8), e_pair: wp.array(dtype=dtype),
                     n_per_replica: int, out: wp.array2d(dtype=wp.float64)):
         """Per replica: [sum v_x^2, sum v_y^2, sum s u, sum u, sum v, sum pair energy]."""
@@ -371,7 +372,7 @@ def get_kernels(dtype) -> _Kernels:
         wp.atomic_add(out, r, 4, w)
         wp.atomic_add(out, r, 5, wp.float64(e_pair[i]))
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def strip_counts(x: wp.array(dtype=vec3), species: wp.array(dtype=wp.int8), n_per_replica: int,
                      strip_width: dtype, n_strips: int, counts: wp.array3d(dtype=int)):
         """counts[r, axis, strip*2 + (s<0)]: particles per strip of width sigma, strips parallel to x
@@ -387,7 +388,7 @@ def get_kernels(dtype) -> _Kernels:
         wp.atomic_add(counts, r, 0, by * 2 + sp, 1)
         wp.atomic_add(counts, r, 1, bx * 2 + sp, 1)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def strip_order(counts: wp.array3d(dtype=int), out: wp.array3d(dtype=wp.float64)):
         """out[r, axis, 0] += |n+ - n-| / (n+ + n-) over non-empty strips, out[r, axis, 1] += 1."""
         r, a, s = wp.tid()

@@ -20,10 +20,11 @@ import sys
 import time
 
 import numpy as np
+from matplotlib.figure import Figure
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 import warplane as wl  # noqa: E402
-from warplane import analysis  # noqa: E402
+from warplane import analysis, render  # noqa: E402
 
 V0_ONSET = [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0]
 AX_LIST = [0.5, 1.0, 2.0, 4.0, 8.0]
@@ -71,6 +72,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True)
     ap.add_argument("--stages", default="abc")
     ap.add_argument("--ax", type=float, default=None, help="a_x of stages B/C besides 1 (default: stage A's best)")
+    ap.add_argument("--only-best", action="store_true", help="stage B at the best a_x only (not also at a_x = 1)")
     ap.add_argument("--L", type=float, default=80.0, help="box side of stages A and B (smoke tests: 12)")
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
@@ -98,10 +100,21 @@ def main(argv=None):
         for a, o, row in zip(AX_LIST, onset, ud / np.array(V0_ONSET)):
             lines.append(f"  ax = {a:4}: onset V0 = {o}, u_d/V0 = {np.round(row, 2).tolist()}")
         lines.append(f"  best ax (onset closest to 2): {best_ax}")
+        fig = Figure(figsize=(5, 3.4), layout="constrained")
+        axp = fig.add_subplot()
+        for a, row in zip(AX_LIST, ud / np.array(V0_ONSET)):
+            axp.plot(V0_ONSET, row, "o-", label=f"$a_x = {a:g}$")
+        axp.axhline(0.1, color="0.6", lw=0.6, ls=":")
+        axp.axvline(2.0, color="0.6", lw=0.6, ls="--")
+        axp.set_xlabel(r"$V_0$")
+        axp.set_ylabel(r"$\langle u_d \rangle / V_0$")
+        axp.set_title(f"flow onset at $a_y/a_x = 1$, L = {args.L:g}, t = {args.t_onset:g}", fontsize="medium")
+        axp.legend(fontsize="small", frameon=False)
+        render.save_figure(fig, os.path.join(args.out, "onset_ax.png"))
 
     if "b" in args.stages:
         summary["stage_b"] = {}
-        for ax in sorted({1.0, best_ax}):
+        for ax in ([best_ax] if args.only_best else sorted({1.0, best_ax})):
             pts = [(v, fr) for v in V0_GRID for fr in FR_GRID]
             params = [base.replace(ax=ax, V0=v, friction_ratio=fr) for v, fr in pts]
             ens = wl.Ensemble(params, seeds=list(range(len(params))), device=args.device)
@@ -145,6 +158,27 @@ def main(argv=None):
                                 time=[f[0] for f in fig2], positions=np.array([f[1] for f in fig2]),
                                 velocities=np.array([f[2] for f in fig2]),
                                 species=ens.snapshot(i_fig2).species)
+            # figures: Fig. 2 (three times), Fig. 3, Fig. 4, Fig. 5, Fig. 6
+            p2 = params[i_fig2]
+            sp = ens.snapshot(i_fig2).species
+            frames = [render.render_frame(wl.Snapshot(f[1], f[2], sp, args.L, f[0], int(round(f[0] / dt))), params=p2,
+                                          width_px=768) for f in fig2]
+            import imageio.v2 as imageio
+            imageio.imwrite(os.path.join(args.out, f"fig2_{tag}.png"), np.concatenate(frames, axis=0))
+            render.save_figure(render.figure_lanes(ens.snapshot(i_prof), prof, params=params[i_prof]),
+                               os.path.join(args.out, f"fig3_{tag}.png"))
+            phi_mean = np.array([f["phi"] for f in feats])
+            render.save_figure(render.figure_phase_diagram([v for v, _ in pts], [fr for _, fr in pts], phi_mean,
+                                                           labels, title=f"$a_x = {ax:g}$, L = {args.L:g}, t = {args.t_end:g}"),
+                               os.path.join(args.out, f"fig4_{tag}.png"))
+            i5 = pts.index((5.0, 0.5))
+            i5b = pts.index((5.0, 1.0))
+            render.save_figure(render.figure_order_parameter(ser["time"][:, 0], np.stack([ser["order_parameter"][:, i5],
+                                                                                         ser["order_parameter"][:, i5b]]),
+                                                             labels=[r"$a_y/a_x = 0.5$", r"$a_y/a_x = 1$"]),
+                               os.path.join(args.out, f"fig5_{tag}.png"))
+            render.save_figure(render.figure_correlation(corr, title=f"$a_y/a_x = 0$, $V_0 = 4$, $a_x = {ax:g}$"),
+                               os.path.join(args.out, f"fig6_{tag}.png"))
             summary["stage_b"][tag] = {
                 "points": [{"V0": v, "friction_ratio": fr, "phase": lab, **{k: round(float(x), 4) for k, x in f.items()}}
                            for (v, fr), lab, f in zip(pts, labels, feats)],
