@@ -261,6 +261,24 @@ def test_list_reuse_matches_rebuild_every_step():
     assert np.array_equal(a.velocities, b.velocities)
 
 
+def test_serial_half_row_step_matches_full_row_step():
+    """On CPU each pair is evaluated once (kernels.step_serial); the full-row kernel used on CUDA
+    must give the same trajectory up to the summation order (float64 rounding)."""
+    p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=0)
+    snap = wl.Simulation(p, seed=9).snapshot()
+    half = wl.Simulation.from_snapshot(p, snap)
+    full = wl.Simulation.from_snapshot(p, snap)
+    full._serial_step = False
+    assert half._serial_step
+    half.run(1)
+    full.run(1)
+    np.testing.assert_allclose(half.snapshot().velocities, full.snapshot().velocities, rtol=0, atol=1e-12)
+    half.run(300)
+    full.run(300)
+    np.testing.assert_allclose(half.snapshot().positions, full.snapshot().positions, rtol=0, atol=1e-8)
+    assert np.abs(half._f_acc.numpy()).max() == 0.0  # the scatter buffer is left clean
+
+
 def test_cell_builder_matches_hashgrid_builder():
     p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=200)
     snap = wl.Simulation(p, seed=9).snapshot()

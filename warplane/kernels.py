@@ -152,24 +152,20 @@ def get_kernels(dtype) -> _Kernels:
         """v_{n} = [v_{n-1/2} + dt/(2m)(F + a w)] / (1 + a dt/(2m))."""
         return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
 
-    @wp.kernel(module="unique", enable_backward=False)
-    def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
-             nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-             V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
-             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
-             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
-             max_step2: dtype,
-             x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
-             status: wp.array(dtype=int)):
-        """One velocity-Verlet step of particle i (see module docstring); writes x_{n+1}, v_{n+1/2}.
+    @wp.func
+    def integrate(i: int, fe: vec2, x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
+                  species: wp.array(dtype=wp.int8), V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype),
+                  ay: wp.array(dtype=dtype), n_per_replica: int, L: dtype, half_dt_m: dtype, dt: dtype,
+                  x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype, max_step2: dtype,
+                  x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+                  status: wp.array(dtype=int)):
+        """Given F(x_n) = fe: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1}, wrap, tests.
 
         Requests a list rebuild when x_{n+1} is farther than sqrt(trigger2) from its position at
         the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
         checked every k steps and trigger = skin/2 - (k - 1) max_move, with steps longer than
         max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step)."""
-        i = wp.tid()
         r = i // n_per_replica
-        fe = pair_force(i, x, nbr, nbr_count, L, rc2, sigma2, eps)
         a_x = ax[r]
         a_y = ay[r]
         w = dtype(species[i]) * V0[r]
@@ -186,7 +182,7 @@ def get_kernels(dtype) -> _Kernels:
         if not (wp.isfinite(nx) and wp.isfinite(ny) and wp.isfinite(u) and wp.isfinite(vv)):
             wp.atomic_or(status, ST_ERROR, ERR_NONFINITE)
             x_out[i] = xi
-            return
+            return 0
         move2 = dt * dt * (u * u + vv * vv)
         if move2 > max_step2:
             wp.atomic_or(status, ST_ERROR, ERR_FAST)
@@ -228,6 +224,62 @@ def get_kernels(dtype) -> _Kernels:
             dy = L - dy
         if dx * dx + dy * dy > trigger2:
             rebuild[0] = 1
+
+        return 0
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+             nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+             V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
+             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
+             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
+             max_step2: dtype,
+             x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+             status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2)):
+        """One velocity-Verlet step of particle i (module docstring): the force from i's full Verlet
+        row, then :func:`integrate`.  Writes x_{n+1}, v_{n+1/2}.  (f_acc is unused here.)"""
+        i = wp.tid()
+        fe = pair_force(i, x, nbr, nbr_count, L, rc2, sigma2, eps)
+        integrate(i, fe, x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
+                  max_move2, max_step2, x_out, image, rebuild, status)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def step_serial(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+             nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+             V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
+             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
+             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
+             max_step2: dtype,
+             x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+             status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2)):
+        """The same step for a backend that runs threads one after another in index order (Warp's
+        CPU backend): each pair is evaluated once, by the thread of its smaller index, which adds it
+        to its own force and subtracts it from f_acc[j] of the later particle j.  When thread i runs,
+        every pair (j < i, i) has been added to f_acc[i], so F(x_n) on i is complete; positions are
+        read from x and written to x_out, so no thread sees a moved neighbour.  f_acc is zero before
+        and after the launch.  Rows are sorted (sort_row), so the j > i entries form the row's tail
+        and the summation order is fixed: trajectories stay independent of the rebuild schedule."""
+        i = wp.tid()
+        xi = x[i]
+        inv_L = dtype(1.0) / L
+        cap = nbr.shape[0]
+        m = wp.min(nbr_count[i], cap)
+        first = int(0)
+        while first < m and nbr[first, i] < i:
+            first += 1
+        acc = f_acc[i]
+        fx = acc[0]
+        fy = acc[1]
+        for kk in range(first, m):
+            j = nbr[kk, i]
+            t, inside = pair_terms(xi, x[j], L, inv_L, rc2, sigma2, eps, True)
+            fx += t[0]
+            fy += t[1]
+            f_acc[j] = f_acc[j] - vec2(t[0], t[1])
+        f_acc[i] = vec2(dtype(0.0), dtype(0.0))
+        fe = vec2(fx, fy)
+        integrate(i, fe, x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
+                  max_move2, max_step2, x_out, image, rebuild, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def finish(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
