@@ -149,3 +149,19 @@ def test_real_run_jammed():
     assert classify_features(f) == "jammed", f
     assert f.phi_y > 0.9 and f.phi < 0.25 and abs(f.flow) < 0.02
     assert math.isnan(f.correlation_x)
+
+
+def test_jammed_threshold_follows_the_random_mixture_floor():
+    """At L = 80 a segregated no-flow box has Phi_y ~ 0.2-0.6, far above the random floor 0.089."""
+    floor = random_mixture_order_parameter(80)
+    assert classify_features(_f(flow=0.0, phi=0.09, phi_y=0.40, phi_random=floor)) == "jammed"
+    assert classify_features(_f(flow=0.0, phi=0.09, phi_y=0.10, phi_random=floor)) == "no-flow"
+    # without the floor the absolute threshold PHI_ORDERED applies
+    assert classify_features(_f(flow=0.0, phi=0.09, phi_y=0.40)) == "no-flow"
+    assert classify_features(_f(flow=0.0, phi=0.09, phi_y=0.60)) == "jammed"
+    # the floor is filled in from the params
+    p = wl.Params(L=20.0, V0=1.0, init_steps=0)
+    series = {"time": np.array([0.0, 1.0]), "drift_velocity": np.zeros(2), "order_parameter": np.full(2, 0.2),
+              "order_parameter_y": np.full(2, 0.2), "kinetic_energy_x": np.ones(2), "kinetic_energy_y": np.ones(2)}
+    f = phase_features(series, params=p)
+    assert f.phi_random == pytest.approx(random_mixture_order_parameter(20))

@@ -28,6 +28,8 @@ from warplane import analysis, render  # noqa: E402
 
 V0_ONSET = [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0]
 AX_LIST = [0.5, 1.0, 2.0, 4.0, 8.0]
+V0_ONSET_FINE = [1.5, 1.75, 2.0, 2.25, 2.5, 3.0]
+AX_LIST_FINE = [1.0, 1.25, 1.5, 1.75, 2.0]
 V0_GRID = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0]
 FR_GRID = [0.0, 0.1, 0.2, 0.3, 0.5, 0.7, 0.85, 1.0]
 
@@ -72,6 +74,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True)
     ap.add_argument("--stages", default="abc")
     ap.add_argument("--ax", type=float, default=None, help="a_x of stages B/C besides 1 (default: stage A's best)")
+    ap.add_argument("--fine-onset", action="store_true", help="stage A on a finer a_x x V0 grid, 2 seeds per point")
     ap.add_argument("--only-best", action="store_true", help="stage B at the best a_x only (not also at a_x = 1)")
     ap.add_argument("--L", type=float, default=80.0, help="box side of stages A and B (smoke tests: 12)")
     args = ap.parse_args(argv)
@@ -83,13 +86,18 @@ def main(argv=None):
 
     best_ax = 1.0 if args.ax is None else args.ax
     if "a" in args.stages:
-        params = [base.replace(ax=a, V0=v, friction_ratio=1.0) for a in AX_LIST for v in V0_ONSET]
+        global AX_LIST, V0_ONSET
+        n_seeds = 1
+        if args.fine_onset:
+            AX_LIST, V0_ONSET, n_seeds = AX_LIST_FINE, V0_ONSET_FINE, 2
+        params = [base.replace(ax=a, V0=v, friction_ratio=1.0) for a in AX_LIST for v in V0_ONSET for _ in range(n_seeds)]
         ens = wl.Ensemble(params, seeds=list(range(len(params))), device=args.device)
         ser, wall = run_recorded(ens, int(round(args.t_onset / dt)), args.thermo_every)
-        ud = second_half_mean(ser, "drift_velocity").reshape(len(AX_LIST), len(V0_ONSET))
-        phi = second_half_mean(ser, "order_parameter").reshape(len(AX_LIST), len(V0_ONSET))
+        # mean over the seeds of each (a_x, V0)
+        ud = second_half_mean(ser, "drift_velocity").reshape(len(AX_LIST), len(V0_ONSET), n_seeds).mean(axis=2)
+        phi = second_half_mean(ser, "order_parameter").reshape(len(AX_LIST), len(V0_ONSET), n_seeds).mean(axis=2)
         onset = [flow_onset(V0_ONSET, ud[i]) for i in range(len(AX_LIST))]
-        np.savez_compressed(os.path.join(args.out, "stage_a.npz"), ax=AX_LIST, V0=V0_ONSET, ud=ud, phi=phi,
+        np.savez_compressed(os.path.join(args.out, "stage_a_fine.npz" if args.fine_onset else "stage_a.npz"), ax=AX_LIST, V0=V0_ONSET, ud=ud, phi=phi,
                             onset=onset, time=ser["time"][:, 0], ud_t=ser["drift_velocity"], phi_t=ser["order_parameter"])
         finite = [(abs(o - 2.0), a) for o, a in zip(onset, AX_LIST) if np.isfinite(o)]
         best_ax = (min(finite)[1] if finite else 1.0) if args.ax is None else args.ax
@@ -110,7 +118,7 @@ def main(argv=None):
         axp.set_ylabel(r"$\langle u_d \rangle / V_0$")
         axp.set_title(f"flow onset at $a_y/a_x = 1$, L = {args.L:g}, t = {args.t_onset:g}", fontsize="medium")
         axp.legend(fontsize="small", frameon=False)
-        render.save_figure(fig, os.path.join(args.out, "onset_ax.png"))
+        render.save_figure(fig, os.path.join(args.out, "onset_ax_fine.png" if args.fine_onset else "onset_ax.png"))
 
     if "b" in args.stages:
         summary["stage_b"] = {}
@@ -149,8 +157,11 @@ def main(argv=None):
                                 phi_t=ser["order_parameter"], phi_y_t=ser["order_parameter_y"],
                                 ud_t=ser["drift_velocity"], kx_t=ser["kinetic_energy_x"], ky_t=ser["kinetic_energy_y"],
                                 phase=np.array(labels))
+            last = ens.snapshot(i_prof)
             np.savez_compressed(os.path.join(args.out, f"profiles_{tag}.npz"), y=prof.y, density=prof.density,
-                                temperature=prof.temperature, mean_u=prof.mean_u)
+                                temperature=prof.temperature, mean_u=prof.mean_u,
+                                positions=last.positions.astype(np.float32), velocities=last.velocities.astype(np.float32),
+                                species=last.species, time=last.time)
             np.savez_compressed(os.path.join(args.out, f"correlation_{tag}.npz"), map=corr.map, along_x=corr.along_x,
                                 along_y=corr.along_y, lags=corr.lags, first_zero_x=corr.first_zero_x,
                                 first_zero_y=corr.first_zero_y, dx=corr.dx)
@@ -168,8 +179,9 @@ def main(argv=None):
             render.save_figure(render.figure_lanes(ens.snapshot(i_prof), prof, params=params[i_prof]),
                                os.path.join(args.out, f"fig3_{tag}.png"))
             phi_mean = np.array([f["phi"] for f in feats])
+            flow_labels = [lab if lab in ("no-flow", "jammed") else "flow" for lab in labels]
             render.save_figure(render.figure_phase_diagram([v for v, _ in pts], [fr for _, fr in pts], phi_mean,
-                                                           labels, title=f"$a_x = {ax:g}$, L = {args.L:g}, t = {args.t_end:g}"),
+                                                           flow_labels, title=f"$a_x = {ax:g}$, L = {args.L:g}, t = {args.t_end:g}"),
                                os.path.join(args.out, f"fig4_{tag}.png"))
             i5 = pts.index((5.0, 0.5))
             i5b = pts.index((5.0, 1.0))

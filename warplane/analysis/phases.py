@@ -16,7 +16,7 @@ import numpy as np
 
 from ._common import check_snapshot
 from .correlation import VelocityCorrelation
-from .order import order_parameter
+from .order import order_parameter, random_mixture_order_parameter
 
 __all__ = ["drift_velocity", "particle_current", "species_mean_velocity", "PhaseFeatures", "phase_features",
            "classify_features", "classify_phase", "PHASES"]
@@ -27,6 +27,9 @@ PHASES = ("no-flow", "jammed", "lane", "gas", "turbulence")
 FLOW_MIN = 0.1
 #: Phi (or Phi_y) at or above this: segregated / laned (the paper's upper two Phi bins, 0.5-1).
 PHI_ORDERED = 0.5
+#: A no-flow state counts as segregated (jammed) when max(Phi, Phi_y) exceeds this multiple of the
+#: random-mixture floor (when the floor is known), even below PHI_ORDERED.
+JAM_FACTOR = 2.0
 #: standard deviation of Phi(t) at or above this: lane order comes and goes (Fig. 5).
 PHI_FLUCTUATION = 0.15
 #: first zero of C_yy(x, 0) at or above this many coarse-graining cells: large-scale correlation.
@@ -63,6 +66,7 @@ class PhaseFeatures:
     temperature_y : (1/N) sum (m/2) v_i^2
     correlation_x : first zero of C_yy(x, 0) (eq. correlation), NaN if not measured or none
     correlation_cell : the coarse-graining cell of that C_yy (NaN if not measured)
+    phi_random : Phi of a random mixture with the run's particles per strip (NaN if unknown)
     """
 
     flow: float
@@ -73,6 +77,7 @@ class PhaseFeatures:
     temperature_y: float
     correlation_x: float = float("nan")
     correlation_cell: float = float("nan")
+    phi_random: float = float("nan")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -135,11 +140,16 @@ def phase_features(source=None, params=None, snapshots=None, t_min: float | None
         except ValueError:        # v identically zero: no correlation to speak of
             xc, cell = 0.0, c.L / c.n
     phi = d["order_parameter"][w]
+    phi_random = float("nan")
+    if hasattr(params, "L") and hasattr(params, "sigma"):
+        strips = max(1, int(round(float(params.L) / float(params.sigma))))
+        per_strip = max(1, int(round(n / strips)))
+        phi_random = random_mixture_order_parameter(per_strip)
     return PhaseFeatures(flow=float(np.mean(ud) / V0) if V0 > 0 else float("nan"),
                          phi=float(phi.mean()), phi_std=float(phi.std()),
                          phi_y=float(d["order_parameter_y"][w].mean()),
                          temperature_x=float(np.mean(tx)), temperature_y=float(np.mean(ty)),
-                         correlation_x=xc, correlation_cell=cell)
+                         correlation_x=xc, correlation_cell=cell, phi_random=phi_random)
 
 
 def classify_features(f: PhaseFeatures) -> str:
@@ -147,7 +157,10 @@ def classify_features(f: PhaseFeatures) -> str:
 
     1. No current, |<u_d>| / V0 < FLOW_MIN = 0.1 (or V0 = 0) -- the paper: "when V0 is smaller than
        2.0 the external force is insufficient to produce any macroscale particle flow":
-         * "jammed" if segregated, max(Phi, Phi_y) >= PHI_ORDERED = 0.5 (the paper's jammed state:
+         * "jammed" if segregated, max(Phi, Phi_y) >= PHI_ORDERED = 0.5, or >= JAM_FACTOR = 2 times the
+           random-mixture floor phi_random when that is known (at L = 80 the floor is 0.089 and
+           jammed L = 80 boxes show Phi_y = 0.2-0.6 with a single perpendicular interface region;
+           mixed no-flow boxes stay at the floor) (the paper's jammed state:
            particles segregate, interfaces perpendicular to the drive, so Phi_y is large while Phi
            is "exceptionally small"; a static segregated state of any orientation is counted here);
          * "no-flow" otherwise (randomly mixed; "Phi around 0.1" at L = 80, in general near the
@@ -168,7 +181,10 @@ def classify_features(f: PhaseFeatures) -> str:
     if not isinstance(f, PhaseFeatures):
         raise ValueError(f"features must be a PhaseFeatures, got {type(f).__name__}")
     if not (f.flow >= FLOW_MIN):          # NaN (V0 = 0) counts as no current
-        return "jammed" if max(f.phi, f.phi_y) >= PHI_ORDERED else "no-flow"
+        threshold = PHI_ORDERED
+        if math.isfinite(f.phi_random):
+            threshold = min(PHI_ORDERED, JAM_FACTOR * f.phi_random)
+        return "jammed" if max(f.phi, f.phi_y) >= threshold else "no-flow"
     if f.phi_std >= PHI_FLUCTUATION:
         return "turbulence"
     if f.phi >= PHI_ORDERED:
