@@ -388,3 +388,14 @@ def test_attach_fires_on_multiples():
     sim.run(30)
     sim.run(5)
     assert seen == [7, 14, 21, 28, 35]
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_nonfinite_velocity_stops_the_run(bad):
+    sim = wl.Simulation(wl.Params(L=10.0, init_steps=0))
+    vh = sim._vh.numpy()
+    vh[7, 0] = bad  # white-box: corrupt one half-step velocity
+    sim._vh.assign(vh)
+    with pytest.raises(wl.SimulationError, match="NaN/inf") as err:
+        sim.run(10)
+    assert err.value.step == 1

@@ -60,8 +60,10 @@ def get_kernels(dtype) -> _Kernels:
 
     @wp.func
     def min_image(d: dtype, L: dtype, inv_L: dtype):
-        """Minimum image of a coordinate difference (branch-free)."""
-        return d - L * wp.round(d * inv_L)
+        """Minimum image of a difference of two coordinates in [0, L) (|d| < L), branch-free with
+        selects (wp.round is a library call on CPU)."""
+        h = dtype(0.5) * L
+        return wp.where(d > h, d - L, wp.where(d < -h, d + L, d))
 
     @wp.func
     def pair_terms(xi: vec3, xj: vec3, L: dtype, inv_L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
@@ -179,7 +181,9 @@ def get_kernels(dtype) -> _Kernels:
         xi = x[i]
         nx = xi[0] + dt * u
         ny = xi[1] + dt * vv
-        if not (wp.isfinite(nx) and wp.isfinite(ny) and wp.isfinite(u) and wp.isfinite(vv)):
+        # NaN/inf test without wp.isfinite (a library call on CPU, 10 ns per particle): a NaN fails
+        # every comparison and an infinite velocity makes the sum infinite; nx, ny carry u, vv
+        if not (wp.abs(nx) + wp.abs(ny) < dtype(1.0e30)):
             wp.atomic_or(status, ST_ERROR, ERR_NONFINITE)
             x_out[i] = xi
             return 0
