@@ -262,7 +262,7 @@ def test_list_reuse_matches_rebuild_every_step():
 
 
 def test_serial_half_row_step_matches_full_row_step():
-    """On CPU each pair is evaluated once (kernels.step_serial); the full-row kernel used on CUDA
+    """On CPU each pair is evaluated once (kernels.pair_force_serial); the full-row kernel used on CUDA
     must give the same trajectory up to the summation order (float64 rounding)."""
     p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=0)
     snap = wl.Simulation(p, seed=9).snapshot()

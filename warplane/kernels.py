@@ -150,6 +150,34 @@ def get_kernels(dtype) -> _Kernels:
             nbr[b + 1, i] = key
 
     @wp.func
+    def add_candidate(i: int, xi: vec3, j: int, x: wp.array(dtype=vec3), L: dtype, r2max: dtype,
+                      nbr: wp.array2d(dtype=int), c: int):
+        """Append j to i's row if j != i is within the list radius; returns the new count (which may
+        exceed the row capacity: the excess is counted, not stored)."""
+        if j != i:
+            xj = x[j]
+            inv_L = dtype(1.0) / L
+            dx = min_image(xi[0] - xj[0], L, inv_L)
+            dy = min_image(xi[1] - xj[1], L, inv_L)
+            if dx * dx + dy * dy < r2max:
+                if c < nbr.shape[0]:
+                    nbr[c, i] = j
+                return c + 1
+        return c
+
+    @wp.func
+    def finish_row(i: int, xi: vec3, c: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                   x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+        """Sort the row, store its count and the reference position, report an overflow."""
+        sort_row(nbr, i, c)
+        nbr_count[i] = c
+        x_build[i] = xi
+        if c > nbr.shape[0]:
+            status[ST_OVERFLOW] = 1
+        wp.atomic_max(status, ST_MAXCOUNT, c)
+        return 0
+
+    @wp.func
     def implicit_kick(vh: dtype, f: dtype, a: dtype, w: dtype, half_dt_m: dtype):
         """v_{n} = [v_{n-1/2} + dt/(2m)(F + a w)] / (1 + a dt/(2m))."""
         return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
@@ -231,43 +259,19 @@ def get_kernels(dtype) -> _Kernels:
 
         return 0
 
-    @wp.kernel(module="unique", enable_backward=False)
-    def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
-             nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-             V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
-             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
-             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
-             max_step2: dtype,
-             x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
-             status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2)):
-        """One velocity-Verlet step of particle i (module docstring): the force from i's full Verlet
-        row, then :func:`integrate`.  Writes x_{n+1}, v_{n+1/2}.  (f_acc is unused here.)"""
-        i = wp.tid()
-        fe = pair_force(i, x, nbr, nbr_count, L, rc2, sigma2, eps)
-        integrate(i, fe, x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
-                  max_move2, max_step2, x_out, image, rebuild, status)
-
-    @wp.kernel(module="unique", enable_backward=False)
-    def step_serial(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
-             nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-             V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
-             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
-             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
-             max_step2: dtype,
-             x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
-             status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2)):
-        """The same step for a backend that runs threads one after another in index order (Warp's
-        CPU backend): each pair is evaluated once, by the thread of its smaller index, which adds it
-        to its own force and subtracts it from f_acc[j] of the later particle j.  When thread i runs,
-        every pair (j < i, i) has been added to f_acc[i], so F(x_n) on i is complete; positions are
-        read from x and written to x_out, so no thread sees a moved neighbour.  f_acc is zero before
-        and after the launch.  Rows are sorted (sort_row), so the j > i entries form the row's tail
-        and the summation order is fixed: trajectories stay independent of the rebuild schedule."""
-        i = wp.tid()
+    @wp.func
+    def pair_force_serial(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
+                          nbr_count: wp.array(dtype=int), L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
+                          f_acc: wp.array(dtype=vec2)):
+        """Force on i for a backend that runs threads one after another in index order (Warp's CPU
+        backend): each pair is evaluated once, by the thread of its smaller index, which adds it to
+        its own force and subtracts it from f_acc[j] of the later particle j.  When thread i runs,
+        every pair (j < i, i) is already in f_acc[i], so the force on i is complete; f_acc is zero
+        before and after the launch.  Rows are sorted (sort_row), so the j > i entries are the row's
+        tail and the summation order is fixed: trajectories stay independent of the rebuild schedule."""
         xi = x[i]
         inv_L = dtype(1.0) / L
-        cap = nbr.shape[0]
-        m = wp.min(nbr_count[i], cap)
+        m = wp.min(nbr_count[i], nbr.shape[0])
         first = int(0)
         while first < m and nbr[first, i] < i:
             first += 1
@@ -281,7 +285,26 @@ def get_kernels(dtype) -> _Kernels:
             fy += t[1]
             f_acc[j] = f_acc[j] - vec2(t[0], t[1])
         f_acc[i] = vec2(dtype(0.0), dtype(0.0))
-        fe = vec2(fx, fy)
+        return vec2(fx, fy)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+             nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+             V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
+             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
+             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
+             max_step2: dtype,
+             x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+             status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), serial: int):
+        """One velocity-Verlet step of particle i (module docstring): the force at x_n, then
+        :func:`integrate`; writes x_{n+1}, v_{n+1/2}.  ``serial = 1`` (CPU only) evaluates each pair
+        once (:func:`pair_force_serial`); ``serial = 0`` sums i's full row (any backend)."""
+        i = wp.tid()
+        fe = vec2(dtype(0.0), dtype(0.0))
+        if serial != 0:
+            fe = pair_force_serial(i, x, nbr, nbr_count, L, rc2, sigma2, eps, f_acc)
+        else:
+            fe = pair_force(i, x, nbr, nbr_count, L, rc2, sigma2, eps)
         integrate(i, fe, x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
                   max_move2, max_step2, x_out, image, rebuild, status)
 
@@ -329,26 +352,13 @@ def get_kernels(dtype) -> _Kernels:
         i = wp.hash_grid_point_id(grid, tid)
         xi = x[i]
         g = group[i]
-        cap = nbr.shape[0]
         c = int(0)
         r2max = r_list * r_list
         q = wp.hash_grid_query(grid, xi, r_list, g)
         j = int(0)
         while wp.hash_grid_query_next(q, j):
-            if j != i:
-                xj = x[j]
-                dx = min_image(xi[0] - xj[0], L, dtype(1.0) / L)
-                dy = min_image(xi[1] - xj[1], L, dtype(1.0) / L)
-                if dx * dx + dy * dy < r2max:
-                    if c < cap:
-                        nbr[c, i] = j
-                    c += 1
-        sort_row(nbr, i, c)
-        nbr_count[i] = c
-        x_build[i] = xi
-        if c > cap:
-            status[ST_OVERFLOW] = 1
-        wp.atomic_max(status, ST_MAXCOUNT, c)
+            c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
+        finish_row(i, xi, c, nbr, nbr_count, x_build, status)
 
     # ---- cell-list builder: kernels only, so that it can run inside a conditional CUDA-graph node
     # (HashGrid.build allocates memory, which a conditional graph body may not do).
@@ -380,7 +390,6 @@ def get_kernels(dtype) -> _Kernels:
         cx = wp.min(int(xi[0] / cell_width), dims - 1)
         cy = wp.min(int(xi[1] / cell_width), dims - 1)
         base = group[i] * dims * dims
-        cap = nbr.shape[0]
         ccap = cell_members.shape[1]
         r2max = r_list * r_list
         c = int(0)
@@ -391,21 +400,8 @@ def get_kernels(dtype) -> _Kernels:
                 cell = base + yy * dims + xx
                 m = wp.min(cell_count[cell], ccap)
                 for s in range(m):
-                    j = cell_members[cell, s]
-                    if j != i:
-                        xj = x[j]
-                        dx = min_image(xi[0] - xj[0], L, dtype(1.0) / L)
-                        dy = min_image(xi[1] - xj[1], L, dtype(1.0) / L)
-                        if dx * dx + dy * dy < r2max:
-                            if c < cap:
-                                nbr[c, i] = j
-                            c += 1
-        sort_row(nbr, i, c)
-        nbr_count[i] = c
-        x_build[i] = xi
-        if c > cap:
-            status[ST_OVERFLOW] = 1
-        wp.atomic_max(status, ST_MAXCOUNT, c)
+                    c = add_candidate(i, xi, cell_members[cell, s], x, L, r2max, nbr, c)
+        finish_row(i, xi, c, nbr, nbr_count, x_build, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def clear_rebuild(rebuild: wp.array(dtype=int)):

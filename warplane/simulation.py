@@ -131,7 +131,7 @@ class Simulation:
         self._f = wp.zeros(self._N, dtype=k.vec2, device=dev)
         self._e = wp.zeros(self._N, dtype=dtype, device=dev)
         self._image = wp.zeros(self._N, dtype=wp.vec2i, device=dev)
-        self._f_acc = wp.zeros(self._N, dtype=k.vec2, device=dev)  # scatter buffer of step_serial
+        self._f_acc = wp.zeros(self._N, dtype=k.vec2, device=dev)  # scatter buffer of pair_force_serial
         self._serial_step = dev == "cpu"
         self._species = wp.zeros(self._N, dtype=wp.int8, device=dev)
         self._rebuild = wp.ones(1, dtype=int, device=dev)
@@ -236,10 +236,10 @@ class Simulation:
                   d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon), d(p.energy_shift),
                   d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build, d(trigger ** 2), d(max_move ** 2),
                   d((MAX_STEP * p.sigma) ** 2),
-                  x_out, self._image, self._rebuild, self._status, self._f_acc]
-        # Warp's CPU backend runs threads in index order: there each pair is evaluated once
-        kernel = self._k.step_serial if self._serial_step else self._k.step
-        return wp.launch(kernel, dim=self._N, inputs=inputs, device=self._device, record_cmd=True)
+                  x_out, self._image, self._rebuild, self._status, self._f_acc,
+                  # Warp's CPU backend runs threads in index order: there each pair is evaluated once
+                  1 if self._serial_step else 0]
+        return wp.launch(self._k.step, dim=self._N, inputs=inputs, device=self._device, record_cmd=True)
 
     # ------------------------------------------------------------------ stepping
     def _advance(self, steps: int) -> None:
