@@ -25,7 +25,7 @@ SCALARS = ("order_parameter", "order_parameter_std", "order_parameter_y", "drift
 
 
 def toml_text(params=BASE, sweep=SWEEP, run=RUN) -> str:
-    from warplane.sweep import _toml_value
+    from warplane.config import _toml_value
 
     lines = []
     for name, table in (("params", params), ("sweep", sweep), ("run", run)):

@@ -119,19 +119,15 @@ class Config:
 
     def to_toml(self) -> str:
         """TOML text that :func:`load_config` reads back to an equal Config."""
-        lines = ["# warplane run configuration (see docs/cli.md)", ""]
-        for table, values in self.to_dict().items():
-            lines.append(f"[{table}]")
-            for key, value in values.items():
-                lines.append(f"{key} = {_toml_value(value)}")
-            lines.append("")
-        return "\n".join(lines)
+        return tables_to_toml(self.to_dict(), "# warplane run configuration (see docs/cli.md)")
 
     def replace_run(self, **changes: Any) -> "Config":
         return Config(self.params, dataclasses.replace(self.run, **changes), self.warnings)
 
 
 def _toml_value(value: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, numbers.Integral):
@@ -141,6 +137,17 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     raise ValueError(f"cannot write {value!r} to TOML")
+
+
+def tables_to_toml(tables: dict, header: str) -> str:
+    """TOML text of {table: {key: value}} (the value types of warplane configs), with a comment header."""
+    lines = [header, ""]
+    for table, values in tables.items():
+        lines.append(f"[{table}]")
+        for key, value in values.items():
+            lines.append(f"{key} = {_toml_value(value)}")
+        lines.append("")
+    return "\n".join(lines)
 
 
 def config_from_dict(data: Mapping[str, Any], name: str | None = None) -> Config:

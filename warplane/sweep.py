@@ -38,7 +38,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .config import RunConfig, _NAME_RE, pop_steps, read_toml
+from .config import RunConfig, _NAME_RE, pop_steps, read_toml, tables_to_toml
 from .params import Params
 
 __all__ = ["SweepConfig", "SweepRun", "StatePoint", "run_sweep", "run_points", "load_results", "load_series",
@@ -227,13 +227,7 @@ class SweepConfig:
 
     def to_toml(self) -> str:
         """TOML text that :meth:`load` reads back to an equal SweepConfig."""
-        lines = ["# warplane sweep configuration (see docs/cli.md)", ""]
-        for table, values in self.to_dict().items():
-            lines.append(f"[{table}]")
-            for key, value in values.items():
-                lines.append(f"{key} = {_toml_value(value)}")
-            lines.append("")
-        return "\n".join(lines)
+        return tables_to_toml(self.to_dict(), "# warplane sweep configuration (see docs/cli.md)")
 
     def differences(self, other: "SweepConfig") -> list[str]:
         """'table.key: a -> b' for every result-defining key that differs (execution keys ignored)."""
@@ -246,20 +240,6 @@ class SweepConfig:
                 if a[table].get(key) != b[table].get(key):
                     out.append(f"[{table}] {key}: {a[table].get(key)!r} -> {b[table].get(key)!r}")
         return out
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, numbers.Integral):
-        return str(int(value))
-    if isinstance(value, numbers.Real):
-        return repr(float(value))
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    raise ValueError(f"cannot write {value!r} to TOML")
 
 
 # ------------------------------------------------------------------------------------ running points
