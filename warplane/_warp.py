@@ -2,19 +2,46 @@
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+
 import warp as wp
 
 _initialised = False
+#: Printed by Warp's native library on every machine without a GPU; expected there, so not shown.
+_NO_DRIVER = "Could not find or load the NVIDIA CUDA driver"
 
 
 def init() -> None:
-    """wp.init() once, without the banner."""
+    """wp.init() once, without the banner and without the no-GPU driver notice (any other message
+    Warp writes to stderr while initialising is passed through)."""
     global _initialised
-    if not _initialised:
-        wp.config.log_level = wp.LOG_WARNING if hasattr(wp, "LOG_WARNING") else wp.config.log_level
-        wp.config.quiet = True
+    if _initialised:
+        return
+    wp.config.log_level = wp.LOG_WARNING if hasattr(wp, "LOG_WARNING") else wp.config.log_level
+    wp.config.quiet = True
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stderr (e.g. some notebook front ends)
         wp.init()
         _initialised = True
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), fd)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode(errors="replace")
+    kept = [line for line in text.splitlines() if _NO_DRIVER not in line]
+    if kept:
+        sys.stderr.write("\n".join(kept) + "\n")
+    _initialised = True
 
 
 def resolve_device(device) -> str:
