@@ -9,6 +9,7 @@ State between steps is (x_n, v_{n-1/2}) -- see :mod:`warplane.kernels` for the u
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -182,7 +183,9 @@ class Simulation:
 
     def _initial_protocol(self) -> None:
         steps = self._params[0].init_steps
-        zero = [p.replace(V0=0.0, ax=0.0, friction_ratio=0.0) for p in self._params]
+        with warnings.catch_warnings():  # the parameters were validated (and warned about) already
+            warnings.simplefilter("ignore")
+            zero = [p.replace(V0=0.0, ax=0.0, friction_ratio=0.0) for p in self._params]
         self._set_param_arrays(zero)
         self._launch_pair(self._k.half_step_velocity, self._v, self._vh)
         self._advance(steps)
