@@ -59,3 +59,17 @@ def test_cuda_float32_energy_conservation():
     e0, k0 = sim.thermo()["total_energy"], sim.kinetic_energy()
     sim.run(4000)
     assert abs(sim.thermo()["total_energy"] - e0) / k0 < 1e-3
+
+
+def test_fast_particles_make_blocks_redo_with_a_test_every_step():
+    """|v| = 25 moves 0.025 sigma per step > MAX_MOVE = 0.02: every graph block is flagged unsafe
+    and redone with a rebuild test every step, which must give the host loop's trajectory."""
+    p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=25.0, init_steps=0)
+    snap = start(p)
+    graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
+    graph.run(400)
+    host._advance_host(400)
+    assert graph.unsafe_blocks >= 1
+    a, b = graph.snapshot(), host.snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
