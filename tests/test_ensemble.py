@@ -33,7 +33,9 @@ def test_grid_constructor_and_observables_shapes():
     assert ens.seeds == list(range(8))
     ens.run(20)
     assert ens.order_parameters().shape == (8,)
-    assert ens.thermo()["drift_velocity"].shape == (8,)
+    th = ens.thermo()
+    assert th["drift_velocity"].shape == (8,)
+    assert th["time"] == ens.time and th["step"] == ens.step == 20
     assert len(ens.snapshots()) == 8
 
 

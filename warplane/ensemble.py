@@ -103,7 +103,9 @@ class Ensemble(Simulation):
         red = self._reduce()
         phi = self._order_parameters()
         rows = [_thermo_row(red[r], phi[r], self._params[r], self._n, self.time, self._step) for r in range(self._R)]
-        return {k: np.array([row[k] for row in rows]) for k in rows[0]}
+        out = {k: np.array([row[k] for row in rows]) for k in rows[0]}
+        out["time"], out["step"] = self.time, self._step  # shared by all replicas
+        return out
 
     def order_parameters(self, axis: str = "x") -> np.ndarray:
         """Phi (eq. def-phi) of every replica, shape (R,)."""

@@ -325,7 +325,7 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
         wall = time.perf_counter() - t0
         cols = {k: np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}   # (samples, R)
         for i, pt in enumerate(batch):
-            series = {k: v[:, i] for k, v in cols.items()}
+            series = {k: v[:, i if v.shape[1] > 1 else 0] for k, v in cols.items()}  # time, step: shared
             series["step"] = series["step"].astype(np.int64)
             res = point_result(pt, series, average_from)
             res.update(device=sim.device, precision=sim.precision, replicas_in_batch=len(batch),
