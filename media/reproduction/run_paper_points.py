@@ -98,7 +98,7 @@ def main(argv=None):
         phi = second_half_mean(ser, "order_parameter").reshape(len(AX_LIST), len(V0_ONSET), n_seeds).mean(axis=2)
         onset = [flow_onset(V0_ONSET, ud[i]) for i in range(len(AX_LIST))]
         np.savez_compressed(os.path.join(args.out, "stage_a_fine.npz" if args.fine_onset else "stage_a.npz"), ax=AX_LIST, V0=V0_ONSET, ud=ud, phi=phi,
-                            onset=onset, time=ser["time"][:, 0], ud_t=ser["drift_velocity"], phi_t=ser["order_parameter"])
+                            onset=onset, time=ser["time"], ud_t=ser["drift_velocity"], phi_t=ser["order_parameter"])
         finite = [(abs(o - 2.0), a) for o, a in zip(onset, AX_LIST) if np.isfinite(o)]
         best_ax = (min(finite)[1] if finite else 1.0) if args.ax is None else args.ax
         summary["stage_a"] = {"ax": AX_LIST, "V0": V0_ONSET, "onset": onset, "best_ax": best_ax,
@@ -153,7 +153,7 @@ def main(argv=None):
                 labels.append(analysis.classify_features(f))
             tag = f"ax{ax:g}"
             np.savez_compressed(os.path.join(args.out, f"stage_b_{tag}.npz"), V0=[v for v, _ in pts],
-                                friction_ratio=[fr for _, fr in pts], time=ser["time"][:, 0],
+                                friction_ratio=[fr for _, fr in pts], time=ser["time"],
                                 phi_t=ser["order_parameter"], phi_y_t=ser["order_parameter_y"],
                                 ud_t=ser["drift_velocity"], kx_t=ser["kinetic_energy_x"], ky_t=ser["kinetic_energy_y"],
                                 phase=np.array(labels))
@@ -185,7 +185,7 @@ def main(argv=None):
                                os.path.join(args.out, f"fig4_{tag}.png"))
             i5 = pts.index((5.0, 0.5))
             i5b = pts.index((5.0, 1.0))
-            render.save_figure(render.figure_order_parameter(ser["time"][:, 0], np.stack([ser["order_parameter"][:, i5],
+            render.save_figure(render.figure_order_parameter(ser["time"], np.stack([ser["order_parameter"][:, i5],
                                                                                          ser["order_parameter"][:, i5b]]),
                                                              labels=[r"$a_y/a_x = 0.5$", r"$a_y/a_x = 1$"]),
                                os.path.join(args.out, f"fig5_{tag}.png"))
@@ -211,7 +211,7 @@ def main(argv=None):
             ser, wall = run_recorded(ens, int(round(args.t_end / dt)), args.thermo_every)
             out[f"L{L:g}"] = {"phi": second_half_mean(ser, "order_parameter").round(3).tolist(),
                               "ud": second_half_mean(ser, "drift_velocity").round(3).tolist(), "wall_s": wall}
-            np.savez_compressed(os.path.join(args.out, f"stage_c_L{L:g}.npz"), time=ser["time"][:, 0],
+            np.savez_compressed(os.path.join(args.out, f"stage_c_L{L:g}.npz"), time=ser["time"],
                                 phi_t=ser["order_parameter"], ud_t=ser["drift_velocity"])
             lines.append(f"stage C L = {L:g}: (V0=4, ratio 1) and (V0=5, ratio 0.2) at ax = {best_ax}: "
                          f"Phi = {out[f'L{L:g}']['phi']}, u_d = {out[f'L{L:g}']['ud']}, wall {wall:.0f} s")
