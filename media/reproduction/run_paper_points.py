@@ -146,8 +146,9 @@ def main(argv=None):
             ser, wall = run_recorded(ens, steps, args.thermo_every, hooks=[hook])
             labels, feats = [], []
             for r, p in enumerate(params):
-                d = {k: ser[k][:, r] for k in ("time", "drift_velocity", "order_parameter", "order_parameter_y",
+                d = {k: ser[k][:, r] for k in ("drift_velocity", "order_parameter", "order_parameter_y",
                                                "kinetic_energy_x", "kinetic_energy_y")}
+                d["time"] = ser["time"]
                 f = analysis.phase_features(d, params=p)
                 feats.append(f.as_dict())
                 labels.append(analysis.classify_features(f))
