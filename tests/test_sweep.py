@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import warplane as wl
+
 from warplane import cli, sweep
 from warplane.analysis import classify_phase
 from warplane.sweep import SweepConfig, load_results, load_series, run_points, run_sweep
@@ -129,6 +131,29 @@ def test_ensemble_batches_equal_points_run_one_by_one(straight):
         assert r["phase"] == ref["phase"]
 
 
+def test_velocity_correlation_per_point_enters_the_classification():
+    """With correlation_every, each point's C_yy (eq. correlation) over the averaging window is stored
+    and its first zero along x is what tells turbulence-like from gas-like disordered flow."""
+    from warplane.analysis import VelocityCorrelation
+
+    pts = config().points()[:3]
+    res = run_points(pts, "cpu", 1000, 100, 0.5, replicas_per_batch=3, correlation_every=200)
+    for pt, r in zip(pts, res):
+        assert r["cyy_frames"] == 3  # t = 0.6, 0.8, 1.0
+        assert r["cyy_cell"] == pytest.approx(10.0 / 5)
+        # the same frames, one by one: the stored first zero and the classification agree
+        sim = wl.Simulation(pt.params, seed=pt.seed)
+        corr = VelocityCorrelation(cell_size=2.0)
+        for _ in range(5):
+            sim.run(200)
+            if sim.time >= 0.5:
+                corr.accumulate(sim.snapshot())
+        xc = corr.first_zero_x
+        assert (r["cyy_first_zero_x"] is None and np.isnan(xc)) or r["cyy_first_zero_x"] == pytest.approx(xc)
+    plain = run_points(pts, "cpu", 1000, 100, 0.5, replicas_per_batch=3)
+    assert "cyy_frames" not in plain[0]
+
+
 def test_batches_group_points_by_box_size():
     cfg = config(sweep={"L": [10.0, 12.0], "seeds": [0]})
     batches = sweep._batches(cfg.points(), 3)
@@ -173,6 +198,7 @@ BAD = [
     ({"run": {"average_from": 5.0}}, "run key 'average_from' must be a time in [0, t_end = 1]"),
     ({"run": {"replicas_per_batch": 0}}, "run key 'replicas_per_batch' must be an integer >= 1"),
     ({"run": {"precision": "half"}}, "run key 'precision' must be one of"),
+    ({"run": {"correlation_every": 150}}, "run key 'correlation_every' must be 0 (off) or a positive multiple"),
 ]
 
 

@@ -53,8 +53,8 @@ FIGURE_FILE = "phase_diagram.png"
 
 TOP_KEYS = ("params", "sweep", "run")
 SWEEP_KEYS = ("V0", "friction_ratio", "L", "ax", "seeds", "n_seeds")
-SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "device", "precision",
-                  "replicas_per_batch", "skin")
+SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "correlation_every", "device",
+                  "precision", "replicas_per_batch", "skin")
 #: [run] keys that only say how the points are computed; they may change between a sweep and its resumption.
 EXECUTION_KEYS = ("name", "device", "replicas_per_batch")
 
@@ -72,6 +72,7 @@ class SweepRun:
     precision: str = "auto"
     replicas_per_batch: int = 64
     skin: float = 0.4
+    correlation_every: int = 0
 
     @property
     def sim_precision(self) -> str | None:
@@ -182,6 +183,7 @@ class SweepConfig:
         rpb = rt.pop("replicas_per_batch", 64)
         if isinstance(rpb, bool) or not isinstance(rpb, numbers.Integral) or rpb < 1:
             raise ValueError(f"run key 'replicas_per_batch' must be an integer >= 1, got {rpb!r}")
+        corr_every = rt.pop("correlation_every", 0)
         # name, device, precision, skin, thermo_every: the checks of `warplane run`
         rc = RunConfig(steps=steps, **rt)
         if steps % rc.thermo_every:
@@ -193,8 +195,13 @@ class SweepConfig:
         if isinstance(average_from, bool) or not isinstance(average_from, numbers.Real) or not (
                 0.0 <= average_from <= t_end):
             raise ValueError(f"run key 'average_from' must be a time in [0, t_end = {t_end:g}], got {average_from!r}")
+        if (isinstance(corr_every, bool) or not isinstance(corr_every, numbers.Integral) or corr_every < 0
+                or (corr_every and corr_every % rc.thermo_every)):
+            raise ValueError(f"run key 'correlation_every' must be 0 (off) or a positive multiple of thermo_every "
+                             f"({rc.thermo_every}), got {corr_every!r}")
         run = SweepRun(steps=steps, average_from=float(average_from), thermo_every=rc.thermo_every, name=rc.name,
-                       device=rc.device, precision=rc.precision, replicas_per_batch=int(rpb), skin=rc.skin)
+                       device=rc.device, precision=rc.precision, replicas_per_batch=int(rpb), skin=rc.skin,
+                       correlation_every=int(corr_every))
         return cls(base, V0, fr, L, ax, seeds, run, tuple(str(w.message) for w in caught))
 
     @classmethod
@@ -258,9 +265,11 @@ def _batches(points: Sequence[StatePoint], size: int) -> list[list[StatePoint]]:
     return out
 
 
-def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from: float) -> dict:
+def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from: float, correlation=None) -> dict:
     """The stored scalars of one point: time averages over t >= average_from of Phi, Phi_y, u_d and the
-    phase label of :func:`warplane.analysis.classify_features` (eq. def-phi; u_d = (1/N) sum s_i u_i)."""
+    phase label of :func:`warplane.analysis.classify_features` (eq. def-phi; u_d = (1/N) sum s_i u_i).
+    ``correlation``: a :class:`~warplane.analysis.VelocityCorrelation` of frames in the window (eq.
+    correlation); its first zeros are stored and C_yy(x, 0)'s enters the classification."""
     from .analysis import classify_features, phase_features
 
     p = point.params
@@ -268,6 +277,15 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     t_min = start * p.dt                                 # = that sample's time, bit for bit
     w = series["step"] >= start
     f = phase_features(series, p, t_min=t_min)
+    cyy = {}
+    if correlation is not None and correlation.n_frames:
+        try:
+            xc, yc, cell = correlation.first_zero_x, correlation.first_zero_y, correlation.dx
+        except ValueError:  # transverse velocity identically zero: no correlation to speak of
+            xc, yc, cell = 0.0, 0.0, correlation.L / correlation.n
+        f = dataclasses.replace(f, correlation_x=xc, correlation_cell=cell)
+        cyy = {"cyy_first_zero_x": None if math.isnan(xc) else xc, "cyy_first_zero_y": None if math.isnan(yc) else yc,
+               "cyy_cell": cell, "cyy_frames": int(correlation.n_frames)}
     ud = series["drift_velocity"][w]
     return {"format": POINT_FORMAT, "key": point.key, "V0": float(p.V0), "friction_ratio": float(p.friction_ratio),
             "ax": float(p.ax), "L": float(p.L), "N": int(p.N), "seed": int(point.seed), "params": p.to_dict(),
@@ -276,14 +294,15 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
             "order_parameter": f.phi, "order_parameter_std": f.phi_std, "order_parameter_y": f.phi_y,
             "drift_velocity": float(ud.mean()), "drift_velocity_std": float(ud.std()),
             "flow": None if math.isnan(f.flow) else f.flow,
-            "temperature_x": f.temperature_x, "temperature_y": f.temperature_y,
+            "temperature_x": f.temperature_x, "temperature_y": f.temperature_y, **cyy,
             "phase": classify_features(f)}
 
 
 def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_every: int, average_from: float,
                precision: str | None = None, skin: float = 0.4, replicas_per_batch: int = 1,
                on_done: Callable[[dict, dict], None] | None = None,
-               should_stop: Callable[[], bool] | None = None, progress=None) -> list[dict]:
+               should_stop: Callable[[], bool] | None = None, progress=None,
+               correlation_every: int = 0) -> list[dict]:
     """Run state points on ``device`` and return their results (see :func:`point_result`).
 
     Points of equal L are run ``replicas_per_batch`` at a time: a batch of one is a
@@ -291,7 +310,10 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
     trajectory of its system run alone).  ``on_done(result, series)`` is called for each point of a
     batch when the batch ends; ``should_stop()`` is polled every ``thermo_every`` steps (True: return
     the results so far, dropping the unfinished batch); ``progress`` gets ``update(point_steps)``.
+    ``correlation_every`` > 0: every that many steps at t >= average_from, each point's snapshot is
+    added to its C_yy (2 sigma cells; one host copy of the batch's state per frame).
     """
+    from .analysis import VelocityCorrelation
     from .ensemble import Ensemble
     from .simulation import Simulation, SimulationError
 
@@ -312,11 +334,16 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
                     sim = Ensemble([pt.params for pt in batch], seeds=[pt.seed for pt in batch], device=device,
                                    precision=precision, skin=skin)
             rows = [sim.thermo()]
+            corrs = [VelocityCorrelation(cell_size=2.0) for _ in batch]
             while sim.step < steps:
                 if should_stop is not None and should_stop():
                     return results
                 sim.run(thermo_every)
                 rows.append(sim.thermo())
+                if correlation_every and sim.step % correlation_every == 0 and sim.time >= average_from - 1e-12:
+                    snaps = sim.snapshots() if len(batch) > 1 else [sim.snapshot()]
+                    for c, snap in zip(corrs, snaps):
+                        c.accumulate(snap)
                 if progress is not None:
                     progress.update(len(batch) * thermo_every)
         except SimulationError as err:
@@ -327,7 +354,7 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
         for i, pt in enumerate(batch):
             series = {k: v[:, i if v.shape[1] > 1 else 0] for k, v in cols.items()}  # time, step: shared
             series["step"] = series["step"].astype(np.int64)
-            res = point_result(pt, series, average_from)
+            res = point_result(pt, series, average_from, corrs[i] if correlation_every else None)
             res.update(device=sim.device, precision=sim.precision, replicas_in_batch=len(batch),
                        batch_wall_seconds=wall)
             results.append(res)
@@ -432,7 +459,8 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
                desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
     try:
         run_points(todo, rc.device, rc.steps, rc.thermo_every, rc.average_from, precision=rc.sim_precision,
-                   skin=rc.skin, replicas_per_batch=batch, on_done=on_done, should_stop=should_stop, progress=bar)
+                   skin=rc.skin, replicas_per_batch=batch, on_done=on_done, should_stop=should_stop, progress=bar,
+                   correlation_every=rc.correlation_every)
     finally:
         bar.close()
     return {"computed": computed, "skipped": [pt.key for pt in points if pt.key in done],
