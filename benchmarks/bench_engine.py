@@ -27,6 +27,9 @@ import warplane as wl  # noqa: E402
 from warplane import _warp  # noqa: E402
 
 RC = 2.0 ** (1.0 / 6.0)
+#: timed steps are split into REPEATS consecutive blocks; the tables report the best block (as timeit
+#: does: the least disturbed by other load) and the median (set by --repeats)
+REPEATS = 1
 
 
 @wp.kernel
@@ -78,12 +81,18 @@ def naive_run(n_side, device, steps):
         step()
     wp.synchronize_device(device)
     if device == "cpu":
-        t = time.perf_counter()
-        c = time.process_time()
-        for _ in range(steps):
-            step()
-        naive_run.cpu_seconds_per_step = (time.process_time() - c) / steps
-        return (time.perf_counter() - t) / steps
+        walls, cpus = [], []
+        block = max(1, steps // REPEATS)
+        for _ in range(REPEATS):
+            t = time.perf_counter()
+            c = time.process_time()
+            for _ in range(block):
+                step()
+            cpus.append((time.process_time() - c) / block)
+            walls.append((time.perf_counter() - t) / block)
+        naive_run.cpu_seconds_per_step = min(cpus)
+        naive_run.median = float(np.median(walls))
+        return min(walls)
     block = 100
     with wp.ScopedCapture(device=device) as cap:
         for _ in range(block):
@@ -107,13 +116,18 @@ def warplane_run(L, device, steps, replicas=1, precision=None):
                           device=device, precision=precision)
     sim.run(2000 if device != "cpu" else 200)  # warm-up: flow starts, graphs captured
     wp.synchronize_device(device)
-    t = time.perf_counter()
-    c = time.process_time()
-    sim.run(steps)
-    wp.synchronize_device(device)
-    el = (time.perf_counter() - t) / steps
-    sim.cpu_seconds_per_step = (time.process_time() - c) / steps
-    return el, sim
+    walls, cpus = [], []
+    block = max(1, steps // REPEATS)
+    for _ in range(REPEATS):
+        t = time.perf_counter()
+        c = time.process_time()
+        sim.run(block)
+        wp.synchronize_device(device)
+        walls.append((time.perf_counter() - t) / block)
+        cpus.append((time.process_time() - c) / block)
+    sim.cpu_seconds_per_step = min(cpus)
+    sim.median_seconds_per_step = float(np.median(walls))
+    return min(walls), sim
 
 
 def main(argv=None):
@@ -123,8 +137,11 @@ def main(argv=None):
     ap.add_argument("--ensembles", default="", help="replica counts of L = 80 systems, e.g. 16,64,256")
     ap.add_argument("--steps", type=int, default=0, help="timed steps (default: 2000 CPU, 20000 CUDA)")
     ap.add_argument("--precision", default=None)
+    ap.add_argument("--repeats", type=int, default=5, help="timed blocks per case: best and median reported")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
+    global REPEATS
+    REPEATS = max(1, args.repeats)
     _warp.init()
     dev = wp.get_device(args.device)
     device = dev.alias
@@ -139,7 +156,9 @@ def main(argv=None):
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
                          list_builds=sim.neighbor_list_builds,
                          naive_cpu_us=getattr(naive_run, "cpu_seconds_per_step", float("nan")) * 1e6,
-                         warplane_cpu_us=sim.cpu_seconds_per_step * 1e6))
+                         warplane_cpu_us=sim.cpu_seconds_per_step * 1e6,
+                         naive_median_us=getattr(naive_run, "median", float("nan")) * 1e6,
+                         warplane_median_us=sim.median_seconds_per_step * 1e6))
         print(rows[-1], flush=True)
     for R in [int(s) for s in args.ensembles.split(",") if s]:
         n = 6400 * R
@@ -147,15 +166,19 @@ def main(argv=None):
         t_wl, sim = warplane_run(80, device, st, replicas=R, precision=args.precision)
         rows.append(dict(case=f"ensemble {R}x6400", N=n, replicas=R, naive_us=float("nan"), warplane_us=t_wl * 1e6,
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
-                         list_builds=sim.neighbor_list_builds))
+                         list_builds=sim.neighbor_list_builds, warplane_median_us=sim.median_seconds_per_step * 1e6))
         print(rows[-1], flush=True)
     stamp = datetime.date.today().isoformat()
-    lines = [f"device: {device} ({name}), warp {wp.__version__}, date {stamp}, timed steps {steps}",
+    lines = [f"device: {device} ({name}), warp {wp.__version__}, date {stamp}, timed steps {steps} "
+             f"in {REPEATS} blocks (best block reported; medians below)",
              f"{'case':<22} {'naive us/step':>14} {'warplane us/step':>17} {'steps/s':>10} {'particle-steps/s':>17} {'speed-up':>9}"]
     for r in rows:
         sp = r["naive_us"] / r["warplane_us"] if np.isfinite(r["naive_us"]) else float("nan")
         lines.append(f"{r['case']:<22} {r['naive_us']:>14.1f} {r['warplane_us']:>17.2f} {r['steps_per_s']:>10.0f} "
                      f"{r['particle_steps_per_s']:>17.3e} {sp:>9.2f}")
+    lines.append("median block, us/step: " + ", ".join(
+        f"{r['case']}: naive {r.get('naive_median_us', float('nan')):.1f} / warplane {r['warplane_median_us']:.2f}"
+        for r in rows))
     if device == "cpu":
         lines.append("process CPU time per step (robust to other load on the machine), us: " + ", ".join(
             f"{r['case']}: naive {r['naive_cpu_us']:.0f} / warplane {r['warplane_cpu_us']:.0f}" for r in rows
