@@ -296,39 +296,36 @@ class Simulation:
         return self._graphs[key]
 
     def _advance_cuda(self, steps: int) -> None:
+        """Blocks of graph_block steps as one captured graph (rebuild test every CHECK_EVERY steps);
+        a block is redone from its saved start if a list or cell overflowed (after growing it), or
+        step by step with the host-driven loop (a rebuild test every step) if a particle moved more
+        than MAX_MOVE in one step, which the unchecked steps do not allow."""
         B = self._graph_block
         if self._backup is None:
             self._backup = [wp.empty_like(a) for a in (self._x[0], self._vh, self._image)]
-        check = self._check_every
         while steps >= B:
             live = (self._x[self._parity], self._vh, self._image)
             for dst, src in zip(self._backup, live):
                 wp.copy(dst, src)
-            wp.capture_launch(self._graph(check))
+            wp.capture_launch(self._graph(self._check_every))
             status = self._status.numpy()
             if status[ST_ERROR]:
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
-            redo = False
-            if status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW]:
-                # a list or cell overflowed inside the block: grow, then redo the block
+            overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
+            unsafe = bool(status[ST_UNSAFE])
+            if overflow:
                 self._nlist.grow(status)
-                redo = True
-            if status[ST_UNSAFE] and check > 1:
-                # a step longer than MAX_MOVE between two checks: redo the block checking every step
-                check = 1
-                self.unsafe_blocks += 1
-                redo = True
-            if redo:
+            if overflow or unsafe:
                 status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_UNSAFE] = 0
                 self._status.assign(status)
                 for dst, src in zip(live, self._backup):
                     wp.copy(dst, src)
                 self._rebuild.fill_(1)
+                if unsafe:
+                    self.unsafe_blocks += 1
+                    self._advance_host(B)  # advances self._step
+                    steps -= B
                 continue
-            if status[ST_UNSAFE]:
-                status[ST_UNSAFE] = 0
-                self._status.assign(status)
-            check = self._check_every
             self._step += B
             steps -= B
         self._advance_host(steps)
