@@ -64,7 +64,7 @@ class Simulation:
     seed : seed of the initial protocol (lattice sites, species, velocity directions)
     precision : "float64" / "float32"; default float64 on CPU, float32 on CUDA
     skin : Verlet-list skin in sigma (list radius = cut-off + skin)
-    graph_block : steps per captured CUDA graph (even; CUDA only)
+    graph_block : steps per captured CUDA graph (rounded up to a multiple of CHECK_EVERY; CUDA only)
     neighbor_builder : "hashgrid" (default on CPU) or "cells" (default on CUDA), see neighbors.py
 
     The constructor runs the paper's initial protocol: random species on square-lattice sites,
@@ -116,10 +116,8 @@ class Simulation:
         self._R = len(params_list)
         self._n = p0.N
         self._N = self._R * self._n
-        self._graph_block = graph_block + (graph_block % 2)
-        if self._graph_block % CHECK_EVERY:
-            self._graph_block += CHECK_EVERY - self._graph_block % CHECK_EVERY
-        self._check_every = CHECK_EVERY
+        # a whole number of rebuild-test periods (CHECK_EVERY is even: the ping-pong parity returns)
+        self._graph_block = -(-graph_block // CHECK_EVERY) * CHECK_EVERY
         self.unsafe_blocks = 0  # CUDA blocks redone with a check every step (a step > MAX_MOVE)
         self._step = 0
         self._attached: list[_Attached] = []
@@ -307,7 +305,7 @@ class Simulation:
             live = (self._x[self._parity], self._vh, self._image)
             for dst, src in zip(self._backup, live):
                 wp.copy(dst, src)
-            wp.capture_launch(self._graph(self._check_every))
+            wp.capture_launch(self._graph(CHECK_EVERY))
             status = self._status.numpy()
             if status[ST_ERROR]:
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
