@@ -73,3 +73,15 @@ def test_fast_particles_make_blocks_redo_with_a_test_every_step():
     assert graph.unsafe_blocks >= 1
     a, b = graph.snapshot(), host.snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
+def test_small_skin_falls_back_to_a_test_every_step():
+    """A skin too small for the margin of the unchecked steps must not use them."""
+    p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+    snap = start(p)
+    graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", skin=0.1, graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", skin=0.1, graph_block=100)
+    assert graph._graph_check_every() == 1
+    graph.run(300)
+    host._advance_host(300)
+    assert np.array_equal(graph.snapshot().positions, host.snapshot().positions)

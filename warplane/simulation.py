@@ -232,7 +232,9 @@ class Simulation:
             trigger, max_move = 0.5 * nl.skin, 1e30
         else:
             max_move = MAX_MOVE * p.sigma
-            trigger = max(0.0, 0.5 * nl.skin - (check_every - 1) * max_move)
+            trigger = 0.5 * nl.skin - (check_every - 1) * max_move
+            if trigger <= 0.0:
+                raise ValueError(f"skin {nl.skin:g} leaves no room for {check_every - 1} unchecked steps")
         inputs = [x_in, self._vh, self._species, nl.nbr, nl.count, self._V0, self._ax, self._ay, self._n,
                   d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon), d(p.energy_shift),
                   d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build, d(trigger ** 2), d(max_move ** 2),
@@ -276,6 +278,11 @@ class Simulation:
             self._graphs[key] = [self._step_cmd(0, check_every), self._step_cmd(1, check_every)]
         return self._graphs[key]
 
+    def _graph_check_every(self) -> int:
+        """CHECK_EVERY if the skin leaves room for the unchecked steps' margin, else 1 (test every step)."""
+        margin = (CHECK_EVERY - 1) * MAX_MOVE * self._params[0].sigma
+        return CHECK_EVERY if 0.5 * self._nlist.skin > margin else 1
+
     def _graph(self, check_every: int):
         """A captured CUDA graph of graph_block steps; every ``check_every`` steps a conditional
         node rebuilds the list if the step kernel requested it (no host synchronisation)."""
@@ -305,7 +312,7 @@ class Simulation:
             live = (self._x[self._parity], self._vh, self._image)
             for dst, src in zip(self._backup, live):
                 wp.copy(dst, src)
-            wp.capture_launch(self._graph(CHECK_EVERY))
+            wp.capture_launch(self._graph(self._graph_check_every()))
             status = self._status.numpy()
             if status[ST_ERROR]:
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
