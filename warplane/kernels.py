@@ -21,7 +21,9 @@ for a free particle up to O(dt^3) per step, and the friction part is stable for 
 One fused kernel (:func:`step`) does, per particle, the force at x_n from the neighbour list, the
 implicit half-kick that completes v_n, the next explicit half-kick and the drift into the other
 position buffer.  The state carried between steps is therefore (x_n, v_{n-1/2}); ``finish``
-computes v_n (and F_n, per-particle energy) at x_n without advancing.
+computes v_n (and F_n, per-particle energy) at x_n without advancing.  On the CPU the step evaluates
+each pair once (:func:`pair_force_serial`, relying on the CPU backend's in-order threads); elsewhere
+each particle sums its full row.
 """
 
 
@@ -35,8 +37,8 @@ __all__ = ["get_kernels", "ERR_NONFINITE", "ERR_FAST"]
 ERR_NONFINITE = wp.constant(1)  # a position or velocity became NaN/inf
 ERR_FAST = wp.constant(2)  # a particle moved more than max_step in one step (the integration blew up)
 #: status array layout (int32): [error_bits, list_overflow, list_max_count, cell_overflow,
-#: cell_max_count]; the rebuild request lives in its own one-element array (the condition of a
-#: conditional CUDA-graph node).
+#: cell_max_count, unsafe]; the rebuild request lives in its own one-element array (the condition of
+#: a conditional CUDA-graph node).
 ST_ERROR = wp.constant(0)
 ST_OVERFLOW = wp.constant(1)
 ST_MAXCOUNT = wp.constant(2)
