@@ -199,6 +199,7 @@ BAD = [
     ({"run": {"replicas_per_batch": 0}}, "run key 'replicas_per_batch' must be an integer >= 1"),
     ({"run": {"precision": "half"}}, "run key 'precision' must be one of"),
     ({"run": {"correlation_every": 150}}, "run key 'correlation_every' must be 0 (off) or a positive multiple"),
+    ({"run": {"workers": 0}}, "run key 'workers' must be an integer >= 1"),
 ]
 
 
@@ -279,3 +280,49 @@ def test_example_sweep_is_valid():
     path = Path(__file__).parents[1] / "examples" / "sweeps" / "sweep.toml"
     cfg = SweepConfig.load(path)
     assert len(cfg.points()) == 20 and cfg.run.name == "sweep" and cfg.run.average_from == 100.0
+
+
+def test_cpu_workers_give_the_one_by_one_results_bitwise(straight, tmp_path):
+    """[run] workers = 2 runs CPU points in two processes: same results, one file per point."""
+    out = tmp_path / "parallel"
+    summary = run_sweep(config(run={"workers": 2}), out, progress=False)
+    assert len(summary["computed"]) == 8 and not summary["interrupted"]
+    ref = {r["key"]: r for r in load_results(straight)}
+    got = {r["key"]: r for r in load_results(out)}
+    assert got.keys() == ref.keys()
+    for key, r in got.items():
+        for name in SCALARS:
+            assert r[name] == ref[key][name], (key, name)
+
+
+def test_cpu_workers_stop_and_resume(tmp_path):
+    out = tmp_path / "stopped"
+    calls = []
+
+    def stop_after_first():
+        calls.append(1)
+        return len(list((out / "points").glob("*.json"))) >= 1
+
+    summary = run_sweep(config(run={"workers": 2}), out, progress=False, should_stop=stop_after_first)
+    assert summary["interrupted"] and 1 <= len(summary["computed"]) < 8
+    again = run_sweep(config(run={"workers": 2}), out, progress=False)
+    assert sorted(again["skipped"]) == sorted(summary["computed"])
+    assert len(again["computed"]) == 8 - len(summary["computed"])
+
+
+def test_simulation_error_survives_pickling():
+    import pickle
+
+    err = pickle.loads(pickle.dumps(wl.SimulationError("went bad at step 7", 7)))
+    assert isinstance(err, wl.SimulationError) and err.step == 7 and "step 7" in str(err)
+
+
+def test_cli_workers_flag(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    run = dict(RUN)
+    path.write_text(toml_text(sweep={"V0": [1.0, 4.0], "friction_ratio": [1.0], "seeds": [0]}, run=run))
+    code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--workers", "2", "-q"], capsys)
+    assert code == 0, err
+    assert len(list((tmp_path / "o" / "points").glob("*.json"))) == 2
+    code, err = run_main(["sweep", path, "--out", tmp_path / "o2", "--workers", "0", "-q"], capsys)
+    assert code == 2 and "--workers must be an integer >= 1" in err

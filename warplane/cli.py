@@ -717,6 +717,10 @@ def cmd_sweep(args) -> int:
         _warn(w)
     if args.device is not None:
         config = config.replace_run(device=args.device)
+    if args.workers is not None:
+        if args.workers < 1:
+            raise UsageError(f"--workers must be an integer >= 1, got {args.workers}")
+        config = config.replace_run(workers=args.workers)
     out = Path(args.out) if args.out else (resume_dir or Path("runs") / config.run.name)
     _check_device(config.run.device)
     rc = config.run
@@ -727,6 +731,8 @@ def cmd_sweep(args) -> int:
               "outside captured CUDA graphs (slower)")
     how = ("one Simulation per point" if per_batch == 1
            else f"Ensemble batches of up to {per_batch} replicas per box size")
+    if rc.device == "cpu" and rc.workers > 1:
+        how += f", {rc.workers} worker processes"
     _say(args.quiet, f"warplane: {rc.name}: {n} state points x {rc.steps} steps (t = {rc.steps * config.params.dt:g}, "
                      f"averages from t = {rc.average_from:g}) on {rc.device}, {how}; results in {out / POINTS_DIR}")
     with _StopFlag() as stop:
@@ -838,6 +844,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", "-o", help="sweep directory (default: runs/<name>)")
     p.add_argument("--device", help="'cpu' or 'cuda:0' (overrides [run] device)")
     p.add_argument("--overwrite", action="store_true", help="delete the sweep files of DIR and start again")
+    p.add_argument("--workers", type=int, default=None,
+                   help="CPU: state points computed at once in that many processes (overrides [run] workers)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep stored in DIR (DIR/sweep.toml); refused when there is none")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or progress messages")

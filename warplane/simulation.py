@@ -44,6 +44,9 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.step = step
 
+    def __reduce__(self):  # picklable (sweeps run CPU points in worker processes)
+        return (type(self), (str(self), self.step))
+
 
 @dataclass
 class _Attached:

@@ -29,6 +29,7 @@ import itertools
 import json
 import math
 import numbers
+import sys
 import time
 import warnings
 from collections import Counter
@@ -54,9 +55,9 @@ FIGURE_FILE = "phase_diagram.png"
 TOP_KEYS = ("params", "sweep", "run")
 SWEEP_KEYS = ("V0", "friction_ratio", "L", "ax", "seeds", "n_seeds")
 SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "correlation_every", "device",
-                  "precision", "replicas_per_batch", "skin")
+                  "precision", "replicas_per_batch", "workers", "skin")
 #: [run] keys that only say how the points are computed; they may change between a sweep and its resumption.
-EXECUTION_KEYS = ("name", "device", "replicas_per_batch")
+EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers")
 
 
 # ------------------------------------------------------------------------------------ configuration
@@ -73,6 +74,7 @@ class SweepRun:
     replicas_per_batch: int = 64
     skin: float = 0.4
     correlation_every: int = 0
+    workers: int = 1
 
     @property
     def sim_precision(self) -> str | None:
@@ -184,6 +186,9 @@ class SweepConfig:
         if isinstance(rpb, bool) or not isinstance(rpb, numbers.Integral) or rpb < 1:
             raise ValueError(f"run key 'replicas_per_batch' must be an integer >= 1, got {rpb!r}")
         corr_every = rt.pop("correlation_every", 0)
+        workers = rt.pop("workers", 1)
+        if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
+            raise ValueError(f"run key 'workers' must be an integer >= 1, got {workers!r}")
         # name, device, precision, skin, thermo_every: the checks of `warplane run`
         rc = RunConfig(steps=steps, **rt)
         if steps % rc.thermo_every:
@@ -201,7 +206,7 @@ class SweepConfig:
                              f"({rc.thermo_every}), got {corr_every!r}")
         run = SweepRun(steps=steps, average_from=float(average_from), thermo_every=rc.thermo_every, name=rc.name,
                        device=rc.device, precision=rc.precision, replicas_per_batch=int(rpb), skin=rc.skin,
-                       correlation_every=int(corr_every))
+                       correlation_every=int(corr_every), workers=int(workers))
         return cls(base, V0, fr, L, ax, seeds, run, tuple(str(w.message) for w in caught))
 
     @classmethod
@@ -425,6 +430,62 @@ def finished_keys(out_dir: str | Path) -> set[str]:
     return {p.stem for p in d.glob("*.json") if _read_point(p) is not None} if d.is_dir() else set()
 
 
+def _ignore_sigint() -> None:
+    """Worker initialiser: Ctrl-C reaches the whole process group; only the parent handles it."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_one_point(args):
+    point, rc, kwargs = args
+    out = []
+    run_points([point], "cpu", rc.steps, rc.thermo_every, rc.average_from,
+               on_done=lambda res, ser: out.append((res, ser)), **kwargs)
+    return out[0]
+
+
+def _run_points_in_processes(todo, rc, kwargs, on_done, should_stop, bar) -> None:
+    """CPU points in ``rc.workers`` processes (Warp's CPU backend runs a kernel on one core); each
+    point runs exactly as in :func:`run_points`, so its result is the same bit for bit.  Results are
+    written by this process as they arrive; when ``should_stop()`` turns true the workers are
+    terminated and their unfinished points dropped (a restart computes them)."""
+    import multiprocessing as mp
+
+    from .params import Params
+    from .simulation import Simulation
+
+    # compile the kernels once here, so that the workers load them from Warp's cache
+    Simulation(Params(L=10.0, init_steps=0), precision=kwargs["precision"]).run(1)
+    ctx = mp.get_context("spawn")
+    # The workers need only warplane: keep them from re-running the caller's main script (a script
+    # without an `if __name__ == "__main__":` guard would otherwise start the sweep again in each).
+    main = sys.modules["__main__"]
+    hidden = {k: main.__dict__.pop(k) for k in ("__file__",) if k in main.__dict__}
+    spec, main.__spec__ = getattr(main, "__spec__", None), None
+    try:
+        pool = ctx.Pool(min(rc.workers, len(todo)), initializer=_ignore_sigint)
+    finally:
+        main.__dict__.update(hidden)
+        main.__spec__ = spec
+    try:
+        pending = pool.imap_unordered(_run_one_point, [(pt, rc, kwargs) for pt in todo])
+        for _ in todo:
+            while True:
+                if should_stop is not None and should_stop():
+                    return
+                try:
+                    res, ser = pending.next(timeout=0.2)
+                    break
+                except mp.TimeoutError:
+                    continue
+            on_done(res, ser)
+            bar.update(rc.steps)
+    finally:
+        pool.terminate()
+        pool.join()
+
+
 def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = None, progress: bool = True,
               overwrite: bool = False, resume: bool = False, on_point: Callable[[dict], None] | None = None,
               should_stop: Callable[[], bool] | None = None) -> dict:
@@ -457,10 +518,13 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress or not todo, dynamic_ncols=True,
                desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
+    kwargs = dict(precision=rc.sim_precision, skin=rc.skin, correlation_every=rc.correlation_every)
     try:
-        run_points(todo, rc.device, rc.steps, rc.thermo_every, rc.average_from, precision=rc.sim_precision,
-                   skin=rc.skin, replicas_per_batch=batch, on_done=on_done, should_stop=should_stop, progress=bar,
-                   correlation_every=rc.correlation_every)
+        if _is_cpu(rc.device) and rc.workers > 1 and len(todo) > 1:
+            _run_points_in_processes(todo, rc, kwargs, on_done, should_stop, bar)
+        else:
+            run_points(todo, rc.device, rc.steps, rc.thermo_every, rc.average_from, replicas_per_batch=batch,
+                       on_done=on_done, should_stop=should_stop, progress=bar, **kwargs)
     finally:
         bar.close()
     return {"computed": computed, "skipped": [pt.key for pt in points if pt.key in done],
