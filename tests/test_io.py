@@ -1,7 +1,6 @@
 """Trajectories (GSD, HOOMD schema), exact checkpoints and atomic writes."""
 
 import errno
-import os
 import subprocess
 import sys
 import textwrap

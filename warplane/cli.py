@@ -769,8 +769,8 @@ def cmd_phase_diagram(args) -> int:
     if info["expected"] is not None and info["points"] < info["expected"]:
         _warn(f"the sweep is incomplete: {info['points']} of {info['expected']} state points are done")
     if info["max_seeds"] > 1:
-        _say(args.quiet, f"warplane: several seeds per state point: Phi, Phi_y and u_d are seed averages "
-                         f"(column n_seeds), phase is the majority label (column phases lists all)")
+        _say(args.quiet, "warplane: several seeds per state point: Phi, Phi_y and u_d are seed averages "
+                         "(column n_seeds), phase is the majority label (column phases lists all)")
     _say(args.quiet, f"warplane: wrote {info['csv']} ({info['rows']} rows from {info['points']} point files) and "
                      + ", ".join(str(f) for f in info["figures"]))
     return EXIT_OK

@@ -293,7 +293,7 @@ def get_kernels(dtype) -> _Kernels:
     def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
              nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
              V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
-             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
+             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
              half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
              max_step2: dtype,
              x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),

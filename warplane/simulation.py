@@ -8,7 +8,6 @@ State between steps is (x_n, v_{n-1/2}) -- see :mod:`warplane.kernels` for the u
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -239,7 +238,7 @@ class Simulation:
             if trigger <= 0.0:
                 raise ValueError(f"skin {nl.skin:g} leaves no room for {check_every - 1} unchecked steps")
         inputs = [x_in, self._vh, self._species, nl.nbr, nl.count, self._V0, self._ax, self._ay, self._n,
-                  d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon), d(p.energy_shift),
+                  d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon),
                   d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build, d(trigger ** 2), d(max_move ** 2),
                   d((MAX_STEP * p.sigma) ** 2),
                   x_out, self._image, self._rebuild, self._status, self._f_acc,
