@@ -13,15 +13,20 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane import analysis, render  # noqa: E402
 
 
-def correlation_from_file(path):
-    """A VelocityCorrelation holding the stored, frame-averaged map (normalised at the origin)."""
-    d = np.load(path)
-    corr = analysis.VelocityCorrelation(cell_size=float(d["dx"]))
-    n = d["map"].shape[0]
-    corr.L, corr.n, corr.n_frames = float(d["dx"]) * n, n, 1
-    corr._num = np.fft.ifftshift(d["map"])
+def correlation_from_map(cmap, dx):
+    """A VelocityCorrelation holding a stored, frame-averaged, origin-centred map (normalised at the origin)."""
+    corr = analysis.VelocityCorrelation(cell_size=float(dx))
+    n = cmap.shape[0]
+    corr.L, corr.n, corr.n_frames = float(dx) * n, n, 1
+    corr._num = np.fft.ifftshift(cmap)
     corr._var = 1.0
     return corr
+
+
+def correlation_from_file(path):
+    """The VelocityCorrelation of a correlation_<tag>.npz of run_paper_points.py."""
+    d = np.load(path)
+    return correlation_from_map(d["map"], d["dx"])
 
 
 def main(argv=None):

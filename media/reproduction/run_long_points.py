@@ -11,8 +11,8 @@ every --save-every time units (an interrupted run still leaves its results):
 * ``long_analysis.npz``: for every replica, C_yy (eq. correlation, 2 sigma cells) and the T_A, rho_A,
   <u> profiles (eqs. T-def, rho-def; 1 sigma strips), both averaged over t >= --average-from (default
   t_end / 2, the paper's 5000 <= t <= 10^4) from a frame every --frame-every time units.
-* with --movies: ``movie_<V0>_<ratio>.mp4`` of seed 0 of each point (frames from the run; see
-  MOVIE_FRAMES), rendered after the run in worker processes.
+* with --movies: ``movie_V0-<V0>_ratio-<ratio>.mp4`` of seed 0 of each point, --movie-frames frames over
+  the part of the run given by MOVIE_SPAN, rendered after the run in worker processes.
 
 Prints a summary table last.
 """
@@ -33,9 +33,8 @@ from warplane import analysis  # noqa: E402
 from warplane.sweep import StatePoint, point_result  # noqa: E402
 
 POINTS = [(5.0, 0.5), (5.0, 0.2), (4.0, 0.0), (4.0, 1.0)]
-#: per point: (last time of the movie, time between frames); 250 frames each
-MOVIE_FRAMES = {(5.0, 0.5): (10000.0, 40.0), (5.0, 0.2): (2500.0, 10.0), (4.0, 0.0): (2500.0, 10.0),
-                (4.0, 1.0): (2500.0, 10.0)}
+#: per point: the part of the run its movie spans (Fig. 5's point the whole run, the others the first quarter)
+MOVIE_SPAN = {(5.0, 0.5): 1.0, (5.0, 0.2): 0.25, (4.0, 0.0): 0.25, (4.0, 1.0): 0.25}
 SERIES = ("order_parameter", "order_parameter_y", "drift_velocity", "kinetic_energy_x", "kinetic_energy_y")
 
 
@@ -73,6 +72,7 @@ def main(argv=None):
     ap.add_argument("--save-every", type=float, default=1000.0)
     ap.add_argument("--snapshot-times", default="100,500,1000,2000,5000")
     ap.add_argument("--movies", action="store_true")
+    ap.add_argument("--movie-frames", type=int, default=250, help="frames per movie (+ the one at t = 0)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
@@ -88,7 +88,8 @@ def main(argv=None):
     corrs = [analysis.VelocityCorrelation(cell_size=2.0) for _ in reps]
     profs = [analysis.Profiles(a.L, t_min=t_avg) for _ in reps]
     movie_rep = {(v, fr): reps.index((v, fr, 0)) for v, fr in POINTS} if a.movies else {}
-    movie_steps = {pt: int(round(every / dt)) for pt, (_, every) in MOVIE_FRAMES.items()}
+    te = a.thermo_every
+    movie_steps = {pt: max(te, int(round(f * steps / a.movie_frames / te)) * te) for pt, f in MOVIE_SPAN.items()}
     movie_frames = {pt: [] for pt in movie_rep}
     snaps = {}
     rows = []
@@ -119,6 +120,10 @@ def main(argv=None):
     def record():
         th = ens.thermo()
         rows.append({"time": ens.time, "step": ens.step, **{k: np.asarray(th[k], dtype=np.float64) for k in SERIES}})
+        for pt, r in movie_rep.items():
+            if ens.step % movie_steps[pt] == 0 and ens.step <= MOVIE_SPAN[pt] * steps:
+                s = ens.snapshot(r)
+                movie_frames[pt].append((s.time, s.positions.astype(np.float32), s.velocities.astype(np.float32)))
 
     record()
     while ens.step < steps:
@@ -136,11 +141,6 @@ def main(argv=None):
                 for c, p, s in zip(corrs, profs, ss):
                     c.accumulate(s)
                     p.accumulate(s)
-        for pt, r in movie_rep.items():
-            t_last, _ = MOVIE_FRAMES[pt]
-            if k % movie_steps[pt] == 0 and ens.time <= t_last + 1e-9:
-                s = ens.snapshot(r)
-                movie_frames[pt].append((s.time, s.positions.astype(np.float32), s.velocities.astype(np.float32)))
         if k % save_steps == 0 or k == steps:
             save()
     wall = time.perf_counter() - t0
