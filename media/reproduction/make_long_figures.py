@@ -80,9 +80,9 @@ def main(argv=None):
           f"{np.round(an['cyy_first_zero_x'][i6], 1).tolist()}, y_c = {np.round(an['cyy_first_zero_y'][i6], 1).tolist()}")
     for i in [rep(4.0, 1.0, s) for v, fr, s in reps if (v, fr) == (4.0, 1.0)]:
         T, rho, u = an["temperature"][i], an["density"][i], an["mean_u"][i]
-        inside = np.abs(u) >= 0.8 * np.abs(u).max()          # the lanes' plateaus
+        inside = np.abs(u) >= 0.98 * np.abs(u).max()         # the lanes' plateaus
         peaks = T >= 0.5 * T.max()                            # the interfaces
-        print(f"Fig. 3 seed {reps[i][2]}: T_A inside {T[inside].mean():.3f}, at interfaces max {T.max():.2f}; "
+        print(f"Fig. 3 seed {reps[i][2]}: T_A lowest {T.min():.3f}, median {np.median(T):.3f}, at interfaces max {T.max():.2f}; "
               f"rho_A inside {rho[inside].mean():.3f}, at interfaces {rho[peaks].mean():.3f}; "
               f"<u> plateaus {u[inside & (u > 0)].mean():+.2f} / {u[inside & (u < 0)].mean():+.2f}")
 
