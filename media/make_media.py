@@ -1,11 +1,12 @@
 """Make the example movies in media/ on the CPU (see media/README.md for what each shows).
 
-    python media/make_media.py                 # both movies
-    python media/make_media.py lanes           # one of: lanes, buckling
+    python media/make_media.py                 # all movies
+    python media/make_media.py lanes           # one or more of: lanes, buckling, lanes-L80, buckling-L80
 
 Each movie: a live run with ``MovieWriter.capture`` attached every ``every`` steps; Phi (eq. def-phi,
 device reduction) is recorded at every frame and written next to the movie as a small CSV, and the
-last frame as a PNG still.  Small systems (L = 40, N = 1600) so that each takes minutes on 2 cores.
+last frame as a PNG still.  lanes and buckling: small systems (L = 40, N = 1600), minutes each on a
+laptop; lanes-L80 and buckling-L80: the paper's L = 80 to t = 2500, about half an hour each.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ MOVIES = {
     # name: (params, seed, steps, every, fps)
     "lanes": (wl.Params(L=40.0, V0=4.0, friction_ratio=1.0), 1, 300_000, 1_500, 15),
     "buckling": (wl.Params(L=40.0, V0=5.0, friction_ratio=0.2), 1, 300_000, 1_500, 15),
+    # the paper's size (L = 80, N = 6400), to t = 2500: about half an hour each on one CPU core
+    "lanes-L80": (wl.Params(L=80.0, V0=4.0, friction_ratio=1.0), 0, 2_500_000, 10_000, 25),
+    "buckling-L80": (wl.Params(L=80.0, V0=5.0, friction_ratio=0.2), 0, 2_500_000, 10_000, 25),
 }
 WIDTH_PX = 640
 CRF = 32

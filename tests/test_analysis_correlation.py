@@ -80,3 +80,24 @@ def test_first_zero_crossing_and_invalid_inputs():
     z = VelocityCorrelation(cell_size=1.0).accumulate(_one_per_cell(10.0, lambda x, y: 0 * x))
     with pytest.raises(ValueError, match="zero"):
         z.map
+
+
+def test_state_dict_round_trip_continues_the_average():
+    """state_dict / from_state_dict (used by sweep checkpoints): accumulating the rest of the frames
+    into the restored object gives the same C_yy as accumulating all of them in one."""
+    rng = np.random.default_rng(3)
+    frames = [Snapshot(rng.uniform(0, 12.0, (144, 2)), rng.normal(size=(144, 2)), np.repeat([1, -1], 72), 12.0)
+              for _ in range(4)]
+    whole = VelocityCorrelation(cell_size=2.0)
+    part = VelocityCorrelation(cell_size=2.0)
+    for f in frames:
+        whole.accumulate(f)
+    empty = VelocityCorrelation.from_state_dict(part.state_dict())
+    assert empty.n_frames == 0 and empty.cell_size == 2.0
+    for f in frames[:2]:
+        part.accumulate(f)
+    restored = VelocityCorrelation.from_state_dict(part.state_dict())
+    for f in frames[2:]:
+        restored.accumulate(f)
+    assert restored.n_frames == 4
+    assert np.array_equal(restored.map, whole.map) and restored.first_zero_x == whole.first_zero_x

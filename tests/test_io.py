@@ -68,6 +68,17 @@ def test_checkpoint_continues_bit_for_bit(params, tmp_path):
     assert state["step"] == n
 
 
+def test_checkpoint_carries_the_callers_arrays(params, tmp_path):
+    sim = wl.Simulation(params, seed=1).run(10)
+    series = np.arange(12.0).reshape(3, 4)
+    save_checkpoint(sim, tmp_path / "c.npz", extra={"k": 1}, arrays={"series": series, "n": np.int64(5)})
+    state, extra = read_checkpoint(tmp_path / "c.npz")
+    assert extra["k"] == 1 and set(extra["arrays"]) == {"series", "n"}
+    assert np.array_equal(extra["arrays"]["series"], series) and int(extra["arrays"]["n"]) == 5
+    assert not any(k.startswith("extra__") for k in state)       # the state dict is unchanged
+    _same_state(state, sim.state_dict())
+
+
 def test_checkpoint_disk_error_keeps_previous(params, tmp_path, monkeypatch):
     sim = wl.Simulation(params, seed=1)
     sim.run(100)

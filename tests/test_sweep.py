@@ -154,6 +154,113 @@ def test_velocity_correlation_per_point_enters_the_classification():
     assert "cyy_frames" not in plain[0]
 
 
+def _same_results(a, b):
+    assert [r["key"] for r in a] == [r["key"] for r in b]
+    for ra, rb in zip(a, b):
+        for k in SCALARS + ("cyy_first_zero_x", "cyy_first_zero_y", "cyy_frames", "samples_averaged", "steps"):
+            assert ra.get(k) == rb.get(k), (ra["key"], k)   # bit for bit (CPU, float64)
+
+
+class Progress:
+    def __init__(self):
+        self.updates = []
+
+    def update(self, n):
+        self.updates.append(n)
+
+
+def test_stopped_ensemble_batch_is_checkpointed_and_continues_bitwise(tmp_path):
+    """A batch stopped mid-run is saved (state, series, C_yy sums) and the next call continues it:
+    the results and series equal an uninterrupted batch bit for bit, and the checkpoint is removed."""
+    pts = config().points()[:3]
+    kw = dict(replicas_per_batch=3, correlation_every=200)
+    series_ref, series_got = {}, {}
+    ref = run_points(pts, "cpu", 1000, 100, 0.5, on_done=lambda r, s: series_ref.update({r["key"]: s}), **kw)
+    polls = []
+
+    def stop_at_700():          # polled before each block of 100 steps: stops at step 700, after 2 C_yy frames
+        polls.append(1)
+        return len(polls) > 7
+
+    ck = tmp_path / "ck"
+    assert run_points(pts, "cpu", 1000, 100, 0.5, should_stop=stop_at_700, checkpoint_dir=ck, **kw) == []
+    files = list(ck.glob("*.npz"))
+    assert [f.name for f in files] == [f"{pts[0].key}+3.npz"]
+    from warplane.io import read_checkpoint
+
+    state, extra = read_checkpoint(files[0])
+    assert state["step"] == 700 and extra["arrays"]["series__step"].ravel().tolist() == list(range(0, 701, 100))
+    assert int(extra["arrays"]["corr0__n_frames"]) == 1      # t = 0.6
+    bar = Progress()
+    got = run_points(pts, "cpu", 1000, 100, 0.5, checkpoint_dir=ck, progress=bar,
+                     on_done=lambda r, s: series_got.update({r["key"]: s}), **kw)
+    assert bar.updates == [3 * 700, 300, 300, 300]       # continued from step 700, not started again
+    _same_results(ref, got)
+    for key, s in series_ref.items():
+        assert all(np.array_equal(s[k], series_got[key][k]) for k in s), key
+    assert not list(ck.glob("*.npz"))
+
+
+def test_periodic_checkpoint_survives_a_hard_stop(tmp_path):
+    """checkpoint_every: a run killed without warning continues from its last periodic checkpoint."""
+    pts = config().points()[:1]
+
+    class Killed(Exception):
+        pass
+
+    class Bar:                 # dies after 500 steps, as a killed process would, with no chance to save
+        n = 0
+
+        def update(self, k):
+            self.n += k
+            if self.n >= 500:
+                raise Killed
+
+    ref = run_points(pts, "cpu", 1000, 100, 0.5, correlation_every=200)
+    ck = tmp_path / "ck"
+    with pytest.raises(Killed):
+        run_points(pts, "cpu", 1000, 100, 0.5, correlation_every=200, progress=Bar(), checkpoint_dir=ck,
+                   checkpoint_every=300)
+    from warplane.io import read_checkpoint
+
+    assert read_checkpoint(next(ck.glob("*.npz")))[0]["step"] == 300
+    bar = Progress()
+    _same_results(ref, run_points(pts, "cpu", 1000, 100, 0.5, correlation_every=200, checkpoint_dir=ck, progress=bar))
+    assert bar.updates[0] == 300
+
+
+def test_batch_checkpoint_of_other_settings_is_ignored_with_a_warning(tmp_path):
+    pts = config().points()[:1]
+    ck = tmp_path / "ck"
+    polls = []
+    run_points(pts, "cpu", 1000, 100, 0.5, checkpoint_dir=ck, should_stop=lambda: polls.append(1) or len(polls) > 3)
+    assert len(list(ck.glob("*.npz"))) == 1
+    bar = Progress()
+    with pytest.warns(RuntimeWarning, match="written for other settings"):
+        got = run_points(pts, "cpu", 1000, 100, 0.3, checkpoint_dir=ck, progress=bar)
+    assert bar.updates == [100] * 10                      # started again from step 0
+    _same_results(run_points(pts, "cpu", 1000, 100, 0.3), got)
+
+
+def test_sweep_interrupted_mid_point_keeps_its_progress(tmp_path, straight, monkeypatch):
+    """run_sweep: a stop inside a point leaves DIR/checkpoints/<key>+1.npz; the resumed sweep ends
+    with the uninterrupted sweep's results and no checkpoint left."""
+    out = tmp_path / "s"
+    polls = []
+    summary = run_sweep(config(), out, progress=False, should_stop=lambda: polls.append(1) or len(polls) > 15)
+    assert summary["interrupted"] and len(summary["computed"]) == 1
+    assert [f.name for f in (out / "checkpoints").glob("*.npz")] == [f"{config().points()[1].key}+1.npz"]
+    resumed = []
+    real = sweep._resume_batch
+    monkeypatch.setattr(sweep, "_resume_batch",
+                        lambda *a: resumed.append(None if (r := real(*a)) is None else r[0].step) or r)
+    again = run_sweep(config(), out, progress=False)
+    assert len(again["computed"]) == 7
+    assert resumed == [500] + [None] * 6                  # the stopped point continued from step 500
+    _same_results(load_results(straight), load_results(out))
+    assert not list((out / "checkpoints").glob("*.npz"))
+
+
 def test_batches_group_points_by_box_size():
     cfg = config(sweep={"L": [10.0, 12.0], "seeds": [0]})
     batches = sweep._batches(cfg.points(), 3)
@@ -200,6 +307,7 @@ BAD = [
     ({"run": {"precision": "half"}}, "run key 'precision' must be one of"),
     ({"run": {"correlation_every": 150}}, "run key 'correlation_every' must be 0 (off) or a positive multiple"),
     ({"run": {"workers": 0}}, "run key 'workers' must be an integer >= 1"),
+    ({"run": {"checkpoint_every": 250}}, "run key 'checkpoint_every' must be 0 (off) or a positive multiple"),
 ]
 
 
@@ -271,6 +379,7 @@ def test_sigterm_stops_between_points_and_the_same_command_continues(tmp_path, c
     assert "interrupted by SIGTERM" in err and "Traceback" not in err
     done = {p.name: p.stat().st_mtime_ns for p in (out / "points").glob("*.json")}
     assert 1 <= len(done) < 4
+    assert "in progress are checkpointed in" in err and len(list((out / "checkpoints").glob("*.npz"))) == 1
     assert run_main(["sweep", cfg, "--out", out, "-q"], capsys)[0] == 0
     assert len(load_results(out)) == 4
     assert {n: (out / "points" / n).stat().st_mtime_ns for n in done} == done

@@ -707,7 +707,7 @@ def _sweep_config_path(args) -> tuple[Path, Path | None]:
 
 def cmd_sweep(args) -> int:
     from .simulation import SimulationError
-    from .sweep import POINTS_DIR, SweepConfig, run_sweep
+    from .sweep import CHECKPOINT_DIR, POINTS_DIR, SweepConfig, run_sweep
 
     path, resume_dir = _sweep_config_path(args)
     if resume_dir is not None and not path.is_file():
@@ -750,8 +750,10 @@ def cmd_sweep(args) -> int:
         _say(args.quiet, f"warplane: {len(summary['skipped'])} point(s) were already done and were skipped")
     if summary["interrupted"]:
         name = signal.Signals(stop.signum).name if stop.signum is not None else "an interrupt"
-        print(f"warplane: interrupted by {name}: {done} of {summary['total']} points done and stored; continue "
-              f"with the same command (or 'warplane sweep --resume {out}')", file=sys.stderr, flush=True)
+        kept = sorted((out / CHECKPOINT_DIR).glob("*.npz"))
+        held = f"; the point(s) in progress are checkpointed in {out / CHECKPOINT_DIR}" if kept else ""
+        print(f"warplane: interrupted by {name}: {done} of {summary['total']} points done and stored{held}; "
+              f"continue with the same command (or 'warplane sweep --resume {out}')", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
     _say(args.quiet, f"warplane: {rc.name}: {len(summary['computed'])} point(s) computed in "
                      f"{summary['wall_seconds']:.1f} s, {done} of {summary['total']} done; draw the phase diagram "

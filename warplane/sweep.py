@@ -17,7 +17,8 @@ parallel to x), Phi_y and the drift velocity u_d are recorded every ``thermo_eve
 device reductions of ``thermo()``, averaged over t >= average_from and classified with
 :func:`warplane.analysis.classify_features`.  Every point is written to ``DIR/points/<key>.json``
 (scalars) and ``DIR/points/<key>.npz`` (the series) as soon as it is done, atomically; a restarted
-sweep skips the points already written.  On CPU each point is its own :class:`warplane.Simulation`;
+sweep skips the points already written and continues a point or batch that was stopped mid-run from
+its checkpoint (``DIR/checkpoints/``, written when stopped and every ``checkpoint_every`` steps).  On CPU each point is its own :class:`warplane.Simulation`;
 on CUDA points of equal L run together as :class:`warplane.Ensemble` batches.  docs/cli.md lists
 every key.
 """
@@ -55,9 +56,10 @@ FIGURE_FILE = "phase_diagram.png"
 TOP_KEYS = ("params", "sweep", "run")
 SWEEP_KEYS = ("V0", "friction_ratio", "L", "ax", "seeds", "n_seeds")
 SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "correlation_every", "device",
-                  "precision", "replicas_per_batch", "workers", "skin")
+                  "precision", "replicas_per_batch", "workers", "skin", "checkpoint_every")
 #: [run] keys that only say how the points are computed; they may change between a sweep and its resumption.
-EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers")
+EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers", "checkpoint_every")
+CHECKPOINT_DIR = "checkpoints"
 
 
 # ------------------------------------------------------------------------------------ configuration
@@ -75,6 +77,7 @@ class SweepRun:
     skin: float = 0.4
     correlation_every: int = 0
     workers: int = 1
+    checkpoint_every: int = 0
 
     @property
     def sim_precision(self) -> str | None:
@@ -186,6 +189,7 @@ class SweepConfig:
         if isinstance(rpb, bool) or not isinstance(rpb, numbers.Integral) or rpb < 1:
             raise ValueError(f"run key 'replicas_per_batch' must be an integer >= 1, got {rpb!r}")
         corr_every = rt.pop("correlation_every", 0)
+        ck_every = rt.pop("checkpoint_every", 0)
         workers = rt.pop("workers", 1)
         if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
             raise ValueError(f"run key 'workers' must be an integer >= 1, got {workers!r}")
@@ -200,13 +204,14 @@ class SweepConfig:
         if isinstance(average_from, bool) or not isinstance(average_from, numbers.Real) or not (
                 0.0 <= average_from <= t_end):
             raise ValueError(f"run key 'average_from' must be a time in [0, t_end = {t_end:g}], got {average_from!r}")
-        if (isinstance(corr_every, bool) or not isinstance(corr_every, numbers.Integral) or corr_every < 0
-                or (corr_every and corr_every % rc.thermo_every)):
-            raise ValueError(f"run key 'correlation_every' must be 0 (off) or a positive multiple of thermo_every "
-                             f"({rc.thermo_every}), got {corr_every!r}")
+        for key, every in (("correlation_every", corr_every), ("checkpoint_every", ck_every)):
+            if (isinstance(every, bool) or not isinstance(every, numbers.Integral) or every < 0
+                    or (every and every % rc.thermo_every)):
+                raise ValueError(f"run key '{key}' must be 0 (off) or a positive multiple of thermo_every "
+                                 f"({rc.thermo_every}), got {every!r}")
         run = SweepRun(steps=steps, average_from=float(average_from), thermo_every=rc.thermo_every, name=rc.name,
                        device=rc.device, precision=rc.precision, replicas_per_batch=int(rpb), skin=rc.skin,
-                       correlation_every=int(corr_every), workers=int(workers))
+                       correlation_every=int(corr_every), workers=int(workers), checkpoint_every=int(ck_every))
         return cls(base, V0, fr, L, ax, seeds, run, tuple(str(w.message) for w in caught))
 
     @classmethod
@@ -303,20 +308,75 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
             "phase": classify_features(f)}
 
 
+def _checkpoint_path(checkpoint_dir: Path, batch: Sequence[StatePoint]) -> Path:
+    """The checkpoint file of a batch: named by its first point and its size."""
+    return Path(checkpoint_dir) / f"{batch[0].key}+{len(batch)}.npz"
+
+
+def _batch_settings(batch, steps, thermo_every, average_from, correlation_every) -> dict:
+    return {"keys": [pt.key for pt in batch], "steps": int(steps), "thermo_every": int(thermo_every),
+            "average_from": float(average_from), "correlation_every": int(correlation_every)}
+
+
+def _save_batch(path: Path, sim, settings: dict, rows: list, corrs: list) -> None:
+    """Checkpoint a batch in flight: the simulation's exact state, the series so far, the C_yy sums."""
+    from .io.checkpoint import save_checkpoint
+
+    arrays = {f"series__{k}": np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}
+    for i, c in enumerate(corrs):
+        arrays.update({f"corr{i}__{k}": v for k, v in c.state_dict().items()})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(sim, path, extra={"sweep_batch": settings, "replicas": len(corrs)}, arrays=arrays)
+
+
+def _resume_batch(path: Path, device: str, settings: dict):
+    """(sim, rows, corrs) of a batch checkpoint written with the same settings, or None."""
+    from .analysis import VelocityCorrelation
+    from .ensemble import Ensemble
+    from .io.checkpoint import read_checkpoint
+    from .simulation import Simulation
+
+    if not path.is_file():
+        return None
+    try:
+        state, extra = read_checkpoint(path)
+    except ValueError as err:
+        warnings.warn(f"ignoring the unreadable batch checkpoint {path}: {err}", RuntimeWarning, stacklevel=3)
+        return None
+    if extra.get("sweep_batch") != settings:
+        warnings.warn(f"ignoring the batch checkpoint {path}: it was written for other settings", RuntimeWarning,
+                      stacklevel=3)
+        return None
+    arrays = extra["arrays"]
+    cls = Ensemble if len(settings["keys"]) > 1 else Simulation
+    sim = cls.from_state_dict(state, device=device)
+    cols = {k[len("series__"):]: v for k, v in arrays.items() if k.startswith("series__")}
+    n = len(next(iter(cols.values())))
+    rows = [{k: v[j] for k, v in cols.items()} for j in range(n)]
+    corrs = [VelocityCorrelation.from_state_dict({k.split("__", 1)[1]: v for k, v in arrays.items()
+                                                  if k.startswith(f"corr{i}__")})
+             for i in range(int(extra["replicas"]))]
+    return sim, rows, corrs
+
+
 def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_every: int, average_from: float,
                precision: str | None = None, skin: float = 0.4, replicas_per_batch: int = 1,
                on_done: Callable[[dict, dict], None] | None = None,
                should_stop: Callable[[], bool] | None = None, progress=None,
-               correlation_every: int = 0) -> list[dict]:
+               correlation_every: int = 0, checkpoint_dir: str | Path | None = None,
+               checkpoint_every: int = 0) -> list[dict]:
     """Run state points on ``device`` and return their results (see :func:`point_result`).
 
     Points of equal L are run ``replicas_per_batch`` at a time: a batch of one is a
     :class:`~warplane.Simulation`, a larger one an :class:`~warplane.Ensemble` (a replica follows the
     trajectory of its system run alone).  ``on_done(result, series)`` is called for each point of a
     batch when the batch ends; ``should_stop()`` is polled every ``thermo_every`` steps (True: return
-    the results so far, dropping the unfinished batch); ``progress`` gets ``update(point_steps)``.
+    the results so far); ``progress`` gets ``update(point_steps)``.
     ``correlation_every`` > 0: every that many steps at t >= average_from, each point's snapshot is
     added to its C_yy (2 sigma cells; one host copy of the batch's state per frame).
+    ``checkpoint_dir``: the batch in flight is checkpointed there (exact state, series, C_yy sums)
+    when ``should_stop()`` turns true and, with ``checkpoint_every`` > 0, every that many steps; a
+    later call continues it from there bit for bit.  Without it an unfinished batch is dropped.
     """
     from .analysis import VelocityCorrelation
     from .ensemble import Ensemble
@@ -329,19 +389,29 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
     results = []
     for batch in _batches(points, replicas_per_batch):
         t0 = time.perf_counter()
+        ck = None if checkpoint_dir is None else _checkpoint_path(Path(checkpoint_dir), batch)
+        settings = _batch_settings(batch, steps, thermo_every, average_from, correlation_every)
         try:
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message=r"dt = .* is large", category=RuntimeWarning)
-                if len(batch) == 1:
+                resumed = None if ck is None else _resume_batch(ck, device, settings)
+                if resumed is not None:
+                    sim, rows, corrs = resumed
+                    if progress is not None:
+                        progress.update(len(batch) * sim.step)
+                elif len(batch) == 1:
                     sim = Simulation(batch[0].params, device=device, seed=batch[0].seed, precision=precision,
                                      skin=skin)
                 else:
                     sim = Ensemble([pt.params for pt in batch], seeds=[pt.seed for pt in batch], device=device,
                                    precision=precision, skin=skin)
-            rows = [sim.thermo()]
-            corrs = [VelocityCorrelation(cell_size=2.0) for _ in batch]
+            if resumed is None:
+                rows = [sim.thermo()]
+                corrs = [VelocityCorrelation(cell_size=2.0) for _ in batch]
             while sim.step < steps:
                 if should_stop is not None and should_stop():
+                    if ck is not None:
+                        _save_batch(ck, sim, settings, rows, corrs)
                     return results
                 sim.run(thermo_every)
                 rows.append(sim.thermo())
@@ -351,6 +421,8 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
                         c.accumulate(snap)
                 if progress is not None:
                     progress.update(len(batch) * thermo_every)
+                if ck is not None and checkpoint_every and sim.step % checkpoint_every == 0 and sim.step < steps:
+                    _save_batch(ck, sim, settings, rows, corrs)
         except SimulationError as err:
             names = ", ".join(pt.key for pt in batch)
             raise SimulationError(f"state point(s) {names}: {err}", err.step) from None
@@ -365,6 +437,8 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
             results.append(res)
             if on_done is not None:
                 on_done(res, series)
+        if ck is not None:
+            ck.unlink(missing_ok=True)
     return results
 
 
@@ -391,7 +465,7 @@ def prepare_directory(config: SweepConfig, out_dir: str | Path, overwrite: bool 
                       resume: bool = False) -> Path:
     """Create or check a sweep directory.  A directory holding the same sweep (equal result-defining
     keys) is continued; another sweep, or other files, are refused unless ``overwrite`` (which
-    removes the sweep's files only: sweep.toml, points/*.json|npz, phase_diagram.*)."""
+    removes the sweep's files only: sweep.toml, points/*.json|npz, checkpoints/*.npz, phase_diagram.*)."""
     from .io.atomic import atomic_write_text
 
     out = Path(out_dir)
@@ -399,7 +473,8 @@ def prepare_directory(config: SweepConfig, out_dir: str | Path, overwrite: bool 
         raise ValueError(f"output path {str(out)!r} exists and is not a directory")
     stored_path = out / CONFIG_FILE
     if overwrite and out.is_dir():
-        for f in list((out / POINTS_DIR).glob("*.json")) + list((out / POINTS_DIR).glob("*.npz")):
+        for f in (list((out / POINTS_DIR).glob("*.json")) + list((out / POINTS_DIR).glob("*.npz"))
+                  + list((out / CHECKPOINT_DIR).glob("*.npz"))):
             f.unlink()
         for f in [stored_path] + list(out.glob("phase_diagram*.png")) + list(out.glob("phase_diagram*.pdf")) + [
                 out / CSV_FILE]:
@@ -518,7 +593,8 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress or not todo, dynamic_ncols=True,
                desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
-    kwargs = dict(precision=rc.sim_precision, skin=rc.skin, correlation_every=rc.correlation_every)
+    kwargs = dict(precision=rc.sim_precision, skin=rc.skin, correlation_every=rc.correlation_every,
+                  checkpoint_dir=out / CHECKPOINT_DIR, checkpoint_every=rc.checkpoint_every)
     try:
         if _is_cpu(rc.device) and rc.workers > 1 and len(todo) > 1:
             _run_points_in_processes(todo, rc, kwargs, on_done, should_stop, bar)
@@ -527,6 +603,9 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
                        on_done=on_done, should_stop=should_stop, progress=bar, **kwargs)
     finally:
         bar.close()
+    if len(computed) == len(todo):      # all done: checkpoints of batches cut differently are stale
+        for f in (out / CHECKPOINT_DIR).glob("*.npz"):
+            f.unlink()
     return {"computed": computed, "skipped": [pt.key for pt in points if pt.key in done],
             "interrupted": len(computed) < len(todo), "out": out, "total": len(points),
             "wall_seconds": time.perf_counter() - t0}

@@ -75,6 +75,11 @@ def main(argv=None):
     ap.add_argument("--movie-frames", type=int, default=250, help="frames per movie (+ the one at t = 0)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
+    if a.movies:
+        try:
+            import imageio_ffmpeg  # noqa: F401  (MovieWriter's encoder: fail now, not after the run)
+        except ImportError:
+            ap.error("--movies needs the imageio-ffmpeg package (pip install imageio-ffmpeg)")
     os.makedirs(a.out, exist_ok=True)
     t_avg = 0.5 * a.t_end if a.average_from is None else a.average_from
     reps = [(v, fr, s) for v, fr in POINTS for s in range(a.seeds)]
@@ -96,7 +101,7 @@ def main(argv=None):
     t0 = time.perf_counter()
 
     def save():
-        data = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        data = {k: np.array([r[k] for r in rows], dtype=np.float32 if k in SERIES else None) for k in rows[0]}
         keys = sorted(snaps)
         tmp = os.path.join(a.out, "long_points.tmp.npz")
         np.savez_compressed(tmp, V0=[v for v, _, _ in reps], friction_ratio=[fr for _, fr, _ in reps],

@@ -79,6 +79,25 @@ class VelocityCorrelation:
         self.n_frames += 1
         return self
 
+    def state_dict(self) -> dict:
+        """The accumulated sums as arrays (to continue accumulating later, e.g. across a checkpoint)."""
+        n = 0 if self.n is None else self.n
+        return {"cell_size": np.float64(self.cell_size), "subtract_mean": np.bool_(self.subtract_mean),
+                "L": np.float64(np.nan if self.L is None else self.L), "n": np.int64(n),
+                "n_frames": np.int64(self.n_frames), "num": np.zeros((n, n)) if self._num is None else self._num.copy(),
+                "var": np.float64(self._var)}
+
+    @classmethod
+    def from_state_dict(cls, state) -> "VelocityCorrelation":
+        """The correlation whose sums :meth:`state_dict` returned."""
+        corr = cls(cell_size=float(state["cell_size"]), subtract_mean=bool(state["subtract_mean"]))
+        if int(state["n_frames"]):
+            corr.L, corr.n = float(state["L"]), int(state["n"])
+            corr._num = np.array(state["num"], dtype=np.float64)
+            corr._var = float(state["var"])
+            corr.n_frames = int(state["n_frames"])
+        return corr
+
     def _need(self):
         if self.n_frames == 0:
             raise ValueError("no frames accumulated")

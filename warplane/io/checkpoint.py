@@ -5,7 +5,9 @@ File layout (numpy ``.npz``, no pickles):
 * every array entry of the state dict (``x``, ``vh``, ``image``, ``species``, ``nbr``, ...) as an array;
 * ``meta``: a JSON string with the checkpoint format version, the warplane version, the non-array
   entries of the state dict (params, seeds, precision, skin, step, ...) and an optional ``extra``
-  mapping given by the caller (the command line keeps its run bookkeeping there).
+  mapping given by the caller (the command line keeps its run bookkeeping there);
+* ``extra__<name>``: optional arrays given by the caller (a sweep keeps its batch's series there),
+  returned in the extra mapping under ``"arrays"``.
 
 Loading it with :func:`load_checkpoint` on the same kind of device continues the run bit for bit
 (checked on CPU).
@@ -43,8 +45,12 @@ def _write_npz(fh, arrays: Mapping[str, np.ndarray]) -> None:
     np.savez(fh, **arrays)
 
 
-def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | None = None) -> Path:
-    """Write ``sim.state_dict()`` (+ ``extra``, JSON-serialisable) atomically to ``path``.
+EXTRA_PREFIX = "extra__"
+
+
+def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | None = None,
+                    arrays: Mapping[str, np.ndarray] | None = None) -> Path:
+    """Write ``sim.state_dict()`` (+ ``extra``, JSON-serialisable, + named ``arrays``) atomically to ``path``.
 
     On any error (disk full, ...) the previous file at ``path`` is left intact and the error is
     re-raised as :class:`OSError` naming the file.
@@ -53,7 +59,7 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
 
     path = Path(path)
     state = sim.state_dict()
-    arrays = {k: np.asarray(v) for k, v in state.items() if isinstance(v, np.ndarray)}
+    entries = {k: np.asarray(v) for k, v in state.items() if isinstance(v, np.ndarray)}
     scalars = {k: _jsonable(v) for k, v in state.items() if not isinstance(v, np.ndarray)}
     meta = {"checkpoint_format": CHECKPOINT_FORMAT, "warplane_version": __version__,
             "state": scalars, "extra": _jsonable(dict(extra or {}))}
@@ -61,12 +67,14 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
         meta_text = json.dumps(meta)
     except TypeError as err:
         raise ValueError(f"checkpoint 'extra' must be JSON-serialisable: {err}") from None
-    if "meta" in arrays:
+    if "meta" in entries:
         raise ValueError("state dict may not contain an array named 'meta'")
-    arrays["meta"] = np.array(meta_text)
+    entries["meta"] = np.array(meta_text)
+    for name, value in dict(arrays or {}).items():
+        entries[EXTRA_PREFIX + str(name)] = np.asarray(value)
     try:
         with atomic_write(path, "wb") as fh:
-            _write_npz(fh, arrays)
+            _write_npz(fh, entries)
     except OSError as err:
         raise OSError(err.errno, f"could not write checkpoint {str(path)!r} "
                                  f"(the previous checkpoint is left intact): {err.strerror or err}") from err
@@ -75,7 +83,8 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
 
 def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     """Return ``(state, extra)``: the state dict for :meth:`Simulation.from_state_dict` and the
-    caller's extra mapping.  Raises ValueError for a file that is not a warplane checkpoint."""
+    caller's extra mapping (with its arrays, if any, under ``extra["arrays"]``).  Raises ValueError
+    for a file that is not a warplane checkpoint."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"checkpoint {str(path)!r} does not exist")
@@ -87,7 +96,8 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
             if "meta" not in data.files:
                 raise ValueError(f"{str(path)!r} is not a warplane checkpoint (no 'meta' entry)")
             meta = json.loads(str(data["meta"][()]))
-            arrays = {k: data[k].copy() for k in data.files if k != "meta"}
+            arrays = {k: data[k].copy() for k in data.files if k != "meta" and not k.startswith(EXTRA_PREFIX)}
+            extra_arrays = {k[len(EXTRA_PREFIX):]: data[k].copy() for k in data.files if k.startswith(EXTRA_PREFIX)}
     except (zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError, ValueError) as err:
         if isinstance(err, ValueError) and "warplane checkpoint" in str(err):
             raise
@@ -97,7 +107,10 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
                          f"supported (expected {CHECKPOINT_FORMAT!r})")
     state = dict(meta["state"])
     state.update(arrays)
-    return state, dict(meta.get("extra") or {})
+    extra = dict(meta.get("extra") or {})
+    if extra_arrays:
+        extra["arrays"] = extra_arrays
+    return state, extra
 
 
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu"):
