@@ -18,6 +18,7 @@ Prints a summary table last.
 """
 
 import argparse
+import importlib.util
 import json
 import os
 import sys
@@ -76,9 +77,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
     if a.movies:
-        try:
-            import imageio_ffmpeg  # noqa: F401  (MovieWriter's encoder: fail now, not after the run)
-        except ImportError:
+        if importlib.util.find_spec("imageio_ffmpeg") is None:   # MovieWriter's encoder: fail now, not after the run
             ap.error("--movies needs the imageio-ffmpeg package (pip install imageio-ffmpeg)")
     os.makedirs(a.out, exist_ok=True)
     t_avg = 0.5 * a.t_end if a.average_from is None else a.average_from
