@@ -221,3 +221,20 @@ def test_killed_writer_leaves_readable_file(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 9, proc.stderr
     assert [s.step for s in read_trajectory(path)] == [0, 100, 200]
+
+
+def test_state_holds_no_neighbour_list_and_older_states_with_one_still_continue(params):
+    """The neighbour list is rebuilt on restore (it is ~20x the positions in size); states that
+    carry one (written before it was dropped) continue bit for bit as well."""
+    straight = wl.Simulation(params, seed=5).run(800)
+    half = wl.Simulation(params, seed=5).run(400)
+    state = half.state_dict()
+    assert {k for k, v in state.items() if isinstance(v, np.ndarray)} == {"x", "vh", "image", "species"}
+    nl = half._nlist
+    old = dict(state, nbr=nl.nbr.numpy().copy(), nbr_count=nl.count.numpy().copy(),
+               x_build=nl.x_build.numpy().copy(), rebuild=int(half._rebuild.numpy()[0]))
+    for s in (state, old):
+        resumed = wl.Simulation.from_state_dict(s).run(400)
+        a, b = straight.snapshot(), resumed.snapshot()
+        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+        assert straight.thermo() == resumed.thermo()

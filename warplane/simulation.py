@@ -477,8 +477,11 @@ class Simulation:
 
     # ------------------------------------------------------------------ exact state
     def state_dict(self) -> dict:
-        """Everything needed to continue bit for bit: internal (x_n, v_{n-1/2}), images, the
-        neighbour list and its reference positions, step, params, seeds, precision, skin."""
+        """Everything needed to continue bit for bit: internal (x_n, v_{n-1/2}), images, species,
+        step, params, seeds, precision, skin.  The neighbour list is not stored: a restored
+        simulation rebuilds it before its first step, which leaves the trajectory unchanged bit for
+        bit (rows are sorted, so the forces do not depend on when the list was built), and keeps
+        checkpoints small (the list is ~20x the size of the positions)."""
         nl = self._nlist
         return {
             "format": STATE_FORMAT,
@@ -492,10 +495,6 @@ class Simulation:
             "vh": self._vh.numpy().copy(),
             "image": self._image.numpy().copy(),
             "species": self._species.numpy().copy(),
-            "nbr": nl.nbr.numpy().copy(),
-            "nbr_count": nl.count.numpy().copy(),
-            "x_build": nl.x_build.numpy().copy(),
-            "rebuild": int(self._rebuild.numpy()[0]),
         }
 
     @classmethod
@@ -520,13 +519,16 @@ class Simulation:
         self._vh.assign(np.asarray(state["vh"], dtype=npd))
         self._image.assign(np.asarray(state["image"], dtype=np.int32))
         self._species.assign(np.asarray(state["species"], dtype=np.int8))
-        if state["nbr"].shape[0] != nl.capacity:
-            nl.capacity = int(state["nbr"].shape[0])
-            nl.nbr = wp.zeros((nl.capacity, self._N), dtype=int, device=self._device)
-        nl.nbr.assign(np.asarray(state["nbr"], dtype=np.int32))
-        nl.count.assign(np.asarray(state["nbr_count"], dtype=np.int32))
-        nl.x_build.assign(np.asarray(state["x_build"], dtype=npd))
-        self._rebuild.assign(np.array([state["rebuild"]], dtype=np.int32))
+        if "nbr" in state:       # checkpoints written before 2026-12-13 hold the list: use it as it was
+            if state["nbr"].shape[0] != nl.capacity:
+                nl.capacity = int(state["nbr"].shape[0])
+                nl.nbr = wp.zeros((nl.capacity, self._N), dtype=int, device=self._device)
+            nl.nbr.assign(np.asarray(state["nbr"], dtype=np.int32))
+            nl.count.assign(np.asarray(state["nbr_count"], dtype=np.int32))
+            nl.x_build.assign(np.asarray(state["x_build"], dtype=npd))
+            self._rebuild.assign(np.array([state["rebuild"]], dtype=np.int32))
+        else:
+            self._rebuild.fill_(1)
         self._status.zero_()
         self._step = int(state["step"])
         self._graphs.clear()

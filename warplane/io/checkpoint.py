@@ -2,7 +2,7 @@
 
 File layout (numpy ``.npz``, no pickles):
 
-* every array entry of the state dict (``x``, ``vh``, ``image``, ``species``, ``nbr``, ...) as an array;
+* every array entry of the state dict (``x``, ``vh``, ``image``, ``species``) as an array;
 * ``meta``: a JSON string with the checkpoint format version, the warplane version, the non-array
   entries of the state dict (params, seeds, precision, skin, step, ...) and an optional ``extra``
   mapping given by the caller (the command line keeps its run bookkeeping there);
