@@ -53,6 +53,18 @@ def test_cuda_ensemble_replica_equals_alone():
         assert np.array_equal(alone.positions, e.positions)
 
 
+def test_cuda_ensemble_state_continues_bitwise():
+    """The checkpoint path of sweeps on CUDA: an Ensemble restored from its state dict (no list
+    stored, rebuilt on restore) continues the captured-graph run bit for bit."""
+    base = wl.Params(L=20.0, V0=4.0, init_steps=200)
+    params = [base.replace(V0=v, friction_ratio=fr) for v, fr in ((2.0, 1.0), (5.0, 0.2), (8.0, 0.5))]
+    straight = wl.Ensemble(params, seeds=[0, 1, 2], device="cuda:0").run(1200)
+    half = wl.Ensemble(params, seeds=[0, 1, 2], device="cuda:0").run(600)
+    resumed = wl.Ensemble.from_state_dict(half.state_dict(), device="cuda:0").run(600)
+    for a, b in zip(straight.snapshots(), resumed.snapshots()):
+        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
 def test_cuda_float32_energy_conservation():
     p = wl.Params(L=20.0, density=0.8, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=2.0, init_steps=0)
     sim = wl.Simulation(p, device="cuda:0", seed=2)
