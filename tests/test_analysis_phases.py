@@ -165,3 +165,22 @@ def test_jammed_threshold_follows_the_random_mixture_floor():
               "order_parameter_y": np.full(2, 0.2), "kinetic_energy_x": np.ones(2), "kinetic_energy_y": np.ones(2)}
     f = phase_features(series, params=p)
     assert f.phi_random == pytest.approx(random_mixture_order_parameter(20))
+
+
+def test_flow_stop_time_of_a_run_that_jams():
+    """u_d = V0 / 2 up to t = 600, then 0: the 50-unit trailing mean of u_d / V0 is 0.5 (650 - t) / 50
+    for 600 < t < 650, below FLOW_MIN = 0.1 from t = 641 on."""
+    t = np.arange(0.0, 1001.0)
+    V0 = 4.0
+    ud = np.where(t <= 600, 0.5 * V0, 0.0)
+    assert ph.flow_stop_time(t, ud, V0) == 641.0
+    assert ph.flow_stop_time(t, ud, V0, window=10.0) == 609.0      # 0.5 (610 - t) / 10 < 0.1 from t = 609
+    assert math.isnan(ph.flow_stop_time(t, np.full_like(t, 0.5 * V0), V0))    # flows to the end
+    assert math.isnan(ph.flow_stop_time(t, np.zeros_like(t), V0))             # never flowed
+    assert math.isnan(ph.flow_stop_time(t, ud, 0.0))                          # no drive
+    late = np.where(t >= 900, 0.5 * V0, 0.0)                                  # starts late, flows at the end
+    assert math.isnan(ph.flow_stop_time(t, late, V0))
+    with pytest.raises(ValueError, match="window must be a positive time"):
+        ph.flow_stop_time(t, ud, V0, window=0.0)
+    with pytest.raises(ValueError, match="equal length"):
+        ph.flow_stop_time(t, ud[:-1], V0)

@@ -16,7 +16,7 @@ import pytest
 import warplane as wl
 
 from warplane import cli, sweep
-from warplane.analysis import classify_phase
+from warplane.analysis import classify_phase, flow_stop_time
 from warplane.sweep import SweepConfig, load_results, load_series, run_points, run_sweep
 
 BASE = {"L": 10.0, "init_steps": 200}
@@ -80,6 +80,8 @@ def test_one_file_per_point_with_its_averages_and_series(straight):
         assert r["drift_velocity"] == pytest.approx(s["drift_velocity"][w].mean(), rel=1e-14, abs=1e-15)
         assert r["drift_velocity_std"] == pytest.approx(s["drift_velocity"][w].std(), rel=1e-12, abs=1e-15)
         assert r["phase"] == classify_phase(s, pt.params, t_min=0.5)
+        stop = flow_stop_time(s["time"], s["drift_velocity"], pt.params.V0)
+        assert r["flow_stopped_at"] == (None if np.isnan(stop) else stop)
     arr = load_results(straight, as_array=True)
     assert arr.shape == (8,) and np.array_equal(arr["order_parameter"], [r["order_parameter"] for r in results])
 

@@ -280,7 +280,7 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     phase label of :func:`warplane.analysis.classify_features` (eq. def-phi; u_d = (1/N) sum s_i u_i).
     ``correlation``: a :class:`~warplane.analysis.VelocityCorrelation` of frames in the window (eq.
     correlation); its first zeros are stored and C_yy(x, 0)'s enters the classification."""
-    from .analysis import classify_features, phase_features
+    from .analysis import classify_features, flow_stop_time, phase_features
 
     p = point.params
     start = math.ceil(average_from / p.dt - 1e-9)       # the first sample step of the window
@@ -305,6 +305,8 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
             "drift_velocity": float(ud.mean()), "drift_velocity_std": float(ud.std()),
             "flow": None if math.isnan(f.flow) else f.flow,
             "temperature_x": f.temperature_x, "temperature_y": f.temperature_y, **cyy,
+            "flow_stopped_at": None if math.isnan(stop := flow_stop_time(series["time"], series["drift_velocity"],
+                                                                         float(p.V0))) else stop,
             "phase": classify_features(f)}
 
 

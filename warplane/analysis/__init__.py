@@ -10,8 +10,8 @@ from .order import (OrderParameter, order_parameter, order_parameter_series, ran
 from .profiles import Profiles, profiles, temperature_profile
 from .correlation import VelocityCorrelation, first_zero_crossing, velocity_correlation
 from .energy import EnergyBalance, energy_balance, energy_rates, pair_potential_energy
-from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, drift_velocity, particle_current,
-                     phase_features, species_mean_velocity)
+from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, drift_velocity, flow_stop_time,
+                     particle_current, phase_features, species_mean_velocity)
 from .recorder import Recorder
 
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
@@ -21,4 +21,4 @@ __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "first_zero_crossing",
            "EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy",
            "PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
-           "drift_velocity", "particle_current", "species_mean_velocity", "Recorder"]
+           "flow_stop_time", "drift_velocity", "particle_current", "species_mean_velocity", "Recorder"]

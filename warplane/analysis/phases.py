@@ -19,7 +19,7 @@ from .correlation import VelocityCorrelation
 from .order import order_parameter, random_mixture_order_parameter
 
 __all__ = ["drift_velocity", "particle_current", "species_mean_velocity", "PhaseFeatures", "phase_features",
-           "classify_features", "classify_phase", "PHASES"]
+           "classify_features", "classify_phase", "flow_stop_time", "PHASES"]
 
 PHASES = ("no-flow", "jammed", "lane", "gas", "turbulence")
 
@@ -196,6 +196,33 @@ def classify_features(f: PhaseFeatures) -> str:
             return "turbulence"       # C_yy(x, 0) stays positive over half the box
         return "gas"
     return "turbulence" if f.temperature_y >= f.temperature_x else "gas"
+
+
+def flow_stop_time(time, drift_velocity, V0: float, window: float = 50.0) -> float:
+    """When a flowing run stopped for good: the first time after which the mean of u_d / V0 over the
+    preceding ``window`` time units stays below FLOW_MIN to the end of the record.
+
+    NaN when the run still flows at the end, or never flowed (no-flow from the start, or V0 = 0).
+    Long runs at small a_y/a_x can flow for thousands of time units and then jam (docs/reproduction.md);
+    their averages over a window that contains the stop mix the two states, and this time says so.
+    """
+    t = np.asarray(time, dtype=np.float64)
+    ud = np.asarray(drift_velocity, dtype=np.float64)
+    if t.ndim != 1 or ud.shape != t.shape:
+        raise ValueError(f"time and drift_velocity must be 1-d series of equal length, got shapes "
+                         f"{t.shape} and {ud.shape}")
+    if not (isinstance(window, (int, float)) and math.isfinite(window) and window > 0):
+        raise ValueError(f"window must be a positive time, got {window!r}")
+    if t.size == 0 or not V0 > 0:
+        return float("nan")
+    c = np.concatenate([[0.0], np.cumsum(ud / float(V0))])
+    start = np.searchsorted(t, t - window, side="right")      # samples in (t - window, t]
+    idx = np.arange(t.size)
+    smooth = (c[idx + 1] - c[start]) / (idx + 1 - start)
+    flowing = np.flatnonzero(smooth >= FLOW_MIN)
+    if flowing.size == 0 or flowing[-1] == t.size - 1:
+        return float("nan")
+    return float(t[flowing[-1] + 1])
 
 
 def classify_phase(source=None, params=None, snapshots=None, t_min: float | None = None,
