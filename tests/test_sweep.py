@@ -437,3 +437,30 @@ def test_cli_workers_flag(tmp_path, capsys):
     assert len(list((tmp_path / "o" / "points").glob("*.json"))) == 2
     code, err = run_main(["sweep", path, "--out", tmp_path / "o2", "--workers", "0", "-q"], capsys)
     assert code == 2 and "--workers must be an integer >= 1" in err
+
+
+def test_cpu_workers_continue_a_checkpointed_point(tmp_path, straight):
+    """Worker processes pick up a point's checkpoint too: the genuine one gives the uninterrupted
+    results; a deliberately altered one changes that point's result (so it was really used)."""
+    import shutil
+
+    out = tmp_path / "s"
+    polls = []
+    run_sweep(config(), out, progress=False, should_stop=lambda: polls.append(1) or len(polls) > 15)
+    (ck,) = (out / "checkpoints").glob("*.npz")
+    altered = tmp_path / "altered"
+    shutil.copytree(out, altered)
+    with np.load(ck) as f:
+        entries = {k: f[k] for k in f.files}
+    entries["vh"] = entries["vh"].copy()
+    entries["vh"][0, 0] += 1e-3
+    with open(altered / "checkpoints" / ck.name, "wb") as fh:
+        np.savez(fh, **entries)
+
+    run_sweep(config(run={"workers": 2}), out, progress=False)
+    _same_results(load_results(straight), load_results(out))
+    run_sweep(config(run={"workers": 2}), altered, progress=False)
+    ref = {r["key"]: r for r in load_results(straight)}
+    changed = [r["key"] for r in load_results(altered) if r["drift_velocity"] != ref[r["key"]]["drift_velocity"]]
+    assert changed == [ck.name.split("+")[0]]
+    assert not list((out / "checkpoints").glob("*.npz")) and not list((altered / "checkpoints").glob("*.npz"))
