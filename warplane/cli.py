@@ -750,7 +750,7 @@ def cmd_sweep(args) -> int:
         _say(args.quiet, f"warplane: {len(summary['skipped'])} point(s) were already done and were skipped")
     if summary["interrupted"]:
         name = signal.Signals(stop.signum).name if stop.signum is not None else "an interrupt"
-        kept = sorted((out / CHECKPOINT_DIR).glob("*.npz"))
+        kept = any((out / CHECKPOINT_DIR).glob("*.npz"))
         held = f"; the point(s) in progress are checkpointed in {out / CHECKPOINT_DIR}" if kept else ""
         print(f"warplane: interrupted by {name}: {done} of {summary['total']} points done and stored{held}; "
               f"continue with the same command (or 'warplane sweep --resume {out}')", file=sys.stderr, flush=True)

@@ -14,13 +14,12 @@ from warplane import analysis, render  # noqa: E402
 
 
 def correlation_from_map(cmap, dx):
-    """A VelocityCorrelation holding a stored, frame-averaged, origin-centred map (normalised at the origin)."""
-    corr = analysis.VelocityCorrelation(cell_size=float(dx))
+    """A VelocityCorrelation holding a stored, frame-averaged, origin-centred map (normalised at the
+    origin): one frame whose sums are that map and unit variance."""
     n = cmap.shape[0]
-    corr.L, corr.n, corr.n_frames = float(dx) * n, n, 1
-    corr._num = np.fft.ifftshift(cmap)
-    corr._var = 1.0
-    return corr
+    return analysis.VelocityCorrelation.from_state_dict(
+        {"cell_size": float(dx), "subtract_mean": False, "L": float(dx) * n, "n": n, "n_frames": 1,
+         "num": np.fft.ifftshift(cmap), "var": 1.0})
 
 
 def correlation_from_file(path):

@@ -95,6 +95,7 @@ def main(argv=None):
     te = a.thermo_every
     movie_steps = {pt: max(te, int(round(f * steps / a.movie_frames / te)) * te) for pt, f in MOVIE_SPAN.items()}
     movie_frames = {pt: [] for pt in movie_rep}
+    species = np.array([s.species for s in ens.snapshots()])   # fixed for the whole run
     snaps = {}
     rows = []
     t0 = time.perf_counter()
@@ -107,7 +108,7 @@ def main(argv=None):
                             seed=[s for _, _, s in reps], ax=a.ax, L=a.L, t_end=a.t_end, wall_s=time.perf_counter() - t0,
                             snapshot_time=np.array([k * dt for k in keys]),
                             positions=np.array([snaps[k][0] for k in keys]), velocities=np.array([snaps[k][1] for k in keys]),
-                            species=np.array([s.species for s in ens.snapshots()]), **data)
+                            species=species, **data)
         os.replace(tmp, os.path.join(a.out, "long_points.npz"))
         if corrs[0].n_frames:
             tmp = os.path.join(a.out, "long_analysis.tmp.npz")
@@ -124,35 +125,41 @@ def main(argv=None):
     def record():
         th = ens.thermo()
         rows.append({"time": ens.time, "step": ens.step, **{k: np.asarray(th[k], dtype=np.float64) for k in SERIES}})
-        for pt, r in movie_rep.items():
-            if ens.step % movie_steps[pt] == 0 and ens.step <= MOVIE_SPAN[pt] * steps:
-                s = ens.snapshot(r)
-                movie_frames[pt].append((s.time, s.positions.astype(np.float32), s.velocities.astype(np.float32)))
+
+    def take_frames():
+        """Snapshots, C_yy/profile frames and movie frames due at this step, from one host copy."""
+        k = ens.step
+        in_window = k > 0 and k % frame_steps == 0 and ens.time >= t_avg - 1e-9
+        snap_due = k > 0 and k in snap_steps
+        movie_due = [(pt, r) for pt, r in movie_rep.items() if k % movie_steps[pt] == 0 and k <= MOVIE_SPAN[pt] * steps]
+        if not (in_window or snap_due or movie_due):
+            return
+        ss = ens.snapshots()
+        if snap_due:
+            snaps[k] = (np.array([s.positions for s in ss], dtype=np.float32),
+                        np.array([s.velocities for s in ss], dtype=np.float32))
+        if in_window:
+            for c, p, s in zip(corrs, profs, ss):
+                c.accumulate(s)
+                p.accumulate(s)
+        for pt, r in movie_due:
+            movie_frames[pt].append((ss[r].time, ss[r].positions.astype(np.float32), ss[r].velocities.astype(np.float32)))
 
     record()
+    take_frames()
     while ens.step < steps:
         nxt = min(steps, (ens.step // a.thermo_every + 1) * a.thermo_every)
         ens.run(nxt - ens.step)
         record()
-        k = ens.step
-        need_all = (k % frame_steps == 0 and ens.time >= t_avg - 1e-9) or k in snap_steps
-        if need_all:
-            ss = ens.snapshots()
-            if k in snap_steps:
-                snaps[k] = (np.array([s.positions for s in ss], dtype=np.float32),
-                            np.array([s.velocities for s in ss], dtype=np.float32))
-            if k % frame_steps == 0 and ens.time >= t_avg - 1e-9:
-                for c, p, s in zip(corrs, profs, ss):
-                    c.accumulate(s)
-                    p.accumulate(s)
-        if k % save_steps == 0 or k == steps:
+        take_frames()
+        if ens.step % save_steps == 0 or ens.step == steps:
             save()
     wall = time.perf_counter() - t0
 
     movies = []
     if movie_rep:
         jobs = [(os.path.join(a.out, f"movie_V0-{v:g}_ratio-{fr:g}.mp4"), params[r].to_dict(),
-                 ens.snapshot(r).species, movie_frames[(v, fr)]) for (v, fr), r in movie_rep.items()]
+                 species[r], movie_frames[(v, fr)]) for (v, fr), r in movie_rep.items()]
         try:
             with ProcessPoolExecutor(max_workers=len(jobs), mp_context=get_context("spawn")) as pool:
                 movies = list(pool.map(_render_movie, jobs))
