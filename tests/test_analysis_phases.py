@@ -33,9 +33,12 @@ def test_flow_measures():
 
 def test_classify_synthetic_features():
     # each branch of the documented criteria, just inside and just outside its threshold
-    assert classify_features(_f(flow=0.01, phi=0.1, phi_y=0.1)) == "no-flow"
+    assert classify_features(_f(flow=0.001, phi=0.1, phi_y=0.1)) == "no-flow"
     assert classify_features(_f(flow=float("nan"), phi=0.1, phi_y=0.1)) == "no-flow"      # V0 = 0
-    assert classify_features(_f(flow=0.01, phi=0.05, phi_y=0.9)) == "jammed"
+    assert classify_features(_f(flow=0.001, phi=0.05, phi_y=0.9)) == "jammed"
+    # a hot box drifting at 9 % of V0 (the t = 10^4 diagram at V0 = 10, a_y/a_x = 0) flows
+    assert classify_features(_f(flow=0.09, phi=0.15, phi_y=0.18, temperature_x=4.1, temperature_y=4.9)) \
+        == "turbulence"
     assert classify_features(_f(flow=ph.FLOW_MIN * 0.99, phi_y=ph.PHI_ORDERED)) == "jammed"
     assert classify_features(_f(flow=ph.FLOW_MIN, phi=0.95)) == "lane"
     assert classify_features(_f(phi=ph.PHI_ORDERED * 0.99)) == "gas"                      # T_y < T_x
@@ -167,17 +170,47 @@ def test_jammed_threshold_follows_the_random_mixture_floor():
     assert f.phi_random == pytest.approx(random_mixture_order_parameter(20))
 
 
+def test_a_run_that_jams_inside_the_window_is_labelled_by_its_end_state():
+    """Lanes flow (u_d = 4, Phi = 0.9) to t = 120, then the box jams (u_d = 0, Phi = 0.1, Phi_y = 0.8):
+    averaged over 100 <= t <= 300 the record still drifts, but the state it ends in is jammed."""
+    p = wl.Params(L=16.0, V0=5.0)
+    t = np.arange(0.0, 300.5, 0.5)
+    n = p.N
+    jam = t > 120
+    series = {"time": t, "drift_velocity": np.where(jam, 0.0, 4.0), "order_parameter": np.where(jam, 0.1, 0.9),
+              "order_parameter_y": np.where(jam, 0.8, 0.1), "kinetic_energy_x": np.where(jam, 0.0, n * 9.0),
+              "kinetic_energy_y": np.where(jam, 0.0, n * 0.5)}
+    stop = ph.flow_stop_time(t, series["drift_velocity"], p.V0)
+    assert 120.0 < stop <= 170.0 and stop in t                           # within the 50-unit trailing window
+    assert ph.steady_state_start(series, p, t_min=100.0) == stop
+    assert phase_features(series, p, t_min=100.0).flow > ph.FLOW_MIN     # the window mixes the two states
+    assert classify_phase(series, p, t_min=100.0) == "jammed"
+    # a stop before the window leaves the window alone; no stop: t_min itself
+    assert ph.steady_state_start(series, p, t_min=stop + 5.0) == stop + 5.0
+    flowing = dict(series, drift_velocity=np.full_like(t, 4.0), order_parameter=np.full_like(t, 0.9),
+                   order_parameter_y=np.full_like(t, 0.1))
+    assert ph.steady_state_start(flowing, p, t_min=50.0) == 50.0
+    assert classify_phase(flowing, p, t_min=50.0) == "lane"
+    assert ph.steady_state_start(series, wl.Params(L=16.0, V0=0.0), t_min=50.0) == 50.0
+
+
 def test_flow_stop_time_of_a_run_that_jams():
-    """u_d = V0 / 2 up to t = 600, then 0: the 50-unit trailing mean of u_d / V0 is 0.5 (650 - t) / 50
-    for 600 < t < 650, below FLOW_MIN = 0.1 from t = 641 on."""
+    """u_d = V0 / 2 up to t = 600, then 0, sampled at integer t: the trailing mean of u_d / V0 over
+    the samples in (t - w, t] is 0.5 (600 + w - t) / w for 600 < t <= 600 + w, 0 after; it is
+    >= FLOW_MIN = 0.01 up to t = 600 + 0.98 w, so the stop is the next integer time."""
+    assert ph.FLOW_MIN == 0.01
     t = np.arange(0.0, 1001.0)
     V0 = 4.0
     ud = np.where(t <= 600, 0.5 * V0, 0.0)
-    assert ph.flow_stop_time(t, ud, V0) == 641.0
-    assert ph.flow_stop_time(t, ud, V0, window=10.0) == 609.0      # 0.5 (610 - t) / 10 < 0.1 from t = 609
+    assert ph.flow_stop_time(t, ud, V0) == 650.0
+    assert ph.flow_stop_time(t, ud, V0, window=10.0) == 610.0
+    assert ph.flow_stop_time(t, ud, V0, window=100.0) == 699.0
     assert math.isnan(ph.flow_stop_time(t, np.full_like(t, 0.5 * V0), V0))    # flows to the end
     assert math.isnan(ph.flow_stop_time(t, np.zeros_like(t), V0))             # never flowed
     assert math.isnan(ph.flow_stop_time(t, ud, 0.0))                          # no drive
+    startup = np.where(t <= 40, 0.5 * V0, 0.0)       # flows to t = 40 only; the means that count begin
+    assert math.isnan(ph.flow_stop_time(t, startup, V0, window=50.0))         # after t = 50: none flows
+    assert ph.flow_stop_time(t, startup, V0, window=20.0) == 60.0             # after 20: 0.5 (60 - t) / 20
     late = np.where(t >= 900, 0.5 * V0, 0.0)                                  # starts late, flows at the end
     assert math.isnan(ph.flow_stop_time(t, late, V0))
     with pytest.raises(ValueError, match="window must be a positive time"):

@@ -464,3 +464,26 @@ def test_cpu_workers_continue_a_checkpointed_point(tmp_path, straight):
     changed = [r["key"] for r in load_results(altered) if r["drift_velocity"] != ref[r["key"]]["drift_velocity"]]
     assert changed == [ck.name.split("+")[0]]
     assert not list((out / "checkpoints").glob("*.npz")) and not list((altered / "checkpoints").glob("*.npz"))
+
+
+def test_point_result_labels_a_run_that_jams_in_the_window_by_its_end_state():
+    """Lanes (u_d = 4) to t = 120, then jammed (u_d = 0, Phi_y = 0.8): the averages over t >= 100 mix the
+    two states, flow_stopped_at says when it stopped, and the label is the end state's."""
+    p = wl.Params(L=16.0, V0=5.0)
+    steps = np.arange(0, 300_001, 500)
+    t = steps * p.dt
+    jam = t > 120
+    n = p.N
+    series = {"step": steps, "time": t, "drift_velocity": np.where(jam, 0.0, 4.0),
+              "order_parameter": np.where(jam, 0.1, 0.9), "order_parameter_y": np.where(jam, 0.8, 0.1),
+              "kinetic_energy_x": np.where(jam, 0.0, n * 9.0), "kinetic_energy_y": np.where(jam, 0.0, n * 0.5)}
+    r = sweep.point_result(sweep.StatePoint(p, 0), series, average_from=100.0)
+    w = t >= 100.0
+    assert r["drift_velocity"] == pytest.approx(series["drift_velocity"][w].mean())
+    assert r["flow"] == pytest.approx(0.8 * 41 / 401) and r["flow"] > wl.analysis.phases.FLOW_MIN   # 41 of 401 samples flow
+    assert r["flow_stopped_at"] == flow_stop_time(t, series["drift_velocity"], p.V0) > 120.0
+    assert r["phase"] == "jammed" == classify_phase(series, p, t_min=100.0)
+    flowing = dict(series, drift_velocity=np.full_like(t, 4.0), order_parameter=np.full_like(t, 0.9),
+                   order_parameter_y=np.full_like(t, 0.1))
+    r = sweep.point_result(sweep.StatePoint(p, 0), flowing, average_from=100.0)
+    assert r["flow_stopped_at"] is None and r["phase"] == "lane"

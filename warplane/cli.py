@@ -762,11 +762,17 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_phase_diagram(args) -> int:
-    from .sweep import write_phase_diagram
+    from .sweep import relabel_points, write_phase_diagram
 
     out = Path(args.dir)
     if not out.is_dir():
         raise UsageError(f"sweep directory {str(out)!r} does not exist")
+    if args.relabel:
+        changed = relabel_points(out)
+        for key, old, new in changed:
+            _say(args.quiet, f"warplane: relabelled {key}: {old} -> {new}" if old != new
+                 else f"warplane: updated {key} (phase {new})")
+        _say(args.quiet, f"warplane: {len(changed)} point file(s) rewritten by this version's classification")
     info = write_phase_diagram(out, args.output)
     if info["expected"] is not None and info["points"] < info["expected"]:
         _warn(f"the sweep is incomplete: {info['points']} of {info['expected']} state points are done")
@@ -856,6 +862,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("phase-diagram", help="Fig. 4 and phase_diagram.csv from a sweep directory")
     p.add_argument("dir", help="sweep directory")
     p.add_argument("--output", help="figure file, .png or .pdf (default: DIR/phase_diagram.png)")
+    p.add_argument("--relabel", action="store_true",
+                   help="first recompute each point's phase and averages from its stored series with this "
+                        "version's criteria (rewrites the point .json files that change)")
     p.add_argument("--quiet", "-q", action="store_true")
     p.set_defaults(func=cmd_phase_diagram)
     return parser

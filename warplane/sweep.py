@@ -279,7 +279,10 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     """The stored scalars of one point: time averages over t >= average_from of Phi, Phi_y, u_d and the
     phase label of :func:`warplane.analysis.classify_features` (eq. def-phi; u_d = (1/N) sum s_i u_i).
     ``correlation``: a :class:`~warplane.analysis.VelocityCorrelation` of frames in the window (eq.
-    correlation); its first zeros are stored and C_yy(x, 0)'s enters the classification."""
+    correlation); its first zeros are stored and C_yy(x, 0)'s enters the classification.  A run whose
+    flow stopped for good inside the window (``flow_stopped_at``) is labelled by the part after the
+    stop, the state it ends in (:func:`warplane.analysis.steady_state_start`); the averages stay over
+    the whole window."""
     from .analysis import classify_features, flow_stop_time, phase_features
 
     p = point.params
@@ -296,6 +299,10 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
         f = dataclasses.replace(f, correlation_x=xc, correlation_cell=cell)
         cyy = {"cyy_first_zero_x": None if math.isnan(xc) else xc, "cyy_first_zero_y": None if math.isnan(yc) else yc,
                "cyy_cell": cell, "cyy_frames": int(correlation.n_frames)}
+    stop = float("nan")
+    if p.V0 > 0:
+        stop = flow_stop_time(series["time"], series["drift_velocity"], float(p.V0))
+    label = f if not stop > t_min else phase_features(series, p, t_min=stop)
     ud = series["drift_velocity"][w]
     return {"format": POINT_FORMAT, "key": point.key, "V0": float(p.V0), "friction_ratio": float(p.friction_ratio),
             "ax": float(p.ax), "L": float(p.L), "N": int(p.N), "seed": int(point.seed), "params": p.to_dict(),
@@ -305,9 +312,8 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
             "drift_velocity": float(ud.mean()), "drift_velocity_std": float(ud.std()),
             "flow": None if math.isnan(f.flow) else f.flow,
             "temperature_x": f.temperature_x, "temperature_y": f.temperature_y, **cyy,
-            "flow_stopped_at": None if math.isnan(stop := flow_stop_time(series["time"], series["drift_velocity"],
-                                                                         float(p.V0))) else stop,
-            "phase": classify_features(f)}
+            "flow_stopped_at": None if math.isnan(stop) else stop,
+            "phase": classify_features(label)}
 
 
 def _checkpoint_path(checkpoint_dir: Path, batch: Sequence[StatePoint]) -> Path:
@@ -650,6 +656,38 @@ def load_series(out_dir: str | Path, key: str) -> dict[str, np.ndarray]:
         raise ValueError(f"no series file {str(path)!r}")
     with np.load(path) as z:
         return {k: z[k] for k in z.files}
+
+
+@dataclass(frozen=True)
+class _StoredCorrelation:
+    """The C_yy first zeros a point file keeps, in the shape :func:`point_result` reads."""
+
+    first_zero_x: float
+    first_zero_y: float
+    dx: float
+    n_frames: int
+
+
+def relabel_points(out_dir: str | Path) -> list[tuple[str, str, str]]:
+    """Recompute every finished point's stored scalars (phase label, flow_stopped_at, averages) from its
+    series file and stored C_yy zeros with this version's :func:`point_result` (run details such as
+    device and wall time are kept), rewriting (atomically) the .json files that change -- e.g. after a change of the classification criteria.  Returns
+    (key, old phase, new phase) for each rewritten file."""
+    from .io.atomic import atomic_write_text
+
+    out = Path(out_dir)
+    changed = []
+    for r in load_results(out):
+        corr = None
+        if r.get("cyy_frames"):
+            zero = [math.nan if r.get(k) is None else float(r[k]) for k in ("cyy_first_zero_x", "cyy_first_zero_y")]
+            corr = _StoredCorrelation(zero[0], zero[1], float(r["cyy_cell"]), int(r["cyy_frames"]))
+        point = StatePoint(Params.from_dict(r["params"]), int(r["seed"]))
+        new = {**r, **point_result(point, load_series(out, r["key"]), r["average_from"], corr)}
+        if new != r:
+            atomic_write_text(out / POINTS_DIR / f"{r['key']}.json", json.dumps(new, indent=1) + "\n")
+            changed.append((r["key"], r["phase"], new["phase"]))
+    return changed
 
 
 def aggregate_seeds(results: Iterable[dict]) -> list[dict]:

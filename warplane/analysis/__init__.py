@@ -11,7 +11,8 @@ from .profiles import Profiles, profiles, temperature_profile
 from .correlation import VelocityCorrelation, first_zero_crossing, velocity_correlation
 from .energy import EnergyBalance, energy_balance, energy_rates, pair_potential_energy
 from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, drift_velocity, flow_stop_time,
-                     particle_current, phase_features, species_mean_velocity)
+                     particle_current, phase_features, species_mean_velocity,
+                     steady_state_start)
 from .recorder import Recorder
 
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
@@ -21,4 +22,4 @@ __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "first_zero_crossing",
            "EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy",
            "PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
-           "flow_stop_time", "drift_velocity", "particle_current", "species_mean_velocity", "Recorder"]
+           "flow_stop_time", "steady_state_start", "drift_velocity", "particle_current", "species_mean_velocity", "Recorder"]

@@ -19,12 +19,15 @@ from .correlation import VelocityCorrelation
 from .order import order_parameter, random_mixture_order_parameter
 
 __all__ = ["drift_velocity", "particle_current", "species_mean_velocity", "PhaseFeatures", "phase_features",
-           "classify_features", "classify_phase", "flow_stop_time", "PHASES"]
+           "classify_features", "classify_phase", "flow_stop_time", "steady_state_start",
+           "PHASES"]
 
 PHASES = ("no-flow", "jammed", "lane", "gas", "turbulence")
 
-#: |<u_d>| / V0 below this: no macroscopic current.
-FLOW_MIN = 0.1
+#: |<u_d>| / V0 below this: no macroscopic current.  Static (no-flow, jammed) L = 80 runs measure
+#: |<u_d>| / V0 <= 4e-5, flowing ones >= 0.05, hot boxes at V0 = 8-10, a_y/a_x <= 0.1 0.09-0.13
+#: (docs/reproduction.md, the t = 10^4 diagram; 0.1 before, which cut through that last family).
+FLOW_MIN = 0.01
 #: Phi (or Phi_y) at or above this: segregated / laned (the paper's upper two Phi bins, 0.5-1).
 PHI_ORDERED = 0.5
 #: A no-flow state counts as segregated (jammed) when max(Phi, Phi_y) exceeds this multiple of the
@@ -155,8 +158,9 @@ def phase_features(source=None, params=None, snapshots=None, t_min: float | None
 def classify_features(f: PhaseFeatures) -> str:
     """The phase from steady-state features (thresholds are module constants).
 
-    1. No current, |<u_d>| / V0 < FLOW_MIN = 0.1 (or V0 = 0) -- the paper: "when V0 is smaller than
-       2.0 the external force is insufficient to produce any macroscale particle flow":
+    1. No current, |<u_d>| / V0 < FLOW_MIN = 0.01 (or V0 = 0) -- the paper: "when V0 is smaller than
+       2.0 the external force is insufficient to produce any macroscale particle flow", the jammed
+       state "without any motion nor transport of particles":
          * "jammed" if segregated, max(Phi, Phi_y) >= PHI_ORDERED = 0.5, or >= JAM_FACTOR = 2 times the
            random-mixture floor phi_random when that is known (at L = 80 the floor is 0.089 and
            jammed L = 80 boxes show Phi_y = 0.2-0.6 with a single perpendicular interface region;
@@ -200,7 +204,9 @@ def classify_features(f: PhaseFeatures) -> str:
 
 def flow_stop_time(time, drift_velocity, V0: float, window: float = 50.0) -> float:
     """When a flowing run stopped for good: the first time after which the mean of u_d / V0 over the
-    preceding ``window`` time units stays below FLOW_MIN to the end of the record.
+    preceding ``window`` time units stays below FLOW_MIN to the end of the record.  The start-up, the
+    first ``window`` time units (particles accelerate from rest and collide), does not count as flow:
+    only means over windows that begin after it do.
 
     NaN when the run still flows at the end, or never flowed (no-flow from the start, or V0 = 0).
     Long runs at small a_y/a_x can flow for thousands of time units and then jam (docs/reproduction.md);
@@ -219,13 +225,34 @@ def flow_stop_time(time, drift_velocity, V0: float, window: float = 50.0) -> flo
     start = np.searchsorted(t, t - window, side="right")      # samples in (t - window, t]
     idx = np.arange(t.size)
     smooth = (c[idx + 1] - c[start]) / (idx + 1 - start)
-    flowing = np.flatnonzero(smooth >= FLOW_MIN)
+    flowing = np.flatnonzero((smooth >= FLOW_MIN) & (t - window >= t[0] + window))
     if flowing.size == 0 or flowing[-1] == t.size - 1:
         return float("nan")
     return float(t[flowing[-1] + 1])
 
 
+def steady_state_start(source, params, t_min: float | None = None) -> float:
+    """Start of the state a recorded run ends in: t_min (default: the middle of the record), or the
+    time its flow stopped for good (:func:`flow_stop_time`) when that is later -- a run that jams
+    inside the averaging window ends in the jammed state."""
+    d = _series(source)
+    t = d["time"]
+    if t.size == 0:
+        raise ValueError("the record is empty")
+    if t_min is None:
+        t_min = 0.5 * (t[0] + t[-1])
+    if params is None or not hasattr(params, "V0") or not params.V0 > 0:
+        return float(t_min)
+    stop = flow_stop_time(t, d["drift_velocity"], float(params.V0))
+    return float(stop) if stop > t_min else float(t_min)
+
+
 def classify_phase(source=None, params=None, snapshots=None, t_min: float | None = None,
                    cell_size: float = 2.0) -> str:
-    """One of PHASES for a run: :func:`phase_features` then :func:`classify_features`."""
+    """One of PHASES for a run: :func:`phase_features` then :func:`classify_features`, over the state
+    the run ends in (from :func:`steady_state_start` when a recorded series is given)."""
+    if source is not None:
+        if params is None or not hasattr(params, "V0"):
+            raise ValueError("params must be the run's warplane.Params (V0, mass, N)")
+        t_min = steady_state_start(source, params, t_min)
     return classify_features(phase_features(source, params, snapshots, t_min, cell_size))

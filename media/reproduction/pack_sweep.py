@@ -1,0 +1,69 @@
+"""Pack a finished sweep directory into a small folder for the repository.
+
+    python media/reproduction/pack_sweep.py SWEEP_DIR [SWEEP_DIR ...] --out media/reproduction/results/NAME \
+        [--every 10]
+
+Copies each sweep's point files (``points/*.json``: averages, phase, C_yy zeros, flow_stopped_at) into
+``OUT/points/`` and its ``sweep.toml`` as ``OUT/<sweep name>.toml``, and writes ``OUT/series.npz``:
+Phi(t), Phi_y(t), u_d(t) of every point, float32, one sample every ``--every`` time units, under the
+keys ``<point key>__time``, ``<point key>__order_parameter``, ... .  The full series (``points/*.npz``)
+stay in the sweep directory.  ``warplane phase-diagram OUT`` draws Fig. 4 from the packed folder (seeds
+of one state point are averaged); ``--relabel`` needs the full series and is not available there.
+"""
+
+import argparse
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+from warplane.io.atomic import atomic_write  # noqa: E402
+from warplane.sweep import CONFIG_FILE, POINTS_DIR, SweepConfig, load_results, load_series  # noqa: E402
+
+SERIES = ("order_parameter", "order_parameter_y", "drift_velocity")
+
+
+def pack(sweep_dirs, out, every: float) -> dict:
+    """Copy the point files and thin the series of ``sweep_dirs`` into ``out``; returns counts."""
+    if not every > 0:
+        raise ValueError(f"--every must be a positive time, got {every!r}")
+    out = Path(out)
+    (out / POINTS_DIR).mkdir(parents=True, exist_ok=True)
+    arrays, n = {}, 0
+    for d in map(Path, sweep_dirs):
+        results = load_results(d)
+        if not results:
+            raise ValueError(f"{str(d)!r} holds no finished state points ({POINTS_DIR}/*.json)")
+        if (d / CONFIG_FILE).is_file():
+            shutil.copyfile(d / CONFIG_FILE, out / f"{SweepConfig.load(d / CONFIG_FILE).run.name}.toml")
+        for r in results:
+            key = r["key"]
+            shutil.copyfile(d / POINTS_DIR / f"{key}.json", out / POINTS_DIR / f"{key}.json")
+            s = load_series(d, key)
+            t = s["time"]
+            stride = max(1, int(round(every / float(t[1] - t[0])))) if t.size > 1 else 1
+            arrays[f"{key}__time"] = t[::stride].astype(np.float32)
+            for name in SERIES:
+                arrays[f"{key}__{name}"] = s[name][::stride].astype(np.float32)
+            n += 1
+    with atomic_write(out / "series.npz", "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    return {"points": n, "series": out / "series.npz"}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sweep_dirs", nargs="+")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--every", type=float, default=10.0, help="time between kept samples of the series")
+    a = ap.parse_args(argv)
+    info = pack(a.sweep_dirs, a.out, a.every)
+    print(json.dumps({k: str(v) for k, v in info.items()}))
+
+
+if __name__ == "__main__":
+    main()
