@@ -63,3 +63,46 @@ def test_long_points_results_movies_and_figures(tmp_path):
     load("make_long_figures").main([str(tmp_path), "--fig2-times", "0.1,0.4", "--out", str(figs)])
     for name in ("fig2", "fig3", "fig5", "fig6"):
         assert (figs / f"{name}_t10000.png").stat().st_size > 1000
+
+
+def test_pack_sweep_and_the_sweep_figures(tmp_path):
+    """A tiny a_x sweep: packed (point files copied, series thinned), then the onset and series figures."""
+    from warplane import cli
+    from warplane.sweep import SweepConfig, load_results, load_series, run_sweep
+
+    cfg = SweepConfig.from_dict({"params": {"L": 8.0, "init_steps": 100},
+                                 "sweep": {"V0": [1.0, 3.0], "friction_ratio": [1.0], "ax": [1.0, 2.0], "n_seeds": 2},
+                                 "run": {"name": "tiny_onset", "steps": 400, "thermo_every": 50}})
+    out = tmp_path / "sweep"
+    run_sweep(cfg, out, progress=False)
+    pack = load("pack_sweep")
+    packed = tmp_path / "packed"
+    info = pack.pack([out], packed, every=0.1)                 # samples every 0.05: every second one kept
+    assert info["points"] == 8 and (packed / "tiny_onset.toml").is_file()
+    assert load_results(packed) == load_results(out)
+    data = np.load(packed / "series.npz")
+    for r in load_results(out):
+        s = load_series(out, r["key"])
+        for name in ("time", "order_parameter", "order_parameter_y", "drift_velocity"):
+            np.testing.assert_array_equal(data[f"{r['key']}__{name}"], s[name][::2].astype(np.float32))
+    with pytest.raises(ValueError, match="--every"):
+        pack.pack([out], packed, every=0.0)
+    assert cli.main(["phase-diagram", str(packed), "-q"]) == 0  # Fig. 4 from the packed folder
+
+    figs = load("make_sweep_figures")
+    table = figs.onset_table(load_results(packed))
+    assert sorted(table) == [1.0, 2.0]
+    for ax, row in table.items():
+        rs = [r for r in load_results(out) if r["ax"] == ax]
+        for v, frac in zip(row["V0"], row["flowing"]):
+            labels = [r["phase"] for r in rs if r["V0"] == v]
+            assert frac == np.mean([p in figs.FLOWING for p in labels]) and len(labels) == 2
+    # the onset interpolates the fraction linearly to 1/2
+    fake = [{"friction_ratio": 1.0, "L": 80.0, "ax": 1.0, "V0": v, "phase": p, "order_parameter": 0.5}
+            for v, ps in ((2.0, ["no-flow"] * 3 + ["lane"]), (2.5, ["lane"] * 3 + ["jammed"])) for p in ps]
+    assert figs.onset_table(fake)[1.0]["onset"] == pytest.approx(2.25)
+    with pytest.raises(ValueError, match="one a_y/a_x"):
+        figs.onset_table(fake + [dict(fake[0], friction_ratio=0.5)])
+    for kind in ("onset", "series"):
+        figs.main([kind, str(packed), "--output", str(tmp_path / f"{kind}.png")])
+        assert (tmp_path / f"{kind}.png").stat().st_size > 10_000

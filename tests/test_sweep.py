@@ -487,3 +487,23 @@ def test_point_result_labels_a_run_that_jams_in_the_window_by_its_end_state():
                    order_parameter_y=np.full_like(t, 0.1))
     r = sweep.point_result(sweep.StatePoint(p, 0), flowing, average_from=100.0)
     assert r["flow_stopped_at"] is None and r["phase"] == "lane"
+
+
+def test_relabel_recomputes_point_files_from_their_series_and_keeps_run_details(tmp_path, capsys):
+    out = tmp_path / "s"
+    run_sweep(config(run={"correlation_every": 200}), out, progress=False)
+    before = {r["key"]: r for r in load_results(out)}
+    assert all("device" in r and r["cyy_frames"] == 3 for r in before.values())   # run details, C_yy zeros
+    code, err = run_main(["phase-diagram", out, "--relabel"], capsys)
+    assert code == 0 and "0 point file(s) rewritten" in err      # this version wrote them: nothing to change
+    # a file as an older classification might have left it: another label, another stop time, a C_yy zero
+    key = next(iter(before))
+    path = out / "points" / f"{key}.json"
+    stale = dict(before[key], phase="gas" if before[key]["phase"] != "gas" else "lane", flow_stopped_at=1.23)
+    path.write_text(json.dumps(stale))
+    code, err = run_main(["phase-diagram", out, "--relabel"], capsys)
+    assert code == 0 and f"relabelled {key}: {stale['phase']} -> {before[key]['phase']}" in err
+    assert "1 point file(s) rewritten" in err
+    assert {r["key"]: r for r in load_results(out)} == before      # recomputed = as first written, bit for bit
+    rows = list(csv.DictReader(open(out / "phase_diagram.csv")))
+    assert len(rows) == 4
