@@ -80,6 +80,13 @@ def test_first_zero_crossing_and_invalid_inputs():
     z = VelocityCorrelation(cell_size=1.0).accumulate(_one_per_cell(10.0, lambda x, y: 0 * x))
     with pytest.raises(ValueError, match="zero"):
         z.map
+    # zero_crossings: the given stand-in for a static box, the real zeros otherwise
+    assert z.zero_crossings() == (0.0, 0.0, 1.0)
+    xc, yc, cell = z.zero_crossings(still=float("nan"))
+    assert math.isnan(xc) and math.isnan(yc) and cell == 1.0
+    assert c.zero_crossings()[0] == c.first_zero_x and c.zero_crossings()[2] == c.dx
+    with pytest.raises(ValueError, match="no frames"):
+        VelocityCorrelation().zero_crossings()
 
 
 def test_state_dict_round_trip_continues_the_average():

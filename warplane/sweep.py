@@ -292,10 +292,7 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     f = phase_features(series, p, t_min=t_min)
     cyy = {}
     if correlation is not None and correlation.n_frames:
-        try:
-            xc, yc, cell = correlation.first_zero_x, correlation.first_zero_y, correlation.dx
-        except ValueError:  # transverse velocity identically zero: no correlation to speak of
-            xc, yc, cell = 0.0, 0.0, correlation.L / correlation.n
+        xc, yc, cell = correlation.zero_crossings(still=0.0)
         f = dataclasses.replace(f, correlation_x=xc, correlation_cell=cell)
         cyy = {"cyy_first_zero_x": None if math.isnan(xc) else xc, "cyy_first_zero_y": None if math.isnan(yc) else yc,
                "cyy_cell": cell, "cyy_frames": int(correlation.n_frames)}
@@ -666,6 +663,9 @@ class _StoredCorrelation:
     first_zero_y: float
     dx: float
     n_frames: int
+
+    def zero_crossings(self, still: float = 0.0) -> tuple[float, float, float]:
+        return self.first_zero_x, self.first_zero_y, self.dx
 
 
 def relabel_points(out_dir: str | Path) -> list[tuple[str, str, str]]:

@@ -54,10 +54,7 @@ def _render_movie(job):
 
 def _zero(corr, axis):
     """First zero of C_yy along x or y; NaN where the transverse velocity vanishes (no correlation)."""
-    try:
-        return corr.first_zero_x if axis == "x" else corr.first_zero_y
-    except ValueError:
-        return float("nan")
+    return corr.zero_crossings(still=float("nan"))[0 if axis == "x" else 1]
 
 
 def main(argv=None):

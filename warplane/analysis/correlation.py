@@ -51,6 +51,7 @@ class VelocityCorrelation:
     along_y : C_yy(0, y) at ``lags`` (longitudinal, green dashed line)
     first_zero_x, first_zero_y : first zero crossings of along_x / along_y (the paper's x_c ~ 16,
         y_c ~ 30 at L = 80), linearly interpolated; NaN if none within half the box
+    zero_crossings(still) : both, and dx, with ``still`` in place of the zeros of a static box
     """
 
     def __init__(self, cell_size: float = 2.0, subtract_mean: bool = False):
@@ -149,6 +150,15 @@ class VelocityCorrelation:
     @property
     def first_zero_y(self) -> float:
         return first_zero_crossing(self.lags, self.along_y)
+
+    def zero_crossings(self, still: float = 0.0) -> tuple[float, float, float]:
+        """(first_zero_x, first_zero_y, dx), with ``still`` for both zeros when the transverse velocity
+        of every frame is identically zero (a static box: no correlation to speak of)."""
+        if self.n_frames == 0:
+            raise ValueError("no frames accumulated")
+        if self._var <= 0.0:
+            return float(still), float(still), self.L / self.n
+        return self.first_zero_x, self.first_zero_y, self.dx
 
     def plot(self, ax=None, inset: bool = True):
         """The paper's Fig. 6: C_yy(x, 0) (red, solid) and C_yy(0, y) (green, dashed), 2D map inset."""

@@ -138,10 +138,7 @@ def phase_features(source=None, params=None, snapshots=None, t_min: float | None
         c = VelocityCorrelation(cell_size=cell_size)
         for s in late:
             c.accumulate(s)
-        try:
-            xc, cell = c.first_zero_x, c.dx
-        except ValueError:        # v identically zero: no correlation to speak of
-            xc, cell = 0.0, c.L / c.n
+        xc, _, cell = c.zero_crossings(still=0.0)
     phi = d["order_parameter"][w]
     phi_random = float("nan")
     if hasattr(params, "L") and hasattr(params, "sigma"):
