@@ -1,12 +1,12 @@
 """Make the example movies in media/ on the CPU (see media/README.md for what each shows).
 
     python media/make_media.py                 # all movies
-    python media/make_media.py lanes           # one or more of: lanes, buckling, lanes-L80, buckling-L80
+    python media/make_media.py lanes           # one or more of: lanes, buckling, lanes-L80, buckling-L80, spikes-L80
 
 Each movie: a live run with ``MovieWriter.capture`` attached every ``every`` steps; Phi (eq. def-phi,
 device reduction) is recorded at every frame and written next to the movie as a small CSV, and the
 last frame as a PNG still.  lanes and buckling: small systems (L = 40, N = 1600), minutes each on a
-laptop; lanes-L80 and buckling-L80: the paper's L = 80 to t = 2500, about half an hour each.
+laptop; lanes-L80, buckling-L80 and spikes-L80: the paper's L = 80 to t = 2500, about half an hour each.
 """
 
 from __future__ import annotations
@@ -30,6 +30,9 @@ MOVIES = {
     # the paper's size (L = 80, N = 6400), to t = 2500: about half an hour each on one CPU core
     "lanes-L80": (wl.Params(L=80.0, V0=4.0, friction_ratio=1.0), 0, 2_500_000, 10_000, 25),
     "buckling-L80": (wl.Params(L=80.0, V0=5.0, friction_ratio=0.2), 0, 2_500_000, 10_000, 25),
+    # the Fig. 5 point (V0 = 5, a_y/a_x = 0.5), where lanes break up and re-form; seed 2 is the GPU seed
+    # with the most early break-ups (docs/reproduction.md row 5; a CPU run follows its own trajectory)
+    "spikes-L80": (wl.Params(L=80.0, V0=5.0, friction_ratio=0.5), 2, 2_500_000, 10_000, 25),
 }
 WIDTH_PX = 640
 CRF = 32
