@@ -450,12 +450,17 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
 # ------------------------------------------------------------------------------------ the sweep directory
 def _write_point(points_dir: Path, result: dict, series: dict) -> None:
     """The series (.npz) first, then the scalars (.json): a .json file marks a finished point."""
-    from .io.atomic import atomic_write, atomic_write_text
+    from .io.atomic import atomic_write
 
-    key = result["key"]
-    with atomic_write(points_dir / f"{key}.npz", "wb") as fh:
+    with atomic_write(points_dir / f"{result['key']}.npz", "wb") as fh:
         np.savez(fh, **{k: np.asarray(v) for k, v in series.items()})
-    atomic_write_text(points_dir / f"{key}.json", json.dumps(result, indent=1) + "\n")
+    _write_point_scalars(points_dir, result)
+
+
+def _write_point_scalars(points_dir: Path, result: dict) -> None:
+    from .io.atomic import atomic_write_text
+
+    atomic_write_text(points_dir / f"{result['key']}.json", json.dumps(result, indent=1) + "\n")
 
 
 def _read_point(path: Path) -> dict | None:
@@ -671,10 +676,9 @@ class _StoredCorrelation:
 def relabel_points(out_dir: str | Path) -> list[tuple[str, str, str]]:
     """Recompute every finished point's stored scalars (phase label, flow_stopped_at, averages) from its
     series file and stored C_yy zeros with this version's :func:`point_result` (run details such as
-    device and wall time are kept), rewriting (atomically) the .json files that change -- e.g. after a change of the classification criteria.  Returns
-    (key, old phase, new phase) for each rewritten file."""
-    from .io.atomic import atomic_write_text
-
+    device and wall time are kept), rewriting (atomically) the .json files that change -- e.g. after
+    a change of the classification criteria.  Returns (key, old phase, new phase) for each rewritten
+    file."""
     out = Path(out_dir)
     changed = []
     for r in load_results(out):
@@ -685,7 +689,7 @@ def relabel_points(out_dir: str | Path) -> list[tuple[str, str, str]]:
         point = StatePoint(Params.from_dict(r["params"]), int(r["seed"]))
         new = {**r, **point_result(point, load_series(out, r["key"]), r["average_from"], corr)}
         if new != r:
-            atomic_write_text(out / POINTS_DIR / f"{r['key']}.json", json.dumps(new, indent=1) + "\n")
+            _write_point_scalars(out / POINTS_DIR, new)
             changed.append((r["key"], r["phase"], new["phase"]))
     return changed
 

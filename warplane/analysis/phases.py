@@ -249,7 +249,5 @@ def classify_phase(source=None, params=None, snapshots=None, t_min: float | None
     """One of PHASES for a run: :func:`phase_features` then :func:`classify_features`, over the state
     the run ends in (from :func:`steady_state_start` when a recorded series is given)."""
     if source is not None:
-        if params is None or not hasattr(params, "V0"):
-            raise ValueError("params must be the run's warplane.Params (V0, mass, N)")
         t_min = steady_state_start(source, params, t_min)
     return classify_features(phase_features(source, params, snapshots, t_min, cell_size))
