@@ -7,6 +7,10 @@ inside a conditional node of a captured graph).
 
     python benchmarks/bench_engine.py --device cpu
     python benchmarks/bench_engine.py --device cuda:0 --ensembles 16,64,256 --out DIR
+    python benchmarks/bench_engine.py --device cpu --sizes 80 --lammps   # + LAMMPS serial, same run
+
+``--lammps`` (CPU) adds LAMMPS, serial, as a second baseline of each single system
+(``benchmarks/lammps_baseline.py``; skipped with a note where LAMMPS is not installed).
 
 Prints a table last; writes JSON (and the table) into --out if given.
 """
@@ -139,6 +143,8 @@ def main(argv=None):
     ap.add_argument("--precision", default=None)
     ap.add_argument("--repeats", type=int, default=5, help="timed blocks per case: best and median reported")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--lammps", action="store_true",
+                    help="CPU: time LAMMPS (serial, pip install \"lammps[mpi]\") on each single system too")
     args = ap.parse_args(argv)
     global REPEATS
     REPEATS = max(1, args.repeats)
@@ -148,6 +154,13 @@ def main(argv=None):
     name = dev.name if dev.is_cuda else (platform.processor() or platform.machine())
     steps = args.steps or (2000 if device == "cpu" else 20000)
     rows = []
+    lammps_note = ""
+    if args.lammps:
+        import lammps_baseline  # noqa: PLC0415 (beside this file)
+
+        lammps_ok, lammps_note = lammps_baseline.available()
+        if device != "cpu":
+            lammps_ok, lammps_note = False, "LAMMPS baseline: CPU only"
     for L in [int(s) for s in args.sizes.split(",") if s]:
         n = L * L
         t_naive = naive_run(L, device, steps)
@@ -159,6 +172,9 @@ def main(argv=None):
                          warplane_cpu_us=sim.cpu_seconds_per_step * 1e6,
                          naive_median_us=getattr(naive_run, "median", float("nan")) * 1e6,
                          warplane_median_us=sim.median_seconds_per_step * 1e6))
+        if args.lammps and lammps_ok:
+            best, med = lammps_baseline.lammps_run(L, steps, REPEATS)
+            rows[-1].update(lammps_us=best * 1e6, lammps_median_us=med * 1e6)
         print(rows[-1], flush=True)
     for R in [int(s) for s in args.ensembles.split(",") if s]:
         n = 6400 * R
@@ -179,6 +195,11 @@ def main(argv=None):
     lines.append("median block, us/step: " + ", ".join(
         f"{r['case']}: naive {r.get('naive_median_us', float('nan')):.1f} / warplane {r['warplane_median_us']:.2f}"
         for r in rows))
+    if args.lammps:
+        lines.append(lammps_note)
+        lines.extend(f"{r['case']}: LAMMPS serial {r['lammps_us']:.1f} us/step (median {r['lammps_median_us']:.1f}); "
+                     f"warplane / LAMMPS = {r['warplane_us'] / r['lammps_us']:.2f} (medians "
+                     f"{r['warplane_median_us'] / r['lammps_median_us']:.2f})" for r in rows if "lammps_us" in r)
     if device == "cpu":
         lines.append("process CPU time per step (robust to other load on the machine), us: " + ", ".join(
             f"{r['case']}: naive {r['naive_cpu_us']:.0f} / warplane {r['warplane_cpu_us']:.0f}" for r in rows
