@@ -35,13 +35,15 @@ def first_zero_crossing(lags, values) -> float:
 class VelocityCorrelation:
     """Time-averaged C_yy(x, y) of the coarse-grained transverse velocity (eq. correlation).
 
+    ``accumulate(snapshot)`` (or a :class:`VelocityField`) adds a frame.
+
     Parameters
     ----------
     cell_size : coarse-graining cell (default 2 sigma); n = round(L / cell_size) cells per side
     subtract_mean : subtract the frame's spatial mean of v before correlating
 
-    ``accumulate(snapshot)`` (or a :class:`VelocityField`) adds a frame.  Results:
-
+    Attributes
+    ----------
     map : (n, n) C_yy, ORIGIN-CENTRED: ``map[j, i]`` is the lag (x[i], y[j]) with x = y =
         (arange(n) - n // 2) * dx (so the origin is at index [n // 2, n // 2]); rows are y lags
     x, y : lag coordinates of the map's columns / rows

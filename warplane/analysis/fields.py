@@ -43,7 +43,7 @@ class VelocityField:
 
     @property
     def speed(self) -> np.ndarray:
-        """|<v>| per cell, hypot(u, v), (ny, nx)."""
+        """``|<v>|`` per cell, hypot(u, v), (ny, nx)."""
         return np.hypot(self.u, self.v)
 
     @property

@@ -65,7 +65,7 @@ def order_parameter(snapshot, axis: str = "x", strip_width: float | None = None)
 
 
 def random_mixture_order_parameter(particles_per_strip) -> float:
-    """Expected Phi of a random mixture: E|n+ - n-|/n for n+ ~ Binomial(n, 1/2), n = particles_per_strip.
+    """Expected Phi of a random mixture: ``E|n+ - n-| / n`` for n+ ~ Binomial(n, 1/2), n = particles_per_strip.
 
     Exact sum over the binomial; for large n it tends to sqrt(2 / (pi n)).  This is the finite-size
     floor of Phi for a randomly mixed configuration (the paper's "Phi around 0.1 in the non-flow

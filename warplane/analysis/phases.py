@@ -22,6 +22,7 @@ __all__ = ["drift_velocity", "particle_current", "species_mean_velocity", "Phase
            "classify_features", "classify_phase", "flow_stop_time", "steady_state_start",
            "PHASES"]
 
+#: The phase labels of :func:`classify_phase`, in the order of the paper's Fig. 4 legend.
 PHASES = ("no-flow", "jammed", "lane", "gas", "turbulence")
 
 #: |<u_d>| / V0 below this: no macroscopic current.  Static (no-flow, jammed) L = 80 runs measure
@@ -155,9 +156,10 @@ def phase_features(source=None, params=None, snapshots=None, t_min: float | None
 def classify_features(f: PhaseFeatures) -> str:
     """The phase from steady-state features (thresholds are module constants).
 
-    1. No current, |<u_d>| / V0 < FLOW_MIN = 0.01 (or V0 = 0) -- the paper: "when V0 is smaller than
+    1. No current, ``|<u_d>| / V0 < FLOW_MIN`` = 0.01 (or V0 = 0) -- the paper: "when V0 is smaller than
        2.0 the external force is insufficient to produce any macroscale particle flow", the jammed
        state "without any motion nor transport of particles":
+
          * "jammed" if segregated, max(Phi, Phi_y) >= PHI_ORDERED = 0.5, or >= JAM_FACTOR = 2 times the
            random-mixture floor phi_random when that is known (at L = 80 the floor is 0.089 and
            jammed L = 80 boxes show Phi_y = 0.2-0.6 with a single perpendicular interface region;
@@ -167,6 +169,7 @@ def classify_features(f: PhaseFeatures) -> str:
          * "no-flow" otherwise (randomly mixed; "Phi around 0.1" at L = 80, in general near the
            random-mixture floor :func:`~warplane.analysis.random_mixture_order_parameter`).
     2. Current:
+
          * "turbulence" if Phi(t) fluctuates, std >= PHI_FLUCTUATION = 0.15 (Fig. 5: lanes
            "break up stochastically" and re-form; spikes between Phi ~ 0 and ~ 1);
          * "lane" if Phi >= PHI_ORDERED = 0.5 (the upper two of the paper's Phi bins; Phi ~ 1 for

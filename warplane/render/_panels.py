@@ -107,7 +107,7 @@ class ParticleArtist:
 
 
 class FieldArtist:
-    """Unit arrows along the cell-mean velocity, colour = |<v>| (``norm``, ``cmap``)."""
+    """Unit arrows along the cell-mean velocity, colour = ``|<v>|`` (``norm``, ``cmap``)."""
 
     def __init__(self, ax, field, norm: Normalize, cmap: str = "viridis", animated: bool = False):
         self.ax = ax

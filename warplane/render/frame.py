@@ -52,7 +52,7 @@ class FrameRenderer:
         L and N of the first snapshot and discs have diameter 1.
     cell_size : coarse-graining cell of :func:`warplane.analysis.velocity_field` (0 < cell_size <= L)
     width_px : frame width in pixels, a multiple of 16 in [256, 3840]; the height follows (multiple of 16)
-    speed_max : top of the colour scale of |<v>| (values above are drawn in the top colour);
+    speed_max : top of the colour scale of ``|<v>|`` (values above are drawn in the top colour);
         default V0 from ``params``, else a rounded-up maximum of the first frame's field.  Fixed after
         the first frame so that colours mean the same speed throughout a movie.
     cmap : matplotlib colormap name for the arrow colours
