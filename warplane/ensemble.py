@@ -114,12 +114,12 @@ class Ensemble(Simulation):
         return self._order_parameters()[:, 0 if axis == "x" else 1]
 
     def potential_energy(self) -> np.ndarray:  # type: ignore[override]
-        return self._reduce()[:, 5]
+        return self._reduce()["pair_energy"]
 
     def kinetic_energy(self) -> np.ndarray:  # type: ignore[override]
         red = self._reduce()
         m = self._params[0].mass
-        return 0.5 * m * (red[:, 0] + red[:, 1])
+        return 0.5 * m * (red["sum_u2"] + red["sum_v2"])
 
     def order_parameter(self, axis: str = "x") -> np.ndarray:  # type: ignore[override]
         return self.order_parameters(axis)

@@ -31,7 +31,9 @@ import functools
 
 import warp as wp
 
-__all__ = ["get_kernels", "ERR_NONFINITE", "ERR_FAST"]
+from .potentials import POTENTIALS
+
+__all__ = ["get_kernels", "ERR_NONFINITE", "ERR_FAST", "THERMO_COLUMNS"]
 
 #: Error bits of the status array.
 ERR_NONFINITE = wp.constant(1)  # a position or velocity became NaN/inf
@@ -47,18 +49,38 @@ ST_CELL_MAXCOUNT = wp.constant(4)
 ST_UNSAFE = wp.constant(5)  # a step longer than max_move: a list checked only every k steps may be stale
 ST_SIZE = 6
 
+#: Columns of the per-replica thermo sums of :func:`sum_kinetic` (float64, one row per replica):
+#: sum u^2, sum v^2, sum s u, sum u, sum v, total pair energy.
+THERMO_COLUMNS = ("sum_u2", "sum_v2", "sum_su", "sum_u", "sum_v", "pair_energy")
+TH_SUM_U2 = wp.constant(0)
+TH_SUM_V2 = wp.constant(1)
+TH_SUM_SU = wp.constant(2)
+TH_SUM_U = wp.constant(3)
+TH_SUM_V = wp.constant(4)
+TH_PAIR_ENERGY = wp.constant(5)
+
 
 class _Kernels:
-    """Namespace of kernels for one precision."""
+    """Namespace of kernels for one precision (and one pair potential)."""
 
 
 @functools.cache
-def get_kernels(dtype) -> _Kernels:
-    """Kernels specialised to ``wp.float32`` or ``wp.float64`` (compiled on first use, then cached)."""
+def _types(dtype):
+    """Vector types, the pair-potential parameter struct and the helpers of one precision."""
     vec3 = wp.vec3d if dtype == wp.float64 else wp.vec3f
     vec2 = wp.vec2d if dtype == wp.float64 else wp.vec2f
-    ns = _Kernels()
-    ns.dtype, ns.vec3, ns.vec2 = dtype, vec3, vec2
+
+    @wp.struct
+    class PairParams:
+        """Parameters of the pair potential (absolute units, cast to the run's precision).  Every
+        potential reads the fields it needs; adding a potential with a parameter of its own adds a
+        field here and in :func:`pair_params`."""
+        rc2: dtype       # squared cut-off radius
+        shift: dtype     # -phi(r_c), added to the pair energy (not to the force)
+        epsilon: dtype
+        sigma: dtype
+        sigma2: dtype
+        kappa: dtype     # Yukawa inverse screening length (0 for the others)
 
     @wp.func
     def min_image(d: dtype, L: dtype, inv_L: dtype):
@@ -67,27 +89,89 @@ def get_kernels(dtype) -> _Kernels:
         h = dtype(0.5) * L
         return wp.where(d > h, d - L, wp.where(d < -h, d + L, d))
 
+    return vec3, vec2, PairParams, min_image
+
+
+def pair_params(k, p):
+    """The :class:`PairParams` struct of kernels ``k`` for a Params-like ``p`` (cut-off, sigma,
+    epsilon, energy shift, kappa)."""
+    d = k.dtype
+    s = k.PairParams()
+    s.rc2 = d(p.cutoff ** 2)
+    s.shift = d(p.energy_shift)
+    s.epsilon = d(p.epsilon)
+    s.sigma = d(p.sigma)
+    s.sigma2 = d(p.sigma ** 2)
+    s.kappa = d(getattr(p, "kappa", None) or 0.0)
+    return s
+
+
+@functools.cache
+def _pair_funcs(dtype):
+    """One ``wp.func`` per pair potential: (r^2, PairParams) -> (-dphi/dr / r, phi(r) unshifted).
+    The host-side twin of each (numpy phi and -dphi/dr, default cut-off) is in
+    :mod:`warplane.potentials`; tests/test_potentials.py checks that the two agree."""
+    _, _, PairParams, _ = _types(dtype)
+
     @wp.func
-    def pair_terms(xi: vec3, xj: vec3, L: dtype, inv_L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
-                   valid: bool):
-        """(F_x, F_y, 4 eps s6 (s6 - 1)) of the pair, zero beyond the cut-off or if not ``valid``;
+    def lj_pair(r2: dtype, pp: PairParams):
+        """phi = 4 eps [(s/r)^12 - (s/r)^6] (WCA and LJ)."""
+        inv_r2 = dtype(1.0) / r2
+        s2 = pp.sigma2 * inv_r2
+        s6 = s2 * s2 * s2
+        ff = dtype(24.0) * pp.epsilon * s6 * (dtype(2.0) * s6 - dtype(1.0)) * inv_r2
+        e = dtype(4.0) * pp.epsilon * s6 * (s6 - dtype(1.0))
+        return ff, e
+
+    @wp.func
+    def yukawa_pair(r2: dtype, pp: PairParams):
+        """phi = eps (s/r) exp(-kappa (r - s)); -dphi/dr = phi (1/r + kappa)."""
+        r = wp.sqrt(r2)
+        inv_r = dtype(1.0) / r
+        e = pp.epsilon * pp.sigma * wp.exp(-pp.kappa * (r - pp.sigma)) * inv_r
+        ff = e * (inv_r + pp.kappa) * inv_r
+        return ff, e
+
+    funcs = {"wca": lj_pair, "lj": lj_pair, "yukawa": yukawa_pair}
+    assert set(funcs) == set(POTENTIALS), "kernels._pair_funcs and potentials.POTENTIAL_TABLE must list the same potentials"
+    return funcs
+
+
+def get_kernels(dtype, potential: str = "wca") -> _Kernels:
+    """Kernels specialised to ``wp.float32`` or ``wp.float64`` and to one pair potential (a name of
+    :data:`warplane.potentials.POTENTIALS`); compiled on first use, then cached.  Potentials that share
+    a ``wp.func`` (WCA and LJ) share their kernels."""
+    funcs = _pair_funcs(dtype)
+    if potential not in funcs:
+        raise ValueError(f"unknown potential {potential!r}; one of {tuple(funcs)}")
+    return _get_kernels(dtype, funcs[potential])
+
+
+@functools.cache
+def _get_kernels(dtype, energy_force) -> _Kernels:
+    vec3, vec2, PairParams, min_image = _types(dtype)
+    ns = _Kernels()
+    ns.dtype, ns.vec3, ns.vec2, ns.PairParams = dtype, vec3, vec2, PairParams
+    ns.thermo_columns = THERMO_COLUMNS
+
+    @wp.func
+    def pair_terms(xi: vec3, xj: vec3, L: dtype, inv_L: dtype, pp: PairParams, valid: bool):
+        """(F_x, F_y, phi unshifted) of the pair, zero beyond the cut-off or if not ``valid``;
         branch-free so that the CPU loop does not mispredict on the cut-off test."""
         dx = min_image(xi[0] - xj[0], L, inv_L)
         dy = min_image(xi[1] - xj[1], L, inv_L)
         r2 = dx * dx + dy * dy
-        inv_r2 = dtype(1.0) / r2
-        s2 = sigma2 * inv_r2
-        s6 = s2 * s2 * s2
-        inside = (r2 < rc2) and valid
-        # -dphi/dr / r
-        ff = wp.where(inside, dtype(24.0) * eps * s6 * (dtype(2.0) * s6 - dtype(1.0)) * inv_r2, dtype(0.0))
-        e = wp.where(inside, dtype(4.0) * eps * s6 * (s6 - dtype(1.0)), dtype(0.0))
+        # -dphi/dr / r and phi of the potential these kernels are generated for
+        ff, e = energy_force(r2, pp)
+        inside = (r2 < pp.rc2) and valid
+        ff = wp.where(inside, ff, dtype(0.0))
+        e = wp.where(inside, e, dtype(0.0))
         return vec3(ff * dx, ff * dy, e), inside
 
     @wp.func
     def pair_force(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   L: dtype, rc2: dtype, sigma2: dtype, eps: dtype):
-        """Sum of the WCA/LJ pair forces on i over its Verlet-list row (paper eq. wca)."""
+                   L: dtype, pp: PairParams):
+        """Sum of the pair forces on i over its Verlet-list row (paper eq. wca for WCA)."""
         xi = x[i]
         inv_L = dtype(1.0) / L
         fx = dtype(0.0)
@@ -104,10 +188,10 @@ def get_kernels(dtype) -> _Kernels:
             x1 = x[nbr[k1, i]]
             x2 = x[nbr[k2, i]]
             x3 = x[nbr[k3, i]]
-            t0, in0 = pair_terms(xi, x0, L, inv_L, rc2, sigma2, eps, True)
-            t1, in1 = pair_terms(xi, x1, L, inv_L, rc2, sigma2, eps, kb + 1 < m)
-            t2, in2 = pair_terms(xi, x2, L, inv_L, rc2, sigma2, eps, kb + 2 < m)
-            t3, in3 = pair_terms(xi, x3, L, inv_L, rc2, sigma2, eps, kb + 3 < m)
+            t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
+            t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
+            t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
+            t3, in3 = pair_terms(xi, x3, L, inv_L, pp, kb + 3 < m)
             fx += t0[0]
             fy += t0[1]
             fx += t1[0]
@@ -120,9 +204,8 @@ def get_kernels(dtype) -> _Kernels:
 
     @wp.func
     def pair_force_energy(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
-                          nbr_count: wp.array(dtype=int), L: dtype, rc2: dtype, sigma2: dtype,
-                          eps: dtype, shift: dtype):
-        """Pair force on i and half its pair energy, phi = 4 eps [(s/r)^12 - (s/r)^6] + shift."""
+                          nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams):
+        """Pair force on i and half its pair energy, phi(r) + shift (phi(r_c) + shift = 0)."""
         xi = x[i]
         inv_L = dtype(1.0) / L
         fx = dtype(0.0)
@@ -130,11 +213,11 @@ def get_kernels(dtype) -> _Kernels:
         e = dtype(0.0)
         m = wp.min(nbr_count[i], nbr.shape[0])
         for kk in range(m):
-            t, inside = pair_terms(xi, x[nbr[kk, i]], L, inv_L, rc2, sigma2, eps, True)
+            t, inside = pair_terms(xi, x[nbr[kk, i]], L, inv_L, pp, True)
             fx += t[0]
             fy += t[1]
             if inside:
-                e += dtype(0.5) * (t[2] + shift)
+                e += dtype(0.5) * (t[2] + pp.shift)
         return vec3(fx, fy, e)
 
     @wp.func
@@ -263,7 +346,7 @@ def get_kernels(dtype) -> _Kernels:
 
     @wp.func
     def pair_force_serial(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
-                          nbr_count: wp.array(dtype=int), L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
+                          nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams,
                           f_acc: wp.array(dtype=vec2)):
         """Force on i for a backend that runs threads one after another in index order (Warp's CPU
         backend): each pair is evaluated once, by the thread of its smaller index, which adds it to
@@ -282,7 +365,7 @@ def get_kernels(dtype) -> _Kernels:
         fy = acc[1]
         for kk in range(first, m):
             j = nbr[kk, i]
-            t, inside = pair_terms(xi, x[j], L, inv_L, rc2, sigma2, eps, True)
+            t, inside = pair_terms(xi, x[j], L, inv_L, pp, True)
             fx += t[0]
             fy += t[1]
             f_acc[j] = f_acc[j] - vec2(t[0], t[1])
@@ -293,7 +376,7 @@ def get_kernels(dtype) -> _Kernels:
     def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
              nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
              V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
-             n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
+             n_per_replica: int, L: dtype, pp: PairParams,
              half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
              max_step2: dtype,
              x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
@@ -304,9 +387,9 @@ def get_kernels(dtype) -> _Kernels:
         i = wp.tid()
         fe = vec2(dtype(0.0), dtype(0.0))
         if serial != 0:
-            fe = pair_force_serial(i, x, nbr, nbr_count, L, rc2, sigma2, eps, f_acc)
+            fe = pair_force_serial(i, x, nbr, nbr_count, L, pp, f_acc)
         else:
-            fe = pair_force(i, x, nbr, nbr_count, L, rc2, sigma2, eps)
+            fe = pair_force(i, x, nbr, nbr_count, L, pp)
         integrate(i, fe, x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
                   max_move2, max_step2, x_out, image, rebuild, status)
 
@@ -314,13 +397,13 @@ def get_kernels(dtype) -> _Kernels:
     def finish(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
-               n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype, shift: dtype,
+               n_per_replica: int, L: dtype, pp: PairParams,
                half_dt_m: dtype, v_out: wp.array(dtype=vec2), f_out: wp.array(dtype=vec2),
                e_out: wp.array(dtype=dtype)):
         """v_n, F_n and the per-particle pair energy at x_n, without advancing."""
         i = wp.tid()
         r = i // n_per_replica
-        fe = pair_force_energy(i, x, nbr, nbr_count, L, rc2, sigma2, eps, shift)
+        fe = pair_force_energy(i, x, nbr, nbr_count, L, pp)
         w = dtype(species[i]) * V0[r]
         v = vh[i]
         v_out[i] = vec2(implicit_kick(v[0], fe[0], ax[r], w, half_dt_m),
@@ -332,12 +415,12 @@ def get_kernels(dtype) -> _Kernels:
     def half_step_velocity(x: wp.array(dtype=vec3), v: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                            nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                            V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
-                           n_per_replica: int, L: dtype, rc2: dtype, sigma2: dtype, eps: dtype,
-                           shift: dtype, half_dt_m: dtype, vh_out: wp.array(dtype=vec2)):
+                           n_per_replica: int, L: dtype, pp: PairParams,
+                           half_dt_m: dtype, vh_out: wp.array(dtype=vec2)):
         """Inverse of the implicit half-kick: v_{n-1/2} from v_n and F(x_n) (to start from a given state)."""
         i = wp.tid()
         r = i // n_per_replica
-        fe = pair_force_energy(i, x, nbr, nbr_count, L, rc2, sigma2, eps, shift)
+        fe = pair_force_energy(i, x, nbr, nbr_count, L, pp)
         w = dtype(species[i]) * V0[r]
         vi = v[i]
         a_x = ax[r]
@@ -413,18 +496,19 @@ def get_kernels(dtype) -> _Kernels:
     @wp.kernel(module="unique", enable_backward=False)
     def sum_kinetic(v: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8), e_pair: wp.array(dtype=dtype),
                     n_per_replica: int, out: wp.array2d(dtype=wp.float64)):
-        """Per replica: [sum v_x^2, sum v_y^2, sum s u, sum u, sum v, sum pair energy]."""
+        """Per replica, the columns THERMO_COLUMNS: [sum u^2, sum v^2, sum s u, sum u, sum v, sum pair
+        energy]."""
         i = wp.tid()
         r = i // n_per_replica
         vi = v[i]
         u = wp.float64(vi[0])
         w = wp.float64(vi[1])
-        wp.atomic_add(out, r, 0, u * u)
-        wp.atomic_add(out, r, 1, w * w)
-        wp.atomic_add(out, r, 2, wp.float64(species[i]) * u)
-        wp.atomic_add(out, r, 3, u)
-        wp.atomic_add(out, r, 4, w)
-        wp.atomic_add(out, r, 5, wp.float64(e_pair[i]))
+        wp.atomic_add(out, r, TH_SUM_U2, u * u)
+        wp.atomic_add(out, r, TH_SUM_V2, w * w)
+        wp.atomic_add(out, r, TH_SUM_SU, wp.float64(species[i]) * u)
+        wp.atomic_add(out, r, TH_SUM_U, u)
+        wp.atomic_add(out, r, TH_SUM_V, w)
+        wp.atomic_add(out, r, TH_PAIR_ENERGY, wp.float64(e_pair[i]))
 
     @wp.kernel(module="unique", enable_backward=False)
     def strip_counts(x: wp.array(dtype=vec3), species: wp.array(dtype=wp.int8), n_per_replica: int,

@@ -22,13 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-__all__ = ["Params", "POTENTIALS", "WCA_CUTOFF", "LJ_CUTOFF"]
+from .potentials import LJ_CUTOFF, POTENTIAL_TABLE, POTENTIALS, WCA_CUTOFF, YUKAWA_CUTOFF
 
-#: Cut-off of the WCA potential, 2^(1/6) sigma (paper eq. wca).
-WCA_CUTOFF = 2.0 ** (1.0 / 6.0)
-#: Cut-off of the (shifted) Lennard-Jones option, in units of sigma.
-LJ_CUTOFF = 2.5
-POTENTIALS = ("wca", "lj")
+__all__ = ["Params", "POTENTIALS", "WCA_CUTOFF", "LJ_CUTOFF", "YUKAWA_CUTOFF"]
 
 #: Largest time step accepted, in units of sqrt(m sigma^2 / epsilon).  The paper uses 0.001.
 DT_MAX = 0.01
@@ -80,9 +76,17 @@ class Params:
     friction_ratio : a_y / a_x (may be 0).
     mass, sigma, epsilon : particle mass, diameter, interaction energy.
     dt : velocity-Verlet time step (paper: 0.001).
-    potential : "wca" (paper eq. wca, cut at 2^(1/6) sigma) or "lj" (cut at 2.5 sigma, shifted).
+    potential : "wca" (paper eq. wca, cut at 2^(1/6) sigma), "lj" (Lennard-Jones, cut at 2.5 sigma
+        by default, shifted) or "yukawa" (eps (sigma/r) exp(-kappa (r - sigma)), cut at 3 sigma by
+        default, shifted); see :mod:`warplane.potentials`.
     v_init : speed |v_i| of the initial velocities, random directions (paper: 6).
     init_steps : steps of undamped, undriven integration of the initial protocol (paper: 1000).
+    kappa : inverse screening length of the Yukawa potential, in 1/sigma (the unit of 1/L); required
+        for, and only accepted with, potential = "yukawa".
+    cutoff : interaction cut-off radius r_c, in sigma (the unit of L); default the potential's own
+        (2^(1/6) sigma for WCA, 2.5 sigma for LJ, 3 sigma for Yukawa).  WCA is defined by its cut at
+        2^(1/6) sigma, which may not be changed (use "lj" for another cut).  phi is shifted so that
+        phi(r_c) = 0.
     """
 
     L: float = 80.0
@@ -97,6 +101,8 @@ class Params:
     potential: str = "wca"
     v_init: float = 6.0
     init_steps: int = 1000
+    kappa: float | None = None
+    cutoff: float | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
@@ -106,6 +112,7 @@ class Params:
         if not isinstance(self.potential, str) or self.potential.lower() not in POTENTIALS:
             raise ValueError(f"parameter 'potential' must be one of {POTENTIALS}, got {self.potential!r}")
         set_("potential", self.potential.lower())
+        self._check_potential_parameters()
         min_L = 4.0 * self.cutoff
         set_("L", _number("L", self.L, low=min_L, allowed=f">= {min_L:.4g} (4 interaction cut-offs)"))
         set_("density", _number("density", self.density, low=0.0, low_open=True, allowed="> 0"))
@@ -148,19 +155,52 @@ class Params:
         return self.friction_ratio * self.ax
 
     @property
-    def cutoff(self) -> float:
-        """Interaction cut-off radius (absolute units)."""
-        return (WCA_CUTOFF if self.potential == "wca" else LJ_CUTOFF) * self.sigma
+    def default_cutoff(self) -> float:
+        """The potential's own cut-off radius (absolute units: its table value times sigma)."""
+        return POTENTIAL_TABLE[self.potential].default_cutoff * self.sigma
 
     @property
     def energy_shift(self) -> float:
-        """Constant added to 4 eps [(s/r)^12 - (s/r)^6] so that phi(cutoff) = 0."""
-        sr6 = (self.sigma / self.cutoff) ** 6
-        return -4.0 * self.epsilon * (sr6 * sr6 - sr6)
+        """Constant added to phi so that phi(cutoff) = 0 (WCA: +epsilon)."""
+        return POTENTIAL_TABLE[self.potential].shift(self)
+
+    def _check_potential_parameters(self) -> None:
+        """Validate ``kappa`` and ``cutoff`` for the potential; resolve the default cut-off."""
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        pot = POTENTIAL_TABLE[self.potential]
+        if "kappa" in pot.parameters:
+            if self.kappa is None:
+                raise ValueError(f"parameter 'kappa' is required for potential {self.potential!r}: the inverse "
+                                 "screening length in 1/sigma, a finite number > 0 (e.g. kappa = 4.0)")
+            set_("kappa", _number("kappa", self.kappa, low=0.0, low_open=True,
+                                  allowed="> 0 (inverse screening length, 1/sigma)"))
+        elif self.kappa is not None:
+            raise ValueError(f"parameter 'kappa' applies only to potential 'yukawa', not {self.potential!r}; "
+                             f"leave it out (got {self.kappa!r})")
+        default = self.default_cutoff
+        if self.cutoff is None:
+            set_("cutoff", default)
+            return
+        rc = _number("cutoff", self.cutoff, low=0.0, low_open=True, allowed="> 0 (in sigma)")
+        if pot.fixed_cutoff:
+            if abs(rc - default) > 1e-6 * default:
+                raise ValueError(f"parameter 'cutoff' of potential {self.potential!r} is fixed at 2^(1/6) sigma = "
+                                 f"{default:.6g} (WCA is the LJ potential cut at its minimum), got {rc!r}; "
+                                 "use potential = 'lj' for another cut-off")
+            rc = default
+        set_("cutoff", rc)
 
     # ---- conversion -----------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The fields as a dict; ``kappa`` and ``cutoff`` only where they are not the defaults, so that
+        the files of runs made before these keys existed (checkpoints, run and sweep configurations)
+        compare equal to their parameters."""
+        d = dataclasses.asdict(self)
+        if d["kappa"] is None:
+            del d["kappa"]
+        if d["cutoff"] == self.default_cutoff:
+            del d["cutoff"]
+        return d
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Params":
@@ -191,5 +231,8 @@ class Params:
         return cls.from_dict(data)
 
     def replace(self, **changes: Any) -> "Params":
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again); a default cut-off follows a change of
+        ``potential`` or ``sigma``."""
+        if "cutoff" not in changes and self.cutoff == self.default_cutoff:
+            changes["cutoff"] = None
         return dataclasses.replace(self, **changes)

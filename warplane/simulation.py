@@ -16,7 +16,8 @@ import numpy as np
 import warp as wp
 
 from . import _warp
-from .kernels import ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, ST_UNSAFE, get_kernels
+from .kernels import (ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, ST_UNSAFE, THERMO_COLUMNS,
+                      get_kernels, pair_params)
 from .neighbors import NeighborList
 from .params import Params
 from .state import Snapshot, lattice_configuration
@@ -53,7 +54,10 @@ class _Attached:
     every: int
 
 
-_COMMON = ("L", "density", "mass", "sigma", "epsilon", "dt", "potential")
+_COMMON = ("L", "density", "mass", "sigma", "epsilon", "dt", "potential", "kappa", "cutoff")
+#: Record type of the per-replica thermo sums (:meth:`Simulation._reduce`): one float64 field per
+#: column of :data:`warplane.kernels.THERMO_COLUMNS` (sum_u2, sum_v2, sum_su, sum_u, sum_v, pair_energy).
+THERMO_SUMS = np.dtype([(name, np.float64) for name in THERMO_COLUMNS])
 
 
 class Simulation:
@@ -123,7 +127,8 @@ class Simulation:
         self.unsafe_blocks = 0  # CUDA blocks redone with a check every step (a step > MAX_MOVE)
         self._step = 0
         self._attached: list[_Attached] = []
-        k = self._k = get_kernels(dtype)
+        k = self._k = get_kernels(dtype, p0.potential)
+        self._pair = pair_params(k, p0)  # the potential's parameters, one struct for every pair kernel
         dev = self._device
         self._x = [wp.zeros(self._N, dtype=k.vec3, device=dev) for _ in range(2)]
         self._parity = 0
@@ -200,12 +205,15 @@ class Simulation:
         self._launch_pair(self._k.half_step_velocity, self._v, self._vh)
 
     # ------------------------------------------------------------------ kernel launches
-    def _pair_inputs(self):
+    def _pair_args(self, x, v) -> list:
+        """The leading arguments shared by the pair kernels ``step``, ``finish`` and
+        ``half_step_velocity`` (the one place they are built): positions, a velocity array, species,
+        the neighbour list, per-replica drive and friction, n, L, the potential's parameters
+        (:func:`warplane.kernels.pair_params`), dt / 2m."""
         p = self._params[0]
         d = self._k.dtype
-        x = self._x[self._parity]
-        return [x, self._species, self._nlist.nbr, self._nlist.count, self._V0, self._ax, self._ay,
-                self._n, d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon), d(p.energy_shift),
+        nl = self._nlist
+        return [x, v, self._species, nl.nbr, nl.count, self._V0, self._ax, self._ay, self._n, d(p.L), self._pair,
                 d(0.5 * p.dt / p.mass)]
 
     def _ensure_list(self) -> None:
@@ -216,13 +224,13 @@ class Simulation:
 
     def _launch_pair(self, kernel, v_in, out) -> None:
         self._ensure_list()
-        inp = self._pair_inputs()
-        wp.launch(kernel, dim=self._N, inputs=[inp[0], v_in] + inp[1:] + [out], device=self._device)
+        wp.launch(kernel, dim=self._N, inputs=self._pair_args(self._x[self._parity], v_in) + [out],
+                  device=self._device)
 
     def _finish(self) -> None:
         self._ensure_list()
-        inp = self._pair_inputs()
-        wp.launch(self._k.finish, dim=self._N, inputs=[inp[0], self._vh] + inp[1:] + [self._v, self._f, self._e],
+        wp.launch(self._k.finish, dim=self._N,
+                  inputs=self._pair_args(self._x[self._parity], self._vh) + [self._v, self._f, self._e],
                   device=self._device)
 
     def _step_cmd(self, parity: int, check_every: int = 1):
@@ -237,13 +245,11 @@ class Simulation:
             trigger = 0.5 * nl.skin - (check_every - 1) * max_move
             if trigger <= 0.0:
                 raise ValueError(f"skin {nl.skin:g} leaves no room for {check_every - 1} unchecked steps")
-        inputs = [x_in, self._vh, self._species, nl.nbr, nl.count, self._V0, self._ax, self._ay, self._n,
-                  d(p.L), d(p.cutoff ** 2), d(p.sigma ** 2), d(p.epsilon),
-                  d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build, d(trigger ** 2), d(max_move ** 2),
-                  d((MAX_STEP * p.sigma) ** 2),
-                  x_out, self._image, self._rebuild, self._status, self._f_acc,
-                  # Warp's CPU backend runs threads in index order: there each pair is evaluated once
-                  1 if self._serial_step else 0]
+        inputs = self._pair_args(x_in, self._vh) + [
+            d(p.dt), nl.x_build, d(trigger ** 2), d(max_move ** 2), d((MAX_STEP * p.sigma) ** 2),
+            x_out, self._image, self._rebuild, self._status, self._f_acc,
+            # Warp's CPU backend runs threads in index order: there each pair is evaluated once
+            1 if self._serial_step else 0]
         return wp.launch(self._k.step, dim=self._N, inputs=inputs, device=self._device, record_cmd=True)
 
     # ------------------------------------------------------------------ stepping
@@ -434,12 +440,13 @@ class Simulation:
         return self._f.numpy()[: self._n].astype(np.float64)
 
     def _reduce(self) -> np.ndarray:
-        """Per replica: [sum u^2, sum v^2, sum s u, sum u, sum v, E_pair] (float64, on device)."""
+        """Per replica, the device-reduced sums as a record array of shape (R,) with the fields of
+        THERMO_SUMS: sum_u2, sum_v2, sum_su (sum s u), sum_u, sum_v, pair_energy (float64)."""
         self._finish()
-        out = wp.zeros((self._R, 6), dtype=wp.float64, device=self._device)
+        out = wp.zeros((self._R, len(THERMO_COLUMNS)), dtype=wp.float64, device=self._device)
         wp.launch(self._k.sum_kinetic, dim=self._N, inputs=[self._v, self._species, self._e, self._n, out],
                   device=self._device)
-        return out.numpy()
+        return np.ascontiguousarray(out.numpy().copy()).view(THERMO_SUMS)[:, 0]
 
     def _order_parameters(self) -> np.ndarray:
         """Per replica: [Phi with strips parallel to x, Phi with strips parallel to y] (device reduction)."""
@@ -456,12 +463,12 @@ class Simulation:
 
     def potential_energy(self) -> float:
         """Total pair energy sum_{i<j} phi(r_ij) at the current positions."""
-        return float(self._reduce()[0, 5])
+        return float(self._reduce()["pair_energy"][0])
 
     def kinetic_energy(self) -> float:
         """sum_i m v_i^2 / 2 at the current step."""
         red = self._reduce()[0]
-        return float(0.5 * self._params[0].mass * (red[0] + red[1]))
+        return float(0.5 * self._params[0].mass * (red["sum_u2"] + red["sum_v2"]))
 
     def thermo(self) -> dict:
         """Device-reduced scalars: kinetic and potential energy, drift velocity u_d = (1/N) sum s_i u_i
@@ -538,20 +545,21 @@ def _np_dtype(dtype):
     return np.float64 if dtype == wp.float64 else np.float32
 
 
-def _thermo_row(red: np.ndarray, phi: np.ndarray, p: Params, n: int, time: float, step: int) -> dict:
-    kx = 0.5 * p.mass * red[0]
-    ky = 0.5 * p.mass * red[1]
+def _thermo_row(red, phi: np.ndarray, p: Params, n: int, time: float, step: int) -> dict:
+    """One replica's thermo() row from its THERMO_SUMS record ``red`` and order parameters ``phi``."""
+    kx = 0.5 * p.mass * red["sum_u2"]
+    ky = 0.5 * p.mass * red["sum_v2"]
     return {
         "step": step,
         "time": time,
         "kinetic_energy": kx + ky,
         "kinetic_energy_x": kx,
         "kinetic_energy_y": ky,
-        "potential_energy": red[5],
-        "total_energy": kx + ky + red[5],
-        "drift_velocity": red[2] / n,
-        "mean_u": red[3] / n,
-        "mean_v": red[4] / n,
+        "potential_energy": red["pair_energy"],
+        "total_energy": kx + ky + red["pair_energy"],
+        "drift_velocity": red["sum_su"] / n,
+        "mean_u": red["sum_u"] / n,
+        "mean_v": red["sum_v"] / n,
         "order_parameter": phi[0],
         "order_parameter_y": phi[1],
     }

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..potentials import get_potential
 from ._common import check_snapshot
 
 __all__ = ["EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy"]
@@ -59,16 +60,21 @@ def _friction(params):
 
 
 def pair_potential_energy(snapshot, params) -> float:
-    """U = sum_{i<j} phi(r_ij) with the minimum image (eq. wca, or the shifted LJ option), in numpy.
+    """U = sum_{i<j} phi(r_ij) with the minimum image, phi the run's pair potential (eq. wca, or the
+    LJ or Yukawa option) cut and shifted at ``params.cutoff``, from :mod:`warplane.potentials`'s
+    table (the definition the kernels' wp.func mirrors), in numpy.
 
     Brute force in row blocks, O(N^2): meant for checks and small systems.
     """
     x, _, _, L = check_snapshot(snapshot)
     try:
-        rc, sig, eps = float(params.cutoff), float(params.sigma), float(params.epsilon)
-        shift = float(params.energy_shift)
+        pot = get_potential(params.potential)
+        rc = float(params.cutoff)
+        float(params.sigma), float(params.epsilon)
+        shift = pot.shift(params)
     except AttributeError:
-        raise ValueError("params must be a warplane.Params (cutoff, sigma, epsilon, energy_shift)") from None
+        raise ValueError("params must be a warplane.Params (potential, cutoff, sigma, epsilon and the "
+                         "potential's own parameters)") from None
     n = len(x)
     block = max(1, 2_000_000 // max(n, 1))
     total = 0.0
@@ -79,8 +85,7 @@ def pair_potential_energy(snapshot, params) -> float:
         r2 = np.einsum("ijk,ijk->ij", d, d)
         upper = np.arange(n)[None, :] > np.arange(a, b)[:, None]
         r2 = r2[upper & (r2 < rc * rc)]
-        sr6 = (sig * sig / r2) ** 3
-        total += float(np.sum(4.0 * eps * (sr6 * sr6 - sr6) + shift))
+        total += float(np.sum(pot.energy(np.sqrt(r2), params) + shift))
     return total
 
 
