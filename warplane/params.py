@@ -192,13 +192,13 @@ class Params:
 
     # ---- conversion -----------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """The fields as a dict; ``kappa`` and ``cutoff`` only where they are not the defaults, so that
-        the files of runs made before these keys existed (checkpoints, run and sweep configurations)
-        compare equal to their parameters."""
+        """The fields as a dict.  ``kappa`` is left out where unused, and so is the default ``cutoff``
+        of WCA and LJ, so that the files of runs made before these keys existed (checkpoints, run and
+        sweep configurations) compare equal to their parameters."""
         d = dataclasses.asdict(self)
         if d["kappa"] is None:
             del d["kappa"]
-        if d["cutoff"] == self.default_cutoff:
+        if self.potential in ("wca", "lj") and d["cutoff"] == self.default_cutoff:
             del d["cutoff"]
         return d
 
