@@ -1,9 +1,10 @@
 """Replica ensembles: R independent systems in the same arrays and the same kernel launches.
 
 Each replica has its own V0, a_x, friction_ratio and seed; all share N, L, mass, sigma, epsilon,
-dt and the potential.  Particle i belongs to replica i // N; the per-replica parameters live in
-device arrays that the kernels index, and one grouped neighbour structure serves all replicas
-(HashGrid groups on CPU, per-replica cell blocks on CUDA).  The step logic is the one of
+dt and the potential (with its kappa and cut-off).  Particle i belongs to replica i // N; the
+per-replica parameters live in device arrays that the kernels index, and one grouped neighbour
+structure serves all replicas (HashGrid groups on CPU, per-replica cell blocks on CUDA).  The step
+logic is the one of
 :class:`warplane.Simulation`: a replica's trajectory is the one of the same system run alone.
 """
 

@@ -24,6 +24,17 @@ position buffer.  The state carried between steps is therefore (x_n, v_{n-1/2});
 computes v_n (and F_n, per-particle energy) at x_n without advancing.  On the CPU the step evaluates
 each pair once (:func:`pair_force_serial`, relying on the CPU backend's in-order threads); elsewhere
 each particle sums its full row.
+
+Pair potential: every pair kernel calls ``energy_force(r2, pp)``, one ``wp.func`` per potential
+(``_pair_funcs``: -dphi/dr / r and phi of r^2) chosen when the kernels are generated
+(``get_kernels(dtype, potential)``), so the hot loop has no branch on the potential and WCA/LJ run
+the same floating-point operations as before the seam existed.  Its parameters travel as one struct,
+``PairParams`` (cut-off^2, shift, epsilon, sigma, sigma^2, kappa; :func:`pair_params` builds it from a
+Params).  The host-side twin (numpy phi, -dphi/dr, default cut-off) is :mod:`warplane.potentials`.
+
+Argument layout of the pair kernels ``step``, ``finish`` and ``half_step_velocity``: the same leading
+arguments (x, a velocity array, species, nbr, nbr_count, V0, ax, ay, n_per_replica, L, PairParams,
+dt/2m; built in one place, ``Simulation._pair_args``), then each kernel's own.
 """
 
 
