@@ -446,7 +446,7 @@ class Simulation:
         out = wp.zeros((self._R, len(THERMO_COLUMNS)), dtype=wp.float64, device=self._device)
         wp.launch(self._k.sum_kinetic, dim=self._N, inputs=[self._v, self._species, self._e, self._n, out],
                   device=self._device)
-        return np.ascontiguousarray(out.numpy().copy()).view(THERMO_SUMS)[:, 0]
+        return out.numpy().copy().view(THERMO_SUMS)[:, 0]
 
     def _order_parameters(self) -> np.ndarray:
         """Per replica: [Phi with strips parallel to x, Phi with strips parallel to y] (device reduction)."""

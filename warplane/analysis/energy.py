@@ -70,8 +70,7 @@ def pair_potential_energy(snapshot, params) -> float:
     try:
         pot = get_potential(params.potential)
         rc = float(params.cutoff)
-        float(params.sigma), float(params.epsilon)
-        shift = pot.shift(params)
+        shift = pot.shift(params)  # reads sigma, epsilon and the potential's own parameters
     except AttributeError:
         raise ValueError("params must be a warplane.Params (potential, cutoff, sigma, epsilon and the "
                          "potential's own parameters)") from None
