@@ -1,9 +1,10 @@
 """Warp kernels of warplane: pair force, friction + drive, the velocity-Verlet halves, reductions.
 
 The kernels hold no policy (when to rebuild, what to record): see ``neighbors.py`` and
-``simulation.py``.  One set of kernels is generated per floating-point precision by
-:func:`get_kernels` (float32 or float64); every kernel works on a batch of R independent replicas of
-n particles each (particle i belongs to replica i // n), so a single system is the case R = 1.
+``simulation.py``.  One set of kernels is generated per floating-point precision (float32 or
+float64) and pair potential by :func:`get_kernels`; every kernel works on a batch of R independent
+replicas of n particles each (particle i belongs to replica i // n), so a single system is the case
+R = 1.
 
 Positions are stored as vec3 with z = 0 so that ``wp.HashGrid`` builds directly on them.
 
