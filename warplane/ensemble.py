@@ -1,9 +1,10 @@
 """Replica ensembles: R independent systems in the same arrays and the same kernel launches.
 
 Each replica has its own V0, a_x, friction_ratio and seed; all share N, L, mass, sigma, epsilon,
-dt and the potential.  Particle i belongs to replica i // N; the per-replica parameters live in
-device arrays that the kernels index, and one grouped neighbour structure serves all replicas
-(HashGrid groups on CPU, per-replica cell blocks on CUDA).  The step logic is the one of
+dt and the potential (with its kappa and cut-off).  Particle i belongs to replica i // N; the
+per-replica parameters live in device arrays that the kernels index, and one grouped neighbour
+structure serves all replicas (HashGrid groups on CPU, per-replica cell blocks on CUDA).  The step
+logic is the one of
 :class:`warplane.Simulation`: a replica's trajectory is the one of the same system run alone.
 """
 
@@ -114,12 +115,12 @@ class Ensemble(Simulation):
         return self._order_parameters()[:, 0 if axis == "x" else 1]
 
     def potential_energy(self) -> np.ndarray:  # type: ignore[override]
-        return self._reduce()[:, 5]
+        return self._reduce()["pair_energy"]
 
     def kinetic_energy(self) -> np.ndarray:  # type: ignore[override]
         red = self._reduce()
         m = self._params[0].mass
-        return 0.5 * m * (red[:, 0] + red[:, 1])
+        return 0.5 * m * (red["sum_u2"] + red["sum_v2"])
 
     def order_parameter(self, axis: str = "x") -> np.ndarray:  # type: ignore[override]
         return self.order_parameters(axis)
