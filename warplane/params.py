@@ -79,7 +79,7 @@ class Params:
     potential : "wca" (paper eq. wca, cut at 2^(1/6) sigma), "lj" (Lennard-Jones, cut at 2.5 sigma
         by default, shifted) or "yukawa" (eps (sigma/r) exp(-kappa (r - sigma)), cut at 3 sigma by
         default, shifted); see :mod:`warplane.potentials`.
-    v_init : speed |v_i| of the initial velocities, random directions (paper: 6).
+    v_init : speed ``|v_i|`` of the initial velocities, random directions (paper: 6).
     init_steps : steps of undamped, undriven integration of the initial protocol (paper: 1000).
     kappa : inverse screening length of the Yukawa potential, in 1/sigma (the unit of 1/L); required
         for, and only accepted with, potential = "yukawa".

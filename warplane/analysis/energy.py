@@ -170,7 +170,7 @@ class EnergyBalance:
         return float(self.energy[-1] - self.energy[0] - np.sum(self.supplied_energy()))
 
     def quadrature_error_bound(self) -> float:
-        """(Delta^2 / 12) int |f''| dt for f = W' - Q', with f'' from second differences: the size of the
+        """``(Delta^2 / 12) int |f''| dt`` for f = W' - Q', with f'' from second differences: the size of the
         composite trapezoid error of ``supplied_energy`` summed over the record (uniform sampling)."""
         if len(self.time) < 3:
             return 0.0
@@ -216,6 +216,8 @@ _SERIES_KEYS = ("time", "kinetic_energy_x", "kinetic_energy_y", "drift_velocity"
 def energy_balance(source, params, potential_energy=None) -> EnergyBalance:
     """Terms of eq. ene along a run.
 
+    Parameters
+    ----------
     source : a :class:`~warplane.analysis.Recorder` or a mapping of recorded ``Simulation.thermo()``
         series (time, kinetic_energy_x, kinetic_energy_y, drift_velocity and total_energy or
         potential_energy), or a sequence of snapshots (the potential energy is then taken from
