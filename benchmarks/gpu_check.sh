@@ -8,8 +8,13 @@
 # Usage (Warp already installed under /tmp/site, see the README's device notes):
 #   export PYTHONPATH=/tmp/site:$PWD
 #   bash benchmarks/gpu_check.sh [BASELINE.tar.gz]      # BASELINE: `git archive` of warplane/ + benchmarks/
-# Environment: BENCH_ARGS (default "--sizes 80 --ensembles 64,256 --steps 20000"), SKIP_TESTS=1, SKIP_BENCH=1.
+# Environment: BENCH_ARGS (default "--sizes 80 --ensembles 64,256 --steps 20000"), SKIP_TESTS=1, SKIP_BENCH=1,
+#   BUDGET (seconds for the whole call, default 540: the tests get at most half, a benchmark round starts
+#   only while 150 s are left). Results are plain files under $OUT/r, so a call cut short keeps them.
 set -uo pipefail
+start=$(date +%s)
+budget=${BUDGET:-540}
+left() { echo $(( budget - ($(date +%s) - start) )); }
 OUT=${OUT:-/tmp/gpu_check_out}
 mkdir -p "$OUT/r"
 card=$(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1 | tr ' ' '_' )
@@ -21,7 +26,7 @@ summary=()
 if [ "${SKIP_TESTS:-0}" != 1 ]; then
   log="$OUT/r/${stamp}_${card}_test_cuda.log"
   { echo "# tests/test_cuda.py on $card, $(date -u +%FT%TZ), commit $(git rev-parse --short HEAD 2>/dev/null || echo '?')";
-    python3 -m pytest tests/test_cuda.py -v -rs -p no:cacheprovider 2>&1; } > "$log"
+    timeout -s TERM $(( budget / 2 )) python3 -m pytest tests/test_cuda.py -v -rs -p no:cacheprovider 2>&1; } > "$log"
   summary+=("tests: $(tail -1 "$log")")
 fi
 if [ "${SKIP_BENCH:-0}" != 1 ]; then
@@ -29,6 +34,7 @@ if [ "${SKIP_BENCH:-0}" != 1 ]; then
   base_tar=${1:-}
   if [ -n "$base_tar" ]; then rm -rf /tmp/bench_base && mkdir -p /tmp/bench_base && tar xzf "$base_tar" -C /tmp/bench_base; fi
   for round in 1 2; do
+    [ "$(left)" -gt 150 ] || { summary+=("round $round skipped: $(left) s left"); break; }
     python3 benchmarks/bench_engine.py --device cuda:0 $args --out "$OUT/r/new$round" > "$OUT/r/new$round.log" 2>&1
     summary+=("new  round $round: $(grep -E '^(single|ensemble)' "$OUT/r/new$round/"*.txt 2>/dev/null | tr -s ' ' | tr '\n' ';')")
     if [ -n "$base_tar" ]; then
