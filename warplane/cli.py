@@ -57,6 +57,24 @@ def _warn(message: str) -> None:
 
 
 # ------------------------------------------------------------------------------------ signals
+class _Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM outside the run loop (loading, the end-of-run movie, `warplane movie` ...):
+    raised at once, so that writers in progress remove their temporary files on the way out."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_interrupted(signum, frame):
+    raise _Interrupted(signum)
+
+
+def _signal_name(exc: BaseException) -> str:
+    signum = getattr(exc, "signum", signal.SIGINT)
+    return signal.Signals(signum).name
+
+
 class _StopFlag:
     """SIGINT/SIGTERM set a flag checked between chunks of steps (a second SIGINT aborts at once)."""
 
@@ -139,14 +157,15 @@ def read_thermo(path: str | os.PathLike) -> dict:
     return {h: np.array(c, dtype=np.int64 if h == "step" else np.float64) for h, c in zip(header, cols)}
 
 
-def _truncate_thermo(path: Path, last_step: int) -> int:
-    """Drop rows with step > last_step (written after the checkpoint); returns rows kept."""
-    from .io.atomic import atomic_write
-
-    with path.open(newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
+def _thermo_rows(path: Path, last_step: int) -> tuple[list, list, int]:
+    """(header, rows up to last_step, rows in the file), reading only."""
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except UnicodeDecodeError:
+        raise UsageError(f"{path}: not a warplane thermo file (not UTF-8 text)") from None
     if not rows:
-        return 0
+        return [], [], 0
     header, body = rows[0], [r for r in rows[1:] if r]
     if "step" not in header:
         raise UsageError(f"{path}: not a warplane thermo file (no 'step' column)")
@@ -161,7 +180,17 @@ def _truncate_thermo(path: Path, last_step: int) -> int:
             break
         keep.append(r)
         previous = step
-    if len(keep) != len(body):
+    return header, keep, len(body)
+
+
+def _truncate_thermo(path: Path, last_step: int) -> int:
+    """Drop rows with step > last_step (written after the checkpoint); returns rows kept."""
+    from .io.atomic import atomic_write
+
+    header, keep, n_body = _thermo_rows(path, last_step)
+    if not header:
+        return 0
+    if len(keep) != n_body:
         with atomic_write(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)
@@ -171,16 +200,37 @@ def _truncate_thermo(path: Path, last_step: int) -> int:
 
 # ------------------------------------------------------------------------------------ run loop
 def _run_directory_check(out: Path, overwrite: bool) -> None:
+    """Refuse an output path that is a file, or a non-empty directory without ``--overwrite``
+    (nothing is changed here: the old files go only when the new run is ready to start)."""
     if out.exists() and not out.is_dir():
         raise UsageError(f"output path {str(out)!r} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()):
-        if not overwrite:
-            raise UsageError(f"output directory {str(out)!r} already exists and is not empty; use --overwrite "
-                             f"to replace its warplane files, or 'warplane resume {out}' to continue that run")
-        for name in RUN_FILES + tuple(f"{ANALYSIS_DIR}/{f}" for f in ANALYSIS_FILES):
-            p = out / name
-            if p.is_file():
-                p.unlink()
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise UsageError(f"output directory {str(out)!r} already exists and is not empty; use --overwrite "
+                         f"to replace its warplane files, or 'warplane resume {out}' to continue that run")
+
+
+def _clear_run_directory(out: Path) -> None:
+    """--overwrite: remove the run files of the table in docs/cli.md and warplane's leftovers, nothing else."""
+    for name in RUN_FILES + tuple(f"{ANALYSIS_DIR}/{f}" for f in ANALYSIS_FILES):
+        p = out / name
+        if p.is_file():
+            p.unlink()
+    _remove_leftovers(out, quiet=True)
+
+
+def _remove_leftovers(out: Path, quiet: bool) -> list[Path]:
+    """Remove the temporary files warplane's own writers leave when killed (kill -9 during a checkpoint,
+    a movie ...): ``.<run file>.<random>.tmp``, ``.<name>.mp4.<random>.part.mp4`` and the like."""
+    from .io.atomic import leftover_temporaries
+
+    found = leftover_temporaries(out, RUN_FILES, movies=True)
+    found += leftover_temporaries(out / ANALYSIS_DIR, ANALYSIS_FILES)
+    for p in found:
+        p.unlink(missing_ok=True)
+    if found:
+        _say(quiet, f"warplane: removed {len(found)} temporary file(s) left by an interrupted write: "
+                    + ", ".join(p.name for p in found))
+    return found
 
 
 def _simulation_error_message(err, out: Path, checkpoint_step: int | None) -> str:
@@ -302,26 +352,44 @@ def _execute(out: Path, config, sim, resume: bool, quiet: bool, stop: "_StopFlag
     _say(quiet, f"warplane: {config.run.name}: {sim.step - s0} steps in {wall:.1f} s ({rate:.0f} steps/s), "
                 f"t = {sim.time:g}; output in {out}")
     stop.release()  # the run is complete and checkpointed: Ctrl-C during the movie stops at once
-    return _finish_outputs(out, config, quiet)
+    return _finish_outputs(out, config, quiet, step=sim.step)
 
 
-def _finish_outputs(out: Path, config, quiet: bool) -> int:
-    """The Phi(t) plot and the movie of a finished run (failures here are reported, not fatal)."""
+def _finish_outputs(out: Path, config, quiet: bool, step: int | None = None) -> int:
+    """The Phi(t) plot and the movie of a finished run.  A file that cannot be written (a full disk,
+    ffmpeg failing) is an error naming it (exit 1; the run itself is complete and checkpointed); a
+    signal stops at once (exit 130) and leaves no partial file."""
     code = EXIT_OK
-    if config.run.plot:
-        try:
-            plot_order_parameter(out / THERMO_FILE, out / PHI_PLOT_FILE, title=config.run.name)
-            _say(quiet, f"warplane: wrote {out / PHI_PLOT_FILE}")
-        except (OSError, ValueError) as err:
-            _warn(f"could not write the order-parameter plot: {err}")
-    if config.run.movie:
-        try:
-            path = make_movie(out, config, quiet=quiet)
-            _say(quiet, f"warplane: wrote {path}")
-        except NotAvailableError as err:
-            _warn(f"no movie: {err}")
-        except (OSError, ValueError, RuntimeError) as err:
-            _warn(f"could not write the movie: {err}")
+    done = (f"the run itself is complete (checkpoint at step {step})" if step is not None
+            else "the run itself is complete")
+    try:
+        if config.run.plot:
+            try:
+                plot_order_parameter(out / THERMO_FILE, out / PHI_PLOT_FILE, title=config.run.name)
+                _say(quiet, f"warplane: wrote {out / PHI_PLOT_FILE}")
+            except OSError as err:
+                print(f"warplane: error: could not write {out / PHI_PLOT_FILE}: {err}; {done}",
+                      file=sys.stderr, flush=True)
+                code = EXIT_IO
+            except ValueError as err:
+                _warn(f"could not write the order-parameter plot: {err}")
+        if config.run.movie:
+            try:
+                path = make_movie(out, config, quiet=quiet)
+                _say(quiet, f"warplane: wrote {path}")
+            except NotAvailableError as err:
+                _warn(f"no movie: {err}")
+            except OSError as err:
+                print(f"warplane: error: {err}; {done}; make the movie with 'warplane movie {out}'",
+                      file=sys.stderr, flush=True)
+                code = EXIT_IO
+            except (ValueError, RuntimeError) as err:
+                _warn(f"could not write the movie: {err}")
+    except KeyboardInterrupt as exc:
+        print(f"warplane: interrupted by {_signal_name(exc)} while writing the plot and movie; {done}; no "
+              f"partial file was left; make them with 'warplane resume {out}' or 'warplane movie {out}'",
+              file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
     return code
 
 
@@ -358,9 +426,12 @@ def plot_order_parameter(thermo_path: Path, png_path: Path, title: str = "") -> 
 def _load_run_config(args):
     from .config import default_config, load_config
 
-    config = load_config(args.config) if args.config else default_config()
+    if args.config:
+        config = load_config(args.config, steps=args.steps)  # --steps may stand in for steps / t_end
+    else:
+        config = default_config()
     changes = {}
-    if args.steps is not None:
+    if args.steps is not None and args.steps != config.run.steps:
         changes["steps"] = args.steps
     if args.seed is not None:
         changes["seed"] = args.seed
@@ -373,7 +444,7 @@ def _load_run_config(args):
     return config
 
 
-def _make_simulation(config, quiet: bool):
+def _make_simulation(config, quiet: bool, should_stop=None):
     from .simulation import Simulation
 
     rc = config.run
@@ -382,7 +453,7 @@ def _make_simulation(config, quiet: bool):
                 f"on {rc.device}; initial protocol ({config.params.init_steps} steps) ...")
     with _dt_warning_shown():
         return Simulation(config.params, device=rc.device, seed=rc.seed, precision=rc.sim_precision,
-                          skin=rc.skin)
+                          skin=rc.skin, should_stop=should_stop)
 
 
 @contextlib.contextmanager
@@ -395,7 +466,7 @@ def _dt_warning_shown():
 
 def cmd_run(args) -> int:
     from .io.atomic import atomic_write_text
-    from .simulation import SimulationError
+    from .simulation import ProtocolInterrupted, SimulationError
 
     config = _load_run_config(args)
     for w in config.warnings:
@@ -405,10 +476,19 @@ def cmd_run(args) -> int:
     _check_device(config.run.device)
     with _StopFlag() as stop:
         try:
-            sim = _make_simulation(config, args.quiet)
+            sim = _make_simulation(config, args.quiet, should_stop=lambda: stop.signum is not None)
         except SimulationError as err:
             print(f"warplane: error: the initial protocol failed at step {err.step}: {err}", file=sys.stderr)
             return EXIT_RUN
+        except ProtocolInterrupted as err:
+            kept = " (its files are unchanged)" if out.is_dir() else ""
+            print(f"warplane: interrupted by {signal.Signals(stop.signum).name} during the initial protocol "
+                  f"(step {err.step} of {err.steps}): there is no checkpoint before the protocol ends, so "
+                  f"nothing was written to {out}{kept}; start the run again", file=sys.stderr, flush=True)
+            return EXIT_INTERRUPTED
+        # every check passed and the run can start: only now is the directory changed
+        if args.overwrite and out.is_dir():
+            _clear_run_directory(out)
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / CONFIG_FILE, config.to_toml())
         return _execute(out, config, sim, resume=False, quiet=args.quiet, stop=stop)
@@ -424,8 +504,10 @@ def _check_device(device: str) -> None:
 
 
 def cmd_resume(args) -> int:
+    """Continue a run.  Every check (configuration, checkpoint, files, device, the simulation built)
+    passes before anything in the run directory is changed: a refused resume leaves it as it was."""
     from .config import load_config
-    from .io import read_checkpoint, trajectory_length, truncate_trajectory
+    from .io import read_checkpoint, truncate_trajectory
     from .io.atomic import atomic_write_text
     from .io.trajectory import frame_steps
     from .simulation import Simulation
@@ -452,32 +534,46 @@ def cmd_resume(args) -> int:
     rc = config.run
     if step > rc.steps:
         raise UsageError(f"the checkpoint is at step {step}, beyond the requested total of {rc.steps} steps")
-    # trajectory and thermo: drop what was written after the checkpoint, check nothing is missing
+    # trajectory and thermo: what is kept up to the checkpoint must be complete (checked, not yet cut)
     for name in (TRAJECTORY_FILE, THERMO_FILE):
         if not (out / name).is_file():
             raise UsageError(f"{str(out)!r}: {name} is missing; cannot continue the run's files")
-    truncate_trajectory(out / TRAJECTORY_FILE, step)
-    frames = trajectory_length(out / TRAJECTORY_FILE)
-    rows = _truncate_thermo(out / THERMO_FILE, step)
+    steps_on_disk = frame_steps(out / TRAJECTORY_FILE)
+    kept = [i for i, s in enumerate(steps_on_disk) if s <= step]
+    if kept != list(range(len(kept))):
+        raise UsageError(f"{out / TRAJECTORY_FILE}: frame steps are not increasing; the run directory is "
+                         "inconsistent")
+    frames = len(kept)
+    _, kept_rows, _ = _thermo_rows(out / THERMO_FILE, step)
+    rows = len(kept_rows)
     want_frames, want_rows = step // rc.trajectory_every + 1, step // rc.thermo_every + 1
     if frames != want_frames or rows != want_rows:
         raise UsageError(f"{str(out)!r}: the trajectory has {frames} frames and thermo.csv {rows} rows up to "
                          f"step {step}; expected {want_frames} and {want_rows} (trajectory_every = "
                          f"{rc.trajectory_every}, thermo_every = {rc.thermo_every}); were they changed?")
     if frames:
-        last = frame_steps(out / TRAJECTORY_FILE)[-1]
+        last = steps_on_disk[frames - 1]
         if last != (step // rc.trajectory_every) * rc.trajectory_every:
             raise UsageError(f"{str(out)!r}: the last trajectory frame is at step {last}, not at the "
                              "expected step; the run directory is inconsistent")
-    atomic_write_text(out / CONFIG_FILE, config.to_toml())
-    if step == rc.steps:
+    sim = None
+    if step < rc.steps or args.device is not None:
+        _check_device(rc.device)
+    if step < rc.steps:
+        with _dt_warning_shown():
+            sim = Simulation.from_state_dict(state, device=rc.device)
+    # every check passed: now the directory may change
+    _remove_leftovers(out, args.quiet)
+    truncate_trajectory(out / TRAJECTORY_FILE, step)
+    _truncate_thermo(out / THERMO_FILE, step)
+    text = config.to_toml()
+    if (out / CONFIG_FILE).read_text(encoding="utf-8") != text:
+        atomic_write_text(out / CONFIG_FILE, text)
+    if sim is None:
         _say(args.quiet, f"warplane: {rc.name} is already complete ({step} steps)")
         missing_outputs = ((rc.plot and not (out / PHI_PLOT_FILE).exists())
                            or (rc.movie and not (out / MOVIE_FILE).exists()))
-        return _finish_outputs(out, config, args.quiet) if missing_outputs else EXIT_OK
-    _check_device(rc.device)
-    with _dt_warning_shown():
-        sim = Simulation.from_state_dict(state, device=rc.device)
+        return _finish_outputs(out, config, args.quiet, step=step) if missing_outputs else EXIT_OK
     _say(args.quiet, f"warplane: resuming {rc.name} at step {step} (t = {sim.time:g}) of {rc.steps}")
     with _StopFlag() as stop:
         return _execute(out, config, sim, resume=True, quiet=args.quiet, stop=stop)
@@ -671,12 +767,30 @@ def bench(device: str = "cpu", sizes: Sequence[float] = (40.0, 80.0), steps: int
     return results
 
 
+def _bench_min_particles() -> int:
+    """The smallest even perfect square N whose box (L = sqrt(N), density 1) holds the default run."""
+    from .config import check_run_limits
+    from .params import Params
+
+    k = 2
+    while True:
+        try:
+            check_run_limits(Params(L=float(k), init_steps=0), 0.4)
+            return k * k
+        except ValueError:
+            k += 2
+
+
 def cmd_bench(args) -> int:
-    _check_device(args.device)
+    if args.steps < 1:
+        raise UsageError(f"--steps must be an integer >= 1, got {args.steps}")
+    n_min = _bench_min_particles()
     sizes = [math.sqrt(n) for n in args.N]
     for n, L in zip(args.N, sizes):
-        if not float(L).is_integer() or n % 2:
-            raise UsageError(f"--N values must be even perfect squares (density 1), got {n}")
+        if not float(L).is_integer() or n % 2 or n < n_min:
+            raise UsageError(f"--N values must be even perfect squares >= {n_min} (density 1, box side "
+                             f"L = sqrt(N) >= {math.sqrt(n_min):g}), got {n}")
+    _check_device(args.device)
     rows = bench(args.device, sizes, args.steps, quiet=False)
     if args.csv:
         from .io.atomic import atomic_write
@@ -795,6 +909,17 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _count(text: str) -> int:
+    """An integer >= 1 (a stride, a frame rate, a number of steps to time)."""
+    value = _positive_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+_QUIET_HELP = "no progress bar or progress messages (warnings and errors are still printed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -815,34 +940,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_positive_int, help="seed of the initial protocol (overrides [run] seed)")
     p.add_argument("--steps", type=_positive_int, help="number of steps (overrides [run] steps / t_end)")
     p.add_argument("--name", help="run name (overrides [run] name)")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or progress messages")
+    p.add_argument("--quiet", "-q", action="store_true", help=_QUIET_HELP)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("resume", help="continue an interrupted run from its checkpoint")
     p.add_argument("dir", help="run directory")
     p.add_argument("--steps", type=_positive_int, help="new total number of steps (extends a finished run)")
     p.add_argument("--device", help="device to continue on (bit-for-bit continuation only on the same device)")
-    p.add_argument("--quiet", "-q", action="store_true")
+    p.add_argument("--quiet", "-q", action="store_true", help=_QUIET_HELP)
     p.set_defaults(func=cmd_resume)
 
     p = sub.add_parser("movie", help="render a run's trajectory to an MP4")
     p.add_argument("dir", help="run directory")
     p.add_argument("--output", help=f"movie file (default: DIR/{MOVIE_FILE})")
-    p.add_argument("--fps", type=_positive_int, help="frames per second (default: [run] movie_fps)")
-    p.add_argument("--stride", type=_positive_int, help="use every n-th trajectory frame")
-    p.add_argument("--quiet", "-q", action="store_true")
+    p.add_argument("--fps", type=_count, help="frames per second, 1 to 120 (default: [run] movie_fps)")
+    p.add_argument("--stride", type=_count, help="use every n-th trajectory frame, n >= 1 (default: from "
+                                                  "[run] movie_every)")
+    p.add_argument("--quiet", "-q", action="store_true", help=_QUIET_HELP)
     p.set_defaults(func=cmd_movie)
 
     p = sub.add_parser("analyze", help="Phi(t), profiles and C_yy of a run into files and PNGs")
     p.add_argument("dir", help="run directory")
     p.add_argument("--t-min", type=float, default=None, dest="t_min",
                    help="average over t >= T_MIN (default: the second half of the run)")
-    p.add_argument("--quiet", "-q", action="store_true")
+    p.add_argument("--quiet", "-q", action="store_true", help=_QUIET_HELP)
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("bench", help="time the engine at N = 1600 and 6400")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--steps", type=_positive_int, default=2000)
+    p.add_argument("--device", default="cpu", help="'cpu' (default), 'cuda' or 'cuda:N'")
+    p.add_argument("--steps", type=_count, default=2000, help="steps timed per size, >= 1 (default: 2000)")
     p.add_argument("--N", type=_positive_int, nargs="+", default=[1600, 6400], help="particle numbers (even squares)")
     p.add_argument("--csv", help="also write the results to this CSV file")
     p.set_defaults(func=cmd_bench)
@@ -856,7 +982,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="CPU: state points computed at once in that many processes (overrides [run] workers)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep stored in DIR (DIR/sweep.toml); refused when there is none")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or progress messages")
+    p.add_argument("--quiet", "-q", action="store_true", help=_QUIET_HELP)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("phase-diagram", help="Fig. 4 and phase_diagram.csv from a sweep directory")
@@ -865,7 +991,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--relabel", action="store_true",
                    help="first recompute each point's phase and averages from its stored series with this "
                         "version's criteria (rewrites the point .json files that change)")
-    p.add_argument("--quiet", "-q", action="store_true")
+    p.add_argument("--quiet", "-q", action="store_true", help=_QUIET_HELP)
     p.set_defaults(func=cmd_phase_diagram)
     return parser
 
@@ -877,8 +1003,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help / usage errors
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
+    old_handlers = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):   # both stop at once, with the message below (exit 130)
+        try:
+            old_handlers[sig] = signal.signal(sig, _raise_interrupted)
+        except ValueError:  # not the main thread
+            pass
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(args.func(args))
     except NotAvailableError as err:
         print(f"warplane: error: {err}", file=sys.stderr)
         return EXIT_USAGE
@@ -888,9 +1022,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:
         print(f"warplane: error: {err}", file=sys.stderr)
         return EXIT_IO
-    except KeyboardInterrupt:
-        print("warplane: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"warplane: interrupted by {_signal_name(exc)}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        for sig, old in old_handlers.items():
+            signal.signal(sig, old)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Python warnings during a command (a stale sweep checkpoint, ...) as ``warplane: warning: ...``."""
+    _warn(str(message))
 
 
 if __name__ == "__main__":  # pragma: no cover

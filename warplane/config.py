@@ -27,10 +27,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from .limits import MAX_STEPS, check_particle_arrays, skin_range
 from .params import Params
 
 __all__ = ["RunConfig", "Config", "load_config", "config_from_dict", "default_config", "DEFAULT_CONFIG",
-           "pop_steps", "read_toml"]
+           "pop_steps", "read_toml", "check_run_limits"]
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 PRECISIONS = ("auto", "float32", "float64")
@@ -57,6 +58,10 @@ class RunConfig:
     def __post_init__(self) -> None:
         for key in ("steps", "seed", "trajectory_every", "checkpoint_every", "thermo_every", "movie_fps"):
             _check_int(key, getattr(self, key), low=0 if key in ("steps", "seed") else 1)
+        if self.steps > MAX_STEPS:
+            raise ValueError(f"run key 'steps' = {self.steps} is beyond the largest run warplane makes, "
+                             f"{MAX_STEPS:.0e} steps (months even on a GPU; see warplane.limits); allowed: "
+                             f"0 <= steps <= {MAX_STEPS}")
         if self.movie_every is not None:
             _check_int("movie_every", self.movie_every, low=1)
             if self.movie_every % self.trajectory_every:
@@ -122,7 +127,10 @@ class Config:
         return tables_to_toml(self.to_dict(), "# warplane run configuration (see docs/cli.md)")
 
     def replace_run(self, **changes: Any) -> "Config":
-        return Config(self.params, dataclasses.replace(self.run, **changes), self.warnings)
+        run = dataclasses.replace(self.run, **changes)
+        if "skin" in changes:
+            check_run_limits(self.params, run.skin)
+        return Config(self.params, run, self.warnings)
 
 
 def _toml_value(value: Any) -> str:
@@ -150,8 +158,22 @@ def tables_to_toml(tables: dict, header: str) -> str:
     return "\n".join(lines)
 
 
-def config_from_dict(data: Mapping[str, Any], name: str | None = None) -> Config:
-    """Validate a parsed TOML document.  ``name`` is the default run name (e.g. the file's stem)."""
+def check_run_limits(params: Params, skin: float, replicas: int = 1) -> None:
+    """The run keys that depend on the model: the skin's range and the box size Warp can hold."""
+    low, high = skin_range(params.cutoff)
+    if not (low < skin <= high):
+        raise ValueError(f"run key 'skin' must be in ({low:g}, {high:.4g}] (at most twice the interaction "
+                         f"cut-off {params.cutoff:.4g}), got {skin!r}")
+    need = 3.0 * (params.cutoff + skin)
+    if params.L < need:
+        raise ValueError(f"run key 'skin' = {skin!r} is too large for the box: the neighbour grid needs "
+                         f"L >= 3 (cut-off + skin) = {need:.4g}, got L = {params.L:g}; use a smaller skin")
+    check_particle_arrays(params.L, params.density, params.cutoff, skin, replicas)
+
+
+def config_from_dict(data: Mapping[str, Any], name: str | None = None, steps: int | None = None) -> Config:
+    """Validate a parsed TOML document.  ``name`` is the default run name (e.g. the file's stem);
+    ``steps`` (e.g. ``--steps``) replaces the table's ``steps`` / ``t_end`` and may stand in for both."""
     if not isinstance(data, Mapping):
         raise ValueError(f"configuration must be a table, got {type(data).__name__}")
     unknown = sorted(set(data) - set(TOP_KEYS))
@@ -171,8 +193,13 @@ def config_from_dict(data: Mapping[str, Any], name: str | None = None) -> Config
     run = dict(run_table)
     if name is not None and "name" not in run:
         run["name"] = name if _NAME_RE.match(name) else "run"
-    steps = pop_steps(run, params.dt)
+    if steps is None:
+        steps = pop_steps(run, params.dt)
+    else:
+        run.pop("steps", None)
+        run.pop("t_end", None)
     cfg = RunConfig(steps=steps, **run)
+    check_run_limits(params, cfg.skin)
     return Config(params, cfg, tuple(str(w.message) for w in caught))
 
 
@@ -187,6 +214,10 @@ def pop_steps(run: dict, dt: float) -> int:
         if isinstance(t_end, bool) or not isinstance(t_end, numbers.Real) or not (
                 math.isfinite(t_end) and t_end >= 0):
             raise ValueError(f"run key 't_end' must be a number >= 0, got {t_end!r}")
+        if t_end / dt > MAX_STEPS:
+            raise ValueError(f"run key 't_end' = {t_end!r} is {t_end / dt:.3g} steps of dt = {dt!r}, beyond the "
+                             f"largest run warplane makes ({MAX_STEPS:.0e} steps); allowed: t_end <= "
+                             f"{MAX_STEPS * dt:g}")
         steps = round(t_end / dt)
         if abs(steps * dt - t_end) > 1e-9 * max(1.0, t_end):
             raise ValueError(f"run key 't_end' = {t_end!r} is not a whole number of time steps dt = {dt!r}")
@@ -198,21 +229,31 @@ def read_toml(path: str | Path) -> dict:
     path = Path(path)
     try:
         with path.open("rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read()
     except FileNotFoundError:
         raise ValueError(f"configuration file {str(path)!r} does not exist") from None
     except IsADirectoryError:
         raise ValueError(f"configuration file {str(path)!r} is a directory") from None
+    except OSError as err:  # permission, an I/O error of the disk ...: a file-system error (exit 1)
+        raise OSError(err.errno, f"could not read the configuration file {str(path)!r}: "
+                                 f"{err.strerror or err}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"configuration file {str(path)!r} is not UTF-8 text (byte {err.start}: "
+                         f"{data[err.start:err.start + 1]!r}); a TOML file is UTF-8 text") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"configuration file {str(path)!r} is not valid TOML: {err}") from None
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and validate a run configuration TOML file."""
+def load_config(path: str | Path, steps: int | None = None) -> Config:
+    """Read and validate a run configuration TOML file (``steps``: see :func:`config_from_dict`)."""
     path = Path(path)
     data = read_toml(path)
     try:
-        return config_from_dict(data, name=path.stem)
+        return config_from_dict(data, name=path.stem, steps=steps)
     except ValueError as err:
         raise ValueError(f"{path}: {err}") from None
 

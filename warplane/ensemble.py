@@ -26,7 +26,7 @@ class Ensemble(Simulation):
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
-                 neighbor_builder: str | None = None):
+                 neighbor_builder: str | None = None, should_stop=None):
         params = list(params)
         if seeds is None:
             seeds = list(range(len(params)))
@@ -36,7 +36,7 @@ class Ensemble(Simulation):
         self._setup(params, seeds, device, precision, skin, graph_block, neighbor_builder)
         snaps = [lattice_configuration(p, np.random.default_rng(s)) for p, s in zip(self._params, self._seeds)]
         self._load_snapshots(snaps)
-        self._initial_protocol()
+        self._initial_protocol(should_stop)
 
     @classmethod
     def grid(cls, base: Params, V0: Sequence[float], friction_ratio: Sequence[float], seeds_per_point: int = 1,

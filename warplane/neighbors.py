@@ -24,6 +24,7 @@ import math
 import numpy as np
 import warp as wp
 
+from .limits import cell_capacity, list_capacity
 from .kernels import ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_MAXCOUNT, ST_OVERFLOW
 
 __all__ = ["NeighborList", "grid_dims"]
@@ -68,12 +69,12 @@ class NeighborList:
             self.grid = wp.HashGrid(self.dims, self.dims, 1, device=device, dtype=kernels.dtype)
             self.grid.reserve(n_total)
         else:
-            self.cell_capacity = int(math.ceil(self.cell_width ** 2 * max(density, 0.5) * 3.0)) + 8
+            self.cell_capacity = cell_capacity(self.cell_width, density)
             self.cell_count = wp.zeros(self.n_groups * self.dims ** 2, dtype=int, device=device)
             self.cell_members = wp.zeros((self.n_groups * self.dims ** 2, self.cell_capacity), dtype=int,
                                          device=device)
         if capacity is None:
-            capacity = int(math.ceil(math.pi * self.r_list ** 2 * max(density, 0.5) * 2.0)) + 8
+            capacity = list_capacity(self.r_list, density)
         self.capacity = int(capacity)
         self.nbr = wp.zeros((self.capacity, n_total), dtype=int, device=device)
         self.count = wp.zeros(n_total, dtype=int, device=device)

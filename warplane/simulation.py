@@ -16,12 +16,13 @@ import numpy as np
 import warp as wp
 
 from . import _warp
+from .limits import check_particle_arrays
 from .kernels import ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, ST_UNSAFE, get_kernels
 from .neighbors import NeighborList
 from .params import Params
 from .state import Snapshot, lattice_configuration
 
-__all__ = ["Simulation", "SimulationError"]
+__all__ = ["Simulation", "SimulationError", "ProtocolInterrupted"]
 
 STATE_FORMAT = "warplane-state-1"
 #: A particle that moves farther than MAX_STEP * sigma in one step stops the run (blow-up).
@@ -47,6 +48,25 @@ class SimulationError(RuntimeError):
         return (type(self), (str(self), self.step))
 
 
+class ProtocolInterrupted(RuntimeError):
+    """``should_stop()`` turned true during the initial protocol of a :class:`Simulation`.
+
+    ``step`` is the protocol step reached, ``steps`` the protocol's length (``init_steps``).
+    """
+
+    def __init__(self, step: int, steps: int):
+        super().__init__(f"the initial protocol was stopped at step {step} of {steps}")
+        self.step, self.steps = step, steps
+
+    def __reduce__(self):
+        return (type(self), (self.step, self.steps))
+
+
+#: Protocol steps between two polls of ``should_stop`` (on CUDA rounded to whole graph blocks, so
+#: that the steps run exactly as in one call).
+PROTOCOL_CHUNK = 200
+
+
 @dataclass
 class _Attached:
     callback: Callable
@@ -68,6 +88,8 @@ class Simulation:
     skin : Verlet-list skin in sigma (list radius = cut-off + skin)
     graph_block : steps per captured CUDA graph (rounded up to a multiple of CHECK_EVERY; CUDA only)
     neighbor_builder : "hashgrid" (default on CPU) or "cells" (default on CUDA), see neighbors.py
+    should_stop : optional callable polled every ``PROTOCOL_CHUNK`` steps of the initial protocol;
+        when it returns True the constructor raises :class:`ProtocolInterrupted` (e.g. on Ctrl-C)
 
     The constructor runs the paper's initial protocol: random species on square-lattice sites,
     |v| = v_init in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.  Time and
@@ -75,11 +97,12 @@ class Simulation:
     """
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
-                 skin: float = 0.4, graph_block: int = 200, neighbor_builder: str | None = None):
+                 skin: float = 0.4, graph_block: int = 200, neighbor_builder: str | None = None,
+                 should_stop: Callable[[], bool] | None = None):
         self._setup([params], [seed], device, precision, skin, graph_block, neighbor_builder)
         snaps = [lattice_configuration(params, np.random.default_rng(s)) for s in self._seeds]
         self._load_snapshots(snaps)
-        self._initial_protocol()
+        self._initial_protocol(should_stop)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -111,6 +134,9 @@ class Simulation:
                 raise ValueError(f"seed must be a non-negative integer, got {s!r}")
         if isinstance(graph_block, bool) or not isinstance(graph_block, int) or graph_block < 2:
             raise ValueError(f"graph_block must be an integer >= 2, got {graph_block!r}")
+        # arrays of N = R * n particles: refuse a box too large for Warp's 32-bit indexing before allocating
+        check_particle_arrays(p0.L, p0.density, p0.cutoff, skin if isinstance(skin, (int, float)) else 0.4,
+                              len(params_list))
         self._device = _warp.resolve_device(device)
         self._precision, dtype = _warp.resolve_precision(precision, self._device)
         self._params = list(params_list)
@@ -181,14 +207,25 @@ class Simulation:
         self._nlist.build(self._x[0], self._rebuild, self._status)
         self._launch_pair(self._k.half_step_velocity, self._v, self._vh)
 
-    def _initial_protocol(self) -> None:
+    def _initial_protocol(self, should_stop: Callable[[], bool] | None = None) -> None:
         steps = self._params[0].init_steps
         with warnings.catch_warnings():  # the parameters were validated (and warned about) already
             warnings.simplefilter("ignore")
             zero = [p.replace(V0=0.0, ax=0.0, friction_ratio=0.0) for p in self._params]
         self._set_param_arrays(zero)
         self._launch_pair(self._k.half_step_velocity, self._v, self._vh)
-        self._advance(steps)
+        if should_stop is None:
+            self._advance(steps)
+        else:
+            # whole CUDA graph blocks per chunk: the blocks and the host-stepped rest run as in one call
+            chunk = PROTOCOL_CHUNK if self._device == "cpu" else max(1, PROTOCOL_CHUNK // self._graph_block) * self._graph_block
+            done = 0
+            while done < steps:
+                if should_stop():
+                    raise ProtocolInterrupted(done, steps)
+                n = min(chunk, steps - done)
+                self._advance(n)
+                done += n
         self._switch_params(self._params)
         self._image.zero_()
         self._step = 0
@@ -373,6 +410,14 @@ class Simulation:
 
     def detach(self, callback: Callable) -> None:
         self._attached = [a for a in self._attached if a.callback != callback]
+
+    def __repr__(self) -> str:
+        p = self._params[0]
+        if self._R > 1:
+            return (f"<{type(self).__name__} replicas={self._R} N={self._n} L={p.L:g} step={self._step} "
+                    f"t={self.time:g} device={self._device!r} precision={self._precision!r}>")
+        return (f"<{type(self).__name__} N={self._n} L={p.L:g} V0={p.V0:g} friction_ratio={p.friction_ratio:g} "
+                f"step={self._step} t={self.time:g} device={self._device!r} precision={self._precision!r}>")
 
     # ------------------------------------------------------------------ read-out
     @property

@@ -40,7 +40,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .config import RunConfig, _NAME_RE, pop_steps, read_toml, tables_to_toml
+from .config import RunConfig, _NAME_RE, check_run_limits, pop_steps, read_toml, tables_to_toml
 from .params import Params
 
 __all__ = ["SweepConfig", "SweepRun", "StatePoint", "run_sweep", "run_points", "load_results", "load_series",
@@ -195,6 +195,14 @@ class SweepConfig:
             raise ValueError(f"run key 'workers' must be an integer >= 1, got {workers!r}")
         # name, device, precision, skin, thermo_every: the checks of `warplane run`
         rc = RunConfig(steps=steps, **rt)
+        for value in L:             # the skin's range and the box sizes Warp can hold, per box side
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                p = base.replace(L=value)
+            try:
+                check_run_limits(p, rc.skin)
+            except ValueError as err:
+                raise ValueError(f"sweep key 'L' value {value!r}: {err}" if "'L'" in str(err) else str(err)) from None
         if steps % rc.thermo_every:
             raise ValueError(f"run key 'thermo_every' ({rc.thermo_every}) must divide the number of steps "
                              f"({steps}): the series are sampled at equal intervals up to the end")
@@ -346,11 +354,12 @@ def _resume_batch(path: Path, device: str, settings: dict):
     try:
         state, extra = read_checkpoint(path)
     except ValueError as err:
-        warnings.warn(f"ignoring the unreadable batch checkpoint {path}: {err}", RuntimeWarning, stacklevel=3)
+        warnings.warn(f"ignoring the unreadable batch checkpoint {path}: {err}; its batch starts again",
+                      RuntimeWarning, stacklevel=3)
         return None
     if extra.get("sweep_batch") != settings:
-        warnings.warn(f"ignoring the batch checkpoint {path}: it was written for other settings", RuntimeWarning,
-                      stacklevel=3)
+        warnings.warn(f"ignoring the batch checkpoint {path}: it was written for other settings; its batch starts "
+                      "again", RuntimeWarning, stacklevel=3)
         return None
     arrays = extra["arrays"]
     cls = Ensemble if len(settings["keys"]) > 1 else Simulation
@@ -463,12 +472,27 @@ def _write_point_scalars(points_dir: Path, result: dict) -> None:
     atomic_write_text(points_dir / f"{result['key']}.json", json.dumps(result, indent=1) + "\n")
 
 
-def _read_point(path: Path) -> dict | None:
+def _point_problem(path: Path) -> tuple[dict | None, str | None]:
+    """(the point file's content, None), or (None, why it cannot be used)."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return None
-    return data if isinstance(data, dict) and data.get("format") == POINT_FORMAT else None
+    except OSError as err:
+        return None, f"cannot be read ({err.strerror or err})"
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        return None, f"is not valid JSON ({err})"
+    if not isinstance(data, dict) or data.get("format") != POINT_FORMAT:
+        found = data.get("format") if isinstance(data, dict) else type(data).__name__
+        return None, f"is not a warplane point file (format {found!r}, expected {POINT_FORMAT!r})"
+    return data, None
+
+
+def _read_point(path: Path, unusable: str | None = None) -> dict | None:
+    """A point file's content, or None; with ``unusable`` (what happens to such a point) a file that
+    exists but cannot be used is reported by a RuntimeWarning naming it."""
+    data, why = _point_problem(path)
+    if why is not None and unusable is not None:
+        warnings.warn(f"the point file {path} {why}; {unusable}", RuntimeWarning, stacklevel=2)
+    return data
 
 
 def prepare_directory(config: SweepConfig, out_dir: str | Path, overwrite: bool = False,
@@ -512,7 +536,8 @@ def prepare_directory(config: SweepConfig, out_dir: str | Path, overwrite: bool 
 def finished_keys(out_dir: str | Path) -> set[str]:
     """Keys of the points with a complete result file."""
     d = Path(out_dir) / POINTS_DIR
-    return {p.stem for p in d.glob("*.json") if _read_point(p) is not None} if d.is_dir() else set()
+    return ({p.stem for p in d.glob("*.json") if _read_point(p, "the point is computed again") is not None}
+            if d.is_dir() else set())
 
 
 def _ignore_sigint() -> None:
@@ -635,7 +660,8 @@ def load_results(out_dir: str | Path, as_array: bool = False):
     d = out / POINTS_DIR
     if not d.is_dir():
         raise ValueError(f"{str(out)!r} is not a sweep directory ({POINTS_DIR}/ is missing)")
-    results = {p.stem: r for p in sorted(d.glob("*.json")) if (r := _read_point(p)) is not None}
+    results = {p.stem: r for p in sorted(d.glob("*.json"))
+               if (r := _read_point(p, "it is left out (run the sweep again to recompute it)")) is not None}
     order = list(results)
     if (out / CONFIG_FILE).is_file():
         keys = [pt.key for pt in SweepConfig.load(out / CONFIG_FILE).points()]

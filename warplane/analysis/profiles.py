@@ -58,6 +58,11 @@ class Profiles:
         self._mean_v2 = np.zeros((n, 2))             # sum_t <u^2>_A, <v^2>_A
         self._inst = np.zeros((n, 2))                # sum_t (<u^2>_A - <u>_A^2), same for v
 
+    def __repr__(self) -> str:
+        window = "" if self.t_min is None and self.t_max is None else f" t in [{self.t_min}, {self.t_max}]"
+        return (f"<Profiles L={self.L:g} n_strips={self.n_strips} strip_width={self.strip_width:g} "
+                f"frames={self.n_frames}{window}>")
+
     def accumulate(self, snapshot) -> bool:
         """Add one frame; returns False (and adds nothing) when its time is outside [t_min, t_max]."""
         x, v, s, L = check_snapshot(snapshot)
@@ -180,8 +185,16 @@ class Profiles:
 
 def profiles(snapshots, L: float | None = None, strip_width: float = 1.0, mass: float = 1.0,
              t_min: float | None = None, t_max: float | None = None) -> Profiles:
-    """Profiles of an iterable of snapshots (L taken from the first one when not given)."""
-    snapshots = list(snapshots)
+    """Profiles of an iterable of snapshots, or of one snapshot (L taken from the first one when not given)."""
+    from ..state import Snapshot
+
+    if isinstance(snapshots, Snapshot) or (hasattr(snapshots, "positions") and hasattr(snapshots, "velocities")):
+        snapshots = [snapshots]
+    try:
+        snapshots = list(snapshots)
+    except TypeError:
+        raise ValueError(f"snapshots must be a warplane.Snapshot or an iterable of them (e.g. "
+                         f"warplane.io.read_trajectory(path)), got {type(snapshots).__name__}") from None
     if not snapshots:
         raise ValueError("snapshots must contain at least one snapshot")
     prof = Profiles(check_snapshot(snapshots[0])[3] if L is None else L, strip_width, mass, t_min, t_max)

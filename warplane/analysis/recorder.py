@@ -91,6 +91,13 @@ class Recorder:
                 self.sim.detach(self._feed_cb)
             self._attached = False
 
+    def __repr__(self) -> str:
+        t = self._data["time"]
+        span = f" t={t[0]:g}..{t[-1]:g}" if t else ""
+        acc = f" accumulators={len(self.accumulators)}" if self.accumulators else ""
+        return (f"<Recorder every={self.every} rows={len(t)}{span} quantities={len(self.quantities)}{acc}"
+                f"{'' if self._attached else ' detached'}>")
+
     # ---- results
     def __len__(self) -> int:
         return len(self._data["time"])

@@ -8,11 +8,21 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import IO, Iterator
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "fsync_path", "fsync_directory"]
+__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "fsync_path", "fsync_directory",
+           "leftover_temporaries"]
+
+# Temporary names of warplane's writers (tempfile.mkstemp: 8 characters of [a-z0-9_]):
+#   atomic_write:               .<target>.<8>.tmp
+#   render.MovieWriter:         .<target>.<8>.part.<mp4|gif>   (<target> ends in the same suffix)
+#   io.truncate_trajectory:     .<target>.truncate.tmp
+_ATOMIC_RE = re.compile(r"^\.(?P<target>.+)\.[a-z0-9_]{8}\.tmp$")
+_MOVIE_RE = re.compile(r"^\.(?P<target>.+\.(?P<ext>mp4|gif))\.[a-z0-9_]{8}\.part\.(?P=ext)$")
+_TRUNCATE_RE = re.compile(r"^\.(?P<target>.+)\.truncate\.tmp$")
 
 
 def fsync_directory(directory: str | os.PathLike) -> None:
@@ -82,3 +92,25 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     with atomic_write(path, "w") as fh:
         fh.write(text)
+
+
+def leftover_temporaries(directory: str | os.PathLike, targets=None, movies: bool = False) -> list[Path]:
+    """Temporary files that warplane's own writers left in ``directory`` when they were killed
+    (kill -9, a power cut): ``.<target>.<random>.tmp`` of :func:`atomic_write` and
+    ``.<target>.truncate.tmp`` of :func:`warplane.io.truncate_trajectory` for a target named in
+    ``targets`` (None: any target), and with ``movies`` the ``.<name>.mp4.<random>.part.mp4`` (or .gif)
+    files of :class:`warplane.render.MovieWriter`.  Nothing else matches; nothing is removed here."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        return []
+    wanted = None if targets is None else {str(t) for t in targets}
+    found = []
+    for entry in sorted(directory.iterdir()):
+        if not entry.name.startswith(".") or not entry.is_file() or entry.is_symlink():
+            continue
+        m = _ATOMIC_RE.match(entry.name) or _TRUNCATE_RE.match(entry.name)
+        if m is not None and (wanted is None or m.group("target") in wanted):
+            found.append(entry)
+        elif movies and _MOVIE_RE.match(entry.name):
+            found.append(entry)
+    return found

@@ -151,6 +151,10 @@ class GSDWriter:
             raise ValueError("GSDWriter 'every' needs a Simulation to attach to, not Params")
         self.path = Path(path)
         self._file = gsd.hoomd.open(str(self.path), mode)
+        if mode != "a":  # gsd creates files 0640; give the trajectory the usual permissions (0644 under umask 022)
+            from .atomic import _umask
+
+            os.chmod(self.path, 0o666 & ~_umask())
         self._flush_every = flush_every
         self._unflushed = 0
         self.frames_written = 0

@@ -2,14 +2,19 @@
 
 ``.mp4``: H.264 (libx264, yuv420p); ``.gif``: ffmpeg's GIF encoder with a palette made per frame
 (streamed: no frame is held back).  Frames go to a temporary file next to the target, renamed onto
-the target when the writer closes; a writer closed by an exception removes it and leaves any old
-target untouched.
+the target when the writer closes and only if ffmpeg reported success (exit status 0, a non-empty
+file); otherwise -- a full disk, a failing encoder -- the temporary file is removed, any old target is
+left untouched and an ``OSError`` names the target and the cause.  A writer closed by an exception
+removes its temporary file as well.
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import subprocess
 import tempfile
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -82,6 +87,8 @@ class MovieWriter:
         self._total = total
         self._bar = None
         self._gen = None
+        self._proc = None
+        self._log = None
         self._tmp: str | None = None
         self._size = None
         self.frames_written = 0
@@ -113,8 +120,10 @@ class MovieWriter:
         elif frame.shape != self._size:
             raise ValueError(f"frame size {frame.shape} differs from the first frame's {self._size}")
         try:
-            self._gen.send(np.ascontiguousarray(frame))
-        except Exception:
+            self._gen.write(np.ascontiguousarray(frame).tobytes())
+        except OSError as err:      # ffmpeg ended (a full disk, ...): its pipe is broken
+            raise self._ffmpeg_error(err) from None
+        except BaseException:
             self.abort()
             raise
         self.frames_written += 1
@@ -134,19 +143,60 @@ class MovieWriter:
         os.umask(mask)
         os.chmod(self._tmp, 0o666 & ~mask)     # mkstemp makes 0600; give the movie the usual permissions
         if self.format == "mp4":
-            kw = dict(codec="libx264", pix_fmt_out="yuv420p", quality=None,
-                      output_params=["-crf", str(self.crf), "-preset", self.preset])
+            codec = ["-vcodec", "libx264", "-pix_fmt", "yuv420p", "-v", "error",
+                     "-crf", str(self.crf), "-preset", self.preset]
         else:
-            kw = dict(codec="gif", pix_fmt_out="pal8", quality=None,
-                      output_params=["-filter_complex", _GIF_FILTER])
-        self._gen = imageio_ffmpeg.write_frames(self._tmp, (w, h), pix_fmt_in="rgb24", fps=self.fps,
-                                                macro_block_size=1, ffmpeg_log_level="error", **kw)
-        self._gen.send(None)
+            codec = ["-vcodec", "gif", "-pix_fmt", "pal8", "-v", "error", "-filter_complex", _GIF_FILTER]
+        fps = str(Fraction(self.fps).limit_denominator())
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{w}x{h}",
+               "-pix_fmt", "rgb24", "-r", fps, "-i", "-", "-an", *codec, self._tmp]
+        # ffmpeg's messages go to a file (read when it fails); its own process group keeps Ctrl-C for us
+        self._log = tempfile.TemporaryFile()
+        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log,
+                                      start_new_session=True)
+        self._gen = self._proc.stdin
         self._size = tuple(shape)
         if self._progress:
             from tqdm.auto import tqdm
 
             self._bar = tqdm(total=self._total, unit="frame", desc=self.path.name)
+
+    def _ffmpeg_error(self, cause: BaseException | None = None) -> OSError:
+        """The writer failed: stop ffmpeg, remove the temporary file, and describe why (naming the target)."""
+        proc, log = self._proc, self._log
+        code = None
+        if proc is not None:
+            try:
+                if self._gen is not None:
+                    self._gen.close()
+            except OSError:
+                pass
+            self._gen = None
+            try:
+                code = proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                code = proc.wait()
+        text = ""
+        if log is not None:
+            try:
+                log.seek(0)
+                text = log.read().decode("utf-8", "replace")
+            except OSError:
+                pass
+        lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+        self.abort()
+        err = getattr(cause, "errno", None)
+        if "No space left on device" in text or err == errno.ENOSPC:
+            err, why = errno.ENOSPC, "No space left on device"
+        elif lines:
+            why = lines[-1].split("] ", 1)[-1]
+        elif cause is not None:
+            why = getattr(cause, "strerror", None) or str(cause)
+        else:
+            why = f"ffmpeg exited with code {code}"
+        return OSError(err or errno.EIO, f"could not write the movie {str(self.path)!r}: {why} (ffmpeg exit "
+                                         f"code {code}); no movie file was left")
 
     # ------------------------------------------------------------------ finish
     def close(self) -> Path:
@@ -159,12 +209,27 @@ class MovieWriter:
             raise ValueError(f"no frames were written to {str(self.path)!r}")
         try:
             self._gen.close()
-        except Exception:
+            self._gen = None
+            code = self._proc.wait()
+        except OSError as err:
+            raise self._ffmpeg_error(err) from None
+        except BaseException:
             self.abort()
             raise
-        self._gen = None
-        os.replace(self._tmp, self.path)
+        if code != 0 or not os.path.getsize(self._tmp):
+            raise self._ffmpeg_error()
+        try:
+            from ..io.atomic import fsync_directory, fsync_path
+
+            fsync_path(self._tmp)          # the movie is on disk before its name says it is complete
+            os.replace(self._tmp, self.path)
+            fsync_directory(self.path.parent if str(self.path.parent) else ".")
+        except OSError as err:
+            self.abort()
+            raise OSError(err.errno, f"could not write the movie {str(self.path)!r}: {err.strerror or err}") from None
         self._tmp = None
+        self._proc = None
+        self._close_log()
         self.closed = True
         self._close_bar()
         return self.path
@@ -177,11 +242,25 @@ class MovieWriter:
             except Exception:
                 pass
             self._gen = None
+        if self._proc is not None:
+            if self._proc.poll() is None:
+                self._proc.kill()
+            try:
+                self._proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:  # pragma: no cover
+                pass
+            self._proc = None
+        self._close_log()
         if self._tmp is not None and os.path.exists(self._tmp):
             os.remove(self._tmp)
         self._tmp = None
         self.closed = True
         self._close_bar()
+
+    def _close_log(self) -> None:
+        if self._log is not None:
+            self._log.close()
+            self._log = None
 
     def _close_bar(self) -> None:
         if self._bar is not None:
