@@ -366,6 +366,22 @@ def test_corrupt_sweep_point_files_are_reported(tmp_path, capsys):
     assert json_ok(bad)
 
 
+def test_sweep_restart_removes_leftovers_of_its_writers(tmp_path, capsys):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(SWEEP_TOML)
+    out = tmp_path / "sweep"
+    assert run_main(["sweep", cfg, "--out", out, "-q"], capsys)[0] == 0
+    ours = [out / ".sweep.toml.abcd1234.tmp", out / "points" / ".V0=1.0_ar=0.2.json.abcd1234.tmp",
+            out / "checkpoints" / ".V0=1.0_ar=0.2+1.npz.x1y2z3w4.tmp", out / ".phase_diagram.png.abcdefgh.tmp"]
+    theirs = [out / "notes.txt", out / "points" / "mine.tmp", out / ".hidden.abcd1234.tmp"]
+    for p in ours + theirs:
+        p.parent.mkdir(exist_ok=True)
+        p.write_bytes(b"x")
+    assert run_main(["sweep", cfg, "--out", out, "-q"], capsys)[0] == 0
+    assert [p.exists() for p in ours] == [False] * len(ours)
+    assert all(p.exists() for p in theirs)
+
+
 def json_ok(path: Path) -> bool:
     import json
 

@@ -394,7 +394,7 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
     """
     from .analysis import VelocityCorrelation
     from .ensemble import Ensemble
-    from .simulation import Simulation, SimulationError
+    from .simulation import ProtocolInterrupted, Simulation, SimulationError
 
     if isinstance(replicas_per_batch, bool) or not isinstance(replicas_per_batch, int) or replicas_per_batch < 1:
         raise ValueError(f"replicas_per_batch must be an integer >= 1, got {replicas_per_batch!r}")
@@ -415,10 +415,10 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
                         progress.update(len(batch) * sim.step)
                 elif len(batch) == 1:
                     sim = Simulation(batch[0].params, device=device, seed=batch[0].seed, precision=precision,
-                                     skin=skin)
+                                     skin=skin, should_stop=should_stop)
                 else:
                     sim = Ensemble([pt.params for pt in batch], seeds=[pt.seed for pt in batch], device=device,
-                                   precision=precision, skin=skin)
+                                   precision=precision, skin=skin, should_stop=should_stop)
             if resumed is None:
                 rows = [sim.thermo()]
                 corrs = [VelocityCorrelation(cell_size=2.0) for _ in batch]
@@ -437,6 +437,8 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
                     progress.update(len(batch) * thermo_every)
                 if ck is not None and checkpoint_every and sim.step % checkpoint_every == 0 and sim.step < steps:
                     _save_batch(ck, sim, settings, rows, corrs)
+        except ProtocolInterrupted:     # stopped in the initial protocol: nothing to checkpoint yet
+            return results
         except SimulationError as err:
             names = ", ".join(pt.key for pt in batch)
             raise SimulationError(f"state point(s) {names}: {err}", err.step) from None
@@ -530,7 +532,22 @@ def prepare_directory(config: SweepConfig, out_dir: str | Path, overwrite: bool 
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(stored_path, config.to_toml())
     (out / POINTS_DIR).mkdir(exist_ok=True)
+    remove_leftovers(out)
     return out
+
+
+def remove_leftovers(out_dir: str | Path) -> list[Path]:
+    """Remove the temporary files warplane's writers leave when killed (``.<file>.<random>.tmp``) in a
+    sweep directory: of its own files at the top, of any file in points/ and checkpoints/."""
+    from .io.atomic import leftover_temporaries
+
+    out = Path(out_dir)
+    found = leftover_temporaries(out, [CONFIG_FILE, CSV_FILE]) + [
+        p for p in leftover_temporaries(out) if p.name.startswith(".phase_diagram")]
+    found += leftover_temporaries(out / POINTS_DIR) + leftover_temporaries(out / CHECKPOINT_DIR)
+    for p in found:
+        p.unlink(missing_ok=True)
+    return found
 
 
 def finished_keys(out_dir: str | Path) -> set[str]:
