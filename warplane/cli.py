@@ -78,9 +78,15 @@ def _signal_name(exc: BaseException) -> str:
 class _StopFlag:
     """SIGINT/SIGTERM set a flag checked between chunks of steps (a second SIGINT aborts at once)."""
 
+    #: The flags entered and not yet left, innermost last (the initial protocol polls the innermost).
+    active: list = []
+
     def __init__(self):
         self.signum: int | None = None
         self._old: dict = {}
+
+    def stopped(self) -> bool:
+        return self.signum is not None
 
     def _handler(self, signum, frame):
         if self.signum is not None and signum == signal.SIGINT:
@@ -93,6 +99,7 @@ class _StopFlag:
                 self._old[sig] = signal.signal(sig, self._handler)
             except ValueError:  # not the main thread: no handlers
                 pass
+        _StopFlag.active.append(self)
         return self
 
     def release(self) -> None:
@@ -103,6 +110,8 @@ class _StopFlag:
 
     def __exit__(self, *exc):
         self.release()
+        if self in _StopFlag.active:
+            _StopFlag.active.remove(self)
         return False
 
 
@@ -444,9 +453,11 @@ def _load_run_config(args):
     return config
 
 
-def _make_simulation(config, quiet: bool, should_stop=None):
+def _make_simulation(config, quiet: bool):
+    """The run's Simulation (its initial protocol stops early when the active _StopFlag is set)."""
     from .simulation import Simulation
 
+    should_stop = _StopFlag.active[-1].stopped if _StopFlag.active else None
     rc = config.run
     _say(quiet, f"warplane: {rc.name}: N = {config.params.N}, L = {config.params.L:g}, V0 = {config.params.V0:g}, "
                 f"a_y/a_x = {config.params.friction_ratio:g}, {rc.steps} steps (t = {rc.steps * config.params.dt:g}) "
@@ -476,7 +487,7 @@ def cmd_run(args) -> int:
     _check_device(config.run.device)
     with _StopFlag() as stop:
         try:
-            sim = _make_simulation(config, args.quiet, should_stop=lambda: stop.signum is not None)
+            sim = _make_simulation(config, args.quiet)
         except SimulationError as err:
             print(f"warplane: error: the initial protocol failed at step {err.step}: {err}", file=sys.stderr)
             return EXIT_RUN

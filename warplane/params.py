@@ -182,8 +182,13 @@ class Params:
                 data = tomllib.load(fh)
         except FileNotFoundError:
             raise ValueError(f"parameter file {str(path)!r} does not exist") from None
+        except UnicodeDecodeError as err:
+            raise ValueError(f"parameter file {str(path)!r} is not UTF-8 text (byte {err.start})") from None
         except tomllib.TOMLDecodeError as err:
             raise ValueError(f"parameter file {str(path)!r} is not valid TOML: {err}") from None
+        except OSError as err:
+            raise OSError(err.errno, f"could not read the parameter file {str(path)!r}: "
+                                     f"{err.strerror or err}") from None
         if table is not None:
             if table not in data:
                 raise ValueError(f"parameter file {str(path)!r} has no [{table}] table")

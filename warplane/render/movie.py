@@ -151,9 +151,14 @@ class MovieWriter:
         cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{w}x{h}",
                "-pix_fmt", "rgb24", "-r", fps, "-i", "-", "-an", *codec, self._tmp]
         # ffmpeg's messages go to a file (read when it fails); its own process group keeps Ctrl-C for us
-        self._log = tempfile.TemporaryFile()
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log,
-                                      start_new_session=True)
+        try:
+            self._log = tempfile.TemporaryFile()
+            self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                          stderr=self._log, start_new_session=True)
+        except OSError as err:      # no ffmpeg binary, no space for its log ...
+            self.abort()
+            raise OSError(err.errno, f"could not write the movie {str(self.path)!r}: cannot start ffmpeg "
+                                     f"({err.strerror or err})") from None
         self._gen = self._proc.stdin
         self._size = tuple(shape)
         if self._progress:
