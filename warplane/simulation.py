@@ -88,7 +88,7 @@ class Simulation:
     skin : Verlet-list skin in sigma (list radius = cut-off + skin)
     graph_block : steps per captured CUDA graph (rounded up to a multiple of CHECK_EVERY; CUDA only)
     neighbor_builder : "hashgrid" (default on CPU) or "cells" (default on CUDA), see neighbors.py
-    should_stop : optional callable polled every ``PROTOCOL_CHUNK`` steps of the initial protocol;
+    should_stop : optional callable polled between chunks of ``PROTOCOL_CHUNK`` steps of the initial protocol;
         when it returns True the constructor raises :class:`ProtocolInterrupted` (e.g. on Ctrl-C)
 
     The constructor runs the paper's initial protocol: random species on square-lattice sites,
@@ -221,7 +221,7 @@ class Simulation:
             chunk = PROTOCOL_CHUNK if self._device == "cpu" else max(1, PROTOCOL_CHUNK // self._graph_block) * self._graph_block
             done = 0
             while done < steps:
-                if should_stop():
+                if done and should_stop():      # between chunks (a stop before the start is the caller's)
                     raise ProtocolInterrupted(done, steps)
                 n = min(chunk, steps - done)
                 self._advance(n)

@@ -195,12 +195,15 @@ class SweepConfig:
             raise ValueError(f"run key 'workers' must be an integer >= 1, got {workers!r}")
         # name, device, precision, skin, thermo_every: the checks of `warplane run`
         rc = RunConfig(steps=steps, **rt)
-        for value in L:             # the skin's range and the box sizes Warp can hold, per box side
+        # the skin's range and the box sizes Warp can hold, per box side (on CUDA: a whole batch)
+        per_L = len(V0) * len(fr) * len(ax) * len(seeds)
+        replicas = 1 if rc.device == "cpu" else min(int(rpb), per_L) if isinstance(rpb, numbers.Integral) else 1
+        for value in L:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 p = base.replace(L=value)
             try:
-                check_run_limits(p, rc.skin)
+                check_run_limits(p, rc.skin, replicas)
             except ValueError as err:
                 raise ValueError(f"sweep key 'L' value {value!r}: {err}" if "'L'" in str(err) else str(err)) from None
         if steps % rc.thermo_every:
