@@ -179,6 +179,9 @@ def test_resume_on_a_missing_device_changes_nothing(tmp_path, capsys, monkeypatc
     code, err = run_main(["resume", out, "-q"], capsys)  # a plain resume still works
     assert code == 0, err
     assert read_checkpoint(out / "checkpoint.npz")[0]["step"] == 400
+    assert not (out / ".checkpoint.npz.abcd1234.tmp").exists()
+    mode = lambda name: stat.S_IMODE((out / name).stat().st_mode)  # noqa: E731
+    assert mode("trajectory.gsd") == mode("thermo.csv")              # also after it was cut back
 
 
 def test_resume_with_inconsistent_files_changes_nothing(tmp_path, capsys, monkeypatch):

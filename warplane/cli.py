@@ -1,8 +1,9 @@
 """The ``warplane`` command line: run, resume, movie, analyze, bench, sweep, phase-diagram.
 
-Exit codes: 0 success; 1 file-system error (disk full, permission ...); 2 usage or configuration
-error; 3 the simulation went bad (:class:`warplane.SimulationError`); 130 interrupted (SIGINT /
-SIGTERM; a checkpoint was written).  User errors print ``warplane: error: ...``, no traceback.
+Exit codes: 0 success; 1 file-system error (disk full, permission ..., also a movie or plot that
+could not be written); 2 usage or configuration error; 3 the simulation went bad
+(:class:`warplane.SimulationError`); 130 interrupted (SIGINT / SIGTERM; a checkpoint was written,
+or nothing when stopped in the initial protocol).  User errors print ``warplane: error: ...``, no traceback.
 Every configuration key and command is documented in docs/cli.md.  No physics here.
 """
 

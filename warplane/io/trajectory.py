@@ -292,6 +292,7 @@ def truncate_trajectory(path: str | os.PathLike, last_step: int) -> tuple[int, i
         from .atomic import fsync_directory, fsync_path
 
         fsync_path(tmp)
+        os.chmod(tmp, path.stat().st_mode & 0o7777)   # keep the trajectory's permissions
         os.replace(tmp, path)
         fsync_directory(path.parent)
     except BaseException:
