@@ -151,6 +151,10 @@ class GSDWriter:
             raise ValueError("GSDWriter 'every' needs a Simulation to attach to, not Params")
         self.path = Path(path)
         self._file = gsd.hoomd.open(str(self.path), mode)
+        if mode != "a":  # gsd creates files 0640; give the trajectory the usual permissions (0644 under umask 022)
+            from .atomic import _umask
+
+            os.chmod(self.path, 0o666 & ~_umask())
         self._flush_every = flush_every
         self._unflushed = 0
         self.frames_written = 0
@@ -288,6 +292,7 @@ def truncate_trajectory(path: str | os.PathLike, last_step: int) -> tuple[int, i
         from .atomic import fsync_directory, fsync_path
 
         fsync_path(tmp)
+        os.chmod(tmp, path.stat().st_mode & 0o7777)   # keep the trajectory's permissions
         os.replace(tmp, path)
         fsync_directory(path.parent)
     except BaseException:
