@@ -32,6 +32,12 @@ _GIF_FILTER = "split[a][b];[a]palettegen=stats_mode=single:reserve_transparent=0
 class MovieWriter:
     """Stream frames to an MP4 (H.264) or GIF file, chosen by the suffix of ``path``.
 
+    Use as a context manager, or call :meth:`close` (and :meth:`abort` to discard).  From a live run::
+
+        with MovieWriter("lanes.mp4", fps=20) as movie:
+            sim.attach(movie.capture, every=500)
+            sim.run(100_000)
+
     Parameters
     ----------
     path : target file, suffix ``.mp4`` or ``.gif``
@@ -43,12 +49,6 @@ class MovieWriter:
     preset : x264 preset (speed/size trade-off), e.g. "superfast" (default), "medium"; MP4 only
     progress : show a tqdm bar of frames written (``total`` frames expected, optional)
     **renderer_options : passed to the default :class:`FrameRenderer` (cell_size, width_px, speed_max, cmap)
-
-    Use as a context manager, or call :meth:`close` (and :meth:`abort` to discard).  From a live run::
-
-        with MovieWriter("lanes.mp4", fps=20) as movie:
-            sim.attach(movie.capture, every=500)
-            sim.run(100_000)
     """
 
     def __init__(self, path, fps: float = 20.0, renderer: FrameRenderer | None = None,
