@@ -6,6 +6,8 @@ import pytest
 import warplane as wl
 from warplane.analysis import OrderParameter, Recorder, order_parameter
 
+from reference import reference_forces
+
 
 @pytest.fixture(scope="module")
 def sim():
@@ -14,6 +16,7 @@ def sim():
 
 def test_records_thermo_and_feeds_accumulators(sim):
     op = OrderParameter()
+    first = sim.snapshot()
     rec = Recorder(sim, every=50, accumulators=[op], snapshot_every=100)
     start = sim.step
     sim.run(400)
@@ -27,7 +30,13 @@ def test_records_thermo_and_feeds_accumulators(sim):
     np.testing.assert_allclose(op.values, rec["order_parameter"][::2], atol=1e-12)
     d = rec.as_dict()
     assert d["total_energy"].shape == (9,)
-    np.testing.assert_allclose(d["total_energy"], d["kinetic_energy"] + d["potential_energy"])
+    # the first record against an independent evaluation of the state it was taken at:
+    # (m/2) sum v^2 and the O(N^2) numpy pair energy
+    ke = 0.5 * sim.params.mass * np.sum(first.velocities ** 2)
+    _, pe = reference_forces(first.positions, first.L)
+    assert d["kinetic_energy"][0] == pytest.approx(ke, rel=1e-12)
+    assert d["potential_energy"][0] == pytest.approx(pe, rel=1e-10, abs=1e-10)
+    assert d["total_energy"][0] == pytest.approx(ke + pe, rel=1e-10)
 
 
 def test_selected_quantities_and_errors(sim):

@@ -31,6 +31,16 @@ def write_config(path: Path, params=None, run=None, extra: str = "") -> Path:
     return path
 
 
+def simple_order_parameter(snap, n_strips):
+    """Eq. def-phi in plain numpy: strips of width L/n_strips parallel to x."""
+    strip = np.minimum((snap.positions[:, 1] / (snap.L / n_strips)).astype(int), n_strips - 1)
+    plus = np.bincount(strip[snap.species == 1], minlength=n_strips)
+    minus = np.bincount(strip[snap.species == -1], minlength=n_strips)
+    tot = plus + minus
+    ok = tot > 0
+    return np.mean(np.abs(plus - minus)[ok] / tot[ok])
+
+
 def run_main(args, capsys):
     code = cli.main([str(a) for a in args])
     out, err = capsys.readouterr()
@@ -127,8 +137,12 @@ def test_run_writes_its_files(tmp_path, capsys):
                                                "order_parameter.png"}
     thermo = cli.read_thermo(out / "thermo.csv")
     assert np.array_equal(thermo["step"], np.arange(0, 2001, 50))
-    assert np.all((thermo["order_parameter"] >= 0) & (thermo["order_parameter"] <= 1))
-    assert [s.step for s in read_trajectory(out / "trajectory.gsd")] == list(range(0, 2001, 100))
+    frames = list(read_trajectory(out / "trajectory.gsd"))
+    assert [s.step for s in frames] == list(range(0, 2001, 100))
+    # thermo.csv's Phi at the trajectory's frames is eq. def-phi of those frames (independent numpy)
+    for snap in (frames[0], frames[-1]):
+        row = np.flatnonzero(thermo["step"] == snap.step)[0]
+        assert thermo["order_parameter"][row] == pytest.approx(simple_order_parameter(snap, 12), abs=1e-9)
     assert read_checkpoint(out / "checkpoint.npz")[0]["step"] == 2000
     assert load_config(out / "config.toml").params == wl.Params(**SMALL)
     assert (out / "order_parameter.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -9,49 +9,7 @@ import pytest
 import warplane as wl
 from warplane.params import LJ_CUTOFF, WCA_CUTOFF
 
-# ---------------------------------------------------------------------------------- references
-
-
-def reference_forces(pos, L, potential="wca", eps=1.0, sigma=1.0):
-    """All-pairs minimum-image forces and total energy, numpy, float64."""
-    rc = (WCA_CUTOFF if potential == "wca" else LJ_CUTOFF) * sigma
-    sr6c = (sigma / rc) ** 6
-    shift = -4 * eps * (sr6c ** 2 - sr6c)
-    d = pos[:, None, :] - pos[None, :, :]
-    d -= L * np.round(d / L)
-    r2 = np.sum(d * d, axis=-1)
-    np.fill_diagonal(r2, np.inf)
-    inside = r2 < rc * rc
-    s6 = np.where(inside, (sigma ** 2 / r2) ** 3, 0.0)
-    ff = np.where(inside, 24 * eps * s6 * (2 * s6 - 1) / r2, 0.0)
-    f = np.sum(ff[:, :, None] * d, axis=1)
-    e = np.where(inside, 4 * eps * s6 * (s6 - 1) + shift, 0.0)
-    return f, 0.5 * e.sum()
-
-
-def snapshot_of(pos, L, vel=None, species=None):
-    n = len(pos)
-    if species is None:
-        species = np.tile([1, -1], n // 2)
-    if vel is None:
-        vel = np.zeros((n, 2))
-    return wl.Snapshot(pos, vel, species, L)
-
-
-def random_gas(n, L, rng, rmin=0.85, fixed=()):
-    """``fixed`` points plus a randomly jittered square lattice (no pair closer than ~rmin)."""
-    fixed = np.asarray(fixed, float).reshape(-1, 2)
-    side = int(np.floor(L / (rmin + 0.2)))
-    a = L / side
-    g = (np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2) + 0.5) * a
-    g += rng.uniform(-(a - rmin) / 2, (a - rmin) / 2, g.shape)
-    d = g[:, None, :] - fixed[None, :, :]
-    d -= L * np.round(d / L)
-    keep = np.all(np.sum(d * d, -1) > rmin ** 2, axis=1) if len(fixed) else np.ones(len(g), bool)
-    g = rng.permutation(g[keep])[: n - len(fixed)]
-    assert len(g) == n - len(fixed)
-    return np.concatenate([fixed, g])
-
+from reference import random_gas, reference_forces, snapshot_of
 
 # ---------------------------------------------------------------------------------- forces
 
@@ -77,6 +35,26 @@ def test_forces_and_energy_match_all_pairs_reference(potential, builder):
     assert np.abs(sim.forces().sum(axis=0)).max() < 1e-9
 
 
+@pytest.mark.parametrize("potential", ["wca", "lj"])
+def test_forces_and_energy_in_other_units_match_reference(potential):
+    """sigma, epsilon and m other than 1: the kernels must scale lengths by sigma and energies by
+    epsilon exactly as the reference does (a kernel that ignored either would be off by the ratio)."""
+    sigma, eps = 1.3, 0.7
+    rng = np.random.default_rng(5)
+    L = 12.0 * sigma
+    pos = random_gas(70, L, rng, rmin=(0.85 if potential == "wca" else 0.9) * sigma)
+    p = wl.Params(L=L, density=len(pos) / L ** 2, potential=potential, sigma=sigma, epsilon=eps, mass=2.5)
+    sim = wl.Simulation.from_snapshot(p, snapshot_of(pos, L))
+    f_ref, e_ref = reference_forces(pos, L, potential, eps=eps, sigma=sigma)
+    assert np.abs(f_ref).max() > 1.0 and abs(e_ref) > 1.0  # the configuration does interact
+    np.testing.assert_allclose(sim.forces(), f_ref, rtol=1e-10, atol=1e-10)
+    assert sim.potential_energy() == pytest.approx(e_ref, rel=1e-12, abs=1e-12)
+    # kinetic energy carries the mass: (m/2) sum v^2
+    vel = rng.normal(size=pos.shape)
+    sim2 = wl.Simulation.from_snapshot(p, snapshot_of(pos, L, vel=vel))
+    assert sim2.kinetic_energy() == pytest.approx(0.5 * 2.5 * np.sum(vel ** 2), rel=1e-12)
+
+
 def test_pair_force_value_across_boundary():
     L = 10.0
     pos = np.array([[0.05, 5.0], [L - 0.95, 5.0], [5.0, 1.0], [5.0, 8.0]])  # first pair at r = 1
@@ -91,9 +69,10 @@ def test_pair_force_value_across_boundary():
 # ---------------------------------------------------------------------------------- free particle
 
 
-def free_pair(ax, friction_ratio, V0, dt, v0=(0.5, 3.0)):
+def free_pair(ax, friction_ratio, V0, dt, v0=(0.5, 3.0), mass=1.0, sigma=1.0):
     L = 10.0
-    p = wl.Params(L=L, density=2 / L ** 2, V0=V0, ax=ax, friction_ratio=friction_ratio, dt=dt)
+    p = wl.Params(L=L, density=2 / L ** 2, V0=V0, ax=ax, friction_ratio=friction_ratio, dt=dt, mass=mass,
+                  sigma=sigma)
     vel = np.array([v0, v0], dtype=float)
     snap = snapshot_of(np.array([[2.0, 2.0], [7.0, 7.0]]), L, vel=vel, species=np.array([1, -1]))
     return wl.Simulation.from_snapshot(p, snap, skin=0.3), p
@@ -113,6 +92,23 @@ def test_free_particle_relaxes_exponentially(friction_ratio):
     assert np.max(np.abs(v[:, 1] - v_exact)) < 1e-5
     if friction_ratio == 0.0:
         assert np.all(v[:, 1] == 3.0)
+
+
+@pytest.mark.parametrize("mass,sigma", [(2.5, 1.0), (0.4, 1.2)])
+def test_free_particle_relaxes_with_rate_a_over_m(mass, sigma):
+    """With m != 1 the relaxation rates are a_x/m and a_y/m (eq. cov: m dv/dt = -a (v - w)); the
+    dt = 0.001 trapezoidal scheme is within 1e-5 of the analytic solution at t = 1 (as for m = 1)."""
+    ax, fr, V0, t = 1.5, 0.4, 5.0, 1.0
+    sim, p = free_pair(ax, fr, V0, 0.001, mass=mass, sigma=sigma)
+    sim.run(1000)
+    v = sim.snapshot().velocities
+    s = np.array([1, -1])
+    u_exact = s * V0 + (0.5 - s * V0) * math.exp(-ax * t / mass)
+    v_exact = 3.0 * math.exp(-fr * ax * t / mass)
+    assert np.max(np.abs(v[:, 0] - u_exact)) < 1e-5
+    assert np.max(np.abs(v[:, 1] - v_exact)) < 1e-5
+    x_exact = 2.0 + V0 * t + (0.5 - V0) * (1 - math.exp(-ax * t / mass)) * mass / ax
+    assert abs(sim.snapshot().unwrapped_positions()[0, 0] - x_exact) < 1e-5
 
 
 def test_free_particle_error_is_second_order():
@@ -140,10 +136,12 @@ def test_free_particle_position_matches_analytic():
 # ---------------------------------------------------------------------------------- momentum, energy
 
 
-def test_total_transverse_momentum_decays_exactly():
+@pytest.mark.parametrize("units", [{}, {"mass": 2.0, "sigma": 1.1, "epsilon": 0.8}])
+def test_total_transverse_momentum_decays_exactly(units):
     """Pair forces cancel, so sum v_y obeys d/dt sum v_y = -a_y/m sum v_y: per step the factor is
     exactly (1 - h)/(1 + h), h = a_y dt / 2m, of the trapezoidal friction update."""
-    p = wl.Params(L=12.0, V0=3.0, friction_ratio=0.5, init_steps=300)
+    L = 12.0 * units.get("sigma", 1.0)
+    p = wl.Params(L=L, density=144 / L ** 2, V0=3.0, friction_ratio=0.5, init_steps=300, **units)
     sim = wl.Simulation(p, seed=4)
     vy0 = sim.snapshot().velocities[:, 1].sum()
     assert abs(vy0) > 1.0  # the initial protocol does not zero the momentum (paper does not either)
@@ -153,7 +151,7 @@ def test_total_transverse_momentum_decays_exactly():
     expected = vy0 * ((1 - h) / (1 + h)) ** n
     vy = sim.snapshot().velocities[:, 1].sum()
     assert vy == pytest.approx(expected, rel=1e-8, abs=1e-9)
-    assert abs(vy) < abs(vy0) * math.exp(-p.ay * n * p.dt) * 1.001
+    assert abs(vy) < abs(vy0) * math.exp(-p.ay * n * p.dt / p.mass) * 1.001
 
 
 @pytest.mark.parametrize("potential", ["wca", "lj"])
@@ -288,16 +286,32 @@ def test_cell_builder_matches_hashgrid_builder():
 
 
 def test_list_capacity_grows_when_crowded():
+    """A list too small for the real neighbour counts overflows on its build; the build grows it to
+    hold the largest count and redoes itself, so the run equals one that never overflowed."""
+    import warp as wp
+
     p = wl.Params(L=12.0, density=1.0, V0=4.0, init_steps=0)
     snap = wl.Simulation(p, seed=1).snapshot()
     sim = wl.Simulation.from_snapshot(p, snap)
-    sim._nlist.capacity = 2  # force an overflow on the next build
-    sim._nlist.grow(np.array([0, 1, 2, 0, 0]))
+    nl = sim._nlist
+    # the largest neighbour count within r_list at the build positions, counted independently
+    d = snap.positions[:, None, :] - snap.positions[None, :, :]
+    d -= p.L * np.round(d / p.L)
+    r2 = np.sum(d * d, -1)
+    np.fill_diagonal(r2, np.inf)
+    most = int(np.max(np.sum(r2 < nl.r_list ** 2, axis=1)))
+    assert most > 2
+    nl.capacity = 2  # too small: the next build must overflow
+    nl.nbr = wp.zeros((2, sim._N), dtype=int, device=sim.device)
+    builds0 = nl.builds
     sim._rebuild.fill_(1)
     sim.run(10)
-    assert sim._nlist.capacity > 2
+    assert nl.capacity >= most, (nl.capacity, most)
+    assert nl.nbr.shape[0] == nl.capacity
+    assert nl.builds >= builds0 + 2  # the overflowing build and its redo
     ref = wl.Simulation.from_snapshot(p, snap).run(10).snapshot()
-    assert np.array_equal(sim.snapshot().positions, ref.positions)
+    out = sim.snapshot()
+    assert np.array_equal(out.positions, ref.positions) and np.array_equal(out.velocities, ref.velocities)
 
 
 # ---------------------------------------------------------------------------------- float32, lanes

@@ -10,7 +10,9 @@ import warplane as wl
 def test_defaults_follow_the_paper():
     p = wl.Params()
     assert (p.L, p.density, p.N, p.dt, p.v_init, p.init_steps, p.potential) == (80.0, 1.0, 6400, 0.001, 6.0, 1000, "wca")
-    assert p.ax == 1.0 and p.ay == p.friction_ratio * p.ax
+    assert p.ax == 1.0
+    assert wl.Params(ax=2.0, friction_ratio=0.25).ay == 0.5   # a_y = (a_y/a_x) a_x
+    assert wl.Params(ax=3.0, friction_ratio=0.0).ay == 0.0
     assert p.cutoff == pytest.approx(2 ** (1 / 6))
     assert p.energy_shift == pytest.approx(1.0)  # WCA: +epsilon
     lj = wl.Params(potential="lj")
