@@ -47,3 +47,27 @@ def random_gas(n, L, rng, rmin=0.85, fixed=()):
     g = rng.permutation(g[keep])[: n - len(fixed)]
     assert len(g) == n - len(fixed)
     return np.concatenate([fixed, g])
+
+
+def frame_errors(read_back, rendered):
+    """Mean absolute pixel difference of every frame read back from a movie against every rendered
+    frame: (n_read, n_rendered) float array."""
+    a = np.asarray(read_back, dtype=np.int16)
+    b = np.asarray(rendered, dtype=np.int16)
+    assert a.shape[1:] == b.shape[1:], (a.shape, b.shape)
+    return np.array([[np.mean(np.abs(x - y)) for y in b] for x in a])
+
+
+def assert_frames_are_their_renders(read_back, rendered, codec_max=12.0):
+    """Each frame read back is its own render: within ``codec_max`` of it (lossy H.264 at crf 23 and
+    GIF's 256-colour palette measure 3.5-5.9 on these frames; a wrong frame ~30), and nearer to it
+    than to any other frame's render (so a frame shifted or repeated is caught even where two
+    renders are alike)."""
+    assert len(read_back) == len(rendered), (len(read_back), len(rendered))
+    err = frame_errors(read_back, rendered)
+    own = np.diag(err)
+    assert np.all(own < codec_max), own
+    for i in range(len(own)):
+        others = np.delete(err[i], i)
+        assert np.all(own[i] < others), (i, own[i], others)
+    return err

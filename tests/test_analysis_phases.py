@@ -147,11 +147,17 @@ def test_real_run_jammed():
     snap = _lattice_snapshot(p.L, lambda x: np.where(x[:, 0] < 8, 1, -1), 0.0)
     sim = wl.Simulation.from_snapshot(p, snap)
     rec = Recorder(sim, every=200)
-    sim.run(6000)
+    sim.run(3000)
+    mid = sim.snapshot()
+    sim.run(3000)
     f = phase_features(rec, p)
     assert classify_features(f) == "jammed", f
     assert f.phi_y > 0.9 and f.phi < 0.25 and abs(f.flow) < 0.02
-    assert math.isnan(f.correlation_x)
+    # no transport: over the second half (t = 3) a free particle would drift V0 t = 9 sigma along its
+    # drive; jammed particles advance (mean s_i dx_i) less than a tenth of that
+    end = sim.snapshot()
+    dx = end.unwrapped_positions()[:, 0] - mid.unwrapped_positions()[:, 0]
+    assert abs(np.mean(end.species * dx)) < 0.1 * p.V0 * 3.0, np.mean(end.species * dx)
 
 
 def test_jammed_threshold_follows_the_random_mixture_floor():

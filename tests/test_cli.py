@@ -352,6 +352,18 @@ def test_movie_and_analyze(tmp_path, capsys):
     assert movie[4:8] == b"ftyp"  # an MP4 container
     code, err = run_main(["movie", out, "--output", out / "again.gif", "--stride", "2", "-q"], capsys)
     assert code == 0 and (out / "again.gif").read_bytes()[:3] == b"GIF"
+    # both movies hold, frame by frame, the renders of the trajectory's frames (all; every 2nd)
+    import imageio.v3 as iio
+    from warplane.render import FrameRenderer
+
+    from reference import assert_frames_are_their_renders
+
+    traj = list(read_trajectory(out / "trajectory.gsd"))
+    assert [s.step for s in traj] == [0, 250, 500, 750, 1000]
+    r = FrameRenderer(wl.Params(**SMALL))
+    rendered = [r.render(s) for s in traj]
+    assert_frames_are_their_renders(iio.imread(out / "movie.mp4", index=None), rendered)
+    assert_frames_are_their_renders(iio.imread(out / "again.gif", index=None), rendered[::2])
 
     code, err = run_main(["analyze", out, "--t-min", "0.5", "-q"], capsys)
     assert code == 0, err

@@ -103,6 +103,19 @@ def test_arrow_colours_follow_the_speed_and_arrows_the_direction():
             along, across = (frame[ra, ca], frame[rb, cb]) if left else (frame[rb, cb], frame[ra, ca])
             np.testing.assert_allclose(along, want, atol=3)
             np.testing.assert_allclose(across, white, atol=3)
+            # the head points along +v: the arrow (length 0.8 w, pivot in the middle, shaft width
+            # 0.12 w, head 3.2 x 0.12 w wide and 3.6 x 0.12 w long) is 0.384 w wide just ahead of the
+            # centre, so 0.12 w off the axis at +0.06 w is inside the head; the mirror point at -0.06 w
+            # is beside the shaft (half-width 0.06 w): white.  A reversed arrow swaps the two.
+            d = np.array([1.0, 0.0]) if left else np.array([0.0, 1.0])
+            n = np.array([-d[1], d[0]])
+            for side in (1, -1):
+                head = np.array([cx, cy]) + 0.06 * w * d + side * 0.12 * w * n
+                tail = np.array([cx, cy]) - 0.06 * w * d + side * 0.12 * w * n
+                np.testing.assert_allclose(frame[r.pixel_of("field", *head)], want, atol=3,
+                                           err_msg=f"head of the arrow at {(cx, cy)}")
+                np.testing.assert_allclose(frame[r.pixel_of("field", *tail)], white, atol=3,
+                                           err_msg=f"tail of the arrow at {(cx, cy)}")
     r.close()
 
 

@@ -9,6 +9,8 @@ import pytest
 import warplane as wl
 from warplane.render import FrameRenderer, MovieWriter, render_movie
 
+from reference import assert_frames_are_their_renders
+
 
 def random_snapshots(n_frames, L=10.0, n=100, seed=0):
     rng = np.random.default_rng(seed)
@@ -31,10 +33,11 @@ def test_movie_read_back_has_the_frame_count_and_size(tmp_path, suffix):
     w = 256
     assert frames.shape[0] == 7
     assert frames.shape[2] == w and frames.shape[1] % 16 == 0 and frames.shape[3] == 3
-    # the content is the rendered frame (lossy codecs: compare loosely)
-    first = FrameRenderer(None, width_px=256, speed_max=3.0).render(snaps[0])
-    assert frames.shape[1:] == first.shape
-    assert np.mean(np.abs(frames[0].astype(int) - first)) < 12
+    # every frame is its own snapshot's render, in order (lossy codecs: see assert_frames_are_their_renders)
+    r = FrameRenderer(None, width_px=256, speed_max=3.0)
+    rendered = [r.render(s) for s in snaps]
+    assert frames.shape[1:] == rendered[0].shape
+    assert_frames_are_their_renders(frames, rendered)
     assert leftovers(tmp_path, path.name) == []          # no temporary file left behind
 
 
