@@ -326,6 +326,46 @@ def test_signal_checkpoints_and_resume_is_exact(tmp_path, capsys, sig):
     same_run_outputs(straight, out)
 
 
+def _last_thermo_step(path: Path) -> int:
+    lines = [ln for ln in path.read_text().splitlines()[1:] if ln.count(",") >= 1]
+    return int(lines[-2].split(",")[0]) if len(lines) >= 2 else -1  # the last line may be half written
+
+
+@pytest.mark.slow
+def test_sigkill_between_checkpoints_then_resume_is_exact(tmp_path, capsys):
+    """A run killed outright (no handler runs: files end wherever the kill caught them) resumes from
+    its last periodic checkpoint and ends bit for bit where an uninterrupted run ends."""
+    run = {**RUN, "steps": 10_000_000, "checkpoint_every": 4000, "trajectory_every": 500}
+    cfg = write_config(tmp_path / "c.toml", run=run)
+    out = tmp_path / "killed"
+    proc = _start(["run", cfg, "--out", out, "-q"], tmp_path)
+    t0 = time.time()
+    try:
+        while True:  # past the second periodic checkpoint, and at least 1000 steps beyond the last one
+            assert proc.poll() is None, proc.communicate()
+            assert time.time() - t0 < 180, "run did not progress"
+            if (out / "checkpoint.npz").is_file() and (out / "thermo.csv").is_file():
+                ck = read_checkpoint(out / "checkpoint.npz")[0]["step"]
+                if ck >= 8000 and _last_thermo_step(out / "thermo.csv") >= ck + 1000:
+                    break
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    stopped = read_checkpoint(out / "checkpoint.npz")[0]["step"]
+    assert stopped % 4000 == 0 and stopped >= 8000
+    beyond = _last_thermo_step(out / "thermo.csv")
+    assert beyond > stopped  # killed between checkpoints: the files ran ahead of the checkpoint
+    total = stopped + 6000   # past the next checkpoint the killed run never reached
+    code, err = run_main(["resume", out, "--steps", total, "-q"], capsys)
+    assert code == 0, err
+    straight = tmp_path / "straight"
+    assert run_main(["run", cfg, "--out", straight, "--steps", total, "-q"], capsys)[0] == 0
+    same_run_outputs(straight, out)
+
+
 def test_console_script_user_error_has_no_traceback(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "warplane.cli", "run", str(tmp_path / "missing.toml")],
                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
