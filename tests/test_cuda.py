@@ -1,54 +1,222 @@
-"""CUDA path (skipped without a GPU): the graph-captured loop with device-side conditional
-neighbour-list rebuilds against the host-driven loop and against the CPU."""
+"""CUDA path (skipped without a GPU).  Nothing here needs Warp's CPU kernel compiler, which the GPU
+machines lack: references are numpy (forces, energy), a stored CPU float64 trajectory
+(tests/data/cpu_float64_reference.npz, written by tests/data/make_cuda_reference.py), or other CUDA
+runs (graph loop against host loop, replicas against single systems).
+
+Run on a GPU machine with ``python -m pytest tests/test_cuda.py -q`` and keep the log with the date
+and the card in benchmarks/results/."""
+
+import csv
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 import warp as wp
 
 import warplane as wl
+from warplane.params import LJ_CUTOFF, WCA_CUTOFF
+
+from reference import random_gas, reference_forces, snapshot_of
 
 pytestmark = pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
 
+DATA = Path(__file__).parent / "data"
+DEV = "cuda:0"
+
 
 def start(p, seed=1):
-    return wl.Simulation(p, seed=seed, device="cuda:0", precision="float64").snapshot()
+    return wl.Simulation(p, seed=seed, device=DEV, precision="float64").snapshot()
 
 
-def cpu_available():
-    try:
-        wl.Simulation(wl.Params(L=10.0, init_steps=0))
-        return True
-    except Exception:  # GPU machines without the CPU compiler
-        return False
+def stored_reference():
+    with np.load(DATA / "cpu_float64_reference.npz") as z:
+        ref = {k: z[k] for k in z.files}
+    p = wl.Params.from_dict(json.loads(str(ref["params"])))
+    snap = wl.Snapshot(ref["positions0"], ref["velocities0"], ref["species"], p.L)
+    return p, snap, ref
+
+
+def max_neighbour_count(pos, L, r_list):
+    d = pos[:, None, :] - pos[None, :, :]
+    d -= L * np.round(d / L)
+    r2 = np.sum(d * d, -1)
+    np.fill_diagonal(r2, np.inf)
+    return int(np.max(np.sum(r2 < r_list ** 2, axis=1)))
+
+
+def same_state(a, b):
+    return np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
+# ------------------------------------------------------------------ forces and energy against numpy
+@pytest.mark.parametrize("potential", ["wca", "lj"])
+@pytest.mark.parametrize("builder", ["cells", "hashgrid"])
+@pytest.mark.parametrize("units", [(1.0, 1.0), (1.3, 0.7)], ids=["sigma1-eps1", "sigma1.3-eps0.7"])
+def test_cuda_forces_and_energy_match_all_pairs_reference(potential, builder, units):
+    """The same configurations as test_core's CPU check (pairs across the boundary, right at the
+    cut-off), on cuda:0, float64 and float32, against the O(N^2) numpy sum."""
+    sigma, eps = units
+    rng = np.random.default_rng(3)
+    L = 12.0 * sigma
+    rc = (WCA_CUTOFF if potential == "wca" else LJ_CUTOFF) * sigma
+    fixed = np.array([[0.05, 5.0], [12.0 - 0.9, 5.0], [6.0, 0.1], [6.0, 12.0 - 0.95]]) * sigma
+    fixed = np.concatenate([fixed, [[3.0 * sigma, 3.0 * sigma], [3.0 * sigma + rc - 1e-7, 3.0 * sigma],
+                                    [9.0 * sigma, 9.0 * sigma], [9.0 * sigma + rc + 1e-7, 9.0 * sigma]]])
+    pos = random_gas(80, L, rng, rmin=(0.85 if potential == "wca" else 0.9) * sigma, fixed=fixed)
+    p = wl.Params(L=L, density=len(pos) / L ** 2, potential=potential, sigma=sigma, epsilon=eps, mass=2.0)
+    f_ref, e_ref = reference_forces(pos, L, potential, eps=eps, sigma=sigma)
+    scale = np.abs(f_ref).max()
+    assert scale > 1.0
+    sim = wl.Simulation.from_snapshot(p, snapshot_of(pos, L), device=DEV, precision="float64",
+                                      neighbor_builder=builder)
+    # float64: the same arithmetic as the CPU up to fused multiply-adds (a few rounding units)
+    np.testing.assert_allclose(sim.forces(), f_ref, rtol=1e-10, atol=1e-10 * scale)
+    assert sim.potential_energy() == pytest.approx(e_ref, rel=1e-11, abs=1e-11)
+    assert np.abs(sim.forces().sum(axis=0)).max() < 1e-9 * scale
+    # float32: rounding 6e-8 relative on coordinates, amplified ~13x by the r^-13 force law near contact
+    # and summed over <~ 10 neighbours: < 1e-4 of the largest force; the energy likewise.  Without the
+    # pairs 1e-7 from the cut-off (float32 cannot tell 1e-7 at r ~ 3: its spacing there is 2.4e-7)
+    pos32 = random_gas(80, L, np.random.default_rng(4), rmin=(0.85 if potential == "wca" else 0.9) * sigma,
+                       fixed=fixed[:4])
+    f32_ref, e32_ref = reference_forces(pos32, L, potential, eps=eps, sigma=sigma)
+    scale32 = np.abs(f32_ref).max()
+    sim32 = wl.Simulation.from_snapshot(p, snapshot_of(pos32, L), device=DEV, precision="float32",
+                                        neighbor_builder=builder)
+    np.testing.assert_allclose(sim32.forces(), f32_ref, rtol=0, atol=1e-4 * scale32)
+    assert sim32.potential_energy() == pytest.approx(e32_ref, rel=1e-4, abs=1e-4)
+
+
+# ------------------------------------------------------------------ CUDA float64 against the stored CPU run
+def test_cuda_float64_trajectory_matches_stored_cpu_reference():
+    """From the stored start state, cuda:0 float64 must follow the CPU float64 trajectory stored beside
+    this file.  The two differ only by rounding (CUDA contracts a*b + c into fused multiply-adds):
+    about one rounding unit (~1e-15 on coordinates of order 1-10) per step.  The file holds how far a
+    1e-15 displacement of the start grows over the run (kick_dx, kick_dv); STEPS such kicks, one per
+    step, with a factor 100 for their size and for the velocity and force rounding, bound the
+    difference (~1e-8 in x, ~1e-7 in v).  A wrong force or friction term moves the end state far more:
+    changing epsilon or a_x by 1e-6 relative moves the positions by 3e-6 (measured on the CPU)."""
+    p, snap, ref = stored_reference()
+    steps = int(ref["steps"])
+    tol_x = 100 * steps * float(ref["kick_dx"])
+    tol_v = 100 * steps * float(ref["kick_dv"])
+    assert tol_x < 1e-7 and tol_v < 1e-6  # the run is short enough for a meaningful comparison
+    gpu = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64").run(steps).snapshot()
+    d = gpu.positions - ref["positions"]
+    d -= p.L * np.round(d / p.L)
+    assert np.abs(d).max() < tol_x, (np.abs(d).max(), tol_x)
+    assert np.abs(gpu.velocities - ref["velocities"]).max() < tol_v, (np.abs(gpu.velocities - ref["velocities"]).max(), tol_v)
+    assert np.array_equal(gpu.images, ref["images"])
+    moved = ref["positions"] - ref["positions0"]
+    moved -= p.L * np.round(moved / p.L)
+    assert np.abs(moved).max() > 1e5 * tol_x  # the particles did move: the comparison is not vacuous
 
 
 def test_graph_loop_equals_host_loop_bitwise():
     p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
     snap = start(p)
-    graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
+    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     graph.run(1000)  # ten captured blocks
     host._advance_host(1000)  # step by step, rebuild decided on the host
-    a, b = graph.snapshot(), host.snapshot()
-    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+    assert same_state(graph.snapshot(), host.snapshot())
 
 
-def test_cuda_float64_equals_cpu_float64_closely():
-    if not cpu_available():
-        pytest.skip("no CPU kernel compiler on this machine")
+# ------------------------------------------------------------------ overflow -> grow -> redo in a captured graph
+def _shrink_list(sim, capacity):
+    nl = sim._nlist
+    nl.capacity = capacity
+    nl.nbr = wp.zeros((capacity, sim._N), dtype=int, device=sim.device)
+    sim._graphs.clear()
+    sim._rebuild.fill_(1)  # the first conditional node of the next block rebuilds (and overflows)
+
+
+def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
+    """Capacity 2 (real rows hold up to ~10): the rebuild in the first conditional node of the block
+    overflows, the block runs on truncated rows (and blows up within ~50 steps), is redone after the
+    list grew, and the run equals one that never overflowed, bit for bit."""
+    p, snap, _ = stored_reference()
+    ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
+    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    most = max_neighbour_count(snap.positions, p.L, sim._nlist.r_list)
+    assert most > 2
+    _shrink_list(sim, 2)
+    host_builds = sim._nlist.builds
+    sim.run(400)  # four captured blocks, no host-side build
+    assert sim._nlist.builds == host_builds        # the overflow was met and handled on the graph path
+    assert sim._nlist.capacity >= most
+    assert sim._nlist.nbr.shape[0] == sim._nlist.capacity
+    assert sim.step == 400
+    assert same_state(sim.snapshot(), ref.snapshot())
+
+
+def test_list_overflow_at_a_later_graph_rebuild_grows_and_redoes_the_block():
+    """Capacity exactly the largest row at the start: the first builds fit, a later conditional
+    rebuild inside a block overflows as the rows fluctuate (on the CPU the largest row exceeds the
+    start's by step ~200), and the block is redone with a larger list."""
+    p, snap, _ = stored_reference()
+    ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(1200)
+    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    most = max_neighbour_count(snap.positions, p.L, sim._nlist.r_list)
+    _shrink_list(sim, most)
+    host_builds = sim._nlist.builds
+    sim.run(1200)
+    assert sim._nlist.builds == host_builds
+    assert sim._nlist.capacity > most               # it did overflow, later than the first build
+    assert same_state(sim.snapshot(), ref.snapshot())
+
+
+def test_cell_overflow_in_a_graph_rebuild_grows_and_redoes_the_block():
+    """Cells of the cell-list builder hold up to 4 particles here; capacity 1 overflows in the graph's
+    first conditional rebuild (rows then miss neighbours); the block is redone after the cells grew."""
+    p, snap, _ = stored_reference()
+    ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
+    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    nl = sim._nlist
+    assert nl.builder == "cells"
+    nl.cell_capacity = 1
+    nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device=sim.device)
+    sim._graphs.clear()
+    sim._rebuild.fill_(1)
+    host_builds = nl.builds
+    sim.run(400)
+    assert nl.builds == host_builds
+    assert nl.cell_capacity >= 2 and nl.cell_members.shape[1] == nl.cell_capacity
+    assert same_state(sim.snapshot(), ref.snapshot())
+
+
+def test_fast_particles_make_blocks_redo_with_a_test_every_step():
+    """|v| = 25 moves 0.025 sigma per step > MAX_MOVE = 0.02: every graph block is flagged unsafe
+    and redone with a rebuild test every step, which must give the host loop's trajectory."""
+    p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=25.0, init_steps=0)
+    snap = start(p)
+    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    graph.run(400)
+    host._advance_host(400)
+    assert graph.unsafe_blocks >= 1
+    assert same_state(graph.snapshot(), host.snapshot())
+
+
+def test_small_skin_falls_back_to_a_test_every_step():
+    """A skin too small for the margin of the unchecked steps must not use them."""
     p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
-    snap = wl.Simulation(p, seed=1).snapshot()
-    cpu = wl.Simulation.from_snapshot(p, snap).run(400).snapshot()
-    gpu = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64").run(400).snapshot()
-    np.testing.assert_allclose(gpu.positions, cpu.positions, atol=1e-9)
+    snap = start(p)
+    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100)
+    assert graph._graph_check_every() == 1
+    graph.run(300)
+    host._advance_host(300)
+    assert np.array_equal(graph.snapshot().positions, host.snapshot().positions)
 
 
+# ------------------------------------------------------------------ ensembles, energy
 def test_cuda_ensemble_replica_equals_alone():
     base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=200)
     params = [base.replace(V0=v) for v in (2.0, 4.0, 6.0)]
-    ens = wl.Ensemble(params, seeds=[0, 1, 2], device="cuda:0").run(600)
+    ens = wl.Ensemble(params, seeds=[0, 1, 2], device=DEV).run(600)
     for r in range(3):
-        alone = wl.Simulation(params[r], seed=r, device="cuda:0").run(600).snapshot()
+        alone = wl.Simulation(params[r], seed=r, device=DEV).run(600).snapshot()
         e = ens.snapshot(r)
         assert np.array_equal(alone.positions, e.positions)
 
@@ -58,42 +226,105 @@ def test_cuda_ensemble_state_continues_bitwise():
     stored, rebuilt on restore) continues the captured-graph run bit for bit."""
     base = wl.Params(L=20.0, V0=4.0, init_steps=200)
     params = [base.replace(V0=v, friction_ratio=fr) for v, fr in ((2.0, 1.0), (5.0, 0.2), (8.0, 0.5))]
-    straight = wl.Ensemble(params, seeds=[0, 1, 2], device="cuda:0").run(1200)
-    half = wl.Ensemble(params, seeds=[0, 1, 2], device="cuda:0").run(600)
-    resumed = wl.Ensemble.from_state_dict(half.state_dict(), device="cuda:0").run(600)
+    straight = wl.Ensemble(params, seeds=[0, 1, 2], device=DEV).run(1200)
+    half = wl.Ensemble(params, seeds=[0, 1, 2], device=DEV).run(600)
+    resumed = wl.Ensemble.from_state_dict(half.state_dict(), device=DEV).run(600)
     for a, b in zip(straight.snapshots(), resumed.snapshots()):
-        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+        assert same_state(a, b)
 
 
 def test_cuda_float32_energy_conservation():
     p = wl.Params(L=20.0, density=0.8, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=2.0, init_steps=0)
-    sim = wl.Simulation(p, device="cuda:0", seed=2)
+    sim = wl.Simulation(p, device=DEV, seed=2)
     e0, k0 = sim.thermo()["total_energy"], sim.kinetic_energy()
     sim.run(4000)
+    # float64 conserves to ~1e-5 of K0 over t = 4 (test_core); float32 rounding adds a random walk of
+    # ~1e-7 relative per step: sqrt(4000) * 1e-7 * (E/K0 ~ 2) ~ 1e-5; 1e-3 leaves room for the drift
     assert abs(sim.thermo()["total_energy"] - e0) / k0 < 1e-3
 
 
-def test_fast_particles_make_blocks_redo_with_a_test_every_step():
-    """|v| = 25 moves 0.025 sigma per step > MAX_MOVE = 0.02: every graph block is flagged unsafe
-    and redone with a rebuild test every step, which must give the host loop's trajectory."""
-    p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=25.0, init_steps=0)
-    snap = start(p)
-    graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
-    graph.run(400)
-    host._advance_host(400)
-    assert graph.unsafe_blocks >= 1
-    a, b = graph.snapshot(), host.snapshot()
-    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+# ------------------------------------------------------------------ the command line on CUDA
+CLI_PARAMS = {"L": 16.0, "V0": 4.0, "ax": 5.0, "friction_ratio": 1.0, "init_steps": 200}
+CLI_RUN = {"steps": 1600, "trajectory_every": 400, "thermo_every": 400, "checkpoint_every": 800,
+           "movie": False, "plot": False}
 
 
-def test_small_skin_falls_back_to_a_test_every_step():
-    """A skin too small for the margin of the unchecked steps must not use them."""
-    p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
-    snap = start(p)
-    graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", skin=0.1, graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", skin=0.1, graph_block=100)
-    assert graph._graph_check_every() == 1
-    graph.run(300)
-    host._advance_host(300)
-    assert np.array_equal(graph.snapshot().positions, host.snapshot().positions)
+def test_cli_run_and_resume_on_cuda(tmp_path, capsys):
+    """`warplane run CONFIG --device cuda:0`: its files; the checkpointed state equals the same run
+    in-process on cuda:0 bit for bit (blocks of 400 steps = two captured graphs each); Phi in
+    thermo.csv is eq. def-phi of the stored frames; a run stopped half way and resumed on cuda:0
+    ends with the same files."""
+    from test_cli import run_main, same_run_outputs, simple_order_parameter, write_config
+
+    from warplane import cli
+    from warplane.io import read_checkpoint, read_trajectory
+
+    cfg = write_config(tmp_path / "c.toml", CLI_PARAMS, CLI_RUN)
+    out = tmp_path / "out"
+    code, err = run_main(["run", cfg, "--out", out, "--device", DEV, "-q"], capsys)
+    assert code == 0, err
+    state, _ = read_checkpoint(out / "checkpoint.npz")
+    assert state["step"] == 1600 and state["precision"] == "float32"
+    sim = wl.Simulation(wl.Params(**CLI_PARAMS), device=DEV, seed=0).run(1600)
+    mine = sim.state_dict()
+    for k in ("x", "vh", "image", "species"):
+        assert np.array_equal(state[k], mine[k]), k
+    frames = list(read_trajectory(out / "trajectory.gsd"))
+    assert [f.step for f in frames] == [0, 400, 800, 1200, 1600]
+    thermo = cli.read_thermo(out / "thermo.csv")
+    assert np.array_equal(thermo["step"], [0, 400, 800, 1200, 1600])
+    for f, phi in zip(frames, thermo["order_parameter"]):
+        assert phi == pytest.approx(simple_order_parameter(f, 16), abs=1e-6)
+    assert thermo["drift_velocity"][-1] == pytest.approx(sim.thermo()["drift_velocity"], rel=1e-5)
+
+    half = tmp_path / "half"
+    assert run_main(["run", cfg, "--out", half, "--device", DEV, "--steps", 800, "-q"], capsys)[0] == 0
+    code, err = run_main(["resume", half, "--steps", 1600, "--device", DEV, "-q"], capsys)
+    assert code == 0, err
+    same_run_outputs(out, half)
+
+
+def test_cuda_sweep_end_to_end(tmp_path, capsys):
+    """`warplane sweep` on cuda:0: the 4 points run as one Ensemble batch; every point's stored series
+    is that of its system run alone on cuda:0 (replica = single system, bit for bit in the state; the
+    series are float64 atomic reductions, whose order may vary: equal to rounding); the phase labels
+    follow from the series; `warplane phase-diagram` tabulates all points."""
+    from warplane import cli, sweep
+    from warplane.analysis import PHASES, classify_phase
+
+    text = "\n".join(["[params]", "L = 10.0", "init_steps = 200",
+                      "[sweep]", "V0 = [1.0, 4.0]", "friction_ratio = [0.2, 1.0]", "seeds = [0]",
+                      "[run]", 'name = "cuda-sweep"', "steps = 1000", "thermo_every = 100"]) + "\n"
+    toml = tmp_path / "sweep.toml"
+    toml.write_text(text)
+    out = tmp_path / "sweep"
+    code = cli.main(["sweep", str(toml), "--out", str(out), "--device", DEV, "-q"])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    cfg = sweep.SweepConfig.from_dict({"params": {"L": 10.0, "init_steps": 200},
+                                       "sweep": {"V0": [1.0, 4.0], "friction_ratio": [0.2, 1.0], "seeds": [0]},
+                                       "run": {"steps": 1000, "thermo_every": 100}}, name="cuda-sweep")
+    results = {r["key"]: r for r in sweep.load_results(out)}
+    points = cfg.points()
+    assert sorted(results) == sorted(pt.key for pt in points)
+    for pt in points:
+        r = results[pt.key]
+        assert r["device"] == DEV and r["replicas_in_batch"] == 4
+        s = sweep.load_series(out, pt.key)
+        assert list(s["step"]) == list(range(0, 1001, 100))
+        alone = wl.Simulation(pt.params, seed=pt.seed, device=DEV)
+        for k, step in enumerate(s["step"]):
+            alone.run(int(step) - alone.step)
+            th = alone.thermo()
+            assert s["order_parameter"][k] == pytest.approx(th["order_parameter"], rel=1e-12)
+            assert s["order_parameter_y"][k] == pytest.approx(th["order_parameter_y"], rel=1e-12)
+            assert s["drift_velocity"][k] == pytest.approx(th["drift_velocity"], rel=1e-9, abs=1e-12)
+        assert r["phase"] in PHASES
+        assert r["phase"] == classify_phase(s, pt.params, t_min=0.5)
+    code = cli.main(["phase-diagram", str(out), "-q"])
+    capsys.readouterr()
+    assert code == 0
+    with open(out / "phase_diagram.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4
+    assert (out / "phase_diagram.png").read_bytes()[:4] == b"\x89PNG"

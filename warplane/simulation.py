@@ -316,14 +316,16 @@ class Simulation:
                 wp.copy(dst, src)
             wp.capture_launch(self._graph(self._graph_check_every()))
             status = self._status.numpy()
-            if status[ST_ERROR]:
-                self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
             overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
+            # after an overflow the block ran on truncated lists: a blow-up there is an artefact of
+            # the missing pairs (it follows within ~50 steps), so the block is redone, not reported
+            if status[ST_ERROR] and not overflow:
+                self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
             unsafe = bool(status[ST_UNSAFE])
             if overflow:
                 self._nlist.grow(status)
             if overflow or unsafe:
-                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_UNSAFE] = 0
+                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_UNSAFE] = status[ST_ERROR] = 0
                 self._status.assign(status)
                 for dst, src in zip(live, self._backup):
                     wp.copy(dst, src)
