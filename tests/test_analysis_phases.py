@@ -99,6 +99,22 @@ def test_gas_and_turbulence_from_synthetic_snapshots():
     assert classify_features(fj) == "turbulence"
 
 
+def test_transverse_velocity_correlated_over_the_whole_box_is_turbulence():
+    """The branch "C_yy(x, 0) stays positive over half the box" (no first zero: correlation_x NaN with
+    a measured cell): transverse velocity organised in bands along x (v = 2 cos(2 pi y / L), the same at
+    every x) is correlated over every x-distance; hot and flowing as the gas snapshots above, and T_y
+    < T_x, so without this branch the label would be "gas"."""
+    p = wl.Params(L=32.0, V0=4.0)
+    rng = np.random.default_rng(1)
+    bands = [_flowing_snapshot(rng, p.L, lambda x, r: 0.7 * np.cos(2 * np.pi * x[:, 1] / p.L)
+                               + 0.05 * r.normal(size=len(x))) for _ in range(4)]
+    f = phase_features(None, p, snapshots=bands, t_min=0.0)
+    assert math.isnan(f.correlation_x) and f.correlation_cell == pytest.approx(2.0)
+    assert f.flow >= ph.FLOW_MIN and f.phi < ph.PHI_ORDERED and f.phi_std < ph.PHI_FLUCTUATION
+    assert f.temperature_y < f.temperature_x      # the T_y >= T_x fallback would say "gas"
+    assert classify_features(f) == "turbulence"
+
+
 # --------------------------------------------------------------------------------- real runs
 def _lattice_snapshot(L, species_rule, V0, seed=0):
     n = int(L)
@@ -223,3 +239,38 @@ def test_flow_stop_time_of_a_run_that_jams():
         ph.flow_stop_time(t, ud, V0, window=0.0)
     with pytest.raises(ValueError, match="equal length"):
         ph.flow_stop_time(t, ud[:-1], V0)
+
+
+# ------------------------------------------------------------------ disordered flow on real dynamics
+def _disordered_run(V0, friction_ratio, seed):
+    # L = 16, a_x = 5 (at a_x = 1 these small boxes barely flow: u_d / V0 = 0.03-0.05, near FLOW_MIN),
+    # t = 10, averaged over the second half: Phi stays near the random floor 0.2 (no lanes)
+    p = wl.Params(L=16.0, V0=V0, friction_ratio=friction_ratio, ax=5.0)
+    sim = wl.Simulation(p, seed=seed)
+    rec = Recorder(sim, every=200)
+    sim.run(10_000)
+    return p, rec
+
+
+@pytest.mark.slow
+def test_real_run_turbulence_without_transverse_friction():
+    """a_y/a_x = 0, V0 = 10: a hot disordered flow with nothing to damp the transverse motion; the
+    collisions feed it from the driven x motion until T_y exceeds T_x (measured 9.3 vs 7.4 in seed 0,
+    8.6 vs 7.3 in seed 1), the recorded-series criterion's sign of turbulence-like flow."""
+    p, rec = _disordered_run(10.0, 0.0, seed=0)
+    f = phase_features(rec, p)
+    assert f.flow > 5 * ph.FLOW_MIN and f.phi < ph.PHI_ORDERED and f.phi_std < ph.PHI_FLUCTUATION, f
+    assert f.temperature_y > f.temperature_x, f
+    assert classify_phase(rec, p) == "turbulence"
+
+
+@pytest.mark.slow
+def test_real_run_gas_when_lanes_melt():
+    """a_y/a_x = 1, V0 = 20: the drive melts the lanes into a hot uniform mixture (docs/reproduction.md,
+    row 9: Phi falls and T_x >> T_y beyond V0 = 10), the x motion hotter than the damped y motion
+    (measured T_x = 15.8 vs T_y = 11.1 in seed 0, 20.5 vs 9.8 in seed 1): the gas-like label."""
+    p, rec = _disordered_run(20.0, 1.0, seed=0)
+    f = phase_features(rec, p)
+    assert f.flow > 5 * ph.FLOW_MIN and f.phi < ph.PHI_ORDERED and f.phi_std < ph.PHI_FLUCTUATION, f
+    assert f.temperature_x > f.temperature_y, f
+    assert classify_phase(rec, p) == "gas"
