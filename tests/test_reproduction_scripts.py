@@ -12,6 +12,16 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "media" / "reproduction"
 
 
+def strip_order_parameter(positions, species, L, n_strips):
+    """Eq. def-phi in plain numpy (strips of width L / n_strips parallel to x)."""
+    strip = np.minimum((positions[:, 1] / (L / n_strips)).astype(int), n_strips - 1)
+    plus = np.bincount(strip[species == 1], minlength=n_strips)
+    minus = np.bincount(strip[species == -1], minlength=n_strips)
+    tot = plus + minus
+    ok = tot > 0
+    return np.mean(np.abs(plus - minus)[ok] / tot[ok])
+
+
 def load(name):
     """The script as module ``name``, importable by that name (worker processes import it again)."""
     if str(ROOT) not in sys.path:
@@ -33,6 +43,27 @@ def test_paper_points_pipeline_and_figures(tmp_path):
     assert len(points) == len(run.V0_GRID) * len(run.FR_GRID)
     b = np.load(tmp_path / "stage_b_ax1.npz")
     assert b["phi_t"].shape == (len(b["time"]), len(points))
+    # what the figures show, recomputed from the stored data: the Fig. 4 Phi of each point is the mean
+    # of its Phi(t) over the second half (summary rounded to 4 digits) ...
+    t = b["time"]
+    half = t >= 0.5 * (t[0] + t[-1])
+    for k, pt in enumerate(points):
+        assert (pt["V0"], pt["friction_ratio"]) == (b["V0"][k], b["friction_ratio"][k])
+        assert pt["phi"] == pytest.approx(b["phi_t"][half, k].mean(), abs=1e-4)
+        assert pt["phase"] == b["phase"][k]
+    # ... the Fig. 2 frames are of the (V0 = 5, a_y/a_x = 0.2) replica at the recorded times: their
+    # particles give (numpy eq. def-phi) the Phi recorded for that replica then
+    f2 = np.load(tmp_path / "fig2_snapshots_ax1.npz")
+    i2 = [k for k in range(len(points)) if (b["V0"][k], b["friction_ratio"][k]) == (5.0, 0.2)][0]
+    assert len(f2["time"]) >= 2
+    for time_, pos in zip(f2["time"], f2["positions"]):
+        row = int(np.argmin(np.abs(t - time_)))
+        assert t[row] == pytest.approx(time_)
+        assert strip_order_parameter(pos.astype(np.float64), f2["species"], 12.0, 12) == pytest.approx(
+            b["phi_t"][row, i2], abs=1e-9)
+    # ... and the Fig. 3 density profile averages to N / L^2 = 1 (strips tile the box)
+    prof = np.load(tmp_path / "profiles_ax1.npz")
+    assert prof["density"].mean() == pytest.approx(1.0, rel=1e-12)
     for name in ("fig2_ax1.png", "fig3_ax1.png", "fig4_ax1.png", "fig5_ax1.png", "fig6_ax1.png", "onset_ax.png"):
         assert (tmp_path / name).stat().st_size > 1000
     again = tmp_path / "again"
@@ -41,6 +72,7 @@ def test_paper_points_pipeline_and_figures(tmp_path):
     assert (again / "fig4_ax1.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_long_points_results_movies_and_figures(tmp_path):
     load("run_long_points").main(["--device", "cpu", "--L", "12", "--t-end", "0.4", "--seeds", "2",
                                   "--thermo-every", "100", "--frame-every", "0.1", "--average-from", "0.2",
@@ -56,6 +88,24 @@ def test_long_points_results_movies_and_figures(tmp_path):
     results = json.loads((tmp_path / "long_points.json").read_text())
     assert [(r["V0"], r["friction_ratio"], r["seed"]) for r in results][:2] == [(5.0, 0.5, 0), (5.0, 0.5, 1)]
     assert all(r["cyy_frames"] == 3 and r["samples_averaged"] == 3 for r in results)
+    # the stored snapshots (the Fig. 2 frames) are the recorded states: their numpy Phi and drift
+    # velocity are the series' values at the snapshot times (float32 positions and velocities)
+    for k, ts in enumerate(d["snapshot_time"]):
+        row = int(np.argmin(np.abs(d["time"] - ts)))
+        assert d["time"][row] == pytest.approx(ts)
+        for r in range(8):
+            s_r = d["species"][r]
+            assert strip_order_parameter(d["positions"][k, r].astype(np.float64), s_r, 12.0, 12) == pytest.approx(
+                d["order_parameter"][row, r], abs=1e-6)  # series stored in float32; one particle
+            # in another strip would change Phi by >~ 1 / (2 * 144) = 3e-3
+            assert np.mean(s_r * d["velocities"][k, r, :, 0]) == pytest.approx(d["drift_velocity"][row, r],
+                                                                               rel=1e-5, abs=1e-5)
+    # the table's averages are those of the series over t >= average_from = 0.2 (3 samples), and the
+    # Fig. 3 density profiles average to N / L^2 = 1
+    late = d["time"] >= 0.2 - 1e-12
+    for r, res in enumerate(results):
+        assert res["order_parameter"] == pytest.approx(d["order_parameter"][late, r].mean(), rel=1e-6)  # float32 series
+    np.testing.assert_allclose(an["density"].mean(axis=1), 1.0, rtol=1e-12)
     for name in ("movie_V0-5_ratio-0.5.mp4", "movie_V0-4_ratio-1.mp4"):
         assert (tmp_path / name).stat().st_size > 1000
     figs = tmp_path / "figs"
