@@ -252,7 +252,6 @@ def _disordered_run(V0, friction_ratio, seed):
     return p, rec
 
 
-@pytest.mark.slow
 def test_real_run_turbulence_without_transverse_friction():
     """a_y/a_x = 0, V0 = 10: a hot disordered flow with nothing to damp the transverse motion; the
     collisions feed it from the driven x motion until T_y exceeds T_x (measured 9.3 vs 7.4 in seed 0,
@@ -264,7 +263,6 @@ def test_real_run_turbulence_without_transverse_friction():
     assert classify_phase(rec, p) == "turbulence"
 
 
-@pytest.mark.slow
 def test_real_run_gas_when_lanes_melt():
     """a_y/a_x = 1, V0 = 20: the drive melts the lanes into a hot uniform mixture (docs/reproduction.md,
     row 9: Phi falls and T_x >> T_y beyond V0 = 10), the x motion hotter than the damped y motion

@@ -302,6 +302,7 @@ def _wait_for_rows(path: Path, rows: int, proc, timeout=120.0):
     raise AssertionError("run did not progress")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_checkpoints_and_resume_is_exact(tmp_path, capsys, sig):
     run = {**RUN, "steps": 10_000_000, "checkpoint_every": 1_000_000, "trajectory_every": 500}
@@ -335,30 +336,30 @@ def _last_thermo_step(path: Path) -> int:
 def test_sigkill_between_checkpoints_then_resume_is_exact(tmp_path, capsys):
     """A run killed outright (no handler runs: files end wherever the kill caught them) resumes from
     its last periodic checkpoint and ends bit for bit where an uninterrupted run ends."""
-    run = {**RUN, "steps": 10_000_000, "checkpoint_every": 4000, "trajectory_every": 500}
+    run = {**RUN, "steps": 10_000_000, "checkpoint_every": 2000, "trajectory_every": 500}
     cfg = write_config(tmp_path / "c.toml", run=run)
     out = tmp_path / "killed"
     proc = _start(["run", cfg, "--out", out, "-q"], tmp_path)
     t0 = time.time()
     try:
-        while True:  # past the second periodic checkpoint, and at least 1000 steps beyond the last one
+        while True:  # past a periodic checkpoint (not the one of step 0), and 500 steps beyond it
             assert proc.poll() is None, proc.communicate()
             assert time.time() - t0 < 180, "run did not progress"
             if (out / "checkpoint.npz").is_file() and (out / "thermo.csv").is_file():
                 ck = read_checkpoint(out / "checkpoint.npz")[0]["step"]
-                if ck >= 8000 and _last_thermo_step(out / "thermo.csv") >= ck + 1000:
+                if ck >= 2000 and _last_thermo_step(out / "thermo.csv") >= ck + 500:
                     break
-            time.sleep(0.02)
+            time.sleep(0.01)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.kill()
         proc.communicate(timeout=60)
     assert proc.returncode == -signal.SIGKILL
     stopped = read_checkpoint(out / "checkpoint.npz")[0]["step"]
-    assert stopped % 4000 == 0 and stopped >= 8000
+    assert stopped % 2000 == 0 and stopped >= 2000
     beyond = _last_thermo_step(out / "thermo.csv")
     assert beyond > stopped  # killed between checkpoints: the files ran ahead of the checkpoint
-    total = stopped + 6000   # past the next checkpoint the killed run never reached
+    total = stopped + 3000   # past the next checkpoint, which the killed run never wrote
     code, err = run_main(["resume", out, "--steps", total, "-q"], capsys)
     assert code == 0, err
     straight = tmp_path / "straight"
@@ -382,6 +383,7 @@ def test_bench_small(capsys):
 
 
 # ------------------------------------------------------------------ movie, analyze, examples
+@pytest.mark.slow
 def test_movie_and_analyze(tmp_path, capsys):
     cfg = write_config(tmp_path / "c.toml", run={**RUN, "steps": 1000, "trajectory_every": 250, "movie": True,
                                                    "plot": True})

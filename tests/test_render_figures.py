@@ -36,6 +36,7 @@ def lanes():
     return snaps[-1], prof, corr
 
 
+@pytest.mark.slow
 def test_figure_lanes_draws_the_analysis_profiles(lanes, tmp_path):
     snap, prof, _ = lanes
     fig = figure_lanes(snap, prof, wl.Params(L=12.0, V0=2.0))

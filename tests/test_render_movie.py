@@ -41,6 +41,7 @@ def test_movie_read_back_has_the_frame_count_and_size(tmp_path, suffix):
     assert leftovers(tmp_path, path.name) == []          # no temporary file left behind
 
 
+@pytest.mark.slow
 def test_live_run_and_stored_snapshots_give_identical_frames(tmp_path):
     p = wl.Params(L=10.0, V0=4.0, init_steps=200)
     sim = wl.Simulation(p, seed=3)

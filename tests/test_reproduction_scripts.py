@@ -115,6 +115,7 @@ def test_long_points_results_movies_and_figures(tmp_path):
         assert (figs / f"{name}_t10000.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_pack_sweep_and_the_sweep_figures(tmp_path):
     """A tiny a_x sweep: packed (point files copied, series thinned), then the onset and series figures."""
     from warplane import cli

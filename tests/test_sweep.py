@@ -338,6 +338,7 @@ def test_stored_config_reads_back_equal(straight):
     assert stored.to_dict() == config().to_dict()
 
 
+@pytest.mark.slow
 def test_phase_diagram_csv_and_png_equal_the_point_files(straight, tmp_path, capsys):
     code, err = run_main(["phase-diagram", straight], capsys)
     assert code == 0 and "seed averages" in err
@@ -363,6 +364,7 @@ def test_phase_diagram_csv_and_png_equal_the_point_files(straight, tmp_path, cap
     assert code == 2 and "does not exist" in err
 
 
+@pytest.mark.slow
 def test_sigterm_stops_between_points_and_the_same_command_continues(tmp_path, capsys):
     cfg = tmp_path / "s.toml"
     cfg.write_text(toml_text(sweep={"V0": [1.0, 2.0, 3.0, 4.0], "friction_ratio": [1.0]},
@@ -393,6 +395,7 @@ def test_example_sweep_is_valid():
     assert len(cfg.points()) == 20 and cfg.run.name == "sweep" and cfg.run.average_from == 100.0
 
 
+@pytest.mark.slow
 def test_cpu_workers_give_the_one_by_one_results_bitwise(straight, tmp_path):
     """[run] workers = 2 runs CPU points in two processes: same results, one file per point."""
     out = tmp_path / "parallel"
@@ -406,6 +409,7 @@ def test_cpu_workers_give_the_one_by_one_results_bitwise(straight, tmp_path):
             assert r[name] == ref[key][name], (key, name)
 
 
+@pytest.mark.slow
 def test_cpu_workers_stop_and_resume(tmp_path):
     out = tmp_path / "stopped"
     calls = []
@@ -428,6 +432,7 @@ def test_simulation_error_survives_pickling():
     assert isinstance(err, wl.SimulationError) and err.step == 7 and "step 7" in str(err)
 
 
+@pytest.mark.slow
 def test_cli_workers_flag(tmp_path, capsys):
     path = tmp_path / "s.toml"
     run = dict(RUN)
@@ -439,6 +444,7 @@ def test_cli_workers_flag(tmp_path, capsys):
     assert code == 2 and "--workers must be an integer >= 1" in err
 
 
+@pytest.mark.slow
 def test_cpu_workers_continue_a_checkpointed_point(tmp_path, straight):
     """Worker processes pick up a point's checkpoint too: the genuine one gives the uninterrupted
     results; a deliberately altered one changes that point's result (so it was really used)."""
@@ -489,6 +495,7 @@ def test_point_result_labels_a_run_that_jams_in_the_window_by_its_end_state():
     assert r["flow_stopped_at"] is None and r["phase"] == "lane"
 
 
+@pytest.mark.slow
 def test_relabel_recomputes_point_files_from_their_series_and_keeps_run_details(tmp_path, capsys):
     out = tmp_path / "s"
     run_sweep(config(run={"correlation_every": 200}), out, progress=False)
