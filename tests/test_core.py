@@ -314,6 +314,27 @@ def test_list_capacity_grows_when_crowded():
     assert np.array_equal(out.positions, ref.positions) and np.array_equal(out.velocities, ref.velocities)
 
 
+def test_cell_builder_stays_inside_its_arrays_for_positions_outside_the_box():
+    """On CUDA a captured block that blew up keeps stepping to its end (it is then redone or reported),
+    so the in-graph cell-list build meets positions far outside [0, L): the cell indices must stay
+    inside the cell arrays (an out-of-range index wrote outside them: a crash on the CPU)."""
+    import warp as wp
+
+    p = wl.Params(L=12.0, V0=4.0, init_steps=0)
+    sim = wl.Simulation(p, seed=1, neighbor_builder="cells")
+    nl = sim._nlist
+    x = sim._x[0].numpy()
+    x[:10, :2] = [[-1.0e5, 3.0], [2.0, -7.0e4], [-1e22, -1e22], [5e18, -5e18], [-0.5, -0.5],
+                  [3.0, 1e5], [-3e3, 2.0], [7.0, -12.5], [-1e9, 1e9], [1.0, -1.0]]
+    bad = wp.array(x, dtype=sim._x[0].dtype, device="cpu")
+    status = wp.zeros_like(sim._status)
+    nl.launch_build(bad, sim._rebuild, status)
+    nbr, count = nl.nbr.numpy(), nl.count.numpy()
+    rows = [nbr[: min(c, nl.capacity), i] for i, c in enumerate(count)]
+    assert all(np.all((r >= 0) & (r < sim._N)) for r in rows)
+    assert np.all(nl.cell_count.numpy() >= 0) and nl.cell_count.numpy().sum() == sim._N
+
+
 # ---------------------------------------------------------------------------------- float32, lanes
 
 

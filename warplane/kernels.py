@@ -368,11 +368,13 @@ def get_kernels(dtype) -> _Kernels:
     def bin_particles(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                       cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
                       status: wp.array(dtype=int)):
-        """Append particle i to its cell (cell_count must be zero before)."""
+        """Append particle i to its cell (cell_count must be zero before).  Cell indices are clamped:
+        inside a captured CUDA block that blew up (the block is then redone or reported) positions run
+        far outside [0, L), and an unclamped index would write outside the cell arrays."""
         i = wp.tid()
         xi = x[i]
-        cx = wp.min(int(xi[0] / cell_width), dims - 1)
-        cy = wp.min(int(xi[1] / cell_width), dims - 1)
+        cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
+        cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
         c = (group[i] * dims + cy) * dims + cx
         slot = wp.atomic_add(cell_count, c, 1)
         if slot < cell_members.shape[1]:
@@ -389,8 +391,8 @@ def get_kernels(dtype) -> _Kernels:
         """Verlet list nbr[k, i] from the 3 x 3 surrounding cells (periodic), same result set as build_list."""
         i = wp.tid()
         xi = x[i]
-        cx = wp.min(int(xi[0] / cell_width), dims - 1)
-        cy = wp.min(int(xi[1] / cell_width), dims - 1)
+        cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
+        cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
         base = group[i] * dims * dims
         ccap = cell_members.shape[1]
         r2max = r_list * r_list
