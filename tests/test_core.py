@@ -335,6 +335,72 @@ def test_cell_builder_stays_inside_its_arrays_for_positions_outside_the_box():
     assert np.all(nl.cell_count.numpy() >= 0) and nl.cell_count.numpy().sum() == sim._N
 
 
+def _emulated_graph_loop(sim, monkeypatch):
+    """Run Simulation._advance_cuda on the CPU: each captured block replaced by the same launches run
+    from the host (the conditional rebuild every check_every steps, nothing grown inside the block)."""
+    import warp as wp
+
+    sim._serial_step = False  # the full-row step kernel of the CUDA path
+
+    def graph(check_every):
+        def block():
+            cmds = sim._cmds(check_every)
+            for s in range(sim._graph_block):
+                par = (sim._parity + s) % 2
+                if s % check_every == 0 and sim._rebuild.numpy()[0]:
+                    sim._nlist.launch_build(sim._x[par], sim._rebuild, sim._status)
+                cmds[par].launch()
+        return block
+
+    monkeypatch.setattr(sim, "_graph", graph)
+    monkeypatch.setattr(wp, "capture_launch", lambda g: g())
+
+
+@pytest.mark.parametrize("case", ["list-first-build", "list-later-build", "cells-first-build"])
+def test_graph_loop_redoes_a_block_whose_list_overflowed(case, monkeypatch):
+    """The CUDA block loop's overflow -> grow -> redo, on the CPU (tests/test_cuda.py runs it in real
+    graphs).  A block run on truncated rows blows up within ~50 steps; the block must be redone
+    after the list or cells grew, not reported, and the run must equal one that never overflowed."""
+    import json
+    from pathlib import Path
+
+    import warp as wp
+
+    with np.load(Path(__file__).parent / "data" / "cpu_float64_reference.npz") as z:
+        p = wl.Params.from_dict(json.loads(str(z["params"])))
+        snap = wl.Snapshot(z["positions0"], z["velocities0"], z["species"], p.L)
+    steps = 1200 if case == "list-later-build" else 400
+    ref = wl.Simulation.from_snapshot(p, snap, neighbor_builder="cells", graph_block=100)
+    _emulated_graph_loop(ref, monkeypatch)
+    ref._advance_cuda(steps)
+    sim = wl.Simulation.from_snapshot(p, snap, neighbor_builder="cells", graph_block=100)
+    _emulated_graph_loop(sim, monkeypatch)
+    nl = sim._nlist
+    d = snap.positions[:, None, :] - snap.positions[None, :, :]
+    d -= p.L * np.round(d / p.L)
+    r2 = np.sum(d * d, -1)
+    np.fill_diagonal(r2, np.inf)
+    most = int(np.max(np.sum(r2 < nl.r_list ** 2, axis=1)))
+    if case == "cells-first-build":
+        nl.cell_capacity = 1
+        nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device="cpu")
+    else:
+        cap = 2 if case == "list-first-build" else most  # most: the start fits, a later build does not
+        nl.capacity = cap
+        nl.nbr = wp.zeros((cap, sim._N), dtype=int, device="cpu")
+    sim._graphs.clear()
+    sim._rebuild.fill_(1)
+    sim._advance_cuda(steps)
+    assert sim.step == steps
+    if case == "cells-first-build":
+        assert nl.cell_capacity > 1
+    else:
+        assert nl.capacity > (2 if case == "list-first-build" else most) and nl.capacity >= most
+    assert sim.unsafe_blocks == (0 if case == "list-later-build" else 1)  # a blown-up block is also unsafe
+    a, b = sim.snapshot(), ref.snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
 # ---------------------------------------------------------------------------------- float32, lanes
 
 

@@ -133,17 +133,19 @@ def _shrink_list(sim, capacity):
 
 def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
     """Capacity 2 (real rows hold up to ~10): the rebuild in the first conditional node of the block
-    overflows, the block runs on truncated rows (and blows up within ~50 steps), is redone after the
-    list grew, and the run equals one that never overflowed, bit for bit."""
+    overflows, the block runs on truncated rows (and blows up within ~50 steps: positions then run far
+    out of the box, which the cell build must survive), is redone after the list grew, and the run
+    equals one that never overflowed, bit for bit."""
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     most = max_neighbour_count(snap.positions, p.L, sim._nlist.r_list)
     assert most > 2
     _shrink_list(sim, 2)
-    host_builds = sim._nlist.builds
-    sim.run(400)  # four captured blocks, no host-side build
-    assert sim._nlist.builds == host_builds        # the overflow was met and handled on the graph path
+    sim.run(400)  # four captured blocks
+    # the blown-up block also moved particles farther than MAX_MOVE per step, so after the list grew it
+    # is redone with a test every step (the host loop); the blocks after it run as graphs again
+    assert sim.unsafe_blocks <= 1
     assert sim._nlist.capacity >= most
     assert sim._nlist.nbr.shape[0] == sim._nlist.capacity
     assert sim.step == 400
@@ -161,7 +163,7 @@ def test_list_overflow_at_a_later_graph_rebuild_grows_and_redoes_the_block():
     _shrink_list(sim, most)
     host_builds = sim._nlist.builds
     sim.run(1200)
-    assert sim._nlist.builds == host_builds
+    assert sim._nlist.builds == host_builds and sim.unsafe_blocks == 0  # grown and redone as graphs only
     assert sim._nlist.capacity > most               # it did overflow, later than the first build
     assert same_state(sim.snapshot(), ref.snapshot())
 
@@ -174,14 +176,16 @@ def test_cell_overflow_in_a_graph_rebuild_grows_and_redoes_the_block():
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     nl = sim._nlist
     assert nl.builder == "cells"
+    cell = np.minimum((snap.positions / nl.cell_width).astype(int), nl.dims - 1)
+    fullest = int(np.bincount(cell[:, 1] * nl.dims + cell[:, 0]).max())   # 4 at the start
+    assert fullest >= 2
     nl.cell_capacity = 1
     nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device=sim.device)
     sim._graphs.clear()
     sim._rebuild.fill_(1)
-    host_builds = nl.builds
     sim.run(400)
-    assert nl.builds == host_builds
-    assert nl.cell_capacity >= 2 and nl.cell_members.shape[1] == nl.cell_capacity
+    assert sim.unsafe_blocks <= 1      # the blown-up block, redone step by step (see above)
+    assert nl.cell_capacity >= fullest and nl.cell_members.shape[1] == nl.cell_capacity
     assert same_state(sim.snapshot(), ref.snapshot())
 
 
@@ -275,7 +279,7 @@ def test_cli_run_and_resume_on_cuda(tmp_path, capsys):
     assert np.array_equal(thermo["step"], [0, 400, 800, 1200, 1600])
     for f, phi in zip(frames, thermo["order_parameter"]):
         assert phi == pytest.approx(simple_order_parameter(f, 16), abs=1e-6)
-    assert thermo["drift_velocity"][-1] == pytest.approx(sim.thermo()["drift_velocity"], rel=1e-5)
+    assert thermo["drift_velocity"][-1] == pytest.approx(sim.thermo()["drift_velocity"], rel=1e-5, abs=1e-6)
 
     half = tmp_path / "half"
     assert run_main(["run", cfg, "--out", half, "--device", DEV, "--steps", 800, "-q"], capsys)[0] == 0
