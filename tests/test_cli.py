@@ -341,14 +341,20 @@ def test_sigkill_between_checkpoints_then_resume_is_exact(tmp_path, capsys):
     out = tmp_path / "killed"
     proc = _start(["run", cfg, "--out", out, "-q"], tmp_path)
     t0 = time.time()
+    def ahead():
+        ck = read_checkpoint(out / "checkpoint.npz")[0]["step"]
+        return ck >= 2000 and _last_thermo_step(out / "thermo.csv") >= ck + 500
+
     try:
         while True:  # past a periodic checkpoint (not the one of step 0), and 500 steps beyond it
             assert proc.poll() is None, proc.communicate()
             assert time.time() - t0 < 180, "run did not progress"
-            if (out / "checkpoint.npz").is_file() and (out / "thermo.csv").is_file():
-                ck = read_checkpoint(out / "checkpoint.npz")[0]["step"]
-                if ck >= 2000 and _last_thermo_step(out / "thermo.csv") >= ck + 500:
+            if (out / "checkpoint.npz").is_file() and (out / "thermo.csv").is_file() and ahead():
+                os.kill(proc.pid, signal.SIGSTOP)     # freeze it, and look again: the run may have
+                os.waitpid(proc.pid, os.WUNTRACED)    # reached the next checkpoint meanwhile
+                if ahead():
                     break
+                os.kill(proc.pid, signal.SIGCONT)
             time.sleep(0.01)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
