@@ -31,6 +31,16 @@ def write_config(path: Path, params=None, run=None, extra: str = "") -> Path:
     return path
 
 
+def simple_order_parameter(snap, n_strips):
+    """Eq. def-phi in plain numpy: strips of width L/n_strips parallel to x."""
+    strip = np.minimum((snap.positions[:, 1] / (snap.L / n_strips)).astype(int), n_strips - 1)
+    plus = np.bincount(strip[snap.species == 1], minlength=n_strips)
+    minus = np.bincount(strip[snap.species == -1], minlength=n_strips)
+    tot = plus + minus
+    ok = tot > 0
+    return np.mean(np.abs(plus - minus)[ok] / tot[ok])
+
+
 def run_main(args, capsys):
     code = cli.main([str(a) for a in args])
     out, err = capsys.readouterr()
@@ -127,8 +137,12 @@ def test_run_writes_its_files(tmp_path, capsys):
                                                "order_parameter.png"}
     thermo = cli.read_thermo(out / "thermo.csv")
     assert np.array_equal(thermo["step"], np.arange(0, 2001, 50))
-    assert np.all((thermo["order_parameter"] >= 0) & (thermo["order_parameter"] <= 1))
-    assert [s.step for s in read_trajectory(out / "trajectory.gsd")] == list(range(0, 2001, 100))
+    frames = list(read_trajectory(out / "trajectory.gsd"))
+    assert [s.step for s in frames] == list(range(0, 2001, 100))
+    # thermo.csv's Phi at the trajectory's frames is eq. def-phi of those frames (independent numpy)
+    for snap in (frames[0], frames[-1]):
+        row = np.flatnonzero(thermo["step"] == snap.step)[0]
+        assert thermo["order_parameter"][row] == pytest.approx(simple_order_parameter(snap, 12), abs=1e-9)
     assert read_checkpoint(out / "checkpoint.npz")[0]["step"] == 2000
     assert load_config(out / "config.toml").params == wl.Params(**SMALL)
     assert (out / "order_parameter.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -288,6 +302,7 @@ def _wait_for_rows(path: Path, rows: int, proc, timeout=120.0):
     raise AssertionError("run did not progress")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_checkpoints_and_resume_is_exact(tmp_path, capsys, sig):
     run = {**RUN, "steps": 10_000_000, "checkpoint_every": 1_000_000, "trajectory_every": 500}
@@ -312,6 +327,52 @@ def test_signal_checkpoints_and_resume_is_exact(tmp_path, capsys, sig):
     same_run_outputs(straight, out)
 
 
+def _last_thermo_step(path: Path) -> int:
+    lines = [ln for ln in path.read_text().splitlines()[1:] if ln.count(",") >= 1]
+    return int(lines[-2].split(",")[0]) if len(lines) >= 2 else -1  # the last line may be half written
+
+
+@pytest.mark.slow
+def test_sigkill_between_checkpoints_then_resume_is_exact(tmp_path, capsys):
+    """A run killed outright (no handler runs: files end wherever the kill caught them) resumes from
+    its last periodic checkpoint and ends bit for bit where an uninterrupted run ends."""
+    run = {**RUN, "steps": 10_000_000, "checkpoint_every": 2000, "trajectory_every": 500}
+    cfg = write_config(tmp_path / "c.toml", run=run)
+    out = tmp_path / "killed"
+    proc = _start(["run", cfg, "--out", out, "-q"], tmp_path)
+    t0 = time.time()
+    def ahead():
+        ck = read_checkpoint(out / "checkpoint.npz")[0]["step"]
+        return ck >= 2000 and _last_thermo_step(out / "thermo.csv") >= ck + 500
+
+    try:
+        while True:  # past a periodic checkpoint (not the one of step 0), and 500 steps beyond it
+            assert proc.poll() is None, proc.communicate()
+            assert time.time() - t0 < 180, "run did not progress"
+            if (out / "checkpoint.npz").is_file() and (out / "thermo.csv").is_file() and ahead():
+                os.kill(proc.pid, signal.SIGSTOP)     # freeze it, and look again: the run may have
+                os.waitpid(proc.pid, os.WUNTRACED)    # reached the next checkpoint meanwhile
+                if ahead():
+                    break
+                os.kill(proc.pid, signal.SIGCONT)
+            time.sleep(0.01)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    stopped = read_checkpoint(out / "checkpoint.npz")[0]["step"]
+    assert stopped % 2000 == 0 and stopped >= 2000
+    beyond = _last_thermo_step(out / "thermo.csv")
+    assert beyond > stopped  # killed between checkpoints: the files ran ahead of the checkpoint
+    total = stopped + 3000   # past the next checkpoint, which the killed run never wrote
+    code, err = run_main(["resume", out, "--steps", total, "-q"], capsys)
+    assert code == 0, err
+    straight = tmp_path / "straight"
+    assert run_main(["run", cfg, "--out", straight, "--steps", total, "-q"], capsys)[0] == 0
+    same_run_outputs(straight, out)
+
+
 def test_console_script_user_error_has_no_traceback(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "warplane.cli", "run", str(tmp_path / "missing.toml")],
                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
@@ -328,6 +389,7 @@ def test_bench_small(capsys):
 
 
 # ------------------------------------------------------------------ movie, analyze, examples
+@pytest.mark.slow
 def test_movie_and_analyze(tmp_path, capsys):
     cfg = write_config(tmp_path / "c.toml", run={**RUN, "steps": 1000, "trajectory_every": 250, "movie": True,
                                                    "plot": True})
@@ -338,6 +400,18 @@ def test_movie_and_analyze(tmp_path, capsys):
     assert movie[4:8] == b"ftyp"  # an MP4 container
     code, err = run_main(["movie", out, "--output", out / "again.gif", "--stride", "2", "-q"], capsys)
     assert code == 0 and (out / "again.gif").read_bytes()[:3] == b"GIF"
+    # both movies hold, frame by frame, the renders of the trajectory's frames (all; every 2nd)
+    import imageio.v3 as iio
+    from warplane.render import FrameRenderer
+
+    from reference import assert_frames_are_their_renders
+
+    traj = list(read_trajectory(out / "trajectory.gsd"))
+    assert [s.step for s in traj] == [0, 250, 500, 750, 1000]
+    r = FrameRenderer(wl.Params(**SMALL))
+    rendered = [r.render(s) for s in traj]
+    assert_frames_are_their_renders(iio.imread(out / "movie.mp4", index=None), rendered)
+    assert_frames_are_their_renders(iio.imread(out / "again.gif", index=None), rendered[::2])
 
     code, err = run_main(["analyze", out, "--t-min", "0.5", "-q"], capsys)
     assert code == 0, err
