@@ -48,9 +48,17 @@ def run_main(args, capsys):
     return code, err
 
 
-def same_run_outputs(a: Path, b: Path) -> None:
-    """Bit-for-bit equal thermo series, trajectories and final states of two run directories."""
-    assert (a / "thermo.csv").read_text() == (b / "thermo.csv").read_text()
+def same_run_outputs(a: Path, b: Path, thermo_rtol: float = 0.0) -> None:
+    """Bit-for-bit equal trajectories and final states of two run directories, and thermo series equal
+    bit for bit (``thermo_rtol = 0``, the CPU) or to ``thermo_rtol`` (CUDA: the thermo sums are float64
+    atomic adds, whose order, and so whose last bit, varies from launch to launch)."""
+    if thermo_rtol == 0.0:
+        assert (a / "thermo.csv").read_text() == (b / "thermo.csv").read_text()
+    else:
+        ha, hb = cli.read_thermo(a / "thermo.csv"), cli.read_thermo(b / "thermo.csv")
+        assert ha.keys() == hb.keys() and np.array_equal(ha["step"], hb["step"])
+        for k in ha:
+            np.testing.assert_allclose(ha[k], hb[k], rtol=thermo_rtol, atol=0, err_msg=k)
     ta, tb = list(read_trajectory(a / "trajectory.gsd")), list(read_trajectory(b / "trajectory.gsd"))
     assert [s.step for s in ta] == [s.step for s in tb]
     for sa, sb in zip(ta, tb):

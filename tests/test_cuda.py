@@ -285,7 +285,7 @@ def test_cli_run_and_resume_on_cuda(tmp_path, capsys):
     assert run_main(["run", cfg, "--out", half, "--device", DEV, "--steps", 800, "-q"], capsys)[0] == 0
     code, err = run_main(["resume", half, "--steps", 1600, "--device", DEV, "-q"], capsys)
     assert code == 0, err
-    same_run_outputs(out, half)
+    same_run_outputs(out, half, thermo_rtol=1e-12)   # the trajectory and the state bit for bit
 
 
 def test_cuda_sweep_end_to_end(tmp_path, capsys):
@@ -332,3 +332,22 @@ def test_cuda_sweep_end_to_end(tmp_path, capsys):
         rows = list(csv.DictReader(fh))
     assert len(rows) == 4
     assert (out / "phase_diagram.png").read_bytes()[:4] == b"\x89PNG"
+
+
+# ------------------------------------------------------------------ the Yukawa potential on the GPU
+@pytest.mark.parametrize("builder", ["cells", "hashgrid"])
+def test_cuda_yukawa_forces_and_energy_match_all_pairs_reference(builder):
+    """The potential seam on cuda:0: Yukawa (kappa = 4, cut-off 3) forces and energy against the numpy
+    table's O(N^2) sum (test_potentials' reference), float64."""
+    from test_potentials import YUKAWA, _gas, reference_forces as yukawa_reference
+
+    rng = np.random.default_rng(11)
+    L = 14.0
+    pos = _gas(rng, 120, L, 0.8, [[0.05, 7.0], [L - 0.9, 7.0], [4.0, 4.0], [4.0 + 3.0 - 1e-7, 4.0]])
+    p = wl.Params(L=L, density=len(pos) / L ** 2, **YUKAWA)
+    f_ref, _, e_ref = yukawa_reference(pos, L, p)
+    scale = np.abs(f_ref).max()
+    sim = wl.Simulation.from_snapshot(p, wl.Snapshot(pos, np.zeros((len(pos), 2)), np.tile([1, -1], len(pos) // 2), L),
+                                      device=DEV, precision="float64", neighbor_builder=builder)
+    np.testing.assert_allclose(sim.forces(), f_ref, rtol=1e-10, atol=1e-10 * scale)
+    assert sim.potential_energy() == pytest.approx(e_ref, rel=1e-11, abs=1e-11)

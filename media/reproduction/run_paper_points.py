@@ -51,10 +51,18 @@ def run_recorded(ens, steps, every, hooks=()):
     return {k: np.array([r[k] for r in rows]) for k in keys}, wall
 
 
+#: Onset criterion of the t = 500 scans: mean drift >= 0.1 V0 (see flow_onset).
+FLOW_ONSET = 0.1
+
+
 def flow_onset(V0s, ud_mean):
-    """Smallest V0 whose mean drift exceeds 0.1 V0 (analysis.phases FLOW_MIN), NaN if none."""
+    """Smallest V0 whose mean drift reaches FLOW_ONSET = 0.1 V0, NaN if none.
+
+    This is the onset criterion of the stored t = 500 scans (docs/reproduction.md), kept so that a
+    rerun reproduces them; it is ten times analysis.phases.FLOW_MIN (0.01), the flow/no-flow threshold
+    of the phase labels, which a run just above the threshold passes long before its drift reaches 0.1 V0."""
     for v, u in zip(V0s, ud_mean):
-        if u / v >= 0.1:
+        if u / v >= FLOW_ONSET:
             return v
     return float("nan")
 
