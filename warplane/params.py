@@ -65,28 +65,56 @@ def _integer(name: str, value: Any, *, low: int, allowed: str) -> int:
 
 @dataclass(frozen=True)
 class Params:
-    """Validated parameters of one state point.
+    """Validated parameters of one state point (paper eqs. (cov) and (wca)).
 
-    Attributes
+    All values are checked when the object is built (a ``ValueError`` names the parameter and the
+    allowed range); the object is frozen, :meth:`replace` makes a validated copy.  Units: length
+    sigma, energy epsilon, mass m, time sqrt(m sigma^2 / epsilon), velocity sqrt(epsilon / m).
+
+    Parameters
     ----------
-    L : box side (periodic square box), sigma.
-    density : number density rho = N / L^2; N must come out an even integer.
-    V0 : drive speed V0 = F / a_x (paper's tilde V0); species s=+1 move to +x, s=-1 to -x.
-    ax : longitudinal friction a_x.  Not stated in the paper; default 1.0.
-    friction_ratio : a_y / a_x (may be 0).
-    mass, sigma, epsilon : particle mass, diameter, interaction energy.
-    dt : velocity-Verlet time step (paper: 0.001).
-    potential : "wca" (paper eq. wca, cut at 2^(1/6) sigma), "lj" (Lennard-Jones, cut at 2.5 sigma
-        by default, shifted) or "yukawa" (eps (sigma/r) exp(-kappa (r - sigma)), cut at 3 sigma by
-        default, shifted); see :mod:`warplane.potentials`.
-    v_init : speed ``|v_i|`` of the initial velocities, random directions (paper: 6).
-    init_steps : steps of undamped, undriven integration of the initial protocol (paper: 1000).
-    kappa : inverse screening length of the Yukawa potential, in 1/sigma (the unit of 1/L); required
-        for, and only accepted with, potential = "yukawa".
-    cutoff : interaction cut-off radius r_c, in sigma (the unit of L); default the potential's own
-        (2^(1/6) sigma for WCA, 2.5 sigma for LJ, 3 sigma for Yukawa).  WCA is defined by its cut at
-        2^(1/6) sigma, which may not be changed (use "lj" for another cut).  phi is shifted so that
-        phi(r_c) = 0.
+    L : float, default 80.0
+        Side of the periodic square box, in sigma.  Must be >= 4 ``cutoff``.
+    density : float, default 1.0
+        Number density rho = N / L^2, in 1/sigma^2; > 0.  N = density * L^2 must come out an even
+        integer >= 2 (half the particles s = +1, half s = -1), and the initial square lattice must
+        have a spacing >= 0.85 sigma.
+    V0 : float, default 4.0
+        Drive speed V0 = F / a_x of eq. (cov) (the paper's tilde V0), in sqrt(epsilon / m); >= 0.
+        Species s = +1 are driven to +x, s = -1 to -x.
+    ax : float, default 1.0
+        Longitudinal friction coefficient a_x of eq. (cov), in sqrt(m epsilon) / sigma; >= 0.
+        Not stated in the paper, which gives only a_y / a_x.
+    friction_ratio : float, default 1.0
+        a_y / a_x, the transverse over the longitudinal friction of eq. (cov); >= 0 (0 allowed).
+    mass : float, default 1.0
+        Particle mass m (common to all particles); > 0.
+    sigma : float, default 1.0
+        Particle diameter sigma of eq. (wca); > 0.
+    epsilon : float, default 1.0
+        Interaction energy epsilon of eq. (wca); > 0.
+    dt : float, default 0.001
+        Velocity-Verlet time step, in sqrt(m sigma^2 / epsilon); in (0, 0.01 tau] with
+        tau = sqrt(mass sigma^2 / epsilon).  A ``RuntimeWarning`` is issued above 0.005 tau.
+        The paper uses 0.001.
+    potential : str, default "wca"
+        Pair potential, one of ``POTENTIALS`` (case-insensitive): "wca" (eq. (wca), LJ cut at
+        2^(1/6) sigma and shifted by +epsilon), "lj" (Lennard-Jones, cut at 2.5 sigma by default,
+        shifted) or "yukawa" (epsilon (sigma/r) exp(-kappa (r - sigma)), cut at 3 sigma by default,
+        shifted); see :mod:`warplane.potentials`.
+    v_init : float, default 6.0
+        Speed ``|v_i|`` of the initial velocities (random directions), in sqrt(epsilon / m); >= 0.
+        The paper uses 6.
+    init_steps : int, default 1000
+        Steps of undamped, undriven integration in the initial protocol; an integer >= 0.  The
+        paper uses 1000.
+    kappa : float or None, default None
+        Inverse screening length of the Yukawa potential, in 1/sigma; > 0.  Required for, and only
+        accepted with, ``potential="yukawa"``.
+    cutoff : float or None, default None
+        Interaction cut-off radius r_c, in sigma; > 0.  None: the potential's own (2^(1/6) sigma
+        for WCA, 2.5 sigma for LJ, 3 sigma for Yukawa).  WCA's cut-off is fixed at 2^(1/6) sigma
+        (use "lj" for another).  phi is shifted so that phi(r_c) = 0.
     """
 
     L: float = 80.0
@@ -192,9 +220,17 @@ class Params:
 
     # ---- conversion -----------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """The fields as a dict.  ``kappa`` is left out where unused, and so is the default ``cutoff``
-        of WCA and LJ, so that the files of runs made before these keys existed (checkpoints, run and
-        sweep configurations) compare equal to their parameters."""
+        """The fields as a dict.
+
+        ``kappa`` is left out where unused, and so is the default ``cutoff`` of WCA and LJ, so that
+        the files of runs made before these keys existed (checkpoints, run and sweep configurations)
+        compare equal to their parameters.
+
+        Returns
+        -------
+        dict
+            Field name -> value; ``Params.from_dict(p.to_dict()) == p``.
+        """
         d = dataclasses.asdict(self)
         if d["kappa"] is None:
             del d["kappa"]
@@ -204,7 +240,19 @@ class Params:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Params":
-        """Build from a mapping; unknown keys raise ValueError listing the allowed keys."""
+        """Build from a mapping of field names to values.
+
+        Parameters
+        ----------
+        data : Mapping[str, Any]
+            Field name -> value (see :class:`Params`); missing fields take their defaults.  Unknown
+            keys raise ``ValueError`` listing the allowed keys.
+
+        Returns
+        -------
+        Params
+            The validated parameters.
+        """
         if not isinstance(data, Mapping):
             raise ValueError(f"parameters must be a table/mapping, got {type(data).__name__}")
         names = [f.name for f in dataclasses.fields(cls)]
@@ -215,7 +263,21 @@ class Params:
 
     @classmethod
     def from_toml(cls, path: str | Path, table: str | None = None) -> "Params":
-        """Load from a TOML file (top level, or the sub-table ``table``, e.g. "params")."""
+        """Load from a TOML file.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The TOML file (UTF-8).  A missing or malformed file raises ``ValueError``.
+        table : str or None, default None
+            Read the sub-table of this name (e.g. "params"); None: the top level.  The keys must be
+            fields of :class:`Params` (see :meth:`from_dict`).
+
+        Returns
+        -------
+        Params
+            The validated parameters.
+        """
         path = Path(path)
         try:
             with path.open("rb") as fh:
@@ -236,8 +298,20 @@ class Params:
         return cls.from_dict(data)
 
     def replace(self, **changes: Any) -> "Params":
-        """A copy with some fields changed (validated again); a default cut-off follows a change of
-        ``potential`` or ``sigma``."""
+        """A copy with some fields changed, validated again.
+
+        A default cut-off follows a change of ``potential`` or ``sigma``.
+
+        Parameters
+        ----------
+        **changes : Any
+            Field name -> new value (any field of :class:`Params`).
+
+        Returns
+        -------
+        Params
+            The new, validated parameters.
+        """
         if "cutoff" not in changes and self.cutoff == self.default_cutoff:
             changes["cutoff"] = None
         return dataclasses.replace(self, **changes)

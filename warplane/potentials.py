@@ -37,15 +37,26 @@ YUKAWA_CUTOFF = 3.0
 
 @dataclass(frozen=True)
 class PairPotential:
-    """One pair potential.
+    """One pair potential: a row of :data:`POTENTIAL_TABLE`.
 
-    name : the value of ``Params.potential``
-    default_cutoff : cut-off in units of sigma when ``Params.cutoff`` is not given
-    energy : phi(r, p), unshifted (r > 0: numpy array or float; p: a Params-like object)
-    force : -dphi/dr (r, p), the force magnitude along the pair axis (positive: repulsive)
-    parameters : Params fields the potential reads besides sigma, epsilon and cutoff
-    fixed_cutoff : the potential is defined by its cut-off (WCA), which may not be changed
-    description : one line for error messages and docs
+    Parameters
+    ----------
+    name : str
+        The value of ``Params.potential`` that selects it.
+    default_cutoff : float
+        Cut-off in units of sigma when ``Params.cutoff`` is not given.
+    energy : callable
+        ``energy(r, p)``: phi(r), unshifted, in epsilon (r > 0 in sigma, a float or numpy array;
+        p a Params-like object).
+    force : callable
+        ``force(r, p)``: -dphi/dr, the force magnitude along the pair axis in epsilon / sigma
+        (positive: repulsive).
+    parameters : tuple of str, default ()
+        Params fields the potential reads besides sigma, epsilon and cutoff (Yukawa: "kappa").
+    fixed_cutoff : bool, default False
+        The potential is defined by its cut-off (WCA, eq. (wca)), which may not be changed.
+    description : str, default ""
+        One line for error messages and docs.
     """
 
     name: str
@@ -57,18 +68,55 @@ class PairPotential:
     description: str = ""
 
     def shift(self, p) -> float:
-        """Constant added to phi so that the shifted potential vanishes at the cut-off, -phi(r_c)."""
+        """Constant added to phi so that the shifted potential vanishes at the cut-off, -phi(r_c).
+
+        Parameters
+        ----------
+        p : Params
+            Reads ``cutoff``, ``sigma``, ``epsilon`` and the potential's own fields.
+
+        Returns
+        -------
+        float
+            -phi(r_c), in epsilon (WCA: +epsilon, the 1/4 term of eq. (wca)).
+        """
         return -float(self.energy(float(p.cutoff), p))
 
     def pair_energy(self, r, p):
-        """phi(r) - phi(r_c) for r < r_c, 0 beyond (numpy)."""
+        """Shifted pair energy phi(r) - phi(r_c) for r < r_c, 0 beyond (numpy; eq. (wca) for WCA).
+
+        Parameters
+        ----------
+        r : float or array_like
+            Pair distance(s), in sigma; > 0.
+        p : Params
+            Reads ``cutoff``, ``sigma``, ``epsilon`` and the potential's own fields.
+
+        Returns
+        -------
+        numpy.ndarray
+            Energies in epsilon, shaped like ``r``.
+        """
         r = np.asarray(r, dtype=np.float64)
         inside = r < p.cutoff
         safe = np.where(inside, r, p.cutoff)
         return np.where(inside, self.energy(safe, p) + self.shift(p), 0.0)
 
     def pair_force(self, r, p):
-        """-dphi/dr for r < r_c, 0 beyond (numpy)."""
+        """Force magnitude -dphi/dr for r < r_c, 0 beyond (numpy; positive: repulsive).
+
+        Parameters
+        ----------
+        r : float or array_like
+            Pair distance(s), in sigma; > 0.
+        p : Params
+            Reads ``cutoff``, ``sigma``, ``epsilon`` and the potential's own fields.
+
+        Returns
+        -------
+        numpy.ndarray
+            Forces in epsilon / sigma, shaped like ``r``.
+        """
         r = np.asarray(r, dtype=np.float64)
         inside = r < p.cutoff
         safe = np.where(inside, r, p.cutoff)
@@ -109,6 +157,17 @@ POTENTIALS = tuple(POTENTIAL_TABLE)
 
 
 def get_potential(name: str) -> PairPotential:
+    """The table entry of a potential.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`POTENTIALS` (lower case); another name raises ``ValueError``.
+
+    Returns
+    -------
+    PairPotential
+    """
     try:
         return POTENTIAL_TABLE[name]
     except KeyError:

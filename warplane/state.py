@@ -22,15 +22,28 @@ __all__ = ["Snapshot", "lattice_configuration"]
 
 @dataclass
 class Snapshot:
-    """One instantaneous state, as host numpy arrays (float64).
+    """One instantaneous state, as host numpy arrays.
 
-    positions : (N, 2) wrapped into [0, L)
-    velocities : (N, 2), (u, v)
-    species : (N,) int8, s = +1 (driven to +x) or -1 (driven to -x)
-    L : box side
-    time : simulated time since the end of the initial protocol
-    step : steps since the end of the initial protocol
-    images : (N, 2) int32 periodic image counters (unwrapped = positions + images * L), optional
+    The arrays are converted (copied where needed) to contiguous float64 / int8 / int32 and checked:
+    a wrong shape, a species other than +1 / -1 or a non-finite position or velocity raises
+    ``ValueError``.
+
+    Parameters
+    ----------
+    positions : array_like
+        Shape (N, 2).  Particle positions x_i, in sigma, wrapped into [0, L) (stored as float64).
+    velocities : array_like
+        Shape (N, 2).  Particle velocities v_i = (u_i, v_i) of eq. (cov), in sqrt(epsilon / m) (float64).
+    species : array_like
+        Shape (N,).  Drive label s_i of eq. (cov): +1 (driven to +x) or -1 (driven to -x) (stored as int8).
+    L : float
+        Side of the periodic square box, in sigma.
+    time : float, default 0.0
+        Simulated time since the end of the initial protocol, in sqrt(m sigma^2 / epsilon).
+    step : int, default 0
+        Time steps since the end of the initial protocol.
+    images : array_like or None, default None
+        Shape (N, 2).  Periodic image counters (int32): unwrapped positions = positions + images * L.
     """
 
     positions: np.ndarray
@@ -62,15 +75,23 @@ class Snapshot:
 
     @property
     def N(self) -> int:
+        """Number of particles, ``positions.shape[0]``."""
         return self.positions.shape[0]
 
     def unwrapped_positions(self) -> np.ndarray:
-        """Positions with the periodic images added back (for displacements / diffusion)."""
+        """Positions with the periodic images added back (for displacements / diffusion).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, 2): positions + images * L, in sigma.  ``ValueError`` if the snapshot has no ``images``.
+        """
         if self.images is None:
             raise ValueError("this snapshot carries no image counters")
         return self.positions + self.images * self.L
 
     def copy(self) -> "Snapshot":
+        """A deep copy (new arrays)."""
         return Snapshot(self.positions.copy(), self.velocities.copy(), self.species.copy(), self.L,
                         self.time, self.step, None if self.images is None else self.images.copy())
 
@@ -78,9 +99,22 @@ class Snapshot:
 def lattice_configuration(params: Params, rng: np.random.Generator) -> Snapshot:
     """Paper's initial state before the undamped relaxation: random species on square-lattice sites.
 
-    The lattice has ceil(sqrt(N))^2 sites of spacing L / ceil(sqrt(N)); when N is smaller than the
-    number of sites, N sites are drawn at random.  Velocities have magnitude ``v_init`` and uniformly
-    random directions.
+    The lattice has ceil(sqrt(N))^2 sites of spacing L / ceil(sqrt(N)), offset by half a spacing;
+    when N is smaller than the number of sites, N sites are drawn at random.  Half the particles get
+    s = +1, half s = -1, in random order.  Velocities have magnitude ``v_init`` and uniformly random
+    directions.
+
+    Parameters
+    ----------
+    params : Params
+        The state point; reads ``N``, ``L`` and ``v_init``.
+    rng : numpy.random.Generator
+        Source of the random site choice, species order and velocity directions.
+
+    Returns
+    -------
+    Snapshot
+        ``time = 0``, ``step = 0``, ``images`` all zero.
     """
     n = params.N
     side = math.ceil(math.sqrt(n))

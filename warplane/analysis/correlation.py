@@ -21,7 +21,23 @@ __all__ = ["VelocityCorrelation", "velocity_correlation", "first_zero_crossing"]
 
 
 def first_zero_crossing(lags, values) -> float:
-    """First lag at which ``values`` goes from > 0 to <= 0, linearly interpolated; NaN if it never does."""
+    """First lag at which ``values`` goes from > 0 to <= 0, linearly interpolated.
+
+    Used for the first zeros x_c, y_c of C_yy (eq. (correlation)).
+
+    Parameters
+    ----------
+    lags : array_like
+        Shape (n,). Increasing lags (e.g. in sigma).
+    values : array_like
+        Shape (n,). The function at those lags.
+
+    Returns
+    -------
+    float
+        The interpolated lag of the first sign change; ``lags[0]`` if ``values[0] <= 0``; NaN if
+        ``values`` never drops to 0.
+    """
     c = np.asarray(values, dtype=np.float64)
     r = np.asarray(lags, dtype=np.float64)
     below = np.nonzero(c <= 0.0)[0]
@@ -33,27 +49,19 @@ def first_zero_crossing(lags, values) -> float:
 
 
 class VelocityCorrelation:
-    """Time-averaged C_yy(x, y) of the coarse-grained transverse velocity (eq. correlation).
+    """Time-averaged C_yy(x, y) of the coarse-grained transverse velocity (eq. (correlation)).
 
-    ``accumulate(snapshot)`` (or a :class:`VelocityField`) adds a frame.
+    ``accumulate(snapshot)`` (or a :class:`VelocityField`) adds a frame; all frames must have the
+    same L and grid.  The results are properties (``map``, ``along_x``, ``along_y``,
+    ``first_zero_x``, ...), which raise ``ValueError`` before the first frame or when the
+    transverse velocity is identically zero.
 
     Parameters
     ----------
-    cell_size : coarse-graining cell (default 2 sigma); n = round(L / cell_size) cells per side
-    subtract_mean : subtract the frame's spatial mean of v before correlating
-
-    Attributes
-    ----------
-    map : (n, n) C_yy, ORIGIN-CENTRED: ``map[j, i]`` is the lag (x[i], y[j]) with x = y =
-        (arange(n) - n // 2) * dx (so the origin is at index [n // 2, n // 2]); rows are y lags
-    x, y : lag coordinates of the map's columns / rows
-    dx : lag spacing = cell width L / n
-    lags : (n // 2 + 1,) non-negative lags 0, dx, ..., (n // 2) dx
-    along_x : C_yy(x, 0) at ``lags`` (transverse correlation, the paper's red line)
-    along_y : C_yy(0, y) at ``lags`` (longitudinal, green dashed line)
-    first_zero_x, first_zero_y : first zero crossings of along_x / along_y (the paper's x_c ~ 16,
-        y_c ~ 30 at L = 80), linearly interpolated; NaN if none within half the box
-    zero_crossings(still) : both, and dx, with ``still`` in place of the zeros of a static box
+    cell_size : float, default 2.0
+        Coarse-graining cell, in sigma; > 0 (and <= L); n = round(L / cell_size) cells per side.
+    subtract_mean : bool, default False
+        Subtract each frame's spatial mean of v before correlating.
     """
 
     def __init__(self, cell_size: float = 2.0, subtract_mean: bool = False):
@@ -66,7 +74,19 @@ class VelocityCorrelation:
         self._var = 0.0
 
     def accumulate(self, frame) -> "VelocityCorrelation":
-        """Add one snapshot (coarse-grained here) or an already coarse-grained VelocityField."""
+        """Add one frame.
+
+        Parameters
+        ----------
+        frame : Snapshot or VelocityField
+            A snapshot (coarse-grained here with ``cell_size``) or an already coarse-grained
+            :class:`VelocityField`; its L and grid must match the earlier frames'.
+
+        Returns
+        -------
+        VelocityCorrelation
+            ``self``, for chaining.
+        """
         field = frame if isinstance(frame, VelocityField) else velocity_field(frame, self.cell_size)
         n = field.v.shape[0]
         if self.L is None:
@@ -83,7 +103,14 @@ class VelocityCorrelation:
         return self
 
     def state_dict(self) -> dict:
-        """The accumulated sums as arrays (to continue accumulating later, e.g. across a checkpoint)."""
+        """The accumulated sums as arrays (to continue accumulating later, e.g. across a checkpoint).
+
+        Returns
+        -------
+        dict
+            numpy scalars and arrays: ``cell_size``, ``subtract_mean``, ``L``, ``n``, ``n_frames``,
+            ``num``, ``var`` (for :meth:`from_state_dict`).
+        """
         n = 0 if self.n is None else self.n
         return {"cell_size": np.float64(self.cell_size), "subtract_mean": np.bool_(self.subtract_mean),
                 "L": np.float64(np.nan if self.L is None else self.L), "n": np.int64(n),
@@ -92,7 +119,17 @@ class VelocityCorrelation:
 
     @classmethod
     def from_state_dict(cls, state) -> "VelocityCorrelation":
-        """The correlation whose sums :meth:`state_dict` returned."""
+        """The correlation whose sums :meth:`state_dict` returned.
+
+        Parameters
+        ----------
+        state : Mapping
+            A dict from :meth:`state_dict` (or an ``npz`` holding its entries).
+
+        Returns
+        -------
+        VelocityCorrelation
+        """
         corr = cls(cell_size=float(state["cell_size"]), subtract_mean=bool(state["subtract_mean"]))
         if int(state["n_frames"]):
             corr.L, corr.n = float(state["L"]), int(state["n"])
@@ -109,6 +146,7 @@ class VelocityCorrelation:
 
     @property
     def dx(self) -> float:
+        """Lag spacing = cell width L / n, in sigma."""
         self._need()
         return self.L / self.n
 
@@ -120,42 +158,63 @@ class VelocityCorrelation:
 
     @property
     def map(self) -> np.ndarray:
+        """C_yy, (n, n), origin-centred: ``map[j, i]`` is the lag (x[i], y[j]).
+
+        x = y = (arange(n) - n // 2) * dx, so the origin is at index [n // 2, n // 2]; rows are y
+        lags.
+        """
         return np.fft.fftshift(self.map_origin_first)
 
     @property
     def x(self) -> np.ndarray:
+        """Lag coordinates of the map's columns, (arange(n) - n // 2) * dx, in sigma."""
         self._need()
         return (np.arange(self.n) - self.n // 2) * self.dx
 
     @property
     def y(self) -> np.ndarray:
+        """Lag coordinates of the map's rows (equal to ``x``), in sigma."""
         return self.x
 
     @property
     def lags(self) -> np.ndarray:
+        """Non-negative lags 0, dx, ..., (n // 2) dx, (n // 2 + 1,), in sigma."""
         return np.arange(self.n // 2 + 1) * self.dx
 
     @property
     def along_x(self) -> np.ndarray:
-        """C_yy(x, y=0), x = lags."""
+        """C_yy(x, y=0) at x = ``lags`` (transverse correlation, the paper's red line in Fig. 6)."""
         return self.map_origin_first[0, : self.n // 2 + 1].copy()
 
     @property
     def along_y(self) -> np.ndarray:
-        """C_yy(x=0, y), y = lags."""
+        """C_yy(x=0, y) at y = ``lags`` (longitudinal, the paper's green dashed line in Fig. 6)."""
         return self.map_origin_first[: self.n // 2 + 1, 0].copy()
 
     @property
     def first_zero_x(self) -> float:
+        """First zero of ``along_x``, in sigma (the paper's x_c ~ 16 at L = 80); NaN if none within half the box."""
         return first_zero_crossing(self.lags, self.along_x)
 
     @property
     def first_zero_y(self) -> float:
+        """First zero of ``along_y``, in sigma (the paper's y_c ~ 30 at L = 80); NaN if none within half the box."""
         return first_zero_crossing(self.lags, self.along_y)
 
     def zero_crossings(self, still: float = 0.0) -> tuple[float, float, float]:
-        """(first_zero_x, first_zero_y, dx), with ``still`` for both zeros when the transverse velocity
-        of every frame is identically zero (a static box: no correlation to speak of)."""
+        """(first_zero_x, first_zero_y, dx), also for a static box.
+
+        Parameters
+        ----------
+        still : float, default 0.0
+            Returned for both zeros when the transverse velocity of every frame is identically zero
+            (a static box: no correlation to speak of).
+
+        Returns
+        -------
+        tuple of float
+            (first_zero_x, first_zero_y, dx), in sigma.
+        """
         if self.n_frames == 0:
             raise ValueError("no frames accumulated")
         if self._var <= 0.0:
@@ -163,7 +222,19 @@ class VelocityCorrelation:
         return self.first_zero_x, self.first_zero_y, self.dx
 
     def plot(self, ax=None, inset: bool = True):
-        """The paper's Fig. 6: C_yy(x, 0) (red, solid) and C_yy(0, y) (green, dashed), 2D map inset."""
+        """The paper's Fig. 6: C_yy(x, 0) (red, solid) and C_yy(0, y) (green, dashed), 2D map inset.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None, default None
+            Axes to draw into; None: a new figure.
+        inset : bool, default True
+            Add the 2D map of C_yy as an inset.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         import matplotlib.pyplot as plt
 
         if ax is None:
@@ -185,7 +256,21 @@ class VelocityCorrelation:
 
 
 def velocity_correlation(snapshots, cell_size: float = 2.0, subtract_mean: bool = False) -> VelocityCorrelation:
-    """C_yy (eq. correlation) averaged over an iterable of snapshots."""
+    """C_yy (eq. (correlation)) averaged over an iterable of snapshots.
+
+    Parameters
+    ----------
+    snapshots : iterable of Snapshot or VelocityField
+        At least one frame, all with the same L.
+    cell_size : float, default 2.0
+        Coarse-graining cell, in sigma; > 0 (and <= L).
+    subtract_mean : bool, default False
+        Subtract each frame's spatial mean of v before correlating.
+
+    Returns
+    -------
+    VelocityCorrelation
+    """
     c = VelocityCorrelation(cell_size, subtract_mean)
     for s in snapshots:
         c.accumulate(s)

@@ -60,11 +60,25 @@ def _friction(params):
 
 
 def pair_potential_energy(snapshot, params) -> float:
-    """U = sum_{i<j} phi(r_ij) with the minimum image, phi the run's pair potential (eq. wca, or the
-    LJ or Yukawa option) cut and shifted at ``params.cutoff``, from :mod:`warplane.potentials`'s
-    table (the definition the kernels' wp.func mirrors), in numpy.
+    """Potential energy U = sum_{i<j} phi(r_ij) of one snapshot (the potential part of E in eq. (ene)).
 
-    Brute force in row blocks, O(N^2): meant for checks and small systems.
+    Minimum-image distances; phi is the run's pair potential (eq. (wca), or the LJ or Yukawa option)
+    cut and shifted at ``params.cutoff``, from :mod:`warplane.potentials`'s table (the definition the
+    kernels' wp.func mirrors), in numpy.  Brute force in row blocks, O(N^2): meant for checks and
+    small systems.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+        Any object with ``positions`` (N, 2) in sigma, ``velocities``, ``species`` and box side ``L``.
+    params : Params
+        The run's parameters; reads ``potential``, ``cutoff``, ``sigma``, ``epsilon`` and the
+        potential's own fields (``kappa``).
+
+    Returns
+    -------
+    float
+        U, in epsilon.
     """
     x, _, _, L = check_snapshot(snapshot)
     try:
@@ -89,11 +103,33 @@ def pair_potential_energy(snapshot, params) -> float:
 
 
 def energy_rates(snapshot, params) -> dict:
-    """Instantaneous terms of eq. ene from one snapshot's velocities (see the module docstring).
+    """Instantaneous terms of eq. (ene) from one snapshot's velocities (see the module docstring).
 
-    Returns drift_velocity u_d, work_rate W', housekeeping_rate Q'_hk, excess_rate_x
-    sum a_x (delta u_i)^2, excess_rate_y sum a_y v_i^2, excess_rate Q'_ex, energy_rate (the exact
-    right-hand side (1)), kinetic_energy, mean_u, mean_v and mean_flow_rate_y = N a_y vbar^2.
+    Parameters
+    ----------
+    snapshot : Snapshot
+        Any object with ``positions``, ``velocities`` (N, 2) in sqrt(epsilon / m), ``species``
+        (N,) in {+1, -1} and box side ``L``.
+    params : Params
+        The run's parameters; reads ``V0``, ``ax``, ``ay`` (or ``friction_ratio``) and ``mass``
+        (default 1 if absent).
+
+    Returns
+    -------
+    dict
+        Rates in epsilon per unit time (time in sqrt(m sigma^2 / epsilon)), velocities in
+        sqrt(epsilon / m), energies in epsilon:
+
+        - ``drift_velocity``: u_d = (1/N) sum_i s_i u_i
+        - ``work_rate``: W' = N a_x V0 u_d
+        - ``housekeeping_rate``: Q'_hk = N a_x u_d^2
+        - ``excess_rate_x``: sum_i a_x (delta u_i)^2
+        - ``excess_rate_y``: sum_i a_y v_i^2
+        - ``excess_rate``: Q'_ex, the sum of the two
+        - ``energy_rate``: the exact right-hand side (1), sum_i [a_x s_i V0 u_i - a_x u_i^2 - a_y v_i^2]
+        - ``kinetic_energy``: sum_i m ``|v_i|^2`` / 2
+        - ``mean_u``, ``mean_v``: (1/N) sum_i u_i and (1/N) sum_i v_i
+        - ``mean_flow_rate_y``: N a_y vbar^2, the term eq. (ene) drops if delta v_i = v_i - vbar
     """
     _, v, s, _ = check_snapshot(snapshot)
     V0, ax, ay, m = _friction(params)
@@ -120,10 +156,27 @@ def energy_rates(snapshot, params) -> dict:
 
 @dataclass
 class EnergyBalance:
-    """Time series of the terms of eq. ene (arrays of equal length, one entry per recorded frame).
+    """Time series of the terms of eq. (ene), one entry per recorded frame.
 
-    time, energy (E), drift_velocity (u_d), work_rate (W' = N a_x V0 u_d), housekeeping_rate
-    (Q'_hk = N a_x u_d^2), excess_rate_x (sum a_x (delta u_i)^2), excess_rate_y (sum a_y v_i^2).
+    Built by :func:`energy_balance`.  All arrays are 1-D of equal length; rates are in epsilon per
+    unit time (time in sqrt(m sigma^2 / epsilon)).
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        Times of the frames, in sqrt(m sigma^2 / epsilon), strictly increasing.
+    energy : numpy.ndarray
+        Total energy E = kinetic + potential, in epsilon.
+    drift_velocity : numpy.ndarray
+        u_d = (1/N) sum_i s_i u_i, in sqrt(epsilon / m).
+    work_rate : numpy.ndarray
+        W' = N a_x V0 u_d.
+    housekeeping_rate : numpy.ndarray
+        Q'_hk = N a_x u_d^2.
+    excess_rate_x : numpy.ndarray
+        sum_i a_x (delta u_i)^2, the x part of Q'_ex.
+    excess_rate_y : numpy.ndarray
+        sum_i a_y v_i^2, the y part of Q'_ex.
     """
 
     time: np.ndarray
@@ -181,7 +234,20 @@ class EnergyBalance:
         return float(delta ** 2 / 12.0 * np.sum(second) * delta)
 
     def mean(self, t_min: float | None = None, t_max: float | None = None) -> dict:
-        """Time averages of u_d and of each rate over t_min <= t <= t_max (steady state: <W'> = <Q'>)."""
+        """Time averages of u_d and of each rate over t_min <= t <= t_max (steady state: <W'> = <Q'>).
+
+        Parameters
+        ----------
+        t_min, t_max : float or None, default None
+            Window bounds, in sqrt(m sigma^2 / epsilon), inclusive; None: no bound.  An empty window
+            raises ``ValueError``.
+
+        Returns
+        -------
+        dict
+            Plain means of ``drift_velocity``, ``work_rate``, ``housekeeping_rate``,
+            ``excess_rate_x``, ``excess_rate_y``, ``excess_rate``, ``heat_rate`` and ``supply_rate``.
+        """
         m = np.ones(self.time.shape, bool)
         if t_min is not None:
             m &= self.time >= t_min
@@ -194,7 +260,17 @@ class EnergyBalance:
         return {k: float(np.mean(getattr(self, k)[m])) for k in names}
 
     def plot(self, ax=None):
-        """W', Q'_hk, Q'_ex and the finite-difference dE/dt against time."""
+        """W', Q'_hk, Q'_ex and the finite-difference dE/dt against time.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None, default None
+            Axes to draw into; None: a new figure.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         import matplotlib.pyplot as plt
 
         if ax is None:
@@ -214,15 +290,28 @@ _SERIES_KEYS = ("time", "kinetic_energy_x", "kinetic_energy_y", "drift_velocity"
 
 
 def energy_balance(source, params, potential_energy=None) -> EnergyBalance:
-    """Terms of eq. ene along a run.
+    """Terms of eq. (ene) along a run.
+
+    From recorded series, sum_i (delta u_i)^2 = 2 K_x / m - N u_d^2 (clipped at 0) and
+    sum_i v_i^2 = 2 K_y / m; from snapshots, :func:`energy_rates` of each.
 
     Parameters
     ----------
-    source : a :class:`~warplane.analysis.Recorder` or a mapping of recorded ``Simulation.thermo()``
-        series (time, kinetic_energy_x, kinetic_energy_y, drift_velocity and total_energy or
-        potential_energy), or a sequence of snapshots (the potential energy is then taken from
-        ``potential_energy`` if given, else computed by :func:`pair_potential_energy`).
-    params : the run's :class:`warplane.Params` (V0, a_x, a_y, m; the potential for snapshots).
+    source : Recorder, Mapping or iterable of Snapshot
+        A :class:`~warplane.analysis.Recorder` or a dict of recorded ``Simulation.thermo()`` series
+        (``time``, ``kinetic_energy_x``, ``kinetic_energy_y``, ``drift_velocity`` and
+        ``total_energy`` or ``potential_energy``), or a sequence of snapshots (at least one).
+        Times must be strictly increasing.
+    params : Params
+        The run's parameters: ``V0``, ``ax``, ``ay``, ``mass``; ``N`` for recorded series; the
+        potential for snapshots (see :func:`pair_potential_energy`).
+    potential_energy : array_like or None, default None
+        Only with snapshots: U of each snapshot, in epsilon, shape (number of snapshots,); None:
+        computed by :func:`pair_potential_energy` (O(N^2) per snapshot).  Ignored for series.
+
+    Returns
+    -------
+    EnergyBalance
     """
     V0, ax, ay, m = _friction(params)
     data = source.as_dict() if hasattr(source, "as_dict") else source

@@ -19,18 +19,26 @@ __all__ = ["VelocityField", "velocity_field", "cell_sums"]
 
 @dataclass(frozen=True)
 class VelocityField:
-    """Mean particle velocity per cell.
+    """Mean particle velocity per cell (the paper's Fig. 2 and 3(a), right panels).
 
-    Attributes
+    Built by :func:`velocity_field`; arrays are indexed row = y cell, column = x cell
+    (``u[j, i]`` is at (x[i], y[j])), the layout ``matplotlib.quiver(x, y, u, v)`` and
+    ``imshow(..., origin="lower")`` expect.
+
+    Parameters
     ----------
-    x : (nx,) cell centres along x
-    y : (ny,) cell centres along y
-    u, v : (ny, nx) mean x and y velocity of the particles in each cell (0 where empty);
-        row index = y cell, column index = x cell (``u[j, i]`` is at (x[i], y[j])), the layout
-        ``matplotlib.quiver(x, y, u, v)`` and ``imshow(..., origin="lower")`` expect
-    count : (ny, nx) number of particles per cell (int)
-    cell_size : actual cell width L / n
-    L : box side
+    x : numpy.ndarray
+        Shape (nx,). Cell centres along x, in sigma.
+    y : numpy.ndarray
+        Shape (ny,). Cell centres along y, in sigma.
+    u, v : numpy.ndarray
+        Shape (ny, nx). Mean x and y velocity of the particles in each cell, in sqrt(epsilon / m) (0 where empty).
+    count : numpy.ndarray
+        Shape (ny, nx). Number of particles per cell (int).
+    cell_size : float
+        Actual cell width L / n, in sigma.
+    L : float
+        Box side, in sigma.
     """
 
     x: np.ndarray
@@ -57,7 +65,25 @@ class VelocityField:
         return self.count > 0
 
     def plot(self, ax=None, cmap: str = "viridis", colorbar: bool = True, **quiver_kw):
-        """Arrows along the mean velocity, coloured by its magnitude (paper Fig. 2, right panels)."""
+        """Arrows along the mean velocity, coloured by its magnitude (paper Fig. 2, right panels).
+
+        Arrows have unit length (direction only); empty cells get none.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None, default None
+            Axes to draw into; None: a new 4 x 4 inch figure.
+        cmap : str, default "viridis"
+            Matplotlib colour map of the speed.
+        colorbar : bool, default True
+            Add a colour bar of ``|<v>|``.
+        **quiver_kw : Any
+            Passed to ``ax.quiver`` (override ``pivot``, ``scale``, ``width``).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         import matplotlib.pyplot as plt
 
         if ax is None:
@@ -80,9 +106,25 @@ class VelocityField:
 
 
 def cell_sums(positions: np.ndarray, values: np.ndarray, L: float, n: int):
-    """Per-cell particle counts and sums of ``values`` ((N,) or (N, k)) on an n x n grid.
+    """Per-cell particle counts and sums of ``values`` on an n x n grid of cells tiling the box.
 
-    Returns ``count`` (n, n) and ``sums`` (k, n, n) (or (n, n) for 1-D values), rows = y cells.
+    Parameters
+    ----------
+    positions : numpy.ndarray
+        Shape (N, 2). Particle positions, in sigma (wrapped into [0, L) if outside).
+    values : array_like
+        Shape (N,) or (N, k). Per-particle quantities to sum per cell.
+    L : float
+        Box side, in sigma.
+    n : int
+        Cells per side (cell width L / n); >= 1.
+
+    Returns
+    -------
+    count : numpy.ndarray
+        Shape (n, n). Particles per cell (int), rows = y cells.
+    sums : numpy.ndarray
+        Shape (k, n, n) or (n, n) for 1-D ``values``. Sums of ``values`` per cell, rows = y cells.
     """
     ix = bin_index(positions[:, 0], L, n)
     iy = bin_index(positions[:, 1], L, n)
@@ -98,8 +140,19 @@ def cell_sums(positions: np.ndarray, values: np.ndarray, L: float, n: int):
 def velocity_field(snapshot, cell_size: float = 2.0) -> VelocityField:
     """Coarse-grained velocity field of one snapshot: mean velocity of the particles in each cell.
 
-    ``cell_size`` in (0, L]; the grid has n = round(L / cell_size) cells per side of width L / n.
-    Empty cells get u = v = 0 and count = 0.
+    The grid has n = round(L / cell_size) cells per side of width L / n.  Empty cells get
+    u = v = 0 and count = 0.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+        Any object with ``positions``, ``velocities`` (N, 2), ``species`` (N,) and box side ``L``.
+    cell_size : float, default 2.0
+        Requested cell width, in sigma; in (0, L].
+
+    Returns
+    -------
+    VelocityField
     """
     x, vel, _, L = check_snapshot(snapshot)
     n = n_bins(L, cell_size, "cell_size")

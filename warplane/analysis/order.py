@@ -35,9 +35,23 @@ def _check_axis(axis):
 
 
 def strip_composition(snapshot, axis: str = "x", strip_width: float | None = None):
-    """Counts (n_plus, n_minus) per strip, each (n_strips,), for strips parallel to ``axis``.
+    """Numbers n+_i, n-_i of s = +1 and s = -1 particles per strip (eq. (def-phi)).
 
-    ``strip_width`` defaults to 1 (sigma in the paper's units); n_strips = round(L / strip_width).
+    Parameters
+    ----------
+    snapshot : Snapshot
+        Any object with ``positions``, ``velocities`` (N, 2), ``species`` (N,) in {+1, -1} and box
+        side ``L`` (a :class:`warplane.Snapshot`).
+    axis : {"x", "y"}, default "x"
+        "x": strips parallel to x, binned in y (the paper's definition); "y": strips parallel to y.
+    strip_width : float or None, default None
+        Strip width, in sigma, in (0, L]; None: 1 (sigma, the paper's choice).  The box is cut into
+        n_strips = round(L / strip_width) strips of width L / n_strips.
+
+    Returns
+    -------
+    n_plus, n_minus : numpy.ndarray
+        Shape (n_strips,). Counts per strip (int).
     """
     _check_axis(axis)
     x, _, s, L = check_snapshot(snapshot)
@@ -50,11 +64,27 @@ def strip_composition(snapshot, axis: str = "x", strip_width: float | None = Non
 
 
 def order_parameter(snapshot, axis: str = "x", strip_width: float | None = None) -> float:
-    """Instantaneous Phi of one snapshot (eq. def-phi without the time average).
+    """Instantaneous Phi of one snapshot (eq. (def-phi) without the time average).
 
     axis="x": strips parallel to x (the paper's definition; 1 for perfect lanes along x).
     axis="y": strips parallel to y (1 for domains segregated along x, the jammed state).
-    Empty strips are left out of the average; 0.0 for a snapshot without particles.
+    Empty strips are left out of the average.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+        Any object with ``positions``, ``velocities`` (N, 2), ``species`` (N,) in {+1, -1} and box
+        side ``L`` (a :class:`warplane.Snapshot`).
+    axis : {"x", "y"}, default "x"
+        "x": strips parallel to x, binned in y (the paper's definition); "y": strips parallel to y.
+    strip_width : float or None, default None
+        Strip width, in sigma, in (0, L]; None: 1 (sigma, the paper's choice).  The box is cut into
+        n_strips = round(L / strip_width) strips of width L / n_strips.
+
+    Returns
+    -------
+    float
+        Phi in [0, 1]; 0.0 for a snapshot without particles.
     """
     plus, minus = strip_composition(snapshot, axis, strip_width)
     tot = plus + minus
@@ -65,11 +95,21 @@ def order_parameter(snapshot, axis: str = "x", strip_width: float | None = None)
 
 
 def random_mixture_order_parameter(particles_per_strip) -> float:
-    """Expected Phi of a random mixture: ``E|n+ - n-| / n`` for n+ ~ Binomial(n, 1/2), n = particles_per_strip.
+    """Expected Phi (eq. (def-phi)) of a random mixture: ``E|n+ - n-| / n`` for n+ ~ Binomial(n, 1/2).
 
     Exact sum over the binomial; for large n it tends to sqrt(2 / (pi n)).  This is the finite-size
     floor of Phi for a randomly mixed configuration (the paper's "Phi around 0.1 in the non-flow
     phase" at n = L / sigma * rho sigma^2 = 80 particles per strip: sqrt(2/(80 pi)) = 0.089).
+
+    Parameters
+    ----------
+    particles_per_strip : int
+        n, the number of particles in a strip; an integer >= 1 (an integral float is accepted).
+
+    Returns
+    -------
+    float
+        The expected Phi, in (0, 1].
     """
     if isinstance(particles_per_strip, bool) or not float(particles_per_strip).is_integer() or particles_per_strip < 1:
         raise ValueError(f"particles_per_strip must be an integer >= 1, got {particles_per_strip!r}")
@@ -81,9 +121,22 @@ def random_mixture_order_parameter(particles_per_strip) -> float:
 
 
 def time_average(time, values, t_min: float | None = None, t_max: float | None = None) -> float:
-    """Plain mean of ``values`` over the samples with t_min <= time <= t_max (the bracket of eq. def-phi).
+    """Plain mean of ``values`` over the samples with t_min <= time <= t_max (the bracket of eq. (def-phi)).
 
     Samples are assumed equally spaced in time (as a Recorder produces them).
+
+    Parameters
+    ----------
+    time : array_like
+        Shape (n,). Sample times, in sqrt(m sigma^2 / epsilon).
+    values : array_like
+        Shape (n,). The series to average.
+    t_min, t_max : float or None, default None
+        Window bounds, inclusive; None: no bound.  An empty window raises ``ValueError``.
+
+    Returns
+    -------
+    float
     """
     t = np.asarray(time, dtype=np.float64)
     y = np.asarray(values, dtype=np.float64)
@@ -101,9 +154,22 @@ def time_average(time, values, t_min: float | None = None, t_max: float | None =
 
 
 def order_parameter_series(source, axis: str = "x"):
-    """(time, Phi) arrays from a :class:`~warplane.analysis.Recorder` or a dict of recorded series.
+    """(time, Phi) arrays (eq. (def-phi), instantaneous) from a Recorder or a dict of recorded series.
 
     Reads the device-reduced ``order_parameter`` (axis="x") or ``order_parameter_y`` (axis="y").
+
+    Parameters
+    ----------
+    source : Recorder or Mapping
+        A :class:`~warplane.analysis.Recorder` or a mapping with a ``time`` series and the
+        order-parameter series of ``axis``.
+    axis : {"x", "y"}, default "x"
+        "x": strips parallel to x (the paper's Phi); "y": strips parallel to y.
+
+    Returns
+    -------
+    time, phi : numpy.ndarray
+        float64 arrays.
     """
     _check_axis(axis)
     key = "order_parameter" if axis == "x" else "order_parameter_y"
@@ -116,10 +182,15 @@ def order_parameter_series(source, axis: str = "x"):
 
 
 class OrderParameter:
-    """Phi along a trajectory, computed on the host from snapshots (eq. def-phi).
+    """Phi along a trajectory, computed on the host from snapshots (eq. (def-phi)).
 
     ``accumulate(snapshot)`` appends Phi_x and Phi_y of one frame; ``time``, ``values`` (Phi_x),
     ``values_y`` (Phi_y) are arrays; ``mean(t_min, t_max)`` is the paper's long-time average.
+
+    Parameters
+    ----------
+    strip_width : float or None, default None
+        Strip width, in sigma; > 0 (and <= L of the snapshots).  None: 1 (sigma, the paper's choice).
     """
 
     def __init__(self, strip_width: float | None = None):
@@ -129,6 +200,18 @@ class OrderParameter:
         self._phi_y: list[float] = []
 
     def accumulate(self, snapshot) -> "OrderParameter":
+        """Append Phi_x and Phi_y of one frame.
+
+        Parameters
+        ----------
+        snapshot : Snapshot
+            The frame; its ``time`` is recorded (the frame count if it has none).
+
+        Returns
+        -------
+        OrderParameter
+            ``self``, for chaining.
+        """
         self._phi.append(order_parameter(snapshot, "x", self.strip_width))
         self._phi_y.append(order_parameter(snapshot, "y", self.strip_width))
         self._t.append(float(getattr(snapshot, "time", len(self._t))))
@@ -136,22 +219,48 @@ class OrderParameter:
 
     @property
     def time(self) -> np.ndarray:
+        """Times of the accumulated frames, in sqrt(m sigma^2 / epsilon), (n_frames,)."""
         return np.asarray(self._t)
 
     @property
     def values(self) -> np.ndarray:
+        """Phi of each frame, strips parallel to x (eq. (def-phi)), (n_frames,)."""
         return np.asarray(self._phi)
 
     @property
     def values_y(self) -> np.ndarray:
+        """Phi of each frame, strips parallel to y, (n_frames,)."""
         return np.asarray(self._phi_y)
 
     def mean(self, t_min: float | None = None, t_max: float | None = None, axis: str = "x") -> float:
+        """The long-time average of Phi, the bracket of eq. (def-phi) (see :func:`time_average`).
+
+        Parameters
+        ----------
+        t_min, t_max : float or None, default None
+            Window bounds, in sqrt(m sigma^2 / epsilon), inclusive; None: no bound.
+        axis : {"x", "y"}, default "x"
+            Average ``values`` ("x") or ``values_y`` ("y").
+
+        Returns
+        -------
+        float
+        """
         _check_axis(axis)
         return time_average(self.time, self.values if axis == "x" else self.values_y, t_min, t_max)
 
     def plot(self, ax=None):
-        """Phi(t) (paper Fig. 5 style)."""
+        """Phi(t) against time (paper Fig. 5 style), with the Phi bins 0.25, 0.5, 0.75 as guides.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None, default None
+            Axes to draw into; None: a new figure.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         return plot_order_parameter(self.time, self.values, ax=ax)
 
 

@@ -41,20 +41,60 @@ CORRELATION_MIN_CELLS = 3.0
 
 
 def drift_velocity(snapshot) -> float:
-    """u_d = (1/N) sum_i s_i u_i (paper's Discussion): the mean speed along each species' drive."""
+    """Drift velocity u_d = (1/N) sum_i s_i u_i (paper's Discussion, eq. (ene)).
+
+    The mean speed along each species' drive.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+        Any object with ``positions``, ``velocities`` (N, 2), ``species`` (N,) in {+1, -1} and box
+        side ``L`` (a :class:`warplane.Snapshot`).
+
+    Returns
+    -------
+    float
+        u_d, in sqrt(epsilon / m); 0.0 for a snapshot without particles.
+    """
     _, v, s, _ = check_snapshot(snapshot)
     return float(np.mean(s * v[:, 0])) if len(s) else 0.0
 
 
 def particle_current(snapshot) -> float:
-    """Species current density along x, j = (1/L^2) sum_i s_i u_i = rho u_d (particles per unit length
-    and time crossing a line x = const, counted with the sign of their drive)."""
+    """Species current density along x, j = (1/L^2) sum_i s_i u_i = rho u_d.
+
+    Particles per unit length and time crossing a line x = const, counted with the sign of their
+    drive.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+        Any object with ``positions``, ``velocities`` (N, 2), ``species`` (N,) in {+1, -1} and box
+        side ``L`` (a :class:`warplane.Snapshot`).
+
+    Returns
+    -------
+    float
+        j, in 1 / (sigma time) (time in sqrt(m sigma^2 / epsilon)).
+    """
     _, v, s, L = check_snapshot(snapshot)
     return float(np.sum(s * v[:, 0]) / L ** 2)
 
 
 def species_mean_velocity(snapshot) -> dict:
-    """Mean velocity (u, v) of each species: {+1: array(2), -1: array(2)} (NaN for an absent species)."""
+    """Mean velocity (u, v) of each species.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+        Any object with ``positions``, ``velocities`` (N, 2), ``species`` (N,) in {+1, -1} and box
+        side ``L`` (a :class:`warplane.Snapshot`).
+
+    Returns
+    -------
+    dict
+        {+1: array (2,), -1: array (2,)}, in sqrt(epsilon / m); NaN for an absent species.
+    """
     _, v, s, _ = check_snapshot(snapshot)
     return {k: (v[s == k].mean(axis=0) if np.any(s == k) else np.full(2, np.nan)) for k in (1, -1)}
 
@@ -63,14 +103,28 @@ def species_mean_velocity(snapshot) -> dict:
 class PhaseFeatures:
     """Steady-state averages used by :func:`classify_features`.
 
-    flow : <u_d> / V0 (NaN when V0 = 0)
-    phi, phi_std : mean and standard deviation of Phi(t) (strips parallel to x, eq. def-phi)
-    phi_y : mean Phi with strips parallel to y
-    temperature_x : (1/N) sum (m/2) (delta u_i)^2, delta u_i = u_i - s_i u_d
-    temperature_y : (1/N) sum (m/2) v_i^2
-    correlation_x : first zero of C_yy(x, 0) (eq. correlation), NaN if not measured or none
-    correlation_cell : the coarse-graining cell of that C_yy (NaN if not measured)
-    phi_random : Phi of a random mixture with the run's particles per strip (NaN if unknown)
+    Built by :func:`phase_features`.
+
+    Parameters
+    ----------
+    flow : float
+        <u_d> / V0, dimensionless (NaN when V0 = 0).
+    phi, phi_std : float
+        Mean and standard deviation of Phi(t), strips parallel to x (eq. (def-phi)).
+    phi_y : float
+        Mean Phi with strips parallel to y.
+    temperature_x : float
+        (1/N) sum_i (m/2) (delta u_i)^2, delta u_i = u_i - s_i u_d, time-averaged, in epsilon.
+    temperature_y : float
+        (1/N) sum_i (m/2) v_i^2, time-averaged, in epsilon.
+    correlation_x : float, default NaN
+        First zero of C_yy(x, 0) (eq. (correlation)), in sigma; NaN if not measured or none
+        within half the box.
+    correlation_cell : float, default NaN
+        The coarse-graining cell width of that C_yy, in sigma (NaN if not measured).
+    phi_random : float, default NaN
+        Phi of a random mixture with the run's particles per strip
+        (:func:`~warplane.analysis.random_mixture_order_parameter`; NaN if unknown).
     """
 
     flow: float
@@ -84,6 +138,7 @@ class PhaseFeatures:
     phi_random: float = float("nan")
 
     def as_dict(self) -> dict:
+        """The fields as a dict, name -> float."""
         return asdict(self)
 
 
@@ -100,10 +155,27 @@ def phase_features(source=None, params=None, snapshots=None, t_min: float | None
                    cell_size: float = 2.0) -> PhaseFeatures:
     """Features of a run from recorded series and/or snapshots, averaged over t >= t_min.
 
-    source : Recorder or mapping of ``Simulation.thermo()`` series (None: use the snapshots)
-    params : the run's Params (V0, mass, N); required
-    snapshots : optional snapshots; they give C_yy's first zero (and all features when source is None)
-    t_min : start of the steady-state window (default: the middle of the record)
+    Parameters
+    ----------
+    source : Recorder, Mapping or None, default None
+        A :class:`~warplane.analysis.Recorder` or a dict of recorded ``Simulation.thermo()`` series
+        (``time``, ``drift_velocity``, ``order_parameter``, ``order_parameter_y``,
+        ``kinetic_energy_x``, ``kinetic_energy_y``); None: computed from ``snapshots``.
+    params : Params
+        The run's parameters (reads ``V0``, ``mass``, ``N``, and ``L`` and ``sigma`` for
+        ``phi_random``); required.
+    snapshots : iterable of Snapshot or None, default None
+        Snapshots of the run; those at t >= t_min give C_yy's first zero (eq. (correlation)), and
+        all features come from them when ``source`` is None.
+    t_min : float or None, default None
+        Start of the steady-state window, in sqrt(m sigma^2 / epsilon); None: the middle of the
+        record.  No sample at t >= t_min raises ``ValueError``.
+    cell_size : float, default 2.0
+        Coarse-graining cell of C_yy, in sigma, in (0, L].
+
+    Returns
+    -------
+    PhaseFeatures
     """
     if params is None or not hasattr(params, "V0"):
         raise ValueError("params must be the run's warplane.Params (V0, mass, N)")
@@ -181,6 +253,16 @@ def classify_features(f: PhaseFeatures) -> str:
            one, T_y >= T_x ("the energy is transmitted via the anisotropic dissipation from the x to
            the y direction").  Else "gas" (uniform gas-like mixture: hot, short-range correlated, the
            drive heating x more than y).
+
+    Parameters
+    ----------
+    f : PhaseFeatures
+        Steady-state features of the run (:func:`phase_features`).
+
+    Returns
+    -------
+    str
+        One of :data:`PHASES`.
     """
     if not isinstance(f, PhaseFeatures):
         raise ValueError(f"features must be a PhaseFeatures, got {type(f).__name__}")
@@ -203,14 +285,32 @@ def classify_features(f: PhaseFeatures) -> str:
 
 
 def flow_stop_time(time, drift_velocity, V0: float, window: float = 50.0) -> float:
-    """When a flowing run stopped for good: the first time after which the mean of u_d / V0 over the
-    preceding ``window`` time units stays below FLOW_MIN to the end of the record.  The start-up, the
-    first ``window`` time units (particles accelerate from rest and collide), does not count as flow:
-    only means over windows that begin after it do.
+    """When a flowing run stopped for good.
 
-    NaN when the run still flows at the end, or never flowed (no-flow from the start, or V0 = 0).
+    The first time after which the mean of u_d / V0 over the preceding ``window`` time units stays
+    below FLOW_MIN to the end of the record.  The start-up, the first ``window`` time units
+    (particles accelerate from rest and collide), does not count as flow: only means over windows
+    that begin after it do.
+
     Long runs at small a_y/a_x can flow for thousands of time units and then jam (docs/reproduction.md);
     their averages over a window that contains the stop mix the two states, and this time says so.
+
+    Parameters
+    ----------
+    time : array_like
+        Shape (n,). Sample times, in sqrt(m sigma^2 / epsilon), increasing.
+    drift_velocity : array_like
+        Shape (n,). u_d at those times, in sqrt(epsilon / m).
+    V0 : float
+        The drive speed of eq. (cov), in sqrt(epsilon / m).
+    window : float, default 50.0
+        Length of the running mean and of the start-up, in time units; > 0.
+
+    Returns
+    -------
+    float
+        The stop time; NaN when the run still flows at the end, or never flowed (no-flow from the
+        start, V0 = 0, or an empty record).
     """
     t = np.asarray(time, dtype=np.float64)
     ud = np.asarray(drift_velocity, dtype=np.float64)
@@ -232,9 +332,27 @@ def flow_stop_time(time, drift_velocity, V0: float, window: float = 50.0) -> flo
 
 
 def steady_state_start(source, params, t_min: float | None = None) -> float:
-    """Start of the state a recorded run ends in: t_min (default: the middle of the record), or the
-    time its flow stopped for good (:func:`flow_stop_time`) when that is later -- a run that jams
-    inside the averaging window ends in the jammed state."""
+    """Start of the state a recorded run ends in.
+
+    t_min (default: the middle of the record), or the time its flow stopped for good
+    (:func:`flow_stop_time`) when that is later -- a run that jams inside the averaging window ends
+    in the jammed state.
+
+    Parameters
+    ----------
+    source : Recorder or Mapping
+        A :class:`~warplane.analysis.Recorder` or a dict of recorded ``Simulation.thermo()`` series
+        (as for :func:`phase_features`).
+    params : Params or None
+        The run's parameters (reads ``V0``); None or V0 = 0: no stop time is looked for.
+    t_min : float or None, default None
+        Earliest start, in sqrt(m sigma^2 / epsilon); None: the middle of the record.
+
+    Returns
+    -------
+    float
+        The start time of the averaging window.
+    """
     d = _series(source)
     t = d["time"]
     if t.size == 0:
@@ -249,8 +367,31 @@ def steady_state_start(source, params, t_min: float | None = None) -> float:
 
 def classify_phase(source=None, params=None, snapshots=None, t_min: float | None = None,
                    cell_size: float = 2.0) -> str:
-    """One of PHASES for a run: :func:`phase_features` then :func:`classify_features`, over the state
-    the run ends in (from :func:`steady_state_start` when a recorded series is given)."""
+    """The phase of a run (paper Fig. 4): one of :data:`PHASES`.
+
+    :func:`phase_features` then :func:`classify_features`, over the state the run ends in (from
+    :func:`steady_state_start` when a recorded series is given).
+
+    Parameters
+    ----------
+    source : Recorder, Mapping or None, default None
+        Recorded ``Simulation.thermo()`` series, as for :func:`phase_features`; None: use the
+        snapshots.
+    params : Params
+        The run's parameters; required.
+    snapshots : iterable of Snapshot or None, default None
+        Snapshots of the run (C_yy's first zero; all features when ``source`` is None).
+    t_min : float or None, default None
+        Start of the steady-state window, in sqrt(m sigma^2 / epsilon); None: the middle of the
+        record (later if the flow stopped, see :func:`steady_state_start`).
+    cell_size : float, default 2.0
+        Coarse-graining cell of C_yy, in sigma, in (0, L].
+
+    Returns
+    -------
+    str
+        "no-flow", "jammed", "lane", "gas" or "turbulence".
+    """
     if source is not None:
         t_min = steady_state_start(source, params, t_min)
     return classify_features(phase_features(source, params, snapshots, t_min, cell_size))

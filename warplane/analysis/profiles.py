@@ -29,15 +29,23 @@ __all__ = ["Profiles", "profiles", "temperature_profile"]
 
 
 class Profiles:
-    """Time-averaged strip profiles along y (eq. T-def; paper Fig. 3(b)).
+    """Time-averaged strip profiles along y: rho_A, T_A (eq. (T-def)) and <u> (paper Fig. 3(b)).
+
+    ``accumulate(snapshot)`` adds a frame; the results are properties (NaN for strips never
+    occupied).
 
     Parameters
     ----------
-    L : box side
-    strip_width : strip width (default 1 = sigma); n = round(L / strip_width) strips
-    mass : particle mass m
-    t_min, t_max : only frames with t_min <= snapshot.time <= t_max are accumulated (the paper:
-        5000..10000); None = no bound
+    L : float
+        Box side, in sigma; > 0.  Every accumulated snapshot must have this L.
+    strip_width : float, default 1.0
+        Requested strip width, in sigma, in (0, L] (the paper: sigma); n = round(L / strip_width)
+        strips of width L / n.
+    mass : float, default 1.0
+        Particle mass m of eq. (T-def); > 0.
+    t_min, t_max : float or None, default None
+        Only frames with t_min <= snapshot.time <= t_max are accumulated, in
+        sqrt(m sigma^2 / epsilon) (the paper: 5000 .. 10000); None: no bound.  t_max >= t_min.
     """
 
     def __init__(self, L: float, strip_width: float = 1.0, mass: float = 1.0,
@@ -64,7 +72,19 @@ class Profiles:
                 f"frames={self.n_frames}{window}>")
 
     def accumulate(self, snapshot) -> bool:
-        """Add one frame; returns False (and adds nothing) when its time is outside [t_min, t_max]."""
+        """Add one frame.
+
+        Parameters
+        ----------
+        snapshot : Snapshot
+            The frame, with box side ``L`` equal to the profiles' (else ``ValueError``); its
+            ``time`` (0 if absent) is checked against [t_min, t_max].
+
+        Returns
+        -------
+        bool
+            False (and nothing added) when the time is outside [t_min, t_max], else True.
+        """
         x, v, s, L = check_snapshot(snapshot)
         if abs(L - self.L) > 1e-9 * self.L:
             raise ValueError(f"snapshot box L = {L:g} differs from the profiles' L = {self.L:g}")
@@ -159,12 +179,30 @@ class Profiles:
         return 0.5 * self.mass * self._strip_time_mean(self._inst).sum(axis=1)
 
     def as_dict(self) -> dict:
+        """The profiles as a dict of (n_strips,) arrays.
+
+        Returns
+        -------
+        dict
+            ``y``, ``density``, ``temperature``, ``mean_u``, ``mean_v``, ``density_plus``,
+            ``density_minus``.
+        """
         return {"y": self.y, "density": self.density, "temperature": self.temperature,
                 "mean_u": self.mean_u, "mean_v": self.mean_v, "density_plus": self.density_plus,
                 "density_minus": self.density_minus}
 
     def plot(self, axes=None):
-        """The paper's Fig. 3(b): left rho_A and T_A against y, right <u> against y. Returns the two axes."""
+        """The paper's Fig. 3(b): left rho_A and T_A against y, right <u> against y.
+
+        Parameters
+        ----------
+        axes : pair of matplotlib.axes.Axes or None, default None
+            The (left, right) axes; None: a new 1 x 2 figure.
+
+        Returns
+        -------
+        pair of matplotlib.axes.Axes
+        """
         import matplotlib.pyplot as plt
 
         if axes is None:
@@ -185,7 +223,28 @@ class Profiles:
 
 def profiles(snapshots, L: float | None = None, strip_width: float = 1.0, mass: float = 1.0,
              t_min: float | None = None, t_max: float | None = None) -> Profiles:
-    """Profiles of an iterable of snapshots, or of one snapshot (L taken from the first one when not given)."""
+    """Strip profiles (eq. (T-def), Fig. 3(b)) of an iterable of snapshots, or of one snapshot.
+
+    Parameters
+    ----------
+    snapshots : Snapshot or iterable of Snapshot
+        One snapshot or several (e.g. ``warplane.io.read_trajectory(path)``); at least one, and at
+        least one inside [t_min, t_max].
+    L : float or None, default None
+        Box side, in sigma; None: that of the first snapshot.
+    strip_width : float, default 1.0
+        Requested strip width, in sigma, in (0, L] (the paper: sigma); n = round(L / strip_width)
+        strips of width L / n.
+    mass : float, default 1.0
+        Particle mass m of eq. (T-def); > 0.
+    t_min, t_max : float or None, default None
+        Only frames with t_min <= snapshot.time <= t_max are accumulated, in
+        sqrt(m sigma^2 / epsilon) (the paper: 5000 .. 10000); None: no bound.  t_max >= t_min.
+
+    Returns
+    -------
+    Profiles
+    """
     from ..state import Snapshot
 
     if isinstance(snapshots, Snapshot) or (hasattr(snapshots, "positions") and hasattr(snapshots, "velocities")):
@@ -206,6 +265,27 @@ def profiles(snapshots, L: float | None = None, strip_width: float = 1.0, mass: 
 
 def temperature_profile(snapshots, strip_width: float = 1.0, mass: float = 1.0, t_min: float | None = None,
                         t_max: float | None = None):
-    """(y, T_A) of eq. T-def for an iterable of snapshots (see :class:`Profiles`)."""
+    """Temperature profile T_A(y) of eq. (T-def) for an iterable of snapshots (see :class:`Profiles`).
+
+    Parameters
+    ----------
+    snapshots : Snapshot or iterable of Snapshot
+        One snapshot or several; at least one inside [t_min, t_max].
+    strip_width : float, default 1.0
+        Requested strip width, in sigma, in (0, L] (the paper: sigma); n = round(L / strip_width)
+        strips of width L / n.
+    mass : float, default 1.0
+        Particle mass m of eq. (T-def); > 0.
+    t_min, t_max : float or None, default None
+        Only frames with t_min <= snapshot.time <= t_max are accumulated, in
+        sqrt(m sigma^2 / epsilon) (the paper: 5000 .. 10000); None: no bound.  t_max >= t_min.
+
+    Returns
+    -------
+    y : numpy.ndarray
+        Shape (n_strips,). Strip centres, in sigma.
+    T : numpy.ndarray
+        Shape (n_strips,). T_A, in epsilon (NaN for strips never occupied).
+    """
     p = profiles(snapshots, None, strip_width, mass, t_min, t_max)
     return p.y, p.temperature

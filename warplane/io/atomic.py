@@ -59,7 +59,23 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", encoding: str | None
                  newline: str | None = None) -> Iterator[IO]:
     """Context manager yielding a file object; on a clean exit the data replaces ``path`` atomically.
 
-    ``mode`` is "wb" or "w" (text, ``encoding`` default utf-8).
+    The data goes to a temporary ``.<name>.<random>.tmp`` in the same directory, is fsync'ed and
+    renamed over ``path``; on an exception the temporary file is removed and ``path`` is untouched.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file.
+    mode : {"wb", "w"}, default "wb"
+        Binary or text.
+    encoding : str or None, default None
+        Text encoding for ``mode="w"``; None: utf-8.  Ignored for "wb".
+    newline : str or None, default None
+        Newline translation for ``mode="w"``, as for :func:`open`.  Ignored for "wb".
+
+    Yields
+    ------
+    file object
     """
     if mode not in ("wb", "w"):
         raise ValueError(f"atomic_write mode must be 'wb' or 'w', got {mode!r}")
@@ -85,11 +101,29 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", encoding: str | None
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Replace ``path`` atomically with ``data`` (see :func:`atomic_write`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file.
+    data : bytes
+        The new content.
+    """
     with atomic_write(path, "wb") as fh:
         fh.write(data)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Replace ``path`` atomically with ``text``, UTF-8 encoded (see :func:`atomic_write`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target file.
+    text : str
+        The new content.
+    """
     with atomic_write(path, "w") as fh:
         fh.write(text)
 

@@ -50,10 +50,27 @@ EXTRA_PREFIX = "extra__"
 
 def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | None = None,
                     arrays: Mapping[str, np.ndarray] | None = None) -> Path:
-    """Write ``sim.state_dict()`` (+ ``extra``, JSON-serialisable, + named ``arrays``) atomically to ``path``.
+    """Write ``sim.state_dict()`` (+ ``extra``, + named ``arrays``) atomically to ``path``.
 
     On any error (disk full, ...) the previous file at ``path`` is left intact and the error is
     re-raised as :class:`OSError` naming the file.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation (anything with a ``state_dict()`` method).
+    path : str or os.PathLike
+        The ``.npz`` file to write (replaced atomically).
+    extra : Mapping[str, Any] or None, default None
+        JSON-serialisable mapping stored in the file's ``meta`` (else ``ValueError``); returned by
+        :func:`read_checkpoint`.
+    arrays : Mapping[str, numpy.ndarray] or None, default None
+        Named arrays stored as ``extra__<name>``; returned under ``extra["arrays"]``.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
     """
     from .. import __version__
 
@@ -82,9 +99,21 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
 
 
 def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
-    """Return ``(state, extra)``: the state dict for :meth:`Simulation.from_state_dict` and the
-    caller's extra mapping (with its arrays, if any, under ``extra["arrays"]``).  Raises ValueError
-    for a file that is not a warplane checkpoint."""
+    """Read a checkpoint without building a simulation.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A file written by :func:`save_checkpoint`.  A missing file, a file that is not a warplane
+        checkpoint or one of another :data:`CHECKPOINT_FORMAT` raises ``ValueError``.
+
+    Returns
+    -------
+    state : dict
+        The state dict for :meth:`warplane.Simulation.from_state_dict`.
+    extra : dict
+        The caller's extra mapping, with its arrays, if any, under ``extra["arrays"]``.
+    """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"checkpoint {str(path)!r} does not exist")
@@ -114,7 +143,20 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
 
 
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu"):
-    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint` on ``device``."""
+    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A file written by :func:`save_checkpoint` (see :func:`read_checkpoint`).
+    device : str, default "cpu"
+        Warp device to run on ("cpu", "cuda", "cuda:0", ...).  On the same kind of device the run
+        continues bit for bit.
+
+    Returns
+    -------
+    Simulation
+    """
     from ..simulation import Simulation
 
     state, _ = read_checkpoint(path)

@@ -220,15 +220,43 @@ def _open(path: str | os.PathLike):
 
 
 def trajectory_length(path: str | os.PathLike) -> int:
-    """Number of frames in a GSD file."""
+    """Number of frames in a GSD file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The GSD file; a missing or unreadable file raises ``ValueError``.
+
+    Returns
+    -------
+    int
+    """
     with _open(path) as traj:
         return len(traj)
 
 
 def read_trajectory(path: str | os.PathLike, start: int = 0, stop: int | None = None,
                     stride: int = 1) -> Iterator[Snapshot]:
-    """Iterate over the frames of a GSD file as :class:`warplane.Snapshot` (float64 copies of the
-    stored float32 data; time from ``log/warplane/time``, 0 if absent).  Log values: :func:`read_log`."""
+    """Iterate over the frames of a GSD file as :class:`warplane.Snapshot`.
+
+    Snapshots hold float64 copies of the stored float32 data, positions back in [0, L), time from
+    ``log/warplane/time`` (0 if absent).  Log values: :func:`read_log` or :func:`iter_frames`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The GSD file; a missing or unreadable file raises ``ValueError``.
+    start : int, default 0
+        First frame index (Python slice semantics: negative counts from the end).
+    stop : int or None, default None
+        Stop before this frame index; None: to the end.
+    stride : int, default 1
+        Take every ``stride``-th frame.
+
+    Yields
+    ------
+    Snapshot
+    """
     with _open(path) as traj:
         for i in range(len(traj))[start:stop:stride]:
             yield frame_to_snapshot(traj[i])
@@ -236,7 +264,27 @@ def read_trajectory(path: str | os.PathLike, start: int = 0, stop: int | None = 
 
 def iter_frames(path: str | os.PathLike, start: int = 0, stop: int | None = None,
                 stride: int = 1) -> Iterator[tuple[Snapshot, dict[str, float]]]:
-    """Like :func:`read_trajectory`, yielding ``(snapshot, log)`` pairs (log as in :func:`frame_log`)."""
+    """Like :func:`read_trajectory`, yielding ``(snapshot, log)`` pairs.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The GSD file; a missing or unreadable file raises ``ValueError``.
+    start : int, default 0
+        First frame index (Python slice semantics: negative counts from the end).
+    stop : int or None, default None
+        Stop before this frame index; None: to the end.
+    stride : int, default 1
+        Take every ``stride``-th frame.
+
+    Yields
+    ------
+    snapshot : Snapshot
+        The frame, as in :func:`read_trajectory`.
+    log : dict
+        The frame's warplane log entries {name: float} (``log/warplane/`` prefix removed), plus
+        ``step``.
+    """
     with _open(path) as traj:
         for i in range(len(traj))[start:stop:stride]:
             frame = traj[i]
@@ -244,7 +292,22 @@ def iter_frames(path: str | os.PathLike, start: int = 0, stop: int | None = None
 
 
 def read_frame(path: str | os.PathLike, index: int = -1) -> tuple[Snapshot, dict[str, float]]:
-    """One frame (default: the last) as ``(snapshot, log)``, log as in :func:`frame_log`."""
+    """One frame (default: the last) as ``(snapshot, log)``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The GSD file; a missing or unreadable file raises ``ValueError``.
+    index : int, default -1
+        Frame index (negative counts from the end).  A file without frames raises ``ValueError``.
+
+    Returns
+    -------
+    snapshot : Snapshot
+        The frame, as in :func:`read_trajectory`.
+    log : dict
+        The frame's warplane log entries {name: float} (prefix removed), plus ``step``.
+    """
     with _open(path) as traj:
         if len(traj) == 0:
             raise ValueError(f"trajectory {str(path)!r} has no frames")
@@ -253,7 +316,19 @@ def read_frame(path: str | os.PathLike, index: int = -1) -> tuple[Snapshot, dict
 
 
 def read_log(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Time series of the file's warplane log entries, {name: array over frames}, with ``step``."""
+    """Time series of the file's warplane log entries.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The GSD file; a missing or unreadable file raises ``ValueError``.
+
+    Returns
+    -------
+    dict
+        {name: array over frames} of the ``log/warplane/<name>`` entries (float64; ``time`` in
+        sqrt(m sigma^2 / epsilon)), with ``step`` (int64).
+    """
     out: dict[str, list] = {}
     with _open(path) as traj:
         for frame in traj:
@@ -275,8 +350,23 @@ def frame_steps(path: str | os.PathLike) -> list[int]:
 
 
 def truncate_trajectory(path: str | os.PathLike, last_step: int) -> tuple[int, int]:
-    """Keep only the frames with ``step <= last_step`` (rewrites the file atomically when frames
-    must go).  Returns ``(frames kept, frames removed)``."""
+    """Keep only the frames with ``step <= last_step``.
+
+    The file is rewritten atomically (keeping its permissions) when frames must go, and left
+    untouched otherwise.  Frame steps must be increasing (else ``ValueError``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The GSD file; a missing or unreadable file raises ``ValueError``.
+    last_step : int
+        Last ``configuration/step`` to keep (steps since the end of the initial protocol).
+
+    Returns
+    -------
+    tuple of int
+        (frames kept, frames removed).
+    """
     path = Path(path)
     steps = frame_steps(path)
     keep = [i for i, s in enumerate(steps) if s <= last_step]

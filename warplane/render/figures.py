@@ -55,9 +55,32 @@ def figure_lanes(snapshot, profiles, params: Params | None = None, cell_size: fl
                  speed_max: float | None = None, cmap: str = "viridis", width_in: float = 7.0) -> Figure:
     """The paper's Fig. 3: (a) snapshot and velocity field, (b) rho_A and T_A against y, <u> against y.
 
-    ``profiles`` is a :class:`warplane.analysis.Profiles` (attributes y, density, temperature, mean_u,
-    eq. T-def); the velocity field is :func:`warplane.analysis.velocity_field` of ``snapshot``.
-    The discs are rasterized in vector outputs (PDF), everything else stays vector.
+    The velocity field is :func:`warplane.analysis.velocity_field` of ``snapshot``.  The discs are
+    rasterized in vector outputs (PDF), everything else stays vector.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+        The configuration of panel (a); its L and N must match ``params`` when given.
+    profiles : Profiles
+        A :class:`warplane.analysis.Profiles` (attributes ``y``, ``density``, ``temperature``,
+        ``mean_u``; T_A of eq. (T-def)) for panel (b).
+    params : Params or None, default None
+        Gives sigma (disc diameter), the caption and the default colour scale (0 .. V0).  None:
+        sigma = 1, the caption shows L and N.
+    cell_size : float, default 2.0
+        Coarse-graining cell of the velocity field, in sigma, in (0, L].
+    speed_max : float or None, default None
+        Top of the colour scale of ``|<v>|``, in sqrt(epsilon / m); > 0.  None: V0 from ``params``
+        (when > 0), else the field's maximum speed.
+    cmap : str, default "viridis"
+        Matplotlib colormap name for the arrow colours.
+    width_in : float, default 7.0
+        Figure width in inches; > 0 (the height follows).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     if params is not None and not isinstance(params, Params):
         raise ValueError(f"params must be a warplane.Params or None, got {type(params).__name__}")
@@ -115,11 +138,27 @@ def figure_lanes(snapshot, profiles, params: Params | None = None, cell_size: fl
 # ---------------------------------------------------------------------------------------------- Fig. 5
 def figure_order_parameter(time, phi=None, params: Params | None = None, labels=None,
                            width_in: float = 6.0) -> Figure:
-    """The paper's Fig. 5: Phi (eq. def-phi) against time.
+    """The paper's Fig. 5: Phi (eq. (def-phi)) against time.
 
-    ``time`` (n,) and ``phi`` (n,) or (k, n) for k curves (``labels`` names them); or ``time`` a
-    :class:`warplane.analysis.Recorder` (or mapping with "time" and "order_parameter") and ``phi`` None.
     Guides at the Fig. 4 bin edges 0.25, 0.5, 0.75.
+
+    Parameters
+    ----------
+    time : array_like, Recorder or Mapping
+        Shape (n,). Non-empty sample times, in sqrt(m sigma^2 / epsilon); or, with ``phi`` None, a
+        :class:`warplane.analysis.Recorder` (or a mapping with "time" and "order_parameter").
+    phi : array_like or None, default None
+        Shape (n,) or (k, n). Phi at those times, k curves; values in [0, 1] (NaN allowed).  None: read from ``time``.
+    params : Params or None, default None
+        Gives the title (V0, a_y/a_x, L, N); None: no title.
+    labels : sequence of str or None, default None
+        Legend names, one per curve; None: no legend.
+    width_in : float, default 6.0
+        Figure width in inches; > 0 (the height follows).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     if phi is None:
         time, phi = order_parameter_series(time)
@@ -162,8 +201,20 @@ def figure_order_parameter(time, phi=None, params: Params | None = None, labels=
 def figure_correlation(corr, title: str | None = None, width_in: float = 5.5) -> Figure:
     """The paper's Fig. 6: C_yy(x, 0) (red, solid) and C_yy(0, y) (green, dashed), 2D map as an inset.
 
-    ``corr`` is a :class:`warplane.analysis.VelocityCorrelation` (eq. correlation) with frames
-    accumulated; its first zero crossings x_c, y_c are marked when they exist.
+    The first zero crossings x_c, y_c are marked when they exist.
+
+    Parameters
+    ----------
+    corr : VelocityCorrelation
+        A :class:`warplane.analysis.VelocityCorrelation` (eq. (correlation)) with frames accumulated.
+    title : str or None, default None
+        Axes title; None or "": none.
+    width_in : float, default 5.5
+        Figure width in inches; > 0 (the height follows).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     for attr in ("lags", "along_x", "along_y", "map", "x", "y"):
         if not hasattr(type(corr), attr):
@@ -211,11 +262,29 @@ def figure_phase_diagram(V0, friction_ratio, phi, phase=None, title: str | None 
                          width_in: float = 5.0) -> Figure:
     """The paper's Fig. 4: state points on the (V0, a_y/a_x) plane, Phi in four bins with four symbols.
 
-    ``V0``, ``friction_ratio``, ``phi`` : equal-length 1-D arrays (Phi of eq. def-phi in [0, 1]);
-    ``phase`` : optional per-point labels "flow", "no-flow" (no macroscopic flow, the randomly mixed
-    initial state kept) or "jammed" (segregated, interface perpendicular to the drive); the two non-flow
-    states get their own markers whatever their Phi (NaN allowed there).  Bins: [0, .25), [.25, .5),
-    [.5, .75), [.75, 1].
+    Bins: [0, .25), [.25, .5), [.5, .75), [.75, 1].  The two non-flow states get their own markers
+    whatever their Phi.
+
+    Parameters
+    ----------
+    V0 : array_like
+        Shape (n,). Drive speed of each state point, in sqrt(epsilon / m); finite, >= 0; n >= 1.
+    friction_ratio : array_like
+        Shape (n,). a_y / a_x of each state point; finite, >= 0.
+    phi : array_like
+        Shape (n,). Time-averaged Phi (eq. (def-phi)) of each state point, in [0, 1] at the flowing points
+        (NaN allowed at the non-flow ones).
+    phase : array_like of str or None, default None
+        Shape (n,). Per-point labels "flow", "no-flow" (no macroscopic flow, the randomly mixed initial state
+        kept) or "jammed" (segregated, interface perpendicular to the drive); None: all "flow".
+    title : str or None, default None
+        Axes title; None or "": none.
+    width_in : float, default 5.0
+        Figure width in inches; > 0 (the height follows).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     v0 = np.asarray(V0, dtype=np.float64).ravel()
     fr = np.asarray(friction_ratio, dtype=np.float64).ravel()
@@ -285,7 +354,22 @@ _FORMATS = {".png": "png", ".pdf": "pdf"}
 
 
 def save_figure(fig: Figure, path, dpi: float = 200.0) -> Path:
-    """Write ``fig`` to ``path`` (PNG or PDF by suffix) atomically: temporary file, then rename."""
+    """Write ``fig`` to ``path`` (PNG or PDF by suffix) atomically: temporary file, then rename.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to save.
+    path : str or os.PathLike
+        Target file ending in .png or .pdf, in an existing directory.
+    dpi : float, default 200.0
+        Resolution of the raster output (and of rasterized parts of a PDF); > 0.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     if not isinstance(fig, Figure):
         raise ValueError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
     path = Path(path)

@@ -45,20 +45,30 @@ def _nice_ceil(x: float) -> float:
 class FrameRenderer:
     """Renders snapshots to (H, W, 3) uint8 frames like the paper's Fig. 2 (one figure, reused).
 
+    Left panel: particles as discs of diameter sigma (s = +1 blue, s = -1 white); right panel: the
+    coarse-grained velocity field, arrows coloured by ``|<v>|``.  Attributes ``figure``,
+    ``particle_axes``, ``field_axes``, ``norm``, ``cmap`` exist once the figure is built (at
+    construction when ``params`` is given, else at the first frame).  Calling the renderer is
+    :meth:`render`.
+
     Parameters
     ----------
-    params : :class:`warplane.Params` or None; gives sigma (disc diameter), the caption
-        (V0, friction_ratio, L, N) and the default colour scale (0..V0).  Without it the caption shows
-        L and N of the first snapshot and discs have diameter 1.
-    cell_size : coarse-graining cell of :func:`warplane.analysis.velocity_field` (0 < cell_size <= L)
-    width_px : frame width in pixels, a multiple of 16 in [256, 3840]; the height follows (multiple of 16)
-    speed_max : top of the colour scale of ``|<v>|`` (values above are drawn in the top colour);
-        default V0 from ``params``, else a rounded-up maximum of the first frame's field.  Fixed after
-        the first frame so that colours mean the same speed throughout a movie.
-    cmap : matplotlib colormap name for the arrow colours
-
-    Attributes ``figure``, ``particle_axes``, ``field_axes``, ``norm``, ``cmap`` exist once the figure is
-    built (at construction when ``params`` is given, else at the first frame).
+    params : Params or None, default None
+        Gives sigma (disc diameter), the caption (V0, friction_ratio, L, N) and the default colour
+        scale (0 .. V0).  None: the caption shows L and N of the first snapshot and discs have
+        diameter 1.
+    cell_size : float, default 2.0
+        Coarse-graining cell of :func:`warplane.analysis.velocity_field`, in sigma;
+        0 < cell_size <= L.
+    width_px : int, default 1024
+        Frame width in pixels, a multiple of 16 in [256, 3840]; the height follows (a multiple of 16).
+    speed_max : float or None, default None
+        Top of the colour scale of ``|<v>|``, in sqrt(epsilon / m); > 0 (values above are drawn in
+        the top colour).  None: V0 from ``params`` (when > 0), else a rounded-up maximum of the
+        first frame's field.  Fixed after the first frame so that colours mean the same speed
+        throughout a movie.
+    cmap : str, default "viridis"
+        Matplotlib colormap name for the arrow colours.
     """
 
     def __init__(self, params: Params | None = None, cell_size: float = 2.0, width_px: int = 1024,
@@ -149,7 +159,19 @@ class FrameRenderer:
 
     # ------------------------------------------------------------------ per frame
     def render(self, snapshot) -> np.ndarray:
-        """The frame of one snapshot: (H, W, 3) uint8, a new array."""
+        """The frame of one snapshot.
+
+        Parameters
+        ----------
+        snapshot : Snapshot
+            The state to draw (positions in [0, L), velocities, species, box side ``L``, ``time`` for
+            the label); its L and N must match ``params`` when given (and the renderer's first frame).
+
+        Returns
+        -------
+        numpy.ndarray of uint8
+            Shape (H, W, 3). A new RGB array (see :attr:`shape`).
+        """
         L = getattr(snapshot, "L", None)
         if L is None or not hasattr(snapshot, "positions"):
             raise ValueError(f"snapshot must be a warplane.Snapshot, got {type(snapshot).__name__}")
@@ -189,7 +211,20 @@ class FrameRenderer:
 
     # ------------------------------------------------------------------ helpers
     def pixel_of(self, panel: str, x, y):
-        """Image (row, col) of data point(s) (x, y) in ``panel`` "particles" or "field" (ints)."""
+        """Image (row, col) of data point(s) (x, y) in a panel.
+
+        Parameters
+        ----------
+        panel : {"particles", "field"}
+            The left (particles) or right (velocity field) panel.
+        x, y : float or array_like
+            Data coordinates, in sigma.
+
+        Returns
+        -------
+        row, col : int or numpy.ndarray of int
+            Pixel indices into the frame; ints for scalar ``x``, arrays otherwise.
+        """
         if self.figure is None:
             raise RuntimeError("the figure is built once the box side is known")
         if panel not in ("particles", "field"):
@@ -213,7 +248,34 @@ def render_frame(snapshot, params: Params | None = None, cell_size: float = 2.0,
                  speed_max: float | None = None, cmap: str = "viridis") -> np.ndarray:
     """One frame like the paper's Fig. 2 (particles | velocity field), (H, W, 3) uint8.
 
-    See :class:`FrameRenderer` for the parameters; for many frames use one FrameRenderer.
+    For many frames use one :class:`FrameRenderer`.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+        The state to draw (positions in [0, L), velocities, species, box side ``L``, ``time`` for
+        the label); its L and N must match ``params`` when given (and the renderer's first frame).
+    params : Params or None, default None
+        Gives sigma (disc diameter), the caption (V0, friction_ratio, L, N) and the default colour
+        scale (0 .. V0).  None: the caption shows L and N of the first snapshot and discs have
+        diameter 1.
+    cell_size : float, default 2.0
+        Coarse-graining cell of :func:`warplane.analysis.velocity_field`, in sigma;
+        0 < cell_size <= L.
+    width_px : int, default 1024
+        Frame width in pixels, a multiple of 16 in [256, 3840]; the height follows (a multiple of 16).
+    speed_max : float or None, default None
+        Top of the colour scale of ``|<v>|``, in sqrt(epsilon / m); > 0 (values above are drawn in
+        the top colour).  None: V0 from ``params`` (when > 0), else a rounded-up maximum of the
+        first frame's field.  Fixed after the first frame so that colours mean the same speed
+        throughout a movie.
+    cmap : str, default "viridis"
+        Matplotlib colormap name for the arrow colours.
+
+    Returns
+    -------
+    numpy.ndarray of uint8
+        Shape (H, W, 3).
     """
     r = FrameRenderer(params, cell_size=cell_size, width_px=width_px, speed_max=speed_max, cmap=cmap)
     try:

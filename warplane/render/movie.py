@@ -287,8 +287,36 @@ def render_movie(snapshots, path, fps: float = 20.0, params: Params | None = Non
                  preset: str = "superfast", **renderer_options) -> Path:
     """Render every snapshot of an iterable (e.g. a stored trajectory) into a movie at ``path``.
 
-    Same options as :class:`MovieWriter`; the progress bar's total is ``len(snapshots)`` when known.
-    Returns ``path``.
+    Frames as in the paper's Fig. 2 (:class:`FrameRenderer`), written by a :class:`MovieWriter`
+    (atomically: on failure any old file at ``path`` is left untouched).
+
+    Parameters
+    ----------
+    snapshots : iterable of Snapshot
+        The frames, in order (e.g. ``warplane.io.read_trajectory(path)``).
+    path : str or os.PathLike
+        Target file, suffix ``.mp4`` (H.264) or ``.gif``, in an existing directory.
+    fps : float, default 20.0
+        Frames per second of the movie; 0 < fps <= 120.
+    params : Params or None, default None
+        Parameters for the default renderer (disc size, caption, colour scale).
+    renderer : FrameRenderer or None, default None
+        Renderer to use; None: one is made at the first frame from ``params`` and
+        ``renderer_options``.
+    progress : bool, default False
+        Show a tqdm bar of frames written; its total is ``len(snapshots)`` when known.
+    crf : int, default 23
+        H.264 constant rate factor, 0 (lossless) .. 51 (worst); MP4 only.
+    preset : str, default "superfast"
+        x264 preset (speed/size trade-off), "ultrafast" .. "veryslow"; MP4 only.
+    **renderer_options : Any
+        Passed to the default :class:`FrameRenderer` (``cell_size``, ``width_px``, ``speed_max``,
+        ``cmap``); only without ``renderer``.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
     """
     try:
         total = len(snapshots)
