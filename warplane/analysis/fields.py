@@ -67,7 +67,7 @@ class VelocityField:
     def plot(self, ax=None, cmap: str = "viridis", colorbar: bool = True, **quiver_kw):
         """Arrows along the mean velocity, coloured by its magnitude (paper Fig. 2, right panels).
 
-        Arrows have unit length (direction only); empty cells get none.
+        Arrows have unit length (direction only); empty cells get zero-length arrows.
 
         Parameters
         ----------

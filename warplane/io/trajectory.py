@@ -353,7 +353,8 @@ def truncate_trajectory(path: str | os.PathLike, last_step: int) -> tuple[int, i
     """Keep only the frames with ``step <= last_step``.
 
     The file is rewritten atomically (keeping its permissions) when frames must go, and left
-    untouched otherwise.  Frame steps must be increasing (else ``ValueError``).
+    untouched otherwise.  When frames must go, the frame steps must be increasing (else
+    ``ValueError``).
 
     Parameters
     ----------
