@@ -832,8 +832,12 @@ def _sweep_config_path(args) -> tuple[Path, Path | None]:
 
 
 def cmd_sweep(args) -> int:
+    import json
+    from contextlib import nullcontext
+
     from .simulation import SimulationError
     from .sweep import CHECKPOINT_DIR, POINTS_DIR, SweepConfig, run_sweep
+    from .sweep_dask import connect, parse_scheduler, scheduler_summary
 
     path, resume_dir = _sweep_config_path(args)
     if resume_dir is not None and not path.is_file():
@@ -847,8 +851,18 @@ def cmd_sweep(args) -> int:
         if args.workers < 1:
             raise UsageError(f"--workers must be an integer >= 1, got {args.workers}")
         config = config.replace_run(workers=args.workers)
+    what = "run key 'scheduler'"
+    if args.scheduler is not None:
+        try:
+            parse_scheduler(args.scheduler, "--scheduler")
+        except ValueError as err:
+            raise UsageError(str(err)) from None
+        config = config.replace_run(scheduler=args.scheduler.strip())
+        what = "--scheduler"
+    spec = parse_scheduler(config.run.scheduler, what)
     out = Path(args.out) if args.out else (resume_dir or Path("runs") / config.run.name)
-    _check_device(config.run.device)
+    if spec is None or spec.kind == "local":    # elsewhere the workers' devices count (checked there)
+        _check_device(config.run.device)
     rc = config.run
     n = len(config.points())
     per_batch = 1 if rc.device == "cpu" else rc.replicas_per_batch
@@ -857,23 +871,37 @@ def cmd_sweep(args) -> int:
               "outside captured CUDA graphs (slower)")
     how = ("one Simulation per point" if per_batch == 1
            else f"Ensemble batches of up to {per_batch} replicas per box size")
-    if rc.device == "cpu" and rc.workers > 1:
+    if rc.device == "cpu" and rc.workers > 1 and spec is None:
         how += f", {rc.workers} worker processes"
+    if spec is not None:
+        how += f", {scheduler_summary(spec)}" + (" (all workers on this one device)"
+                                                  if spec.kind == "local" and rc.device != "cpu" else "")
     _say(args.quiet, f"warplane: {rc.name}: {n} state points x {rc.steps} steps (t = {rc.steps * config.params.dt:g}, "
                      f"averages from t = {rc.average_from:g}) on {rc.device}, {how}; results in {out / POINTS_DIR}")
     with _StopFlag() as stop:
         try:
-            with _dt_warning_shown():
+            with _dt_warning_shown(), (connect(spec, rc.device, what) if spec is not None else nullcontext()) as client:
                 summary = run_sweep(config, out, progress=not args.quiet, overwrite=args.overwrite,
-                                    resume=args.resume, should_stop=lambda: stop.signum is not None)
+                                    resume=args.resume, should_stop=lambda: stop.signum is not None, client=client)
         except SimulationError as err:
             print(f"warplane: error: the simulation failed at step {err.step}: {err}\nwarplane: the finished "
                   f"points are kept in {out / POINTS_DIR}; fix the configuration (e.g. a smaller dt) and start "
                   f"again", file=sys.stderr, flush=True)
             return EXIT_RUN
-    done = len(summary["computed"]) + len(summary["skipped"])
+    done = len(summary["computed"]) + len(summary["skipped"]) + len(summary["failed"])
     if summary["skipped"]:
         _say(args.quiet, f"warplane: {len(summary['skipped'])} point(s) were already done and were skipped")
+    for key in summary["failed"]:
+        record = json.loads((out / POINTS_DIR / f"{key}.json").read_text(encoding="utf-8"))
+        print(f"warplane: error: {record['error']} (recorded as failed in "
+              f"{out / POINTS_DIR / (key + '.json')}; delete that file to compute it again)", file=sys.stderr, flush=True)
+    for key, why in summary["lost"].items():
+        print(f"warplane: error: state point {key} was not computed: {why}", file=sys.stderr, flush=True)
+    if summary["lost"]:
+        print(f"warplane: {done} of {summary['total']} points done and stored; {len(summary['lost'])} lost; run "
+              f"the same command again (or 'warplane sweep --resume {out}') to compute the rest", file=sys.stderr,
+              flush=True)
+        return EXIT_RUN
     if summary["interrupted"]:
         name = signal.Signals(stop.signum).name if stop.signum is not None else "an interrupt"
         kept = any((out / CHECKPOINT_DIR).glob("*.npz"))
@@ -882,9 +910,10 @@ def cmd_sweep(args) -> int:
               f"continue with the same command (or 'warplane sweep --resume {out}')", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
     _say(args.quiet, f"warplane: {rc.name}: {len(summary['computed'])} point(s) computed in "
-                     f"{summary['wall_seconds']:.1f} s, {done} of {summary['total']} done; draw the phase diagram "
-                     f"with 'warplane phase-diagram {out}'")
-    return EXIT_OK
+                     f"{summary['wall_seconds']:.1f} s, {done} of {summary['total']} done"
+                     + (f" ({len(summary['failed'])} failed)" if summary["failed"] else "")
+                     + f"; draw the phase diagram with 'warplane phase-diagram {out}'")
+    return EXIT_RUN if summary["failed"] else EXIT_OK
 
 
 def cmd_phase_diagram(args) -> int:
@@ -992,6 +1021,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="delete the sweep files of DIR and start again")
     p.add_argument("--workers", type=int, default=None,
                    help="CPU: state points computed at once in that many processes (overrides [run] workers)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the points on Dask: tcp://HOST:PORT (a running scheduler), local:N (N local worker "
+                        "processes) or local-cuda (one worker per GPU); 'none': in this process (overrides "
+                        "[run] scheduler; needs pip install -e \".[dask]\")")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep stored in DIR (DIR/sweep.toml); refused when there is none")
     p.add_argument("--quiet", "-q", action="store_true", help=_QUIET_HELP)

@@ -44,6 +44,7 @@ from .config import RunConfig, _NAME_RE, check_run_limits, pop_steps, read_toml,
 from .params import Params
 
 __all__ = ["SweepConfig", "SweepRun", "StatePoint", "run_sweep", "run_points", "load_results", "load_series",
+           "load_failures", "failure_result", "FAILED_PHASE",
            "aggregate_seeds", "SWEEP_KEYS", "SWEEP_RUN_KEYS", "POINTS_DIR", "CONFIG_FILE", "CSV_FILE",
            "FIGURE_FILE"]
 
@@ -56,9 +57,11 @@ FIGURE_FILE = "phase_diagram.png"
 TOP_KEYS = ("params", "sweep", "run")
 SWEEP_KEYS = ("V0", "friction_ratio", "L", "ax", "seeds", "n_seeds")
 SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "correlation_every", "device",
-                  "precision", "replicas_per_batch", "workers", "skin", "checkpoint_every")
+                  "precision", "replicas_per_batch", "workers", "skin", "checkpoint_every", "scheduler")
 #: [run] keys that only say how the points are computed; they may change between a sweep and its resumption.
-EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers", "checkpoint_every")
+EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers", "checkpoint_every", "scheduler")
+#: The ``phase`` of a point whose simulation failed (a failure record, see :func:`failure_result`).
+FAILED_PHASE = "failed"
 CHECKPOINT_DIR = "checkpoints"
 
 
@@ -78,6 +81,7 @@ class SweepRun:
     correlation_every: int = 0
     workers: int = 1
     checkpoint_every: int = 0
+    scheduler: str = ""
 
     @property
     def sim_precision(self) -> str | None:
@@ -193,6 +197,10 @@ class SweepConfig:
         workers = rt.pop("workers", 1)
         if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
             raise ValueError(f"run key 'workers' must be an integer >= 1, got {workers!r}")
+        scheduler = rt.pop("scheduler", "")
+        from .sweep_dask import parse_scheduler     # (needs no dask)
+
+        parse_scheduler(scheduler, "run key 'scheduler'")
         # name, device, precision, skin, thermo_every: the checks of `warplane run`
         rc = RunConfig(steps=steps, **rt)
         # the skin's range and the box sizes Warp can hold, per box side (on CUDA: a whole batch)
@@ -222,7 +230,8 @@ class SweepConfig:
                                  f"({rc.thermo_every}), got {every!r}")
         run = SweepRun(steps=steps, average_from=float(average_from), thermo_every=rc.thermo_every, name=rc.name,
                        device=rc.device, precision=rc.precision, replicas_per_batch=int(rpb), skin=rc.skin,
-                       correlation_every=int(corr_every), workers=int(workers), checkpoint_every=int(ck_every))
+                       correlation_every=int(corr_every), workers=int(workers), checkpoint_every=int(ck_every),
+                       scheduler=scheduler.strip())
         return cls(base, V0, fr, L, ax, seeds, run, tuple(str(w.message) for w in caught))
 
     @classmethod
@@ -322,6 +331,21 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
             "temperature_x": f.temperature_x, "temperature_y": f.temperature_y, **cyy,
             "flow_stopped_at": None if math.isnan(stop) else stop,
             "phase": classify_features(label)}
+
+
+def failure_result(point: StatePoint, error: BaseException, settings: Mapping[str, Any] | None = None) -> dict:
+    """The point file of a point whose simulation failed (a :class:`~warplane.SimulationError`):
+    ``phase`` = ``"failed"``, ``error`` (the message) and ``error_step`` (the step it was detected at),
+    no averages and no series file.  A sweep counts it as done (it is not computed again);
+    :func:`load_results` leaves it out unless asked (``failed=True``)."""
+    p = point.params
+    settings = dict(settings or {})
+    step = getattr(error, "step", None)
+    return {"format": POINT_FORMAT, "key": point.key, "V0": float(p.V0), "friction_ratio": float(p.friction_ratio),
+            "ax": float(p.ax), "L": float(p.L), "N": int(p.N), "seed": int(point.seed), "params": p.to_dict(),
+            "steps": int(settings["steps"]) if "steps" in settings else None, "phase": FAILED_PHASE,
+            "error": str(error), "error_step": None if step is None else int(step),
+            "device": settings.get("device")}
 
 
 def _checkpoint_path(checkpoint_dir: Path, batch: Sequence[StatePoint]) -> Path:
@@ -618,26 +642,39 @@ def _run_points_in_processes(todo, rc, kwargs, on_done, should_stop, bar) -> Non
 
 def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = None, progress: bool = True,
               overwrite: bool = False, resume: bool = False, on_point: Callable[[dict], None] | None = None,
-              should_stop: Callable[[], bool] | None = None) -> dict:
+              should_stop: Callable[[], bool] | None = None, client=None) -> dict:
     """Run every state point of ``config`` not yet stored in ``out_dir``; each result is written as
     soon as it is done.  ``device`` overrides ``[run] device``.  On CPU the points run one by one
     (one Simulation each); on CUDA points of equal L run in Ensemble batches of
     ``replicas_per_batch``.  ``on_point(result)`` is called after each point is written.
-    Returns {"computed": [keys], "skipped": [keys], "interrupted": bool, "out": Path, "wall_seconds"}.
+
+    ``client`` (a :class:`distributed.Client`), or ``[run] scheduler``, sends the points to a Dask
+    cluster as tasks (:mod:`warplane.sweep_dask`; a point a task on the CPU, a batch a task on CUDA);
+    this process writes the same point files as they come back.  There a point whose simulation fails
+    is recorded as failed (:func:`failure_result`) and the sweep goes on; a task lost otherwise (its
+    workers died: KilledWorker) leaves its points undone, listed in ``"lost"``.  Without a scheduler a
+    :class:`~warplane.SimulationError` stops the sweep (it is raised).
+    Returns {"computed": [keys], "skipped": [keys], "failed": [keys], "lost": {key: why},
+    "interrupted": bool, "out": Path, "total", "wall_seconds"}.
     """
     from tqdm import tqdm
+
+    from .sweep_dask import parse_scheduler
 
     if not isinstance(config, SweepConfig):
         raise ValueError(f"config must be a SweepConfig, got {type(config).__name__}")
     if device is not None:
         config = config.replace_run(device=device)
     rc = config.run
+    spec = parse_scheduler(rc.scheduler, "run key 'scheduler'")
     out = prepare_directory(config, out_dir, overwrite=overwrite, resume=resume)
     done = finished_keys(out)
     points = config.points()
     todo = [pt for pt in points if pt.key not in done]
     batch = 1 if _is_cpu(rc.device) else rc.replicas_per_batch
     computed: list[str] = []
+    failed: list[str] = []
+    lost: dict[str, str] = {}
 
     def on_done(result: dict, series: dict) -> None:
         _write_point(out / POINTS_DIR, result, series)
@@ -645,24 +682,42 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
         if on_point is not None:
             on_point(result)
 
+    def on_failed(record: dict) -> None:
+        _write_point_scalars(out / POINTS_DIR, record)
+        failed.append(record["key"])
+        if on_point is not None:
+            on_point(record)
+
+    on_dask = (client is not None or spec is not None) and bool(todo)
     t0 = time.perf_counter()
-    bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress or not todo, dynamic_ncols=True,
+    bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress or not todo or on_dask,
+               dynamic_ncols=True,
                desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
     kwargs = dict(precision=rc.sim_precision, skin=rc.skin, correlation_every=rc.correlation_every,
                   checkpoint_dir=out / CHECKPOINT_DIR, checkpoint_every=rc.checkpoint_every)
     try:
-        if _is_cpu(rc.device) and rc.workers > 1 and len(todo) > 1:
+        if on_dask:
+            from contextlib import nullcontext
+
+            from .sweep_dask import connect, run_on_dask
+
+            with nullcontext(client) if client is not None else connect(spec, rc.device, "run key 'scheduler'") as c:
+                lost = run_on_dask(c, todo, rc, out, on_done, on_failed, should_stop=should_stop, progress=progress,
+                                   checkpoint_dir=out / CHECKPOINT_DIR,
+                                   label=f"{rc.name} ({len(todo)} of {len(points)} points)")["lost"]
+        elif _is_cpu(rc.device) and rc.workers > 1 and len(todo) > 1:
             _run_points_in_processes(todo, rc, kwargs, on_done, should_stop, bar)
         else:
             run_points(todo, rc.device, rc.steps, rc.thermo_every, rc.average_from, replicas_per_batch=batch,
                        on_done=on_done, should_stop=should_stop, progress=bar, **kwargs)
     finally:
         bar.close()
-    if len(computed) == len(todo):      # all done: checkpoints of batches cut differently are stale
+    if len(computed) + len(failed) == len(todo):   # all done: checkpoints of batches cut differently are stale
         for f in (out / CHECKPOINT_DIR).glob("*.npz"):
             f.unlink()
-    return {"computed": computed, "skipped": [pt.key for pt in points if pt.key in done],
-            "interrupted": len(computed) < len(todo), "out": out, "total": len(points),
+    return {"computed": computed, "skipped": [pt.key for pt in points if pt.key in done], "failed": failed,
+            "lost": lost, "interrupted": len(computed) + len(failed) + len(lost) < len(todo), "out": out,
+            "total": len(points),
             "wall_seconds": time.perf_counter() - t0}
 
 
@@ -673,9 +728,11 @@ RESULT_FIELDS = (("V0", float), ("friction_ratio", float), ("ax", float), ("L", 
                  ("phase", "U10"), ("key", "U128"))
 
 
-def load_results(out_dir: str | Path, as_array: bool = False):
+def load_results(out_dir: str | Path, as_array: bool = False, failed: bool = False):
     """The finished points of a sweep directory: a list of dicts (the point files), in the sweep's
-    order when ``sweep.toml`` is there, or with ``as_array`` a numpy structured array of RESULT_FIELDS."""
+    order when ``sweep.toml`` is there, or with ``as_array`` a numpy structured array of RESULT_FIELDS.
+    Points whose simulation failed (``phase`` = ``"failed"``, :func:`failure_result`) are left out;
+    ``failed=True`` returns only those (see also :func:`load_failures`)."""
     out = Path(out_dir)
     d = out / POINTS_DIR
     if not d.is_dir():
@@ -686,7 +743,9 @@ def load_results(out_dir: str | Path, as_array: bool = False):
     if (out / CONFIG_FILE).is_file():
         keys = [pt.key for pt in SweepConfig.load(out / CONFIG_FILE).points()]
         order = [k for k in keys if k in results] + [k for k in order if k not in set(keys)]
-    rows = [results[k] for k in order]
+    rows = [results[k] for k in order if (results[k].get("phase") == FAILED_PHASE) == bool(failed)]
+    if failed:
+        return rows
     if not as_array:
         return rows
     arr = np.zeros(len(rows), dtype=[(n, t) for n, t in RESULT_FIELDS])
@@ -694,6 +753,12 @@ def load_results(out_dir: str | Path, as_array: bool = False):
         for n, _ in RESULT_FIELDS:
             arr[i][n] = r[n]
     return arr
+
+
+def load_failures(out_dir: str | Path) -> list[dict]:
+    """The failure records of a sweep directory: the points whose simulation failed (``key``,
+    ``error``, ``error_step``, the point's values and ``params``)."""
+    return load_results(out_dir, failed=True)
 
 
 def load_series(out_dir: str | Path, key: str) -> dict[str, np.ndarray]:
@@ -799,6 +864,11 @@ def write_phase_diagram(out_dir: str | Path, output: str | Path | None = None, t
 
     out = Path(out_dir)
     results = load_results(out)
+    failures = load_failures(out)
+    if failures:
+        warnings.warn(f"{len(failures)} state point(s) failed and are left out of the phase diagram: "
+                      + "; ".join(f"{r['key']}: {r['error']}" for r in failures[:3])
+                      + (" ..." if len(failures) > 3 else ""), RuntimeWarning, stacklevel=2)
     if not results:
         raise ValueError(f"{str(out)!r} has no finished state points yet ({POINTS_DIR}/*.json)")
     output = Path(output) if output is not None else out / FIGURE_FILE
@@ -825,5 +895,6 @@ def write_phase_diagram(out_dir: str | Path, output: str | Path | None = None, t
     expected = None
     if (out / CONFIG_FILE).is_file():
         expected = len(SweepConfig.load(out / CONFIG_FILE).points())
-    return {"csv": out / CSV_FILE, "figures": figures, "points": len(results), "rows": len(rows),
+    return {"csv": out / CSV_FILE, "figures": figures, "points": len(results), "failed": len(failures),
+            "rows": len(rows),
             "expected": expected, "max_seeds": max(r["n_seeds"] for r in rows)}
