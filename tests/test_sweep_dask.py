@@ -1,0 +1,329 @@
+"""Sweeps on a Dask cluster (warplane.sweep_dask): --scheduler / [run] scheduler / run_sweep(client=)
+give the point files of the in-process sweep bit for bit; resume, failure records, worker deaths."""
+
+import functools
+import json
+import os
+import sys
+import threading
+import time
+import types
+import uuid
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warplane import cli, sweep, sweep_dask
+from warplane.sweep import SweepConfig, load_failures, load_results, run_sweep
+from warplane.sweep_dask import parse_scheduler
+
+BASE = {"L": 10.0, "init_steps": 200}
+SWEEP = {"V0": [1.0, 4.0], "friction_ratio": [0.2, 1.0], "seeds": [0]}        # 4 points, N = 100
+RUN = {"steps": 1000, "thermo_every": 100}
+
+
+def config(**changes) -> SweepConfig:
+    data = {"params": dict(BASE), "sweep": dict(SWEEP), "run": dict(RUN)}
+    for table, values in changes.items():
+        data[table].update(values)
+    return SweepConfig.from_dict(data, name="t")
+
+
+def toml_text(params=BASE, sweep=SWEEP, run=RUN) -> str:
+    from warplane.config import _toml_value
+
+    lines = []
+    for name, table in (("params", params), ("sweep", sweep), ("run", run)):
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"
+
+
+def run_main(args, capsys):
+    code = cli.main([str(a) for a in args])
+    _, err = capsys.readouterr()
+    assert "Traceback" not in err, err
+    return code, err
+
+
+def same_point_files(a: Path, b: Path) -> None:
+    """Equal point files: every JSON value but the wall time, every series bit for bit."""
+    fa, fb = sorted((a / "points").glob("*")), sorted((b / "points").glob("*"))
+    assert [f.name for f in fa] == [f.name for f in fb] and fa
+    for f in fa:
+        g = b / "points" / f.name
+        if f.suffix == ".json":
+            x, y = json.loads(f.read_text()), json.loads(g.read_text())
+            x.pop("batch_wall_seconds"), y.pop("batch_wall_seconds")
+            assert x == y, f.name
+        else:
+            with np.load(f) as za, np.load(g) as zb:
+                assert za.files == zb.files
+                for k in za.files:
+                    assert za[k].dtype == zb[k].dtype and np.array_equal(za[k], zb[k]), (f.name, k)
+
+
+# ------------------------------------------------------------------------------------ no dask needed
+def test_scheduler_forms_and_errors_name_the_option():
+    assert parse_scheduler("") is None and parse_scheduler("none") is None and parse_scheduler(None) is None
+    assert parse_scheduler("local:3") == sweep_dask.SchedulerSpec("local", n_workers=3)
+    assert parse_scheduler("local-cuda").kind == "local-cuda"
+    assert parse_scheduler("tcp://10.0.0.1:8786").address == "tcp://10.0.0.1:8786"
+    for bad in ("local:0", "local:x", "localhost:8786", "8786", "local", "cuda"):
+        with pytest.raises(ValueError, match=r"--scheduler .*tcp://HOST:PORT.*local:N.*local-cuda"):
+            parse_scheduler(bad)
+
+
+def test_run_key_scheduler_is_validated_stored_and_may_change_on_resume():
+    with pytest.raises(ValueError, match=r"run key 'scheduler'.*local:N"):
+        config(run={"scheduler": "somewhere"})
+    with pytest.raises(ValueError, match=r"run key 'scheduler' must be a string"):
+        config(run={"scheduler": 2})
+    cfg = config(run={"scheduler": "local:2"})
+    assert cfg.run.scheduler == "local:2" and config().run.scheduler == ""
+    assert SweepConfig.from_dict(__import__("tomllib").loads(cfg.to_toml()), name="t") == cfg
+    assert cfg.differences(config()) == []          # an execution key
+
+
+def test_cli_scheduler_validation(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text())
+    for bad in ("local:0", "127.0.0.1:8786"):
+        code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", bad, "-q"], capsys)
+        assert code == cli.EXIT_USAGE and "--scheduler" in err and "tcp://HOST:PORT" in err and "local:N" in err
+        assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_local_cuda_without_dask_cuda_or_gpu_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    import warp as wp
+
+    if wp.get_cuda_device_count() > 0:
+        pytest.skip("a GPU is present")
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text(run={**RUN, "device": "cuda"}))
+    monkeypatch.setitem(sys.modules, "dask_cuda", None)          # not installed
+    code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", "local-cuda", "-q"], capsys)
+    assert code == cli.EXIT_USAGE and "local-cuda needs dask-cuda" in err and "pip install dask-cuda" in err
+    monkeypatch.setitem(sys.modules, "dask_cuda", types.ModuleType("dask_cuda"))   # installed, no GPU
+    code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", "local-cuda", "-q"], capsys)
+    assert code == cli.EXIT_USAGE and "one worker per GPU" in err and "no CUDA device" in err
+
+
+@pytest.mark.slow
+def test_a_failing_replica_of_a_batch_is_found_and_the_others_kept(monkeypatch):
+    """run_batch (the task) catches SimulationError: a batch of two that fails (here: made to fail as
+    a batch) is run point by point, giving the good point's result as run alone and a failure
+    record of the point that blows up (V0 = 1000 at dt = 0.005)."""
+    import warplane as wl
+
+    good, bad = config(params={"dt": 0.005}, sweep={"V0": [1.0, 1000.0], "friction_ratio": [1.0]}).points()
+    real = sweep.run_points
+
+    def run_points(points, *args, **kwargs):
+        if len(points) > 1:
+            raise wl.SimulationError("state point(s) ...: simulation went bad at step 35", 35)
+        return real(points, *args, **kwargs)
+
+    monkeypatch.setattr(sweep, "run_points", run_points)
+    rc = config().run
+    settings = {"device": "cpu", "steps": rc.steps, "thermo_every": rc.thermo_every, "average_from": rc.average_from,
+                "precision": None, "skin": rc.skin, "correlation_every": 0, "checkpoint_every": 0,
+                "checkpoint_dir": None, "sweep_file": "/nonexistent/sweep.toml"}
+    got = sweep_dask.run_batch([good, bad], settings)
+    alone = sweep_dask.run_batch([good], settings)
+    assert [r["key"] for r, _ in got["done"]] == [good.key] and [f["key"] for f in got["failed"]] == [bad.key]
+    (res, ser), ((ref, ref_ser),) = got["done"][0], alone["done"]
+    assert {k: v for k, v in res.items() if k != "batch_wall_seconds"} == {
+        k: v for k, v in ref.items() if k != "batch_wall_seconds"}
+    assert all(np.array_equal(ser[k], ref_ser[k]) for k in ref_ser)
+    record = got["failed"][0]
+    assert record["phase"] == "failed" and "went bad" in record["error"] and record["error_step"] >= 1
+    assert record["format"] == sweep.POINT_FORMAT and record["steps"] == rc.steps
+
+
+# ------------------------------------------------------------------------------------ on a LocalCluster
+@pytest.fixture(scope="module")
+def client():
+    distributed = pytest.importorskip("distributed")
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])     # the wrapped tasks below
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
+    c = distributed.Client(cluster, timeout=120)
+    try:
+        yield c
+    finally:
+        c.close(timeout=60)
+        cluster.close(timeout=60)
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    """The in-process sweep of the 4 points (the reference)."""
+    out = tmp_path_factory.mktemp("straight")
+    run_sweep(config(), out, progress=False)
+    return out
+
+
+def counting_task(marks, points, settings):
+    """The real task, leaving one file per attempt in ``marks``."""
+    from warplane import sweep_dask as sd
+
+    Path(marks, f"{points[0].key}.{uuid.uuid4().hex}").touch()
+    return sd.run_batch(points, settings)
+
+
+def dying_task(marks, victim, points, settings):
+    """The real task; the attempt at ``victim`` kills its worker once its checkpoint is written, the
+    first time only.  The next attempt notes whether it found that checkpoint."""
+    from warplane import sweep_dask as sd
+
+    if points[0].key == victim:
+        ck = Path(settings["checkpoint_dir"]) / f"{victim}+1.npz"
+        first = Path(marks, "died")
+        if not first.exists():
+            first.touch()
+
+            def kill():
+                while not ck.exists():
+                    time.sleep(0.005)
+                os._exit(1)
+
+            threading.Thread(target=kill, daemon=True).start()
+        else:
+            Path(marks, f"retried-with-checkpoint={ck.exists()}").touch()
+    return sd.run_batch(points, settings)
+
+
+def always_dying_task(victim, points_dir, points, settings):
+    """The real task; the one at ``victim`` waits for the other three points to be stored (so that no
+    other task waits on its worker, which the scheduler would suspect too) and kills its worker."""
+    from warplane import sweep_dask as sd
+
+    if points[0].key == victim:
+        t0 = time.monotonic()
+        while len(list(Path(points_dir).glob("*.json"))) < 3 and time.monotonic() - t0 < 120:
+            time.sleep(0.05)
+        os._exit(1)
+    return sd.run_batch(points, settings)
+
+
+@pytest.mark.slow
+def test_client_sweep_gives_the_in_process_point_files_bitwise(client, straight, tmp_path, capsys):
+    summary = run_sweep(config(), tmp_path / "d", client=client, progress=True)
+    assert len(summary["computed"]) == 4 and not summary["interrupted"] and not summary["failed"]
+    same_point_files(straight, tmp_path / "d")
+    err = capsys.readouterr().err
+    assert "4/4" in err and "point" in err                         # the bar over points
+    assert f"dashboard {client.dashboard_link}" in err
+
+
+@pytest.mark.slow
+def test_cli_scheduler_local_2_gives_the_in_process_point_files_bitwise(straight, tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text())
+    code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", "local:2"], capsys)
+    assert code == 0, err
+    assert "local Dask cluster of 2 worker" in err and "dashboard http" in err and "4/4" in err
+    same_point_files(straight, tmp_path / "o")
+    assert 'scheduler = "local:2"' in (tmp_path / "o" / "sweep.toml").read_text()
+
+
+@pytest.mark.slow
+def test_run_key_scheduler_sends_the_sweep_to_dask(client, straight, tmp_path, monkeypatch):
+    """[run] scheduler alone (no client=, no --scheduler) opens that scheduler."""
+    opened = []
+
+    @contextmanager
+    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0):
+        opened.append((spec, what))
+        yield client
+
+    monkeypatch.setattr(sweep_dask, "connect", fake_connect)
+    summary = run_sweep(config(run={"scheduler": "tcp://127.0.0.1:1"}), tmp_path / "d", progress=False)
+    assert opened == [(sweep_dask.SchedulerSpec("address", address="tcp://127.0.0.1:1"), "run key 'scheduler'")]
+    assert len(summary["computed"]) == 4
+    same_point_files(straight, tmp_path / "d")
+
+
+@pytest.mark.slow
+def test_interrupted_dask_sweep_resumes_skipping_finished_points(client, straight, tmp_path):
+    out = tmp_path / "d"
+    summary = run_sweep(config(), out, client=client, progress=False,
+                        should_stop=lambda: len(list((out / "points").glob("*.json"))) >= 2)
+    assert summary["interrupted"] and 2 <= len(summary["computed"]) < 4
+    again = run_sweep(config(), out, client=client, progress=False, resume=True)
+    assert sorted(again["skipped"]) == sorted(summary["computed"])
+    assert sorted(again["computed"] + again["skipped"]) == sorted(pt.key for pt in config().points())
+    same_point_files(straight, out)
+
+
+@pytest.mark.slow
+def test_simulation_error_is_recorded_as_the_points_failure_and_not_retried(client, tmp_path, capsys, monkeypatch):
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    monkeypatch.setattr(sweep_dask, "_task", functools.partial(counting_task, str(marks)))
+
+    @contextmanager
+    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0):
+        yield client
+
+    monkeypatch.setattr(sweep_dask, "connect", fake_connect)
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text(params={**BASE, "dt": 0.005}, sweep={"V0": [1.0, 1000.0], "friction_ratio": [1.0],
+                                                                   "seeds": [0]}))
+    out = tmp_path / "o"
+    code, err = run_main(["sweep", path, "--out", out, "--scheduler", "local:2", "-q"], capsys)
+    bad = "V0=1000.0_ar=1.0_ax=1.0_L=10.0_seed=0"
+    assert code == cli.EXIT_RUN and f"state point(s) {bad}: simulation went bad" in err and "recorded as failed" in err
+    attempts = sorted(p.name.rsplit(".", 1)[0] for p in marks.iterdir())
+    assert attempts == sorted([bad, "V0=1.0_ar=1.0_ax=1.0_L=10.0_seed=0"])     # one attempt per point
+    (record,) = load_failures(out)
+    assert record["key"] == bad and record["phase"] == "failed" and record["error_step"] >= 1
+    assert not (out / "points" / f"{bad}.npz").exists()
+    assert [r["key"] for r in load_results(out)] == ["V0=1.0_ar=1.0_ax=1.0_L=10.0_seed=0"]
+    assert len(load_results(out, as_array=True)) == 1
+    with pytest.warns(RuntimeWarning, match="1 state point.s. failed and are left out"):
+        info = sweep.write_phase_diagram(out)
+    assert info["points"] == 1 and info["failed"] == 1
+    # the same command again: the failed point counts as done, nothing is run
+    code, err = run_main(["sweep", path, "--out", out, "--scheduler", "local:2", "-q"], capsys)
+    assert code == 0 and len(list(marks.iterdir())) == 2
+
+
+@pytest.mark.slow
+def test_worker_killed_mid_task_is_retried_and_continues_from_its_checkpoint(client, straight, tmp_path,
+                                                                             monkeypatch):
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    victim = config().points()[1].key
+    monkeypatch.setattr(sweep_dask, "_task", functools.partial(dying_task, str(marks), victim))
+    out = tmp_path / "d"
+    summary = run_sweep(config(run={"checkpoint_every": 200}), out, client=client, progress=False)
+    assert (marks / "died").exists() and (marks / "retried-with-checkpoint=True").exists()
+    assert len(summary["computed"]) == 4 and not summary["lost"] and not summary["interrupted"]
+    same_point_files(straight, out)
+    assert not list((out / "checkpoints").glob("*.npz"))
+
+
+@pytest.mark.slow
+def test_a_task_that_kills_every_worker_is_reported_and_the_rest_is_stored(client, tmp_path, monkeypatch):
+    victim = config().points()[-1].key
+    monkeypatch.setattr(sweep_dask, "_task", functools.partial(always_dying_task, victim,
+                                                               str(tmp_path / "d" / "points")))
+    scheduler = client.cluster.scheduler
+    old = scheduler.allowed_failures
+    scheduler.allowed_failures = 0
+    try:
+        summary = run_sweep(config(), tmp_path / "d", client=client, progress=False)
+    finally:
+        scheduler.allowed_failures = old
+    assert list(summary["lost"]) == [victim] and "KilledWorker" in summary["lost"][victim]
+    assert len(summary["computed"]) == 3 and not summary["interrupted"]
+    assert not (tmp_path / "d" / "points" / f"{victim}.json").exists()
+    client.wait_for_workers(2, timeout=120)
