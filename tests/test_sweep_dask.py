@@ -252,15 +252,27 @@ def test_run_key_scheduler_sends_the_sweep_to_dask(client, straight, tmp_path, m
 
 
 @pytest.mark.slow
-def test_interrupted_dask_sweep_resumes_skipping_finished_points(client, straight, tmp_path):
+def test_interrupted_dask_sweep_resumes_skipping_finished_points(client, tmp_path, monkeypatch):
+    """Stopped once a point is stored and another is half-way (its checkpoint exists): the running
+    tasks are told to stop and checkpoint; the resumed sweep skips the stored points, continues the
+    checkpointed ones and gives the uninterrupted sweep's files bit for bit."""
+    monkeypatch.setattr(sweep_dask, "STOP_POLL_SECONDS", 0.02)
+    cfg = config(run={"steps": 2000, "checkpoint_every": 200})
     out = tmp_path / "d"
-    summary = run_sweep(config(), out, client=client, progress=False,
-                        should_stop=lambda: len(list((out / "points").glob("*.json"))) >= 2)
-    assert summary["interrupted"] and 2 <= len(summary["computed"]) < 4
-    again = run_sweep(config(), out, client=client, progress=False, resume=True)
+
+    def stop():
+        return (len(list((out / "points").glob("*.json"))) >= 1
+                and any(p.suffix == ".npz" for p in (out / "checkpoints").glob("*")))
+
+    summary = run_sweep(cfg, out, client=client, progress=False, should_stop=stop)
+    assert summary["interrupted"] and 1 <= len(summary["computed"]) < 4 and not summary["lost"], summary
+    checkpoints = list((out / "checkpoints").glob("*.npz"))
+    assert checkpoints and all(p.name.split("+")[0] not in summary["computed"] for p in checkpoints)
+    again = run_sweep(cfg, out, client=client, progress=False, resume=True)
     assert sorted(again["skipped"]) == sorted(summary["computed"])
-    assert sorted(again["computed"] + again["skipped"]) == sorted(pt.key for pt in config().points())
-    same_point_files(straight, out)
+    assert sorted(again["computed"] + again["skipped"]) == sorted(pt.key for pt in cfg.points())
+    run_sweep(cfg, tmp_path / "ref", progress=False)
+    same_point_files(tmp_path / "ref", out)
 
 
 @pytest.mark.slow

@@ -23,6 +23,7 @@ warplane unless a scheduler is asked for: dask and distributed come with ``pip i
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 import time
@@ -143,19 +144,51 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
     try:
         yield client
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        import logging
+
+        log = logging.getLogger("distributed")
+        level = log.level
+        log.setLevel(logging.ERROR)     # a stopped sweep: "worker still alive after 4 s, killing" ...
+        try:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            log.setLevel(level)
 
 
 # ------------------------------------------------------------------------------------ the task
+class _StopPoller:
+    """``should_stop`` of a task: is the sweep's Dask Event ``name`` set?  Asked at most every
+    ``every`` seconds (a round trip to the scheduler); an unreachable scheduler counts as 'no'."""
+
+    def __init__(self, name: str | None, every: float = 1.0):
+        self.name, self.every, self.fired, self._next = name, every, False, 0.0
+
+    def __call__(self) -> bool:
+        if self.fired or self.name is None:
+            return self.fired
+        now = time.monotonic()
+        if now >= self._next:
+            self._next = now + self.every
+            try:
+                from distributed import Event
+
+                self.fired = bool(Event(self.name).is_set())
+            except Exception:
+                return False
+        return self.fired
+
+
 def run_batch(points: Sequence, settings: dict) -> dict:
     """Run one batch of state points on this worker (the task of a Dask sweep).
 
     ``settings``: device, steps, thermo_every, average_from, precision, skin, correlation_every,
     checkpoint_every, checkpoint_dir and sweep_file (the checkpoint directory is used only when this
-    worker sees ``sweep_file``: the sweep directory is shared).  Returns {"done": [(result, series)],
-    "failed": [failure record]}: a point whose simulation fails is a failure record, never an exception."""
+    worker sees ``sweep_file``: the sweep directory is shared) and stop_event (the name of the Dask
+    Event the client sets to stop the sweep: the batch is then checkpointed, where the directory is
+    shared, and the task returns).  Returns {"done": [(result, series)], "failed": [failure record],
+    "stopped": bool}: a point whose simulation fails is a failure record, never an exception."""
     from .simulation import SimulationError
     from .sweep import _checkpoint_path, failure_result, run_points
 
@@ -166,28 +199,37 @@ def run_batch(points: Sequence, settings: dict) -> dict:
                   correlation_every=settings["correlation_every"], checkpoint_dir=ck,
                   checkpoint_every=settings["checkpoint_every"] if ck is not None else 0)
 
+    stop = _StopPoller(settings.get("stop_event"), settings.get("stop_poll_seconds", 1.0))
+
     def run(batch):
         done = []
         run_points(batch, settings["device"], settings["steps"], settings["thermo_every"], settings["average_from"],
-                   replicas_per_batch=len(batch), on_done=lambda res, ser: done.append((res, ser)), **kwargs)
+                   replicas_per_batch=len(batch), on_done=lambda res, ser: done.append((res, ser)),
+                   should_stop=stop, **kwargs)
         return done
 
     try:
-        return {"done": run(list(points)), "failed": []}
+        return {"done": run(list(points)), "failed": [], "stopped": stop.fired}
     except SimulationError as err:
         if len(points) == 1:
-            return {"done": [], "failed": [failure_result(points[0], err, settings)]}
+            return {"done": [], "failed": [failure_result(points[0], err, settings)], "stopped": False}
     if ck is not None:          # the batch's checkpoint is of a run that blew up
         _checkpoint_path(Path(ck), list(points)).unlink(missing_ok=True)
-    out: dict = {"done": [], "failed": []}
+    out: dict = {"done": [], "failed": [], "stopped": False}
     for pt in points:           # find the point(s) that failed: each replica runs as its system alone
+        if stop():
+            out["stopped"] = True
+            break
         try:
             out["done"] += run([pt])
         except SimulationError as err:
             out["failed"].append(failure_result(pt, err, settings))
+    out["stopped"] = out["stopped"] or stop.fired
     return out
 
 
+#: How often a running task asks whether the sweep was stopped (a round trip to the scheduler).
+STOP_POLL_SECONDS = 1.0
 #: The function each task runs (tests wrap it to count attempts or to kill a worker).
 _task = run_batch
 
@@ -210,13 +252,15 @@ def _precompile(precision) -> None:
 
 def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, dict], None],
                 on_failed: Callable[[dict], None], should_stop: Callable[[], bool] | None = None,
-                progress: bool = True, checkpoint_dir: Path | None = None, label: str = "") -> dict:
+                progress: bool = True, checkpoint_dir: Path | None = None, label: str = "",
+                grace: float = 30.0) -> dict:
     """Run the points ``todo`` of a sweep (run settings ``rc``, a SweepRun) as tasks on ``client``:
     a point a task on the CPU, Ensemble batches of ``rc.replicas_per_batch`` points of equal L on
     CUDA.  ``on_done(result, series)`` and ``on_failed(record)`` are called here as each task ends;
-    ``should_stop()`` (polled every 0.2 s) cancels the tasks not yet finished.  Returns
-    {"lost": {key: why} (tasks that raised, e.g. KilledWorker), "stopped": bool}."""
-    from distributed import as_completed
+    ``should_stop()`` (polled every 0.2 s) stops the sweep: the tasks not started are cancelled, the
+    running ones are told (a Dask Event) to checkpoint their batch and return, and are waited for up to
+    ``grace`` seconds.  Returns {"lost": {key: why} (tasks that raised, e.g. KilledWorker), "stopped": bool}."""
+    from distributed import Event, as_completed
     from tqdm import tqdm
 
     from .sweep import CONFIG_FILE, _batches, _is_cpu
@@ -236,6 +280,8 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     if cpu and getattr(client, "cluster", None) is not None and type(client.cluster).__name__ == "LocalCluster":
         _precompile(rc.sim_precision)
     token = uuid.uuid4().hex[:8]
+    settings["stop_event"] = f"warplane-stop-{token}"
+    settings["stop_poll_seconds"] = STOP_POLL_SECONDS
     futures = {}
     for batch in batches:
         f = client.submit(_task, batch, settings, key=f"warplane-{token}-{batch[0].key}+{len(batch)}", pure=False)
@@ -245,11 +291,15 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     bar = tqdm(total=len(todo), unit="point", disable=not progress or not todo, dynamic_ncols=True,
                desc=label or f"{rc.name} ({len(todo)} points on Dask)", mininterval=0.5, smoothing=0.1)
     ac = as_completed(list(futures))
+    deadline = math.inf
     try:
-        while not ac.is_empty():
-            if should_stop is not None and should_stop():
+        while not ac.is_empty() and time.monotonic() < deadline:
+            if not stopped and should_stop is not None and should_stop():
                 stopped = True
-                break
+                deadline = time.monotonic() + grace
+                running = {k for keys in client.processing().values() for k in keys}
+                client.cancel([f for f in futures if not f.done() and f.key not in running])
+                Event(settings["stop_event"], client=client).set()
             got = ac.next_batch(block=False)
             if not got:
                 time.sleep(0.2)
@@ -262,12 +312,14 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
                         on_done(result, series)
                     for record in res["failed"]:
                         on_failed(record)
-                else:
+                    if not res.get("stopped"):
+                        bar.update(len(batch))
+                elif f.status != "cancelled" and not stopped:
                     why = _describe_error(f.exception())
                     for pt in batch:
                         lost[pt.key] = why
+                    bar.update(len(batch))
                 f.release()
-                bar.update(len(batch))
     finally:
         bar.close()
         rest = [f for f in futures if not f.done()]
