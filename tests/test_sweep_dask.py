@@ -113,6 +113,16 @@ def test_local_cuda_without_dask_cuda_or_gpu_is_a_clear_error(tmp_path, capsys, 
     assert code == cli.EXIT_USAGE and "one worker per GPU" in err and "no CUDA device" in err
 
 
+def test_without_dask_only_the_scheduler_needs_it(tmp_path, capsys, monkeypatch):
+    """dask is an extra: the sweep module imports without it, and --scheduler says how to install it."""
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text())
+    assert config(run={"scheduler": "local:2"}).run.scheduler == "local:2"      # validated without dask
+    code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", "local:2", "-q"], capsys)
+    assert code == cli.EXIT_USAGE and "--scheduler needs dask and distributed" in err and '.[dask]' in err
+
+
 @pytest.mark.slow
 def test_a_failing_replica_of_a_batch_is_found_and_the_others_kept(monkeypatch):
     """run_batch (the task) catches SimulationError: a batch of two that fails (here: made to fail as

@@ -134,12 +134,17 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
     else:
         if spec.kind == "local-cuda":
             _check_local_cuda(device, what)
-            from dask_cuda import LocalCUDACluster
+        try:
+            if spec.kind == "local-cuda":
+                from dask_cuda import LocalCUDACluster
 
-            cluster = LocalCUDACluster(threads_per_worker=1, dashboard_address=":0")
-        else:
-            cluster = distributed.LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
-                                               dashboard_address=":0")
+                cluster = LocalCUDACluster(threads_per_worker=1, dashboard_address=":0", preload=[__name__])
+            else:
+                cluster = distributed.LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
+                                                   dashboard_address=":0", preload=[__name__])
+        except Exception as err:
+            raise ValueError(f"{what} {'local-cuda' if spec.kind == 'local-cuda' else f'local:{spec.n_workers}'}: "
+                             f"the local Dask cluster did not start ({type(err).__name__}: {err})") from None
         client = distributed.Client(cluster, timeout=timeout)
     try:
         yield client
@@ -155,6 +160,16 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
                 cluster.close()
         finally:
             log.setLevel(level)
+
+
+def dask_setup(worker) -> None:
+    """Preload of the workers of warplane's local clusters: Ctrl-C in the terminal reaches the whole
+    process group; only the client handles it (it tells the tasks to checkpoint and stop)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 # ------------------------------------------------------------------------------------ the task
@@ -200,6 +215,8 @@ def run_batch(points: Sequence, settings: dict) -> dict:
                   checkpoint_every=settings["checkpoint_every"] if ck is not None else 0)
 
     stop = _StopPoller(settings.get("stop_event"), settings.get("stop_poll_seconds", 1.0))
+    if stop():                  # stopped while this task waited on its worker: nothing to do
+        return {"done": [], "failed": [], "stopped": True}
 
     def run(batch):
         done = []
