@@ -894,7 +894,7 @@ def write_phase_diagram(out_dir: str | Path, output: str | Path | None = None, t
         figures.append(save_figure(fig, path))
     expected = None
     if (out / CONFIG_FILE).is_file():
-        expected = len(SweepConfig.load(out / CONFIG_FILE).points())
+        expected = len(SweepConfig.load(out / CONFIG_FILE).points()) - len(failures)   # failed: not drawn
     return {"csv": out / CSV_FILE, "figures": figures, "points": len(results), "failed": len(failures),
             "rows": len(rows),
             "expected": expected, "max_seeds": max(r["n_seeds"] for r in rows)}
