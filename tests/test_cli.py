@@ -65,7 +65,9 @@ def same_run_outputs(a: Path, b: Path, thermo_rtol: float = 0.0) -> None:
         for name in ("positions", "velocities", "species", "images"):
             assert np.array_equal(getattr(sa, name), getattr(sb, name)), (sa.step, name)
     la, lb = read_log(a / "trajectory.gsd"), read_log(b / "trajectory.gsd")
-    assert la.keys() == lb.keys() and all(np.array_equal(la[k], lb[k]) for k in la)
+    assert la.keys() == lb.keys()
+    for k in la:     # the trajectory's log holds the thermo values: the same tolerance as thermo.csv
+        np.testing.assert_allclose(la[k], lb[k], rtol=thermo_rtol, atol=0, err_msg=k)
     sa, _ = read_checkpoint(a / "checkpoint.npz")
     sb, _ = read_checkpoint(b / "checkpoint.npz")
     for k in sa:
