@@ -268,15 +268,15 @@ def test_serial_half_row_step_matches_full_row_step():
     snap = wl.Simulation(p, seed=9).snapshot()
     half = wl.Simulation.from_snapshot(p, snap)
     full = wl.Simulation.from_snapshot(p, snap)
-    full._serial_step = False
-    assert half._serial_step
+    full.engine._serial_step = False
+    assert half.engine._serial_step
     half.run(1)
     full.run(1)
     np.testing.assert_allclose(half.snapshot().velocities, full.snapshot().velocities, rtol=0, atol=1e-12)
     half.run(300)
     full.run(300)
     np.testing.assert_allclose(half.snapshot().positions, full.snapshot().positions, rtol=0, atol=1e-8)
-    assert np.abs(half._f_acc.numpy()).max() == 0.0  # the scatter buffer is left clean
+    assert np.abs(half.engine._f_acc.numpy()).max() == 0.0  # the scatter buffer is left clean
 
 
 def test_cell_builder_matches_hashgrid_builder():
@@ -291,11 +291,11 @@ def test_list_capacity_grows_when_crowded():
     p = wl.Params(L=12.0, density=1.0, V0=4.0, init_steps=0)
     snap = wl.Simulation(p, seed=1).snapshot()
     sim = wl.Simulation.from_snapshot(p, snap)
-    sim._nlist.capacity = 2  # force an overflow on the next build
-    sim._nlist.grow(np.array([0, 1, 2, 0, 0]))
-    sim._rebuild.fill_(1)
+    sim.engine._nlist.capacity = 2  # force an overflow on the next build
+    sim.engine._nlist.grow(np.array([0, 1, 2, 0, 0]))
+    sim.engine._rebuild.fill_(1)
     sim.run(10)
-    assert sim._nlist.capacity > 2
+    assert sim.engine._nlist.capacity > 2
     ref = wl.Simulation.from_snapshot(p, snap).run(10).snapshot()
     assert np.array_equal(sim.snapshot().positions, ref.positions)
 
@@ -393,9 +393,9 @@ def test_attach_fires_on_multiples():
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_nonfinite_velocity_stops_the_run(bad):
     sim = wl.Simulation(wl.Params(L=10.0, init_steps=0))
-    vh = sim._vh.numpy()
+    vh = sim.engine._vh.numpy()
     vh[7, 0] = bad  # white-box: corrupt one half-step velocity
-    sim._vh.assign(vh)
+    sim.engine._vh.assign(vh)
     with pytest.raises(wl.SimulationError, match="NaN/inf") as err:
         sim.run(10)
     assert err.value.step == 1

@@ -28,7 +28,7 @@ def test_graph_loop_equals_host_loop_bitwise():
     graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
     graph.run(1000)  # ten captured blocks
-    host._advance_host(1000)  # step by step, rebuild decided on the host
+    host.engine._advance_host(1000)  # step by step, rebuild decided on the host
     a, b = graph.snapshot(), host.snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
 
@@ -81,7 +81,7 @@ def test_fast_particles_make_blocks_redo_with_a_test_every_step():
     graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", graph_block=100)
     graph.run(400)
-    host._advance_host(400)
+    host.engine._advance_host(400)
     assert graph.unsafe_blocks >= 1
     a, b = graph.snapshot(), host.snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
@@ -93,7 +93,7 @@ def test_small_skin_falls_back_to_a_test_every_step():
     snap = start(p)
     graph = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", skin=0.1, graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device="cuda:0", precision="float64", skin=0.1, graph_block=100)
-    assert graph._graph_check_every() == 1
+    assert graph.engine._graph_check_every() == 1
     graph.run(300)
-    host._advance_host(300)
+    host.engine._advance_host(300)
     assert np.array_equal(graph.snapshot().positions, host.snapshot().positions)

@@ -1,11 +1,10 @@
 """Replica ensembles: R independent systems in the same arrays and the same kernel launches.
 
 Each replica has its own V0, a_x, friction_ratio and seed; all share N, L, mass, sigma, epsilon,
-dt and the potential (with its kappa and cut-off).  Particle i belongs to replica i // N; the
-per-replica parameters live in device arrays that the kernels index, and one grouped neighbour
-structure serves all replicas (HashGrid groups on CPU, per-replica cell blocks on CUDA).  The step
-logic is the one of
-:class:`warplane.Simulation`: a replica's trajectory is the one of the same system run alone.
+dt and the potential (with its kappa and cut-off).  An :class:`Ensemble` is the face of the
+replica-batch engine (:class:`warplane.engine.Engine`) with array read-outs (length R) and
+per-replica snapshots; :class:`warplane.Simulation` is the face for one system.  Both run the same
+engine code: a replica's trajectory is the one of the same system run alone.
 """
 
 from __future__ import annotations
@@ -14,30 +13,28 @@ from typing import Sequence
 
 import numpy as np
 
+from .engine import Engine, Face
 from .params import Params
-from .simulation import Simulation, _thermo_row
-from .state import Snapshot, lattice_configuration
+from .state import Snapshot
 
 __all__ = ["Ensemble"]
 
 
-class Ensemble(Simulation):
+class Ensemble(Face):
     """R replicas run together.  ``params`` is a sequence of :class:`warplane.Params` (one per
-    replica), ``seeds`` a sequence of seeds of the same length (default 0, 1, 2, ...)."""
+    replica), ``seeds`` a sequence of seeds of the same length (default 0, 1, 2, ...).  Operations
+    attached with :meth:`attach` are called with the ensemble; writers of one system (GSDWriter,
+    MovieWriter.capture, Recorder, save_checkpoint of a replica) need an explicit ``replica=``."""
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
                  neighbor_builder: str | None = None):
         params = list(params)
-        if seeds is None:
-            seeds = list(range(len(params)))
-        seeds = list(seeds)
+        seeds = list(range(len(params))) if seeds is None else list(seeds)
         if len(seeds) != len(params):
             raise ValueError(f"seeds must have one entry per replica ({len(params)}), got {len(seeds)}")
-        self._setup(params, seeds, device, precision, skin, graph_block, neighbor_builder)
-        snaps = [lattice_configuration(p, np.random.default_rng(s)) for p, s in zip(self._params, self._seeds)]
-        self._load_snapshots(snaps)
-        self._initial_protocol()
+        self._engine = Engine.initial(params, seeds, device=device, precision=precision, skin=skin,
+                                      graph_block=graph_block, neighbor_builder=neighbor_builder)
 
     @classmethod
     def grid(cls, base: Params, V0: Sequence[float], friction_ratio: Sequence[float], seeds_per_point: int = 1,
@@ -53,78 +50,52 @@ class Ensemble(Simulation):
                     s += 1
         return cls(params, seeds, **kwargs)
 
-    @classmethod
-    def from_snapshots(cls, params: Sequence[Params], snapshots: Sequence[Snapshot], device: str = "cpu",
-                       precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
-                       neighbor_builder: str | None = None) -> "Ensemble":
-        params = list(params)
-        if len(snapshots) != len(params):
-            raise ValueError("snapshots must have one entry per replica")
-        self = cls.__new__(cls)
-        self._setup(params, list(range(len(params))), device, precision, skin, graph_block, neighbor_builder)
-        self._load_snapshots(list(snapshots))
-        steps = {int(s.step) for s in snapshots}
-        if len(steps) != 1:
-            raise ValueError("all snapshots of an ensemble must be at the same step")
-        self._step = steps.pop()
-        return self
-
     # ---- per-replica read-out ----------------------------------------------------------------
     @property
     def R(self) -> int:
         """Number of replicas."""
-        return self._R
+        return self._engine.R
+
+    @property
+    def params(self) -> list[Params]:
+        """The replicas' parameters, one per replica."""
+        return self._engine.params
 
     @property
     def params_list(self) -> list[Params]:
-        return list(self._params)
+        """Same as :attr:`params`."""
+        return self._engine.params
 
     @property
     def seeds(self) -> list[int]:
-        return list(self._seeds)
+        return self._engine.seeds
 
     def snapshot(self, replica: int = 0) -> Snapshot:
         """Host copy of one replica's state."""
-        self._check_replica(replica)
-        x, v = self._host_arrays()
-        return self._replica_snapshot(replica, x, v)
+        return self._engine.snapshot(replica)
 
     def snapshots(self) -> list[Snapshot]:
         """Host copies of all replicas (one device-to-host copy)."""
-        x, v = self._host_arrays()
-        return [self._replica_snapshot(r, x, v) for r in range(self._R)]
+        return self._engine.snapshots()
 
     def forces(self, replica: int = 0) -> np.ndarray:
-        self._check_replica(replica)
-        self._finish()
-        return self._f.numpy()[replica * self._n:(replica + 1) * self._n].astype(np.float64)
+        return self._engine.forces(replica)
 
     def thermo(self) -> dict:
-        """Device-reduced scalars per replica: each value is an array of length R."""
-        red = self._reduce()
-        phi = self._order_parameters()
-        rows = [_thermo_row(red[r], phi[r], self._params[r], self._n, self.time, self._step) for r in range(self._R)]
-        out = {k: np.array([row[k] for row in rows]) for k in rows[0]}
-        out["time"], out["step"] = self.time, self._step  # shared by all replicas
-        return out
+        """Device-reduced scalars per replica: each value is an array of length R (``step`` and
+        ``time``, shared, are scalars)."""
+        return self._engine.thermo()
 
     def order_parameters(self, axis: str = "x") -> np.ndarray:
         """Phi (eq. def-phi) of every replica, shape (R,)."""
-        if axis not in ("x", "y"):
-            raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
-        return self._order_parameters()[:, 0 if axis == "x" else 1]
+        return self._engine.order_parameters(axis)
 
-    def potential_energy(self) -> np.ndarray:  # type: ignore[override]
-        return self._reduce()["pair_energy"]
+    order_parameter = order_parameters
 
-    def kinetic_energy(self) -> np.ndarray:  # type: ignore[override]
-        red = self._reduce()
-        m = self._params[0].mass
-        return 0.5 * m * (red["sum_u2"] + red["sum_v2"])
+    def potential_energy(self) -> np.ndarray:
+        """Pair energy of every replica, shape (R,)."""
+        return self._engine.potential_energies()
 
-    def order_parameter(self, axis: str = "x") -> np.ndarray:  # type: ignore[override]
-        return self.order_parameters(axis)
-
-    def _check_replica(self, replica: int) -> None:
-        if isinstance(replica, bool) or not isinstance(replica, (int, np.integer)) or not 0 <= replica < self._R:
-            raise ValueError(f"replica must be an integer in [0, {self._R - 1}], got {replica!r}")
+    def kinetic_energy(self) -> np.ndarray:
+        """Kinetic energy of every replica, shape (R,)."""
+        return self._engine.kinetic_energies()

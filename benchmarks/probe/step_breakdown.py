@@ -10,19 +10,19 @@ def timed(graph, reps=100, B=200):
     t = time.perf_counter()
     for _ in range(reps): wp.capture_launch(graph)
     wp.synchronize(); return (time.perf_counter() - t) / (reps * B) * 1e6
-cmds = sim._cmds()
+cmds = sim.engine._cmds()
 with wp.ScopedCapture(device="cuda:0") as cap:
     for s in range(200): cmds[s % 2].launch()
 print("step kernels only (no rebuild check)  us/step", timed(cap.graph))
 with wp.ScopedCapture(device="cuda:0") as cap2:
     for s in range(200):
-        wp.capture_if(sim._rebuild, on_true=lambda: None)
+        wp.capture_if(sim.engine._rebuild, on_true=lambda: None)
         cmds[s % 2].launch()
 print("empty conditional + step               us/step", timed(cap2.graph))
-nl = sim._nlist
+nl = sim.engine._nlist
 with wp.ScopedCapture(device="cuda:0") as cap3:
-    for s in range(200): nl.launch_build(sim._x[0], sim._rebuild, sim._status)
+    for s in range(200): nl.launch_build(sim.engine._x[0], sim.engine._rebuild, sim.engine._status)
 print("cell-list build (zero+bin+list+clear) us/build", timed(cap3.graph))
 for k in (1, 2, 4, 8):
-    print(f"full graph, rebuild check every {k} steps us/step", timed(sim._graph(k)))
+    print(f"full graph, rebuild check every {k} steps us/step", timed(sim.engine._graph(k)))
 print("blocks redone (a step longer than MAX_MOVE)", sim.unsafe_blocks)

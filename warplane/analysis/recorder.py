@@ -34,15 +34,28 @@ class Recorder:
     accumulators : objects with ``accumulate(snapshot)``, fed every ``snapshot_every`` steps
     snapshot_every : interval of the snapshot feed (default: ``every``)
     record_initial : record (and feed) the current state at construction, before the run
+    replica : with an :class:`~warplane.Ensemble`, record (and feed) that replica alone, as scalars.
+        Without it an Ensemble's rows hold every replica (arrays of length R); accumulators then
+        need a replica (a snapshot is one system) and are refused without one.
 
     Results: ``time``, ``step``, ``recorder[name]`` (numpy arrays), ``as_dict()``, ``plot(name)``.
     """
 
     def __init__(self, sim, every: int = 100, quantities=None, accumulators=(), snapshot_every: int | None = None,
-                 record_initial: bool = True):
+                 record_initial: bool = True, replica: int | None = None):
         self.sim = sim
         self.every = _every("every", every)
-        first = sim.thermo()
+        self._engine, self.replica = None, replica
+        if hasattr(sim, "engine"):     # a Simulation or Ensemble (Warp is loaded then)
+            from ..engine import one_replica
+            from ..ensemble import Ensemble
+
+            if replica is not None or (isinstance(sim, Ensemble) and accumulators):
+                who = "Recorder" if replica is not None else "Recorder (accumulators take one system's snapshots)"
+                self._engine, self.replica = one_replica(sim, replica, who)
+        elif replica is not None:
+            raise ValueError("Recorder 'replica' needs a warplane.Simulation or Ensemble")
+        first = self._thermo(sim)
         allowed = [k for k in first if k not in ("time", "step")]
         if quantities is None:
             quantities = allowed
@@ -75,11 +88,14 @@ class Recorder:
         for k in self._data:
             self._data[k].append(row[k])
 
+    def _thermo(self, sim) -> dict:
+        return sim.thermo() if self._engine is None else self._engine.thermo_row(self.replica)
+
     def _record(self, sim) -> None:
-        self._append(sim.thermo())
+        self._append(self._thermo(sim))
 
     def _feed(self, sim) -> None:
-        snap = sim.snapshot()
+        snap = sim.snapshot() if self._engine is None else self._engine.snapshot(self.replica)
         for a in self.accumulators:
             a.accumulate(snap)
 

@@ -49,8 +49,12 @@ EXTRA_PREFIX = "extra__"
 
 
 def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | None = None,
-                    arrays: Mapping[str, np.ndarray] | None = None) -> Path:
+                    arrays: Mapping[str, np.ndarray] | None = None, replica: int | None = None) -> Path:
     """Write ``sim.state_dict()`` (+ ``extra``, JSON-serialisable, + named ``arrays``) atomically to ``path``.
+
+    ``sim``: a :class:`~warplane.Simulation`, or an :class:`~warplane.Ensemble` -- all its replicas
+    (restored by :func:`load_checkpoint` as an Ensemble), or with ``replica=r`` that replica alone
+    (restored as a Simulation that continues it bit for bit).
 
     On any error (disk full, ...) the previous file at ``path`` is left intact and the error is
     re-raised as :class:`OSError` naming the file.
@@ -58,7 +62,13 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
     from .. import __version__
 
     path = Path(path)
-    state = sim.state_dict()
+    if replica is None:
+        state = sim.state_dict()
+    else:
+        from ..engine import one_replica
+
+        engine, r = one_replica(sim, replica, "save_checkpoint")
+        state = engine.state_dict(replica=r)
     entries = {k: np.asarray(v) for k, v in state.items() if isinstance(v, np.ndarray)}
     scalars = {k: _jsonable(v) for k, v in state.items() if not isinstance(v, np.ndarray)}
     meta = {"checkpoint_format": CHECKPOINT_FORMAT, "warplane_version": __version__,
@@ -114,8 +124,11 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
 
 
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu"):
-    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint` on ``device``."""
+    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint` on ``device`` (an
+    :class:`warplane.Ensemble` for a checkpoint of several replicas)."""
+    from ..ensemble import Ensemble
     from ..simulation import Simulation
 
     state, _ = read_checkpoint(path)
-    return Simulation.from_state_dict(state, device=device)
+    cls = Ensemble if len(state.get("params", ())) > 1 else Simulation
+    return cls.from_state_dict(state, device=device)

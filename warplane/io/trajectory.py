@@ -42,10 +42,10 @@ TYPES = ("A", "B")
 LOG_PREFIX = "warplane/"
 
 
-def _is_simulation(obj) -> bool:
-    from ..simulation import Simulation
+def _is_face(obj) -> bool:
+    from ..engine import Face
 
-    return isinstance(obj, Simulation)
+    return isinstance(obj, Face)
 
 
 def snapshot_to_frame(snap: Snapshot, params: Params | None = None,
@@ -127,25 +127,34 @@ class GSDWriter:
 
     ``GSDWriter(path, sim, every=k)`` attaches itself (``sim.attach(writer.write, every=k)``);
     ``GSDWriter(path, sim_or_params)`` without ``every`` writes only when :meth:`write` is called.
+    ``every`` is a number of steps or a :class:`warplane.triggers.Trigger` (e.g. ``EveryTime(0.5)``).
+    An :class:`~warplane.Ensemble` needs ``replica=r``: the file holds that replica (a GSD file is
+    one system); an Ensemble without a replica is refused.
     ``mode``: "w" (create or overwrite), "x" (create, fail if the file exists), "a" (append to an
     existing file, e.g. after a resume).  The file is flushed after every ``flush_every`` frames, so
     an interrupted run leaves a readable file holding all flushed frames.
     """
 
-    def __init__(self, path: str | os.PathLike, sim_or_params, every: int | None = None, mode: str = "w",
-                 flush_every: int = 1):
+    def __init__(self, path: str | os.PathLike, sim_or_params, every=None, mode: str = "w",
+                 flush_every: int = 1, replica: int | None = None):
         if mode not in ("w", "x", "a"):
             raise ValueError(f"GSDWriter mode must be 'w', 'x' or 'a', got {mode!r}")
         if isinstance(flush_every, bool) or not isinstance(flush_every, int) or flush_every < 1:
             raise ValueError(f"flush_every must be a positive integer, got {flush_every!r}")
-        if _is_simulation(sim_or_params):
+        self._replica = None
+        if _is_face(sim_or_params):
+            from ..engine import one_replica
+
+            engine, self._replica = one_replica(sim_or_params, replica, "GSDWriter")
             self._sim = sim_or_params
-            self.params = sim_or_params.params
+            self.params = engine.params[self._replica]
         elif isinstance(sim_or_params, Params):
+            if replica is not None:
+                raise ValueError("GSDWriter 'replica' needs a Simulation or Ensemble, not Params")
             self._sim = None
             self.params = sim_or_params
         else:
-            raise ValueError(f"GSDWriter needs a warplane.Simulation or warplane.Params, "
+            raise ValueError(f"GSDWriter needs a warplane.Simulation, Ensemble (with replica) or warplane.Params, "
                              f"got {type(sim_or_params).__name__}")
         if every is not None and self._sim is None:
             raise ValueError("GSDWriter 'every' needs a Simulation to attach to, not Params")
@@ -155,26 +164,37 @@ class GSDWriter:
         self._unflushed = 0
         self.frames_written = 0
         if every is not None:
-            self._sim.attach(self.write, every=every)
+            from ..triggers import Trigger
 
-    def write(self, source=None, log: Mapping[str, Any] | None = None) -> None:
+            if isinstance(every, Trigger):
+                self._sim.attach(self.write, every)
+            else:
+                self._sim.attach(self.write, every=every)
+
+    def write(self, source=None, log: Mapping[str, Any] | None = None, replica: int | None = None) -> None:
         """Append one frame.
 
-        ``source``: a Simulation (its snapshot, and ``sim.thermo()`` in the log) or a Snapshot
-        (with the optional ``log`` mapping); default: the simulation given to the constructor.
+        ``source``: a Simulation (its snapshot, and ``sim.thermo()`` in the log), an Ensemble with
+        ``replica`` (that replica's) or a Snapshot (with the optional ``log`` mapping); default:
+        the simulation (and replica) given to the constructor.
         """
         if self._file is None:
             raise ValueError(f"GSD file {str(self.path)!r} is closed")
-        source = self._sim if source is None else source
-        if _is_simulation(source):
-            snap = source.snapshot()
-            entries = dict(source.thermo())
+        if source is None or (source is self._sim and replica is None):
+            source, replica = self._sim, self._replica
+        if _is_face(source):
+            from ..engine import one_replica
+
+            engine, r = one_replica(source, replica, "GSDWriter.write")
+            snap = engine.snapshot(r)
+            entries = engine.thermo_row(r)
             entries.update(log or {})
         elif isinstance(source, Snapshot):
             snap = source
             entries = dict(log or {})
         else:
-            raise ValueError(f"GSDWriter.write needs a Simulation or Snapshot, got {type(source).__name__}")
+            raise ValueError(f"GSDWriter.write needs a Simulation, Ensemble (with replica) or Snapshot, "
+                             f"got {type(source).__name__}")
         if abs(snap.L - self.params.L) > 1e-12 * self.params.L or snap.N != self.params.N:
             raise ValueError(f"snapshot (N = {snap.N}, L = {snap.L:g}) does not match the writer's params "
                              f"(N = {self.params.N}, L = {self.params.L:g})")

@@ -37,6 +37,7 @@ class MovieWriter:
     crf : H.264 constant rate factor, 0 (lossless) .. 51 (worst); MP4 only
     preset : x264 preset (speed/size trade-off), e.g. "superfast" (default), "medium"; MP4 only
     progress : show a tqdm bar of frames written (``total`` frames expected, optional)
+    replica : the replica :meth:`capture` films when given an :class:`~warplane.Ensemble`
     **renderer_options : passed to the default :class:`FrameRenderer` (cell_size, width_px, speed_max, cmap)
 
     Use as a context manager, or call :meth:`close` (and :meth:`abort` to discard).  From a live run::
@@ -48,7 +49,8 @@ class MovieWriter:
 
     def __init__(self, path, fps: float = 20.0, renderer: FrameRenderer | None = None,
                  params: Params | None = None, crf: int = 23, preset: str = "superfast",
-                 progress: bool = False, total: int | None = None, **renderer_options):
+                 progress: bool = False, total: int | None = None, replica: int | None = None,
+                 **renderer_options):
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in MOVIE_SUFFIXES:
@@ -75,6 +77,9 @@ class MovieWriter:
             total = positive_int("total", total, low=0)
         if renderer is None:
             FrameRenderer(None, **renderer_options).close()   # check the options now, not at frame 1
+        if replica is not None:
+            replica = positive_int("replica", replica, low=0)
+        self.replica = replica
         self.renderer = renderer
         self.params = params
         self._renderer_options = renderer_options
@@ -88,12 +93,17 @@ class MovieWriter:
         self.closed = False
 
     # ------------------------------------------------------------------ frames in
-    def capture(self, sim) -> None:
-        """Render and write ``sim.snapshot()``: the callback for ``sim.attach(movie.capture, every=k)``."""
+    def capture(self, sim, replica: int | None = None) -> None:
+        """Render and write ``sim.snapshot()``: the callback for ``sim.attach(movie.capture, every=k)``.
+        An :class:`~warplane.Ensemble` needs ``replica`` (given here or to the constructor, e.g.
+        ``ens.attach(MovieWriter(path, replica=2).capture, every=k)``); without one it is refused."""
+        from ..engine import one_replica
+
+        engine, r = one_replica(sim, self.replica if replica is None else replica, "MovieWriter.capture")
         if self.renderer is None:
-            self.renderer = FrameRenderer(self.params if self.params is not None else sim.params,
+            self.renderer = FrameRenderer(self.params if self.params is not None else engine.params[r],
                                           **self._renderer_options)
-        self.write(sim.snapshot())
+        self.write(engine.snapshot(r))
 
     def write(self, snapshot) -> None:
         """Render one snapshot and append its frame."""
