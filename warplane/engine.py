@@ -24,12 +24,13 @@ import warp as wp
 from . import _warp
 from .kernels import (ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, ST_UNSAFE, THERMO_COLUMNS,
                       get_kernels, pair_params)
+from .limits import check_particle_arrays
 from .neighbors import NeighborList
 from .params import Params
 from .state import Snapshot, lattice_configuration
 from .triggers import Periodic, Trigger
 
-__all__ = ["Engine", "SimulationError", "one_replica"]
+__all__ = ["Engine", "Face", "SimulationError", "ProtocolInterrupted", "one_replica"]
 
 STATE_FORMAT = "warplane-state-1"
 #: A particle that moves farther than MAX_STEP * sigma in one step stops the run (blow-up).
@@ -53,6 +54,25 @@ class SimulationError(RuntimeError):
 
     def __reduce__(self):  # picklable (sweeps run CPU points in worker processes)
         return (type(self), (str(self), self.step))
+
+
+class ProtocolInterrupted(RuntimeError):
+    """``should_stop()`` turned true during the initial protocol of a :class:`Simulation`.
+
+    ``step`` is the protocol step reached, ``steps`` the protocol's length (``init_steps``).
+    """
+
+    def __init__(self, step: int, steps: int):
+        super().__init__(f"the initial protocol was stopped at step {step} of {steps}")
+        self.step, self.steps = step, steps
+
+    def __reduce__(self):
+        return (type(self), (self.step, self.steps))
+
+
+#: Protocol steps between two polls of ``should_stop`` (on CUDA rounded to whole graph blocks, so
+#: that the steps run exactly as in one call).
+PROTOCOL_CHUNK = 200
 
 
 @dataclass(eq=False)
@@ -96,6 +116,9 @@ class Engine:
                 raise ValueError(f"seed must be a non-negative integer, got {s!r}")
         if isinstance(graph_block, bool) or not isinstance(graph_block, int) or graph_block < 2:
             raise ValueError(f"graph_block must be an integer >= 2, got {graph_block!r}")
+        # arrays of N = R * n particles: refuse a box too large for Warp's 32-bit indexing before allocating
+        check_particle_arrays(p0.L, p0.density, p0.cutoff, skin if isinstance(skin, (int, float)) else 0.4,
+                              len(params_list))
         self._device = _warp.resolve_device(device)
         self._precision, dtype = _warp.resolve_precision(precision, self._device)
         self._params = list(params_list)
@@ -134,14 +157,16 @@ class Engine:
         self._set_param_arrays(self._params)
 
     @classmethod
-    def initial(cls, params_list: Sequence[Params], seeds: Sequence[int], **kwargs) -> "Engine":
+    def initial(cls, params_list: Sequence[Params], seeds: Sequence[int],
+                should_stop: Callable[[], bool] | None = None, **kwargs) -> "Engine":
         """The paper's initial protocol for every replica: random species on square-lattice sites,
         |v| = v_init in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.  Time and
-        step count start at 0 after it."""
+        step count start at 0 after it.  ``should_stop`` is polled between chunks of
+        ``PROTOCOL_CHUNK`` protocol steps; True raises :class:`ProtocolInterrupted`."""
         self = cls(params_list, seeds, **kwargs)
         snaps = [lattice_configuration(p, np.random.default_rng(s)) for p, s in zip(self._params, self._seeds)]
         self._load_snapshots(snaps)
-        self._initial_protocol()
+        self._initial_protocol(should_stop)
         return self
 
     @classmethod
@@ -203,14 +228,25 @@ class Engine:
         self._nlist.build(self._x[0], self._rebuild, self._status)
         self._launch_pair(self._k.half_step_velocity, self._v, self._vh)
 
-    def _initial_protocol(self) -> None:
+    def _initial_protocol(self, should_stop: Callable[[], bool] | None = None) -> None:
         steps = self._params[0].init_steps
         with warnings.catch_warnings():  # the parameters were validated (and warned about) already
             warnings.simplefilter("ignore")
             zero = [p.replace(V0=0.0, ax=0.0, friction_ratio=0.0) for p in self._params]
         self._set_param_arrays(zero)
         self._launch_pair(self._k.half_step_velocity, self._v, self._vh)
-        self._advance(steps)
+        if should_stop is None:
+            self._advance(steps)
+        else:
+            # whole CUDA graph blocks per chunk: the blocks and the host-stepped rest run as in one call
+            chunk = PROTOCOL_CHUNK if self._device == "cpu" else max(1, PROTOCOL_CHUNK // self._graph_block) * self._graph_block
+            done = 0
+            while done < steps:
+                if done and should_stop():      # between chunks (a stop before the start is the caller's)
+                    raise ProtocolInterrupted(done, steps)
+                n = min(chunk, steps - done)
+                self._advance(n)
+                done += n
         self._switch_params(self._params)
         self._image.zero_()
         self._step = 0

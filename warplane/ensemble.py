@@ -28,13 +28,14 @@ class Ensemble(Face):
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
-                 neighbor_builder: str | None = None):
+                 neighbor_builder: str | None = None, should_stop=None):
         params = list(params)
         seeds = list(range(len(params))) if seeds is None else list(seeds)
         if len(seeds) != len(params):
             raise ValueError(f"seeds must have one entry per replica ({len(params)}), got {len(seeds)}")
         self._engine = Engine.initial(params, seeds, device=device, precision=precision, skin=skin,
-                                      graph_block=graph_block, neighbor_builder=neighbor_builder)
+                                      graph_block=graph_block, neighbor_builder=neighbor_builder,
+                                      should_stop=should_stop)
 
     @classmethod
     def grid(cls, base: Params, V0: Sequence[float], friction_ratio: Sequence[float], seeds_per_point: int = 1,
@@ -49,6 +50,11 @@ class Ensemble(Face):
                     seeds.append(s)
                     s += 1
         return cls(params, seeds, **kwargs)
+
+    def __repr__(self) -> str:
+        e = self._engine
+        return (f"<{type(self).__name__} replicas={e.R} N={e.n} L={e.params[0].L:g} step={e.step} "
+                f"t={e.time:g} device={e.device!r} precision={e.precision!r}>")
 
     # ---- per-replica read-out ----------------------------------------------------------------
     @property

@@ -79,7 +79,7 @@ class Params:
     potential : "wca" (paper eq. wca, cut at 2^(1/6) sigma), "lj" (Lennard-Jones, cut at 2.5 sigma
         by default, shifted) or "yukawa" (eps (sigma/r) exp(-kappa (r - sigma)), cut at 3 sigma by
         default, shifted); see :mod:`warplane.potentials`.
-    v_init : speed |v_i| of the initial velocities, random directions (paper: 6).
+    v_init : speed ``|v_i|`` of the initial velocities, random directions (paper: 6).
     init_steps : steps of undamped, undriven integration of the initial protocol (paper: 1000).
     kappa : inverse screening length of the Yukawa potential, in 1/sigma (the unit of 1/L); required
         for, and only accepted with, potential = "yukawa".
@@ -222,8 +222,13 @@ class Params:
                 data = tomllib.load(fh)
         except FileNotFoundError:
             raise ValueError(f"parameter file {str(path)!r} does not exist") from None
+        except UnicodeDecodeError as err:
+            raise ValueError(f"parameter file {str(path)!r} is not UTF-8 text (byte {err.start})") from None
         except tomllib.TOMLDecodeError as err:
             raise ValueError(f"parameter file {str(path)!r} is not valid TOML: {err}") from None
+        except OSError as err:
+            raise OSError(err.errno, f"could not read the parameter file {str(path)!r}: "
+                                     f"{err.strerror or err}") from None
         if table is not None:
             if table not in data:
                 raise ValueError(f"parameter file {str(path)!r} has no [{table}] table")

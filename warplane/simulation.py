@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .engine import (CHECK_EVERY, MAX_MOVE, MAX_STEP, STATE_FORMAT, THERMO_SUMS, Engine, Face,  # noqa: F401
-                     SimulationError)
+from typing import Callable
+
+from .engine import (CHECK_EVERY, MAX_MOVE, MAX_STEP, PROTOCOL_CHUNK, STATE_FORMAT, THERMO_SUMS, Engine,  # noqa: F401
+                     Face, ProtocolInterrupted, SimulationError)
 from .params import Params
 from .state import Snapshot
 
-__all__ = ["Simulation", "SimulationError"]
+__all__ = ["Simulation", "SimulationError", "ProtocolInterrupted"]
 
 
 class Simulation(Face):
@@ -33,6 +35,8 @@ class Simulation(Face):
     skin : Verlet-list skin in sigma (list radius = cut-off + skin)
     graph_block : steps per captured CUDA graph (rounded up to a multiple of CHECK_EVERY; CUDA only)
     neighbor_builder : "hashgrid" (default on CPU) or "cells" (default on CUDA), see neighbors.py
+    should_stop : optional callable polled between chunks of ``PROTOCOL_CHUNK`` steps of the initial protocol;
+        when it returns True the constructor raises :class:`ProtocolInterrupted` (e.g. on Ctrl-C)
 
     The constructor runs the paper's initial protocol: random species on square-lattice sites,
     |v| = v_init in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.  Time and
@@ -41,9 +45,11 @@ class Simulation(Face):
     """
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
-                 skin: float = 0.4, graph_block: int = 200, neighbor_builder: str | None = None):
+                 skin: float = 0.4, graph_block: int = 200, neighbor_builder: str | None = None,
+                 should_stop: Callable[[], bool] | None = None):
         self._engine = Engine.initial([params], [seed], device=device, precision=precision, skin=skin,
-                                      graph_block=graph_block, neighbor_builder=neighbor_builder)
+                                      graph_block=graph_block, neighbor_builder=neighbor_builder,
+                                      should_stop=should_stop)
 
     @classmethod
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",
@@ -59,6 +65,11 @@ class Simulation(Face):
         if engine.R != 1:
             raise ValueError(f"this state holds {engine.R} replicas: restore it with warplane.Ensemble.from_state_dict")
         return engine
+
+    def __repr__(self) -> str:
+        p, e = self.params, self._engine
+        return (f"<{type(self).__name__} N={e.n} L={p.L:g} V0={p.V0:g} friction_ratio={p.friction_ratio:g} "
+                f"step={e.step} t={e.time:g} device={e.device!r} precision={e.precision!r}>")
 
     # ------------------------------------------------------------------ read-out (scalars)
     @property
