@@ -13,6 +13,7 @@ import pytest
 
 import warplane as wl
 from warplane import cli
+from warplane.engine import Engine
 from warplane.config import DEFAULT_CONFIG, config_from_dict, default_config, load_config
 from warplane.io import checkpoint as checkpoint_module
 from warplane.io import read_checkpoint, read_log, read_trajectory
@@ -152,14 +153,14 @@ def test_crash_then_resume_matches_straight_run(tmp_path, capsys, monkeypatch):
     straight, crashed = tmp_path / "straight", tmp_path / "crashed"
     assert run_main(["run", cfg, "--out", straight, "-q"], capsys)[0] == 0
 
-    original = wl.Simulation.run
+    original = Engine._advance      # the run loop advances to each event with one call
 
     def crash_after_1300(self, steps):
         if self.step >= 1300:
             raise _Crash()
         return original(self, steps)
 
-    monkeypatch.setattr(wl.Simulation, "run", crash_after_1300)
+    monkeypatch.setattr(Engine, "_advance", crash_after_1300)
     with pytest.raises(_Crash):
         cli.main(["run", str(cfg), "--out", str(crashed), "-q"])
     monkeypatch.undo()
@@ -206,15 +207,15 @@ def test_default_output_directory_is_runs_name(tmp_path, capsys, monkeypatch):
 def test_simulation_error_keeps_last_good_checkpoint(tmp_path, capsys, monkeypatch):
     cfg = write_config(tmp_path / "c.toml")
     out = tmp_path / "out"
-    original = wl.Simulation.run
+    original = Engine._advance      # the run loop advances to each event with one call
 
     def nan_at_1200(self, steps):
-        if self.step + steps > 1200:
+        if self.step <= 1200 < self.step + steps:
             original(self, 1200 - self.step)
             raise wl.SimulationError("simulation went bad at step 1200: a position became NaN", 1200)
         return original(self, steps)
 
-    monkeypatch.setattr(wl.Simulation, "run", nan_at_1200)
+    monkeypatch.setattr(Engine, "_advance", nan_at_1200)
     code, err = run_main(["run", cfg, "--out", out, "-q"], capsys)
     monkeypatch.undo()
     assert code == cli.EXIT_RUN

@@ -17,6 +17,7 @@ import pytest
 
 import warplane as wl
 from warplane import cli
+from warplane.engine import Engine
 from warplane.config import config_from_dict, load_config
 from warplane.io import read_checkpoint, read_trajectory
 
@@ -153,14 +154,14 @@ def crashed_run(tmp_path, monkeypatch, capsys) -> Path:
     """Killed after the checkpoint at 200 with frames and rows up to 300 on disk."""
     cfg = write_config(tmp_path / "c.toml")
     out = tmp_path / "crashed"
-    original = wl.Simulation.run
+    original = Engine._advance      # the run loop advances to each event with one call
 
     def crash_after_300(self, steps):
         if self.step >= 300:
             raise _Crash()
         return original(self, steps)
 
-    monkeypatch.setattr(wl.Simulation, "run", crash_after_300)
+    monkeypatch.setattr(Engine, "_advance", crash_after_300)
     with pytest.raises(_Crash):
         cli.main(["run", str(cfg), "--out", str(out), "-q"])
     monkeypatch.undo()

@@ -281,18 +281,30 @@ class _Run:
         mode = "a" if resume else "x"
         self.gsd = GSDWriter(out / TRAJECTORY_FILE, sim, mode=mode)
         self.thermo = _ThermoCSV(out / THERMO_FILE, "a" if resume else "x")
+        self._row_cache: tuple = (None, None)
         if not resume:
             self._record(events=("thermo", "trajectory", "checkpoint"))
 
+    def _row(self) -> dict:
+        """``sim.thermo()`` at the current step, computed once for the thermo row and the frame's log."""
+        if self._row_cache[0] != self.sim.step:
+            self._row_cache = (self.sim.step, self.sim.thermo())
+        return self._row_cache[1]
+
+    def _write_thermo(self, sim) -> None:
+        self.thermo.write(self._row())
+
+    def _write_frame(self, sim) -> None:
+        self.gsd.write(sim.snapshot(), log=self._row())
+
+    def _checkpoint(self, sim) -> None:
+        self.save_checkpoint()
+
     def _record(self, events) -> None:
-        sim = self.sim
-        row = sim.thermo() if ("thermo" in events or "trajectory" in events) else None
-        if "thermo" in events:
-            self.thermo.write(row)
-        if "trajectory" in events:
-            self.gsd.write(sim.snapshot(), log=row)
-        if "checkpoint" in events:
-            self.save_checkpoint()
+        """The initial record (step 0; a run does not fire at the step it starts from)."""
+        ops = {"thermo": self._write_thermo, "trajectory": self._write_frame, "checkpoint": self._checkpoint}
+        for name in events:
+            ops[name](self.sim)
 
     def save_checkpoint(self) -> None:
         """Make the trajectory and thermo files durable up to this step, then write the checkpoint."""
@@ -307,25 +319,36 @@ class _Run:
         self.checkpoint_step = self.sim.step
 
     def loop(self, stop: _StopFlag) -> None:
+        """Run to ``steps`` through the simulation's run loop: thermo rows, trajectory frames,
+        checkpoints and the progress bar attached on their triggers (in that order at a common
+        step); the stop flag is polled after every event."""
         from tqdm import tqdm
+
+        from .triggers import Periodic
 
         sim = self.sim
         end = self.config.run.steps
         dt = self.config.params.dt
         bar = tqdm(total=end, initial=sim.step, unit="step", disable=self.quiet, dynamic_ncols=True,
                    file=sys.stderr, desc=self.config.run.name, mininterval=0.5, smoothing=0.1)
+        shown = [sim.step]
+
+        def progress(s) -> None:
+            bar.update(s.step - shown[0])
+            shown[0] = s.step
+            bar.set_postfix_str(f"t={s.step * dt:.1f}/{end * dt:g}", refresh=False)
+
+        ops = [(self._write_thermo, self.every["thermo"]), (self._write_frame, self.every["trajectory"]),
+               (self._checkpoint, self.every["checkpoint"]), (progress, self.chunk)]
+        for op, k in ops:
+            sim.attach(op, Periodic(k))
         try:
-            while sim.step < end and stop.signum is None:
-                s = sim.step
-                nxt = min([end, (s // self.chunk + 1) * self.chunk]
-                          + [(s // k + 1) * k for k in self.every.values()])
-                sim.run(nxt - s)
-                events = [name for name, k in self.every.items() if sim.step % k == 0]
-                if events:
-                    self._record(events)
-                bar.update(sim.step - s)
-                bar.set_postfix_str(f"t={sim.step * dt:.1f}/{end * dt:g}", refresh=False)
+            if sim.step < end and not stop.stopped():
+                sim.run(end - sim.step, until=stop.stopped)
         finally:
+            for op, _ in ops:
+                sim.detach(op)
+            progress(sim)
             bar.close()
 
     def close(self) -> None:
