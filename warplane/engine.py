@@ -411,7 +411,7 @@ class Engine:
         """Advance ``steps`` velocity-Verlet steps, firing the attached operations on their triggers
         (semantics: :mod:`warplane.triggers`).  Operations are called with ``subject`` (the face
         that owns this engine; default the engine).  ``until()``, if given, is polled after each
-        event's operations: True ends the run there (at that step)."""
+        event's operations before the end: True ends the run there (at that step)."""
         if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 0:
             raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
         subject = self if subject is None else subject
@@ -428,7 +428,7 @@ class Engine:
                         err.add_note(f"raised by the operation {_name(a.operation)} attached to the run, "
                                      f"at step {self._step} (the run stopped there)")
                         raise
-            if until is not None and until():
+            if until is not None and self._step < end and until():
                 break
 
     def attach(self, operation: Callable, trigger: Trigger | None = None, every: int | None = None) -> Callable:

@@ -376,6 +376,48 @@ def _resume_batch(path: Path, device: str, settings: dict):
     return sim, rows, corrs
 
 
+def _run_batch(sim, batch, steps, thermo_every, average_from, rows, corrs, should_stop, progress,
+               correlation_every, checkpoint_every, save) -> bool:
+    """Run a batch to ``steps`` through the simulation's run loop, its periodic work attached in this
+    order: the thermo row, the C_yy frame, progress, the checkpoint (``save()``), the last two at
+    steps that are multiples of thermo_every as well.  ``should_stop()`` is polled at the start and
+    after every event; returns True if it stopped the batch before ``steps``."""
+    from .triggers import Periodic
+
+    def record(s) -> None:
+        rows.append(s.thermo())
+
+    def frame(s) -> None:
+        if s.time >= average_from - 1e-12:
+            for c, snap in zip(corrs, s.snapshots() if len(batch) > 1 else [s.snapshot()]):
+                c.accumulate(snap)
+
+    def advance(s) -> None:
+        progress.update(len(batch) * thermo_every)
+
+    def checkpoint(s) -> None:
+        if s.step < steps:
+            save()
+
+    ops = [(record, thermo_every)]
+    if correlation_every:
+        ops.append((frame, math.lcm(thermo_every, correlation_every)))
+    if progress is not None:
+        ops.append((advance, thermo_every))
+    if checkpoint_every:
+        ops.append((checkpoint, math.lcm(thermo_every, checkpoint_every)))
+    if should_stop is not None and should_stop():
+        return True
+    for op, k in ops:
+        sim.attach(op, Periodic(k))
+    try:
+        sim.run(steps - sim.step, until=should_stop)
+    finally:
+        for op, _ in ops:
+            sim.detach(op)
+    return sim.step < steps
+
+
 def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_every: int, average_from: float,
                precision: str | None = None, skin: float = 0.4, replicas_per_batch: int = 1,
                on_done: Callable[[dict, dict], None] | None = None,
@@ -425,21 +467,13 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
             if resumed is None:
                 rows = [sim.thermo()]
                 corrs = [VelocityCorrelation(cell_size=2.0) for _ in batch]
-            while sim.step < steps:
-                if should_stop is not None and should_stop():
-                    if ck is not None:
-                        _save_batch(ck, sim, settings, rows, corrs)
-                    return results
-                sim.run(thermo_every)
-                rows.append(sim.thermo())
-                if correlation_every and sim.step % correlation_every == 0 and sim.time >= average_from - 1e-12:
-                    snaps = sim.snapshots() if len(batch) > 1 else [sim.snapshot()]
-                    for c, snap in zip(corrs, snaps):
-                        c.accumulate(snap)
-                if progress is not None:
-                    progress.update(len(batch) * thermo_every)
-                if ck is not None and checkpoint_every and sim.step % checkpoint_every == 0 and sim.step < steps:
+            if sim.step < steps and _run_batch(sim, batch, steps, thermo_every, average_from, rows, corrs,
+                                               should_stop, progress, correlation_every,
+                                               checkpoint_every if ck is not None else 0,
+                                               lambda: _save_batch(ck, sim, settings, rows, corrs)):
+                if ck is not None:
                     _save_batch(ck, sim, settings, rows, corrs)
+                return results
         except ProtocolInterrupted:     # stopped in the initial protocol: nothing to checkpoint yet
             return results
         except SimulationError as err:

@@ -16,6 +16,8 @@ Semantics (the same for every trigger):
 * Several operations due at the same step fire in attach order.
 * An operation attached while a run is going on (by another operation) fires first at its next
   event after the current step; a detached one never fires again, also not later at the same step.
+* ``run(steps, until=f)`` polls ``f()`` after each event's operations (not after the last step):
+  True ends the run at that step (a stop flag, a time limit).
 * An operation that raises stops the run at the step it fired at (the system stays there, the rest
   of that step's operations do not fire) and the exception propagates with a note naming the step.
 """
