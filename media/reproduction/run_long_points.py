@@ -20,6 +20,7 @@ Prints a summary table last.
 import argparse
 import importlib.util
 import json
+import math
 import os
 import sys
 import time
@@ -32,6 +33,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 import warplane as wl  # noqa: E402
 from warplane import analysis  # noqa: E402
 from warplane.sweep import StatePoint, point_result  # noqa: E402
+from warplane.triggers import Periodic  # noqa: E402
 
 POINTS = [(5.0, 0.5), (5.0, 0.2), (4.0, 0.0), (4.0, 1.0)]
 #: per point: the part of the run its movie spans (Fig. 5's point the whole run, the others the first quarter)
@@ -144,13 +146,22 @@ def main(argv=None):
 
     record()
     take_frames()
-    while ens.step < steps:
-        nxt = min(steps, (ens.step // a.thermo_every + 1) * a.thermo_every)
-        ens.run(nxt - ens.step)
+    # the periodic work on the ensemble's run loop: rows and frames every thermo_every steps, the
+    # results file at the thermo steps that are multiples of save_every (and at the end)
+    save_every = math.lcm(te, save_steps)
+    ops = [(lambda e: record(), te), (lambda e: take_frames(), te), (lambda e: save(), save_every)]
+    for op, k in ops:
+        ens.attach(op, Periodic(k))
+    try:
+        ens.run(steps - ens.step)
+    finally:
+        for op, _ in ops:
+            ens.detach(op)
+    if ens.step % te:               # the last, shorter interval
         record()
         take_frames()
-        if ens.step % save_steps == 0 or ens.step == steps:
-            save()
+    if ens.step % save_every:
+        save()
     wall = time.perf_counter() - t0
 
     movies = []

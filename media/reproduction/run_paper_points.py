@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 import warplane as wl  # noqa: E402
 from warplane import analysis, render  # noqa: E402
+from warplane.triggers import Periodic  # noqa: E402
 
 V0_ONSET = [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0]
 AX_LIST = [0.5, 1.0, 2.0, 4.0, 8.0]
@@ -35,17 +36,23 @@ FR_GRID = [0.0, 0.1, 0.2, 0.3, 0.5, 0.7, 0.85, 1.0]
 
 
 def run_recorded(ens, steps, every, hooks=()):
-    """Run an ensemble, recording thermo() every ``every`` steps; hooks(ens) at each record."""
+    """Run a fresh ensemble ``steps`` steps, recording thermo() every ``every`` steps (and at the
+    end); hooks(ens) at each record.  The record is attached to the ensemble's run loop."""
     rows = []
-    t0 = time.perf_counter()
-    done = 0
-    while done < steps:
-        n = min(every, steps - done)
-        ens.run(n)
-        done += n
-        rows.append(ens.thermo())
+
+    def record(e):
+        rows.append(e.thermo())
         for h in hooks:
-            h(ens)
+            h(e)
+
+    t0 = time.perf_counter()
+    ens.attach(record, Periodic(every))
+    try:
+        ens.run(steps)
+    finally:
+        ens.detach(record)
+    if steps and ens.step % every:      # the last, shorter interval
+        record(ens)
     wall = time.perf_counter() - t0
     keys = rows[0].keys()
     return {k: np.array([r[k] for r in rows]) for k in keys}, wall
