@@ -4,6 +4,7 @@ from .params import Params
 from .state import Snapshot
 from .simulation import Simulation, SimulationError
 from .ensemble import Ensemble
+from .triggers import EveryTime, Periodic
 
-__all__ = ["Params", "Snapshot", "Simulation", "SimulationError", "Ensemble"]
+__all__ = ["Params", "Snapshot", "Simulation", "SimulationError", "Ensemble", "Periodic", "EveryTime"]
 __version__ = "0.1.0"
