@@ -56,12 +56,13 @@ def test_periodic_fires_at_multiples_of_the_absolute_step_never_at_the_start(sta
 
 def test_every_k_is_periodic_and_every_time_is_converted_with_dt(start):
     sim = fresh(start)
-    a, b, c = [], [], []
+    a, b, c, d = [], [], [], []
     sim.attach(lambda s: a.append(s.step), every=5)
     sim.attach(lambda s: b.append(s.step), Periodic(5))
     sim.attach(lambda s: c.append(s.step), EveryTime(0.005))     # dt = 0.001: every 5 steps
+    sim.attach(lambda s: d.append(s.step), 5)                    # attach(callback, k) as before triggers
     sim.run(20)
-    assert a == b == c == [5, 10, 15, 20]
+    assert a == b == c == d == [5, 10, 15, 20]
     assert EveryTime(0.25).bind(0.001) == Periodic(250)
 
 
@@ -76,7 +77,9 @@ def test_every_time_not_a_whole_number_of_steps_is_refused(start):
     with pytest.raises(ValueError, match="exactly one of trigger"):
         sim.attach(lambda s: None, Periodic(2), every=2)
     with pytest.raises(ValueError, match="trigger must be"):
-        sim.attach(lambda s: None, 5)
+        sim.attach(lambda s: None, "5")
+    with pytest.raises(ValueError, match="every must be a positive integer"):
+        sim.attach(lambda s: None, 0)
 
 
 def test_operations_at_the_same_step_fire_in_attach_order(start):

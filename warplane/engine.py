@@ -111,6 +111,8 @@ class Engine:
                 if getattr(p, key) != getattr(p0, key):
                     raise ValueError(f"all replicas must share '{key}' (got {getattr(p, key)!r} and "
                                      f"{getattr(p0, key)!r}); only V0, ax, friction_ratio and the seed may differ")
+        if len(seeds) != len(params_list):
+            raise ValueError(f"seeds must have one entry per replica ({len(params_list)}), got {len(seeds)}")
         for s in seeds:
             if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
                 raise ValueError(f"seed must be a non-negative integer, got {s!r}")
@@ -432,10 +434,12 @@ class Engine:
                 break
 
     def attach(self, operation: Callable, trigger: Trigger | None = None, every: int | None = None) -> Callable:
-        """Fire ``operation(subject)`` on ``trigger`` during :meth:`run` (``every=k`` is
-        ``trigger=Periodic(k)``); returns ``operation`` (for :meth:`detach`)."""
+        """Fire ``operation(subject)`` on ``trigger`` during :meth:`run` (``every=k``, or an integer k
+        as ``trigger``, is ``Periodic(k)``); returns ``operation`` (for :meth:`detach`)."""
         if not callable(operation):
             raise ValueError("callback must be callable")
+        if isinstance(trigger, numbers.Integral) and not isinstance(trigger, bool) and every is None:
+            trigger, every = None, trigger          # attach(callback, k): the signature before triggers
         if (trigger is None) == (every is None):
             raise ValueError("attach needs exactly one of trigger (a warplane.triggers.Trigger) and every (steps)")
         if every is not None:

@@ -1,7 +1,7 @@
 """Warp kernels of warplane: pair force, friction + drive, the velocity-Verlet halves, reductions.
 
 The kernels hold no policy (when to rebuild, what to record): see ``neighbors.py`` and
-``simulation.py``.  One set of kernels is generated per floating-point precision (float32 or
+``engine.py``.  One set of kernels is generated per floating-point precision (float32 or
 float64) and pair potential by :func:`get_kernels`; every kernel works on a batch of R independent
 replicas of n particles each (particle i belongs to replica i // n), so a single system is the case
 R = 1.
@@ -35,7 +35,7 @@ Params).  The host-side twin (numpy phi, -dphi/dr, default cut-off) is :mod:`war
 
 Argument layout of the pair kernels ``step``, ``finish`` and ``half_step_velocity``: the same leading
 arguments (x, a velocity array, species, nbr, nbr_count, V0, ax, ay, n_per_replica, L, PairParams,
-dt/2m; built in one place, ``Simulation._pair_args``), then each kernel's own.
+dt/2m; built in one place, ``Engine._pair_args`` in engine.py), then each kernel's own.
 """
 
 
