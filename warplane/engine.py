@@ -162,7 +162,7 @@ class Engine:
     def initial(cls, params_list: Sequence[Params], seeds: Sequence[int],
                 should_stop: Callable[[], bool] | None = None, **kwargs) -> "Engine":
         """The paper's initial protocol for every replica: random species on square-lattice sites,
-        |v| = v_init in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.  Time and
+        speed v_init in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.  Time and
         step count start at 0 after it.  ``should_stop`` is polled between chunks of
         ``PROTOCOL_CHUNK`` protocol steps; True raises :class:`ProtocolInterrupted`."""
         self = cls(params_list, seeds, **kwargs)

@@ -40,8 +40,7 @@ class Simulation(Face):
 
     The constructor runs the paper's initial protocol: random species on square-lattice sites,
     |v| = v_init in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.  Time and
-    step count start at 0 after it.  Periodic work attaches to the run loop:
-    ``sim.attach(operation, Periodic(k))`` or ``sim.attach(operation, every=k)``, then ``sim.run(steps)``.
+    step count start at 0 after it.
     """
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
