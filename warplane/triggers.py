@@ -34,23 +34,75 @@ class Trigger:
     """Base class: ``bind(dt)`` gives the trigger in steps, ``next_after(step)`` its next firing step."""
 
     def bind(self, dt: float) -> "Trigger":
-        """The trigger for a run with time step ``dt`` (step-based triggers return themselves)."""
+        """The trigger for a run with time step ``dt``.
+
+        Parameters
+        ----------
+        dt : float
+            The run's time step (units of sqrt(m sigma^2 / epsilon)).
+
+        Returns
+        -------
+        Trigger
+            A trigger counting steps (step-based triggers return themselves).
+        """
         return self
 
     def next_after(self, step: int) -> int:
-        """The smallest step > ``step`` at which the trigger fires."""
+        """The smallest step > ``step`` at which the trigger fires.
+
+        Parameters
+        ----------
+        step : int
+            The current step count (steps since the end of the initial protocol).
+
+        Returns
+        -------
+        int
+        """
         raise NotImplementedError
 
 
 class Periodic(Trigger):
-    """Fire every ``every_steps`` steps: at the steps that are multiples of ``every_steps``."""
+    """Fire every ``every_steps`` steps: at the steps that are multiples of ``every_steps``.
+
+    Parameters
+    ----------
+    every_steps : int
+        The period in steps (>= 1), else ``ValueError`` naming it.
+    """
 
     def __init__(self, every_steps: int):
         if isinstance(every_steps, bool) or not isinstance(every_steps, numbers.Integral) or every_steps < 1:
             raise ValueError(f"every_steps must be a positive integer, got {every_steps!r}")
         self.every_steps = int(every_steps)
 
+    def bind(self, dt: float) -> "Periodic":
+        """The trigger itself (it counts steps whatever the time step).
+
+        Parameters
+        ----------
+        dt : float
+            The run's time step (not used).
+
+        Returns
+        -------
+        Periodic
+        """
+        return self
+
     def next_after(self, step: int) -> int:
+        """The next multiple of ``every_steps`` after ``step``.
+
+        Parameters
+        ----------
+        step : int
+            The current step count.
+
+        Returns
+        -------
+        int
+        """
         k = self.every_steps
         return (step // k + 1) * k
 
@@ -66,7 +118,14 @@ class Periodic(Trigger):
 
 class EveryTime(Trigger):
     """Fire every ``interval`` of simulated time.  Bound to a run it becomes
-    ``Periodic(interval / dt)``; an interval that is not a whole number of time steps is refused."""
+    ``Periodic(interval / dt)``; an interval that is not a whole number of time steps is refused.
+
+    Parameters
+    ----------
+    interval : float
+        Simulated time between two firings (> 0, units of sqrt(m sigma^2 / epsilon)), else
+        ``ValueError`` naming it.
+    """
 
     def __init__(self, interval: float):
         if (isinstance(interval, bool) or not isinstance(interval, numbers.Real) or not math.isfinite(interval)
@@ -75,6 +134,18 @@ class EveryTime(Trigger):
         self.interval = float(interval)
 
     def bind(self, dt: float) -> Periodic:
+        """``Periodic(interval / dt)``.
+
+        Parameters
+        ----------
+        dt : float
+            The run's time step; ``interval / dt`` must be a whole number (to 1e-9), else
+            ``ValueError`` naming ``interval``.
+
+        Returns
+        -------
+        Periodic
+        """
         n = self.interval / dt
         k = round(n)
         if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
@@ -83,6 +154,17 @@ class EveryTime(Trigger):
         return Periodic(int(k))
 
     def next_after(self, step: int) -> int:
+        """Not defined before :meth:`bind` (raises ``ValueError``).
+
+        Parameters
+        ----------
+        step : int
+            The current step count.
+
+        Returns
+        -------
+        int
+        """
         raise ValueError("EveryTime must be bound to a run's dt first (trigger.bind(dt))")
 
     def __repr__(self) -> str:

@@ -50,7 +50,7 @@ EXTRA_PREFIX = "extra__"
 
 def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | None = None,
                     arrays: Mapping[str, np.ndarray] | None = None, replica: int | None = None) -> Path:
-    """Write ``sim.state_dict()`` (+ ``extra``, JSON-serialisable, + named ``arrays``) atomically to ``path``.
+    """Write ``sim.state_dict()`` (+ ``extra``, + named ``arrays``) atomically to ``path``.
 
     ``sim``: a :class:`~warplane.Simulation`, or an :class:`~warplane.Ensemble` -- all its replicas
     (restored by :func:`load_checkpoint` as an Ensemble), or with ``replica=r`` that replica alone
@@ -58,6 +58,26 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
 
     On any error (disk full, ...) the previous file at ``path`` is left intact and the error is
     re-raised as :class:`OSError` naming the file.
+
+    Parameters
+    ----------
+    sim : Simulation or Ensemble
+        The simulation (anything with a ``state_dict()`` method); an Ensemble saves all its
+        replicas, or the one given by ``replica``.
+    path : str or os.PathLike
+        The ``.npz`` file to write (replaced atomically).
+    extra : Mapping[str, Any] or None, default None
+        JSON-serialisable mapping stored in the file's ``meta`` (else ``ValueError``); returned by
+        :func:`read_checkpoint`.
+    arrays : Mapping[str, numpy.ndarray] or None, default None
+        Named arrays stored as ``extra__<name>``; returned under ``extra["arrays"]``.
+    replica : int or None, default None
+        With an Ensemble: save this replica alone, as the state of one system.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
     """
     from .. import __version__
 
@@ -92,9 +112,21 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
 
 
 def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
-    """Return ``(state, extra)``: the state dict for :meth:`Simulation.from_state_dict` and the
-    caller's extra mapping (with its arrays, if any, under ``extra["arrays"]``).  Raises ValueError
-    for a file that is not a warplane checkpoint."""
+    """Read a checkpoint without building a simulation.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A file written by :func:`save_checkpoint`.  A missing file, a file that is not a warplane
+        checkpoint or one of another :data:`CHECKPOINT_FORMAT` raises ``ValueError``.
+
+    Returns
+    -------
+    state : dict
+        The state dict for :meth:`warplane.Simulation.from_state_dict`.
+    extra : dict
+        The caller's extra mapping, with its arrays, if any, under ``extra["arrays"]``.
+    """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"checkpoint {str(path)!r} does not exist")
@@ -124,8 +156,21 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
 
 
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu"):
-    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint` on ``device`` (an
-    :class:`warplane.Ensemble` for a checkpoint of several replicas)."""
+    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint` (an
+    :class:`warplane.Ensemble` for a checkpoint of several replicas).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A file written by :func:`save_checkpoint` (see :func:`read_checkpoint`).
+    device : str, default "cpu"
+        Warp device to run on ("cpu", "cuda", "cuda:0", ...).  On the same kind of device the run
+        continues bit for bit.
+
+    Returns
+    -------
+    Simulation or Ensemble
+    """
     from ..ensemble import Ensemble
     from ..simulation import Simulation
 
