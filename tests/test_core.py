@@ -266,15 +266,15 @@ def test_serial_half_row_step_matches_full_row_step():
     snap = wl.Simulation(p, seed=9).snapshot()
     half = wl.Simulation.from_snapshot(p, snap)
     full = wl.Simulation.from_snapshot(p, snap)
-    full._serial_step = False
-    assert half._serial_step
+    full.engine._serial_step = False
+    assert half.engine._serial_step
     half.run(1)
     full.run(1)
     np.testing.assert_allclose(half.snapshot().velocities, full.snapshot().velocities, rtol=0, atol=1e-12)
     half.run(300)
     full.run(300)
     np.testing.assert_allclose(half.snapshot().positions, full.snapshot().positions, rtol=0, atol=1e-8)
-    assert np.abs(half._f_acc.numpy()).max() == 0.0  # the scatter buffer is left clean
+    assert np.abs(half.engine._f_acc.numpy()).max() == 0.0  # the scatter buffer is left clean
 
 
 def test_cell_builder_matches_hashgrid_builder():
@@ -293,7 +293,7 @@ def test_list_capacity_grows_when_crowded():
     p = wl.Params(L=12.0, density=1.0, V0=4.0, init_steps=0)
     snap = wl.Simulation(p, seed=1).snapshot()
     sim = wl.Simulation.from_snapshot(p, snap)
-    nl = sim._nlist
+    nl = sim.engine._nlist
     # the largest neighbour count within r_list at the build positions, counted independently
     d = snap.positions[:, None, :] - snap.positions[None, :, :]
     d -= p.L * np.round(d / p.L)
@@ -302,9 +302,9 @@ def test_list_capacity_grows_when_crowded():
     most = int(np.max(np.sum(r2 < nl.r_list ** 2, axis=1)))
     assert most > 2
     nl.capacity = 2  # too small: the next build must overflow
-    nl.nbr = wp.zeros((2, sim._N), dtype=int, device=sim.device)
+    nl.nbr = wp.zeros((2, sim.engine._N), dtype=int, device=sim.device)
     builds0 = nl.builds
-    sim._rebuild.fill_(1)
+    sim.engine._rebuild.fill_(1)
     sim.run(10)
     assert nl.capacity >= most, (nl.capacity, most)
     assert nl.nbr.shape[0] == nl.capacity
@@ -322,17 +322,17 @@ def test_cell_builder_stays_inside_its_arrays_for_positions_outside_the_box():
 
     p = wl.Params(L=12.0, V0=4.0, init_steps=0)
     sim = wl.Simulation(p, seed=1, neighbor_builder="cells")
-    nl = sim._nlist
-    x = sim._x[0].numpy()
+    nl = sim.engine._nlist
+    x = sim.engine._x[0].numpy()
     x[:10, :2] = [[-1.0e5, 3.0], [2.0, -7.0e4], [-1e22, -1e22], [5e18, -5e18], [-0.5, -0.5],
                   [3.0, 1e5], [-3e3, 2.0], [7.0, -12.5], [-1e9, 1e9], [1.0, -1.0]]
-    bad = wp.array(x, dtype=sim._x[0].dtype, device="cpu")
-    status = wp.zeros_like(sim._status)
-    nl.launch_build(bad, sim._rebuild, status)
+    bad = wp.array(x, dtype=sim.engine._x[0].dtype, device="cpu")
+    status = wp.zeros_like(sim.engine._status)
+    nl.launch_build(bad, sim.engine._rebuild, status)
     nbr, count = nl.nbr.numpy(), nl.count.numpy()
     rows = [nbr[: min(c, nl.capacity), i] for i, c in enumerate(count)]
-    assert all(np.all((r >= 0) & (r < sim._N)) for r in rows)
-    assert np.all(nl.cell_count.numpy() >= 0) and nl.cell_count.numpy().sum() == sim._N
+    assert all(np.all((r >= 0) & (r < sim.engine._N)) for r in rows)
+    assert np.all(nl.cell_count.numpy() >= 0) and nl.cell_count.numpy().sum() == sim.engine._N
 
 
 def _emulated_graph_loop(sim, monkeypatch):
@@ -340,19 +340,19 @@ def _emulated_graph_loop(sim, monkeypatch):
     from the host (the conditional rebuild every check_every steps, nothing grown inside the block)."""
     import warp as wp
 
-    sim._serial_step = False  # the full-row step kernel of the CUDA path
+    sim.engine._serial_step = False  # the full-row step kernel of the CUDA path
 
     def graph(check_every):
         def block():
-            cmds = sim._cmds(check_every)
-            for s in range(sim._graph_block):
-                par = (sim._parity + s) % 2
-                if s % check_every == 0 and sim._rebuild.numpy()[0]:
-                    sim._nlist.launch_build(sim._x[par], sim._rebuild, sim._status)
+            cmds = sim.engine._cmds(check_every)
+            for s in range(sim.engine._graph_block):
+                par = (sim.engine._parity + s) % 2
+                if s % check_every == 0 and sim.engine._rebuild.numpy()[0]:
+                    sim.engine._nlist.launch_build(sim.engine._x[par], sim.engine._rebuild, sim.engine._status)
                 cmds[par].launch()
         return block
 
-    monkeypatch.setattr(sim, "_graph", graph)
+    monkeypatch.setattr(sim.engine, "_graph", graph)
     monkeypatch.setattr(wp, "capture_launch", lambda g: g())
 
 
@@ -372,10 +372,10 @@ def test_graph_loop_redoes_a_block_whose_list_overflowed(case, monkeypatch):
     steps = 1200 if case == "list-later-build" else 400
     ref = wl.Simulation.from_snapshot(p, snap, neighbor_builder="cells", graph_block=100)
     _emulated_graph_loop(ref, monkeypatch)
-    ref._advance_cuda(steps)
+    ref.engine._advance_cuda(steps)
     sim = wl.Simulation.from_snapshot(p, snap, neighbor_builder="cells", graph_block=100)
     _emulated_graph_loop(sim, monkeypatch)
-    nl = sim._nlist
+    nl = sim.engine._nlist
     d = snap.positions[:, None, :] - snap.positions[None, :, :]
     d -= p.L * np.round(d / p.L)
     r2 = np.sum(d * d, -1)
@@ -387,10 +387,10 @@ def test_graph_loop_redoes_a_block_whose_list_overflowed(case, monkeypatch):
     else:
         cap = 2 if case == "list-first-build" else most  # most: the start fits, a later build does not
         nl.capacity = cap
-        nl.nbr = wp.zeros((cap, sim._N), dtype=int, device="cpu")
-    sim._graphs.clear()
-    sim._rebuild.fill_(1)
-    sim._advance_cuda(steps)
+        nl.nbr = wp.zeros((cap, sim.engine._N), dtype=int, device="cpu")
+    sim.engine._graphs.clear()
+    sim.engine._rebuild.fill_(1)
+    sim.engine._advance_cuda(steps)
     assert sim.step == steps
     if case == "cells-first-build":
         assert nl.cell_capacity > 1
@@ -494,9 +494,9 @@ def test_attach_fires_on_multiples():
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_nonfinite_velocity_stops_the_run(bad):
     sim = wl.Simulation(wl.Params(L=10.0, init_steps=0))
-    vh = sim._vh.numpy()
+    vh = sim.engine._vh.numpy()
     vh[7, 0] = bad  # white-box: corrupt one half-step velocity
-    sim._vh.assign(vh)
+    sim.engine._vh.assign(vh)
     with pytest.raises(wl.SimulationError, match="NaN/inf") as err:
         sim.run(10)
     assert err.value.step == 1

@@ -118,17 +118,17 @@ def test_graph_loop_equals_host_loop_bitwise():
     graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     graph.run(1000)  # ten captured blocks
-    host._advance_host(1000)  # step by step, rebuild decided on the host
+    host.engine._advance_host(1000)  # step by step, rebuild decided on the host
     assert same_state(graph.snapshot(), host.snapshot())
 
 
 # ------------------------------------------------------------------ overflow -> grow -> redo in a captured graph
 def _shrink_list(sim, capacity):
-    nl = sim._nlist
+    nl = sim.engine._nlist
     nl.capacity = capacity
-    nl.nbr = wp.zeros((capacity, sim._N), dtype=int, device=sim.device)
-    sim._graphs.clear()
-    sim._rebuild.fill_(1)  # the first conditional node of the next block rebuilds (and overflows)
+    nl.nbr = wp.zeros((capacity, sim.engine._N), dtype=int, device=sim.device)
+    sim.engine._graphs.clear()
+    sim.engine._rebuild.fill_(1)  # the first conditional node of the next block rebuilds (and overflows)
 
 
 def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
@@ -139,15 +139,15 @@ def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    most = max_neighbour_count(snap.positions, p.L, sim._nlist.r_list)
+    most = max_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
     assert most > 2
     _shrink_list(sim, 2)
     sim.run(400)  # four captured blocks
     # the blown-up block also moved particles farther than MAX_MOVE per step, so after the list grew it
     # is redone with a test every step (the host loop); the blocks after it run as graphs again
     assert sim.unsafe_blocks <= 1
-    assert sim._nlist.capacity >= most
-    assert sim._nlist.nbr.shape[0] == sim._nlist.capacity
+    assert sim.engine._nlist.capacity >= most
+    assert sim.engine._nlist.nbr.shape[0] == sim.engine._nlist.capacity
     assert sim.step == 400
     assert same_state(sim.snapshot(), ref.snapshot())
 
@@ -159,12 +159,12 @@ def test_list_overflow_at_a_later_graph_rebuild_grows_and_redoes_the_block():
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(1200)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    most = max_neighbour_count(snap.positions, p.L, sim._nlist.r_list)
+    most = max_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
     _shrink_list(sim, most)
-    host_builds = sim._nlist.builds
+    host_builds = sim.engine._nlist.builds
     sim.run(1200)
-    assert sim._nlist.builds == host_builds and sim.unsafe_blocks == 0  # grown and redone as graphs only
-    assert sim._nlist.capacity > most               # it did overflow, later than the first build
+    assert sim.engine._nlist.builds == host_builds and sim.unsafe_blocks == 0  # grown and redone as graphs only
+    assert sim.engine._nlist.capacity > most               # it did overflow, later than the first build
     assert same_state(sim.snapshot(), ref.snapshot())
 
 
@@ -174,15 +174,15 @@ def test_cell_overflow_in_a_graph_rebuild_grows_and_redoes_the_block():
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    nl = sim._nlist
+    nl = sim.engine._nlist
     assert nl.builder == "cells"
     cell = np.minimum((snap.positions / nl.cell_width).astype(int), nl.dims - 1)
     fullest = int(np.bincount(cell[:, 1] * nl.dims + cell[:, 0]).max())   # 4 at the start
     assert fullest >= 2
     nl.cell_capacity = 1
     nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device=sim.device)
-    sim._graphs.clear()
-    sim._rebuild.fill_(1)
+    sim.engine._graphs.clear()
+    sim.engine._rebuild.fill_(1)
     sim.run(400)
     assert sim.unsafe_blocks <= 1      # the blown-up block, redone step by step (see above)
     assert nl.cell_capacity >= fullest and nl.cell_members.shape[1] == nl.cell_capacity
@@ -197,7 +197,7 @@ def test_fast_particles_make_blocks_redo_with_a_test_every_step():
     graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     graph.run(400)
-    host._advance_host(400)
+    host.engine._advance_host(400)
     assert graph.unsafe_blocks >= 1
     assert same_state(graph.snapshot(), host.snapshot())
 
@@ -208,9 +208,9 @@ def test_small_skin_falls_back_to_a_test_every_step():
     snap = start(p)
     graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100)
-    assert graph._graph_check_every() == 1
+    assert graph.engine._graph_check_every() == 1
     graph.run(300)
-    host._advance_host(300)
+    host.engine._advance_host(300)
     assert np.array_equal(graph.snapshot().positions, host.snapshot().positions)
 
 

@@ -30,7 +30,8 @@ MODULES = (warplane, analysis, render, io)
 #: Files other changes are rewriting at the moment; their docstrings are completed there, not here.
 #: Every name below lives in one of them (checked), is incomplete today (checked: a name that has
 #: become complete must be removed from PENDING, so this set only shrinks), and nothing else is exempt.
-PENDING_FILES = {"warplane/simulation.py", "warplane/ensemble.py", "warplane/analysis/recorder.py",
+PENDING_FILES = {"warplane/simulation.py", "warplane/ensemble.py", "warplane/engine.py",
+                 "warplane/analysis/recorder.py",
                  "warplane/io/trajectory.py", "warplane/render/movie.py"}
 #: ... and within them only these classes (the module-level functions of trajectory.py and movie.py are
 #: not being rewritten and are checked like everything else).
@@ -38,15 +39,15 @@ PENDING_SCOPES = ("warplane.Simulation", "warplane.SimulationError", "warplane.E
                   "warplane.analysis.Recorder", "warplane.io.GSDWriter", "warplane.render.MovieWriter")
 PENDING = {
     # warplane/ensemble.py
-    "warplane.Ensemble", "warplane.Ensemble.forces", "warplane.Ensemble.from_snapshots",
-    "warplane.Ensemble.grid", "warplane.Ensemble.kinetic_energy", "warplane.Ensemble.order_parameter",
-    "warplane.Ensemble.order_parameters", "warplane.Ensemble.params_list",
-    "warplane.Ensemble.potential_energy", "warplane.Ensemble.seeds", "warplane.Ensemble.snapshot",
-    # warplane/simulation.py
-    "warplane.Ensemble.N", "warplane.Ensemble.attach", "warplane.Ensemble.detach", "warplane.Ensemble.device",
-    "warplane.Ensemble.from_snapshot", "warplane.Ensemble.from_state_dict", "warplane.Ensemble.params",
-    "warplane.Ensemble.precision", "warplane.Ensemble.run", "warplane.Ensemble.seed",
-    "warplane.Ensemble.skin", "warplane.Ensemble.step", "warplane.Ensemble.time", "warplane.Simulation.N",
+    "warplane.Ensemble", "warplane.Ensemble.forces",
+    "warplane.Ensemble.grid", "warplane.Ensemble.order_parameter",
+    "warplane.Ensemble.order_parameters",
+    "warplane.Ensemble.seeds", "warplane.Ensemble.snapshot",
+    # warplane/simulation.py (now warplane/engine.py: Face, shared by both faces)
+    "warplane.Ensemble.attach", "warplane.Ensemble.detach", "warplane.Ensemble.device",
+    "warplane.Ensemble.from_state_dict",
+    "warplane.Ensemble.precision", "warplane.Ensemble.run",
+    "warplane.Ensemble.skin", "warplane.Ensemble.step", "warplane.Ensemble.time",
     "warplane.Simulation.attach", "warplane.Simulation.detach", "warplane.Simulation.device",
     "warplane.Simulation.from_snapshot", "warplane.Simulation.from_state_dict",
     "warplane.Simulation.order_parameter", "warplane.Simulation.params", "warplane.Simulation.precision",

@@ -17,6 +17,7 @@ import pytest
 
 import warplane as wl
 from warplane import cli
+from warplane.engine import Engine
 from warplane.config import config_from_dict, load_config
 from warplane.io import read_checkpoint, read_trajectory
 
@@ -153,14 +154,14 @@ def crashed_run(tmp_path, monkeypatch, capsys) -> Path:
     """Killed after the checkpoint at 200 with frames and rows up to 300 on disk."""
     cfg = write_config(tmp_path / "c.toml")
     out = tmp_path / "crashed"
-    original = wl.Simulation.run
+    original = Engine._advance      # the run loop advances to each event with one call
 
     def crash_after_300(self, steps):
         if self.step >= 300:
             raise _Crash()
         return original(self, steps)
 
-    monkeypatch.setattr(wl.Simulation, "run", crash_after_300)
+    monkeypatch.setattr(Engine, "_advance", crash_after_300)
     with pytest.raises(_Crash):
         cli.main(["run", str(cfg), "--out", str(out), "-q"])
     monkeypatch.undo()
@@ -298,7 +299,7 @@ def test_box_too_large_for_warp_names_L(tmp_path, capsys):
     L = max_box_side(1.0, WCA_CUTOFF, 0.4)
     assert array_bytes(L, 1.0, WCA_CUTOFF, 0.4) <= MAX_ARRAY_BYTES < array_bytes(L + 1, 1.0, WCA_CUTOFF, 0.4)
     sim = wl.Simulation(wl.Params(L=10.0, init_steps=0))
-    assert sim._nlist.capacity == list_capacity(WCA_CUTOFF + 0.4, 1.0)
+    assert sim.engine._nlist.capacity == list_capacity(WCA_CUTOFF + 0.4, 1.0)
 
 
 def test_skin_range_is_checked_and_documented(tmp_path, capsys):

@@ -49,16 +49,21 @@ EXTRA_PREFIX = "extra__"
 
 
 def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | None = None,
-                    arrays: Mapping[str, np.ndarray] | None = None) -> Path:
+                    arrays: Mapping[str, np.ndarray] | None = None, replica: int | None = None) -> Path:
     """Write ``sim.state_dict()`` (+ ``extra``, + named ``arrays``) atomically to ``path``.
+
+    ``sim``: a :class:`~warplane.Simulation`, or an :class:`~warplane.Ensemble` -- all its replicas
+    (restored by :func:`load_checkpoint` as an Ensemble), or with ``replica=r`` that replica alone
+    (restored as a Simulation that continues it bit for bit).
 
     On any error (disk full, ...) the previous file at ``path`` is left intact and the error is
     re-raised as :class:`OSError` naming the file.
 
     Parameters
     ----------
-    sim : Simulation
-        The simulation (anything with a ``state_dict()`` method).
+    sim : Simulation or Ensemble
+        The simulation (anything with a ``state_dict()`` method); an Ensemble saves all its
+        replicas, or the one given by ``replica``.
     path : str or os.PathLike
         The ``.npz`` file to write (replaced atomically).
     extra : Mapping[str, Any] or None, default None
@@ -66,6 +71,8 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
         :func:`read_checkpoint`.
     arrays : Mapping[str, numpy.ndarray] or None, default None
         Named arrays stored as ``extra__<name>``; returned under ``extra["arrays"]``.
+    replica : int or None, default None
+        With an Ensemble: save this replica alone, as the state of one system.
 
     Returns
     -------
@@ -75,7 +82,13 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
     from .. import __version__
 
     path = Path(path)
-    state = sim.state_dict()
+    if replica is None:
+        state = sim.state_dict()
+    else:
+        from ..engine import one_replica
+
+        engine, r = one_replica(sim, replica, "save_checkpoint")
+        state = engine.state_dict(replica=r)
     entries = {k: np.asarray(v) for k, v in state.items() if isinstance(v, np.ndarray)}
     scalars = {k: _jsonable(v) for k, v in state.items() if not isinstance(v, np.ndarray)}
     meta = {"checkpoint_format": CHECKPOINT_FORMAT, "warplane_version": __version__,
@@ -143,7 +156,8 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
 
 
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu"):
-    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint`.
+    """Rebuild the :class:`warplane.Simulation` saved by :func:`save_checkpoint` (an
+    :class:`warplane.Ensemble` for a checkpoint of several replicas).
 
     Parameters
     ----------
@@ -155,9 +169,11 @@ def load_checkpoint(path: str | os.PathLike, device: str = "cpu"):
 
     Returns
     -------
-    Simulation
+    Simulation or Ensemble
     """
+    from ..ensemble import Ensemble
     from ..simulation import Simulation
 
     state, _ = read_checkpoint(path)
-    return Simulation.from_state_dict(state, device=device)
+    cls = Ensemble if len(state.get("params", ())) > 1 else Simulation
+    return cls.from_state_dict(state, device=device)
