@@ -9,7 +9,7 @@
 #   export PYTHONPATH=/tmp/site:$PWD
 #   bash benchmarks/gpu_check.sh [BASELINE.tar.gz]      # BASELINE: `git archive` of warplane/ + benchmarks/
 # Environment: BENCH_ARGS (default "--sizes 80 --ensembles 64,256 --steps 20000"), SKIP_TESTS=1, SKIP_BENCH=1,
-#   BUDGET (seconds for the whole call, default 540: the tests get at most half, a benchmark round starts
+#   COMMIT (the commit to name in the log), BUDGET (seconds for the whole call, default 540: the tests get at most half, a benchmark round starts
 #   only while 150 s are left). Results are plain files under $OUT/r, so a call cut short keeps them.
 set -uo pipefail
 start=$(date +%s)
@@ -25,7 +25,7 @@ nvidia-smi -L >> "$OUT/r/card.txt" 2>&1
 summary=()
 if [ "${SKIP_TESTS:-0}" != 1 ]; then
   log="$OUT/r/${stamp}_${card}_test_cuda.log"
-  { echo "# tests/test_cuda.py on $card, $(date -u +%FT%TZ), commit $(git rev-parse --short HEAD 2>/dev/null || echo '?')";
+  { echo "# tests/test_cuda.py on $card, $(date -u +%FT%TZ), commit ${COMMIT:-unknown, set COMMIT}";
     timeout -s TERM $(( budget / 2 )) python3 -m pytest tests/test_cuda.py -v -rs -p no:cacheprovider 2>&1; } > "$log"
   summary+=("tests: $(tail -1 "$log")")
 fi
