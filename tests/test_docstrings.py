@@ -27,43 +27,6 @@ from warplane import analysis, io, render
 ROOT = Path(__file__).resolve().parents[1]
 MODULES = (warplane, analysis, render, io)
 
-#: Files other changes are rewriting at the moment; their docstrings are completed there, not here.
-#: Every name below lives in one of them (checked), is incomplete today (checked: a name that has
-#: become complete must be removed from PENDING, so this set only shrinks), and nothing else is exempt.
-PENDING_FILES = {"warplane/simulation.py", "warplane/ensemble.py", "warplane/engine.py",
-                 "warplane/analysis/recorder.py",
-                 "warplane/io/trajectory.py", "warplane/render/movie.py"}
-#: ... and within them only these classes (the module-level functions of trajectory.py and movie.py are
-#: not being rewritten and are checked like everything else).
-PENDING_SCOPES = ("warplane.Simulation", "warplane.SimulationError", "warplane.Ensemble",
-                  "warplane.analysis.Recorder", "warplane.io.GSDWriter", "warplane.render.MovieWriter")
-PENDING = {
-    # warplane/ensemble.py
-    "warplane.Ensemble", "warplane.Ensemble.forces",
-    "warplane.Ensemble.grid", "warplane.Ensemble.order_parameter",
-    "warplane.Ensemble.order_parameters",
-    "warplane.Ensemble.seeds", "warplane.Ensemble.snapshot",
-    # warplane/simulation.py (now warplane/engine.py: Face, shared by both faces)
-    "warplane.Ensemble.attach", "warplane.Ensemble.detach", "warplane.Ensemble.device",
-    "warplane.Ensemble.from_state_dict",
-    "warplane.Ensemble.precision", "warplane.Ensemble.run",
-    "warplane.Ensemble.skin", "warplane.Ensemble.step", "warplane.Ensemble.time",
-    "warplane.Simulation.attach", "warplane.Simulation.detach", "warplane.Simulation.device",
-    "warplane.Simulation.from_snapshot", "warplane.Simulation.from_state_dict",
-    "warplane.Simulation.order_parameter", "warplane.Simulation.params", "warplane.Simulation.precision",
-    "warplane.Simulation.run", "warplane.Simulation.seed", "warplane.Simulation.skin",
-    "warplane.Simulation.step", "warplane.Simulation.time", "warplane.SimulationError",
-    # warplane/analysis/recorder.py
-    "warplane.analysis.Recorder.keys", "warplane.analysis.Recorder.plot", "warplane.analysis.Recorder.step",
-    "warplane.analysis.Recorder.time",
-    # warplane/io/trajectory.py
-    "warplane.io.GSDWriter", "warplane.io.GSDWriter.close", "warplane.io.GSDWriter.flush",
-    "warplane.io.GSDWriter.write",
-    # warplane/render/movie.py
-    "warplane.render.MovieWriter", "warplane.render.MovieWriter.append_frame",
-    "warplane.render.MovieWriter.capture", "warplane.render.MovieWriter.write",
-}
-
 _SECTION_NAMES = ("Parameters", "Other Parameters")
 
 
@@ -212,21 +175,9 @@ def test_the_parser_reads_numpy_parameter_sections():
 
 def test_every_public_function_and_class_documents_its_parameters():
     bad = offenders()
-    unexpected = {k: v for k, v in bad.items() if k not in PENDING}
-    if unexpected:
-        pytest.fail(f"{len(unexpected)} incomplete docstring(s) in the API reference:\n"
-                    + "\n".join(f"  {k}: {v}" for k, v in sorted(unexpected.items())), pytrace=False)
-
-
-def test_pending_names_are_real_incomplete_and_in_files_being_rewritten():
-    items = {qual: path for qual, _, _, path in collect()}
-    unknown = sorted(PENDING - set(items))
-    assert not unknown, f"PENDING names that are not public names or members: {unknown}"
-    elsewhere = sorted(q for q in PENDING if items[q] not in PENDING_FILES
-                       or not any(q == s or q.startswith(s + ".") for s in PENDING_SCOPES))
-    assert not elsewhere, f"PENDING names outside the files being rewritten (complete them instead): {elsewhere}"
-    done = sorted(PENDING - set(offenders()))
-    assert not done, f"these docstrings are complete now; remove them from PENDING: {done}"
+    if bad:
+        pytest.fail(f"{len(bad)} incomplete docstring(s) in the API reference:\n"
+                    + "\n".join(f"  {k}: {v}" for k, v in sorted(bad.items())), pytrace=False)
 
 
 def test_public_constants_have_a_described_autodata_entry():

@@ -45,7 +45,17 @@ MAX_MOVE = 0.02
 class SimulationError(RuntimeError):
     """A run went bad (NaN, a particle moving too fast for the neighbour list ...).
 
-    ``step`` is the step at which it was detected (on CUDA: the end of the graph block).
+    Raised by ``run`` (and the initial protocol) of :class:`~warplane.Simulation` and
+    :class:`~warplane.Ensemble`; the state is left as it was at the step of detection.  Picklable,
+    so that sweeps running points in worker processes can pass it back.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, with a hint (e.g. reduce dt); ``str(err)``.
+    step : int
+        The step at which it was detected (on CUDA: the end of the captured graph block, so the
+        trouble began at most ``graph_block`` steps earlier); kept as the attribute ``step``.
     """
 
     def __init__(self, message: str, step: int):
@@ -684,27 +694,78 @@ class Face:
 
     # ---- the run loop
     def run(self, steps: int, until: Callable[[], bool] | None = None):
-        """Advance ``steps`` velocity-Verlet steps, firing attached operations on their triggers
-        (see :mod:`warplane.triggers`); ``until()`` is polled after each event (True: stop there)."""
+        """Advance ``steps`` velocity-Verlet steps of the equations of motion, eq. (cov).
+
+        Attached operations (:meth:`attach`) fire on their triggers (semantics:
+        :mod:`warplane.triggers`), called with this object.  A run that goes bad (non-finite
+        values, a particle moving more than ``MAX_STEP`` sigma in one step) raises
+        :class:`~warplane.SimulationError`.
+
+        Parameters
+        ----------
+        steps : int
+            Number of time steps dt to advance; a non-negative integer (0 does nothing), else
+            ``ValueError``.  The time advances by ``steps * dt`` (units sqrt(m sigma^2/epsilon)).
+        until : callable, optional
+            ``until() -> bool``, polled after each event's operations before the end of the run;
+            True ends the run there (at that step).  Default None: run all ``steps``.
+
+        Returns
+        -------
+        Simulation or Ensemble
+            ``self``, for chaining (``sim.run(1000).thermo()``).
+        """
         self._engine.run(steps, self, until)
         return self
 
     def attach(self, operation: Callable, trigger: Trigger | None = None, every: int | None = None) -> Callable:
-        """Call ``operation(self)`` on ``trigger`` (a :class:`warplane.triggers.Trigger`, e.g.
-        ``Periodic(k)`` or ``EveryTime(dt)``) during :meth:`run`; ``every=k`` means every k steps
-        (at the steps that are multiples of k; never at the step a run starts from)."""
+        """Call ``operation(self)`` on ``trigger`` during :meth:`run`.
+
+        Exactly one of ``trigger`` and ``every`` is given (``attach(op, k)`` with an integer k is
+        read as ``every=k``).  Operations fire in the order attached; an exception raised by one
+        stops the run at that step (with a note naming the operation).
+
+        Parameters
+        ----------
+        operation : callable
+            ``operation(subject)``, called with this Simulation / Ensemble; must be callable,
+            else ``ValueError``.
+        trigger : warplane.triggers.Trigger or int, optional
+            When to fire, e.g. ``Periodic(k)`` or ``EveryTime(dt)`` (see :mod:`warplane.triggers`);
+            an integer k means ``Periodic(k)``.  Default None (then ``every`` is needed).
+        every : int, optional
+            Fire every ``every`` steps (at the steps that are multiples of it; never at the step a
+            run starts from); a positive integer, else ``ValueError``.  Default None.
+
+        Returns
+        -------
+        callable
+            ``operation`` itself, to pass to :meth:`detach` later.
+        """
         return self._engine.attach(operation, trigger, every)
 
     def detach(self, operation: Callable) -> None:
+        """Stop firing ``operation`` (every attachment of it), at once.
+
+        Also not later in the current step's events if a run is going on.  An operation that is
+        not attached is ignored.
+
+        Parameters
+        ----------
+        operation : callable
+            What :meth:`attach` was given (compared by equality, so pass the same bound method).
+        """
         self._engine.detach(operation)
 
     # ---- bookkeeping
     @property
     def device(self) -> str:
+        """The Warp device the state lives on, as Warp names it ("cpu", "cuda:0", ...)."""
         return self._engine.device
 
     @property
     def precision(self) -> str:
+        """The floating-point precision of the device arrays: "float64" or "float32"."""
         return self._engine.precision
 
     @property
@@ -714,14 +775,17 @@ class Face:
 
     @property
     def step(self) -> int:
+        """Steps run since the initial protocol ended (or the step of the snapshot / state started from)."""
         return self._engine.step
 
     @property
     def time(self) -> float:
+        """Simulated time ``step * dt``, in units sqrt(m sigma^2/epsilon)."""
         return self._engine.time
 
     @property
     def skin(self) -> float:
+        """Verlet-list skin in sigma (list radius = cut-off + skin)."""
         return self._engine.skin
 
     @property
@@ -741,7 +805,23 @@ class Face:
 
     @classmethod
     def from_state_dict(cls, state: dict, device: str = "cpu"):
-        """Rebuild from :meth:`state_dict` (exact continuation on the same device)."""
+        """Rebuild from :meth:`state_dict` (exact continuation on the same device).
+
+        Parameters
+        ----------
+        state : dict
+            A dict returned by ``state_dict()`` (format ``STATE_FORMAT``, "warplane-state-1"), e.g.
+            from :func:`warplane.io.load_checkpoint`; another format raises ``ValueError``.  A
+            :class:`~warplane.Simulation` needs a state of one replica.
+        device : str, optional
+            Warp device to restore onto, "cpu" (default) or "cuda", "cuda:0", ...; bit-for-bit
+            continuation holds on the device (and precision) the state was saved from.
+
+        Returns
+        -------
+        Simulation or Ensemble
+            The restored object, at the saved step, with no operations attached.
+        """
         return cls._wrap(cls._check_engine(Engine.from_state_dict(state, device=device)))
 
     @classmethod

@@ -21,10 +21,38 @@ __all__ = ["Ensemble"]
 
 
 class Ensemble(Face):
-    """R replicas run together.  ``params`` is a sequence of :class:`warplane.Params` (one per
-    replica), ``seeds`` a sequence of seeds of the same length (default 0, 1, 2, ...).  Operations
-    attached with :meth:`attach` are called with the ensemble; writers of one system (GSDWriter,
-    MovieWriter.capture, Recorder, save_checkpoint of a replica) need an explicit ``replica=``."""
+    """R replicas of the paper's model (eq. cov) run together in the same arrays and launches.
+
+    The constructor runs the paper's initial protocol for every replica (as
+    :class:`warplane.Simulation` does for one).  Operations attached with :meth:`attach` are
+    called with the ensemble; writers of one system (GSDWriter, MovieWriter.capture, Recorder,
+    save_checkpoint of a replica) need an explicit ``replica=``.  Read-outs are arrays of length R.
+
+    Parameters
+    ----------
+    params : sequence of warplane.Params
+        One parameter set per replica (R >= 1).  All must share N, L, density, mass, sigma,
+        epsilon, dt and the potential (kappa, cut-off); only V0, a_x, friction_ratio and the
+        seed may differ, else ``ValueError``.
+    seeds : sequence of int, optional
+        Seeds of the initial protocol, one per replica (non-negative integers); default None:
+        0, 1, 2, ..., R - 1.  A length other than R raises ``ValueError``.
+    device : str, optional
+        Warp device, "cpu" (default) or "cuda", "cuda:0", ...
+    precision : str, optional
+        "float64" or "float32"; default None: float64 on CPU, float32 on CUDA.
+    skin : float, optional
+        Verlet-list skin in sigma (list radius = cut-off + skin), in [0, 2 * cutoff]; default 0.4.
+    graph_block : int, optional
+        Steps per captured CUDA graph, an integer >= 2 (rounded up to a multiple of 4); default
+        200.  CUDA only.
+    neighbor_builder : str, optional
+        "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default None: "hashgrid" on CPU,
+        "cells" on CUDA.
+    should_stop : callable, optional
+        ``should_stop() -> bool``, polled between chunks of 200 protocol steps; True raises
+        :class:`~warplane.ProtocolInterrupted`.  Default None: never polled.
+    """
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
@@ -40,7 +68,32 @@ class Ensemble(Face):
     @classmethod
     def grid(cls, base: Params, V0: Sequence[float], friction_ratio: Sequence[float], seeds_per_point: int = 1,
              first_seed: int = 0, **kwargs) -> "Ensemble":
-        """All combinations of V0 x friction_ratio (x seeds), in row-major order (V0 slowest)."""
+        """All combinations of V0 x friction_ratio (x seeds), in row-major order (V0 slowest).
+
+        Replica ``(i * len(friction_ratio) + j) * seeds_per_point + k`` has ``V0[i]``,
+        ``friction_ratio[j]`` and seed ``first_seed`` + that index.
+
+        Parameters
+        ----------
+        base : warplane.Params
+            Parameters of every replica apart from V0 and friction_ratio.
+        V0 : sequence of float
+            Driving speeds V0 (units sqrt(epsilon/m)), each checked by :class:`warplane.Params`.
+        friction_ratio : sequence of float
+            Friction ratios a_y / a_x, each checked by :class:`warplane.Params`.
+        seeds_per_point : int, optional
+            Replicas (consecutive seeds) per (V0, friction_ratio) point; default 1.
+        first_seed : int, optional
+            Seed of the first replica, a non-negative integer; default 0.
+        **kwargs : Any
+            Passed to the constructor (device, precision, skin, graph_block, neighbor_builder,
+            should_stop).
+
+        Returns
+        -------
+        Ensemble
+            ``len(V0) * len(friction_ratio) * seeds_per_point`` replicas.
+        """
         params, seeds = [], []
         s = first_seed
         for v in V0:
@@ -74,10 +127,21 @@ class Ensemble(Face):
 
     @property
     def seeds(self) -> list[int]:
+        """The replicas' seeds of the initial protocol, one per replica."""
         return self._engine.seeds
 
     def snapshot(self, replica: int = 0) -> Snapshot:
-        """Host copy of one replica's state."""
+        """Host copy of one replica's state (positions in [0, L), v_n at the current step).
+
+        Parameters
+        ----------
+        replica : int, optional
+            Replica index in [0, R - 1]; default 0.  Anything else raises ``ValueError``.
+
+        Returns
+        -------
+        warplane.Snapshot
+        """
         return self._engine.snapshot(replica)
 
     def snapshots(self) -> list[Snapshot]:
@@ -85,6 +149,20 @@ class Ensemble(Face):
         return self._engine.snapshots()
 
     def forces(self, replica: int = 0) -> np.ndarray:
+        """Conservative pair forces -sum_j dphi/dx_i of one replica at the current positions.
+
+        phi is the chosen pair potential (``params.potential``; eq. (wca) for the default "wca").
+
+        Parameters
+        ----------
+        replica : int, optional
+            Replica index in [0, R - 1]; default 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, 2), float64, units epsilon/sigma.
+        """
         return self._engine.forces(replica)
 
     def thermo(self) -> dict:
@@ -93,7 +171,22 @@ class Ensemble(Face):
         return self._engine.thermo()
 
     def order_parameters(self, axis: str = "x") -> np.ndarray:
-        """Phi (eq. def-phi) of every replica, shape (R,)."""
+        """The order parameter Phi of eq. (def-phi) of every replica, reduced on the device.
+
+        Instantaneous values (no time average), with ``round(L / sigma)`` strips of width ~sigma
+        parallel to ``axis``.  ``order_parameter`` is the same method.
+
+        Parameters
+        ----------
+        axis : str, optional
+            "x" (default): strips parallel to the drive (lanes); "y": perpendicular (jammed
+            bands).  Anything else raises ``ValueError``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Phi per replica, shape (R,), values in [0, 1].
+        """
         return self._engine.order_parameters(axis)
 
     order_parameter = order_parameters

@@ -26,21 +26,36 @@ __all__ = ["Simulation", "SimulationError", "ProtocolInterrupted"]
 class Simulation(Face):
     """One system of the paper's model (eq. cov) on a Warp device.
 
+    The constructor runs the paper's initial protocol: random species on square-lattice sites,
+    speed ``|v| = v_init`` in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.
+    Time and step count start at 0 after it.  To start from a given state use
+    :meth:`from_snapshot` or :meth:`from_state_dict`.
+
     Parameters
     ----------
-    params : :class:`warplane.Params`
-    device : "cpu" (default) or "cuda:0"
-    seed : seed of the initial protocol (lattice sites, species, velocity directions)
-    precision : "float64" / "float32"; default float64 on CPU, float32 on CUDA
-    skin : Verlet-list skin in sigma (list radius = cut-off + skin)
-    graph_block : steps per captured CUDA graph (rounded up to a multiple of CHECK_EVERY; CUDA only)
-    neighbor_builder : "hashgrid" (default on CPU) or "cells" (default on CUDA), see neighbors.py
-    should_stop : optional callable polled between chunks of ``PROTOCOL_CHUNK`` steps of the initial protocol;
-        when it returns True the constructor raises :class:`ProtocolInterrupted` (e.g. on Ctrl-C)
-
-    The constructor runs the paper's initial protocol: random species on square-lattice sites,
-    |v| = v_init in random directions, ``init_steps`` steps with a_x = a_y = V0 = 0.  Time and
-    step count start at 0 after it.
+    params : warplane.Params
+        The model and run parameters (N, L, V0, friction_ratio, dt, potential, ...); anything
+        else raises ``ValueError``.
+    device : str, optional
+        Warp device: "cpu" (default), "cuda" or "cuda:0", ...; an unknown device, or CUDA on a
+        machine without it, raises ``ValueError``.
+    seed : int, optional
+        Seed of the initial protocol (lattice sites, species, velocity directions); a
+        non-negative integer, default 0.
+    precision : str, optional
+        "float64" or "float32"; default None: float64 on CPU, float32 on CUDA.
+    skin : float, optional
+        Verlet-list skin in sigma (list radius = cut-off + skin), in [0, 2 * cutoff]; default 0.4.
+    graph_block : int, optional
+        Steps per captured CUDA graph, an integer >= 2 (rounded up to a multiple of
+        ``CHECK_EVERY`` = 4); default 200.  Used on CUDA only.
+    neighbor_builder : str, optional
+        Neighbour-list builder, "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default
+        None: "hashgrid" on CPU, "cells" on CUDA.
+    should_stop : callable, optional
+        ``should_stop() -> bool``, polled between chunks of ``PROTOCOL_CHUNK`` (200) steps of the
+        initial protocol; when it returns True the constructor raises
+        :class:`~warplane.ProtocolInterrupted` (e.g. on Ctrl-C).  Default None: never polled.
     """
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
@@ -54,7 +69,35 @@ class Simulation(Face):
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",
                       precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
                       seed: int = 0, neighbor_builder: str | None = None) -> "Simulation":
-        """Start from a given state (no initial protocol); time and step are taken from the snapshot."""
+        """Start from a given state (no initial protocol); time and step are taken from the snapshot.
+
+        Parameters
+        ----------
+        params : warplane.Params
+            The model parameters; ``params.N`` and ``params.L`` must match the snapshot's, else
+            ``ValueError``.
+        snapshot : warplane.Snapshot
+            The state: positions, velocities v_n, species (exactly half s = +1), box side L,
+            step and image counts.
+        device : str, optional
+            Warp device, "cpu" (default) or "cuda", "cuda:0", ...
+        precision : str, optional
+            "float64" or "float32"; default None: float64 on CPU, float32 on CUDA.
+        skin : float, optional
+            Verlet-list skin in sigma, in [0, 2 * cutoff]; default 0.4.
+        graph_block : int, optional
+            Steps per captured CUDA graph, an integer >= 2 (rounded up to a multiple of 4);
+            default 200.  CUDA only.
+        seed : int, optional
+            Seed recorded with the state (:attr:`seed`); a non-negative integer, default 0.  No
+            random numbers are drawn from it here.
+        neighbor_builder : str, optional
+            "hashgrid" or "cells"; default None: "hashgrid" on CPU, "cells" on CUDA.
+
+        Returns
+        -------
+        Simulation
+        """
         return cls._wrap(Engine.from_snapshots([params], [snapshot], [seed], device=device, precision=precision,
                                                skin=skin, graph_block=graph_block,
                                                neighbor_builder=neighbor_builder))
@@ -73,10 +116,12 @@ class Simulation(Face):
     # ------------------------------------------------------------------ read-out (scalars)
     @property
     def params(self) -> Params:
+        """The system's :class:`warplane.Params`."""
         return self._engine.params[0]
 
     @property
     def seed(self) -> int:
+        """Seed of the initial protocol (or the one given to :meth:`from_snapshot`)."""
         return self._engine.seeds[0]
 
     def snapshot(self) -> Snapshot:
@@ -101,5 +146,22 @@ class Simulation(Face):
         return self._engine.thermo_row(0)
 
     def order_parameter(self, axis: str = "x") -> float:
-        """Phi (eq. def-phi) with strips of width sigma parallel to ``axis`` ("x": lanes; "y": jammed)."""
+        """The order parameter Phi of eq. (def-phi), reduced on the device.
+
+        The box is cut into strips of width ~sigma (``round(L / sigma)`` strips) parallel to
+        ``axis``; Phi is near 1 when the species are segregated into such strips and near 0 when
+        mixed.
+
+        Parameters
+        ----------
+        axis : str, optional
+            "x" (default): strips parallel to the drive, the lane order of the paper; "y": strips
+            perpendicular to it (jammed bands).  Anything else raises ``ValueError``.
+
+        Returns
+        -------
+        float
+            The instantaneous Phi, in [0, 1] (eq. def-phi without its time average, which is
+            left to the caller, e.g. :class:`warplane.analysis.Recorder`).
+        """
         return float(self._engine.order_parameters(axis)[0])

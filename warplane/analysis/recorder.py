@@ -119,6 +119,7 @@ class Recorder:
         return len(self._data["time"])
 
     def keys(self):
+        """Names of the recorded columns: ``("time", "step", *quantities)``, in that order."""
         return tuple(self._data)
 
     def __contains__(self, name) -> bool:
@@ -132,10 +133,12 @@ class Recorder:
 
     @property
     def time(self) -> np.ndarray:
+        """Simulated times of the recorded rows (float64, units sqrt(m sigma^2/epsilon))."""
         return self["time"]
 
     @property
     def step(self) -> np.ndarray:
+        """Step counts of the recorded rows (int64)."""
         return self["step"]
 
     def as_dict(self) -> dict:
@@ -143,7 +146,23 @@ class Recorder:
         return {k: self[k] for k in self._data}
 
     def plot(self, name: str = "order_parameter", ax=None, **kw):
-        """One recorded quantity against time (for Phi: the paper's Fig. 5 style)."""
+        """One recorded quantity against time (for Phi, eq. def-phi: the paper's Fig. 5 style).
+
+        Parameters
+        ----------
+        name : str, optional
+            A recorded column (see :meth:`keys`); default "order_parameter".  "order_parameter"
+            and "order_parameter_y" are drawn by :func:`warplane.analysis.plot_order_parameter`.
+            A name not recorded raises ``KeyError``.
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; default None: a new figure (6 x 2.5 inches).
+        **kw : Any
+            Passed to ``ax.plot`` (or to ``plot_order_parameter``).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         if name in ("order_parameter", "order_parameter_y"):
             from .order import plot_order_parameter
 

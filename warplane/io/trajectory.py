@@ -127,12 +127,30 @@ class GSDWriter:
 
     ``GSDWriter(path, sim, every=k)`` attaches itself (``sim.attach(writer.write, every=k)``);
     ``GSDWriter(path, sim_or_params)`` without ``every`` writes only when :meth:`write` is called.
-    ``every`` is a number of steps or a :class:`warplane.triggers.Trigger` (e.g. ``EveryTime(0.5)``).
-    An :class:`~warplane.Ensemble` needs ``replica=r``: the file holds that replica (a GSD file is
-    one system); an Ensemble without a replica is refused.
-    ``mode``: "w" (create or overwrite), "x" (create, fail if the file exists), "a" (append to an
-    existing file, e.g. after a resume).  The file is flushed after every ``flush_every`` frames, so
-    an interrupted run leaves a readable file holding all flushed frames.
+    The file is flushed after every ``flush_every`` frames, so an interrupted run leaves a
+    readable file holding all flushed frames.  Use as a context manager or call :meth:`close`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The GSD file to write.
+    sim_or_params : Simulation, Ensemble or warplane.Params
+        A :class:`~warplane.Simulation`, an :class:`~warplane.Ensemble` (with ``replica``: a GSD
+        file is one system; an Ensemble without a replica is refused), or the
+        :class:`warplane.Params` of the snapshots to be written; anything else raises
+        ``ValueError``.
+    every : int or warplane.triggers.Trigger, optional
+        Write automatically during ``run``: a number of steps (positive) or a trigger (e.g.
+        ``EveryTime(0.5)``).  Needs a Simulation / Ensemble, not Params.  Default None: write
+        only on :meth:`write` calls.
+    mode : str, optional
+        "w" (default: create or overwrite), "x" (create, fail if the file exists) or "a" (append
+        to an existing file, e.g. after a resume); anything else raises ``ValueError``.
+    flush_every : int, optional
+        Frames between flushes to disk, a positive integer; default 1 (every frame).
+    replica : int, optional
+        With an Ensemble: the replica written, in [0, R - 1].  With a Simulation only None or 0;
+        with Params not allowed.  Default None.
     """
 
     def __init__(self, path: str | os.PathLike, sim_or_params, every=None, mode: str = "w",
@@ -176,11 +194,24 @@ class GSDWriter:
                 self._sim.attach(self.write, every=every)
 
     def write(self, source=None, log: Mapping[str, Any] | None = None, replica: int | None = None) -> None:
-        """Append one frame.
+        """Append one frame (also the callback ``sim.attach(writer.write, every=k)``).
 
-        ``source``: a Simulation (its snapshot, and ``sim.thermo()`` in the log), an Ensemble with
-        ``replica`` (that replica's) or a Snapshot (with the optional ``log`` mapping); default:
-        the simulation (and replica) given to the constructor.
+        The frame holds positions and velocities (float32), species (typeid) and image counts
+        and, under ``log/warplane/``, the time, the thermo read-outs and the given ``log`` entries
+        (float64; ``step`` is the frame's own).
+
+        Parameters
+        ----------
+        source : Simulation, Ensemble or warplane.Snapshot, optional
+            A Simulation (its snapshot, and ``sim.thermo()`` in the log), an Ensemble with
+            ``replica`` (that replica's), or a Snapshot (logged with ``log`` alone); default
+            None: the simulation (and replica) given to the constructor.  The snapshot's N and L
+            must match the writer's params, else ``ValueError``.
+        log : mapping of str to float, optional
+            Extra log entries for this frame (overriding thermo entries of the same name);
+            default None.
+        replica : int, optional
+            Replica of an Ensemble ``source``, in [0, R - 1]; default None (the constructor's).
         """
         if self._file is None:
             raise ValueError(f"GSD file {str(self.path)!r} is closed")
@@ -211,11 +242,13 @@ class GSDWriter:
     __call__ = write
 
     def flush(self) -> None:
+        """Write the buffered frames to disk now (nothing happens once closed)."""
         if self._file is not None:
             self._file.flush()
             self._unflushed = 0
 
     def close(self) -> None:
+        """Detach from the simulation (if attached), flush and close the file; closing twice is a no-op."""
         if self._file is not None:
             if self._sim is not None:
                 self._sim.detach(self.write)

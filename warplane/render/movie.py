@@ -40,16 +40,33 @@ class MovieWriter:
 
     Parameters
     ----------
-    path : target file, suffix ``.mp4`` or ``.gif``
-    fps : frames per second of the movie (0 < fps <= 120)
-    renderer : a :class:`FrameRenderer`; default one is made at the first frame from ``params`` (or,
-        in :meth:`capture`, from the simulation's parameters) with ``renderer_options``
-    params : :class:`warplane.Params` for the default renderer
-    crf : H.264 constant rate factor, 0 (lossless) .. 51 (worst); MP4 only
-    preset : x264 preset (speed/size trade-off), e.g. "superfast" (default), "medium"; MP4 only
-    progress : show a tqdm bar of frames written (``total`` frames expected, optional)
-    replica : the replica :meth:`capture` films when given an :class:`~warplane.Ensemble`
-    **renderer_options : passed to the default :class:`FrameRenderer` (cell_size, width_px, speed_max, cmap)
+    path : str or os.PathLike
+        Target file, suffix ``.mp4`` or ``.gif`` (the format); its directory must exist.  The
+        movie is written to a temporary file beside it and renamed onto ``path`` by :meth:`close`.
+    fps : float, optional
+        Frames per second of the movie, in (0, 120]; default 20.
+    renderer : FrameRenderer, optional
+        The renderer of the frames; default None: one is made at the first frame from
+        ``params`` (or, in :meth:`capture`, from the simulation's parameters) with
+        ``renderer_options``.
+    params : warplane.Params, optional
+        Parameters for the default renderer; default None.
+    crf : int, optional
+        H.264 constant rate factor, 0 (lossless) .. 51 (worst); default 23.  MP4 only.
+    preset : str, optional
+        x264 preset (speed/size trade-off), "ultrafast" .. "veryslow", e.g. "superfast"
+        (default) or "medium".  MP4 only.
+    progress : bool, optional
+        Show a tqdm bar of the frames written; default False.
+    total : int, optional
+        Number of frames expected (the progress bar's length), an integer >= 0; default None
+        (unknown).
+    replica : int, optional
+        The replica :meth:`capture` films when given an :class:`~warplane.Ensemble`, an integer
+        >= 0; default None.
+    **renderer_options : Any
+        Passed to the default :class:`FrameRenderer` (cell_size, width_px, speed_max, cmap);
+        checked at once, and refused together with ``renderer``.
     """
 
     def __init__(self, path, fps: float = 20.0, renderer: FrameRenderer | None = None,
@@ -102,8 +119,18 @@ class MovieWriter:
     # ------------------------------------------------------------------ frames in
     def capture(self, sim, replica: int | None = None) -> None:
         """Render and write ``sim.snapshot()``: the callback for ``sim.attach(movie.capture, every=k)``.
+
         An :class:`~warplane.Ensemble` needs ``replica`` (given here or to the constructor, e.g.
-        ``ens.attach(MovieWriter(path, replica=2).capture, every=k)``); without one it is refused."""
+        ``ens.attach(MovieWriter(path, replica=2).capture, every=k)``); without one it is refused.
+
+        Parameters
+        ----------
+        sim : Simulation or Ensemble
+            The system to film; anything else raises ``ValueError``.
+        replica : int, optional
+            Replica of an Ensemble, in [0, R - 1]; default None: the constructor's ``replica``.
+            With a Simulation only None or 0.
+        """
         from ..engine import one_replica
 
         engine, r = one_replica(sim, self.replica if replica is None else replica, "MovieWriter.capture")
@@ -113,13 +140,26 @@ class MovieWriter:
         self.write(engine.snapshot(r))
 
     def write(self, snapshot) -> None:
-        """Render one snapshot and append its frame."""
+        """Render one snapshot and append its frame.
+
+        Parameters
+        ----------
+        snapshot : warplane.Snapshot
+            The state to draw; it must belong to the renderer's parameters (box side L, N).
+        """
         if self.renderer is None:
             self.renderer = FrameRenderer(self.params, **self._renderer_options)
         self.append_frame(self.renderer.render(snapshot))
 
     def append_frame(self, frame: np.ndarray) -> None:
-        """Append one (H, W, 3) uint8 frame; every frame must have the size of the first."""
+        """Append one ready-made RGB frame; every frame must have the size of the first.
+
+        Parameters
+        ----------
+        frame : numpy.ndarray
+            Shape (H, W, 3), dtype uint8 (RGB); for MP4, H and W must be even.  A wrong shape,
+            dtype or size raises ``ValueError``.
+        """
         if self.closed:
             raise ValueError("this MovieWriter is closed")
         frame = np.asarray(frame)
