@@ -13,7 +13,6 @@ import argparse
 import contextlib
 import csv
 import math
-import os
 import signal
 import sys
 import time
@@ -21,40 +20,13 @@ import warnings
 from pathlib import Path
 from typing import Sequence
 
-EXIT_OK = 0
-EXIT_IO = 1
-EXIT_USAGE = 2
-EXIT_RUN = 3
-EXIT_INTERRUPTED = 130
-
-#: Files a run directory holds (``--overwrite`` removes exactly these, nothing else).
-CONFIG_FILE = "config.toml"
-TRAJECTORY_FILE = "trajectory.gsd"
-THERMO_FILE = "thermo.csv"
-CHECKPOINT_FILE = "checkpoint.npz"
-MOVIE_FILE = "movie.mp4"
-PHI_PLOT_FILE = "order_parameter.png"
-ANALYSIS_DIR = "analysis"
-ANALYSIS_FILES = ("order_parameter.csv", "order_parameter.png", "profiles.csv", "profiles.png",
-                  "velocity_correlation.csv", "velocity_correlation.npz", "velocity_correlation.png", "summary.json")
-RUN_FILES = (CONFIG_FILE, TRAJECTORY_FILE, THERMO_FILE, CHECKPOINT_FILE, MOVIE_FILE, PHI_PLOT_FILE)
-
-
-class UsageError(ValueError):
-    """A command-line or configuration error (exit code 2)."""
-
-
-class NotAvailableError(RuntimeError):
-    """A command whose implementation is not in this installation (exit code 2)."""
-
-
-def _say(quiet: bool, *msg) -> None:
-    if not quiet:
-        print(*msg, file=sys.stderr, flush=True)
-
-
-def _warn(message: str) -> None:
-    print(f"warplane: warning: {message}", file=sys.stderr, flush=True)
+from .io.thermo import read_thermo  # noqa: F401  (warplane.cli.read_thermo)
+from .rundir import (ANALYSIS_DIR, ANALYSIS_FILES, CHECKPOINT_FILE, CONFIG_FILE, EXIT_INTERRUPTED,  # noqa: F401
+                     EXIT_IO, EXIT_OK, EXIT_RUN, EXIT_USAGE, MOVIE_FILE, PHI_PLOT_FILE, RUN_FILES, THERMO_FILE,
+                     TRAJECTORY_FILE, NotAvailableError, UsageError, _check_resumable, _clear_run_directory,
+                     _execute, _finish_outputs, _Frames, _graph_block, _prepare_resume, _remove_leftovers, _Run,
+                     _run_directory_check, _say, _signal_name, _simulation_error_message, _thermo_rows,
+                     _ThermoCSV, _truncate_thermo, _warn, analyze_run, make_movie, plot_order_parameter)
 
 
 # ------------------------------------------------------------------------------------ signals
@@ -69,11 +41,6 @@ class _Interrupted(KeyboardInterrupt):
 
 def _raise_interrupted(signum, frame):
     raise _Interrupted(signum)
-
-
-def _signal_name(exc: BaseException) -> str:
-    signum = getattr(exc, "signum", signal.SIGINT)
-    return signal.Signals(signum).name
 
 
 class _StopFlag:
@@ -116,343 +83,6 @@ class _StopFlag:
         return False
 
 
-# ------------------------------------------------------------------------------------ thermo CSV
-class _ThermoCSV:
-    """thermo.csv: one row per ``thermo_every`` steps, floats written with full precision (repr)."""
-
-    def __init__(self, path: Path, mode: str):
-        self.path = path
-        self._fh = path.open(mode, newline="", encoding="utf-8")
-        self._writer = csv.writer(self._fh)
-        self._header: list[str] | None = None
-        if mode == "a":
-            with path.open(newline="", encoding="utf-8") as fh:
-                first = next(csv.reader(fh), None)
-            self._header = first
-
-    def write(self, row: dict) -> None:
-        if self._header is None:
-            self._header = list(row)
-            self._writer.writerow(self._header)
-        self._writer.writerow([_fmt(row[k]) for k in self._header])
-
-    def sync(self) -> None:
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-
-    def close(self) -> None:
-        if not self._fh.closed:
-            self._fh.flush()
-            self._fh.close()
-
-
-def _fmt(value) -> str:
-    import numpy as np
-
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
-        return str(int(value))
-    return repr(float(value))
-
-
-def read_thermo(path: str | os.PathLike) -> dict:
-    """thermo.csv as {column: numpy array} (``step`` as int64)."""
-    import numpy as np
-
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        return {}
-    header, body = rows[0], rows[1:]
-    cols = list(zip(*body)) if body else [() for _ in header]
-    return {h: np.array(c, dtype=np.int64 if h == "step" else np.float64) for h, c in zip(header, cols)}
-
-
-def _thermo_rows(path: Path, last_step: int) -> tuple[list, list, int]:
-    """(header, rows up to last_step, rows in the file), reading only."""
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except UnicodeDecodeError:
-        raise UsageError(f"{path}: not a warplane thermo file (not UTF-8 text)") from None
-    if not rows:
-        return [], [], 0
-    header, body = rows[0], [r for r in rows[1:] if r]
-    if "step" not in header:
-        raise UsageError(f"{path}: not a warplane thermo file (no 'step' column)")
-    i = header.index("step")
-    keep, previous = [], -1
-    for r in body:  # rows up to the checkpoint are complete (fsynced before it); stop at the first odd one
-        try:
-            step = int(r[i])
-        except (ValueError, IndexError):
-            break
-        if len(r) != len(header) or step > last_step or step <= previous:
-            break
-        keep.append(r)
-        previous = step
-    return header, keep, len(body)
-
-
-def _truncate_thermo(path: Path, last_step: int) -> int:
-    """Drop rows with step > last_step (written after the checkpoint); returns rows kept."""
-    from .io.atomic import atomic_write
-
-    header, keep, n_body = _thermo_rows(path, last_step)
-    if not header:
-        return 0
-    if len(keep) != n_body:
-        with atomic_write(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(header)
-            w.writerows(keep)
-    return len(keep)
-
-
-# ------------------------------------------------------------------------------------ run loop
-def _run_directory_check(out: Path, overwrite: bool) -> None:
-    """Refuse an output path that is a file, or a non-empty directory without ``--overwrite``
-    (nothing is changed here: the old files go only when the new run is ready to start)."""
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"output path {str(out)!r} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise UsageError(f"output directory {str(out)!r} already exists and is not empty; use --overwrite "
-                         f"to replace its warplane files, or 'warplane resume {out}' to continue that run")
-
-
-def _clear_run_directory(out: Path) -> None:
-    """--overwrite: remove the run files of the table in docs/cli.md and warplane's leftovers, nothing else."""
-    for name in RUN_FILES + tuple(f"{ANALYSIS_DIR}/{f}" for f in ANALYSIS_FILES):
-        p = out / name
-        if p.is_file():
-            p.unlink()
-    _remove_leftovers(out, quiet=True)
-
-
-def _remove_leftovers(out: Path, quiet: bool) -> list[Path]:
-    """Remove the temporary files warplane's own writers leave when killed (kill -9 during a checkpoint,
-    a movie ...): ``.<run file>.<random>.tmp``, ``.<name>.mp4.<random>.part.mp4`` and the like."""
-    from .io.atomic import leftover_temporaries
-
-    found = leftover_temporaries(out, RUN_FILES, movies=True)
-    found += leftover_temporaries(out / ANALYSIS_DIR, ANALYSIS_FILES)
-    for p in found:
-        p.unlink(missing_ok=True)
-    if found:
-        _say(quiet, f"warplane: removed {len(found)} temporary file(s) left by an interrupted write: "
-                    + ", ".join(p.name for p in found))
-    return found
-
-
-def _simulation_error_message(err, out: Path, checkpoint_step: int | None) -> str:
-    hint = (f"the last good checkpoint (step {checkpoint_step}) is kept in {out / CHECKPOINT_FILE}"
-            if checkpoint_step is not None else "no checkpoint was written")
-    return (f"the simulation failed at step {err.step}: {err}\n"
-            f"warplane: {hint} (inspect it with warplane.io.load_checkpoint); fix the configuration "
-            f"(e.g. a smaller dt) and start a new run")
-
-
-def _graph_block() -> int:
-    """Steps per captured CUDA graph of a Simulation made with the default arguments."""
-    import inspect
-
-    from .simulation import Simulation
-
-    return int(inspect.signature(Simulation.__init__).parameters["graph_block"].default)
-
-
-class _Run:
-    """One run in a directory: the simulation, its writers and its bookkeeping."""
-
-    def __init__(self, out: Path, config, sim, resume: bool, quiet: bool):
-        from .io import GSDWriter
-
-        self.out, self.config, self.sim, self.quiet = out, config, sim, quiet
-        rc = config.run
-        self.every = {"thermo": rc.thermo_every, "trajectory": rc.trajectory_every,
-                      "checkpoint": rc.checkpoint_every}
-        self.chunk = 200 if sim.device == "cpu" else 1000
-        if sim.device != "cpu":
-            block = _graph_block()
-            odd = [f"{k}_every = {v}" for k, v in self.every.items() if v % block]
-            if odd:
-                _warn(f"{', '.join(odd)} not a multiple of {block}: steps between those events run outside "
-                      "captured CUDA graphs (slower)")
-        self.checkpoint_step: int | None = sim.step if resume else None
-        mode = "a" if resume else "x"
-        self.gsd = GSDWriter(out / TRAJECTORY_FILE, sim, mode=mode)
-        self.thermo = _ThermoCSV(out / THERMO_FILE, "a" if resume else "x")
-        self._row_cache: tuple = (None, None)
-        if not resume:
-            self._record(events=("thermo", "trajectory", "checkpoint"))
-
-    def _row(self) -> dict:
-        """``sim.thermo()`` at the current step, computed once for the thermo row and the frame's log."""
-        if self._row_cache[0] != self.sim.step:
-            self._row_cache = (self.sim.step, self.sim.thermo())
-        return self._row_cache[1]
-
-    def _write_thermo(self, sim) -> None:
-        self.thermo.write(self._row())
-
-    def _write_frame(self, sim) -> None:
-        self.gsd.write(sim.snapshot(), log=self._row())
-
-    def _checkpoint(self, sim) -> None:
-        self.save_checkpoint()
-
-    def _record(self, events) -> None:
-        """The initial record (step 0; a run does not fire at the step it starts from)."""
-        ops = {"thermo": self._write_thermo, "trajectory": self._write_frame, "checkpoint": self._checkpoint}
-        for name in events:
-            ops[name](self.sim)
-
-    def save_checkpoint(self) -> None:
-        """Make the trajectory and thermo files durable up to this step, then write the checkpoint."""
-        from .io import save_checkpoint
-        from .io.atomic import fsync_path
-
-        self.gsd.flush()
-        fsync_path(self.gsd.path)
-        self.thermo.sync()
-        save_checkpoint(self.sim, self.out / CHECKPOINT_FILE,
-                        extra={"run_name": self.config.run.name, "steps": self.config.run.steps})
-        self.checkpoint_step = self.sim.step
-
-    def loop(self, stop: _StopFlag) -> None:
-        """Run to ``steps`` through the simulation's run loop: thermo rows, trajectory frames,
-        checkpoints and the progress bar attached on their triggers (in that order at a common
-        step); the stop flag is polled after every event."""
-        from tqdm import tqdm
-
-        from .triggers import Periodic
-
-        sim = self.sim
-        end = self.config.run.steps
-        dt = self.config.params.dt
-        bar = tqdm(total=end, initial=sim.step, unit="step", disable=self.quiet, dynamic_ncols=True,
-                   file=sys.stderr, desc=self.config.run.name, mininterval=0.5, smoothing=0.1)
-        shown = [sim.step]
-
-        def progress(s) -> None:
-            bar.update(s.step - shown[0])
-            shown[0] = s.step
-            bar.set_postfix_str(f"t={s.step * dt:.1f}/{end * dt:g}", refresh=False)
-
-        ops = [(self._write_thermo, self.every["thermo"]), (self._write_frame, self.every["trajectory"]),
-               (self._checkpoint, self.every["checkpoint"]), (progress, self.chunk)]
-        for op, k in ops:
-            sim.attach(op, Periodic(k))
-        try:
-            if sim.step < end and not stop.stopped():
-                sim.run(end - sim.step, until=stop.stopped)
-        finally:
-            for op, _ in ops:
-                sim.detach(op)
-            progress(sim)
-            bar.close()
-
-    def close(self) -> None:
-        self.gsd.close()
-        self.thermo.close()
-
-
-def _execute(out: Path, config, sim, resume: bool, quiet: bool, stop: "_StopFlag") -> int:
-    """Run to config.run.steps with trajectory, thermo and checkpoints; movie and plot at the end.
-    A signal caught by ``stop`` (also one that came before the loop) ends the run with a checkpoint."""
-    from .simulation import SimulationError
-
-    run = _Run(out, config, sim, resume, quiet)
-    t0, s0 = time.perf_counter(), sim.step
-    try:
-        try:
-            run.loop(stop)
-        except SimulationError as err:
-            print(f"warplane: error: {_simulation_error_message(err, out, run.checkpoint_step)}",
-                  file=sys.stderr, flush=True)
-            return EXIT_RUN
-        if stop.signum is not None:
-            run.save_checkpoint()
-            name = signal.Signals(stop.signum).name
-            print(f"warplane: interrupted by {name} at step {sim.step} (t = {sim.time:g}); checkpoint "
-                  f"written; continue with 'warplane resume {out}'", file=sys.stderr, flush=True)
-            return EXIT_INTERRUPTED
-        if run.checkpoint_step != sim.step:
-            run.save_checkpoint()
-    finally:
-        run.close()
-    wall = time.perf_counter() - t0
-    rate = (sim.step - s0) / wall if wall > 0 else float("nan")
-    _say(quiet, f"warplane: {config.run.name}: {sim.step - s0} steps in {wall:.1f} s ({rate:.0f} steps/s), "
-                f"t = {sim.time:g}; output in {out}")
-    stop.release()  # the run is complete and checkpointed: Ctrl-C during the movie stops at once
-    return _finish_outputs(out, config, quiet, step=sim.step)
-
-
-def _finish_outputs(out: Path, config, quiet: bool, step: int | None = None) -> int:
-    """The Phi(t) plot and the movie of a finished run.  A file that cannot be written (a full disk,
-    ffmpeg failing) is an error naming it (exit 1; the run itself is complete and checkpointed); a
-    signal stops at once (exit 130) and leaves no partial file."""
-    code = EXIT_OK
-    done = (f"the run itself is complete (checkpoint at step {step})" if step is not None
-            else "the run itself is complete")
-    try:
-        if config.run.plot:
-            try:
-                plot_order_parameter(out / THERMO_FILE, out / PHI_PLOT_FILE, title=config.run.name)
-                _say(quiet, f"warplane: wrote {out / PHI_PLOT_FILE}")
-            except OSError as err:
-                print(f"warplane: error: could not write {out / PHI_PLOT_FILE}: {err}; {done}",
-                      file=sys.stderr, flush=True)
-                code = EXIT_IO
-            except ValueError as err:
-                _warn(f"could not write the order-parameter plot: {err}")
-        if config.run.movie:
-            try:
-                path = make_movie(out, config, quiet=quiet)
-                _say(quiet, f"warplane: wrote {path}")
-            except NotAvailableError as err:
-                _warn(f"no movie: {err}")
-            except OSError as err:
-                print(f"warplane: error: {err}; {done}; make the movie with 'warplane movie {out}'",
-                      file=sys.stderr, flush=True)
-                code = EXIT_IO
-            except (ValueError, RuntimeError) as err:
-                _warn(f"could not write the movie: {err}")
-    except KeyboardInterrupt as exc:
-        print(f"warplane: interrupted by {_signal_name(exc)} while writing the plot and movie; {done}; no "
-              f"partial file was left; make them with 'warplane resume {out}' or 'warplane movie {out}'",
-              file=sys.stderr, flush=True)
-        return EXIT_INTERRUPTED
-    return code
-
-
-def plot_order_parameter(thermo_path: Path, png_path: Path, title: str = "") -> None:
-    """Phi(t) (eq. def-phi, strips parallel to x) from thermo.csv as a PNG, written atomically."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    from .io.atomic import atomic_write
-
-    data = read_thermo(thermo_path)
-    if "order_parameter" not in data or data["time"].size == 0:
-        raise ValueError(f"{thermo_path} has no order_parameter rows")
-    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=120)
-    ax.plot(data["time"], data["order_parameter"], lw=1.2, label=r"$\Phi$ (strips $\parallel x$)")
-    if "order_parameter_y" in data:
-        ax.plot(data["time"], data["order_parameter_y"], lw=0.8, alpha=0.7, label=r"$\Phi_y$ (strips $\parallel y$)")
-    ax.set_xlabel(r"$t\ [\sqrt{m\sigma^2/\epsilon}]$")
-    ax.set_ylabel(r"$\Phi$")
-    ax.set_ylim(0, 1)
-    ax.set_title(title)
-    ax.legend(loc="upper left", frameon=False)
-    fig.tight_layout()
-    try:
-        with atomic_write(png_path, "wb") as fh:
-            fig.savefig(fh, format="png")
-    finally:
-        plt.close(fig)
 
 
 # ------------------------------------------------------------------------------------ commands
@@ -541,56 +171,11 @@ def _check_device(device: str) -> None:
 def cmd_resume(args) -> int:
     """Continue a run.  Every check (configuration, checkpoint, files, device, the simulation built)
     passes before anything in the run directory is changed: a refused resume leaves it as it was."""
-    from .config import load_config
-    from .io import read_checkpoint, truncate_trajectory
-    from .io.atomic import atomic_write_text
-    from .io.trajectory import frame_steps
     from .simulation import Simulation
 
     out = Path(args.dir)
-    if not out.is_dir():
-        raise UsageError(f"run directory {str(out)!r} does not exist")
-    for name in (CONFIG_FILE, CHECKPOINT_FILE):
-        if not (out / name).is_file():
-            raise UsageError(f"{str(out)!r} is not a resumable warplane run: {name} is missing")
-    config = load_config(out / CONFIG_FILE)
-    for w in config.warnings:
-        _warn(w)
-    state, _ = read_checkpoint(out / CHECKPOINT_FILE)
-    saved = state["params"][0]
-    if saved != config.params.to_dict():
-        raise UsageError(f"{out / CONFIG_FILE}: [params] differ from the checkpoint's parameters {saved}; "
-                         "a resumed run must keep its parameters")
-    if args.steps is not None:
-        config = config.replace_run(steps=args.steps)
-    if args.device is not None:
-        config = config.replace_run(device=args.device)
-    step = int(state["step"])
+    config, state, step = _check_resumable(out, args.steps, args.device)
     rc = config.run
-    if step > rc.steps:
-        raise UsageError(f"the checkpoint is at step {step}, beyond the requested total of {rc.steps} steps")
-    # trajectory and thermo: what is kept up to the checkpoint must be complete (checked, not yet cut)
-    for name in (TRAJECTORY_FILE, THERMO_FILE):
-        if not (out / name).is_file():
-            raise UsageError(f"{str(out)!r}: {name} is missing; cannot continue the run's files")
-    steps_on_disk = frame_steps(out / TRAJECTORY_FILE)
-    kept = [i for i, s in enumerate(steps_on_disk) if s <= step]
-    if kept != list(range(len(kept))):
-        raise UsageError(f"{out / TRAJECTORY_FILE}: frame steps are not increasing; the run directory is "
-                         "inconsistent")
-    frames = len(kept)
-    _, kept_rows, _ = _thermo_rows(out / THERMO_FILE, step)
-    rows = len(kept_rows)
-    want_frames, want_rows = step // rc.trajectory_every + 1, step // rc.thermo_every + 1
-    if frames != want_frames or rows != want_rows:
-        raise UsageError(f"{str(out)!r}: the trajectory has {frames} frames and thermo.csv {rows} rows up to "
-                         f"step {step}; expected {want_frames} and {want_rows} (trajectory_every = "
-                         f"{rc.trajectory_every}, thermo_every = {rc.thermo_every}); were they changed?")
-    if frames:
-        last = steps_on_disk[frames - 1]
-        if last != (step // rc.trajectory_every) * rc.trajectory_every:
-            raise UsageError(f"{str(out)!r}: the last trajectory frame is at step {last}, not at the "
-                             "expected step; the run directory is inconsistent")
     sim = None
     if step < rc.steps or args.device is not None:
         _check_device(rc.device)
@@ -598,12 +183,7 @@ def cmd_resume(args) -> int:
         with _dt_warning_shown():
             sim = Simulation.from_state_dict(state, device=rc.device)
     # every check passed: now the directory may change
-    _remove_leftovers(out, args.quiet)
-    truncate_trajectory(out / TRAJECTORY_FILE, step)
-    _truncate_thermo(out / THERMO_FILE, step)
-    text = config.to_toml()
-    if (out / CONFIG_FILE).read_text(encoding="utf-8") != text:
-        atomic_write_text(out / CONFIG_FILE, text)
+    _prepare_resume(out, config, step, args.quiet)
     if sim is None:
         _say(args.quiet, f"warplane: {rc.name} is already complete ({step} steps)")
         missing_outputs = ((rc.plot and not (out / PHI_PLOT_FILE).exists())
@@ -612,44 +192,6 @@ def cmd_resume(args) -> int:
     _say(args.quiet, f"warplane: resuming {rc.name} at step {step} (t = {sim.time:g}) of {rc.steps}")
     with _StopFlag() as stop:
         return _execute(out, config, sim, resume=True, quiet=args.quiet, stop=stop)
-
-
-def make_movie(out: Path, config=None, quiet: bool = True, path: Path | None = None, fps: int | None = None,
-               stride: int | None = None) -> Path:
-    """Render trajectory.gsd of a run directory into an MP4 (needs :mod:`warplane.render`)."""
-    try:
-        from .render import render_movie
-    except ImportError:
-        raise NotAvailableError("movie rendering (warplane.render.render_movie) is not available yet "
-                                "in this installation") from None
-    from .config import load_config
-
-    config = config or load_config(out / CONFIG_FILE)
-    traj = out / TRAJECTORY_FILE
-    if not traj.is_file():
-        raise UsageError(f"{str(out)!r} has no {TRAJECTORY_FILE}")
-    path = path or out / MOVIE_FILE
-    render_movie(_Frames(traj, stride or config.run.movie_stride), path, params=config.params,
-                 fps=fps or config.run.movie_fps, progress=not quiet)
-    return path
-
-
-class _Frames:
-    """Lazy, sized view of every ``stride``-th frame of a trajectory (for progress bars)."""
-
-    def __init__(self, path: Path, stride: int):
-        from .io import trajectory_length
-
-        self.path, self.stride = path, max(1, int(stride))
-        self._n = len(range(trajectory_length(path))[:: self.stride])
-
-    def __len__(self) -> int:
-        return self._n
-
-    def __iter__(self):
-        from .io import read_trajectory
-
-        return read_trajectory(self.path, stride=self.stride)
 
 
 def cmd_movie(args) -> int:
@@ -661,111 +203,6 @@ def cmd_movie(args) -> int:
     _say(args.quiet, f"warplane: wrote {path}")
     return EXIT_OK
 
-
-def _save_png(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    from .io.atomic import atomic_write
-
-    try:
-        with atomic_write(path, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=120)
-    finally:
-        plt.close(fig)
-
-
-def _write_csv(path: Path, columns: dict) -> None:
-    from .io.atomic import atomic_write
-
-    names = list(columns)
-    with atomic_write(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        for row in zip(*(columns[n] for n in names)):
-            w.writerow([_fmt(v) for v in row])
-
-
-def analyze_run(out: Path, t_min: float | None = None, quiet: bool = True) -> dict:
-    """Phi(t), strip profiles (rho_A, T_A, <u>; eq. T-def) and C_yy (eq. correlation) of a run
-    directory into ``DIR/analysis/`` (CSV, NPZ, PNG, summary.json).  Time averages use the frames
-    with t >= t_min (default: the second half of the run).  Returns the summary."""
-    import json
-
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    try:
-        from .analysis import Profiles, VelocityCorrelation, time_average
-    except ImportError:
-        raise NotAvailableError("the analysis package (warplane.analysis: Profiles, VelocityCorrelation) "
-                                "is not available yet in this installation") from None
-    from .config import load_config
-    from .io import read_trajectory, trajectory_length
-    from .io.atomic import atomic_write, atomic_write_text
-
-    if not (out / CONFIG_FILE).is_file():
-        raise UsageError(f"{str(out)!r} is not a warplane run directory ({CONFIG_FILE} is missing)")
-    config = load_config(out / CONFIG_FILE)
-    for name in (THERMO_FILE, TRAJECTORY_FILE):
-        if not (out / name).is_file():
-            raise UsageError(f"{str(out)!r} has no {name}")
-    thermo = read_thermo(out / THERMO_FILE)
-    if not thermo or thermo["time"].size == 0:
-        raise UsageError(f"{out / THERMO_FILE} has no rows")
-    t_end = float(thermo["time"][-1])
-    if t_min is None:
-        t_min = 0.5 * t_end
-    if t_min > t_end:
-        raise UsageError(f"--t-min {t_min:g} is beyond the end of the run (t = {t_end:g})")
-    adir = out / ANALYSIS_DIR
-    adir.mkdir(exist_ok=True)
-
-    # Phi(t): the device-reduced series of thermo.csv (eq. def-phi)
-    phi_mean = time_average(thermo["time"], thermo["order_parameter"], t_min)
-    _write_csv(adir / "order_parameter.csv", {k: thermo[k] for k in ("step", "time", "order_parameter",
-                                                                      "order_parameter_y")})
-    plot_order_parameter(out / THERMO_FILE, adir / "order_parameter.png", title=config.run.name)
-
-    # profiles and C_yy: one pass over the stored frames
-    p = config.params
-    prof = Profiles(p.L, strip_width=p.sigma, mass=p.mass, t_min=t_min)
-    corr = VelocityCorrelation(cell_size=2.0 * p.sigma)
-    from tqdm import tqdm
-
-    n_frames = trajectory_length(out / TRAJECTORY_FILE)
-    for snap in tqdm(read_trajectory(out / TRAJECTORY_FILE), total=n_frames, disable=quiet, unit="frame",
-                     desc="analyze", file=sys.stderr):
-        if prof.accumulate(snap):
-            corr.accumulate(snap)
-    if prof.n_frames == 0:
-        raise UsageError(f"no trajectory frame has t >= {t_min:g}; lower --t-min")
-    _write_csv(adir / "profiles.csv", prof.as_dict())
-    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2), constrained_layout=True)
-    prof.plot(axes)
-    fig.suptitle(f"{config.run.name}: strip profiles, t >= {t_min:g} ({prof.n_frames} frames)")
-    _save_png(fig, adir / "profiles.png")
-
-    summary = {"run": config.run.name, "t_min": t_min, "t_end": t_end, "frames_averaged": prof.n_frames,
-               "order_parameter_mean": phi_mean}
-    try:
-        _write_csv(adir / "velocity_correlation.csv",
-                   {"lag": corr.lags, "C_yy_x": corr.along_x, "C_yy_y": corr.along_y})
-        with atomic_write(adir / "velocity_correlation.npz", "wb") as fh:
-            np.savez(fh, map=corr.map, x=corr.x, y=corr.y, lags=corr.lags, along_x=corr.along_x,
-                     along_y=corr.along_y)
-        fig, ax = plt.subplots(figsize=(5, 3.5), constrained_layout=True)
-        corr.plot(ax)
-        ax.set_title(f"{config.run.name}: $C_{{yy}}$, t >= {t_min:g}")
-        _save_png(fig, adir / "velocity_correlation.png")
-        summary.update(correlation_first_zero_x=corr.first_zero_x, correlation_first_zero_y=corr.first_zero_y)
-    except ValueError as err:  # e.g. a field with v = 0 everywhere
-        _warn(f"no velocity correlation: {err}")
-    summary = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in summary.items()}
-    atomic_write_text(adir / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return summary
 
 
 def cmd_analyze(args) -> int:
