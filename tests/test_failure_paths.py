@@ -21,25 +21,17 @@ from warplane.engine import Engine
 from warplane.config import config_from_dict, load_config
 from warplane.io import read_checkpoint, read_trajectory
 
+import test_cli
+from test_cli import run_main
+
 SMALL = {"L": 10.0, "V0": 4.0, "friction_ratio": 1.0, "init_steps": 100}
 RUN = {"steps": 400, "trajectory_every": 100, "thermo_every": 50, "checkpoint_every": 200,
        "movie": False, "plot": False}
 
 
 def write_config(path: Path, params=None, run=None, extra: str = "") -> Path:
-    from warplane.config import _toml_value
-
-    lines = ["[params]"] + [f"{k} = {_toml_value(v)}" for k, v in (SMALL if params is None else params).items()]
-    lines += ["[run]"] + [f"{k} = {_toml_value(v)}" for k, v in (RUN if run is None else run).items()]
-    path.write_text("\n".join(lines) + "\n" + extra)
-    return path
-
-
-def run_main(args, capsys):
-    code = cli.main([str(a) for a in args])
-    _, err = capsys.readouterr()
-    assert "Traceback" not in err
-    return code, err
+    """test_cli's config writer with this file's smaller defaults."""
+    return test_cli.write_config(path, SMALL if params is None else params, RUN if run is None else run, extra)
 
 
 def error_lines(err: str) -> list[str]:
