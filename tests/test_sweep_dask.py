@@ -235,6 +235,7 @@ def test_client_sweep_gives_the_in_process_point_files_bitwise(client, straight,
 
 @pytest.mark.slow
 def test_cli_scheduler_local_2_gives_the_in_process_point_files_bitwise(straight, tmp_path, capsys):
+    pytest.importorskip("distributed")
     path = tmp_path / "s.toml"
     path.write_text(toml_text())
     code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", "local:2"], capsys)
