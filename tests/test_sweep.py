@@ -514,3 +514,18 @@ def test_relabel_recomputes_point_files_from_their_series_and_keeps_run_details(
     assert {r["key"]: r for r in load_results(out)} == before      # recomputed = as first written, bit for bit
     rows = list(csv.DictReader(open(out / "phase_diagram.csv")))
     assert len(rows) == 4
+
+
+def test_point_files_name_the_hardware(tmp_path):
+    """Each point file records the device's hardware name (the card on CUDA), so results of several
+    machines can be told apart; the CPU gives its architecture, as Warp names it."""
+    import warp as wp
+
+    from warplane import _warp
+
+    _warp.init()
+    cfg = SweepConfig.from_dict({"params": {"L": 10.0, "init_steps": 50}, "sweep": {"V0": [3.0], "friction_ratio": [1.0]},
+                                 "run": {"steps": 200, "thermo_every": 50}})
+    run_sweep(cfg, tmp_path / "d", progress=False)
+    (r,) = load_results(tmp_path / "d")
+    assert r["device"] == "cpu" and r["device_name"] == wp.get_device("cpu").name and r["device_name"]

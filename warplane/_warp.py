@@ -58,6 +58,12 @@ def resolve_device(device) -> str:
                          f"{[d.alias for d in wp.get_devices()]}") from None
 
 
+def device_name(device: str) -> str:
+    """The hardware name of a Warp device: the card's (e.g. "NVIDIA H200") or the CPU's architecture."""
+    init()
+    return str(wp.get_device(device).name)
+
+
 def resolve_precision(precision, device: str):
     """"float32" / "float64" / None (float64 on CPU, float32 on CUDA) -> Warp scalar type."""
     if precision is None:

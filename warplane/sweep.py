@@ -464,6 +464,7 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
     from .analysis import VelocityCorrelation
     from .ensemble import Ensemble
     from .simulation import ProtocolInterrupted, Simulation, SimulationError
+    from ._warp import device_name
 
     if isinstance(replicas_per_batch, bool) or not isinstance(replicas_per_batch, int) or replicas_per_batch < 1:
         raise ValueError(f"replicas_per_batch must be an integer >= 1, got {replicas_per_batch!r}")
@@ -504,13 +505,14 @@ def run_points(points: Sequence[StatePoint], device: str, steps: int, thermo_eve
             names = ", ".join(pt.key for pt in batch)
             raise SimulationError(f"state point(s) {names}: {err}", err.step) from None
         wall = time.perf_counter() - t0
+        card = device_name(sim.device)     # which card: point files of several machines can be told apart
         cols = {k: np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}   # (samples, R)
         for i, pt in enumerate(batch):
             series = {k: v[:, i if v.shape[1] > 1 else 0] for k, v in cols.items()}  # time, step: shared
             series["step"] = series["step"].astype(np.int64)
             res = point_result(pt, series, average_from, corrs[i] if correlation_every else None)
-            res.update(device=sim.device, precision=sim.precision, replicas_in_batch=len(batch),
-                       batch_wall_seconds=wall)
+            res.update(device=sim.device, device_name=card, precision=sim.precision,
+                       replicas_in_batch=len(batch), batch_wall_seconds=wall)
             results.append(res)
             if on_done is not None:
                 on_done(res, series)
