@@ -71,3 +71,22 @@ def assert_frames_are_their_renders(read_back, rendered, codec_max=12.0):
         others = np.delete(err[i], i)
         assert np.all(own[i] < others), (i, own[i], others)
     return err
+
+
+def simple_order_parameter(snap, n_strips):
+    """Eq. def-phi, independent numpy version: strips of width L/n_strips parallel to x."""
+    strip = np.minimum((snap.positions[:, 1] / (snap.L / n_strips)).astype(int), n_strips - 1)
+    plus = np.bincount(strip[snap.species == 1], minlength=n_strips)
+    minus = np.bincount(strip[snap.species == -1], minlength=n_strips)
+    tot = plus + minus
+    ok = tot > 0
+    return np.mean(np.abs(plus - minus)[ok] / tot[ok])
+
+
+def largest_neighbour_count(positions, L, radius):
+    """The largest number of other particles within ``radius`` of one particle (minimum image), O(N^2)."""
+    d = positions[:, None, :] - positions[None, :, :]
+    d -= L * np.round(d / L)
+    r2 = np.sum(d * d, -1)
+    np.fill_diagonal(r2, np.inf)
+    return int(np.max(np.sum(r2 < radius ** 2, axis=1)))

@@ -18,6 +18,8 @@ from warplane.config import DEFAULT_CONFIG, config_from_dict, default_config, lo
 from warplane.io import checkpoint as checkpoint_module
 from warplane.io import read_checkpoint, read_log, read_trajectory
 
+from reference import simple_order_parameter
+
 SMALL = {"L": 12.0, "V0": 4.0, "friction_ratio": 1.0, "init_steps": 200}
 RUN = {"steps": 2000, "trajectory_every": 100, "thermo_every": 50, "checkpoint_every": 500,
        "movie": False, "plot": False}
@@ -30,16 +32,6 @@ def write_config(path: Path, params=None, run=None, extra: str = "") -> Path:
     lines += ["[run]"] + [f"{k} = {_toml_value(v)}" for k, v in (RUN if run is None else run).items()]
     path.write_text("\n".join(lines) + "\n" + extra)
     return path
-
-
-def simple_order_parameter(snap, n_strips):
-    """Eq. def-phi in plain numpy: strips of width L/n_strips parallel to x."""
-    strip = np.minimum((snap.positions[:, 1] / (snap.L / n_strips)).astype(int), n_strips - 1)
-    plus = np.bincount(strip[snap.species == 1], minlength=n_strips)
-    minus = np.bincount(strip[snap.species == -1], minlength=n_strips)
-    tot = plus + minus
-    ok = tot > 0
-    return np.mean(np.abs(plus - minus)[ok] / tot[ok])
 
 
 def run_main(args, capsys):

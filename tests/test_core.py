@@ -9,7 +9,7 @@ import pytest
 import warplane as wl
 from warplane.params import LJ_CUTOFF, WCA_CUTOFF
 
-from reference import random_gas, reference_forces, snapshot_of
+from reference import largest_neighbour_count, random_gas, reference_forces, simple_order_parameter, snapshot_of
 
 # ---------------------------------------------------------------------------------- forces
 
@@ -295,11 +295,7 @@ def test_list_capacity_grows_when_crowded():
     sim = wl.Simulation.from_snapshot(p, snap)
     nl = sim.engine._nlist
     # the largest neighbour count within r_list at the build positions, counted independently
-    d = snap.positions[:, None, :] - snap.positions[None, :, :]
-    d -= p.L * np.round(d / p.L)
-    r2 = np.sum(d * d, -1)
-    np.fill_diagonal(r2, np.inf)
-    most = int(np.max(np.sum(r2 < nl.r_list ** 2, axis=1)))
+    most = largest_neighbour_count(snap.positions, p.L, nl.r_list)
     assert most > 2
     nl.capacity = 2  # too small: the next build must overflow
     nl.nbr = wp.zeros((2, sim.engine._N), dtype=int, device=sim.device)
@@ -376,11 +372,7 @@ def test_graph_loop_redoes_a_block_whose_list_overflowed(case, monkeypatch):
     sim = wl.Simulation.from_snapshot(p, snap, neighbor_builder="cells", graph_block=100)
     _emulated_graph_loop(sim, monkeypatch)
     nl = sim.engine._nlist
-    d = snap.positions[:, None, :] - snap.positions[None, :, :]
-    d -= p.L * np.round(d / p.L)
-    r2 = np.sum(d * d, -1)
-    np.fill_diagonal(r2, np.inf)
-    most = int(np.max(np.sum(r2 < nl.r_list ** 2, axis=1)))
+    most = largest_neighbour_count(snap.positions, p.L, nl.r_list)
     if case == "cells-first-build":
         nl.cell_capacity = 1
         nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device="cpu")
@@ -412,16 +404,6 @@ def test_float32_follows_float64_for_a_short_run():
     d = b.positions - a.positions
     d -= 10.0 * np.round(d / 10.0)
     assert np.abs(d).max() < 1e-3
-
-
-def simple_order_parameter(snap, n_strips):
-    """Eq. def-phi, independent numpy version: strips of width L/n_strips parallel to x."""
-    strip = np.minimum((snap.positions[:, 1] / (snap.L / n_strips)).astype(int), n_strips - 1)
-    plus = np.bincount(strip[snap.species == 1], minlength=n_strips)
-    minus = np.bincount(strip[snap.species == -1], minlength=n_strips)
-    tot = plus + minus
-    ok = tot > 0
-    return np.mean(np.abs(plus - minus)[ok] / tot[ok])
 
 
 @pytest.mark.slow

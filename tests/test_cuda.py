@@ -17,7 +17,7 @@ import warp as wp
 import warplane as wl
 from warplane.params import LJ_CUTOFF, WCA_CUTOFF
 
-from reference import random_gas, reference_forces, snapshot_of
+from reference import largest_neighbour_count, random_gas, reference_forces, snapshot_of
 
 pytestmark = pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
 
@@ -35,14 +35,6 @@ def stored_reference():
     p = wl.Params.from_dict(json.loads(str(ref["params"])))
     snap = wl.Snapshot(ref["positions0"], ref["velocities0"], ref["species"], p.L)
     return p, snap, ref
-
-
-def max_neighbour_count(pos, L, r_list):
-    d = pos[:, None, :] - pos[None, :, :]
-    d -= L * np.round(d / L)
-    r2 = np.sum(d * d, -1)
-    np.fill_diagonal(r2, np.inf)
-    return int(np.max(np.sum(r2 < r_list ** 2, axis=1)))
 
 
 def same_state(a, b):
@@ -139,7 +131,7 @@ def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    most = max_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
+    most = largest_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
     assert most > 2
     _shrink_list(sim, 2)
     sim.run(400)  # four captured blocks
@@ -159,7 +151,7 @@ def test_list_overflow_at_a_later_graph_rebuild_grows_and_redoes_the_block():
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(1200)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    most = max_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
+    most = largest_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
     _shrink_list(sim, most)
     host_builds = sim.engine._nlist.builds
     sim.run(1200)
@@ -258,7 +250,8 @@ def test_cli_run_and_resume_on_cuda(tmp_path, capsys):
     in-process on cuda:0 bit for bit (blocks of 400 steps = two captured graphs each); Phi in
     thermo.csv is eq. def-phi of the stored frames; a run stopped half way and resumed on cuda:0
     ends with the same files."""
-    from test_cli import run_main, same_run_outputs, simple_order_parameter, write_config
+    from reference import simple_order_parameter
+    from test_cli import run_main, same_run_outputs, write_config
 
     from warplane import cli
     from warplane.io import read_checkpoint, read_trajectory

@@ -19,6 +19,8 @@ from warplane import cli, sweep, sweep_dask
 from warplane.sweep import SweepConfig, load_failures, load_results, run_sweep
 from warplane.sweep_dask import parse_scheduler
 
+import test_sweep
+
 BASE = {"L": 10.0, "init_steps": 200}
 SWEEP = {"V0": [1.0, 4.0], "friction_ratio": [0.2, 1.0], "seeds": [0]}        # 4 points, N = 100
 RUN = {"steps": 1000, "thermo_every": 100}
@@ -32,13 +34,8 @@ def config(**changes) -> SweepConfig:
 
 
 def toml_text(params=BASE, sweep=SWEEP, run=RUN) -> str:
-    from warplane.config import _toml_value
-
-    lines = []
-    for name, table in (("params", params), ("sweep", sweep), ("run", run)):
-        lines.append(f"[{name}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
-    return "\n".join(lines) + "\n"
+    """test_sweep's config text with this file's defaults (4 points)."""
+    return test_sweep.toml_text(params, sweep, run)
 
 
 def run_main(args, capsys):
