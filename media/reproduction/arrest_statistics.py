@@ -198,16 +198,12 @@ def table(rows: list[dict]) -> str:
         lt = r["lifetime"]
         tau = "∞" if not lt["stops"] else f"{lt['tau']:.0f}"
         tau_hi = "∞" if not math.isfinite(lt["tau_high"]) else f"{lt['tau_high']:.0f}"
+        fisher = f"{r['fisher_p_vs_float64']:.2f} " if "fisher_p_vs_float64" in r else ""
         lines.append(
             f"| ({r['V0']:g}, {r['friction_ratio']:g}) | {r['precision']} | {r['runs']} | {r['stopped']} | "
             f"{r['stopped_fraction']:.2f} ({lo:.2f}–{hi:.2f}) | {', '.join(f'{s:.0f}' for s in r['stop_times']) or '–'} | "
             f"{tau} ({lt['tau_low']:.0f}–{tau_hi}) | {ms(r['order_parameter'])} | {ms(r['drift_velocity'])} | "
-            f"{ms(r['cyy_first_zero_x'], '{:.1f}')} | {ms(r['cyy_first_zero_y'], '{:.1f}')} | "
-            f"{r['fisher_p_vs_float64']:.2f} |" if "fisher_p_vs_float64" in r else
-            f"| ({r['V0']:g}, {r['friction_ratio']:g}) | {r['precision']} | {r['runs']} | {r['stopped']} | "
-            f"{r['stopped_fraction']:.2f} ({lo:.2f}–{hi:.2f}) | {', '.join(f'{s:.0f}' for s in r['stop_times']) or '–'} | "
-            f"{tau} ({lt['tau_low']:.0f}–{tau_hi}) | {ms(r['order_parameter'])} | {ms(r['drift_velocity'])} | "
-            f"{ms(r['cyy_first_zero_x'], '{:.1f}')} | {ms(r['cyy_first_zero_y'], '{:.1f}')} | |")
+            f"{ms(r['cyy_first_zero_x'], '{:.1f}')} | {ms(r['cyy_first_zero_y'], '{:.1f}')} | {fisher}|")
     return "\n".join(lines)
 
 
