@@ -1,0 +1,57 @@
+"""media/reproduction/box_size.py: its trend fit against an independent reference, and the stored
+box-size summary against the point files it summarises."""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "media" / "reproduction"))
+import box_size  # noqa: E402
+
+
+def test_weighted_slope_matches_numpy_polyfit_and_its_covariance():
+    rng = np.random.default_rng(11)
+    x = np.array([80.0, 120.0, 160.0, 200.0])
+    sem = np.array([0.01, 0.02, 0.015, 0.03])
+    y = 0.3 + 0.002 * x + rng.normal(0, sem)
+    slope, err = box_size.weighted_slope(x, y, sem)
+    # numpy's weighted fit: w = 1/sigma; cov="unscaled" gives the covariance from the weights alone
+    p, cov = np.polyfit(x, y, 1, w=1 / sem, cov="unscaled")
+    assert slope == pytest.approx(p[0], rel=1e-10) and err == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-10)
+    assert all(math.isnan(v) for v in box_size.weighted_slope(x[:2], y[:2], sem[:2]))
+
+
+def test_stored_summary_is_the_one_the_point_files_give():
+    groups = box_size.load()
+    summary = box_size.summarise(groups)
+    stored = json.loads((ROOT / "media/reproduction/results/box_size_t10000.json").read_text())
+    key = lambda r: (r["V0"], r["friction_ratio"], r["L"], r["runs"], r["stopped"])   # noqa: E731
+    assert [key(r) for r in summary["rows"]] == [key(r) for r in stored["rows"]]
+    for a, b in zip(summary["rows"], stored["rows"]):
+        assert a["order_parameter"]["mean"] == pytest.approx(b["order_parameter"]["mean"], rel=1e-12)
+        assert a["cyy_first_zero_x_over_L"]["mean"] == pytest.approx(b["cyy_first_zero_x_over_L"]["mean"])
+    # the boxes the docs compare: L = 80 (16 seeds), 120 and 160 (8 seeds each) at both points
+    assert {(r["V0"], r["friction_ratio"], r["L"]): r["runs"] for r in summary["rows"]} == {
+        (4.0, 0.0, 80.0): 16, (4.0, 0.0, 120.0): 8, (4.0, 0.0, 160.0): 8,
+        (5.0, 0.2, 80.0): 16, (5.0, 0.2, 120.0): 8, (5.0, 0.2, 160.0): 8}
+    for r in summary["rows"]:      # N = L^2 at density 1, and each point file is the box it claims
+        assert r["N"] == int(r["L"] ** 2)
+        assert all(p["L"] == r["L"] and p["t_end"] == 10_000.0 and p["precision"] == "float32"
+                   for p in groups[(r["V0"], r["friction_ratio"], r["L"])])
+
+
+def test_a_mislabelled_box_is_refused(tmp_path):
+    src = ROOT / "media/reproduction/results/box_L120_t10000"
+    dst = tmp_path / "box_L120_t10000" / "box_L120_V5_t10000" / "points"
+    dst.mkdir(parents=True)
+    f = sorted((src / "box_L120_V5_t10000" / "points").glob("*.json"))[0]
+    p = json.loads(f.read_text())
+    p["L"] = 100.0
+    (dst / f.name).write_text(json.dumps(p))
+    with pytest.raises(SystemExit, match="expected 120"):
+        box_size.load({120.0: "box_L120_t10000"}, results=str(tmp_path))
