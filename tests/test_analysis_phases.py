@@ -214,6 +214,14 @@ def test_a_run_that_jams_inside_the_window_is_labelled_by_its_end_state():
     assert ph.steady_state_start(flowing, p, t_min=50.0) == 50.0
     assert classify_phase(flowing, p, t_min=50.0) == "lane"
     assert ph.steady_state_start(series, wl.Params(L=16.0, V0=0.0), t_min=50.0) == 50.0
+    # steady_state_window: the start and the stop of one flow_stop_time (the sweeps' point files need both)
+    ud = series["drift_velocity"]
+    assert ph.steady_state_window(t, ud, p.V0, 100.0) == (stop, stop)
+    assert ph.steady_state_window(t, ud, p.V0, stop + 5.0) == (stop + 5.0, stop)
+    start, none = ph.steady_state_window(t, flowing["drift_velocity"], p.V0, 50.0)
+    assert start == 50.0 and np.isnan(none)
+    start, none = ph.steady_state_window(t, ud, 0.0, 50.0)
+    assert start == 50.0 and np.isnan(none)
 
 
 def test_flow_stop_time_of_a_run_that_jams():

@@ -2,6 +2,7 @@
 configuration errors and the phase-diagram command."""
 
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -103,7 +104,7 @@ def test_interrupted_sweep_resumes_skipping_finished_points_and_matches_bitwise(
 
     computed = []
     real = sweep.point_result
-    monkeypatch.setattr(sweep, "point_result", lambda pt, *a: computed.append(pt.key) or real(pt, *a))
+    monkeypatch.setattr(sweep.runner, "point_result", lambda pt, *a: computed.append(pt.key) or real(pt, *a))
     summary = run_sweep(config(), out, progress=False)
     assert sorted(summary["skipped"]) == sorted(calls)
     assert len(computed) == 6 and not set(computed) & set(calls)
@@ -254,7 +255,7 @@ def test_sweep_interrupted_mid_point_keeps_its_progress(tmp_path, straight, monk
     assert [f.name for f in (out / "checkpoints").glob("*.npz")] == [f"{config().points()[1].key}+1.npz"]
     resumed = []
     real = sweep._resume_batch
-    monkeypatch.setattr(sweep, "_resume_batch",
+    monkeypatch.setattr(sweep.runner, "_resume_batch",
                         lambda *a: resumed.append(None if (r := real(*a)) is None else r[0].step) or r)
     again = run_sweep(config(), out, progress=False)
     assert len(again["computed"]) == 7
@@ -310,6 +311,7 @@ BAD = [
     ({"run": {"correlation_every": 150}}, "run key 'correlation_every' must be 0 (off) or a positive multiple"),
     ({"run": {"workers": 0}}, "run key 'workers' must be an integer >= 1"),
     ({"run": {"checkpoint_every": 250}}, "run key 'checkpoint_every' must be 0 (off) or a positive multiple"),
+    ({"sweep": {"seed_mode": "per-point"}}, "sweep key 'seed_mode' must be one of ['shared', 'per_point']"),
 ]
 
 
@@ -529,3 +531,146 @@ def test_point_files_name_the_hardware(tmp_path):
     run_sweep(cfg, tmp_path / "d", progress=False)
     (r,) = load_results(tmp_path / "d")
     assert r["device"] == "cpu" and r["device_name"] == wp.get_device("cpu").name and r["device_name"]
+
+
+# ------------------------------------------------------------------------------------ run_points' settings
+def test_run_points_takes_batch_settings_or_the_earlier_arguments():
+    from warplane.sweep import BatchSettings
+
+    pts = config().points()[:1]
+    new = run_points(pts, BatchSettings("cpu", 200, 100, 0.1))
+    _same_results(new, run_points(pts, "cpu", 200, 100, 0.1))
+    assert new[0]["steps"] == 200
+    with pytest.raises(TypeError, match="takes no other arguments"):
+        run_points(pts, BatchSettings("cpu", 200, 100, 0.1), 100)
+    with pytest.raises(ValueError, match="replicas_per_batch must be an integer >= 1, got 0"):
+        BatchSettings("cpu", 200, 100, 0.1, replicas_per_batch=0)
+    with pytest.raises(ValueError, match=r"thermo_every \(300\) must divide steps \(200\)"):
+        run_points(pts, "cpu", 200, 300, 0.1)
+    rc = config(run={"replicas_per_batch": 8, "checkpoint_every": 200}).run
+    bs = BatchSettings.from_run(rc, checkpoint_dir="ck")
+    assert (bs.device, bs.steps, bs.thermo_every, bs.average_from, bs.replicas_per_batch, bs.checkpoint_every,
+            bs.checkpoint_dir) == ("cpu", 1000, 100, rc.average_from, 1, 200, "ck")    # one point a batch on CPU
+    assert BatchSettings.from_run(dataclasses.replace(rc, device="cuda")).replicas_per_batch == 8
+
+
+def test_read_phase_csv_is_deprecated_and_still_reads(tmp_path):
+    path = tmp_path / "phase_diagram.csv"
+    path.write_text(",".join(sweep.CSV_COLUMNS) + "\n4.0,1.0,1.0,10.0,0;1,2,0.5,0.25,0.125,lane,lane;gas\n")
+    with pytest.warns(DeprecationWarning, match="read_phase_csv is deprecated"):
+        rows = sweep.read_phase_csv(path)
+    assert rows == [{"V0": 4.0, "friction_ratio": 1.0, "ax": 1.0, "L": 10.0, "seed": "0;1", "n_seeds": 2,
+                     "order_parameter": 0.5, "order_parameter_y": 0.25, "drift_velocity": 0.125, "phase": "lane",
+                     "phases": "lane;gas"}]
+
+
+# ------------------------------------------------------------------------------------ seed_mode (issue 16)
+def small(seed_mode=None, **run) -> SweepConfig:
+    """2 points (V0 = 1, 4) of seed 0, 200 steps."""
+    sw = {"V0": [1.0, 4.0], "friction_ratio": [1.0], "seeds": [0]}
+    if seed_mode is not None:
+        sw["seed_mode"] = seed_mode
+    return config(sweep=sw, run={"steps": 200, "thermo_every": 100, **run})
+
+
+def test_seed_mode_is_validated_stored_and_shared_by_default():
+    import tomllib
+
+    for bad in ("per-point", "", 1, True, ["per_point"]):
+        with pytest.raises(ValueError, match=r"sweep key 'seed_mode' must be one of \['shared', 'per_point'\].*got"):
+            small(bad)
+    shared, per = small(), small("per_point")
+    assert shared.seed_mode == "shared" == small("shared").seed_mode and per.seed_mode == "per_point"
+    assert all(pt.run_seed == pt.seed == 0 for pt in shared.points())
+    assert "seed_mode" not in shared.to_toml()             # the sweep.toml of a default sweep is unchanged
+    assert 'seed_mode = "per_point"' in per.to_toml()
+    assert SweepConfig.from_dict(tomllib.loads(per.to_toml()), name="t") == per
+    assert SweepConfig.from_dict(tomllib.loads(shared.to_toml()), name="t") == shared
+    with pytest.raises(ValueError, match="seed_mode must be one of"):
+        sweep.StatePoint(shared.params, 0, "random")
+
+
+def test_derived_seeds_are_fixed_numbers_of_the_seed_and_the_point():
+    from warplane.sweep import derive_seed
+
+    # pinned: the same in every process (no salted hash()), on every machine and in every later version
+    assert derive_seed(0, 1.0, 0.2, 1.0, 10.0) == 1728928865
+    assert derive_seed(0, 4.0, 0.2, 1.0, 10.0) == 1422256837
+    assert derive_seed(1, 1.0, 0.2, 1.0, 10.0) == 3585600920
+    assert derive_seed(0, 1, 0.2, 1, 10) == 1728928865          # ints and floats of a point: one point
+    pts = config(sweep={"seed_mode": "per_point", "L": [10.0, 12.0], "ax": [1.0, 2.0]}).points()
+    seeds = [pt.run_seed for pt in pts]
+    assert len(set(seeds)) == len(pts) == 32 and all(0 <= s < 2 ** 32 for s in seeds)
+    assert seeds == [pt.run_seed for pt in config(sweep={"seed_mode": "per_point", "L": [10.0, 12.0],
+                                                          "ax": [1.0, 2.0]}).points()]
+    pt = pts[5]
+    assert pt.run_seed == derive_seed(pt.seed, pt.params.V0, pt.params.friction_ratio, pt.params.ax, pt.params.L)
+
+
+def test_per_point_gives_each_point_of_a_seed_its_own_initial_state():
+    """The initial protocol does not depend on V0 (a_x = a_y = V0 = 0 in it): under "shared" the two
+    points of seed 0 start from one state, under "per_point" from two; run_points starts each from
+    its run_seed and the point file records the derived seed next to the seed."""
+    from warplane.sweep import BatchSettings
+
+    for mode in ("shared", "per_point"):
+        a, b = small(mode).points()
+        starts = [wl.Simulation(pt.params, seed=pt.run_seed) for pt in (a, b)]
+        sa, sb = (sim.snapshot() for sim in starts)
+        # (the full-step velocity of a snapshot is v_{n-1/2} half-kicked with the point's own drive and
+        # friction: equal to rounding at t = 0 where the configurations are equal)
+        same = (np.array_equal(sa.positions, sb.positions) and np.array_equal(sa.species, sb.species)
+                and np.allclose(sa.velocities, sb.velocities, rtol=0.0, atol=1e-12))
+        assert same == (mode == "shared"), mode
+        got = {}
+        run_points([a, b], BatchSettings("cpu", 200, 100, 0.1), on_done=lambda r, s: got.update({r["key"]: (r, s)}))
+        for pt, sim in zip((a, b), starts):
+            r, series = got[pt.key]
+            first = sim.thermo()                               # the step-0 row: the point started there
+            assert {k: series[k][0] for k in first} == first, (mode, pt.key)
+            assert r["seed"] == 0
+            if mode == "shared":
+                assert "seed_mode" not in r and "derived_seed" not in r
+            else:
+                assert r["seed_mode"] == "per_point" and r["derived_seed"] == pt.run_seed != 0
+        assert (got[a.key][1]["order_parameter"][0] == got[b.key][1]["order_parameter"][0]) == (mode == "shared")
+
+
+def test_sweep_is_not_resumed_with_another_seed_mode(tmp_path):
+    out, per = tmp_path / "shared", tmp_path / "per"
+    run_sweep(small(), out, progress=False)
+    with pytest.raises(ValueError, match=r"holds a different sweep \(\[sweep\] seed_mode: 'shared' -> 'per_point'\)"):
+        run_sweep(small("per_point"), out, progress=False)
+    run_sweep(small("per_point"), per, progress=False)
+    with pytest.raises(ValueError, match=r"\[sweep\] seed_mode: 'per_point' -> 'shared'"):
+        run_sweep(small(), per, progress=False)
+    # resumed from its sweep.toml it stays per_point: nothing to compute, nothing to relabel
+    again = run_sweep(SweepConfig.load(per / "sweep.toml"), per, progress=False)
+    assert again["computed"] == [] and len(again["skipped"]) == 2
+    assert sweep.relabel_points(per) == []
+    first = {r["key"]: r for r in load_results(per)}
+    # run again from scratch: the same derived seeds, the same results bit for bit
+    run_sweep(small("per_point"), per, progress=False, overwrite=True)
+    for r in load_results(per):
+        assert r["derived_seed"] == first[r["key"]]["derived_seed"]
+        assert all(r[k] == first[r["key"]][k] for k in SCALARS)
+    shared = {r["key"]: r for r in load_results(out)}
+    assert all(r["order_parameter"] != shared[r["key"]]["order_parameter"] for r in first.values())
+
+
+@pytest.mark.slow
+def test_per_point_seeds_are_the_same_in_worker_processes_and_ensemble_batches(tmp_path):
+    from warplane.sweep import BatchSettings
+
+    cfg = small("per_point")
+    run_sweep(cfg, tmp_path / "one", progress=False)
+    run_sweep(cfg.replace_run(workers=2), tmp_path / "two", progress=False)
+    batched = run_points(cfg.points(), BatchSettings("cpu", 200, 100, cfg.run.average_from, replicas_per_batch=2))
+    assert [r["replicas_in_batch"] for r in batched] == [2, 2]
+    ref = load_results(tmp_path / "one")
+    _same_results(ref, load_results(tmp_path / "two"))
+    for got in (load_results(tmp_path / "two"), batched):
+        for r, q in zip(got, ref):
+            assert (r["seed"], r["seed_mode"], r["derived_seed"]) == (q["seed"], q["seed_mode"], q["derived_seed"])
+            assert r["order_parameter"] == q["order_parameter"] and r["order_parameter_y"] == q["order_parameter_y"]
+            assert r["drift_velocity"] == pytest.approx(q["drift_velocity"], rel=1e-12, abs=1e-14)

@@ -1,4 +1,4 @@
-"""Sweeps on a Dask cluster (warplane.sweep_dask): --scheduler / [run] scheduler / run_sweep(client=)
+"""Sweeps on a Dask cluster (warplane.sweep.dask_runner): --scheduler / [run] scheduler / run_sweep(client=)
 give the point files of the in-process sweep bit for bit; resume, failure records, worker deaths."""
 
 import functools
@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warplane import cli, sweep, sweep_dask
+from warplane import cli, sweep
+from warplane.sweep import dask_runner as sweep_dask
 from warplane.sweep import SweepConfig, load_failures, load_results, run_sweep
-from warplane.sweep_dask import parse_scheduler
+from warplane.sweep.dask_runner import parse_scheduler
 
 import test_sweep
 
@@ -135,7 +136,7 @@ def test_a_failing_replica_of_a_batch_is_found_and_the_others_kept(monkeypatch):
             raise wl.SimulationError("state point(s) ...: simulation went bad at step 35", 35)
         return real(points, *args, **kwargs)
 
-    monkeypatch.setattr(sweep, "run_points", run_points)
+    monkeypatch.setattr(sweep_dask, "run_points", run_points)
     rc = config().run
     settings = {"device": "cpu", "steps": rc.steps, "thermo_every": rc.thermo_every, "average_from": rc.average_from,
                 "precision": None, "skin": rc.skin, "correlation_every": 0, "checkpoint_every": 0,
@@ -150,6 +151,18 @@ def test_a_failing_replica_of_a_batch_is_found_and_the_others_kept(monkeypatch):
     record = got["failed"][0]
     assert record["phase"] == "failed" and "went bad" in record["error"] and record["error_step"] >= 1
     assert record["format"] == sweep.POINT_FORMAT and record["steps"] == rc.steps
+
+
+def test_sweep_dask_is_a_deprecated_alias_of_the_dask_runner(monkeypatch):
+    import importlib
+
+    import warplane
+
+    monkeypatch.delitem(sys.modules, "warplane.sweep_dask", raising=False)
+    monkeypatch.delattr(warplane, "sweep_dask", raising=False)
+    with pytest.warns(DeprecationWarning, match=r"warplane.sweep_dask is deprecated: import warplane.sweep.dask_runner"):
+        old = importlib.import_module("warplane.sweep_dask")
+    assert old is sweep_dask and old.run_batch is sweep_dask.run_batch and old.parse_scheduler is parse_scheduler
 
 
 # ------------------------------------------------------------------------------------ on a LocalCluster
@@ -179,7 +192,7 @@ def straight(tmp_path_factory):
 
 def counting_task(marks, points, settings):
     """The real task, leaving one file per attempt in ``marks``."""
-    from warplane import sweep_dask as sd
+    from warplane.sweep import dask_runner as sd
 
     Path(marks, f"{points[0].key}.{uuid.uuid4().hex}").touch()
     return sd.run_batch(points, settings)
@@ -188,7 +201,7 @@ def counting_task(marks, points, settings):
 def dying_task(marks, victim, points, settings):
     """The real task; the attempt at ``victim`` kills its worker once its checkpoint is written, the
     first time only.  The next attempt notes whether it found that checkpoint."""
-    from warplane import sweep_dask as sd
+    from warplane.sweep import dask_runner as sd
 
     if points[0].key == victim:
         ck = Path(settings["checkpoint_dir"]) / f"{victim}+1.npz"
@@ -210,7 +223,7 @@ def dying_task(marks, victim, points, settings):
 def always_dying_task(victim, points_dir, points, settings):
     """The real task; the one at ``victim`` waits for the other three points to be stored (so that no
     other task waits on its worker, which the scheduler would suspect too) and kills its worker."""
-    from warplane import sweep_dask as sd
+    from warplane.sweep import dask_runner as sd
 
     if points[0].key == victim:
         t0 = time.monotonic()
@@ -228,6 +241,16 @@ def test_client_sweep_gives_the_in_process_point_files_bitwise(client, straight,
     err = capsys.readouterr().err
     assert "4/4" in err and "point" in err                         # the bar over points
     assert f"dashboard {client.dashboard_link}" in err
+
+
+@pytest.mark.slow
+def test_per_point_seeds_on_dask_give_the_in_process_point_files_bitwise(client, tmp_path):
+    per = config(sweep={"seed_mode": "per_point"})
+    run_sweep(per, tmp_path / "here", progress=False)
+    summary = run_sweep(per, tmp_path / "d", client=client, progress=False)
+    assert len(summary["computed"]) == 4 and not summary["failed"]
+    same_point_files(tmp_path / "here", tmp_path / "d")
+    assert [r["derived_seed"] for r in load_results(tmp_path / "d")] == [pt.run_seed for pt in per.points()]
 
 
 @pytest.mark.slow

@@ -297,7 +297,7 @@ def cmd_sweep(args) -> int:
 
     from .simulation import SimulationError
     from .sweep import CHECKPOINT_DIR, POINTS_DIR, SweepConfig, run_sweep
-    from .sweep_dask import connect, parse_scheduler, scheduler_summary
+    from .sweep.dask_runner import connect, parse_scheduler, scheduler_summary
 
     path, resume_dir = _sweep_config_path(args)
     if resume_dir is not None and not path.is_file():

@@ -359,10 +359,18 @@ def steady_state_start(source, params, t_min: float | None = None) -> float:
         raise ValueError("the record is empty")
     if t_min is None:
         t_min = 0.5 * (t[0] + t[-1])
-    if params is None or not hasattr(params, "V0") or not params.V0 > 0:
+    if params is None or not hasattr(params, "V0"):
         return float(t_min)
-    stop = flow_stop_time(t, d["drift_velocity"], float(params.V0))
-    return float(stop) if stop > t_min else float(t_min)
+    return steady_state_window(t, d["drift_velocity"], float(params.V0), float(t_min))[0]
+
+
+def steady_state_window(time, drift_velocity, V0: float, t_min: float) -> tuple[float, float]:
+    """(start, stop) of the state a recorded run ends in: ``stop`` = :func:`flow_stop_time` (NaN when
+    the flow did not stop, or V0 <= 0), ``start`` = stop when that is later than ``t_min``, else
+    t_min.  The one test of :func:`steady_state_start` and of the sweeps' point files
+    (``flow_stopped_at``), which need both without computing the stop twice."""
+    stop = flow_stop_time(time, drift_velocity, float(V0)) if V0 > 0 else float("nan")
+    return (float(stop) if stop > t_min else float(t_min)), stop
 
 
 def classify_phase(source=None, params=None, snapshots=None, t_min: float | None = None,

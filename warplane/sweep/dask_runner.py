@@ -1,0 +1,351 @@
+"""State points of a sweep on a Dask cluster (``dask.distributed``).
+
+``warplane sweep SWEEP.toml --scheduler ...`` (or ``run_sweep(..., client=...)``, or ``[run] scheduler``)
+sends the points of a sweep to Dask workers instead of computing them in this process:
+
+* ``tcp://HOST:PORT`` (any Dask address: ``tls://``, ``ucx://``, ``ws://`` ...): a running scheduler,
+  e.g. one of dask-jobqueue's ``SLURMCluster`` or one started by ``dask scheduler``;
+* ``local:N``: a :class:`distributed.LocalCluster` of N single-threaded worker processes on this machine;
+* ``local-cuda``: dask-cuda's ``LocalCUDACluster``, one worker per GPU of this machine.
+
+A task is one batch of :func:`warplane.sweep.run_points` -- a point on the CPU, an Ensemble batch of
+up to ``replicas_per_batch`` points of equal L on CUDA -- a plain function of picklable arguments
+(:func:`run_batch`).  The worker returns the results and series; this process writes the point files
+(the same files as an in-process sweep, bit for bit on the CPU) as each task finishes.  Where the
+worker sees the sweep directory (a shared file system, or a local cluster) it checkpoints the batch
+there (``checkpoint_every``), so that a task re-run after its worker died continues where it stopped.
+A :class:`~warplane.SimulationError` is caught in the task and returned as the point's failure record
+(``phase = "failed"``), so that Dask does not run it again; a batch of several replicas that fails
+is re-run point by point on the same worker, so that only the point that blew up is recorded as
+failed (a replica follows the trajectory of its system run alone).  Nothing here is imported by
+warplane unless a scheduler is asked for: dask and distributed come with ``pip install -e ".[dask]"``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import sys
+import time
+import uuid
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from .config import CONFIG_FILE
+from .results import failure_result
+from .runner import BatchSettings, _batches, _checkpoint_path, _is_cpu, _precompile, run_points
+
+__all__ = ["SchedulerSpec", "parse_scheduler", "connect", "run_batch", "run_on_dask", "SCHEDULER_FORMS"]
+
+SCHEDULER_FORMS = ("tcp://HOST:PORT (a running Dask scheduler; also tls://, ucx://, ws://, wss://, inproc://), "
+                   "local:N (a LocalCluster of N single-threaded worker processes, N >= 1) or local-cuda "
+                   "(dask-cuda's LocalCUDACluster, one worker per GPU)")
+_ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|ws|wss|inproc)://\S+$")
+_INSTALL = 'pip install -e ".[dask]"  (or: pip install "dask[distributed]")'
+
+
+@dataclass(frozen=True)
+class SchedulerSpec:
+    """A parsed ``--scheduler`` value: ``kind`` is 'address', 'local' or 'local-cuda'."""
+
+    kind: str
+    address: str | None = None
+    n_workers: int | None = None
+
+
+def parse_scheduler(value: Any, what: str = "--scheduler") -> SchedulerSpec | None:
+    """The scheduler named by ``value`` ("" or "none": None, in-process); ``what`` names the option or
+    key in the error message, which lists the allowed forms.  Needs no dask."""
+    if value is None:
+        return None
+    if not isinstance(value, str):
+        raise ValueError(f"{what} must be a string: {SCHEDULER_FORMS}; got {value!r}")
+    text = value.strip()
+    if text.lower() in ("", "none"):
+        return None
+    if text == "local-cuda":
+        return SchedulerSpec("local-cuda")
+    if text.startswith("local:"):
+        n = text[len("local:"):]
+        if not n.isdigit() or int(n) < 1:
+            raise ValueError(f"{what} local:N needs a number of workers N >= 1, got {value!r}; allowed: "
+                             f"{SCHEDULER_FORMS}")
+        return SchedulerSpec("local", n_workers=int(n))
+    if _ADDRESS_RE.match(text):
+        return SchedulerSpec("address", address=text)
+    raise ValueError(f"{what} must be {SCHEDULER_FORMS}; got {value!r}")
+
+
+def _import_distributed(what: str):
+    try:
+        import distributed
+    except ImportError as err:
+        raise ValueError(f"{what} needs dask and distributed, which are not installed ({err}); install them "
+                         f"with {_INSTALL}") from None
+    return distributed
+
+
+def dashboard_link(client) -> str | None:
+    """The client's dashboard address, or None when the scheduler has none (e.g. bokeh not installed)."""
+    try:
+        link = client.dashboard_link
+    except Exception:       # no dashboard service: KeyError from the scheduler info
+        return None
+    return link or None
+
+
+def _check_local_cuda(device: str, what: str) -> None:
+    try:
+        import dask_cuda  # noqa: F401
+    except ImportError as err:
+        raise ValueError(f"{what} local-cuda needs dask-cuda, which is not installed ({err}): pip install "
+                         f"dask-cuda (NVIDIA GPUs only); or use local:N, or a running scheduler") from None
+    from .. import _warp
+
+    try:
+        _warp.init()
+        n_gpus = _warp.wp.get_cuda_device_count()
+    except Exception:
+        n_gpus = 0
+    if n_gpus < 1:
+        raise ValueError(f"{what} local-cuda runs one worker per GPU, but this machine has no CUDA device; "
+                         f"use local:N for CPU workers")
+    if str(device).split(":")[0] != "cuda":
+        raise ValueError(f"{what} local-cuda runs one worker per GPU, but the sweep's device is {device!r}: "
+                         f"set [run] device = \"cuda\" or --device cuda")
+    if str(device) not in ("cuda", "cuda:0"):
+        raise ValueError(f"{what} local-cuda: each dask-cuda worker sees its own GPU as cuda:0; set the "
+                         f"sweep's device to \"cuda\" or \"cuda:0\", got {device!r}")
+
+
+@contextmanager
+def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--scheduler", timeout: float = 60.0):
+    """A :class:`distributed.Client` of ``scheduler`` (a string as :func:`parse_scheduler` reads, or a
+    SchedulerSpec); a local cluster is started here and shut down on leaving."""
+    spec = parse_scheduler(scheduler, what) if not isinstance(scheduler, SchedulerSpec) else scheduler
+    if spec is None:
+        raise ValueError(f"{what}: no scheduler given")
+    distributed = _import_distributed(what)
+    cluster = None
+    if spec.kind == "address":
+        try:
+            client = distributed.Client(spec.address, timeout=timeout)
+        except (OSError, TimeoutError) as err:
+            raise ValueError(f"{what}: cannot connect to the Dask scheduler at {spec.address} within "
+                             f"{timeout:g} s ({err}); is it running?") from None
+    else:
+        if spec.kind == "local-cuda":
+            _check_local_cuda(device, what)
+        try:
+            if spec.kind == "local-cuda":
+                from dask_cuda import LocalCUDACluster
+
+                cluster = LocalCUDACluster(threads_per_worker=1, dashboard_address=":0", preload=[__name__])
+            else:
+                cluster = distributed.LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
+                                                   dashboard_address=":0", preload=[__name__])
+        except Exception as err:
+            raise ValueError(f"{what} {'local-cuda' if spec.kind == 'local-cuda' else f'local:{spec.n_workers}'}: "
+                             f"the local Dask cluster did not start ({type(err).__name__}: {err})") from None
+        client = distributed.Client(cluster, timeout=timeout)
+    try:
+        yield client
+    finally:
+        import logging
+
+        log = logging.getLogger("distributed")
+        level = log.level
+        log.setLevel(logging.ERROR)     # a stopped sweep: "worker still alive after 4 s, killing" ...
+        try:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            log.setLevel(level)
+
+
+def dask_setup(worker) -> None:
+    """Preload of the workers of warplane's local clusters: Ctrl-C in the terminal reaches the whole
+    process group; only the client handles it (it tells the tasks to checkpoint and stop)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# ------------------------------------------------------------------------------------ the task
+class _StopPoller:
+    """``should_stop`` of a task: is the sweep's Dask Event ``name`` set?  Asked at most every
+    ``every`` seconds (a round trip to the scheduler); an unreachable scheduler counts as 'no'."""
+
+    def __init__(self, name: str | None, every: float = 1.0):
+        self.name, self.every, self.fired, self._next = name, every, False, 0.0
+
+    def __call__(self) -> bool:
+        if self.fired or self.name is None:
+            return self.fired
+        now = time.monotonic()
+        if now >= self._next:
+            self._next = now + self.every
+            try:
+                from distributed import Event
+
+                self.fired = bool(Event(self.name).is_set())
+            except Exception:
+                return False
+        return self.fired
+
+
+def run_batch(points: Sequence, settings: dict) -> dict:
+    """Run one batch of state points on this worker (the task of a Dask sweep).
+
+    ``settings``: device, steps, thermo_every, average_from, precision, skin, correlation_every,
+    checkpoint_every, checkpoint_dir and sweep_file (the checkpoint directory is used only when this
+    worker sees ``sweep_file``: the sweep directory is shared) and stop_event (the name of the Dask
+    Event the client sets to stop the sweep: the batch is then checkpointed, where the directory is
+    shared, and the task returns).  Returns {"done": [(result, series)], "failed": [failure record],
+    "stopped": bool}: a point whose simulation fails is a failure record, never an exception."""
+    from ..simulation import SimulationError
+
+    ck = settings.get("checkpoint_dir")
+    if ck is not None and not Path(settings["sweep_file"]).is_file():
+        ck = None               # the sweep directory is not shared with this worker
+    base = BatchSettings(settings["device"], settings["steps"], settings["thermo_every"], settings["average_from"],
+                         precision=settings["precision"], skin=settings["skin"],
+                         correlation_every=settings["correlation_every"], checkpoint_dir=ck,
+                         checkpoint_every=settings["checkpoint_every"] if ck is not None else 0)
+
+    stop = _StopPoller(settings.get("stop_event"), settings.get("stop_poll_seconds", 1.0))
+    if stop():                  # stopped while this task waited on its worker: nothing to do
+        return {"done": [], "failed": [], "stopped": True}
+
+    def run(batch):
+        done = []
+        run_points(batch, dataclasses.replace(base, replicas_per_batch=len(batch)),
+                   on_done=lambda res, ser: done.append((res, ser)), should_stop=stop)
+        return done
+
+    try:
+        return {"done": run(list(points)), "failed": [], "stopped": stop.fired}
+    except SimulationError as err:
+        if len(points) == 1:
+            return {"done": [], "failed": [failure_result(points[0], err, settings)], "stopped": False}
+    if ck is not None:          # the batch's checkpoint is of a run that blew up
+        _checkpoint_path(Path(ck), list(points)).unlink(missing_ok=True)
+    out: dict = {"done": [], "failed": [], "stopped": False}
+    for pt in points:           # find the point(s) that failed: each replica runs as its system alone
+        if stop():
+            out["stopped"] = True
+            break
+        try:
+            out["done"] += run([pt])
+        except SimulationError as err:
+            out["failed"].append(failure_result(pt, err, settings))
+    out["stopped"] = out["stopped"] or stop.fired
+    return out
+
+
+#: How often a running task asks whether the sweep was stopped (a round trip to the scheduler).
+STOP_POLL_SECONDS = 1.0
+#: The function each task runs (tests wrap it to count attempts or to kill a worker).
+_task = run_batch
+
+
+def _describe_error(exc: BaseException) -> str:
+    name = type(exc).__name__
+    if name == "KilledWorker":
+        return (f"every worker that ran its task died (KilledWorker: the scheduler gave up after "
+                f"distributed.scheduler.allowed-failures retries): {exc}")
+    return f"its task raised {name}: {exc}"
+
+
+def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, dict], None],
+                on_failed: Callable[[dict], None], should_stop: Callable[[], bool] | None = None,
+                progress: bool = True, checkpoint_dir: Path | None = None, label: str = "",
+                grace: float = 30.0) -> dict:
+    """Run the points ``todo`` of a sweep (run settings ``rc``, a SweepRun) as tasks on ``client``:
+    a point a task on the CPU, Ensemble batches of ``rc.replicas_per_batch`` points of equal L on
+    CUDA.  ``on_done(result, series)`` and ``on_failed(record)`` are called here as each task ends;
+    ``should_stop()`` (polled every 0.2 s) stops the sweep: the tasks not started are cancelled, the
+    running ones are told (a Dask Event) to checkpoint their batch and return, and are waited for up to
+    ``grace`` seconds.  Returns {"lost": {key: why} (tasks that raised, e.g. KilledWorker), "stopped": bool}."""
+    from distributed import Event, as_completed
+    from tqdm import tqdm
+
+    cpu = _is_cpu(rc.device)
+    batches = [[pt] for pt in todo] if cpu else _batches(todo, rc.replicas_per_batch)
+    settings = {"device": rc.device, "steps": rc.steps, "thermo_every": rc.thermo_every,
+                "average_from": rc.average_from, "precision": rc.sim_precision, "skin": rc.skin,
+                "correlation_every": rc.correlation_every, "checkpoint_every": rc.checkpoint_every,
+                "checkpoint_dir": None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve()),
+                "sweep_file": str((Path(out) / CONFIG_FILE).resolve())}
+    link = dashboard_link(client)
+    if progress:
+        n_workers = len(client.scheduler_info(n_workers=-1).get("workers", {}))
+        print(f"warplane: Dask scheduler {client.scheduler.address}, {n_workers} worker(s) now"
+              + (f"; dashboard {link}" if link else "; no dashboard"), file=sys.stderr, flush=True)
+    if cpu and getattr(client, "cluster", None) is not None and type(client.cluster).__name__ == "LocalCluster":
+        _precompile(rc.sim_precision)
+    token = uuid.uuid4().hex[:8]
+    settings["stop_event"] = f"warplane-stop-{token}"
+    settings["stop_poll_seconds"] = STOP_POLL_SECONDS
+    futures = {}
+    for batch in batches:
+        f = client.submit(_task, batch, settings, key=f"warplane-{token}-{batch[0].key}+{len(batch)}", pure=False)
+        futures[f] = batch
+    lost: dict[str, str] = {}
+    stopped = False
+    bar = tqdm(total=len(todo), unit="point", disable=not progress or not todo, dynamic_ncols=True,
+               desc=label or f"{rc.name} ({len(todo)} points on Dask)", mininterval=0.5, smoothing=0.1)
+    ac = as_completed(list(futures))
+    deadline = math.inf
+    try:
+        while not ac.is_empty() and time.monotonic() < deadline:
+            if not stopped and should_stop is not None and should_stop():
+                stopped = True
+                deadline = time.monotonic() + grace
+                running = {k for keys in client.processing().values() for k in keys}
+                client.cancel([f for f in futures if not f.done() and f.key not in running])
+                Event(settings["stop_event"], client=client).set()
+            got = ac.next_batch(block=False)
+            if not got:
+                time.sleep(0.2)
+                continue
+            for f in got:
+                batch = futures[f]
+                if f.status == "finished":
+                    res = f.result()
+                    for result, series in res["done"]:
+                        on_done(result, series)
+                    for record in res["failed"]:
+                        on_failed(record)
+                    if not res.get("stopped"):
+                        bar.update(len(batch))
+                elif f.status != "cancelled" and not stopped:
+                    why = _describe_error(f.exception())
+                    for pt in batch:
+                        lost[pt.key] = why
+                    bar.update(len(batch))
+                f.release()
+    finally:
+        bar.close()
+        rest = [f for f in futures if not f.done()]
+        if rest:
+            client.cancel(rest)
+    return {"lost": lost, "stopped": stopped}
+
+
+def scheduler_summary(spec: SchedulerSpec | None) -> str:
+    """A few words on where the points run, for the command line's opening message."""
+    if spec is None:
+        return "in this process"
+    if spec.kind == "local":
+        return f"on a local Dask cluster of {spec.n_workers} worker process(es)"
+    if spec.kind == "local-cuda":
+        return "on a local dask-cuda cluster (one worker per GPU)"
+    return f"on the Dask scheduler {spec.address}"
+

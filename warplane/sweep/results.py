@@ -1,0 +1,181 @@
+"""The results of a sweep: a point's stored scalars (:func:`point_result`, :func:`failure_result`) and
+the phase diagram over the stored points (:func:`aggregate_seeds`, :func:`write_phase_diagram`, paper
+Fig. 4).
+
+Phi (eq. def-phi, strips parallel to x), Phi_y and the drift velocity u_d are averaged over
+t >= average_from and classified with :func:`warplane.analysis.classify_features`, over the state the
+run ends in (:func:`warplane.analysis.steady_state_start`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from collections import Counter
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from .config import CONFIG_FILE, CSV_FILE, FAILED_PHASE, FIGURE_FILE, POINT_FORMAT, POINTS_DIR, StatePoint, SweepConfig
+
+
+def _point_fields(point: StatePoint) -> dict:
+    """The fields every point file starts with: format, key, the point's values, its seed(s), params."""
+    p = point.params
+    return {"format": POINT_FORMAT, "key": point.key, "V0": float(p.V0), "friction_ratio": float(p.friction_ratio),
+            "ax": float(p.ax), "L": float(p.L), "N": int(p.N), "seed": int(point.seed), **point.seed_fields(),
+            "params": p.to_dict()}
+
+
+def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from: float, correlation=None) -> dict:
+    """The stored scalars of one point: time averages over t >= average_from of Phi, Phi_y, u_d and the
+    phase label of :func:`warplane.analysis.classify_features` (eq. def-phi; u_d = (1/N) sum s_i u_i).
+    ``correlation``: a :class:`~warplane.analysis.VelocityCorrelation` of frames in the window (eq.
+    correlation); its first zeros are stored and C_yy(x, 0)'s enters the classification.  A run whose
+    flow stopped for good inside the window (``flow_stopped_at``) is labelled by the part after the
+    stop, the state it ends in (:func:`warplane.analysis.steady_state_start`); the averages stay over
+    the whole window.  A point of ``seed_mode = "per_point"`` records ``seed_mode`` and
+    ``derived_seed`` (the seed of its initial protocol) after ``seed``."""
+    from ..analysis import classify_features, phase_features
+    from ..analysis.phases import steady_state_window
+
+    p = point.params
+    start = math.ceil(average_from / p.dt - 1e-9)       # the first sample step of the window
+    t_min = start * p.dt                                 # = that sample's time, bit for bit
+    w = series["step"] >= start
+    f = phase_features(series, p, t_min=t_min)
+    cyy = {}
+    if correlation is not None and correlation.n_frames:
+        xc, yc, cell = correlation.zero_crossings(still=0.0)
+        f = dataclasses.replace(f, correlation_x=xc, correlation_cell=cell)
+        cyy = {"cyy_first_zero_x": None if math.isnan(xc) else xc, "cyy_first_zero_y": None if math.isnan(yc) else yc,
+               "cyy_cell": cell, "cyy_frames": int(correlation.n_frames)}
+    begin, stop = steady_state_window(series["time"], series["drift_velocity"], float(p.V0), t_min)
+    label = f if begin == t_min else phase_features(series, p, t_min=begin)
+    ud = series["drift_velocity"][w]
+    return {**_point_fields(point),
+            "steps": int(series["step"][-1]), "t_end": float(series["time"][-1]), "average_from": float(t_min),
+            "samples_averaged": int(w.sum()),
+            "order_parameter": f.phi, "order_parameter_std": f.phi_std, "order_parameter_y": f.phi_y,
+            "drift_velocity": float(ud.mean()), "drift_velocity_std": float(ud.std()),
+            "flow": None if math.isnan(f.flow) else f.flow,
+            "temperature_x": f.temperature_x, "temperature_y": f.temperature_y, **cyy,
+            "flow_stopped_at": None if math.isnan(stop) else stop,
+            "phase": classify_features(label)}
+
+
+def failure_result(point: StatePoint, error: BaseException, settings: Mapping[str, Any] | None = None) -> dict:
+    """The point file of a point whose simulation failed (a :class:`~warplane.SimulationError`):
+    ``phase`` = ``"failed"``, ``error`` (the message) and ``error_step`` (the step it was detected at),
+    no averages and no series file.  A sweep counts it as done (it is not computed again);
+    :func:`load_results` leaves it out unless asked (``failed=True``)."""
+    settings = dict(settings or {})
+    step = getattr(error, "step", None)
+    return {**_point_fields(point),
+            "steps": int(settings["steps"]) if "steps" in settings else None, "phase": FAILED_PHASE,
+            "error": str(error), "error_step": None if step is None else int(step),
+            "device": settings.get("device")}
+
+
+def aggregate_seeds(results: Iterable[dict]) -> list[dict]:
+    """One row per (V0, friction_ratio, ax, L): Phi, Phi_y, u_d averaged over the seeds; ``phase`` is
+    the label most of the seeds got (ties: the first in warplane.analysis.PHASES order), ``phases``
+    all labels, ``n_seeds`` how many seeds were averaged."""
+    from ..analysis import PHASES
+
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault((r["V0"], r["friction_ratio"], r["ax"], r["L"]), []).append(r)
+    rows = []
+    for (v, fr, ax, L), rs in groups.items():
+        labels = [r["phase"] for r in rs]
+        count = Counter(labels)
+        top = max(count.values())
+        phase = next(p for p in PHASES if count.get(p) == top) if set(labels) <= set(PHASES) else labels[0]
+        rows.append({"V0": v, "friction_ratio": fr, "ax": ax, "L": L, "seed": ";".join(str(r["seed"]) for r in rs),
+                     "n_seeds": len(rs),
+                     "order_parameter": float(np.mean([r["order_parameter"] for r in rs])),
+                     "order_parameter_y": float(np.mean([r["order_parameter_y"] for r in rs])),
+                     "drift_velocity": float(np.mean([r["drift_velocity"] for r in rs])),
+                     "phase": phase, "phases": ";".join(labels)})
+    return rows
+
+
+def figure_phase(phase: str) -> str:
+    """The label of :func:`warplane.render.figure_phase_diagram`: 'no-flow', 'jammed' or 'flow'."""
+    return phase if phase in ("no-flow", "jammed") else "flow"
+
+
+CSV_COLUMNS = ("V0", "friction_ratio", "ax", "L", "seed", "n_seeds", "order_parameter", "order_parameter_y",
+               "drift_velocity", "phase", "phases")
+
+
+def read_phase_csv(path: str | Path) -> list[dict]:
+    """phase_diagram.csv as a list of dicts (numbers as float / int, ``seed`` and ``phases`` as text).
+
+    Deprecated (no caller in warplane; a DeprecationWarning says so): read the CSV with :mod:`csv`,
+    or use :func:`aggregate_seeds` of :func:`~warplane.sweep.load_results`."""
+    import csv
+
+    warnings.warn("warplane.sweep.read_phase_csv is deprecated and will be removed: read phase_diagram.csv with "
+                  "the csv module, or use aggregate_seeds(load_results(DIR))", DeprecationWarning, stacklevel=2)
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        for k in ("V0", "friction_ratio", "ax", "L", "order_parameter", "order_parameter_y", "drift_velocity"):
+            r[k] = float(r[k])
+        r["n_seeds"] = int(r["n_seeds"])
+    return rows
+
+
+def write_phase_diagram(out_dir: str | Path, output: str | Path | None = None, title: str | None = None) -> dict:
+    """``DIR/phase_diagram.csv`` (one row per state point, seeds averaged, see :func:`aggregate_seeds`)
+    and Fig. 4 (:func:`warplane.render.figure_phase_diagram`: Phi in four bins, own markers for no-flow
+    and jammed) as PNG or PDF (default ``DIR/phase_diagram.png``; one file per (L, a_x) when the sweep
+    has several, named ``<stem>_L=<L>_ax=<ax><suffix>``).  Returns {"csv", "figures", "points",
+    "rows", "expected"}."""
+    import csv
+
+    from ..io.atomic import atomic_write
+    from ..render import figure_phase_diagram, save_figure
+    from .store import load_failures, load_results
+
+    out = Path(out_dir)
+    results = load_results(out)
+    failures = load_failures(out)
+    if failures:
+        warnings.warn(f"{len(failures)} state point(s) failed and are left out of the phase diagram: "
+                      + "; ".join(f"{r['key']}: {r['error']}" for r in failures[:3])
+                      + (" ..." if len(failures) > 3 else ""), RuntimeWarning, stacklevel=2)
+    if not results:
+        raise ValueError(f"{str(out)!r} has no finished state points yet ({POINTS_DIR}/*.json)")
+    output = Path(output) if output is not None else out / FIGURE_FILE
+    if output.suffix.lower() not in (".png", ".pdf"):
+        raise ValueError(f"--output must end in .png or .pdf, got {str(output)!r}")
+    rows = aggregate_seeds(results)
+    with atomic_write(out / CSV_FILE, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for r in rows:
+            w.writerow([repr(r[k]) if isinstance(r[k], float) else str(r[k]) for k in CSV_COLUMNS])
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["L"], r["ax"]), []).append(r)
+    figures = []
+    for (L, ax), rs in groups.items():
+        path = output if len(groups) == 1 else output.with_name(f"{output.stem}_L={L!r}_ax={ax!r}{output.suffix}")
+        seeds = max(r["n_seeds"] for r in rs)
+        label = title or (f"L = {L:g}, $a_x$ = {ax:g}" + (f", mean of {seeds} seeds" if seeds > 1 else ""))
+        fig = figure_phase_diagram([r["V0"] for r in rs], [r["friction_ratio"] for r in rs],
+                                   [r["order_parameter"] for r in rs],
+                                   phase=[figure_phase(r["phase"]) for r in rs], title=label)
+        figures.append(save_figure(fig, path))
+    expected = None
+    if (out / CONFIG_FILE).is_file():
+        expected = len(SweepConfig.load(out / CONFIG_FILE).points()) - len(failures)   # failed: not drawn
+    return {"csv": out / CSV_FILE, "figures": figures, "points": len(results), "failed": len(failures),
+            "rows": len(rows),
+            "expected": expected, "max_seeds": max(r["n_seeds"] for r in rows)}

@@ -1,0 +1,478 @@
+"""Running the points of a sweep: in this process (:func:`run_points`, Simulation or Ensemble batches),
+in worker processes (CPU, ``[run] workers``) or on Dask (:mod:`warplane.sweep.dask_runner`), and
+:func:`run_sweep`, which runs the points a sweep directory does not hold yet.
+
+On CPU each point is its own :class:`warplane.Simulation`; on CUDA points of equal L run together as
+:class:`warplane.Ensemble` batches (a replica follows the trajectory of its system run alone).  A
+point or batch stopped mid-run is checkpointed in ``DIR/checkpoints/`` (when stopped and every
+``checkpoint_every`` steps) and continued from there bit for bit.  Each point starts from the seed
+:attr:`StatePoint.run_seed <warplane.sweep.StatePoint.run_seed>` (``[sweep] seed_mode``), the same
+in every one of these ways of running it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .config import CHECKPOINT_DIR, POINTS_DIR, StatePoint, SweepConfig, SweepRun
+from .results import point_result
+from .store import _write_point, _write_point_scalars, finished_keys, prepare_directory
+
+
+def _is_cpu(device: str) -> bool:
+    return str(device).split(":")[0] == "cpu"
+
+
+def _batches(points: Sequence[StatePoint], size: int) -> list[list[StatePoint]]:
+    """Points grouped by L (equal N: one Ensemble), in their given order, cut into batches of <= size."""
+    groups: dict[float, list[StatePoint]] = {}
+    for pt in points:
+        groups.setdefault(float(pt.params.L), []).append(pt)
+    out = []
+    for pts in groups.values():
+        out.extend(pts[i:i + size] for i in range(0, len(pts), size))
+    return out
+
+
+
+@dataclass(frozen=True)
+class BatchSettings:
+    """How :func:`run_points` computes its points: what decides their results and where their batches
+    are checkpointed (the sweep's ``[run]`` settings, :meth:`from_run`).
+
+    Parameters
+    ----------
+    device : str
+        Warp device, e.g. "cpu" or "cuda:0".
+    steps : int
+        Steps of each point after the initial protocol; a multiple of ``thermo_every``.
+    thermo_every : int
+        Steps between the samples of the series (``thermo()`` rows).
+    average_from : float
+        Start of the time averages, in sqrt(m sigma^2 / epsilon).
+    precision : str or None, default None
+        "float64", "float32" or None (the device's default).
+    skin : float, default 0.4
+        Verlet-list skin, in sigma.
+    replicas_per_batch : int, default 1
+        Points of equal L run together as one Ensemble; >= 1.
+    correlation_every : int, default 0
+        > 0: every that many steps at t >= average_from each point's snapshot is added to its C_yy.
+    checkpoint_dir : str, Path or None, default None
+        Where the batch in flight is checkpointed (None: an unfinished batch is dropped).
+    checkpoint_every : int, default 0
+        > 0 (with ``checkpoint_dir``): steps between checkpoints of the batch in flight.
+    """
+
+    device: str
+    steps: int
+    thermo_every: int
+    average_from: float
+    precision: str | None = None
+    skin: float = 0.4
+    replicas_per_batch: int = 1
+    correlation_every: int = 0
+    checkpoint_dir: str | Path | None = None
+    checkpoint_every: int = 0
+
+    def __post_init__(self) -> None:
+        rpb = self.replicas_per_batch
+        if isinstance(rpb, bool) or not isinstance(rpb, int) or rpb < 1:
+            raise ValueError(f"replicas_per_batch must be an integer >= 1, got {rpb!r}")
+        if self.steps % self.thermo_every:
+            raise ValueError(f"thermo_every ({self.thermo_every}) must divide steps ({self.steps})")
+
+    @classmethod
+    def from_run(cls, run: SweepRun, checkpoint_dir: str | Path | None = None) -> "BatchSettings":
+        """The settings of a sweep's ``[run]`` table: batches of ``replicas_per_batch`` on CUDA, of one
+        point on the CPU.
+
+        Parameters
+        ----------
+        run : SweepRun
+            The sweep's run settings.
+        checkpoint_dir : str, Path or None, default None
+            Where batches are checkpointed (``DIR/checkpoints``).
+        """
+        return cls(run.device, run.steps, run.thermo_every, run.average_from, precision=run.sim_precision,
+                   skin=run.skin, replicas_per_batch=1 if _is_cpu(run.device) else run.replicas_per_batch,
+                   correlation_every=run.correlation_every, checkpoint_dir=checkpoint_dir,
+                   checkpoint_every=run.checkpoint_every)
+
+
+def _checkpoint_path(checkpoint_dir: Path, batch: Sequence[StatePoint]) -> Path:
+    """The checkpoint file of a batch: named by its first point and its size."""
+    return Path(checkpoint_dir) / f"{batch[0].key}+{len(batch)}.npz"
+
+
+
+def _batch_settings(batch: Sequence[StatePoint], settings: BatchSettings) -> dict:
+    """What a batch checkpoint must have been written with to be continued (the derived seeds too,
+    for points of ``seed_mode = "per_point"``)."""
+    out = {"keys": [pt.key for pt in batch], "steps": int(settings.steps), "thermo_every": int(settings.thermo_every),
+           "average_from": float(settings.average_from), "correlation_every": int(settings.correlation_every)}
+    if any(pt.seed_mode != "shared" for pt in batch):
+        out["run_seeds"] = [pt.run_seed for pt in batch]
+    return out
+
+
+def _save_batch(path: Path, sim, settings: dict, rows: list, corrs: list) -> None:
+    """Checkpoint a batch in flight: the simulation's exact state, the series so far, the C_yy sums."""
+    from ..io.checkpoint import save_checkpoint
+
+    arrays = {f"series__{k}": np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}
+    for i, c in enumerate(corrs):
+        arrays.update({f"corr{i}__{k}": v for k, v in c.state_dict().items()})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(sim, path, extra={"sweep_batch": settings, "replicas": len(corrs)}, arrays=arrays)
+
+
+def _resume_batch(path: Path, device: str, settings: dict):
+    """(sim, rows, corrs) of a batch checkpoint written with the same settings, or None."""
+    from ..analysis import VelocityCorrelation
+    from ..ensemble import Ensemble
+    from ..io.checkpoint import read_checkpoint
+    from ..simulation import Simulation
+
+    if not path.is_file():
+        return None
+    try:
+        state, extra = read_checkpoint(path)
+    except ValueError as err:
+        warnings.warn(f"ignoring the unreadable batch checkpoint {path}: {err}; its batch starts again",
+                      RuntimeWarning, stacklevel=3)
+        return None
+    if extra.get("sweep_batch") != settings:
+        warnings.warn(f"ignoring the batch checkpoint {path}: it was written for other settings; its batch starts "
+                      "again", RuntimeWarning, stacklevel=3)
+        return None
+    arrays = extra["arrays"]
+    cls = Ensemble if len(settings["keys"]) > 1 else Simulation
+    sim = cls.from_state_dict(state, device=device)
+    cols = {k[len("series__"):]: v for k, v in arrays.items() if k.startswith("series__")}
+    n = len(next(iter(cols.values())))
+    rows = [{k: v[j] for k, v in cols.items()} for j in range(n)]
+    corrs = [VelocityCorrelation.from_state_dict({k.split("__", 1)[1]: v for k, v in arrays.items()
+                                                  if k.startswith(f"corr{i}__")})
+             for i in range(int(extra["replicas"]))]
+    return sim, rows, corrs
+
+
+def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, should_stop, progress, save) -> bool:
+    """Run a batch to ``steps`` through the simulation's run loop, its periodic work attached in this
+    order: the thermo row, the C_yy frame, progress, the checkpoint (``save()``), the last two at
+    steps that are multiples of thermo_every as well.  ``should_stop()`` is polled at the start and
+    after every event; returns True if it stopped the batch before ``steps``."""
+    from ..triggers import Periodic
+
+    steps, thermo_every, correlation_every = settings.steps, settings.thermo_every, settings.correlation_every
+    checkpoint_every = settings.checkpoint_every if settings.checkpoint_dir is not None else 0
+
+    def record(s) -> None:
+        rows.append(s.thermo())
+
+    def frame(s) -> None:
+        if s.time >= settings.average_from - 1e-12:
+            for c, snap in zip(corrs, s.snapshots() if len(batch) > 1 else [s.snapshot()]):
+                c.accumulate(snap)
+
+    def advance(s) -> None:
+        progress.update(len(batch) * thermo_every)
+
+    def checkpoint(s) -> None:
+        if s.step < steps:
+            save()
+
+    ops = [(record, thermo_every)]
+    if correlation_every:
+        ops.append((frame, math.lcm(thermo_every, correlation_every)))
+    if progress is not None:
+        ops.append((advance, thermo_every))
+    if checkpoint_every:
+        ops.append((checkpoint, math.lcm(thermo_every, checkpoint_every)))
+    if should_stop is not None and should_stop():
+        return True
+    for op, k in ops:
+        sim.attach(op, Periodic(k))
+    try:
+        sim.run(steps - sim.step, until=should_stop)
+    finally:
+        for op, _ in ops:
+            sim.detach(op)
+    return sim.step < steps
+
+
+
+def _legacy_settings(device, steps, thermo_every, average_from, precision=None, skin=0.4, replicas_per_batch=1,
+                     on_done=None, should_stop=None, progress=None, correlation_every=0, checkpoint_dir=None,
+                     checkpoint_every=0):
+    """The earlier call ``run_points(points, device, steps, thermo_every, average_from, ...)``, read
+    as (BatchSettings, on_done, should_stop, progress)."""
+    settings = BatchSettings(device, steps, thermo_every, average_from, precision=precision, skin=skin,
+                             replicas_per_batch=replicas_per_batch, correlation_every=correlation_every,
+                             checkpoint_dir=checkpoint_dir, checkpoint_every=checkpoint_every)
+    return settings, on_done, should_stop, progress
+
+
+def run_points(points: Sequence[StatePoint], settings: BatchSettings, *args,
+               on_done: Callable[[dict, dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
+               progress=None, **kwargs) -> list[dict]:
+    """Run state points and return their results (see :func:`~warplane.sweep.point_result`).
+
+    Points of equal L are run ``settings.replicas_per_batch`` at a time: a batch of one is a
+    :class:`~warplane.Simulation`, a larger one an :class:`~warplane.Ensemble` (a replica follows the
+    trajectory of its system run alone); each point starts from its :attr:`StatePoint.run_seed`.
+    ``settings.correlation_every`` > 0: every that many steps at t >= average_from, each point's
+    snapshot is added to its C_yy (2 sigma cells; one host copy of the batch's state per frame).
+    ``settings.checkpoint_dir``: the batch in flight is checkpointed there (exact state, series, C_yy
+    sums) when ``should_stop()`` turns true and, with ``checkpoint_every`` > 0, every that many steps;
+    a later call continues it from there bit for bit.  Without it an unfinished batch is dropped.
+
+    The earlier form ``run_points(points, device, steps, thermo_every, average_from, precision=None,
+    skin=0.4, replicas_per_batch=1, on_done=None, should_stop=None, progress=None,
+    correlation_every=0, checkpoint_dir=None, checkpoint_every=0)`` still works (the same arguments,
+    positional or by name, make the BatchSettings).
+
+    Parameters
+    ----------
+    points : sequence of StatePoint
+        The points, batched in this order by L.
+    settings : BatchSettings
+        How they are computed.
+    *args, **kwargs
+        Only in the earlier form: its arguments after ``device`` (given as ``settings``).
+    on_done : callable or None, default None
+        ``on_done(result, series)`` for each point of a batch when the batch ends.
+    should_stop : callable or None, default None
+        Polled every ``thermo_every`` steps; True: return the results so far.
+    progress : object or None, default None
+        Gets ``update(point_steps)`` (e.g. a tqdm bar).
+    """
+    if not isinstance(settings, BatchSettings):
+        given = {k: v for k, v in (("on_done", on_done), ("should_stop", should_stop), ("progress", progress))
+                 if v is not None}
+        settings, on_done, should_stop, progress = _legacy_settings(settings, *args, **given, **kwargs)
+    elif args or kwargs:
+        raise TypeError(f"run_points(points, settings: BatchSettings, on_done=, should_stop=, progress=) takes no "
+                        f"other arguments; got {len(args)} more positional and {sorted(kwargs)}")
+    from ..simulation import SimulationError
+
+    results = []
+    for batch in _batches(points, settings.replicas_per_batch):
+        try:
+            done = _run_one_batch(batch, settings, should_stop, progress)
+        except SimulationError as err:
+            names = ", ".join(pt.key for pt in batch)
+            raise SimulationError(f"state point(s) {names}: {err}", err.step) from None
+        if done is None:
+            return results
+        for res, series in done:
+            results.append(res)
+            if on_done is not None:
+                on_done(res, series)
+        if settings.checkpoint_dir is not None:     # the batch is done: its checkpoint is of no use
+            _checkpoint_path(Path(settings.checkpoint_dir), batch).unlink(missing_ok=True)
+    return results
+
+
+def _start_batch(batch: Sequence[StatePoint], settings: BatchSettings, ck: Path | None, ck_settings: dict,
+                 should_stop, progress):
+    """(sim, rows, corrs): a batch continued from its checkpoint, or started with the initial protocol."""
+    from ..analysis import VelocityCorrelation
+    from ..ensemble import Ensemble
+    from ..simulation import Simulation
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"dt = .* is large", category=RuntimeWarning)
+        resumed = None if ck is None else _resume_batch(ck, settings.device, ck_settings)
+        if resumed is not None:
+            if progress is not None:
+                progress.update(len(batch) * resumed[0].step)
+            return resumed
+        common = dict(device=settings.device, precision=settings.precision, skin=settings.skin,
+                      should_stop=should_stop)
+        if len(batch) == 1:
+            sim = Simulation(batch[0].params, seed=batch[0].run_seed, **common)
+        else:
+            sim = Ensemble([pt.params for pt in batch], seeds=[pt.run_seed for pt in batch], **common)
+    return sim, [sim.thermo()], [VelocityCorrelation(cell_size=2.0) for _ in batch]
+
+
+def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_stop, progress):
+    """[(result, series)] of a batch run to the end, or None when it was stopped (then checkpointed
+    where ``settings.checkpoint_dir`` says)."""
+    from .._warp import device_name
+    from ..simulation import ProtocolInterrupted
+
+    t0 = time.perf_counter()
+    ck = None if settings.checkpoint_dir is None else _checkpoint_path(Path(settings.checkpoint_dir), batch)
+    ck_settings = _batch_settings(batch, settings)
+    try:
+        sim, rows, corrs = _start_batch(batch, settings, ck, ck_settings, should_stop, progress)
+    except ProtocolInterrupted:     # stopped in the initial protocol: nothing to checkpoint yet
+        return None
+    if sim.step < settings.steps and _run_batch(sim, batch, settings, rows, corrs, should_stop, progress,
+                                                lambda: _save_batch(ck, sim, ck_settings, rows, corrs)):
+        if ck is not None:
+            _save_batch(ck, sim, ck_settings, rows, corrs)
+        return None
+    wall = time.perf_counter() - t0
+    card = device_name(sim.device)     # which card: point files of several machines can be told apart
+    cols = {k: np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}   # (samples, R)
+    done = []
+    for i, pt in enumerate(batch):
+        series = {k: v[:, i if v.shape[1] > 1 else 0] for k, v in cols.items()}  # time, step: shared
+        series["step"] = series["step"].astype(np.int64)
+        res = point_result(pt, series, settings.average_from, corrs[i] if settings.correlation_every else None)
+        res.update(device=sim.device, device_name=card, precision=sim.precision,
+                   replicas_in_batch=len(batch), batch_wall_seconds=wall)
+        done.append((res, series))
+    return done
+
+
+def _ignore_sigint() -> None:
+    """Worker initialiser: Ctrl-C reaches the whole process group; only the parent handles it."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _precompile(precision) -> None:
+    """Compile the CPU kernels here, so that worker processes load them from Warp's kernel cache."""
+    from ..params import Params
+    from ..simulation import Simulation
+
+    Simulation(Params(L=10.0, init_steps=0), precision=precision).run(1)
+
+
+def _run_one_point(args):
+    point, settings = args
+    out = []
+    run_points([point], settings, on_done=lambda res, ser: out.append((res, ser)))
+    return out[0]
+
+
+def _run_points_in_processes(todo, settings: BatchSettings, workers: int, on_done, should_stop, bar) -> None:
+    """CPU points in ``workers`` processes (Warp's CPU backend runs a kernel on one core); each point
+    runs exactly as in :func:`run_points`, so its result is the same bit for bit.  Results are
+    written by this process as they arrive; when ``should_stop()`` turns true the workers are
+    terminated and their unfinished points dropped (a restart computes them)."""
+    import multiprocessing as mp
+
+    _precompile(settings.precision)
+    settings = dataclasses.replace(settings, device="cpu", replicas_per_batch=1)
+    ctx = mp.get_context("spawn")
+    # The workers need only warplane: keep them from re-running the caller's main script (a script
+    # without an `if __name__ == "__main__":` guard would otherwise start the sweep again in each).
+    main = sys.modules["__main__"]
+    hidden = {k: main.__dict__.pop(k) for k in ("__file__",) if k in main.__dict__}
+    spec, main.__spec__ = getattr(main, "__spec__", None), None
+    try:
+        pool = ctx.Pool(min(workers, len(todo)), initializer=_ignore_sigint)
+    finally:
+        main.__dict__.update(hidden)
+        main.__spec__ = spec
+    try:
+        pending = pool.imap_unordered(_run_one_point, [(pt, settings) for pt in todo])
+        for _ in todo:
+            while True:
+                if should_stop is not None and should_stop():
+                    return
+                try:
+                    res, ser = pending.next(timeout=0.2)
+                    break
+                except mp.TimeoutError:
+                    continue
+            on_done(res, ser)
+            bar.update(settings.steps)
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = None, progress: bool = True,
+              overwrite: bool = False, resume: bool = False, on_point: Callable[[dict], None] | None = None,
+              should_stop: Callable[[], bool] | None = None, client=None) -> dict:
+    """Run every state point of ``config`` not yet stored in ``out_dir``; each result is written as
+    soon as it is done.  ``device`` overrides ``[run] device``.  On CPU the points run one by one
+    (one Simulation each); on CUDA points of equal L run in Ensemble batches of
+    ``replicas_per_batch``.  ``on_point(result)`` is called after each point is written.
+
+    ``client`` (a :class:`distributed.Client`), or ``[run] scheduler``, sends the points to a Dask
+    cluster as tasks (:mod:`warplane.sweep.dask_runner`; a point a task on the CPU, a batch a task on CUDA);
+    this process writes the same point files as they come back.  There a point whose simulation fails
+    is recorded as failed (:func:`failure_result`) and the sweep goes on; a task lost otherwise (its
+    workers died: KilledWorker) leaves its points undone, listed in ``"lost"``.  Without a scheduler a
+    :class:`~warplane.SimulationError` stops the sweep (it is raised).
+    Returns {"computed": [keys], "skipped": [keys], "failed": [keys], "lost": {key: why},
+    "interrupted": bool, "out": Path, "total", "wall_seconds"}.
+    """
+    from tqdm import tqdm
+
+    from .dask_runner import parse_scheduler
+
+    if not isinstance(config, SweepConfig):
+        raise ValueError(f"config must be a SweepConfig, got {type(config).__name__}")
+    if device is not None:
+        config = config.replace_run(device=device)
+    rc = config.run
+    spec = parse_scheduler(rc.scheduler, "run key 'scheduler'")
+    out = prepare_directory(config, out_dir, overwrite=overwrite, resume=resume)
+    done = finished_keys(out)
+    points = config.points()
+    todo = [pt for pt in points if pt.key not in done]
+    computed: list[str] = []
+    failed: list[str] = []
+    lost: dict[str, str] = {}
+
+    def on_done(result: dict, series: dict) -> None:
+        _write_point(out / POINTS_DIR, result, series)
+        computed.append(result["key"])
+        if on_point is not None:
+            on_point(result)
+
+    def on_failed(record: dict) -> None:
+        _write_point_scalars(out / POINTS_DIR, record)
+        failed.append(record["key"])
+        if on_point is not None:
+            on_point(record)
+
+    on_dask = (client is not None or spec is not None) and bool(todo)
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress or not todo or on_dask,
+               dynamic_ncols=True,
+               desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
+    settings = BatchSettings.from_run(rc, checkpoint_dir=out / CHECKPOINT_DIR)
+    try:
+        if on_dask:
+            from contextlib import nullcontext
+
+            from .dask_runner import connect, run_on_dask
+
+            with nullcontext(client) if client is not None else connect(spec, rc.device, "run key 'scheduler'") as c:
+                lost = run_on_dask(c, todo, rc, out, on_done, on_failed, should_stop=should_stop, progress=progress,
+                                   checkpoint_dir=out / CHECKPOINT_DIR,
+                                   label=f"{rc.name} ({len(todo)} of {len(points)} points)")["lost"]
+        elif _is_cpu(rc.device) and rc.workers > 1 and len(todo) > 1:
+            _run_points_in_processes(todo, settings, rc.workers, on_done, should_stop, bar)
+        else:
+            run_points(todo, settings, on_done=on_done, should_stop=should_stop, progress=bar)
+    finally:
+        bar.close()
+    if len(computed) + len(failed) == len(todo):   # all done: checkpoints of batches cut differently are stale
+        for f in (out / CHECKPOINT_DIR).glob("*.npz"):
+            f.unlink()
+    return {"computed": computed, "skipped": [pt.key for pt in points if pt.key in done], "failed": failed,
+            "lost": lost, "interrupted": len(computed) + len(failed) + len(lost) < len(todo), "out": out,
+            "total": len(points),
+            "wall_seconds": time.perf_counter() - t0}
+
