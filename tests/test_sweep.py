@@ -658,6 +658,26 @@ def test_sweep_is_not_resumed_with_another_seed_mode(tmp_path):
     assert all(r["order_parameter"] != shared[r["key"]]["order_parameter"] for r in first.values())
 
 
+def test_per_point_sweep_stopped_mid_point_continues_from_its_checkpoint_bitwise(tmp_path):
+    """The batch checkpoint of a per_point point holds its derived seed; the resumed sweep ends with
+    the uninterrupted one's results."""
+    from warplane.io import read_checkpoint
+
+    per = small("per_point", steps=1000)
+    run_sweep(per, tmp_path / "straight", progress=False)
+    out = tmp_path / "s"
+    polls = []
+    summary = run_sweep(per, out, progress=False, should_stop=lambda: polls.append(1) or len(polls) > 5)
+    assert summary["interrupted"] and summary["computed"] == []
+    (ck,) = (out / "checkpoints").glob("*.npz")
+    state, extra = read_checkpoint(ck)
+    assert 0 < state["step"] < 1000 and state["seeds"] == [per.points()[0].run_seed]
+    assert extra["sweep_batch"]["run_seeds"] == [per.points()[0].run_seed]
+    assert len(run_sweep(per, out, progress=False)["computed"]) == 2
+    _same_results(load_results(tmp_path / "straight"), load_results(out))
+    assert not list((out / "checkpoints").glob("*.npz"))
+
+
 @pytest.mark.slow
 def test_per_point_seeds_are_the_same_in_worker_processes_and_ensemble_batches(tmp_path):
     from warplane.sweep import BatchSettings

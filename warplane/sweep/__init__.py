@@ -39,14 +39,11 @@ from __future__ import annotations
 
 from .config import (CHECKPOINT_DIR, CONFIG_FILE, CSV_FILE, EXECUTION_KEYS, FAILED_PHASE, FIGURE_FILE, POINT_FORMAT,
                      POINTS_DIR, SEED_MODES, SWEEP_KEYS, SWEEP_RUN_KEYS, TOP_KEYS, StatePoint, SweepConfig, SweepRun,
-                     _number_list, check_seed_mode, derive_seed)
+                     check_seed_mode, derive_seed)
 from .results import (CSV_COLUMNS, aggregate_seeds, failure_result, figure_phase, point_result, read_phase_csv,
                       write_phase_diagram)
-from .runner import (BatchSettings, _batch_settings, _batches, _checkpoint_path, _ignore_sigint, _is_cpu,
-                     _resume_batch, _run_batch, _run_one_point, _run_points_in_processes, _save_batch, run_points,
-                     run_sweep)
-from .store import (RESULT_FIELDS, _StoredCorrelation, _point_problem, _read_point, _write_point,
-                    _write_point_scalars, finished_keys, load_failures, load_results, load_series, prepare_directory,
+from .runner import BatchSettings, _batches, _resume_batch, run_points, run_sweep
+from .store import (RESULT_FIELDS, finished_keys, load_failures, load_results, load_series, prepare_directory,
                     relabel_points, remove_leftovers)
 
 __all__ = ["SweepConfig", "SweepRun", "StatePoint", "run_sweep", "run_points", "load_results", "load_series",

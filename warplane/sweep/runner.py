@@ -43,7 +43,6 @@ def _batches(points: Sequence[StatePoint], size: int) -> list[list[StatePoint]]:
     return out
 
 
-
 @dataclass(frozen=True)
 class BatchSettings:
     """How :func:`run_points` computes its points: what decides their results and where their batches
@@ -112,7 +111,6 @@ class BatchSettings:
 def _checkpoint_path(checkpoint_dir: Path, batch: Sequence[StatePoint]) -> Path:
     """The checkpoint file of a batch: named by its first point and its size."""
     return Path(checkpoint_dir) / f"{batch[0].key}+{len(batch)}.npz"
-
 
 
 def _batch_settings(batch: Sequence[StatePoint], settings: BatchSettings) -> dict:
@@ -209,7 +207,6 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, should_stop, pr
         for op, _ in ops:
             sim.detach(op)
     return sim.step < steps
-
 
 
 def _legacy_settings(device, steps, thermo_every, average_from, precision=None, skin=0.4, replicas_per_batch=1,
