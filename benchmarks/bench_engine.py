@@ -8,6 +8,11 @@ inside a conditional node of a captured graph).
     python benchmarks/bench_engine.py --device cpu
     python benchmarks/bench_engine.py --device cuda:0 --ensembles 16,64,256 --out DIR
     python benchmarks/bench_engine.py --device cpu --sizes 80 --lammps   # + LAMMPS serial, same run
+    python benchmarks/bench_engine.py --device cuda:0 --sizes 80 --ensembles 64 --sort-every 200  # A/B sorting
+
+``--sort-every K`` runs warplane with spatial sorting every K steps (``sort_every``, warplane.sorting;
+default 0 = off, as the engine's default); ``--shuffle`` starts warplane from a randomly permuted
+particle order (the lattice start is already spatially ordered), the worst case that sorting repairs.
 
 ``--lammps`` (CPU) adds LAMMPS, serial, as a second baseline of each single system
 (``benchmarks/lammps_baseline.py``; skipped with a note where LAMMPS is not installed).
@@ -111,13 +116,28 @@ def naive_run(n_side, device, steps):
     return (time.perf_counter() - t) / (reps * block)
 
 
-def warplane_run(L, device, steps, replicas=1, precision=None):
+def shuffled(sim, seed=0):
+    """The same system restarted from its particles in a random order (each replica within its range)."""
+    rng = np.random.default_rng(seed)
+    snaps = []
+    for s in sim.engine.snapshots():
+        q = rng.permutation(s.N)
+        snaps.append(wl.Snapshot(s.positions[q], s.velocities[q], s.species[q], s.L, s.time, s.step, s.images[q]))
+    e = sim.engine
+    eng = type(e).from_snapshots(e.params, snaps, e.seeds, device=e.device, precision=e.precision,
+                                 sort_every=e.sort_every)
+    return type(sim)._wrap(eng)
+
+
+def warplane_run(L, device, steps, replicas=1, precision=None, sort_every=0, shuffle=False):
     base = wl.Params(L=float(L), V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
     if replicas == 1:
-        sim = wl.Simulation(base, device=device, seed=0, precision=precision)
+        sim = wl.Simulation(base, device=device, seed=0, precision=precision, sort_every=sort_every)
     else:
         sim = wl.Ensemble([base.replace(V0=2.0 + 4.0 * r / replicas) for r in range(replicas)],
-                          device=device, precision=precision)
+                          device=device, precision=precision, sort_every=sort_every)
+    if shuffle:
+        sim = shuffled(sim)
     sim.run(2000 if device != "cpu" else 200)  # warm-up: flow starts, graphs captured
     wp.synchronize_device(device)
     walls, cpus = [], []
@@ -143,6 +163,10 @@ def main(argv=None):
     ap.add_argument("--precision", default=None)
     ap.add_argument("--repeats", type=int, default=5, help="timed blocks per case: best and median reported")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--sort-every", type=int, default=0,
+                    help="warplane's sort_every: steps between spatial sorts of the particles (0 = off)")
+    ap.add_argument("--shuffle", action="store_true",
+                    help="start warplane from a randomly permuted particle order (what sorting repairs)")
     ap.add_argument("--lammps", action="store_true",
                     help="CPU: time LAMMPS (serial, pip install \"lammps[mpi]\") on each single system too")
     args = ap.parse_args(argv)
@@ -154,6 +178,7 @@ def main(argv=None):
     name = dev.name if dev.is_cuda else (platform.processor() or platform.machine())
     steps = args.steps or (2000 if device == "cpu" else 20000)
     rows = []
+    order = dict(sort_every=args.sort_every, shuffle=args.shuffle)
     lammps_note = ""
     if args.lammps:
         import lammps_baseline  # noqa: PLC0415 (beside this file)
@@ -164,10 +189,11 @@ def main(argv=None):
     for L in [int(s) for s in args.sizes.split(",") if s]:
         n = L * L
         t_naive = naive_run(L, device, steps)
-        t_wl, sim = warplane_run(L, device, steps, precision=args.precision)
+        t_wl, sim = warplane_run(L, device, steps, precision=args.precision, **order)
         rows.append(dict(case=f"single N={n}", N=n, replicas=1, naive_us=t_naive * 1e6, warplane_us=t_wl * 1e6,
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
-                         list_builds=sim.neighbor_list_builds,
+                         list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
+                         shuffle=args.shuffle, sorts=sim.engine._order.sorts,
                          naive_cpu_us=getattr(naive_run, "cpu_seconds_per_step", float("nan")) * 1e6,
                          warplane_cpu_us=sim.cpu_seconds_per_step * 1e6,
                          naive_median_us=getattr(naive_run, "median", float("nan")) * 1e6,
@@ -179,14 +205,17 @@ def main(argv=None):
     for R in [int(s) for s in args.ensembles.split(",") if s]:
         n = 6400 * R
         st = max(200, steps // max(1, R // 4))
-        t_wl, sim = warplane_run(80, device, st, replicas=R, precision=args.precision)
+        t_wl, sim = warplane_run(80, device, st, replicas=R, precision=args.precision, **order)
         rows.append(dict(case=f"ensemble {R}x6400", N=n, replicas=R, naive_us=float("nan"), warplane_us=t_wl * 1e6,
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
-                         list_builds=sim.neighbor_list_builds, warplane_median_us=sim.median_seconds_per_step * 1e6))
+                         list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
+                         shuffle=args.shuffle, sorts=sim.engine._order.sorts, warplane_median_us=sim.median_seconds_per_step * 1e6))
         print(rows[-1], flush=True)
     stamp = datetime.date.today().isoformat()
     lines = [f"device: {device} ({name}), warp {wp.__version__}, date {stamp}, timed steps {steps} "
-             f"in {REPEATS} blocks (best block reported; medians below)",
+             f"in {REPEATS} blocks (best block reported; medians below); warplane sort_every "
+             f"{args.sort_every}{' (0 = off)' if not args.sort_every else ''}"
+             f"{', from a shuffled particle order' if args.shuffle else ''}",
              f"{'case':<22} {'naive us/step':>14} {'warplane us/step':>17} {'steps/s':>10} {'particle-steps/s':>17} {'speed-up':>9}"]
     for r in rows:
         sp = r["naive_us"] / r["warplane_us"] if np.isfinite(r["naive_us"]) else float("nan")
@@ -208,9 +237,11 @@ def main(argv=None):
     table = "\n".join(lines)
     if args.out:
         os.makedirs(args.out, exist_ok=True)
-        with open(os.path.join(args.out, f"bench_engine_{device.replace(':', '')}.json"), "w") as fh:
-            json.dump(dict(device=device, name=name, date=stamp, rows=rows), fh, indent=1)
-        with open(os.path.join(args.out, f"bench_engine_{device.replace(':', '')}.txt"), "w") as fh:
+        tail = (f"_sort{args.sort_every}" if args.sort_every else "") + ("_shuffled" if args.shuffle else "")
+        with open(os.path.join(args.out, f"bench_engine_{device.replace(':', '')}{tail}.json"), "w") as fh:
+            json.dump(dict(device=device, name=name, date=stamp, sort_every=args.sort_every, shuffle=args.shuffle,
+                           rows=rows), fh, indent=1)
+        with open(os.path.join(args.out, f"bench_engine_{device.replace(':', '')}{tail}.txt"), "w") as fh:
             fh.write(table + "\n")
     print(table)
 

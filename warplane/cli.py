@@ -118,7 +118,7 @@ def _make_simulation(config, quiet: bool):
                 f"on {rc.device}; initial protocol ({config.params.init_steps} steps) ...")
     with _dt_warning_shown():
         return Simulation(config.params, device=rc.device, seed=rc.seed, precision=rc.sim_precision,
-                          skin=rc.skin, should_stop=should_stop)
+                          skin=rc.skin, should_stop=should_stop, sort_every=rc.sort_every)
 
 
 @contextlib.contextmanager

@@ -47,6 +47,7 @@ class RunConfig:
     precision: str = "auto"
     seed: int = 0
     skin: float = 0.4
+    sort_every: int = 0
     trajectory_every: int = 1000
     checkpoint_every: int = 10000
     thermo_every: int = 100
@@ -82,6 +83,7 @@ class RunConfig:
                 math.isfinite(self.skin) and self.skin > 0):
             raise ValueError(f"run key 'skin' must be a number > 0 (Verlet-list skin in sigma), got {self.skin!r}")
         object.__setattr__(self, "skin", float(self.skin))
+        _check_int("sort_every", self.sort_every, low=0)  # steps between spatial sorts, 0 = off
         for key in ("movie", "plot"):
             if not isinstance(getattr(self, key), bool):
                 raise ValueError(f"run key '{key}' must be true or false, got {getattr(self, key)!r}")
@@ -119,7 +121,9 @@ class Config:
     warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        run = {k: v for k, v in dataclasses.asdict(self.run).items() if v is not None}
+        # sort_every only where set: config.toml files of runs without it stay as they were
+        run = {k: v for k, v in dataclasses.asdict(self.run).items()
+               if v is not None and not (k == "sort_every" and v == 0)}
         return {"params": self.params.to_dict(), "run": run}
 
     def to_toml(self) -> str:

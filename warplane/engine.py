@@ -27,6 +27,7 @@ from .kernels import (ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST
 from .limits import check_particle_arrays
 from .neighbors import NeighborList
 from .params import Params
+from .sorting import ParticleOrder
 from .state import Snapshot, lattice_configuration
 from .triggers import Periodic, Trigger
 
@@ -109,7 +110,7 @@ class Engine:
 
     def __init__(self, params_list: Sequence[Params], seeds: Sequence[int], device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
-                 neighbor_builder: str | None = None):
+                 neighbor_builder: str | None = None, sort_every: int = 0):
         if not params_list:
             raise ValueError("at least one parameter set is needed")
         for p in params_list:
@@ -167,6 +168,7 @@ class Engine:
         self._backup = None
         self._graphs: dict = {}
         self._set_param_arrays(self._params)
+        self._order = ParticleOrder(self, sort_every)  # spatial sorting, tag <-> slot map (sorting.py)
 
     @classmethod
     def initial(cls, params_list: Sequence[Params], seeds: Sequence[int],
@@ -202,7 +204,7 @@ class Engine:
             raise ValueError(f"not a warplane state (format {state.get('format')!r}, expected {STATE_FORMAT!r})")
         params = [Params.from_dict(d) for d in state["params"]]
         self = cls(params, state["seeds"], device, state["precision"], float(state["skin"]),
-                   int(state["graph_block"]))
+                   int(state["graph_block"]), sort_every=int(state.get("sort_every", 0)))
         self._restore_arrays(state)
         return self
 
@@ -237,6 +239,7 @@ class Engine:
         self._v.assign(np.concatenate(vs).astype(npd))
         self._species.assign(np.concatenate(ss).astype(np.int8))
         self._image.assign(np.concatenate(ims).astype(np.int32))
+        self._order.reset()  # the snapshots are in the original order
         self._nlist.build(self._x[0], self._rebuild, self._status)
         self._launch_pair(self._k.half_step_velocity, self._v, self._vh)
 
@@ -322,6 +325,12 @@ class Engine:
         """Advance ``steps`` steps (no callbacks)."""
         if steps <= 0:
             return
+        if self._order.sort_every:  # chunks between spatial sorts at multiples of sort_every (sorting.py)
+            self._order.advance(steps, self._advance_device)
+        else:
+            self._advance_device(steps)
+
+    def _advance_device(self, steps: int) -> None:
         if self._device == "cpu":
             self._advance_host(steps)
         else:
@@ -523,6 +532,11 @@ class Engine:
         """Number of Verlet-list builds so far (host-triggered ones; CUDA graph rebuilds not counted)."""
         return self._nlist.builds
 
+    @property
+    def sort_every(self) -> int:
+        """Steps between spatial sorts of the particles (0 = never; :mod:`warplane.sorting`)."""
+        return self._order.sort_every
+
     def check_replica(self, replica) -> int:
         if isinstance(replica, bool) or not isinstance(replica, numbers.Integral) or not 0 <= replica < self._R:
             raise ValueError(f"replica must be an integer in [0, {self._R - 1}], got {replica!r}")
@@ -530,14 +544,15 @@ class Engine:
 
     def _host_arrays(self):
         self._finish()
-        x = self._x[self._parity].numpy()[:, :2].astype(np.float64)
-        v = self._v.numpy().astype(np.float64)
+        x = self._order.to_original(self._x[self._parity].numpy()[:, :2].astype(np.float64))
+        v = self._order.to_original(self._v.numpy().astype(np.float64))
         return x, v
 
     def _replica_snapshot(self, r: int, x, v) -> Snapshot:
         sl = slice(r * self._n, (r + 1) * self._n)
-        return Snapshot(x[sl], v[sl], self._species.numpy()[sl].copy(), self._params[r].L, self.time,
-                        self._step, self._image.numpy()[sl].copy())
+        un = self._order.to_original
+        return Snapshot(x[sl], v[sl], un(self._species.numpy())[sl].copy(), self._params[r].L, self.time,
+                        self._step, un(self._image.numpy())[sl].copy())
 
     def snapshot(self, replica: int) -> Snapshot:
         """Host copy of one replica's state (positions in [0, L), v_n at the current step)."""
@@ -554,7 +569,7 @@ class Engine:
         """Conservative pair forces -sum_j dphi/dx_i of one replica at the current positions, (n, 2) float64."""
         r = self.check_replica(replica)
         self._finish()
-        return self._f.numpy()[r * self._n:(r + 1) * self._n].astype(np.float64)
+        return self._order.to_original(self._f.numpy())[r * self._n:(r + 1) * self._n].astype(np.float64)
 
     def _reduce(self) -> np.ndarray:
         """Per replica, the device-reduced sums as a record array of shape (R,) with the fields of
@@ -635,6 +650,7 @@ class Engine:
         nl = self._nlist
         reps = range(self._R) if replica is None else [self.check_replica(replica)]
         sl = slice(reps[0] * self._n, (reps[-1] + 1) * self._n)
+        un = self._order.to_original  # arrays in the original particle order; 'tag' gives the slots
         return {
             "format": STATE_FORMAT,
             "params": [self._params[r].to_dict() for r in reps],
@@ -643,10 +659,11 @@ class Engine:
             "skin": nl.skin,
             "graph_block": self._graph_block,
             "step": self._step,
-            "x": self._x[self._parity].numpy()[sl].copy(),
-            "vh": self._vh.numpy()[sl].copy(),
-            "image": self._image.numpy()[sl].copy(),
-            "species": self._species.numpy()[sl].copy(),
+            "x": un(self._x[self._parity].numpy())[sl].copy(),
+            "vh": un(self._vh.numpy())[sl].copy(),
+            "image": un(self._image.numpy())[sl].copy(),
+            "species": un(self._species.numpy())[sl].copy(),
+            **self._order.state(sl),
         }
 
     def _restore_arrays(self, state: dict) -> None:
@@ -655,10 +672,11 @@ class Engine:
         if state["x"].shape[0] != self._N:
             raise ValueError("state arrays do not match the parameters' particle number")
         self._parity = 0
-        self._x[0].assign(np.asarray(state["x"], dtype=npd))
-        self._vh.assign(np.asarray(state["vh"], dtype=npd))
-        self._image.assign(np.asarray(state["image"], dtype=np.int32))
-        self._species.assign(np.asarray(state["species"], dtype=np.int8))
+        a = self._order.load(state, {k: state[k] for k in ("x", "vh", "image", "species")})  # into slot order
+        self._x[0].assign(np.asarray(a["x"], dtype=npd))
+        self._vh.assign(np.asarray(a["vh"], dtype=npd))
+        self._image.assign(np.asarray(a["image"], dtype=np.int32))
+        self._species.assign(np.asarray(a["species"], dtype=np.int8))
         if "nbr" in state:       # checkpoints written before 2026-12-13 hold the list: use it as it was
             if state["nbr"].shape[0] != nl.capacity:
                 nl.capacity = int(state["nbr"].shape[0])
@@ -787,6 +805,11 @@ class Face:
     def skin(self) -> float:
         """Verlet-list skin in sigma (list radius = cut-off + skin)."""
         return self._engine.skin
+
+    @property
+    def sort_every(self) -> int:
+        """Steps between spatial sorts of the particles, 0 = never (see :mod:`warplane.sorting`)."""
+        return self._engine.sort_every
 
     @property
     def neighbor_list_builds(self) -> int:

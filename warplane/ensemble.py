@@ -49,6 +49,11 @@ class Ensemble(Face):
     neighbor_builder : str, optional
         "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default None: "hashgrid" on CPU,
         "cells" on CUDA.
+    sort_every : int, optional
+        Steps between spatial sorts of the particles along a Hilbert curve (better memory
+        locality; per replica, on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.
+        Read-outs keep the original particle order; the force sums then run in another order, so
+        a sorted run differs from an unsorted one by round-off (see :mod:`warplane.sorting`).
     should_stop : callable, optional
         ``should_stop() -> bool``, polled between chunks of 200 protocol steps; True raises
         :class:`~warplane.ProtocolInterrupted`.  Default None: never polled.
@@ -56,14 +61,14 @@ class Ensemble(Face):
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
-                 neighbor_builder: str | None = None, should_stop=None):
+                 neighbor_builder: str | None = None, should_stop=None, sort_every: int = 0):
         params = list(params)
         seeds = list(range(len(params))) if seeds is None else list(seeds)
         if len(seeds) != len(params):
             raise ValueError(f"seeds must have one entry per replica ({len(params)}), got {len(seeds)}")
         self._engine = Engine.initial(params, seeds, device=device, precision=precision, skin=skin,
                                       graph_block=graph_block, neighbor_builder=neighbor_builder,
-                                      should_stop=should_stop)
+                                      should_stop=should_stop, sort_every=sort_every)
 
     @classmethod
     def grid(cls, base: Params, V0: Sequence[float], friction_ratio: Sequence[float], seeds_per_point: int = 1,
@@ -87,7 +92,7 @@ class Ensemble(Face):
             Seed of the first replica, a non-negative integer; default 0.
         **kwargs : Any
             Passed to the constructor (device, precision, skin, graph_block, neighbor_builder,
-            should_stop).
+            should_stop, sort_every).
 
         Returns
         -------

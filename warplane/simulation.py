@@ -52,6 +52,11 @@ class Simulation(Face):
     neighbor_builder : str, optional
         Neighbour-list builder, "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default
         None: "hashgrid" on CPU, "cells" on CUDA.
+    sort_every : int, optional
+        Steps between spatial sorts of the particles along a Hilbert curve (better memory
+        locality; on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.
+        Read-outs keep the original particle order; the force sums then run in another order, so
+        a sorted run differs from an unsorted one by round-off (see :mod:`warplane.sorting`).
     should_stop : callable, optional
         ``should_stop() -> bool``, polled between chunks of ``PROTOCOL_CHUNK`` (200) steps of the
         initial protocol; when it returns True the constructor raises
@@ -60,15 +65,15 @@ class Simulation(Face):
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
                  skin: float = 0.4, graph_block: int = 200, neighbor_builder: str | None = None,
-                 should_stop: Callable[[], bool] | None = None):
+                 should_stop: Callable[[], bool] | None = None, sort_every: int = 0):
         self._engine = Engine.initial([params], [seed], device=device, precision=precision, skin=skin,
                                       graph_block=graph_block, neighbor_builder=neighbor_builder,
-                                      should_stop=should_stop)
+                                      should_stop=should_stop, sort_every=sort_every)
 
     @classmethod
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",
                       precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
-                      seed: int = 0, neighbor_builder: str | None = None) -> "Simulation":
+                      seed: int = 0, neighbor_builder: str | None = None, sort_every: int = 0) -> "Simulation":
         """Start from a given state (no initial protocol); time and step are taken from the snapshot.
 
         Parameters
@@ -93,6 +98,8 @@ class Simulation(Face):
             random numbers are drawn from it here.
         neighbor_builder : str, optional
             "hashgrid" or "cells"; default None: "hashgrid" on CPU, "cells" on CUDA.
+        sort_every : int, optional
+            Steps between spatial sorts of the particles (integer >= 0); default 0: never.
 
         Returns
         -------
@@ -100,7 +107,7 @@ class Simulation(Face):
         """
         return cls._wrap(Engine.from_snapshots([params], [snapshot], [seed], device=device, precision=precision,
                                                skin=skin, graph_block=graph_block,
-                                               neighbor_builder=neighbor_builder))
+                                               neighbor_builder=neighbor_builder, sort_every=sort_every))
 
     @classmethod
     def _check_engine(cls, engine: Engine) -> Engine:

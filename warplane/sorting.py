@@ -1,0 +1,264 @@
+"""Spatial sorting of particles along a Hilbert curve, and the tag <-> slot map that hides it.
+
+Every ``sort_every`` steps (an :class:`~warplane.engine.Engine` option, 0 = off, the default) the
+particles are reordered in memory so that particles near each other in space sit near each other
+in the arrays (as HOOMD-blue's SFC sorter does): the neighbour gathers of the force loop then hit
+fewer cache lines (GPU) and stay in cache (CPU).
+
+The sort key of slot i is ``replica << 2b | hilbert(cx, cy)``: the replica index r = i // n in the
+high bits, so that every replica's particles stay in its index range r*n .. (r+1)*n - 1, and the
+Hilbert index of the particle's cell (cells of side ~sigma on a 2^b x 2^b grid covering the box) in
+the low bits.  ``wp.utils.radix_sort_pairs`` (stable: particles of one cell keep their relative
+order, so the sort is deterministic, and a replica is sorted as it would be alone) gives the
+permutation; every per-particle array of the state (x_n, v_{n-1/2}, image, species, tag) is
+gathered into the new order, and the neighbour list is rebuilt before the next force evaluation.
+
+``tag[i]`` is the original index of the particle now in slot i (identity until the first sort).
+Everything read out goes through the inverse permutation, so users see particles in their original
+order: snapshots, forces, species, images, GSD frames and ``state_dict()`` (whose arrays are in the
+original order, with ``tag`` and ``sort_every`` beside them so that a restore puts every particle
+back in its slot and continues bit for bit; a state without ``tag`` -- written before sorting
+existed -- loads with the identity).
+
+Round-off: the force on i is summed over its neighbour row sorted by slot index (and on the CPU
+each pair is evaluated by the thread of the smaller slot index), so after a sort the summation
+order differs and a sorted run departs from an unsorted one by round-off (~1e-16 relative per
+step in float64, growing as the chaotic dynamics amplify it).  Sorting is deterministic: a sorted
+run repeats bit for bit, on the same device, with the same ``sort_every``.
+"""
+
+# (no "from __future__ import annotations": Warp reads the kernels' annotations as objects)
+
+import functools
+import numbers
+
+import numpy as np
+import warp as wp
+
+__all__ = ["ParticleOrder", "check_sort_every", "sort_period", "hilbert_index_host"]
+
+
+def check_sort_every(sort_every) -> int:
+    """``sort_every`` as an int, or ``ValueError`` naming it (an integer >= 0; 0 = never sort)."""
+    if isinstance(sort_every, bool) or not isinstance(sort_every, numbers.Integral) or sort_every < 0:
+        raise ValueError(f"sort_every must be an integer >= 0 (steps between spatial sorts of the particles; "
+                         f"0 = never sort), got {sort_every!r}")
+    return int(sort_every)
+
+
+def sort_period(sort_every: int, block: int | None) -> int:
+    """Steps between sorts: ``sort_every``, on CUDA rounded up to whole graph blocks of ``block``
+    steps (a sort runs between captured blocks, never inside one)."""
+    if block is None:
+        return sort_every
+    return -(-sort_every // block) * block
+
+
+def _curve_bits(nc: int) -> int:
+    """b with 2^b >= nc."""
+    return max(1, int(nc - 1).bit_length())
+
+
+def hilbert_index_host(cx: int, cy: int, bits: int) -> int:
+    """Host twin of the kernel's Hilbert index of cell (cx, cy) on a 2^bits grid (for tests)."""
+    n = 1 << bits
+    d = 0
+    s = n >> 1
+    while s > 0:
+        rx = 1 if cx & s else 0
+        ry = 1 if cy & s else 0
+        d += s * s * ((3 * rx) ^ ry)
+        if ry == 0:
+            if rx == 1:
+                cx = n - 1 - cx
+                cy = n - 1 - cy
+            cx, cy = cy, cx
+        s >>= 1
+    return d
+
+
+@functools.cache
+def get_sort_kernels(dtype):
+    """The key and gather kernels of one precision."""
+    vec3 = wp.vec3d if dtype == wp.float64 else wp.vec3f
+    vec2 = wp.vec2d if dtype == wp.float64 else wp.vec2f
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def sort_keys(x: wp.array(dtype=vec3), n_per_replica: int, inv_w: dtype, nc: int, bits: int,
+                  keys: wp.array(dtype=wp.int64), values: wp.array(dtype=int)):
+        """keys[i] = replica << 2 bits | Hilbert index of i's cell; values[i] = i."""
+        i = wp.tid()
+        xi = x[i]
+        cx = wp.clamp(int(xi[0] * inv_w), 0, nc - 1)
+        cy = wp.clamp(int(xi[1] * inv_w), 0, nc - 1)
+        side = int(1) << bits
+        d = wp.int64(0)
+        s = side >> 1
+        while s > 0:
+            rx = int(0)
+            ry = int(0)
+            if (cx & s) != 0:
+                rx = 1
+            if (cy & s) != 0:
+                ry = 1
+            d = d + wp.int64(s) * wp.int64(s) * wp.int64((3 * rx) ^ ry)
+            if ry == 0:
+                if rx == 1:
+                    cx = side - 1 - cx
+                    cy = side - 1 - cy
+                t = cx
+                cx = cy
+                cy = t
+            s = s >> 1
+        r = wp.int64(i // n_per_replica)
+        keys[i] = (r << wp.int64(2 * bits)) | d
+        values[i] = i
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def gather(perm: wp.array(dtype=int), x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
+               image: wp.array(dtype=wp.vec2i), species: wp.array(dtype=wp.int8), tag: wp.array(dtype=int),
+               x_out: wp.array(dtype=vec3), vh_out: wp.array(dtype=vec2), image_out: wp.array(dtype=wp.vec2i),
+               species_out: wp.array(dtype=wp.int8), tag_out: wp.array(dtype=int)):
+        """Slot i of the new order takes the particle of old slot perm[i]."""
+        i = wp.tid()
+        j = perm[i]
+        x_out[i] = x[j]
+        vh_out[i] = vh[j]
+        image_out[i] = image[j]
+        species_out[i] = species[j]
+        tag_out[i] = tag[j]
+
+    return sort_keys, gather
+
+
+class ParticleOrder:
+    """The slot order of an engine's particles: the tag map and the sorter.
+
+    ``engine`` is the :class:`~warplane.engine.Engine` whose arrays are reordered; the engine
+    holds one ParticleOrder, created after its arrays.  ``tag`` is None while the order is the
+    original one (nothing is permuted on read-out then: the unsorted path is unchanged bit for bit).
+    """
+
+    def __init__(self, engine, sort_every: int = 0):
+        self._e = engine
+        self.sort_every = check_sort_every(sort_every)
+        self.tag: wp.array | None = None   # device, int32; None = identity
+        self._tag_host: np.ndarray | None = None
+        self._scratch = None
+        self.sorts = 0
+
+    # ---------------------------------------------------------------- schedule
+    @property
+    def period(self) -> int:
+        """Steps between sorts (``sort_every``, rounded up to whole graph blocks on CUDA)."""
+        e = self._e
+        return sort_period(self.sort_every, None if e.device == "cpu" else e._graph_block)
+
+    def advance(self, steps: int, run) -> None:
+        """Run ``steps`` steps through ``run(k)`` in chunks that end at multiples of :attr:`period`
+        (absolute steps), sorting before a chunk that starts at such a multiple.  The schedule
+        depends on the step count alone, so a restored state sorts where the original run did."""
+        e = self._e
+        K = self.period
+        while steps > 0:
+            if K == 0:
+                run(steps)
+                return
+            if e._step % K == 0:
+                self.sort()
+            k = min(steps, K - e._step % K)
+            run(k)
+            steps -= k
+
+    # ---------------------------------------------------------------- the sort
+    def _buffers(self):
+        e = self._e
+        if self._scratch is None:
+            N = e._N
+            dev = e.device
+            k = e._k
+            self._scratch = dict(
+                keys=wp.zeros(2 * N, dtype=wp.int64, device=dev),
+                values=wp.zeros(2 * N, dtype=int, device=dev),
+                x=wp.zeros(N, dtype=k.vec3, device=dev), vh=wp.zeros(N, dtype=k.vec2, device=dev),
+                image=wp.zeros(N, dtype=wp.vec2i, device=dev), species=wp.zeros(N, dtype=wp.int8, device=dev),
+                tag=wp.zeros(N, dtype=int, device=dev))
+        if self.tag is None:
+            self.tag = wp.array(np.arange(e._N, dtype=np.int32), dtype=int, device=e.device)
+        return self._scratch
+
+    def sort(self) -> None:
+        """Reorder the particles along the Hilbert curve now (per replica) and request a list rebuild."""
+        e = self._e
+        p = e._params[0]
+        dev = e.device
+        s = self._buffers()
+        sort_keys, gather = get_sort_kernels(e._k.dtype)
+        nc = max(1, int(p.L // p.sigma))
+        bits = _curve_bits(nc)
+        x = e._x[e._parity]
+        wp.launch(sort_keys, dim=e._N, inputs=[x, e._n, e._k.dtype(nc / p.L), nc, bits, s["keys"], s["values"]],
+                  device=dev)
+        end_bit = 2 * bits + max(1, int(e._R - 1).bit_length())
+        wp.utils.radix_sort_pairs(s["keys"], s["values"], e._N, 0, min(63, end_bit))
+        wp.launch(gather, dim=e._N, inputs=[s["values"], x, e._vh, e._image, e._species, self.tag,
+                                            s["x"], s["vh"], s["image"], s["species"], s["tag"]], device=dev)
+        # copy back into the same arrays: recorded launches and captured graphs keep their pointers
+        wp.copy(x, s["x"])
+        wp.copy(e._vh, s["vh"])
+        wp.copy(e._image, s["image"])
+        wp.copy(e._species, s["species"])
+        wp.copy(self.tag, s["tag"])
+        self._tag_host = None
+        e._rebuild.fill_(1)       # rows hold old slot indices: rebuild before the next force
+        self.sorts += 1
+
+    # ---------------------------------------------------------------- read-out and state
+    def host_tag(self) -> np.ndarray | None:
+        """``tag`` on the host (cached until the next sort), None for the identity."""
+        if self.tag is None:
+            return None
+        if self._tag_host is None:
+            self._tag_host = self.tag.numpy().copy()
+        return self._tag_host
+
+    def to_original(self, a: np.ndarray) -> np.ndarray:
+        """A host array over all N slots (first axis) reordered to the original particle order
+        (``a`` itself while the order is the identity)."""
+        tag = self.host_tag()
+        if tag is None:
+            return a
+        out = np.empty_like(a)
+        out[tag] = a
+        return out
+
+    def reset(self) -> None:
+        """Back to the original order (the arrays were just loaded in that order)."""
+        self.tag = None
+        self._tag_host = None
+
+    def state(self, sl: slice) -> dict:
+        """The state-dict entries of the slots ``sl`` (one replica or all): ``sort_every``, and
+        ``tag`` (relative to the slice's first original index) once the order is not the identity."""
+        out = {"sort_every": self.sort_every}
+        tag = self.host_tag()
+        if tag is not None:
+            out["tag"] = (tag[sl] - sl.start).astype(np.int32)
+        return out
+
+    def load(self, state: dict, arrays: dict) -> dict:
+        """Set the order from ``state`` (its ``tag``, or the identity for a state without one) and
+        return ``arrays`` (name -> host array in the original order) permuted into slot order."""
+        self.reset()
+        if "tag" not in state:
+            return arrays
+        tag = np.asarray(state["tag"], dtype=np.int32)
+        N = self._e._N
+        if tag.shape != (N,) or not np.array_equal(np.sort(tag), np.arange(N)):
+            raise ValueError("state 'tag' must be a permutation of 0 .. N-1")
+        n = self._e._n
+        if np.any(tag // n != np.arange(N) // n):
+            raise ValueError("state 'tag' moves particles between replicas")
+        self.tag = wp.array(tag, dtype=int, device=self._e.device)
+        self._tag_host = tag.copy()
+        return {k: np.asarray(v)[tag] for k, v in arrays.items()}
