@@ -180,57 +180,92 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         e = wp.where(inside, e, dtype(0.0))
         return vec3(ff * dx, ff * dy, e), inside
 
-    @wp.func
-    def pair_force(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   L: dtype, pp: PairParams):
-        """Sum of the pair forces on i over its Verlet-list row (paper eq. wca for WCA)."""
-        xi = x[i]
-        inv_L = dtype(1.0) / L
-        fx = dtype(0.0)
-        fy = dtype(0.0)
-        cap = nbr.shape[0]
-        m = wp.min(nbr_count[i], cap)
-        # unrolled by 4: four independent gathers in flight (latency-bound on GPUs); entries past
-        # the row's end are masked to exact zeros, so the sum is the plain sequential one
-        for kb in range(0, m, 4):
-            k1 = wp.min(kb + 1, cap - 1)
-            k2 = wp.min(kb + 2, cap - 1)
-            k3 = wp.min(kb + 3, cap - 1)
-            x0 = x[nbr[kb, i]]
-            x1 = x[nbr[k1, i]]
-            x2 = x[nbr[k2, i]]
-            x3 = x[nbr[k3, i]]
-            t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
-            t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
-            t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
-            t3, in3 = pair_terms(xi, x3, L, inv_L, pp, kb + 3 < m)
-            fx += t0[0]
-            fy += t0[1]
-            fx += t1[0]
-            fy += t1[1]
-            fx += t2[0]
-            fy += t2[1]
-            fx += t3[0]
-            fy += t3[1]
-        return vec2(fx, fy)
+    def make_row_sum(name: str, serial: bool, energy: bool):
+        """The one neighbour-row loop, generated in three variants (``serial`` and ``energy`` are
+        compile-time constants: ``wp.static`` drops the code of the other variants):
 
-    @wp.func
-    def pair_force_energy(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
-                          nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams):
-        """Pair force on i and half its pair energy, phi(r) + shift (phi(r_c) + shift = 0)."""
-        xi = x[i]
-        inv_L = dtype(1.0) / L
-        fx = dtype(0.0)
-        fy = dtype(0.0)
-        e = dtype(0.0)
-        m = wp.min(nbr_count[i], nbr.shape[0])
-        for kk in range(m):
-            t, inside = pair_terms(xi, x[nbr[kk, i]], L, inv_L, pp, True)
-            fx += t[0]
-            fy += t[1]
-            if inside:
-                e += dtype(0.5) * (t[2] + pp.shift)
-        return vec3(fx, fy, e)
+        * ``pair_force`` (serial = energy = False): the force on i summed over its whole row (paper
+          eq. wca for WCA); any backend, the CUDA step.
+        * ``pair_force_energy`` (energy = True): also half of i's pair energy, phi(r) + shift
+          (phi(r_c) + shift = 0), in the third component; ``finish`` and ``half_step_velocity``.
+        * ``pair_force_serial`` (serial = True): for a backend that runs threads one after another in
+          index order (Warp's CPU backend) each pair is evaluated once, by the thread of its smaller
+          index, which adds it to its own force and subtracts it from f_acc[j] of the later particle j.
+          When thread i runs, every pair (j < i, i) is already in f_acc[i], so the force on i is
+          complete; f_acc is zero before and after the launch.  Rows are sorted (sort_row), so the
+          j > i entries are the row's tail.
+
+        Returns (F_x, F_y, energy or 0).  ``f_acc`` is read and written by the serial variant only
+        (the others may be passed any vec2 array).  The loop is unrolled by 4: four independent
+        gathers in flight (latency-bound on GPUs); entries past the row's end are masked to exact
+        zeros (their scatter subtracts zero), so every sum is the plain sequential one over the row
+        in index order, whatever the build time or builder: trajectories stay independent of the
+        rebuild schedule, bit for bit."""
+
+        def row_sum(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                    L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
+            xi = x[i]
+            inv_L = dtype(1.0) / L
+            fx = dtype(0.0)
+            fy = dtype(0.0)
+            e = dtype(0.0)
+            cap = nbr.shape[0]
+            m = wp.min(nbr_count[i], cap)
+            first = int(0)
+            if wp.static(serial):
+                while first < m and nbr[first, i] < i:
+                    first += 1
+                acc = f_acc[i]
+                fx = acc[0]
+                fy = acc[1]
+            for kb in range(first, m, 4):
+                k1 = wp.min(kb + 1, cap - 1)
+                k2 = wp.min(kb + 2, cap - 1)
+                k3 = wp.min(kb + 3, cap - 1)
+                j0 = nbr[kb, i]
+                j1 = nbr[k1, i]
+                j2 = nbr[k2, i]
+                j3 = nbr[k3, i]
+                x0 = x[j0]
+                x1 = x[j1]
+                x2 = x[j2]
+                x3 = x[j3]
+                t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
+                t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
+                t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
+                t3, in3 = pair_terms(xi, x3, L, inv_L, pp, kb + 3 < m)
+                fx += t0[0]
+                fy += t0[1]
+                fx += t1[0]
+                fy += t1[1]
+                fx += t2[0]
+                fy += t2[1]
+                fx += t3[0]
+                fy += t3[1]
+                if wp.static(energy):
+                    if in0:
+                        e += dtype(0.5) * (t0[2] + pp.shift)
+                    if in1:
+                        e += dtype(0.5) * (t1[2] + pp.shift)
+                    if in2:
+                        e += dtype(0.5) * (t2[2] + pp.shift)
+                    if in3:
+                        e += dtype(0.5) * (t3[2] + pp.shift)
+                if wp.static(serial):
+                    f_acc[j0] = f_acc[j0] - vec2(t0[0], t0[1])
+                    f_acc[j1] = f_acc[j1] - vec2(t1[0], t1[1])
+                    f_acc[j2] = f_acc[j2] - vec2(t2[0], t2[1])
+                    f_acc[j3] = f_acc[j3] - vec2(t3[0], t3[1])
+            if wp.static(serial):
+                f_acc[i] = vec2(dtype(0.0), dtype(0.0))
+            return vec3(fx, fy, e)
+
+        row_sum.__name__ = row_sum.__qualname__ = name  # one Warp function per variant
+        return wp.func(row_sum)
+
+    pair_force = make_row_sum("pair_force", serial=False, energy=False)
+    pair_force_energy = make_row_sum("pair_force_energy", serial=False, energy=True)
+    pair_force_serial = make_row_sum("pair_force_serial", serial=True, energy=False)
 
     @wp.func
     def sort_row(nbr: wp.array2d(dtype=int), i: int, count: int):
@@ -356,34 +391,6 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
 
         return 0
 
-    @wp.func
-    def pair_force_serial(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
-                          nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams,
-                          f_acc: wp.array(dtype=vec2)):
-        """Force on i for a backend that runs threads one after another in index order (Warp's CPU
-        backend): each pair is evaluated once, by the thread of its smaller index, which adds it to
-        its own force and subtracts it from f_acc[j] of the later particle j.  When thread i runs,
-        every pair (j < i, i) is already in f_acc[i], so the force on i is complete; f_acc is zero
-        before and after the launch.  Rows are sorted (sort_row), so the j > i entries are the row's
-        tail and the summation order is fixed: trajectories stay independent of the rebuild schedule."""
-        xi = x[i]
-        inv_L = dtype(1.0) / L
-        m = wp.min(nbr_count[i], nbr.shape[0])
-        first = int(0)
-        while first < m and nbr[first, i] < i:
-            first += 1
-        acc = f_acc[i]
-        fx = acc[0]
-        fy = acc[1]
-        for kk in range(first, m):
-            j = nbr[kk, i]
-            t, inside = pair_terms(xi, x[j], L, inv_L, pp, True)
-            fx += t[0]
-            fy += t[1]
-            f_acc[j] = f_acc[j] - vec2(t[0], t[1])
-        f_acc[i] = vec2(dtype(0.0), dtype(0.0))
-        return vec2(fx, fy)
-
     @wp.kernel(module="unique", enable_backward=False)
     def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
              nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
@@ -397,12 +404,12 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         :func:`integrate`; writes x_{n+1}, v_{n+1/2}.  ``serial = 1`` (CPU only) evaluates each pair
         once (:func:`pair_force_serial`); ``serial = 0`` sums i's full row (any backend)."""
         i = wp.tid()
-        fe = vec2(dtype(0.0), dtype(0.0))
+        fe = vec3(dtype(0.0), dtype(0.0), dtype(0.0))
         if serial != 0:
             fe = pair_force_serial(i, x, nbr, nbr_count, L, pp, f_acc)
         else:
-            fe = pair_force(i, x, nbr, nbr_count, L, pp)
-        integrate(i, fe, x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
+            fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
+        integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
                   max_move2, max_step2, x_out, image, rebuild, status)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -415,7 +422,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         """v_n, F_n and the per-particle pair energy at x_n, without advancing."""
         i = wp.tid()
         r = i // n_per_replica
-        fe = pair_force_energy(i, x, nbr, nbr_count, L, pp)
+        fe = pair_force_energy(i, x, nbr, nbr_count, L, pp, f_out)  # f_out: unused by this variant
         w = dtype(species[i]) * V0[r]
         v = vh[i]
         v_out[i] = vec2(implicit_kick(v[0], fe[0], ax[r], w, half_dt_m),
@@ -432,7 +439,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         """Inverse of the implicit half-kick: v_{n-1/2} from v_n and F(x_n) (to start from a given state)."""
         i = wp.tid()
         r = i // n_per_replica
-        fe = pair_force_energy(i, x, nbr, nbr_count, L, pp)
+        fe = pair_force_energy(i, x, nbr, nbr_count, L, pp, vh_out)  # vh_out: unused by this variant
         w = dtype(species[i]) * V0[r]
         vi = v[i]
         a_x = ax[r]
