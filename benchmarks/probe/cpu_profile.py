@@ -24,18 +24,22 @@ def empty(a: wp.array(dtype=float)):
 
 
 def timed(fn, reps, blocks=5):
-    """(best, median) seconds per call of fn over `blocks` blocks of `reps` calls."""
-    out = []
+    """Seconds per call of fn over `blocks` blocks of `reps` calls: (best wall, median wall, best
+    process CPU time, median process CPU time); the CPU time is robust to other load on a shared machine."""
+    wall, cpu = [], []
     for _ in range(blocks):
         t = time.perf_counter()
+        c = time.process_time()
         for _ in range(reps):
             fn()
-        out.append((time.perf_counter() - t) / reps)
-    return min(out), float(np.median(out))
+        cpu.append((time.process_time() - c) / reps)
+        wall.append((time.perf_counter() - t) / reps)
+    return min(wall), float(np.median(wall)), min(cpu), float(np.median(cpu))
 
 
 def line(name, bm):
-    print(f"{name:<58} best {bm[0] * 1e6:9.1f} us   median {bm[1] * 1e6:9.1f} us", flush=True)
+    print(f"{name:<58} CPU best {bm[2] * 1e6:8.1f} median {bm[3] * 1e6:8.1f} us | wall best {bm[0] * 1e6:8.1f} "
+          f"median {bm[1] * 1e6:8.1f} us", flush=True)
 
 
 def shuffled_sim(p, sort_every, seed=0):
@@ -84,6 +88,10 @@ def main():
     line("list build: build() as the host loop calls it (+ status read)",
          timed(lambda: nl.build(x, e._rebuild, e._status), R // 4))
     line("finish kernel (v_n, F, energy; every read-out)", timed(e._finish, R // 4))
+    cells = wl.Simulation(p, seed=0, neighbor_builder="cells").run(1000).engine
+    xc = cells._x[cells._parity]
+    line("list build with the 'cells' builder (launch_build)",
+         timed(lambda: cells._nlist.launch_build(xc, cells._rebuild, cells._status), R // 4))
     e._order.sort()
     line("spatial sort (keys + radix sort + gather + copies)", timed(e._order.sort, R // 4))
     e._rebuild.fill_(1)
