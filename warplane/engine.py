@@ -642,7 +642,8 @@ class Engine:
     # ------------------------------------------------------------------ exact state
     def state_dict(self, replica: int | None = None) -> dict:
         """Everything needed to continue bit for bit: internal (x_n, v_{n-1/2}), images, species,
-        step, params, seeds, precision, skin; of every replica, or of ``replica`` alone (a state of
+        step, params, seeds, precision, skin, sort_every (arrays in the original particle order; after
+        a spatial sort also ``tag``, the slot order to restore, :mod:`warplane.sorting`); of every replica, or of ``replica`` alone (a state of
         one system, which continues as that replica does).  The neighbour list is not stored: a restored
         simulation rebuilds it before its first step, which leaves the trajectory unchanged bit for
         bit (rows are sorted, so the forces do not depend on when the list was built), and keeps
