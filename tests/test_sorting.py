@@ -183,3 +183,16 @@ def test_sorted_ensemble_replicas_are_sorted_simulations_and_keep_their_ranges(d
     ens.engine._order.sort()
     assert np.all(np.diff(slot_keys(ens.engine), axis=1) >= 0)   # each replica along the curve
     assert np.all(ens.engine._order.host_tag() // n == np.arange(2 * n) // n)
+
+
+def test_gsd_frames_of_a_sorted_run_are_in_the_original_order(start, tmp_path):
+    plain, srt = pair(start, "cpu")
+    srt.engine._order.sort()
+    frames = {}
+    for name, sim in (("plain", plain), ("sorted", srt)):
+        with io.GSDWriter(tmp_path / f"{name}.gsd", sim) as writer:
+            writer.write()
+        frames[name] = io.read_frame(tmp_path / f"{name}.gsd")[0]
+    a, b = frames["plain"], frames["sorted"]
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.species, b.species)
+    assert np.array_equal(a.images, b.images) and np.array_equal(b.species, start[1].species)
