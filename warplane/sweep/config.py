@@ -38,7 +38,8 @@ SWEEP_KEYS = ("V0", "friction_ratio", "L", "ax", "seeds", "n_seeds", "seed_mode"
 #: ("shared"), or each point from its own (``per_point``, seeds from :func:`derive_seed`).
 SEED_MODES = ("shared", "per_point")
 SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "correlation_every", "device",
-                  "precision", "replicas_per_batch", "workers", "skin", "checkpoint_every", "scheduler")
+                  "precision", "replicas_per_batch", "workers", "skin", "checkpoint_every", "scheduler",
+                  "sort_every")
 #: [run] keys that only say how the points are computed; they may change between a sweep and its resumption.
 EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers", "checkpoint_every", "scheduler")
 #: The ``phase`` of a point whose simulation failed (a failure record, see :func:`failure_result`).
@@ -63,6 +64,7 @@ class SweepRun:
     workers: int = 1
     checkpoint_every: int = 0
     scheduler: str = ""
+    sort_every: int = 0
 
     @property
     def sim_precision(self) -> str | None:
@@ -253,7 +255,7 @@ class SweepConfig:
         run = SweepRun(steps=steps, average_from=float(average_from), thermo_every=rc.thermo_every, name=rc.name,
                        device=rc.device, precision=rc.precision, replicas_per_batch=int(rpb), skin=rc.skin,
                        correlation_every=int(corr_every), workers=int(workers), checkpoint_every=int(ck_every),
-                       scheduler=scheduler.strip())
+                       scheduler=scheduler.strip(), sort_every=rc.sort_every)
         return cls(base, V0, fr, L, ax, seeds, run, tuple(str(w.message) for w in caught), seed_mode)
 
     @classmethod
@@ -286,10 +288,13 @@ class SweepConfig:
 
     def to_toml(self) -> str:
         """TOML text that :meth:`load` reads back to an equal SweepConfig (``seed_mode`` is written only
-        when it is not the default "shared": the sweep.toml of such sweeps is unchanged)."""
+        when it is not the default "shared", and ``sort_every`` only when sorting is on: the sweep.toml of
+        such sweeps is unchanged)."""
         data = self.to_dict()
         if self.seed_mode == "shared":
             del data["sweep"]["seed_mode"]
+        if not self.run.sort_every:
+            del data["run"]["sort_every"]
         return tables_to_toml(data, "# warplane sweep configuration (see docs/cli.md)")
 
     def differences(self, other: "SweepConfig") -> list[str]:

@@ -203,7 +203,7 @@ class _StopPoller:
 def run_batch(points: Sequence, settings: dict) -> dict:
     """Run one batch of state points on this worker (the task of a Dask sweep).
 
-    ``settings``: device, steps, thermo_every, average_from, precision, skin, correlation_every,
+    ``settings``: device, steps, thermo_every, average_from, precision, skin, sort_every, correlation_every,
     checkpoint_every, checkpoint_dir and sweep_file (the checkpoint directory is used only when this
     worker sees ``sweep_file``: the sweep directory is shared) and stop_event (the name of the Dask
     Event the client sets to stop the sweep: the batch is then checkpointed, where the directory is
@@ -217,7 +217,8 @@ def run_batch(points: Sequence, settings: dict) -> dict:
     base = BatchSettings(settings["device"], settings["steps"], settings["thermo_every"], settings["average_from"],
                          precision=settings["precision"], skin=settings["skin"],
                          correlation_every=settings["correlation_every"], checkpoint_dir=ck,
-                         checkpoint_every=settings["checkpoint_every"] if ck is not None else 0)
+                         checkpoint_every=settings["checkpoint_every"] if ck is not None else 0,
+                         sort_every=settings.get("sort_every", 0))
 
     stop = _StopPoller(settings.get("stop_event"), settings.get("stop_poll_seconds", 1.0))
     if stop():                  # stopped while this task waited on its worker: nothing to do
@@ -281,6 +282,7 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     settings = {"device": rc.device, "steps": rc.steps, "thermo_every": rc.thermo_every,
                 "average_from": rc.average_from, "precision": rc.sim_precision, "skin": rc.skin,
                 "correlation_every": rc.correlation_every, "checkpoint_every": rc.checkpoint_every,
+                "sort_every": rc.sort_every,
                 "checkpoint_dir": None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve()),
                 "sweep_file": str((Path(out) / CONFIG_FILE).resolve())}
     link = dashboard_link(client)

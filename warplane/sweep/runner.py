@@ -70,6 +70,9 @@ class BatchSettings:
         Where the batch in flight is checkpointed (None: an unfinished batch is dropped).
     checkpoint_every : int, default 0
         > 0 (with ``checkpoint_dir``): steps between checkpoints of the batch in flight.
+    sort_every : int, default 0
+        > 0: steps between spatial sorts of the particles (``Engine(sort_every=...)``; a sorted run
+        differs from an unsorted one by round-off); 0: off.
     """
 
     device: str
@@ -82,6 +85,7 @@ class BatchSettings:
     correlation_every: int = 0
     checkpoint_dir: str | Path | None = None
     checkpoint_every: int = 0
+    sort_every: int = 0
 
     def __post_init__(self) -> None:
         rpb = self.replicas_per_batch
@@ -105,7 +109,7 @@ class BatchSettings:
         return cls(run.device, run.steps, run.thermo_every, run.average_from, precision=run.sim_precision,
                    skin=run.skin, replicas_per_batch=1 if _is_cpu(run.device) else run.replicas_per_batch,
                    correlation_every=run.correlation_every, checkpoint_dir=checkpoint_dir,
-                   checkpoint_every=run.checkpoint_every)
+                   checkpoint_every=run.checkpoint_every, sort_every=run.sort_every)
 
 
 def _checkpoint_path(checkpoint_dir: Path, batch: Sequence[StatePoint]) -> Path:
@@ -296,7 +300,7 @@ def _start_batch(batch: Sequence[StatePoint], settings: BatchSettings, ck: Path 
                 progress.update(len(batch) * resumed[0].step)
             return resumed
         common = dict(device=settings.device, precision=settings.precision, skin=settings.skin,
-                      should_stop=should_stop)
+                      sort_every=settings.sort_every, should_stop=should_stop)
         if len(batch) == 1:
             sim = Simulation(batch[0].params, seed=batch[0].run_seed, **common)
         else:
@@ -332,6 +336,8 @@ def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_
         res = point_result(pt, series, settings.average_from, corrs[i] if settings.correlation_every else None)
         res.update(device=sim.device, device_name=card, precision=sim.precision,
                    replicas_in_batch=len(batch), batch_wall_seconds=wall)
+        if sim.sort_every:          # as the simulation ran it
+            res["sort_every"] = sim.sort_every
         done.append((res, series))
     return done
 
