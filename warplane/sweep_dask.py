@@ -116,6 +116,11 @@ def _check_local_cuda(device: str, what: str) -> None:
                          f"sweep's device to \"cuda\" or \"cuda:0\", got {device!r}")
 
 
+#: Where warplane's local clusters listen: the loopback interface only (scheduler, workers, nannies,
+#: dashboard; free ports).  A Dask scheduler runs whatever code its clients send it.
+_LOOPBACK = {"host": "127.0.0.1", "scheduler_port": 0, "dashboard_address": "127.0.0.1:0"}
+
+
 @contextmanager
 def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--scheduler", timeout: float = 60.0):
     """A :class:`distributed.Client` of ``scheduler`` (a string as :func:`parse_scheduler` reads, or a
@@ -131,6 +136,13 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
         except (OSError, TimeoutError) as err:
             raise ValueError(f"{what}: cannot connect to the Dask scheduler at {spec.address} within "
                              f"{timeout:g} s ({err}); is it running?") from None
+        except TypeError as err:    # tls:// without certificates: "TLS expects a `ssl_context` argument ..."
+            if "ssl" not in str(err).lower():
+                raise
+            raise ValueError(f"{what}: {spec.address} is a TLS address, but no TLS certificates are configured; "
+                             f"give them in Dask's configuration, e.g. the environment variables "
+                             f"DASK_DISTRIBUTED__COMM__TLS__CA_FILE, DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT and "
+                             f"DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY (README: Security)") from None
     else:
         if spec.kind == "local-cuda":
             _check_local_cuda(device, what)
@@ -138,10 +150,10 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
             if spec.kind == "local-cuda":
                 from dask_cuda import LocalCUDACluster
 
-                cluster = LocalCUDACluster(threads_per_worker=1, dashboard_address=":0", preload=[__name__])
+                cluster = LocalCUDACluster(threads_per_worker=1, preload=[__name__], **_LOOPBACK)
             else:
                 cluster = distributed.LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
-                                                   dashboard_address=":0", preload=[__name__])
+                                                   preload=[__name__], **_LOOPBACK)
         except Exception as err:
             raise ValueError(f"{what} {'local-cuda' if spec.kind == 'local-cuda' else f'local:{spec.n_workers}'}: "
                              f"the local Dask cluster did not start ({type(err).__name__}: {err})") from None
