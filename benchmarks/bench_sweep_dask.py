@@ -8,7 +8,8 @@ one Dask task.  "wall" is the whole sweep as the command line runs it, starting 
 cluster included; "sweep" leaves out the cluster's start and shutdown (the time of ``run_sweep``).
 Overhead per task = (wall of local:1 - wall in-process) / 16, from the medians over rounds.  The load
 average of the machine is recorded before each run (the machine may be shared: say so with the
-figures).  Prints a table last and writes benchmarks/results/DATE_cpu_bench_sweep_dask.json.
+figures).  Prints a table last and writes benchmarks/results/DATE_HHMM_cpu_bench_sweep_dask.json
+(the UTC start time).
 """
 
 import argparse
@@ -77,6 +78,7 @@ def main(argv=None):
                                  "sweep": {"V0": [2.0, 4.0], "friction_ratio": [0.2, 1.0], "seeds": [0, 1, 2, 3]},
                                  "run": {"steps": a.steps, "thermo_every": 1000}}, name="bench")
     n = len(cfg.points())
+    started = datetime.datetime.now(datetime.timezone.utc)
     runs = []
     for r in range(a.rounds):
         for how in CONFIGS:
@@ -94,9 +96,9 @@ def main(argv=None):
     base = med["in-process"]["wall_s"]
     overhead = (med["local:1"]["wall_s"] - base) / n
     overhead_sweep = (med["local:1"]["sweep_s"] - med["in-process"]["sweep_s"]) / n
-    today = datetime.date.today().isoformat()
+    today = started.date().isoformat()
     head = (f"{platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, {today}, "
-            f"{n} points (L = 20, N = 400) x {a.steps} steps, {a.rounds} rounds alternating, "
+            f"started {started:%H:%M} UTC, {n} points (L = 20, N = 400) x {a.steps} steps, {a.rounds} rounds alternating, "
             f"point files identical across all runs: {identical}; load average now "
             f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     lines = [head, f"{'config':>10} {'wall s':>8} {'sweep s':>8} {'start s':>8} {'speed-up':>9}   (medians)"]
@@ -108,9 +110,9 @@ def main(argv=None):
                  f"{overhead_sweep:.3f} s without the cluster's start and stop")
     print("\n".join(lines))
     os.makedirs(a.out, exist_ok=True)
-    path = os.path.join(a.out, f"{today}_cpu_bench_sweep_dask.json")
+    path = os.path.join(a.out, f"{started:%Y-%m-%d_%H%M}_cpu_bench_sweep_dask.json")
     with open(path, "w") as f:
-        json.dump({"date": today, "machine": platform.platform(), "processor": platform.processor(),
+        json.dump({"date": today, "started_utc": started.isoformat(timespec="seconds"), "machine": platform.platform(), "processor": platform.processor(),
                    "cpu_count": os.cpu_count(), "points": n, "steps": a.steps, "rounds": a.rounds,
                    "identical_point_files": identical, "runs": runs, "medians": med,
                    "overhead_per_task_s": overhead, "overhead_per_task_sweep_only_s": overhead_sweep,
