@@ -9,8 +9,11 @@
 #   export PYTHONPATH=/tmp/site:$PWD
 #   bash benchmarks/dask_cuda_check.sh
 #   bash benchmarks/dask_cuda_check.sh --compare DIR_A DIR_B      # only the comparison of two sweep directories
-# Environment: BUDGET (seconds for the whole call, default 240), RTOL (default 1e-6), STEPS (default 200000).
-# Results are plain files under $OUT/dask_cuda_check, so a call cut short keeps them.
+# Environment: BUDGET (seconds for the whole call, default 240), RTOL (default 1e-6), STEPS (default 200000),
+#   and for a dry run of the whole script on a CPU machine: DEVICE (default cuda), SCHEDULER (default
+#   local-cuda), SIZE (L, default 40), e.g.  DEVICE=cpu SCHEDULER=local:2 SIZE=10 STEPS=1000 bash benchmarks/dask_cuda_check.sh
+# Results are plain files under $OUT/dask_cuda_check, so a call cut short keeps them. The in-process run goes
+# first and fills Warp's kernel cache, so the Dask run's wall time holds no kernel compilation.
 set -uo pipefail
 
 compare() {   # compare DIR_A DIR_B: every point file of A in B; JSON scalars and series within RTOL
@@ -105,13 +108,14 @@ rm -rf "$R" && mkdir -p "$R"
 card=$(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1 | tr ' ' '_')
 { echo "card ${card:-unknown} date $(date -u +%FT%TZ) commit ${COMMIT:-$(git rev-parse HEAD 2>/dev/null || echo unknown)}";
   nvidia-smi -L 2>&1; } | tee "$R/card.txt"
-python3 -c "import warp, dask, distributed, dask_cuda; print('warp', warp.config.version, 'dask', dask.__version__,
-'distributed', distributed.__version__, 'dask_cuda', dask_cuda.__version__)" 2>&1 | tee "$R/versions.txt"
+python3 -c "import warp, dask, distributed; print('warp', warp.config.version, 'dask', dask.__version__,
+'distributed', distributed.__version__)" 2>&1 | tee "$R/versions.txt"
+python3 -c "import dask_cuda; print('dask_cuda', dask_cuda.__version__)" 2>&1 | tail -1 | tee -a "$R/versions.txt"
 
 cat > "$R/sweep.toml" <<EOF
-# 16 points, two Ensemble batches of 8 at L = 40 (N = 1600), t = 200 (dt = 0.001), float32
+# 16 points, two Ensemble batches of 8 at L = ${SIZE:-40}, ${STEPS:-200000} steps (dt = 0.001), float32
 [params]
-L = 40.0
+L = ${SIZE:-40}.0
 [sweep]
 V0 = [1.0, 2.0, 3.0, 4.0]
 friction_ratio = [0.2, 1.0]
@@ -120,25 +124,26 @@ seeds = [0, 1]
 name = "dask_cuda_check"
 steps = ${STEPS:-200000}
 thermo_every = 1000
-device = "cuda"
+device = "${DEVICE:-cuda}"
 precision = "float32"
 replicas_per_batch = 8
 EOF
 
 summary=()
-for how in in-process local-cuda; do
+scheduler=${SCHEDULER:-local-cuda}
+for how in in-process dask; do
   t=$(( $(left) - 15 ))
   if [ "$t" -lt 30 ]; then summary+=("$how: skipped, $(left) s left"); continue; fi
-  args=(); [ "$how" = local-cuda ] && args=(--scheduler local-cuda)
+  args=(); [ "$how" = dask ] && args=(--scheduler "$scheduler")
   t0=$(date +%s.%N)
-  timeout -s INT -k 10 "$t" python3 -m warplane sweep "$R/sweep.toml" --out "$R/$how" "${args[@]}" > "$R/$how.log" 2>&1
+  timeout -s INT -k 10 "$t" python3 -m warplane sweep "$R/sweep.toml" --out "$R/$how" ${args[@]+"${args[@]}"} > "$R/$how.log" 2>&1
   rc=$?
   wall=$(python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.1f}')" "$t0" "$(date +%s.%N)")
   n=$(ls "$R/$how/points/"*.json 2>/dev/null | wc -l)
-  summary+=("$how: exit $rc, wall $wall s (Python start and, for local-cuda, the cluster's start included), $n/16 point files")
-  tail -3 "$R/$how.log"
+  summary+=("$how${args[1]:+ ($scheduler)}: exit $rc, wall $wall s (Python start${args[1]:+ and cluster start} included), $n/16 point files")
+  tr '\r' '\n' < "$R/$how.log" | grep -v '^ *$' | tail -3
 done
-compare "$R/in-process" "$R/local-cuda" > "$R/compare.txt" 2>&1
+compare "$R/in-process" "$R/dask" > "$R/compare.txt" 2>&1
 summary+=("comparison: $(head -1 "$R/compare.txt")")
 printf '%s\n' "${summary[@]}" | tee "$R/summary.txt"
 tail -n +2 "$R/compare.txt" | head -20
