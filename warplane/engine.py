@@ -7,6 +7,11 @@ other.  Particle i belongs to replica i // n; the per-replica parameters (V0, a_
 device arrays that the kernels index, so every replica runs in the same launches and follows the
 trajectory of its system run alone.
 
+The engine's rooms: this module holds its core (the arrays, the constructors, the kernel launches,
+the CPU step loop and the run loop); :mod:`warplane.graphs` the CUDA path (captured graph blocks);
+:mod:`warplane.readout` the read-outs, thermo reductions and exact state; :mod:`warplane.face`
+what the two faces share (:class:`Face`, :func:`one_replica`; importable from here too).
+
 State between steps is (x_n, v_{n-1/2}) -- see :mod:`warplane.kernels` for the update equations.
 The run loop and its triggers: :mod:`warplane.triggers`.
 """
@@ -22,24 +27,22 @@ import numpy as np
 import warp as wp
 
 from . import _warp
-from .kernels import (ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, ST_UNSAFE, THERMO_COLUMNS,
-                      get_kernels, pair_params)
+from .face import Face, one_replica
+from .graphs import CHECK_EVERY, MAX_MOVE, GraphBlocks
+from .kernels import ERR_NONFINITE, ST_ERROR, ST_SIZE, get_kernels, pair_params
 from .limits import check_particle_arrays
 from .neighbors import NeighborList
 from .params import Params
+from .readout import STATE_FORMAT, THERMO_SUMS, Readouts, _np_dtype  # noqa: F401 (THERMO_SUMS: re-exported)
 from .state import Snapshot, lattice_configuration
 from .triggers import Periodic, Trigger
 
 __all__ = ["Engine", "Face", "SimulationError", "ProtocolInterrupted", "one_replica"]
 
-STATE_FORMAT = "warplane-state-1"
 #: A particle that moves farther than MAX_STEP * sigma in one step stops the run (blow-up).
 MAX_STEP = 0.25
-#: On CUDA the rebuild request is checked every CHECK_EVERY steps inside the captured graph (a
-#: conditional node costs ~5 us, as much as the step itself at N = 6400); the list then has to stay
-#: valid for CHECK_EVERY - 1 unchecked steps of at most MAX_MOVE * sigma each.
-CHECK_EVERY = 4
-MAX_MOVE = 0.02
+# CHECK_EVERY, MAX_MOVE (the CUDA graph blocks' rebuild test): warplane.graphs; STATE_FORMAT and
+# THERMO_SUMS (the exact state, the thermo sums' record type): warplane.readout.
 
 
 class SimulationError(RuntimeError):
@@ -93,12 +96,9 @@ class _Attached:
 
 
 _COMMON = ("L", "density", "mass", "sigma", "epsilon", "dt", "potential", "kappa", "cutoff")
-#: Record type of the per-replica thermo sums (:meth:`Engine._reduce`): one float64 field per
-#: column of :data:`warplane.kernels.THERMO_COLUMNS` (sum_u2, sum_v2, sum_su, sum_u, sum_v, pair_energy).
-THERMO_SUMS = np.dtype([(name, np.float64) for name in THERMO_COLUMNS])
 
 
-class Engine:
+class Engine(GraphBlocks, Readouts):
     """R replicas of the paper's model (eq. cov) in one set of device arrays and kernel launches.
 
     All replicas share N, L, mass, sigma, epsilon, dt and the potential; V0, a_x, friction_ratio and
@@ -351,65 +351,6 @@ class Engine:
             self._graphs[key] = [self._step_cmd(0, check_every), self._step_cmd(1, check_every)]
         return self._graphs[key]
 
-    def _graph_check_every(self) -> int:
-        """CHECK_EVERY if the skin leaves room for the unchecked steps' margin, else 1 (test every step)."""
-        margin = (CHECK_EVERY - 1) * MAX_MOVE * self._params[0].sigma
-        return CHECK_EVERY if 0.5 * self._nlist.skin > margin else 1
-
-    def _graph(self, check_every: int):
-        """A captured CUDA graph of graph_block steps; every ``check_every`` steps a conditional
-        node rebuilds the list if the step kernel requested it (no host synchronisation)."""
-        key = ("graph", check_every, self._nlist.capacity, getattr(self._nlist, "cell_capacity", 0), self._parity)
-        if key not in self._graphs:
-            cmds = self._cmds(check_every)
-            nl = self._nlist
-            with wp.ScopedCapture(device=self._device) as cap:
-                for s in range(self._graph_block):
-                    par = (self._parity + s) % 2
-                    if s % check_every == 0:
-                        wp.capture_if(self._rebuild, on_true=lambda par=par: nl.launch_build(
-                            self._x[par], self._rebuild, self._status))
-                    cmds[par].launch()
-            self._graphs[key] = cap.graph
-        return self._graphs[key]
-
-    def _advance_cuda(self, steps: int) -> None:
-        """Blocks of graph_block steps as one captured graph (rebuild test every CHECK_EVERY steps);
-        a block is redone from its saved start if a list or cell overflowed (after growing it), or
-        step by step with the host-driven loop (a rebuild test every step) if a particle moved more
-        than MAX_MOVE in one step, which the unchecked steps do not allow."""
-        B = self._graph_block
-        if self._backup is None:
-            self._backup = [wp.empty_like(a) for a in (self._x[0], self._vh, self._image)]
-        while steps >= B:
-            live = (self._x[self._parity], self._vh, self._image)
-            for dst, src in zip(self._backup, live):
-                wp.copy(dst, src)
-            wp.capture_launch(self._graph(self._graph_check_every()))
-            status = self._status.numpy()
-            overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
-            # after an overflow the block ran on truncated lists: a blow-up there is an artefact of
-            # the missing pairs (it follows within ~50 steps), so the block is redone, not reported
-            if status[ST_ERROR] and not overflow:
-                self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
-            unsafe = bool(status[ST_UNSAFE])
-            if overflow:
-                self._nlist.grow(status)
-            if overflow or unsafe:
-                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_UNSAFE] = status[ST_ERROR] = 0
-                self._status.assign(status)
-                for dst, src in zip(live, self._backup):
-                    wp.copy(dst, src)
-                self._rebuild.fill_(1)
-                if unsafe:
-                    self.unsafe_blocks += 1
-                    self._advance_host(B)  # advances self._step
-                    steps -= B
-                continue
-            self._step += B
-            steps -= B
-        self._advance_host(steps)
-
     def _raise_error(self, bits: int, first: int, last: int) -> None:
         when = f"at step {last}" if first == last else f"between steps {first} and {last}"
         t = last * self._params[0].dt
@@ -528,329 +469,6 @@ class Engine:
             raise ValueError(f"replica must be an integer in [0, {self._R - 1}], got {replica!r}")
         return int(replica)
 
-    def _host_arrays(self):
-        self._finish()
-        x = self._x[self._parity].numpy()[:, :2].astype(np.float64)
-        v = self._v.numpy().astype(np.float64)
-        return x, v
-
-    def _replica_snapshot(self, r: int, x, v) -> Snapshot:
-        sl = slice(r * self._n, (r + 1) * self._n)
-        return Snapshot(x[sl], v[sl], self._species.numpy()[sl].copy(), self._params[r].L, self.time,
-                        self._step, self._image.numpy()[sl].copy())
-
-    def snapshot(self, replica: int) -> Snapshot:
-        """Host copy of one replica's state (positions in [0, L), v_n at the current step)."""
-        r = self.check_replica(replica)
-        x, v = self._host_arrays()
-        return self._replica_snapshot(r, x, v)
-
-    def snapshots(self) -> list[Snapshot]:
-        """Host copies of all replicas (one device-to-host copy)."""
-        x, v = self._host_arrays()
-        return [self._replica_snapshot(r, x, v) for r in range(self._R)]
-
-    def forces(self, replica: int) -> np.ndarray:
-        """Conservative pair forces -sum_j dphi/dx_i of one replica at the current positions, (n, 2) float64."""
-        r = self.check_replica(replica)
-        self._finish()
-        return self._f.numpy()[r * self._n:(r + 1) * self._n].astype(np.float64)
-
-    def _reduce(self) -> np.ndarray:
-        """Per replica, the device-reduced sums as a record array of shape (R,) with the fields of
-        THERMO_SUMS: sum_u2, sum_v2, sum_su (sum s u), sum_u, sum_v, pair_energy (float64)."""
-        self._finish()
-        out = wp.zeros((self._R, len(THERMO_COLUMNS)), dtype=wp.float64, device=self._device)
-        wp.launch(self._k.sum_kinetic, dim=self._N, inputs=[self._v, self._species, self._e, self._n, out],
-                  device=self._device)
-        return out.numpy().copy().view(THERMO_SUMS)[:, 0]
-
-    def _order_parameters(self) -> np.ndarray:
-        """Per replica: [Phi with strips parallel to x, Phi with strips parallel to y] (device reduction)."""
-        p = self._params[0]
-        ns = max(1, int(round(p.L / p.sigma)))
-        counts = wp.zeros((self._R, 2, 2 * ns), dtype=int, device=self._device)
-        out = wp.zeros((self._R, 2, 2), dtype=wp.float64, device=self._device)
-        wp.launch(self._k.strip_counts, dim=self._N,
-                  inputs=[self._x[self._parity], self._species, self._n, self._k.dtype(p.L / ns), ns, counts],
-                  device=self._device)
-        wp.launch(self._k.strip_order, dim=(self._R, 2, ns), inputs=[counts, out], device=self._device)
-        o = out.numpy()
-        return o[:, :, 0] / np.maximum(o[:, :, 1], 1.0)
-
-    def potential_energies(self) -> np.ndarray:
-        """Per replica: total pair energy sum_{i<j} phi(r_ij) at the current positions, shape (R,)."""
-        return self._reduce()["pair_energy"]
-
-    def kinetic_energies(self) -> np.ndarray:
-        """Per replica: sum_i m v_i^2 / 2 at the current step, shape (R,)."""
-        red = self._reduce()
-        return 0.5 * self._params[0].mass * (red["sum_u2"] + red["sum_v2"])
-
-    def order_parameters(self, axis: str = "x") -> np.ndarray:
-        """Per replica: Phi (eq. def-phi) with strips of width sigma parallel to ``axis`` ("x":
-        lanes; "y": jammed), shape (R,)."""
-        if axis not in ("x", "y"):
-            raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
-        return self._order_parameters()[:, 0 if axis == "x" else 1]
-
-    def thermo(self) -> dict:
-        """The named thermo columns, device-reduced: kinetic and potential energy, drift velocity
-        u_d = (1/N) sum s_i u_i (paper, Discussion), mean velocity, and the order parameters (eq.
-        def-phi); each an array of length R.  ``step`` and ``time`` (shared) are scalars."""
-        red = self._reduce()
-        phi = self._order_parameters()
-        n = self._n
-        kx = 0.5 * self._params[0].mass * red["sum_u2"]
-        ky = 0.5 * self._params[0].mass * red["sum_v2"]
-        pe = np.ascontiguousarray(red["pair_energy"])
-        return {
-            "step": self._step,
-            "time": self.time,
-            "kinetic_energy": kx + ky,
-            "kinetic_energy_x": kx,
-            "kinetic_energy_y": ky,
-            "potential_energy": pe,
-            "total_energy": kx + ky + pe,
-            "drift_velocity": red["sum_su"] / n,
-            "mean_u": red["sum_u"] / n,
-            "mean_v": red["sum_v"] / n,
-            "order_parameter": np.ascontiguousarray(phi[:, 0]),
-            "order_parameter_y": np.ascontiguousarray(phi[:, 1]),
-        }
-
-    def thermo_row(self, replica: int) -> dict:
-        """One replica's :meth:`thermo` columns as scalars."""
-        r = self.check_replica(replica)
-        return {k: (v[r] if isinstance(v, np.ndarray) else v) for k, v in self.thermo().items()}
-
-    # ------------------------------------------------------------------ exact state
-    def state_dict(self, replica: int | None = None) -> dict:
-        """Everything needed to continue bit for bit: internal (x_n, v_{n-1/2}), images, species,
-        step, params, seeds, precision, skin; of every replica, or of ``replica`` alone (a state of
-        one system, which continues as that replica does).  The neighbour list is not stored: a restored
-        simulation rebuilds it before its first step, which leaves the trajectory unchanged bit for
-        bit (rows are sorted, so the forces do not depend on when the list was built), and keeps
-        checkpoints small (the list is ~20x the size of the positions)."""
-        nl = self._nlist
-        reps = range(self._R) if replica is None else [self.check_replica(replica)]
-        sl = slice(reps[0] * self._n, (reps[-1] + 1) * self._n)
-        return {
-            "format": STATE_FORMAT,
-            "params": [self._params[r].to_dict() for r in reps],
-            "seeds": [self._seeds[r] for r in reps],
-            "precision": self._precision,
-            "skin": nl.skin,
-            "graph_block": self._graph_block,
-            "step": self._step,
-            "x": self._x[self._parity].numpy()[sl].copy(),
-            "vh": self._vh.numpy()[sl].copy(),
-            "image": self._image.numpy()[sl].copy(),
-            "species": self._species.numpy()[sl].copy(),
-        }
-
-    def _restore_arrays(self, state: dict) -> None:
-        nl = self._nlist
-        npd = _np_dtype(self._k.dtype)
-        if state["x"].shape[0] != self._N:
-            raise ValueError("state arrays do not match the parameters' particle number")
-        self._parity = 0
-        self._x[0].assign(np.asarray(state["x"], dtype=npd))
-        self._vh.assign(np.asarray(state["vh"], dtype=npd))
-        self._image.assign(np.asarray(state["image"], dtype=np.int32))
-        self._species.assign(np.asarray(state["species"], dtype=np.int8))
-        if "nbr" in state:       # checkpoints written before 2026-12-13 hold the list: use it as it was
-            if state["nbr"].shape[0] != nl.capacity:
-                nl.capacity = int(state["nbr"].shape[0])
-                nl.nbr = wp.zeros((nl.capacity, self._N), dtype=int, device=self._device)
-            nl.nbr.assign(np.asarray(state["nbr"], dtype=np.int32))
-            nl.count.assign(np.asarray(state["nbr_count"], dtype=np.int32))
-            nl.x_build.assign(np.asarray(state["x_build"], dtype=npd))
-            self._rebuild.assign(np.array([state["rebuild"]], dtype=np.int32))
-        else:
-            self._rebuild.fill_(1)
-        self._status.zero_()
-        self._step = int(state["step"])
-        self._graphs.clear()
-
-
-class Face:
-    """What :class:`~warplane.Simulation` and :class:`~warplane.Ensemble` share: a view of one
-    :class:`Engine` (``self.engine``), its run loop, bookkeeping and exact state.  The read-outs
-    (scalars for a Simulation, arrays for an Ensemble) are the faces' own, computed by the engine."""
-
-    _engine: Engine
-
-    @classmethod
-    def _wrap(cls, engine: Engine):
-        self = cls.__new__(cls)
-        self._engine = engine
-        return self
-
-    @property
-    def engine(self) -> Engine:
-        """The replica-batch engine behind this face."""
-        return self._engine
-
-    # ---- the run loop
-    def run(self, steps: int, until: Callable[[], bool] | None = None):
-        """Advance ``steps`` velocity-Verlet steps of the equations of motion, eq. (cov).
-
-        Attached operations (:meth:`attach`) fire on their triggers (semantics:
-        :mod:`warplane.triggers`), called with this object.  A run that goes bad (non-finite
-        values, a particle moving more than ``MAX_STEP`` sigma in one step) raises
-        :class:`~warplane.SimulationError`.
-
-        Parameters
-        ----------
-        steps : int
-            Number of time steps dt to advance; a non-negative integer (0 does nothing), else
-            ``ValueError``.  The time advances by ``steps * dt`` (units sqrt(m sigma^2/epsilon)).
-        until : callable, optional
-            ``until() -> bool``, polled after each event's operations before the end of the run;
-            True ends the run there (at that step).  Default None: run all ``steps``.
-
-        Returns
-        -------
-        Simulation or Ensemble
-            ``self``, for chaining (``sim.run(1000).thermo()``).
-        """
-        self._engine.run(steps, self, until)
-        return self
-
-    def attach(self, operation: Callable, trigger: Trigger | None = None, every: int | None = None) -> Callable:
-        """Call ``operation(self)`` on ``trigger`` during :meth:`run`.
-
-        Exactly one of ``trigger`` and ``every`` is given (``attach(op, k)`` with an integer k is
-        read as ``every=k``).  Operations fire in the order attached; an exception raised by one
-        stops the run at that step (with a note naming the operation).
-
-        Parameters
-        ----------
-        operation : callable
-            ``operation(subject)``, called with this Simulation / Ensemble; must be callable,
-            else ``ValueError``.
-        trigger : warplane.triggers.Trigger or int, optional
-            When to fire, e.g. ``Periodic(k)`` or ``EveryTime(dt)`` (see :mod:`warplane.triggers`);
-            an integer k means ``Periodic(k)``.  Default None (then ``every`` is needed).
-        every : int, optional
-            Fire every ``every`` steps (at the steps that are multiples of it; never at the step a
-            run starts from); a positive integer, else ``ValueError``.  Default None.
-
-        Returns
-        -------
-        callable
-            ``operation`` itself, to pass to :meth:`detach` later.
-        """
-        return self._engine.attach(operation, trigger, every)
-
-    def detach(self, operation: Callable) -> None:
-        """Stop firing ``operation`` (every attachment of it), at once.
-
-        Also not later in the current step's events if a run is going on.  An operation that is
-        not attached is ignored.
-
-        Parameters
-        ----------
-        operation : callable
-            What :meth:`attach` was given (compared by equality, so pass the same bound method).
-        """
-        self._engine.detach(operation)
-
-    # ---- bookkeeping
-    @property
-    def device(self) -> str:
-        """The Warp device the state lives on, as Warp names it ("cpu", "cuda:0", ...)."""
-        return self._engine.device
-
-    @property
-    def precision(self) -> str:
-        """The floating-point precision of the device arrays: "float64" or "float32"."""
-        return self._engine.precision
-
-    @property
-    def N(self) -> int:
-        """Particles per system."""
-        return self._engine.n
-
-    @property
-    def step(self) -> int:
-        """Steps run since the initial protocol ended (or the step of the snapshot / state started from)."""
-        return self._engine.step
-
-    @property
-    def time(self) -> float:
-        """Simulated time ``step * dt``, in units sqrt(m sigma^2/epsilon)."""
-        return self._engine.time
-
-    @property
-    def skin(self) -> float:
-        """Verlet-list skin in sigma (list radius = cut-off + skin)."""
-        return self._engine.skin
-
-    @property
-    def neighbor_list_builds(self) -> int:
-        """Number of Verlet-list builds so far (host-triggered ones; CUDA graph rebuilds not counted)."""
-        return self._engine.neighbor_list_builds
-
-    @property
-    def unsafe_blocks(self) -> int:
-        """CUDA graph blocks redone with a rebuild test every step (a step longer than MAX_MOVE)."""
-        return self._engine.unsafe_blocks
-
-    # ---- exact state
-    def state_dict(self) -> dict:
-        """Everything needed to continue bit for bit (see :meth:`Engine.state_dict`)."""
-        return self._engine.state_dict()
-
-    @classmethod
-    def from_state_dict(cls, state: dict, device: str = "cpu"):
-        """Rebuild from :meth:`state_dict` (exact continuation on the same device).
-
-        Parameters
-        ----------
-        state : dict
-            A dict returned by ``state_dict()`` (format ``STATE_FORMAT``, "warplane-state-1"), e.g.
-            from :func:`warplane.io.load_checkpoint`; another format raises ``ValueError``.  A
-            :class:`~warplane.Simulation` needs a state of one replica.
-        device : str, optional
-            Warp device to restore onto, "cpu" (default) or "cuda", "cuda:0", ...; bit-for-bit
-            continuation holds on the device (and precision) the state was saved from.
-
-        Returns
-        -------
-        Simulation or Ensemble
-            The restored object, at the saved step, with no operations attached.
-        """
-        return cls._wrap(cls._check_engine(Engine.from_state_dict(state, device=device)))
-
-    @classmethod
-    def _check_engine(cls, engine: Engine) -> Engine:
-        return engine
-
-
-def _np_dtype(dtype):
-    return np.float64 if dtype == wp.float64 else np.float32
-
 
 def _name(operation) -> str:
     return getattr(operation, "__qualname__", None) or type(operation).__name__
-
-
-def one_replica(source, replica, who: str) -> tuple[Engine, int]:
-    """``(engine, replica index)`` of what a writer of one system was given: a
-    :class:`~warplane.Simulation` (replica None or 0), or an :class:`~warplane.Ensemble` with an
-    explicit ``replica``.  An Ensemble without one is refused (a ValueError naming ``replica``)."""
-    from .ensemble import Ensemble
-    from .simulation import Simulation
-
-    if isinstance(source, Simulation):
-        if replica not in (None, 0):
-            raise ValueError(f"{who}: replica = {replica!r} given with a Simulation (one system: replica 0)")
-        return source.engine, 0
-    if isinstance(source, Ensemble):
-        if replica is None:
-            raise ValueError(f"{who} was given an Ensemble of {source.R} replicas without a replica: pass "
-                             f"replica=<index in [0, {source.R - 1}]> to choose the system it writes")
-        return source.engine, source.engine.check_replica(replica)
-    raise ValueError(f"{who} needs a warplane.Simulation or Ensemble, got {type(source).__name__}")

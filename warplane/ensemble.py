@@ -13,7 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .engine import Engine, Face
+from .engine import Engine
+from .face import Face
 from .params import Params
 from .state import Snapshot
 

@@ -16,7 +16,8 @@ import numpy as np
 from typing import Callable
 
 from .engine import (CHECK_EVERY, MAX_MOVE, MAX_STEP, PROTOCOL_CHUNK, STATE_FORMAT, THERMO_SUMS, Engine,  # noqa: F401
-                     Face, ProtocolInterrupted, SimulationError)
+                     ProtocolInterrupted, SimulationError)
+from .face import Face
 from .params import Params
 from .state import Snapshot
 
