@@ -27,6 +27,7 @@ from .rundir import (ANALYSIS_DIR, ANALYSIS_FILES, CHECKPOINT_FILE, CONFIG_FILE,
                      _execute, _finish_outputs, _Frames, _graph_block, _prepare_resume, _remove_leftovers, _Run,
                      _run_directory_check, _say, _signal_name, _simulation_error_message, _thermo_rows,
                      _ThermoCSV, _truncate_thermo, _warn, analyze_run, make_movie, plot_order_parameter)
+from .validation import require_int_text
 
 
 # ------------------------------------------------------------------------------------ signals
@@ -400,22 +401,22 @@ def cmd_phase_diagram(args) -> int:
 
 
 # ------------------------------------------------------------------------------------ parser
-def _positive_int(text: str) -> int:
+def _int_argument(text: str, low: int) -> int:
+    """An integer option >= low (:func:`warplane.validation.require_int_text`; argparse names the option)."""
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
+        return require_int_text(None, text, low=low)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _positive_int(text: str) -> int:
+    """An integer >= 0 (a seed, a number of steps)."""
+    return _int_argument(text, 0)
 
 
 def _count(text: str) -> int:
     """An integer >= 1 (a stride, a frame rate, a number of steps to time)."""
-    value = _positive_int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
-    return value
+    return _int_argument(text, 1)
 
 
 _QUIET_HELP = "no progress bar or progress messages (warnings and errors are still printed)"

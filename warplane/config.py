@@ -18,7 +18,6 @@ key and the allowed keys / values.  This module holds no physics.
 from __future__ import annotations
 
 import dataclasses
-import math
 import numbers
 import re
 import tomllib
@@ -29,6 +28,7 @@ from typing import Any, Mapping
 
 from .limits import MAX_STEPS, check_particle_arrays, skin_range
 from .params import Params
+from .validation import require_bool, require_choice, require_int, require_real, require_str
 
 __all__ = ["RunConfig", "Config", "load_config", "config_from_dict", "default_config", "DEFAULT_CONFIG",
            "pop_steps", "read_toml", "check_run_limits"]
@@ -76,15 +76,11 @@ class RunConfig:
         if self.device != "cpu" and not re.match(r"^cuda(:\d+)?$", self.device):
             raise ValueError(f"run key 'device' must be 'cpu', 'cuda' or 'cuda:<index>', got {self.device!r}")
         _check_str("precision", self.precision)
-        if self.precision not in PRECISIONS:
-            raise ValueError(f"run key 'precision' must be one of {PRECISIONS}, got {self.precision!r}")
-        if isinstance(self.skin, bool) or not isinstance(self.skin, numbers.Real) or not (
-                math.isfinite(self.skin) and self.skin > 0):
-            raise ValueError(f"run key 'skin' must be a number > 0 (Verlet-list skin in sigma), got {self.skin!r}")
-        object.__setattr__(self, "skin", float(self.skin))
+        require_choice("run key 'precision'", self.precision, PRECISIONS)
+        object.__setattr__(self, "skin", require_real("run key 'skin'", self.skin, low=0.0, low_open=True,
+                                                      note="Verlet-list skin in sigma"))
         for key in ("movie", "plot"):
-            if not isinstance(getattr(self, key), bool):
-                raise ValueError(f"run key '{key}' must be true or false, got {getattr(self, key)!r}")
+            require_bool(f"run key '{key}'", getattr(self, key))
 
     @property
     def movie_stride(self) -> int:
@@ -101,13 +97,13 @@ TOP_KEYS = ["params", "run"]
 
 
 def _check_int(key: str, value: Any, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"run key '{key}' must be an integer >= {low}, got {value!r}")
+    """A [run] key that must be an integer >= low (:func:`warplane.validation.require_int`)."""
+    require_int(f"run key '{key}'", value, low=low)
 
 
 def _check_str(key: str, value: Any) -> None:
-    if not isinstance(value, str):
-        raise ValueError(f"run key '{key}' must be a string, got {value!r} of type {type(value).__name__}")
+    """A [run] key that must be a string (:func:`warplane.validation.require_str`)."""
+    require_str(f"run key '{key}'", value)
 
 
 @dataclass(frozen=True)
@@ -161,9 +157,8 @@ def tables_to_toml(tables: dict, header: str) -> str:
 def check_run_limits(params: Params, skin: float, replicas: int = 1) -> None:
     """The run keys that depend on the model: the skin's range and the box size Warp can hold."""
     low, high = skin_range(params.cutoff)
-    if not (low < skin <= high):
-        raise ValueError(f"run key 'skin' must be in ({low:g}, {high:.4g}] (at most twice the interaction "
-                         f"cut-off {params.cutoff:.4g}), got {skin!r}")
+    require_real("run key 'skin'", skin, low, high, low_open=True,
+                 note=f"at most twice the interaction cut-off {params.cutoff:.4g}")
     need = 3.0 * (params.cutoff + skin)
     if params.L < need:
         raise ValueError(f"run key 'skin' = {skin!r} is too large for the box: the neighbour grid needs "
@@ -211,9 +206,7 @@ def pop_steps(run: dict, dt: float) -> int:
         raise ValueError("[run] needs exactly one of 'steps' (integer) or 't_end' (simulated time), "
                          f"got steps = {steps!r}, t_end = {t_end!r}")
     if t_end is not None:
-        if isinstance(t_end, bool) or not isinstance(t_end, numbers.Real) or not (
-                math.isfinite(t_end) and t_end >= 0):
-            raise ValueError(f"run key 't_end' must be a number >= 0, got {t_end!r}")
+        require_real("run key 't_end'", t_end, low=0.0)
         if t_end / dt > MAX_STEPS:
             raise ValueError(f"run key 't_end' = {t_end!r} is {t_end / dt:.3g} steps of dt = {dt!r}, beyond the "
                              f"largest run warplane makes ({MAX_STEPS:.0e} steps); allowed: t_end <= "

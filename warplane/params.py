@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 import tomllib
 import warnings
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .potentials import LJ_CUTOFF, POTENTIAL_TABLE, POTENTIALS, WCA_CUTOFF, YUKAWA_CUTOFF
+from .validation import require_choice, require_int, require_real
 
 __all__ = ["Params", "POTENTIALS", "WCA_CUTOFF", "LJ_CUTOFF", "YUKAWA_CUTOFF"]
 
@@ -36,31 +36,9 @@ MIN_LATTICE_SPACING = 0.85
 
 
 def _number(name: str, value: Any, *, low: float | None = None, low_open: bool = False,
-            high: float | None = None, allowed: str) -> float:
-    """Validate a real scalar parameter and return it as float."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"parameter '{name}' must be a number ({allowed}), got {value!r} "
-                         f"of type {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"parameter '{name}' must be finite ({allowed}), got {value!r}")
-    if low is not None and (value <= low if low_open else value < low):
-        raise ValueError(f"parameter '{name}' must be {allowed}, got {value!r}")
-    if high is not None and value > high:
-        raise ValueError(f"parameter '{name}' must be {allowed}, got {value!r}")
-    return value
-
-
-def _integer(name: str, value: Any, *, low: int, allowed: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        else:
-            raise ValueError(f"parameter '{name}' must be an integer ({allowed}), got {value!r}")
-    value = int(value)
-    if value < low:
-        raise ValueError(f"parameter '{name}' must be {allowed}, got {value!r}")
-    return value
+            high: float | None = None, note: str | None = None) -> float:
+    """A real scalar parameter as float (:func:`warplane.validation.require_real`, named "parameter 'name'")."""
+    return require_real(f"parameter '{name}'", value, low, high, low_open=low_open, note=note)
 
 
 @dataclass(frozen=True)
@@ -134,27 +112,25 @@ class Params:
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
-        set_("sigma", _number("sigma", self.sigma, low=0.0, low_open=True, allowed="> 0"))
-        set_("epsilon", _number("epsilon", self.epsilon, low=0.0, low_open=True, allowed="> 0"))
-        set_("mass", _number("mass", self.mass, low=0.0, low_open=True, allowed="> 0"))
-        if not isinstance(self.potential, str) or self.potential.lower() not in POTENTIALS:
-            raise ValueError(f"parameter 'potential' must be one of {POTENTIALS}, got {self.potential!r}")
-        set_("potential", self.potential.lower())
+        set_("sigma", _number("sigma", self.sigma, low=0.0, low_open=True))
+        set_("epsilon", _number("epsilon", self.epsilon, low=0.0, low_open=True))
+        set_("mass", _number("mass", self.mass, low=0.0, low_open=True))
+        set_("potential", require_choice("parameter 'potential'", self.potential, POTENTIALS, casefold=True))
         self._check_potential_parameters()
         min_L = 4.0 * self.cutoff
-        set_("L", _number("L", self.L, low=min_L, allowed=f">= {min_L:.4g} (4 interaction cut-offs)"))
-        set_("density", _number("density", self.density, low=0.0, low_open=True, allowed="> 0"))
-        set_("V0", _number("V0", self.V0, low=0.0, allowed=">= 0"))
-        set_("ax", _number("ax", self.ax, low=0.0, allowed=">= 0"))
-        set_("friction_ratio", _number("friction_ratio", self.friction_ratio, low=0.0, allowed=">= 0"))
+        set_("L", _number("L", self.L, low=min_L, note="4 interaction cut-offs"))
+        set_("density", _number("density", self.density, low=0.0, low_open=True))
+        set_("V0", _number("V0", self.V0, low=0.0))
+        set_("ax", _number("ax", self.ax, low=0.0))
+        set_("friction_ratio", _number("friction_ratio", self.friction_ratio, low=0.0))
         tau = math.sqrt(self.mass * self.sigma ** 2 / self.epsilon)
         set_("dt", _number("dt", self.dt, low=0.0, low_open=True, high=DT_MAX * tau,
-                           allowed=f"in (0, {DT_MAX * tau:.4g}] (stability of the WCA core)"))
+                           note="stability of the WCA core"))
         if self.dt > DT_WARN * tau:
             warnings.warn(f"dt = {self.dt} is large for the stiff WCA core (paper: 0.001); "
                           "watch the energy conservation", RuntimeWarning, stacklevel=3)
-        set_("v_init", _number("v_init", self.v_init, low=0.0, allowed=">= 0"))
-        set_("init_steps", _integer("init_steps", self.init_steps, low=0, allowed=">= 0"))
+        set_("v_init", _number("v_init", self.v_init, low=0.0))
+        set_("init_steps", require_int("parameter 'init_steps'", self.init_steps, low=0, integral_float=True))
         # particle number: an even integer
         n_float = self.density * self.L ** 2
         n = round(n_float)
@@ -201,7 +177,7 @@ class Params:
                 raise ValueError(f"parameter 'kappa' is required for potential {self.potential!r}: the inverse "
                                  "screening length in 1/sigma, a finite number > 0 (e.g. kappa = 4.0)")
             set_("kappa", _number("kappa", self.kappa, low=0.0, low_open=True,
-                                  allowed="> 0 (inverse screening length, 1/sigma)"))
+                                  note="inverse screening length, 1/sigma"))
         elif self.kappa is not None:
             raise ValueError(f"parameter 'kappa' applies only to potential 'yukawa', not {self.potential!r}; "
                              f"leave it out (got {self.kappa!r})")
@@ -209,7 +185,7 @@ class Params:
         if self.cutoff is None:
             set_("cutoff", default)
             return
-        rc = _number("cutoff", self.cutoff, low=0.0, low_open=True, allowed="> 0 (in sigma)")
+        rc = _number("cutoff", self.cutoff, low=0.0, low_open=True, note="in sigma")
         if pot.fixed_cutoff:
             if abs(rc - default) > 1e-6 * default:
                 raise ValueError(f"parameter 'cutoff' of potential {self.potential!r} is fixed at 2^(1/6) sigma = "

@@ -1,45 +1,22 @@
-"""Shared input checks and binning for :mod:`warplane.analysis` (pure numpy)."""
+"""Shared input checks (over :mod:`warplane.validation`) and binning for :mod:`warplane.analysis` (pure numpy)."""
 
 from __future__ import annotations
 
-import math
-import numbers
-
 import numpy as np
+
+from ..validation import require_real, require_snapshot
 
 __all__ = ["check_snapshot", "positive", "n_bins", "bin_index"]
 
 
-def check_snapshot(snapshot, name: str = "snapshot"):
-    """Return (positions, velocities, species, L) of a Snapshot-like object, validated.
-
-    Any object with ``positions`` (N, 2), ``velocities`` (N, 2), ``species`` (N,) in {+1, -1} and a
-    positive box side ``L`` is accepted (a :class:`warplane.Snapshot` is one).
-    """
-    try:
-        x = np.asarray(snapshot.positions, dtype=np.float64)
-        v = np.asarray(snapshot.velocities, dtype=np.float64)
-        s = np.asarray(snapshot.species)
-        L = float(snapshot.L)
-    except AttributeError:
-        raise ValueError(f"{name} must be a warplane.Snapshot (positions, velocities, species, L), "
-                         f"got {type(snapshot).__name__}") from None
-    n = x.shape[0] if x.ndim == 2 else -1
-    if x.shape != (n, 2) or v.shape != (n, 2) or s.shape != (n,):
-        raise ValueError(f"{name}: positions and velocities must be (N, 2) and species (N,), got "
-                         f"{x.shape}, {v.shape}, {s.shape}")
-    if not (math.isfinite(L) and L > 0):
-        raise ValueError(f"{name}: box side L must be finite and > 0, got {L!r}")
-    return x, v, s, L
+#: (positions, velocities, species, L) of a Snapshot-like object, validated
+#: (:func:`warplane.validation.require_snapshot`).
+check_snapshot = require_snapshot
 
 
 def positive(name: str, value, allow_none: bool = False):
     """A finite real number > 0 (or None when allowed), as float."""
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
+    return require_real(name, value, low=0.0, low_open=True, allow_none=allow_none)
 
 
 def n_bins(L: float, width: float, name: str) -> int:

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..validation import require_choice
 from ._common import bin_index, check_snapshot, n_bins, positive
 
 __all__ = ["order_parameter", "strip_composition", "random_mixture_order_parameter", "OrderParameter",
@@ -28,10 +29,8 @@ _AXES = ("x", "y")
 
 
 def _check_axis(axis):
-    if axis not in _AXES:
-        raise ValueError(f"axis must be 'x' (strips parallel to x, lanes) or 'y' (strips parallel to y, "
-                         f"jammed), got {axis!r}")
-    return axis
+    return require_choice("axis", axis, _AXES, note="'x': strips parallel to x, lanes; 'y': strips parallel "
+                                                    "to y, jammed")
 
 
 def strip_composition(snapshot, axis: str = "x", strip_width: float | None = None):
