@@ -44,6 +44,17 @@ def test_atomic_write_replaces_or_keeps_old(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.txt"]  # no temporary left behind
 
 
+def test_atomic_write_bytes_is_deprecated_and_still_works(tmp_path):
+    from warplane.io import atomic_write_bytes
+
+    target = tmp_path / "b.bin"
+    target.write_bytes(b"old")
+    with pytest.warns(DeprecationWarning, match="atomic_write_bytes is deprecated"):
+        atomic_write_bytes(target, b"\x00new")
+    assert target.read_bytes() == b"\x00new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.bin"]
+
+
 # ------------------------------------------------------------------ checkpoints
 def test_checkpoint_continues_bit_for_bit(params, tmp_path):
     n = 1500

@@ -10,6 +10,7 @@ import contextlib
 import os
 import re
 import tempfile
+import warnings
 from pathlib import Path
 from typing import IO, Iterator
 
@@ -103,6 +104,10 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", encoding: str | None
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Replace ``path`` atomically with ``data`` (see :func:`atomic_write`).
 
+    .. deprecated:: 0.1.0
+        Nothing in warplane calls it; it issues a ``DeprecationWarning`` and will be removed.  Use
+        ``with atomic_write(path, "wb") as fh: fh.write(data)``.
+
     Parameters
     ----------
     path : str or os.PathLike
@@ -110,6 +115,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     data : bytes
         The new content.
     """
+    warnings.warn("warplane.io.atomic_write_bytes is deprecated (no caller in warplane): use "
+                  "'with atomic_write(path, \"wb\") as fh: fh.write(data)'", DeprecationWarning, stacklevel=2)
     with atomic_write(path, "wb") as fh:
         fh.write(data)
 
