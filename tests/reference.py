@@ -1,28 +1,61 @@
 """Independent references shared by the CPU and CUDA tests: the O(N^2) numpy force/energy sum and
 small configuration builders (no warplane kernels involved)."""
 
+from types import SimpleNamespace
+
 import numpy as np
 
 import warplane as wl
-from warplane.params import LJ_CUTOFF, WCA_CUTOFF
+from warplane.potentials import POTENTIAL_TABLE
 
 
+# ---- the reference's own pair forms, written here independently of warplane (kernels and table):
+#      (r^2, p) -> (-dphi/dr / r, phi(r) unshifted), numpy, float64
+def _lj_form(r2, p):
+    s6 = (p.sigma ** 2 / r2) ** 3
+    return 24 * p.epsilon * s6 * (2 * s6 - 1) / r2, 4 * p.epsilon * s6 * (s6 - 1)
 
-def reference_forces(pos, L, potential="wca", eps=1.0, sigma=1.0):
-    """All-pairs minimum-image forces and total energy, numpy, float64."""
-    rc = (WCA_CUTOFF if potential == "wca" else LJ_CUTOFF) * sigma
-    sr6c = (sigma / rc) ** 6
-    shift = -4 * eps * (sr6c ** 2 - sr6c)
+
+def _yukawa_form(r2, p):
+    r = np.sqrt(r2)
+    phi = p.epsilon * p.sigma / r * np.exp(-p.kappa * (r - p.sigma))
+    return phi * (1 / r + p.kappa) / r, phi
+
+
+#: The force law of each potential of warplane.potentials.POTENTIAL_TABLE.  The cut-off (the
+#: table's default, or Params.cutoff) and the rule "shifted so that phi(r_c) = 0" come from the
+#: table; a new potential needs its table entry and, here, its independent form.
+PAIR_FORMS = {"wca": _lj_form, "lj": _lj_form, "yukawa": _yukawa_form}
+
+
+def reference_pairs(pos, L, potential="wca", eps=1.0, sigma=1.0, kappa=None, cutoff=None):
+    """All-pairs minimum-image forces (N, 2) and per-particle energies (N,) (half of each pair's
+    shifted phi), numpy, float64.  ``cutoff`` None: the table's default cut-off of ``potential``."""
+    pot = POTENTIAL_TABLE[potential]
+    rc = pot.default_cutoff * sigma if cutoff is None else cutoff
+    p = SimpleNamespace(sigma=sigma, epsilon=eps, kappa=kappa, cutoff=rc)
+    form = PAIR_FORMS[potential]
+    shift = -form(np.float64(rc * rc), p)[1]          # phi(r_c) = 0
     d = pos[:, None, :] - pos[None, :, :]
     d -= L * np.round(d / L)
     r2 = np.sum(d * d, axis=-1)
     np.fill_diagonal(r2, np.inf)
     inside = r2 < rc * rc
-    s6 = np.where(inside, (sigma ** 2 / r2) ** 3, 0.0)
-    ff = np.where(inside, 24 * eps * s6 * (2 * s6 - 1) / r2, 0.0)
-    f = np.sum(ff[:, :, None] * d, axis=1)
-    e = np.where(inside, 4 * eps * s6 * (s6 - 1) + shift, 0.0)
-    return f, 0.5 * e.sum()
+    ff, phi = form(np.where(inside, r2, rc * rc), p)
+    f = np.sum(np.where(inside, ff, 0.0)[:, :, None] * d, axis=1)
+    e_i = 0.5 * np.sum(np.where(inside, phi + shift, 0.0), axis=1)
+    return f, e_i
+
+
+def reference_forces(pos, L, potential="wca", eps=1.0, sigma=1.0, kappa=None, cutoff=None):
+    """All-pairs minimum-image forces and total energy, numpy, float64 (see :func:`reference_pairs`)."""
+    f, e_i = reference_pairs(pos, L, potential, eps, sigma, kappa, cutoff)
+    return f, e_i.sum()
+
+
+def cutoff_of(potential, sigma=1.0):
+    """The default cut-off of a potential, from warplane.potentials' table."""
+    return POTENTIAL_TABLE[potential].default_cutoff * sigma
 
 
 def snapshot_of(pos, L, vel=None, species=None):

@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 
 import warplane as wl
-from warplane.params import LJ_CUTOFF, WCA_CUTOFF
-
-from reference import largest_neighbour_count, random_gas, reference_forces, simple_order_parameter, snapshot_of
+from reference import (cutoff_of, largest_neighbour_count, random_gas, reference_forces, simple_order_parameter,
+                       snapshot_of)
 
 # ---------------------------------------------------------------------------------- forces
 
@@ -20,7 +19,7 @@ def test_forces_and_energy_match_all_pairs_reference(potential, builder):
     rng = np.random.default_rng(3)
     L = 12.0
     # pairs across the periodic boundary and right at the cut-off, then a random gas around them
-    rc = WCA_CUTOFF if potential == "wca" else LJ_CUTOFF
+    rc = cutoff_of(potential)  # the table's
     fixed = [[0.05, 5.0], [L - 0.9, 5.0],  # distance 0.95 across x = 0
              [6.0, 0.1], [6.0, L - 0.95],  # distance 1.05 across y = 0
              [3.0, 3.0], [3.0 + rc - 1e-7, 3.0],  # just inside the cut-off

@@ -15,9 +15,8 @@ import pytest
 import warp as wp
 
 import warplane as wl
-from warplane.params import LJ_CUTOFF, WCA_CUTOFF
 
-from reference import largest_neighbour_count, random_gas, reference_forces, snapshot_of
+from reference import cutoff_of, largest_neighbour_count, random_gas, reference_forces, snapshot_of
 
 pytestmark = pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
 
@@ -51,7 +50,7 @@ def test_cuda_forces_and_energy_match_all_pairs_reference(potential, builder, un
     sigma, eps = units
     rng = np.random.default_rng(3)
     L = 12.0 * sigma
-    rc = (WCA_CUTOFF if potential == "wca" else LJ_CUTOFF) * sigma
+    rc = cutoff_of(potential, sigma)  # the table's
     fixed = np.array([[0.05, 5.0], [12.0 - 0.9, 5.0], [6.0, 0.1], [6.0, 12.0 - 0.95]]) * sigma
     fixed = np.concatenate([fixed, [[3.0 * sigma, 3.0 * sigma], [3.0 * sigma + rc - 1e-7, 3.0 * sigma],
                                     [9.0 * sigma, 9.0 * sigma], [9.0 * sigma + rc + 1e-7, 9.0 * sigma]]])

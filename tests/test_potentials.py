@@ -13,6 +13,8 @@ from warplane import kernels
 from warplane.analysis import energy_balance, pair_potential_energy
 from warplane.potentials import POTENTIAL_TABLE, POTENTIALS, get_potential
 
+from reference import PAIR_FORMS, reference_pairs
+
 YUKAWA = dict(potential="yukawa", kappa=4.0, cutoff=3.0)
 
 
@@ -25,16 +27,18 @@ def params_for(name, **kw):
 
 
 def reference_forces(pos, L, p):
-    """All-pairs minimum-image forces, per-particle energies (half of each pair) and total energy from
-    the table's phi and -dphi/dr, numpy, float64."""
-    pot = get_potential(p.potential)
-    d = pos[:, None, :] - pos[None, :, :]
-    d -= L * np.round(d / L)
-    r = np.sqrt(np.sum(d * d, axis=-1))
-    np.fill_diagonal(r, np.inf)
-    f = np.sum((pot.pair_force(r, p) / r)[:, :, None] * d, axis=1)
-    e_i = 0.5 * np.sum(pot.pair_energy(r, p), axis=1)
+    """All-pairs minimum-image forces, per-particle energies (half of each pair) and total energy:
+    tests/reference.py's independent numpy forms, at the cut-off of ``p``."""
+    f, e_i = reference_pairs(pos, L, p.potential, p.epsilon, p.sigma, p.kappa, p.cutoff)
     return f, e_i, e_i.sum()
+
+
+def test_the_reference_shift_is_the_tables():
+    """The reference shifts phi to zero at the cut-off with its own form: the table's shift agrees."""
+    for name in POTENTIALS:
+        p = params_for(name, sigma=1.2, epsilon=0.7, L=40.0, density=0.5)
+        _, phi_c = PAIR_FORMS[name](np.float64(p.cutoff ** 2), p)
+        assert -phi_c == pytest.approx(p.energy_shift, rel=1e-13, abs=1e-15)
 
 
 def snapshot_of(pos, L):
