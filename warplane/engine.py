@@ -104,7 +104,9 @@ class Engine(GraphBlocks, Readouts):
     All replicas share N, L, mass, sigma, epsilon, dt and the potential; V0, a_x, friction_ratio and
     the seed may differ.  ``Engine(...)`` allocates the state (zero); :meth:`initial` runs the
     paper's initial protocol, :meth:`from_snapshots` / :meth:`from_state_dict` start from given states.
-    Read-outs are per replica (arrays of length R, or an explicit replica index).
+    Read-outs are per replica (arrays of length R, or an explicit replica index).  Two bases hold
+    the rest of its code: :class:`warplane.graphs.GraphBlocks` (the CUDA graph blocks) and
+    :class:`warplane.readout.Readouts` (read-outs, thermo reductions, exact state).
     """
 
     def __init__(self, params_list: Sequence[Params], seeds: Sequence[int], device: str = "cpu",
