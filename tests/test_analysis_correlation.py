@@ -108,3 +108,51 @@ def test_state_dict_round_trip_continues_the_average():
         restored.accumulate(f)
     assert restored.n_frames == 4
     assert np.array_equal(restored.map, whole.map) and restored.first_zero_x == whole.first_zero_x
+
+
+@pytest.mark.parametrize("L, cell", [(24.0, 2.0), (10.0, 2.0)])      # n = 12 (even) and 5 (odd)
+def test_from_map_of_an_accumulated_map_gives_the_same_results(L, cell):
+    """A stored map (VelocityCorrelation.map) wrapped by from_map: the same map, profiles along x and y,
+    lags and first zeros as the accumulated correlation it came from."""
+    rng = np.random.default_rng(6)
+    N = int(L * L)
+    c = VelocityCorrelation(cell_size=cell)
+    for _ in range(3):
+        pos = rng.uniform(0, L, (N, 2))
+        v = np.cos(2 * np.pi * pos[:, 0] / L) * np.cos(2 * np.pi * pos[:, 1] / L) + 0.3 * rng.normal(size=N)
+        c.accumulate(Snapshot(pos, np.column_stack([rng.normal(size=N), v]), np.repeat([1, -1], N // 2)[:N], L))
+    s = VelocityCorrelation.from_map(c.map, c.dx, n_frames=c.n_frames)
+    assert s.n == c.n and s.n_frames == 3 and s.cell_size == c.dx
+    assert s.L == pytest.approx(c.L, rel=1e-15) and s.dx == pytest.approx(c.dx, rel=1e-15)
+    np.testing.assert_array_equal(s.map, c.map)
+    np.testing.assert_array_equal(s.map_origin_first, c.map_origin_first)
+    np.testing.assert_array_equal(s.along_x, c.along_x)
+    np.testing.assert_array_equal(s.along_y, c.along_y)
+    np.testing.assert_allclose(s.lags, c.lags, rtol=1e-15)
+    np.testing.assert_allclose(s.x, c.x, rtol=1e-15)
+    assert math.isfinite(c.first_zero_x) and math.isfinite(c.first_zero_y)
+    assert s.first_zero_x == pytest.approx(c.first_zero_x, rel=1e-14)
+    assert s.first_zero_y == pytest.approx(c.first_zero_y, rel=1e-14)
+    assert s.zero_crossings() == pytest.approx(c.zero_crossings(), rel=1e-14)
+    assert VelocityCorrelation.from_map(c.map, c.dx).n_frames is None      # unknown unless given
+
+
+def test_from_map_refuses_accumulating_and_bad_maps():
+    m = VelocityCorrelation(cell_size=1.0).accumulate(_one_per_cell(10.0, lambda x, y: np.sin(x))).map
+    s = VelocityCorrelation.from_map(m, 1.0)
+    with pytest.raises(ValueError, match=r"accumulate\(\).*from_map"):
+        s.accumulate(_one_per_cell(10.0, lambda x, y: np.sin(x)))
+    with pytest.raises(ValueError, match=r"state_dict\(\).*from_map"):
+        s.state_dict()
+    with pytest.raises(ValueError, match="cmap must be a square"):
+        VelocityCorrelation.from_map(m[:, :-1], 1.0)
+    with pytest.raises(ValueError, match="cmap must be a square"):
+        VelocityCorrelation.from_map(m[0], 1.0)
+    with pytest.raises(ValueError, match="cmap must be finite"):
+        VelocityCorrelation.from_map(np.where(m > 0.9, np.nan, m), 1.0)
+    with pytest.raises(ValueError, match=r"cmap must be normalised at the origin.*2\.0"):
+        VelocityCorrelation.from_map(2.0 * m, 1.0)
+    with pytest.raises(ValueError, match="dx"):
+        VelocityCorrelation.from_map(m, 0.0)
+    with pytest.raises(ValueError, match="n_frames"):
+        VelocityCorrelation.from_map(m, 1.0, n_frames=0)

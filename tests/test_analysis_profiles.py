@@ -82,3 +82,51 @@ def test_invalid_inputs():
         Profiles(L).density
     with pytest.raises(ValueError, match="snapshots"):
         profiles([])
+
+
+def test_from_arrays_of_stored_profiles_gives_the_same_results():
+    """Profiles.from_arrays of an accumulated Profiles' as_dict(): the same arrays from every stored
+    property, and as_dict() back."""
+    frames, _, _ = _frames(np.random.default_rng(4), noise=0.5)
+    p = profiles(frames)
+    s = Profiles.from_arrays(L=L, n_frames=p.n_frames, **p.as_dict())
+    assert (s.L, s.n_strips, s.strip_width, s.n_frames) == (p.L, p.n_strips, p.strip_width, 2)
+    for name in ("y", "density", "temperature", "mean_u", "mean_v", "mean_velocity", "density_plus",
+                 "density_minus"):
+        np.testing.assert_array_equal(getattr(s, name), getattr(p, name), err_msg=name)
+    assert s.as_dict().keys() == p.as_dict().keys()
+    for k, v in s.as_dict().items():
+        np.testing.assert_array_equal(v, p.as_dict()[k], err_msg=k)
+    # the four arrays a figure needs are enough
+    few = Profiles.from_arrays(L=L, density=p.density, temperature=p.temperature, mean_u=p.mean_u)
+    assert sorted(few.as_dict()) == ["density", "mean_u", "temperature", "y"] and few.n_frames is None
+    np.testing.assert_array_equal(few.y, p.y)
+
+
+def test_from_arrays_refuses_what_it_does_not_hold_and_bad_arrays():
+    frames, _, _ = _frames(np.random.default_rng(5), noise=0.0)
+    p = profiles(frames)
+    s = Profiles.from_arrays(L=L, density=p.density, temperature=p.temperature, mean_u=p.mean_u)
+    with pytest.raises(ValueError, match=r"accumulate\(\).*from_arrays"):
+        s.accumulate(frames[0])
+    for name in ("temperature_components", "temperature_instantaneous"):
+        with pytest.raises(ValueError, match=f"{name} is not available.*no sums"):
+            getattr(s, name)
+    for name, needs in (("mean_v", "mean_v"), ("mean_velocity", "mean_v"), ("density_plus", "density_plus")):
+        with pytest.raises(ValueError, match=f"{needs} is not available.*without {needs}"):
+            getattr(s, name)
+    good = {"L": L, "density": p.density, "temperature": p.temperature, "mean_u": p.mean_u}
+    with pytest.raises(ValueError, match="L must be"):
+        Profiles.from_arrays(**{**good, "L": 0.0})
+    with pytest.raises(ValueError, match="density must be a 1-D"):
+        Profiles.from_arrays(**{**good, "density": p.density[None, :]})
+    with pytest.raises(ValueError, match=r"temperature must have one value per strip, shape \(10,\)"):
+        Profiles.from_arrays(**{**good, "temperature": p.temperature[:-1]})
+    with pytest.raises(ValueError, match="mean_u must be finite or NaN"):
+        Profiles.from_arrays(**{**good, "mean_u": np.full(10, np.inf)})
+    with pytest.raises(ValueError, match="density_minus must be finite and >= 0"):
+        Profiles.from_arrays(**good, density_minus=-p.density)
+    with pytest.raises(ValueError, match="y must be the 10 strip centres"):
+        Profiles.from_arrays(**good, y=p.y + 0.1)
+    with pytest.raises(ValueError, match="n_frames"):
+        Profiles.from_arrays(**good, n_frames=-1)

@@ -54,6 +54,38 @@ def test_figure_lanes_draws_the_analysis_profiles(lanes, tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["lanes.pdf", "lanes.png"]
 
 
+def _figure_data(fig):
+    """Every line's (x, y) and every image's array of a figure, inset axes included."""
+    axes = [a for ax in fig.get_axes() for a in [ax, *ax.child_axes]]
+    return ([(ln.get_label(), np.asarray(ln.get_xdata()), np.asarray(ln.get_ydata()))
+             for a in axes for ln in a.get_lines()],
+            [np.asarray(im.get_array()) for a in axes for im in a.get_images()])
+
+
+def _assert_same_figure_data(a, b):
+    (lines_a, images_a), (lines_b, images_b) = _figure_data(a), _figure_data(b)
+    assert [ln[0] for ln in lines_a] == [ln[0] for ln in lines_b] and len(images_a) == len(images_b)
+    for (label, xa, ya), (_, xb, yb) in zip(lines_a, lines_b):
+        np.testing.assert_array_equal(xa, xb, err_msg=label)
+        np.testing.assert_array_equal(ya, yb, err_msg=label)
+    for ia, ib in zip(images_a, images_b):
+        np.testing.assert_array_equal(ia, ib)
+
+
+def test_stored_profiles_and_map_draw_the_same_figures(lanes):
+    """Profiles.from_arrays and VelocityCorrelation.from_map of stored results (what the reproduction
+    scripts read back) draw the same Fig. 3 and Fig. 6 data as the accumulated objects."""
+    snap, prof, corr = lanes
+    params = wl.Params(L=12.0, V0=2.0)
+    stored = Profiles.from_arrays(L=12.0, y=prof.y, density=prof.density, temperature=prof.temperature,
+                                  mean_u=prof.mean_u)
+    _assert_same_figure_data(figure_lanes(snap, stored, params), figure_lanes(snap, prof, params))
+    wrapped = VelocityCorrelation.from_map(corr.map, corr.dx)
+    a, b = figure_correlation(wrapped), figure_correlation(corr)
+    _assert_same_figure_data(a, b)
+    assert len(_figure_data(a)[0]) >= 4 and len(_figure_data(a)[1]) == 1   # both profiles, x_c / y_c marks, the map
+
+
 def test_figure_order_parameter_from_arrays_and_recorded_series(tmp_path):
     t = np.linspace(0, 100, 51)
     phi = 0.5 + 0.4 * np.sin(t / 10)

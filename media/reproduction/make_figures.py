@@ -13,19 +13,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane import analysis, render  # noqa: E402
 
 
-def correlation_from_map(cmap, dx):
-    """A VelocityCorrelation holding a stored, frame-averaged, origin-centred map (normalised at the
-    origin): one frame whose sums are that map and unit variance."""
-    n = cmap.shape[0]
-    return analysis.VelocityCorrelation.from_state_dict(
-        {"cell_size": float(dx), "subtract_mean": False, "L": float(dx) * n, "n": n, "n_frames": 1,
-         "num": np.fft.ifftshift(cmap), "var": 1.0})
-
-
 def correlation_from_file(path):
     """The VelocityCorrelation of a correlation_<tag>.npz of run_paper_points.py."""
     d = np.load(path)
-    return correlation_from_map(d["map"], d["dx"])
+    return analysis.VelocityCorrelation.from_map(d["map"], float(d["dx"]))
 
 
 def main(argv=None):

@@ -12,16 +12,13 @@ Prints the numbers quoted in docs/reproduction.md.
 import argparse
 import os
 import sys
-from types import SimpleNamespace
 
 import imageio.v3 as iio
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import warplane as wl  # noqa: E402
-from warplane import render  # noqa: E402
-from make_figures import correlation_from_map  # noqa: E402
+from warplane import analysis, render  # noqa: E402
 
 
 def main(argv=None):
@@ -57,8 +54,9 @@ def main(argv=None):
     iio.imwrite(os.path.join(a.out, f"fig2_{a.tag}.png"), np.concatenate(frames, axis=0))
     # Fig. 3
     i3 = rep(4.0, 1.0, a.seed)
-    prof = SimpleNamespace(y=an["y"], density=an["density"][i3], temperature=an["temperature"][i3],
-                           mean_u=an["mean_u"][i3])
+    prof = analysis.Profiles.from_arrays(L=L, y=an["y"], density=an["density"][i3],
+                                         temperature=an["temperature"][i3], mean_u=an["mean_u"][i3],
+                                         n_frames=int(an["frames"]))
     render.save_figure(render.figure_lanes(snapshot(i3, len(times) - 1), prof, params=params(i3)),
                        os.path.join(a.out, f"fig3_{a.tag}.png"))
     # Fig. 5
@@ -70,7 +68,7 @@ def main(argv=None):
     # Fig. 6
     i6 = [rep(4.0, 0.0, s) for v, fr, s in reps if (v, fr) == (4.0, 0.0)]
     lags = an["cyy_lags"]
-    corr = correlation_from_map(an["cyy_map"][i6].mean(axis=0), lags[1] - lags[0])
+    corr = analysis.VelocityCorrelation.from_map(an["cyy_map"][i6].mean(axis=0), float(lags[1] - lags[0]))
     render.save_figure(render.figure_correlation(corr, title=rf"$a_y/a_x = 0$, $V_0 = 4$, L = {L:g}, "
                                                              rf"mean of {len(i6)} seeds"),
                        os.path.join(a.out, f"fig6_{a.tag}.png"))

@@ -54,7 +54,8 @@ class VelocityCorrelation:
     ``accumulate(snapshot)`` (or a :class:`VelocityField`) adds a frame; all frames must have the
     same L and grid.  The results are properties (``map``, ``along_x``, ``along_y``,
     ``first_zero_x``, ...), which raise ``ValueError`` before the first frame or when the
-    transverse velocity is identically zero.
+    transverse velocity is identically zero.  :meth:`from_map` wraps a stored, already
+    frame-averaged map (e.g. one written by a long run) in the same result properties.
 
     Parameters
     ----------
@@ -72,6 +73,13 @@ class VelocityCorrelation:
         self.n_frames = 0
         self._num = None
         self._var = 0.0
+        self._stored = False          # True: the result of from_map, no sums behind it
+
+    def _refuse_stored(self, what: str):
+        if self._stored:
+            raise ValueError(f"{what} is not available: this VelocityCorrelation wraps a stored, frame-averaged "
+                             "map (VelocityCorrelation.from_map), not the sums over frames; accumulate the "
+                             "frames into a new VelocityCorrelation instead")
 
     def accumulate(self, frame) -> "VelocityCorrelation":
         """Add one frame.
@@ -87,6 +95,7 @@ class VelocityCorrelation:
         VelocityCorrelation
             ``self``, for chaining.
         """
+        self._refuse_stored("accumulate()")
         field = frame if isinstance(frame, VelocityField) else velocity_field(frame, self.cell_size)
         n = field.v.shape[0]
         if self.L is None:
@@ -109,8 +118,10 @@ class VelocityCorrelation:
         -------
         dict
             numpy scalars and arrays: ``cell_size``, ``subtract_mean``, ``L``, ``n``, ``n_frames``,
-            ``num``, ``var`` (for :meth:`from_state_dict`).
+            ``num``, ``var`` (for :meth:`from_state_dict`).  Refused (``ValueError``) for a
+            correlation made by :meth:`from_map`, which holds no sums.
         """
+        self._refuse_stored("state_dict()")
         n = 0 if self.n is None else self.n
         return {"cell_size": np.float64(self.cell_size), "subtract_mean": np.bool_(self.subtract_mean),
                 "L": np.float64(np.nan if self.L is None else self.L), "n": np.int64(n),
@@ -138,8 +149,63 @@ class VelocityCorrelation:
             corr.n_frames = int(state["n_frames"])
         return corr
 
+    @classmethod
+    def from_map(cls, cmap, dx: float, n_frames: int | None = None,
+                 subtract_mean: bool = False) -> "VelocityCorrelation":
+        """A correlation whose results come from a stored C_yy map (e.g. a saved :attr:`map`, or a mean of such maps).
+
+        The result properties are then available exactly as after :meth:`accumulate`: ``map``,
+        ``map_origin_first``, ``dx``, ``x``, ``y``, ``lags``, ``along_x``, ``along_y``,
+        ``first_zero_x``, ``first_zero_y``, :meth:`zero_crossings` and :meth:`plot` (so
+        :func:`warplane.render.figure_correlation` draws it).  Not available, since the sums over
+        frames are not stored: :meth:`accumulate` and :meth:`state_dict` raise ``ValueError``.
+        ``L`` is ``n * dx``, ``cell_size`` is ``dx`` and ``n_frames`` is the given count (None:
+        unknown).
+
+        Parameters
+        ----------
+        cmap : array_like
+            Shape (n, n), n >= 1. The frame-averaged, origin-centred C_yy, laid out as :attr:`map`:
+            ``cmap[j, i]`` is the lag (x[i], y[j]), x = y = (arange(n) - n // 2) * dx, normalised at
+            the origin (``cmap[n // 2, n // 2]`` = C_yy(0, 0) = 1); finite.
+        dx : float
+            Lag spacing = coarse-graining cell width, in sigma; > 0 (the map's :attr:`dx`).
+        n_frames : int or None, default None
+            How many frames the map averages (kept as ``n_frames``, for the record); >= 1.  None:
+            unknown.
+        subtract_mean : bool, default False
+            Whether the map was made with each frame's mean of v subtracted (kept as
+            ``subtract_mean``, for the record; nothing is recomputed).
+
+        Returns
+        -------
+        VelocityCorrelation
+        """
+        dx = positive("dx", dx)
+        m = np.array(cmap, dtype=np.float64)
+        if m.ndim != 2 or m.shape[0] != m.shape[1] or m.shape[0] < 1:
+            raise ValueError(f"cmap must be a square (n, n) map with n >= 1, got shape {m.shape}")
+        if not np.all(np.isfinite(m)):
+            raise ValueError("cmap must be finite (a map with NaN or inf is not a C_yy)")
+        n = m.shape[0]
+        origin = m[n // 2, n // 2]
+        if abs(origin - 1.0) > 1e-9:
+            raise ValueError(f"cmap must be normalised at the origin (cmap[n // 2, n // 2] = C_yy(0, 0) = 1, "
+                             f"the layout of VelocityCorrelation.map), got {origin!r} there")
+        if n_frames is not None:
+            if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
+                raise ValueError(f"n_frames must be an integer >= 1 or None, got {n_frames!r}")
+            n_frames = int(n_frames)
+        corr = cls(cell_size=dx, subtract_mean=subtract_mean)
+        corr.L, corr.n = dx * n, n
+        corr._num = np.fft.ifftshift(m)
+        corr._var = 1.0
+        corr.n_frames = n_frames
+        corr._stored = True
+        return corr
+
     def _need(self):
-        if self.n_frames == 0:
+        if self._num is None:
             raise ValueError("no frames accumulated")
         if self._var <= 0.0:
             raise ValueError("the transverse velocity field is identically zero: C_yy is undefined")
@@ -215,7 +281,7 @@ class VelocityCorrelation:
         tuple of float
             (first_zero_x, first_zero_y, dx), in sigma.
         """
-        if self.n_frames == 0:
+        if self._num is None:
             raise ValueError("no frames accumulated")
         if self._var <= 0.0:
             return float(still), float(still), self.L / self.n
