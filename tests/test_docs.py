@@ -63,10 +63,11 @@ def test_site_builds_without_warnings_with_api_pages_and_notebook_figures(tmp_pa
     assert proc.returncode == 0, f"sphinx failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     # an API entry for every public name of every public module
     import warplane
-    from warplane import analysis, io, render
+    from warplane import analysis, io, render, sweep
+    from warplane.sweep import dask_runner
 
     api = (out / "api.html").read_text()
-    missing = [f"{m.__name__}.{n}" for m in (warplane, analysis, render, io) for n in m.__all__
+    missing = [f"{m.__name__}.{n}" for m in (warplane, analysis, render, io, sweep, dask_runner) for n in m.__all__
                if f'id="{m.__name__}.{n}"' not in api]
     assert not missing, f"no API entry for {missing}"
     # each notebook page carries its figures (images written next to the site) and the headline pages exist

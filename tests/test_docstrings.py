@@ -10,7 +10,8 @@ staticmethod is checked the same way, and every public property must have a docs
 methods are not checked on their own (``__init__``'s parameters belong to the class docstring).
 
 Module constants in ``__all__`` are not callables; they must have an ``autodata`` entry with a
-description in docs/api.md instead.
+description in docs/api.md instead (those of :mod:`warplane.sweep` and
+:mod:`warplane.sweep.dask_runner` too).
 """
 
 from __future__ import annotations
@@ -22,10 +23,14 @@ from pathlib import Path
 import pytest
 
 import warplane
-from warplane import analysis, io, render
+from warplane import analysis, io, render, sweep
+from warplane.sweep import dask_runner
 
 ROOT = Path(__file__).resolve().parents[1]
 MODULES = (warplane, analysis, render, io)
+# modules whose constants need an autodata entry too (their callables' Parameters sections are not
+# complete yet, so they are not in MODULES)
+CONSTANT_MODULES = MODULES + (sweep, dask_runner)
 
 _SECTION_NAMES = ("Parameters", "Other Parameters")
 
@@ -183,7 +188,7 @@ def test_every_public_function_and_class_documents_its_parameters():
 def test_public_constants_have_a_described_autodata_entry():
     api = (ROOT / "docs" / "api.md").read_text()
     missing = []
-    for mod in MODULES:
+    for mod in CONSTANT_MODULES:
         for name in mod.__all__:
             if callable(getattr(mod, name)):
                 continue
