@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-from warplane.io.atomic import atomic_write  # noqa: E402
+from warplane.io import atomic_write  # noqa: E402
 from warplane.sweep import CONFIG_FILE, POINTS_DIR, SweepConfig, load_results, load_series  # noqa: E402
 
 SERIES = ("order_parameter", "order_parameter_y", "drift_velocity")

@@ -49,4 +49,4 @@ from .store import (RESULT_FIELDS, finished_keys, load_failures, load_results, l
 __all__ = ["SweepConfig", "SweepRun", "StatePoint", "run_sweep", "run_points", "load_results", "load_series",
            "load_failures", "failure_result", "FAILED_PHASE",
            "aggregate_seeds", "SWEEP_KEYS", "SWEEP_RUN_KEYS", "POINTS_DIR", "CONFIG_FILE", "CSV_FILE",
-           "FIGURE_FILE", "BatchSettings", "SEED_MODES", "derive_seed"]
+           "FIGURE_FILE", "BatchSettings", "SEED_MODES", "derive_seed", "point_result"]

@@ -37,7 +37,26 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     flow stopped for good inside the window (``flow_stopped_at``) is labelled by the part after the
     stop, the state it ends in (:func:`warplane.analysis.steady_state_start`); the averages stay over
     the whole window.  A point of ``seed_mode = "per_point"`` records ``seed_mode`` and
-    ``derived_seed`` (the seed of its initial protocol) after ``seed``."""
+    ``derived_seed`` (the seed of its initial protocol) after ``seed``.
+
+    Parameters
+    ----------
+    point : StatePoint
+        The state point (its Params give dt and V0 for the window and the classification).
+    series : dict of numpy.ndarray
+        The point's recorded series (``step``, ``time``, ``order_parameter``, ``order_parameter_y``,
+        ``drift_velocity``, ...; as :func:`load_series` returns them).
+    average_from : float
+        Start of the time averages, in sqrt(m sigma^2 / epsilon); the window begins at the first
+        sample step at or after it.
+    correlation : VelocityCorrelation or None, default None
+        C_yy of frames in the window; None (or one without frames): no ``cyy_*`` entries.
+
+    Returns
+    -------
+    dict
+        The point file's scalars (JSON-serialisable).
+    """
     from ..analysis import classify_features, phase_features
     from ..analysis.phases import steady_state_window
 
