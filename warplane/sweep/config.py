@@ -25,6 +25,7 @@ import numpy as np
 
 from ..config import RunConfig, _NAME_RE, check_run_limits, pop_steps, read_toml, tables_to_toml
 from ..params import Params
+from ..validation import require_number_list
 
 POINT_FORMAT = "warplane-sweep-point-1"
 CONFIG_FILE = "sweep.toml"
@@ -126,23 +127,8 @@ def derive_seed(seed: int, V0: float, friction_ratio: float, ax: float, L: float
 
 
 def _number_list(key: str, value: Any, low: float, integer: bool = False) -> tuple:
-    if not isinstance(value, (list, tuple)):
-        raise ValueError(f"sweep key '{key}' must be a list, e.g. {key} = [1.0, 2.0], got {value!r}")
-    if len(value) == 0:
-        raise ValueError(f"sweep key '{key}' must be a non-empty list")
-    out = []
-    for v in value:
-        if integer:
-            ok = not isinstance(v, bool) and isinstance(v, numbers.Integral) and v >= low
-        else:
-            ok = (not isinstance(v, bool) and isinstance(v, numbers.Real) and math.isfinite(v) and v >= low)
-        if not ok:
-            kind = "integers" if integer else "finite numbers"
-            raise ValueError(f"sweep key '{key}' must hold {kind} >= {low}, got {v!r} in {list(value)!r}")
-        out.append(int(v) if integer else float(v))
-    if len(set(out)) != len(out):
-        raise ValueError(f"sweep key '{key}' has repeated values: {out!r}")
-    return tuple(out)
+    """A [sweep] list (:func:`warplane.validation.require_number_list`)."""
+    return require_number_list(f"sweep key '{key}'", value, low, integer=integer, example=f"{key} = [1.0, 2.0]")
 
 
 @dataclass(frozen=True)
