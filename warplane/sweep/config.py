@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import itertools
-import math
 import numbers
 import warnings
 from dataclasses import dataclass
