@@ -1,0 +1,147 @@
+"""Transverse coherence kappa (warplane.analysis.gas): analytic cases.
+
+* independent velocities: E[kappa] = 0, standard error sqrt(2/P) (P ordered same-cell pairs);
+* a smooth field v = A sin(k x) at uniformly random positions: E[kappa] -> sinc^2(k w / 2), w the cell
+  width (the cell mean of sin over a cell is the centre value times sinc(k w / 2));
+* that field plus independent noise of variance s^2: kappa = sinc^2 (A^2/2) / (A^2/2 + s^2);
+* the same physics in two box sizes gives the same kappa.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from warplane import Snapshot
+from warplane.analysis import TransverseCoherence, transverse_coherence
+
+
+def _frame(rng, L, rho=1.0, v_of_x=None, noise=1.0):
+    N = 2 * int(round(rho * L * L / 2))
+    pos = rng.uniform(0.0, L, (N, 2))
+    vy = noise * rng.normal(size=N)
+    if v_of_x is not None:
+        vy = vy + v_of_x(pos[:, 0])
+    vel = np.column_stack([rng.normal(size=N), vy])
+    return Snapshot(pos, vel, np.repeat([1, -1], N // 2), L)
+
+
+def _sinc2(k, w):
+    a = 0.5 * k * w
+    return (math.sin(a) / a) ** 2
+
+
+def test_independent_velocities_give_zero_within_the_analytic_error():
+    rng = np.random.default_rng(0)
+    c = transverse_coherence([_frame(rng, 40.0) for _ in range(10)], cell_size=2.0)
+    P = c.pairs_per_frame * c.n_frames
+    # the null error from the data's fourth moments equals sqrt(2/P) for equal variances
+    assert c.null_error == pytest.approx(math.sqrt(2.0 / P), rel=0.05)
+    assert abs(c.coherence) < 4.0 * c.null_error
+    # the un-normalized ratio sits at its gas value <1/n_c> (Poisson counts of mean 4 here)
+    assert c.variance_ratio == pytest.approx(c.gas_variance_ratio, abs=4 * 0.03 * c.gas_variance_ratio + 0.01)
+    assert 0.2 < c.gas_variance_ratio < 0.4
+
+
+def test_null_error_matches_the_spread_over_realizations():
+    rng = np.random.default_rng(1)
+    vals, errs = [], []
+    for _ in range(300):
+        c = transverse_coherence([_frame(rng, 12.0)], cell_size=2.0)
+        vals.append(c.coherence)
+        errs.append(c.null_error)
+    assert abs(np.mean(vals)) < 4 * np.std(vals) / math.sqrt(len(vals))
+    assert np.std(vals) == pytest.approx(np.mean(errs), rel=0.15)
+
+
+@pytest.mark.parametrize("lam", [40.0, 20.0])
+def test_smooth_collective_flow_gives_sinc_squared(lam):
+    rng = np.random.default_rng(2)
+    k = 2 * np.pi / lam
+    c = TransverseCoherence(cell_size=2.0)
+    for _ in range(8):   # sampling error of the two means ~0.002 each (N = 12800 a frame)
+        c.accumulate(_frame(rng, 40.0, rho=8.0, v_of_x=lambda x: 3.0 * np.sin(k * x), noise=0.0))
+    assert c.coherence == pytest.approx(_sinc2(k, 2.0), abs=0.008)
+    assert c.coherence > 0.96
+    assert c.variance_ratio == pytest.approx(_sinc2(k, 2.0), abs=0.01)
+
+
+def test_flow_plus_noise_gives_the_flow_share_of_the_variance():
+    rng = np.random.default_rng(3)
+    lam, A, s = 40.0, 2.0, 1.0
+    k = 2 * np.pi / lam
+    c = transverse_coherence([_frame(rng, 40.0, v_of_x=lambda x: A * np.sin(k * x), noise=s) for _ in range(10)])
+    expected = _sinc2(k, 2.0) * (A * A / 2) / (A * A / 2 + s * s)
+    assert c.coherence == pytest.approx(expected, abs=4 * c.null_error + 0.01)
+
+
+@pytest.mark.parametrize("flow", [False, True])
+def test_same_physics_same_value_in_two_box_sizes(flow):
+    rng = np.random.default_rng(4)
+    k = 2 * np.pi / 10.0
+    f = (lambda x: 1.5 * np.sin(k * x)) if flow else None
+    small = transverse_coherence([_frame(rng, 20.0, v_of_x=f) for _ in range(36)])
+    large = transverse_coherence([_frame(rng, 60.0, v_of_x=f) for _ in range(4)])
+    tol = 4.0 * math.hypot(small.null_error, large.null_error)
+    assert small.coherence == pytest.approx(large.coherence, abs=tol)
+    if not flow:
+        assert abs(large.coherence) < 4 * large.null_error
+
+
+def test_subtract_mean_removes_a_uniform_drift():
+    rng = np.random.default_rng(5)
+    fr = [_frame(rng, 20.0, v_of_x=lambda x: 0.0 * x + 5.0) for _ in range(3)]
+    assert transverse_coherence(fr).coherence > 0.9           # a uniform drift is perfectly collective
+    assert abs(transverse_coherence(fr, subtract_mean=True).coherence) < 0.1
+
+
+def test_state_dict_round_trip_continues_exactly():
+    rng = np.random.default_rng(6)
+    frames = [_frame(rng, 16.0, v_of_x=np.sin) for _ in range(4)]
+    whole = transverse_coherence(frames)
+    part = transverse_coherence(frames[:2])
+    rest = TransverseCoherence.from_state_dict(part.state_dict())
+    for s in frames[2:]:
+        rest.accumulate(s)
+    assert rest.coherence == whole.coherence and rest.null_error == whole.null_error
+    assert TransverseCoherence.from_state_dict(TransverseCoherence().state_dict()).n_frames == 0
+
+
+def test_as_fields():
+    rng = np.random.default_rng(7)
+    c = transverse_coherence([_frame(rng, 16.0)])
+    f = c.as_fields()
+    assert f["transverse_coherence"] == c.coherence and f["transverse_coherence_error"] == c.null_error
+    assert f["transverse_coherence_cell"] == 2.0 and f["transverse_coherence_frames"] == 1
+    still = Snapshot(np.random.default_rng(0).uniform(0, 8, (64, 2)), np.zeros((64, 2)), np.repeat([1, -1], 32), 8.0)
+    g = transverse_coherence([still]).as_fields()
+    assert g["transverse_coherence"] is None and g["transverse_coherence_frames"] == 1
+    assert TransverseCoherence().as_fields()["transverse_coherence_cell"] is None
+
+
+def test_validation_messages():
+    with pytest.raises(ValueError, match="cell_size must be a finite number > 0"):
+        TransverseCoherence(cell_size=0.0)
+    with pytest.raises(ValueError, match="cell_size must be a finite number > 0"):
+        TransverseCoherence(cell_size=True)
+    with pytest.raises(ValueError, match="component must be 'x' or 'y'"):
+        TransverseCoherence(component="z")
+    c = TransverseCoherence()
+    with pytest.raises(ValueError, match="no frames accumulated"):
+        c.coherence
+    with pytest.raises(ValueError, match="must be a warplane.Snapshot"):
+        c.accumulate(object())
+    rng = np.random.default_rng(8)
+    with pytest.raises(ValueError, match=r"cell_size must be in \(0, L = 4\]"):
+        TransverseCoherence(cell_size=5.0).accumulate(_frame(rng, 4.0))
+    c.accumulate(_frame(rng, 8.0))
+    with pytest.raises(ValueError, match="earlier frames had L = 8"):
+        c.accumulate(_frame(rng, 10.0))
+    still = Snapshot(rng.uniform(0, 8, (64, 2)), np.zeros((64, 2)), np.repeat([1, -1], 32), 8.0)
+    with pytest.raises(ValueError, match="identically zero"):
+        transverse_coherence([still]).coherence
+    sparse = Snapshot([[0.5, 0.5], [5.5, 5.5]], [[0, 1.0], [0, -1.0]], [1, -1], 8.0)
+    with pytest.raises(ValueError, match="no cell holds two particles"):
+        transverse_coherence([sparse]).coherence
+    with pytest.raises(ValueError, match="at least one snapshot"):
+        transverse_coherence([])

@@ -1,0 +1,75 @@
+r"""Energy balance of one sweep point over its averaging window (paper's Discussion, eq. ene; issue 16, item 4).
+
+From the series a sweep records (the columns of ``Simulation.thermo()``: ``time``,
+``kinetic_energy_x``, ``kinetic_energy_y``, ``drift_velocity``, ``total_energy``), the window means
+
+    W'    = N a_x V0 u_d                  (work of the drive)
+    Q'_hk = N a_x u_d^2                   (housekeeping heat)
+    Q'_ex = Q'_ex,x + Q'_ex,y,  Q'_ex,x = a_x sum_i (delta u_i)^2 = a_x (2 K_x / m - N u_d^2),
+                                Q'_ex,y = a_y sum_i v_i^2      = a_y 2 K_y / m
+
+(:mod:`warplane.analysis.energy` derives them), per particle (divided by N, so points of different
+L compare), and the energy drift [E(t_end) - E(t_min)] / (N (t_end - t_min)), which in a steady
+state is ~0 and equals <W' - Q'> up to the sampling error of the window means.  No thermo column
+beyond today's ``THERMO_COLUMNS`` is needed: sum u^2, sum v^2 and sum s u give all the terms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .energy import energy_balance
+
+__all__ = ["point_energy_balance", "ENERGY_FIELDS"]
+
+#: The keys of :func:`point_energy_balance` (the fields a sweep point file gets).
+ENERGY_FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y",
+                 "excess_share_y", "energy_drift")
+
+
+def point_energy_balance(series, params, t_min: float, t_max: float | None = None) -> dict:
+    """Window means of the terms of eq. (ene), per particle, from a sweep point's recorded series.
+
+    Parameters
+    ----------
+    series : Mapping or Recorder
+        ``time``, ``kinetic_energy_x``, ``kinetic_energy_y``, ``drift_velocity`` and
+        ``total_energy`` (or ``potential_energy``), one entry per recorded row (as
+        :func:`warplane.sweep.load_series` returns them), times strictly increasing.
+    params : Params
+        The point's parameters (``V0``, ``ax``, ``friction_ratio``, ``mass``, ``N``).
+    t_min : float
+        Start of the window, in sqrt(m sigma^2 / epsilon) (a point file's ``average_from``).
+    t_max : float or None, default None
+        End of the window; None: the end of the record.
+
+    Returns
+    -------
+    dict
+        Plain floats, rates per particle in epsilon per unit time:
+
+        - ``work_rate``: <W'> / N = a_x V0 <u_d>
+        - ``housekeeping_rate``: <Q'_hk> / N = a_x <u_d^2>
+        - ``excess_rate``, ``excess_rate_x``, ``excess_rate_y``: <Q'_ex> / N and its x and y parts
+        - ``excess_share_y``: <Q'_ex,y> / <Q'_ex> (None when Q'_ex = 0, a static box)
+        - ``energy_drift``: [E(t_last) - E(t_first)] / (N (t_last - t_first)) over the window's samples
+          (None with a single sample)
+    """
+    if not math.isfinite(float(t_min)):
+        raise ValueError(f"t_min must be a finite time, got {t_min!r}")
+    bal = energy_balance(series, params)
+    m = bal.time >= float(t_min) - 1e-9
+    if t_max is not None:
+        m &= bal.time <= float(t_max) + 1e-9
+    if not m.any():
+        raise ValueError(f"no samples in the window t_min = {t_min} .. t_max = {t_max} "
+                         f"(the record spans {bal.time[0]:g} .. {bal.time[-1]:g})")
+    n = int(params.N)
+    mean = {k: float(np.mean(getattr(bal, k)[m])) / n
+            for k in ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y")}
+    mean["excess_share_y"] = mean["excess_rate_y"] / mean["excess_rate"] if mean["excess_rate"] > 0 else None
+    t, e = bal.time[m], bal.energy[m]
+    mean["energy_drift"] = float((e[-1] - e[0]) / (n * (t[-1] - t[0]))) if len(t) > 1 else None
+    return mean

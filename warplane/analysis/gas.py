@@ -1,0 +1,279 @@
+r"""Collective against gas-like transverse motion: the same-cell correlation of v (issue 16, item 3).
+
+The paper's Fig. 4 separates a "turbulence-like" phase (large-scale convective flow) from a "uniform
+gas-like" phase (high kinetic temperature, no collective motion).  C_yy's first zeros cannot tell
+them apart in a periodic box, since they scale with L (docs/reproduction.md, rows 7 and 9).  A
+measure that does not need the box's largest scales: tile the box by square cells of ~2 sigma (as
+:func:`~warplane.analysis.velocity_field` does) and ask how much of the transverse velocity v_i of a
+particle is shared by the other particles of its cell.  With V_c = (1/n_c) sum_{i in c} v_i,
+
+    sum_c n_c^2 V_c^2 = sum_i v_i^2 + S,        S = sum_c sum_{i != j in c} v_i v_j,
+
+and the **transverse coherence**
+
+    kappa = [S / P] / [(1/N) sum_i v_i^2],      P = sum_c n_c (n_c - 1)  (ordered same-cell pairs),
+
+is the correlation coefficient of v between two particles of one cell, the sums taken over all
+accumulated frames.  Independent velocities (a gas with no collective motion) give E[S] = 0, so
+kappa = 0 within the null standard error
+
+    se_0 = sqrt(2 sum_c sum_{i != j in c} v_i^2 v_j^2) / (P <v^2>)   (-> sqrt(2 / P) for equal variances),
+
+frames counted as independent (true when they are further apart than the velocity correlation time,
+~1/a_y).  A velocity field smooth on the cell scale (v_i = v(x_i) with a wavelength lambda >> cell)
+gives kappa -> 1 - O((cell / lambda)^2).  kappa is local (pairs closer than a cell diagonal), so it
+does not depend on L when the physics does not: it is the normalized form of the ratio
+<V_c^2>_cells / <v_i^2> of the coarse-grained to the per-particle variance (~ 1/n for a gas of n
+particles per cell, -> 1 for collective flow), which is kept as ``variance_ratio``.
+
+The mean of v is not subtracted (sum_i v_i = 0 in the steady state), unless ``subtract_mean=True``
+(each frame's mean over particles).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._common import check_snapshot, n_bins, positive
+from .fields import cell_sums
+
+__all__ = ["TransverseCoherence", "transverse_coherence", "GAS_COHERENCE_MAX"]
+
+#: A flowing run with transverse coherence kappa below this is gas-like (see docs/reproduction.md,
+#: "The gas-like phase": the threshold is chosen there from the L = 40 runs of
+#: media/reproduction/run_gas_criterion.py).
+GAS_COHERENCE_MAX = float("nan")
+
+
+class TransverseCoherence:
+    """Same-cell correlation coefficient kappa of the transverse velocity, accumulated over frames.
+
+    ``accumulate(snapshot)`` adds a frame (all frames must have the same L); the results are
+    properties (``coherence``, ``null_error``, ``variance_ratio``, ...), which raise ``ValueError``
+    before the first frame or when the transverse velocity is identically zero.
+
+    Parameters
+    ----------
+    cell_size : float, default 2.0
+        Cell width, in sigma; > 0 and <= L: n = round(L / cell_size) cells per side (width L / n),
+        as in :class:`~warplane.analysis.VelocityCorrelation`.
+    subtract_mean : bool, default False
+        Subtract each frame's mean transverse velocity (over particles) first.
+    component : {"y", "x"}, default "y"
+        The velocity component: "y" (transverse, the criterion) or "x" (along the drive; there the
+        species' opposite drift dominates, so read it with care).
+    """
+
+    _FIELDS = ("pair_sum", "pair_count", "pair_var", "square_sum", "particles", "cell_var_sum", "cells",
+               "cell_mean_inverse_count")
+
+    def __init__(self, cell_size: float = 2.0, subtract_mean: bool = False, component: str = "y"):
+        self.cell_size = positive("cell_size", cell_size)
+        self.subtract_mean = bool(subtract_mean)
+        if component not in ("x", "y"):
+            raise ValueError(f"component must be 'x' or 'y', got {component!r}")
+        self.component = component
+        self.L = None
+        self.n = None
+        self.n_frames = 0
+        for k in self._FIELDS:
+            setattr(self, "_" + k, 0.0)
+
+    def accumulate(self, snapshot) -> "TransverseCoherence":
+        """Add one frame.
+
+        Parameters
+        ----------
+        snapshot : Snapshot
+            Any object with ``positions``, ``velocities`` (N, 2), ``species`` (N,) and box side ``L``
+            (a :class:`warplane.Snapshot`); its L must match the earlier frames'.
+
+        Returns
+        -------
+        TransverseCoherence
+            ``self``, for chaining.
+        """
+        x, vel, _, L = check_snapshot(snapshot)
+        if len(x) == 0:
+            raise ValueError("snapshot has no particles")
+        n = n_bins(L, self.cell_size, "cell_size")
+        if self.L is None:
+            self.L, self.n = L, n
+        elif abs(L - self.L) > 1e-9 * self.L:
+            raise ValueError(f"frame has L = {L:g}; earlier frames had L = {self.L:g}")
+        v = vel[:, 1 if self.component == "y" else 0]
+        if self.subtract_mean:
+            v = v - v.mean()
+        v2 = v * v
+        count, sums = cell_sums(x, np.stack([v, v2, v2 * v2], axis=1), L, n)
+        s1, s2, s4 = sums
+        occ = count > 0
+        self._pair_sum += float(np.sum(s1 * s1 - s2))
+        self._pair_count += float(np.sum(count * (count - 1.0)))
+        self._pair_var += float(2.0 * np.sum(s2 * s2 - s4))
+        self._square_sum += float(np.sum(v2))
+        self._particles += float(len(v))
+        self._cell_var_sum += float(np.sum((s1[occ] / count[occ]) ** 2))
+        self._cells += float(np.count_nonzero(occ))
+        self._cell_mean_inverse_count += float(np.sum(1.0 / count[occ]))
+        self.n_frames += 1
+        return self
+
+    # ---- state, as VelocityCorrelation's (to continue across a checkpoint)
+    def state_dict(self) -> dict:
+        """The accumulated sums as numpy scalars (for :meth:`from_state_dict`)."""
+        out = {"cell_size": np.float64(self.cell_size), "subtract_mean": np.bool_(self.subtract_mean),
+               "component": np.array(self.component), "L": np.float64(np.nan if self.L is None else self.L),
+               "n": np.int64(0 if self.n is None else self.n), "n_frames": np.int64(self.n_frames)}
+        out.update({k: np.float64(getattr(self, "_" + k)) for k in self._FIELDS})
+        return out
+
+    @classmethod
+    def from_state_dict(cls, state) -> "TransverseCoherence":
+        """The accumulator whose sums :meth:`state_dict` returned.
+
+        Parameters
+        ----------
+        state : Mapping
+            A dict from :meth:`state_dict` (or an ``npz`` holding its entries).
+
+        Returns
+        -------
+        TransverseCoherence
+        """
+        c = cls(cell_size=float(state["cell_size"]), subtract_mean=bool(state["subtract_mean"]),
+                component=str(state["component"]))
+        if int(state["n_frames"]):
+            c.L, c.n, c.n_frames = float(state["L"]), int(state["n"]), int(state["n_frames"])
+            for k in cls._FIELDS:
+                setattr(c, "_" + k, float(state[k]))
+        return c
+
+    def _need(self):
+        if self.n_frames == 0:
+            raise ValueError("no frames accumulated")
+        if self._square_sum <= 0.0:
+            raise ValueError(f"the {self.component} velocity is identically zero: the coherence is undefined")
+        if self._pair_count <= 0.0:
+            raise ValueError("no cell holds two particles: the coherence is undefined (use larger cells)")
+
+    # ---- results
+    @property
+    def mean_square(self) -> float:
+        """Per-particle <v^2> over all frames, in epsilon / m."""
+        self._need()
+        return self._square_sum / self._particles
+
+    @property
+    def coherence(self) -> float:
+        """kappa = <v_i v_j>_{same cell, i != j} / <v^2>: 0 for independent velocities, 1 for a flow
+        uniform on the cell scale (negative: neighbours move against each other)."""
+        self._need()
+        return (self._pair_sum / self._pair_count) / self.mean_square
+
+    @property
+    def null_error(self) -> float:
+        """Standard error of ``coherence`` for independent velocities of the measured variances
+        (frames independent): sqrt(2 sum_{i != j} v_i^2 v_j^2) / (P <v^2>)."""
+        self._need()
+        return math.sqrt(max(self._pair_var, 0.0)) / (self._pair_count * self.mean_square)
+
+    @property
+    def pairs_per_frame(self) -> float:
+        """Mean number P / frames of ordered same-cell pairs per frame."""
+        self._need()
+        return self._pair_count / self.n_frames
+
+    @property
+    def variance_ratio(self) -> float:
+        """<V_c^2> over occupied cells and frames divided by <v^2>: the un-normalized candidate,
+        = ``gas_variance_ratio`` for independent velocities, 1 for a flow uniform on the cell scale."""
+        self._need()
+        return (self._cell_var_sum / self._cells) / self.mean_square
+
+    @property
+    def gas_variance_ratio(self) -> float:
+        """<1/n_c> over occupied cells and frames: ``variance_ratio``'s expectation for independent
+        velocities of equal variance (~ 1/particles per cell; 0.26 for 2 sigma cells at rho = 1)."""
+        self._need()
+        return self._cell_mean_inverse_count / self._cells
+
+    def as_fields(self, prefix: str = "transverse_coherence") -> dict:
+        """The results as plain floats for a sweep point file: ``{prefix}``, ``{prefix}_error``
+        (null standard error), ``{prefix}_cell``, ``{prefix}_frames``; all None (frames 0) when there is
+        no frame or the velocity is identically zero (a static box).
+
+        Parameters
+        ----------
+        prefix : str, default "transverse_coherence"
+            Name of the main field; the others append ``_error``, ``_cell``, ``_frames``.
+
+        Returns
+        -------
+        dict
+        """
+        try:
+            val, err = self.coherence, self.null_error
+        except ValueError:
+            val = err = None
+        return {prefix: val, f"{prefix}_error": err,
+                f"{prefix}_cell": None if self.L is None else self.L / self.n,
+                f"{prefix}_frames": int(self.n_frames)}
+
+    def plot(self, ax=None, **kw):
+        """kappa as a horizontal bar, the band of independent velocities (+-2 ``null_error``) shaded;
+        for a figure across state points draw ``coherence`` yourself.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None, default None
+            Axes to draw into; None: a new figure.
+        **kw : Any
+            Passed to ``ax.barh``.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(4, 1.6))
+        k, e = self.coherence, self.null_error
+        ax.axvspan(-2 * e, 2 * e, color="0.85", label="independent velocities (±2 s.e.)")
+        ax.barh([0], [k], height=0.5, **kw)
+        ax.axvline(0, color="0.5", lw=0.5)
+        ax.set_xlim(min(-0.1, k - 0.1), 1.05)
+        ax.set_yticks([])
+        ax.set_xlabel(r"transverse coherence $\kappa$")
+        ax.legend(frameon=False, fontsize="small", loc="upper left")
+        return ax
+
+
+def transverse_coherence(snapshots, cell_size: float = 2.0, subtract_mean: bool = False,
+                         component: str = "y") -> TransverseCoherence:
+    """:class:`TransverseCoherence` accumulated over an iterable of snapshots (at least one).
+
+    Parameters
+    ----------
+    snapshots : iterable of Snapshot
+        Frames of one run (same L).
+    cell_size : float, default 2.0
+        Cell width, in sigma, in (0, L].
+    subtract_mean : bool, default False
+        Subtract each frame's mean velocity first.
+    component : {"y", "x"}, default "y"
+        The velocity component.
+
+    Returns
+    -------
+    TransverseCoherence
+    """
+    c = TransverseCoherence(cell_size, subtract_mean, component)
+    for s in snapshots:
+        c.accumulate(s)
+    if c.n_frames == 0:
+        raise ValueError("snapshots must contain at least one snapshot")
+    return c
