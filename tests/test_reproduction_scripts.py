@@ -157,3 +157,49 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
     for kind in ("onset", "series"):
         figs.main([kind, str(packed), "--output", str(tmp_path / f"{kind}.png")])
         assert (tmp_path / f"{kind}.png").stat().st_size > 10_000
+
+
+def _fake_points(d, rows):
+    from warplane.sweep import POINT_FORMAT, POINTS_DIR
+
+    (d / POINTS_DIR).mkdir(parents=True)
+    for V0, ratio, seed, phase, phi, prec in rows:
+        key = f"V0={V0!r}_ar={ratio!r}_ax=1.0_L=80.0_seed={seed}" + ("" if prec == "float32" else "_f64")
+        (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(
+            {"format": POINT_FORMAT, "key": key, "V0": V0, "friction_ratio": ratio, "ax": 1.0, "L": 80.0, "seed": seed,
+             "precision": prec, "t_end": 10000.0, "phase": phase, "order_parameter": phi}))
+
+
+def test_fig4_paper_style_from_a_tiny_results_dir(tmp_path, capsys):
+    """Bins of the flowing seeds' Phi, non-flow symbols, jammed counts, duplicates counted once."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    _fake_points(a, [(1.0, 0.0, 0, "no-flow", 0.09, "float32"), (1.0, 0.0, 1, "no-flow", 0.09, "float32"),
+                     (4.0, 0.0, 0, "jammed", 0.15, "float32"), (4.0, 0.0, 1, "turbulence", 0.30, "float32"),
+                     (4.0, 1.0, 0, "lane", 0.88, "float32"), (3.0, 0.0, 0, "jammed", 0.1, "float32")])
+    _fake_points(b, [(4.0, 0.0, 0, "jammed", 0.15, "float32"),            # the same trajectory again: once
+                     (4.0, 0.0, 0, "turbulence", 0.34, "float64"),        # another precision: a run of its own
+                     (4.0, 0.0, 2, "turbulence", 0.26, "float32")])
+    fig4 = load("make_fig4_paper_style")
+    out = tmp_path / "fig4.png"
+    rows = fig4.main([str(a), str(b), "--output", str(out)])
+    by = {(r["V0"], r["friction_ratio"]): r for r in rows}
+    assert by[(4.0, 0.0)]["n"] == 4 and by[(4.0, 0.0)]["labels"] == {"jammed": 1, "turbulence": 3}
+    assert by[(4.0, 0.0)]["phi_flowing"] == pytest.approx(0.30)
+    assert fig4.paper_symbol(by[(4.0, 0.0)]) == ("bin1", 1)
+    assert fig4.paper_symbol(by[(4.0, 1.0)]) == ("bin3", None)
+    assert fig4.paper_symbol(by[(1.0, 0.0)]) == ("no-flow", None)
+    assert fig4.paper_symbol(by[(3.0, 0.0)]) == ("jammed", None)
+    assert 10_000 < out.stat().st_size < 300_000
+    assert "| 4 | 0 | 4 | jammed 1, turbulence-like 3 | 0.300 | Φ in 0.25-0.50, x (1 jammed) |" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="no stored points with a_x = 2"):
+        fig4.main([str(a), "--ax", "2", "--output", str(out)])
+
+
+def test_check_reproduction_claims_prints_the_corrected_numbers(capsys):
+    load("check_reproduction_claims").main([])
+    text = capsys.readouterr().out
+    assert "'gas': 14" in text
+    assert "interface peaks T_A = 1.780 (y = 25.5) and 1.649" in text
+    assert "quiet (no drop) for >= 1000 over [(1451.0, 5173.0)]; last drop at t = 5390" in text
+    assert "seed 1: stored flow_stopped_at = 931.0" in text
+    assert "V0 = 3-6: all runs within 0.0091" in text

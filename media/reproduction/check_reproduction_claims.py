@@ -1,0 +1,132 @@
+"""Check the numbers of docs/reproduction.md that a close reading questioned (issue 16, item 7).
+
+    python media/reproduction/check_reproduction_claims.py [--results media/reproduction/results]
+
+Loads the stored results and prints, claim by claim, the numbers the text should say.  CPU, seconds.
+"""
+
+import argparse
+import collections
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+from warplane.analysis import flow_stop_time  # noqa: E402
+from warplane.sweep import load_results  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+
+
+def old_gas_labels(res: Path) -> dict:
+    """The t = 2000 diagram (run_paper_points.py): its stored labels and what they rest on."""
+    rows = json.loads((res / "phase_diagram_ax1_t2000.json").read_text())
+    count = collections.Counter(r["phase"] for r in rows)
+    gas = [r for r in rows if r["phase"] == "gas"]
+    print(f"[t = 2000 diagram] {len(rows)} points, labels {dict(count)}")
+    print(f"  'gas' points: {[(r['V0'], r['friction_ratio']) for r in gas]}")
+    print(f"  their Phi {min(r['phi'] for r in gas):.3f}-{max(r['phi'] for r in gas):.3f}, std Phi "
+          f"{min(r['phi_std'] for r in gas):.3f}-{max(r['phi_std'] for r in gas):.3f}, u_d/V0 "
+          f"{min(r['ud_over_V0'] for r in gas):.3f}-{max(r['ud_over_V0'] for r in gas):.3f}")
+    stored = sorted(set(rows[0]) | set(np.load(res / "phase_diagram_ax1_t2000.npz").files))
+    print(f"  stored fields: {stored}: no T_x, T_y and no C_yy per point, so the current classifier's "
+          "disordered-flow branch cannot be re-applied (no relabel)")
+    return {"n": len(rows), "gas": len(gas)}
+
+
+def interface_peaks(res: Path) -> list:
+    """Fig. 3 (V0 = 4, a_y/a_x = 1): T_A's peak at each of the two interfaces, per seed."""
+    z = np.load(res / "long_analysis_t10000.npz")
+    pts = np.load(res / "long_points_t10000.npz")
+    out = []
+    for i in np.flatnonzero((pts["V0"] == 4.0) & (pts["friction_ratio"] == 1.0)):
+        t = z["temperature"][i]
+        n = len(t)
+        k1 = int(np.argmax(t))
+        dist = np.abs(((np.arange(n) - k1 + n // 2) % n) - n // 2)
+        k2 = int(np.argmax(np.where(dist > n // 4, t, -np.inf)))
+        out.append((int(pts["seed"][i]), float(t[k1]), float(t[k2]), float(np.median(t))))
+        print(f"[Fig. 3] seed {pts['seed'][i]}: interface peaks T_A = {t[k1]:.3f} (y = {z['y'][k1]:.1f}) and "
+              f"{t[k2]:.3f} (y = {z['y'][k2]:.1f}); median {np.median(t):.3f}")
+    return out
+
+
+def spike_bursts(res: Path, threshold: float = 0.3) -> dict:
+    """Fig. 5 (V0 = 5, a_y/a_x = 0.5): when Phi(t) drops below ``threshold``; the long quiet stretches."""
+    pts = np.load(res / "long_points_t10000.npz")
+    t = pts["time"]
+    out = {}
+    for i in np.flatnonzero((pts["V0"] == 5.0) & (pts["friction_ratio"] == 0.5)):
+        low = t[pts["order_parameter"][:, i] < threshold]
+        low = low[low > 100.0]                       # after the start-up (Phi starts at the mixed value)
+        gaps = [(a, b) for a, b in zip(low[:-1], low[1:]) if b - a >= 1000.0]
+        out[int(pts["seed"][i])] = {"last_drop": float(low[-1]), "quiet": gaps}
+        print(f"[Fig. 5] seed {pts['seed'][i]}: {low.size} samples with Phi < {threshold} after t = 100; "
+              f"quiet (no drop) for >= 1000 over {[(float(a), float(b)) for a, b in gaps]}; last drop at "
+              f"t = {low[-1]:.0f} (run ends at {t[-1]:.0f})")
+    return out
+
+
+def yc_over_L(res: Path) -> dict:
+    """C_yy(0, y)'s first zero y_c / L of the disordered flows at L = 80 (t = 10^4 diagram) and L = 40."""
+    rows = load_results(res / "diagram_t10000")
+    by_ratio = collections.defaultdict(list)
+    for r in rows:
+        if r["phase"] in ("turbulence", "gas") and r["order_parameter"] < 0.55 and r["cyy_first_zero_y"]:
+            by_ratio[r["friction_ratio"]].append(r["cyy_first_zero_y"] / r["L"])
+    for ratio, v in sorted(by_ratio.items()):
+        print(f"[y_c] L = 80, a_y/a_x = {ratio}: y_c / L = {min(v):.3f}-{max(v):.3f} ({len(v)} runs)")
+    for name in ("fig6_point", "gas_probe"):
+        for r in load_results(res / "cpu_L40" / name):
+            if r.get("cyy_first_zero_y"):
+                print(f"[y_c] L = 40 ({name}) ({r['V0']}, {r['friction_ratio']}) seed {r['seed']}: "
+                      f"y_c / L = {r['cyy_first_zero_y'] / r['L']:.3f}, x_c / L = {r['cyy_first_zero_x'] / r['L']:.3f}")
+    return {k: (min(v), max(v)) for k, v in by_ratio.items()}
+
+
+def lane_phi(res: Path) -> dict:
+    """Phi at a_y/a_x = 1 against V0 in the t = 10^4 diagram (two seeds)."""
+    rows = load_results(res / "diagram_t10000")
+    out = {}
+    for V0 in sorted({r["V0"] for r in rows}):
+        v = [r["order_parameter"] for r in rows if r["V0"] == V0 and r["friction_ratio"] == 1.0]
+        out[V0] = v
+        print(f"[Phi, a_y/a_x = 1] V0 = {V0:g}: Phi = {', '.join(f'{x:.4f}' for x in v)} (mean {np.mean(v):.4f})")
+    flat = [x for V0 in (3.0, 4.0, 5.0, 6.0) for x in out[V0]]
+    print(f"  V0 = 3-6: all runs within {max(flat) - min(flat):.4f}, seed means within "
+          f"{max(np.mean(out[V]) for V in (3.0, 4.0, 5.0, 6.0)) - min(np.mean(out[V]) for V in (3.0, 4.0, 5.0, 6.0)):.4f}")
+    return out
+
+
+def fig6_L40(res: Path) -> dict:
+    """The L = 40 Fig. 6 point (CPU): did a seed stop flowing inside the 500 <= t <= 1000 window?"""
+    d = res / "cpu_L40" / "fig6_point"
+    z = np.load(d / "series.npz")
+    out = {}
+    for r in load_results(d):
+        k = r["key"]
+        stop = flow_stop_time(z[f"{k}__time"], z[f"{k}__drift_velocity"], r["V0"])
+        out[r["seed"]] = (r["flow_stopped_at"], stop)
+        print(f"[Fig. 6, L = 40] seed {r['seed']}: stored flow_stopped_at = {r['flow_stopped_at']}, from the "
+              f"thinned series {stop:.0f}; window from {r['average_from']:g}; phase {r['phase']}; "
+              f"x_c = {r['cyy_first_zero_x']:.1f}, y_c = {r['cyy_first_zero_y']:.1f}")
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--results", default=str(HERE / "results"))
+    res = Path(ap.parse_args(argv).results)
+    old_gas_labels(res)
+    interface_peaks(res)
+    spike_bursts(res)
+    yc_over_L(res)
+    lane_phi(res)
+    fig6_L40(res)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""The transverse coherence kappa per state point, from the runs of run_gas_criterion.py (issue 16, item 3).
+
+    python media/reproduction/run_gas_criterion.py --out SCRATCH          # L = 40, float64, CPU (~4 min a point)
+    python media/reproduction/gas_criterion.py SCRATCH [--long media/reproduction/results/long_points_t10000.npz]
+        [--out media/reproduction/results/gas_criterion]
+
+For each run in SCRATCH: the sweep's point scalars (``warplane.sweep.point_result`` on the series, with
+C_yy from the frames: Phi, u_d/V0, T_x, T_y, x_c, y_c, phase), the window energy balance
+(``analysis.point_energy_balance``: Q'_ex,y / Q'_ex), and ``analysis.TransverseCoherence`` of the frames
+at 1, 2 and 4 sigma cells: kappa, its null standard error (independent velocities) and a block
+error (standard deviation of the means of blocks of 10 frames / sqrt(blocks), which also counts the
+frames' correlation in time).  With --long, the same kappa at L = 80 from the snapshots stored in
+``long_points_t10000.npz`` (t = 2000 and 10^4, float32 GPU runs; only snapshots of a run that still
+flows then).  Writes ``OUT/gas_criterion.json`` and prints a table.
+"""
+
+import argparse
+import ast
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+import warplane as wl  # noqa: E402
+from warplane.analysis import (VelocityCorrelation, point_energy_balance,  # noqa: E402
+                               transverse_coherence)
+from warplane.sweep import StatePoint, point_result  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+CELLS = (1.0, 2.0, 4.0)
+BLOCK = 10
+
+
+def _coherence(frames, cell):
+    """kappa of all frames, its null error, and the block error from blocks of BLOCK frames."""
+    c = transverse_coherence(frames, cell_size=cell)
+    blocks = [transverse_coherence(frames[i:i + BLOCK], cell_size=cell).coherence
+              for i in range(0, len(frames) - BLOCK + 1, BLOCK)]
+    block_err = float(np.std(blocks, ddof=1) / math.sqrt(len(blocks))) if len(blocks) > 1 else None
+    return {"kappa": c.coherence, "null_error": c.null_error, "block_error": block_err,
+            "variance_ratio": c.variance_ratio, "gas_variance_ratio": c.gas_variance_ratio, "frames": c.n_frames}
+
+
+def analyse_run(path):
+    z = np.load(path)
+    params = wl.Params.from_dict(ast.literal_eval(str(z["params"])))
+    seed = int(z["seed"])
+    series = {k[len("series__"):]: z[k] for k in z.files if k.startswith("series__")}
+    series["step"] = series["step"].astype(np.int64)
+    species = z["species"]
+    frames = [wl.Snapshot(x, v, species, params.L, t) for t, x, v in
+              zip(z["frame_time"], z["frame_positions"], z["frame_velocities"])]
+    average_from = float(z["frame_time"][0])
+    corr = VelocityCorrelation(cell_size=2.0)
+    for s in frames:
+        corr.accumulate(s)
+    res = point_result(StatePoint(params, seed), series, average_from, corr)
+    out = {k: res[k] for k in ("key", "V0", "friction_ratio", "L", "N", "seed", "t_end", "average_from",
+                               "order_parameter", "order_parameter_std", "flow", "temperature_x", "temperature_y",
+                               "cyy_first_zero_x", "cyy_first_zero_y", "flow_stopped_at", "phase")}
+    out.update({f"energy_{k}": v for k, v in point_energy_balance(series, params, average_from).items()})
+    out["frames_from"] = "run_gas_criterion.py (float64, CPU)"
+    out["wall_seconds"] = float(z["wall_seconds"])
+    if res["flow_stopped_at"] is not None:          # only the frames before the stop
+        frames = [s for s in frames if s.time < res["flow_stopped_at"] - 50.0]
+    out["coherence"] = {repr(c): _coherence(frames, c) for c in CELLS} if len(frames) >= 2 else None
+    return out
+
+
+def analyse_long(path):
+    """kappa at L = 80 from the stored snapshots of the t = 10^4 figure-point runs (flowing ones only)."""
+    z = np.load(path)
+    t, ud = z["time"], z["drift_velocity"]
+    rows = []
+    for i in range(len(z["V0"])):
+        V0 = float(z["V0"][i])
+        frames = []
+        for j, ts in enumerate(z["snapshot_time"]):
+            if ts < 2000:
+                continue
+            k = np.searchsorted(t, ts)
+            recent = ud[max(0, k - 50):k + 1, i] / V0
+            if np.mean(recent) < 0.01:                   # stopped (jammed) by then
+                continue
+            frames.append(wl.Snapshot(z["positions"][j, i], z["velocities"][j, i], z["species"][i], float(z["L"]), ts))
+        row = {"V0": V0, "friction_ratio": float(z["friction_ratio"][i]), "L": float(z["L"]), "seed": int(z["seed"][i]),
+               "snapshot_times": [float(s.time) for s in frames], "frames_from": "long_points_t10000.npz (float32, GPU)"}
+        row["coherence"] = ({repr(c): {k: v for k, v in _coherence(frames, c).items() if k != "block_error"}
+                             for c in CELLS} if frames else None)
+        rows.append(row)
+    return rows
+
+
+def table(rows):
+    print("| L | (V0, a_y/a_x) | seed | phase | Phi | u_d/V0 | T_x | T_y | Q_ex,y/Q_ex | x_c | kappa(1) | kappa(2) +- null, block | kappa(4) | V_c^2/v^2 (2) [gas] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        c = r.get("coherence")
+        if not c:
+            continue
+        k1, k2, k4 = c["1.0"], c["2.0"], c["4.0"]
+        be = k2.get("block_error")
+        fmt = (lambda x, f="{:.3f}": "–" if x is None else f.format(x))
+        print(f"| {r['L']:g} | ({r['V0']:g}, {r['friction_ratio']:g}) | {r['seed']} | {r.get('phase', '–')} | "
+              f"{fmt(r.get('order_parameter'))} | {fmt(r.get('flow'))} | {fmt(r.get('temperature_x'), '{:.2f}')} | "
+              f"{fmt(r.get('temperature_y'), '{:.2f}')} | {fmt(r.get('energy_excess_share_y'))} | "
+              f"{fmt(r.get('cyy_first_zero_x'), '{:.1f}')} | {k1['kappa']:.3f} | "
+              f"{k2['kappa']:.3f} ± {k2['null_error']:.3f}, {fmt(be)} | {k4['kappa']:.3f} | "
+              f"{k2['variance_ratio']:.3f} [{k2['gas_variance_ratio']:.3f}] |")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scratch", help="the --out folder of run_gas_criterion.py")
+    ap.add_argument("--long", default=str(HERE / "results" / "long_points_t10000.npz"),
+                    help="long_points_t10000.npz for the L = 80 values ('' to skip)")
+    ap.add_argument("--out", default=str(HERE / "results" / "gas_criterion"))
+    a = ap.parse_args(argv)
+    rows = [analyse_run(p) for p in sorted(Path(a.scratch).glob("V0=*.npz")) if not p.name.endswith(".part.npz")]
+    rows.sort(key=lambda r: (r["L"], r["friction_ratio"], r["V0"], r["seed"]))
+    long_rows = analyse_long(a.long) if a.long else []
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "gas_criterion.json").write_text(json.dumps({"runs": rows, "long_points_L80": long_rows}, indent=1) + "\n")
+    table(rows + long_rows)
+    return rows, long_rows
+
+
+if __name__ == "__main__":
+    main()
