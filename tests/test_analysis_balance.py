@@ -83,9 +83,12 @@ def test_static_box_and_validation(run):
     assert r["work_rate"] == 0.0 and r["excess_rate"] == 0.0 and r["excess_share_y"] is None
     one = {k: v[-1:] for k, v in series.items()}
     assert point_energy_balance(one, P, t_min=0.0)["energy_drift"] is None
+    no_e = {k: v for k, v in series.items() if k not in ("total_energy", "potential_energy")}
+    r = point_energy_balance(no_e, P, t_min=0.5)
+    assert r["energy_drift"] is None and r["work_rate"] == point_energy_balance(series, P, t_min=0.5)["work_rate"]
     with pytest.raises(ValueError, match="no samples in the window"):
         point_energy_balance(series, P, t_min=5.0)
     with pytest.raises(ValueError, match="t_min must be a finite time"):
         point_energy_balance(series, P, t_min=float("nan"))
     with pytest.raises(ValueError, match="missing the series"):
-        point_energy_balance({"time": series["time"]}, P, t_min=0.0)
+        point_energy_balance({"time": series["time"], "total_energy": series["time"]}, P, t_min=0.0)

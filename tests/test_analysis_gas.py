@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from warplane import Snapshot
-from warplane.analysis import TransverseCoherence, transverse_coherence
+from warplane.analysis import TransverseCoherence, coherence_phase, transverse_coherence
 
 
 def _frame(rng, L, rho=1.0, v_of_x=None, noise=1.0):
@@ -145,3 +145,15 @@ def test_validation_messages():
         transverse_coherence([sparse]).coherence
     with pytest.raises(ValueError, match="at least one snapshot"):
         transverse_coherence([])
+
+
+def test_coherence_phase_splits_only_disordered_flow():
+    assert coherence_phase("turbulence", 0.3, 0.05, 0.1, threshold=0.3) == "gas"
+    assert coherence_phase("turbulence", 0.3, 0.05, 0.5, threshold=0.3) == "turbulence"
+    assert coherence_phase("gas", 0.3, 0.05, 0.5, threshold=0.3) == "turbulence"
+    assert coherence_phase("turbulence", 0.3, 0.2, 0.1, threshold=0.3) == "turbulence"   # Phi spikes (Fig. 5)
+    assert coherence_phase("turbulence", 0.7, 0.05, 0.1, threshold=0.3) == "turbulence"
+    for other in ("lane", "jammed", "no-flow"):
+        assert coherence_phase(other, 0.3, 0.05, 0.1, threshold=0.3) == other
+    assert coherence_phase("turbulence", 0.3, 0.05, None, threshold=0.3) == "turbulence"
+    assert coherence_phase("turbulence", 0.3, 0.05, float("nan"), threshold=0.3) == "turbulence"

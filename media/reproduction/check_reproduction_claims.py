@@ -16,6 +16,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane.analysis import flow_stop_time  # noqa: E402
+from warplane.analysis.phases import FLOW_MIN  # noqa: E402
 from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -31,6 +32,9 @@ def old_gas_labels(res: Path) -> dict:
     print(f"  their Phi {min(r['phi'] for r in gas):.3f}-{max(r['phi'] for r in gas):.3f}, std Phi "
           f"{min(r['phi_std'] for r in gas):.3f}-{max(r['phi_std'] for r in gas):.3f}, u_d/V0 "
           f"{min(r['ud_over_V0'] for r in gas):.3f}-{max(r['ud_over_V0'] for r in gas):.3f}")
+    moved = [(r["V0"], r["friction_ratio"], r["phase"], r["ud_over_V0"]) for r in rows
+             if (r["phase"] in ("no-flow", "jammed")) == (r["ud_over_V0"] >= FLOW_MIN)]
+    print(f"  labels whose flow / no-flow side changes with today's FLOW_MIN = {FLOW_MIN}: {moved}")
     stored = sorted(set(rows[0]) | set(np.load(res / "phase_diagram_ax1_t2000.npz").files))
     print(f"  stored fields: {stored}: no T_x, T_y and no C_yy per point, so the current classifier's "
           "disordered-flow branch cannot be re-applied (no relabel)")

@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 import warplane as wl  # noqa: E402
-from warplane.analysis import (VelocityCorrelation, point_energy_balance,  # noqa: E402
+from warplane.analysis import (VelocityCorrelation, flow_stop_time, point_energy_balance,  # noqa: E402
                                transverse_coherence)
 from warplane.sweep import StatePoint, point_result  # noqa: E402
 
@@ -75,6 +75,10 @@ def analyse_long(path):
     """kappa at L = 80 from the stored snapshots of the t = 10^4 figure-point runs (flowing ones only)."""
     z = np.load(path)
     t, ud = z["time"], z["drift_velocity"]
+    scalars = Path(path).with_suffix(".json")
+    phase_of = {}
+    if scalars.is_file():
+        phase_of = {(r["V0"], r["friction_ratio"], r["seed"]): r["phase"] for r in json.loads(scalars.read_text())}
     rows = []
     for i in range(len(z["V0"])):
         V0 = float(z["V0"][i])
@@ -89,6 +93,14 @@ def analyse_long(path):
             frames.append(wl.Snapshot(z["positions"][j, i], z["velocities"][j, i], z["species"][i], float(z["L"]), ts))
         row = {"V0": V0, "friction_ratio": float(z["friction_ratio"][i]), "L": float(z["L"]), "seed": int(z["seed"][i]),
                "snapshot_times": [float(s.time) for s in frames], "frames_from": "long_points_t10000.npz (float32, GPU)"}
+        params = wl.Params(L=float(z["L"]), V0=V0, friction_ratio=row["friction_ratio"], ax=float(z["ax"]))
+        series = {k: z[k][:, i] for k in ("kinetic_energy_x", "kinetic_energy_y", "drift_velocity")}
+        series["time"] = t
+        stop = flow_stop_time(t, ud[:, i], V0)
+        row.update(flow_stopped_at=None if math.isnan(stop) else stop, t_end=float(t[-1]), average_from=5000.0,
+                   flow=float(np.mean(ud[t >= 5000.0, i]) / V0),
+                   phase=phase_of.get((V0, row["friction_ratio"], row["seed"])))
+        row.update({f"energy_{k}": v for k, v in point_energy_balance(series, params, 5000.0).items()})
         row["coherence"] = ({repr(c): {k: v for k, v in _coherence(frames, c).items() if k != "block_error"}
                              for c in CELLS} if frames else None)
         rows.append(row)
@@ -113,6 +125,20 @@ def table(rows):
               f"{k2['variance_ratio']:.3f} [{k2['gas_variance_ratio']:.3f}] |")
 
 
+def energy_table(rows):
+    print("| L | (V0, a_y/a_x) | seed | phase | window | W'/N | Q'_hk/N | Q'_ex/N | Q'_ex,x/N | Q'_ex,y/N | Q'_ex,y/Q'_ex | dE/dt/N |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        if r.get("energy_work_rate") is None:
+            continue
+        f = (lambda x: "–" if x is None else f"{x:.3f}")
+        stop = f", stops {r['flow_stopped_at']:.0f}" if r.get("flow_stopped_at") else ""
+        print(f"| {r['L']:g} | ({r['V0']:g}, {r['friction_ratio']:g}) | {r['seed']} | {r.get('phase')} | "
+              f"{r['average_from']:g}-{r['t_end']:g}{stop} | {f(r['energy_work_rate'])} | {f(r['energy_housekeeping_rate'])} | "
+              f"{f(r['energy_excess_rate'])} | {f(r['energy_excess_rate_x'])} | {f(r['energy_excess_rate_y'])} | "
+              f"{f(r['energy_excess_share_y'])} | {f(r['energy_energy_drift'])} |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scratch", help="the --out folder of run_gas_criterion.py")
@@ -127,6 +153,8 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     (out / "gas_criterion.json").write_text(json.dumps({"runs": rows, "long_points_L80": long_rows}, indent=1) + "\n")
     table(rows + long_rows)
+    print()
+    energy_table(rows + long_rows)
     return rows, long_rows
 
 

@@ -36,8 +36,9 @@ def point_energy_balance(series, params, t_min: float, t_max: float | None = Non
     ----------
     series : Mapping or Recorder
         ``time``, ``kinetic_energy_x``, ``kinetic_energy_y``, ``drift_velocity`` and
-        ``total_energy`` (or ``potential_energy``), one entry per recorded row (as
-        :func:`warplane.sweep.load_series` returns them), times strictly increasing.
+        ``total_energy`` (or ``potential_energy``; without either, ``energy_drift`` is None), one
+        entry per recorded row (as :func:`warplane.sweep.load_series` returns them), times strictly
+        increasing.
     params : Params
         The point's parameters (``V0``, ``ax``, ``friction_ratio``, ``mass``, ``N``).
     t_min : float
@@ -55,11 +56,15 @@ def point_energy_balance(series, params, t_min: float, t_max: float | None = Non
         - ``excess_rate``, ``excess_rate_x``, ``excess_rate_y``: <Q'_ex> / N and its x and y parts
         - ``excess_share_y``: <Q'_ex,y> / <Q'_ex> (None when Q'_ex = 0, a static box)
         - ``energy_drift``: [E(t_last) - E(t_first)] / (N (t_last - t_first)) over the window's samples
-          (None with a single sample)
+          (None with a single sample or without an energy series)
     """
     if not math.isfinite(float(t_min)):
         raise ValueError(f"t_min must be a finite time, got {t_min!r}")
-    bal = energy_balance(series, params)
+    data = series.as_dict() if hasattr(series, "as_dict") else series
+    has_energy = isinstance(data, dict) and ("total_energy" in data or "potential_energy" in data)
+    if isinstance(data, dict) and not has_energy and "time" in data:
+        data = {**data, "total_energy": np.zeros(np.shape(data["time"]))}      # rates only; no drift
+    bal = energy_balance(data, params)
     m = bal.time >= float(t_min) - 1e-9
     if t_max is not None:
         m &= bal.time <= float(t_max) + 1e-9
@@ -71,5 +76,5 @@ def point_energy_balance(series, params, t_min: float, t_max: float | None = Non
             for k in ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y")}
     mean["excess_share_y"] = mean["excess_rate_y"] / mean["excess_rate"] if mean["excess_rate"] > 0 else None
     t, e = bal.time[m], bal.energy[m]
-    mean["energy_drift"] = float((e[-1] - e[0]) / (n * (t[-1] - t[0]))) if len(t) > 1 else None
+    mean["energy_drift"] = float((e[-1] - e[0]) / (n * (t[-1] - t[0]))) if len(t) > 1 and has_energy else None
     return mean

@@ -39,7 +39,7 @@ import numpy as np
 from ._common import check_snapshot, n_bins, positive
 from .fields import cell_sums
 
-__all__ = ["TransverseCoherence", "transverse_coherence", "GAS_COHERENCE_MAX"]
+__all__ = ["TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX"]
 
 #: A flowing run with transverse coherence kappa below this is gas-like (see docs/reproduction.md,
 #: "The gas-like phase": the threshold is chosen there from the L = 40 runs of
@@ -277,3 +277,37 @@ def transverse_coherence(snapshots, cell_size: float = 2.0, subtract_mean: bool 
     if c.n_frames == 0:
         raise ValueError("snapshots must contain at least one snapshot")
     return c
+
+
+def coherence_phase(phase: str, phi: float, phi_std: float, coherence, threshold: float | None = None) -> str:
+    """The label of a disordered flowing run split by its transverse coherence: "gas" below the threshold,
+    "turbulence" at or above it; every other label is returned unchanged.
+
+    A run counts as disordered flow when :func:`~warplane.analysis.classify_features` called it
+    "turbulence" or "gas" with Phi < PHI_ORDERED and std Phi < PHI_FLUCTUATION (the branch that C_yy
+    decides today; runs whose Phi spikes, Fig. 5, stay turbulence-like).
+
+    Parameters
+    ----------
+    phase : str
+        The label from :func:`~warplane.analysis.classify_features`.
+    phi, phi_std : float
+        Mean and standard deviation of Phi(t) over the window (the features the label came from).
+    coherence : float or None
+        kappa of the window (:attr:`TransverseCoherence.coherence`); None or NaN: ``phase`` unchanged.
+    threshold : float or None, default None
+        The kappa below which the flow is gas-like; None: :data:`GAS_COHERENCE_MAX` (NaN, that is no
+        split, while no threshold is chosen).
+
+    Returns
+    -------
+    str
+    """
+    from .phases import PHI_FLUCTUATION, PHI_ORDERED
+
+    thr = GAS_COHERENCE_MAX if threshold is None else float(threshold)
+    if phase not in ("turbulence", "gas") or coherence is None or not math.isfinite(float(coherence)):
+        return phase
+    if not (phi < PHI_ORDERED and phi_std < PHI_FLUCTUATION) or not math.isfinite(thr):
+        return phase
+    return "gas" if float(coherence) < thr else "turbulence"
