@@ -1,7 +1,7 @@
 """The transverse coherence kappa per state point, from the runs of run_gas_criterion.py (issue 16, item 3).
 
     python media/reproduction/run_gas_criterion.py --out SCRATCH          # L = 40, float64, CPU (~4 min a point)
-    python media/reproduction/gas_criterion.py SCRATCH [--long media/reproduction/results/long_points_t10000.npz]
+    python media/reproduction/gas_criterion.py SCRATCH [SCRATCH ...] [--long media/reproduction/results/long_points_t10000.npz]
         [--out media/reproduction/results/gas_criterion]
 
 For each run in SCRATCH: the sweep's point scalars (``warplane.sweep.point_result`` on the series, with
@@ -141,12 +141,13 @@ def energy_table(rows):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("scratch", help="the --out folder of run_gas_criterion.py")
+    ap.add_argument("scratch", nargs="+", help="--out folders of run_gas_criterion.py")
     ap.add_argument("--long", default=str(HERE / "results" / "long_points_t10000.npz"),
                     help="long_points_t10000.npz for the L = 80 values ('' to skip)")
     ap.add_argument("--out", default=str(HERE / "results" / "gas_criterion"))
     a = ap.parse_args(argv)
-    rows = [analyse_run(p) for p in sorted(Path(a.scratch).glob("V0=*.npz")) if not p.name.endswith(".part.npz")]
+    rows = [analyse_run(p) for d in a.scratch for p in sorted(Path(d).glob("V0=*.npz"))
+            if not p.name.endswith(".part.npz")]
     rows.sort(key=lambda r: (r["L"], r["friction_ratio"], r["V0"], r["seed"]))
     long_rows = analyse_long(a.long) if a.long else []
     out = Path(a.out)

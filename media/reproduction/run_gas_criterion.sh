@@ -1,0 +1,13 @@
+#!/bin/bash
+# The gas-criterion runs of docs/reproduction.md ("The gas-like phase"), exactly as run (2026-12-16,
+# 2-core CPU shared with other jobs, float64, one core a run; 25-31 min wall a run at L = 40 under that
+# load, ~7 CPU-minutes), then the stored table.  SCRATCH holds the frames (~3 MB a run, not stored).
+set -e
+S=${1:-/tmp/gas4}
+R=media/reproduction/run_gas_criterion.py
+python $R --out $S --points 20,1 4,0                       # L = 40, t = 800, frames every 4 from t = 400
+python $R --out $S --points 15,1                           # (run in parallel with the line above)
+python $R --out $S --points 10,1
+python $R --out ${S}_L20 --L 20 --points 20,1 4,0 --t-end 600 --average-from 300 --frame-every 3
+python $R --out ${S}_b --points 5,0.2 --t-end 600 --average-from 300
+python media/reproduction/gas_criterion.py $S ${S}_L20 ${S}_b     # -> results/gas_criterion/gas_criterion.json
