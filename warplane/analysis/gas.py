@@ -41,9 +41,12 @@ from .fields import cell_sums
 
 __all__ = ["TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX"]
 
-#: A flowing run with transverse coherence kappa below this is gas-like (see docs/reproduction.md,
-#: "The gas-like phase": the threshold is chosen there from the L = 40 runs of
-#: media/reproduction/run_gas_criterion.py).
+#: A disordered flowing run with transverse coherence kappa below this is gas-like
+#: (:func:`coherence_phase`).  NaN: no threshold chosen -- in the runs of
+#: media/reproduction/run_gas_criterion.py (L = 20, 40) and the stored L = 80 snapshots, kappa of the
+#: turbulence-like flows grows with L (0.09, 0.29, 0.43-0.79 at (4, 0)) and at L = 40 the hot
+#: a_y/a_x = 1 states (0.21-0.27) lie within a block error of them (docs/reproduction.md, "The gas-like
+#: phase"), so no value separates the two independently of the box.
 GAS_COHERENCE_MAX = float("nan")
 
 
