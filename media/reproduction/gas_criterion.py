@@ -139,12 +139,56 @@ def energy_table(rows):
               f"{f(r['energy_excess_share_y'])} | {f(r['energy_energy_drift'])} |")
 
 
+def figure(rows, path):
+    """Left: kappa (2 sigma cells) per run against L, by state point; right: W' split into Q'_hk,
+    Q'_ex,x, Q'_ex,y (per particle, normalized by W') per run, labelled by phase."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    pts = sorted({(r["V0"], r["friction_ratio"]) for r in rows if r.get("coherence")})
+    for k, (V0, ratio) in enumerate(pts):
+        rs = [r for r in rows if (r["V0"], r["friction_ratio"]) == (V0, ratio) and r.get("coherence")]
+        L = np.array([r["L"] for r in rs]) * (1 + 0.02 * (k - len(pts) / 2))
+        kap = [r["coherence"]["2.0"]["kappa"] for r in rs]
+        err = [r["coherence"]["2.0"].get("block_error") or r["coherence"]["2.0"]["null_error"] for r in rs]
+        h = a.errorbar(L, kap, yerr=err, fmt="o", ms=4, capsize=2, label=f"({V0:g}, {ratio:g})")
+        Ls = sorted({r["L"] for r in rs})
+        if len(Ls) > 1:       # a line through the mean over seeds at each L
+            a.plot(Ls, [np.mean([kk for r, kk in zip(rs, kap) if r["L"] == v]) for v in Ls], "-",
+                   color=h[0].get_color(), lw=1)
+    a.axhline(0, color="0.6", lw=0.6)
+    a.set_xscale("log")
+    a.set_xticks([20, 40, 80], ["20", "40", "80"])
+    a.minorticks_off()
+    a.set_xlabel("L")
+    a.set_ylabel(r"transverse coherence $\kappa$ (2$\sigma$ cells)")
+    a.legend(title=r"($V_0$, $a_y/a_x$)", fontsize=7, title_fontsize=7, ncol=2, frameon=False)
+    er = [r for r in rows if r.get("energy_work_rate")]
+    x = np.arange(len(er))
+    w = np.array([r["energy_work_rate"] for r in er])
+    hk = np.array([r["energy_housekeeping_rate"] for r in er]) / w
+    ex = np.array([r["energy_excess_rate_x"] for r in er]) / w
+    ey = np.array([r["energy_excess_rate_y"] for r in er]) / w
+    b.bar(x, hk, color="#08306b", label=r"$\dot Q_{hk}$")
+    b.bar(x, ex, bottom=hk, color="#fd8d3c", label=r"$\dot Q_{ex,x}$")
+    b.bar(x, ey, bottom=hk + ex, color="#74c476", label=r"$\dot Q_{ex,y}$")
+    b.set_xticks(x, [f"L{r['L']:g} ({r['V0']:g},{r['friction_ratio']:g}) s{r['seed']}\n{r.get('phase') or ''}"
+                     for r in er], rotation=90, fontsize=6)
+    b.set_ylabel(r"share of $\dot W$ (window mean)")
+    b.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.savefig(path, dpi=100)
+    return path
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scratch", nargs="+", help="--out folders of run_gas_criterion.py")
     ap.add_argument("--long", default=str(HERE / "results" / "long_points_t10000.npz"),
                     help="long_points_t10000.npz for the L = 80 values ('' to skip)")
     ap.add_argument("--out", default=str(HERE / "results" / "gas_criterion"))
+    ap.add_argument("--figure", default=str(HERE / "gas_criterion.png"), help="'' for none")
     a = ap.parse_args(argv)
     rows = [analyse_run(p) for d in a.scratch for p in sorted(Path(d).glob("V0=*.npz"))
             if not p.name.endswith(".part.npz")]
@@ -156,6 +200,9 @@ def main(argv=None):
     table(rows + long_rows)
     print()
     energy_table(rows + long_rows)
+    if a.figure:
+        figure(rows + long_rows, a.figure)
+        print(f"wrote {a.figure} ({os.path.getsize(a.figure) / 1e3:.0f} kB)")
     return rows, long_rows
 
 
