@@ -203,3 +203,24 @@ def test_check_reproduction_claims_prints_the_corrected_numbers(capsys):
     assert "quiet (no drop) for >= 1000 over [(1451.0, 5173.0)]; last drop at t = 5390" in text
     assert "seed 1: stored flow_stopped_at = 931.0" in text
     assert "V0 = 3-6: all runs within 0.0091" in text
+
+
+def test_gas_criterion_runs_and_table(tmp_path, capsys):
+    """run_gas_criterion.py (tiny CPU run) -> gas_criterion.py: point scalars, kappa, energy, figure."""
+    run = load("run_gas_criterion")
+    scratch = tmp_path / "scratch"
+    run.main(["--out", str(scratch), "--points", "20,1", "--L", "8", "--t-end", "6", "--average-from", "2",
+              "--frame-every", "1"])
+    gas = load("gas_criterion")
+    rows, long_rows = gas.main([str(scratch), "--long", "", "--out", str(tmp_path / "out"),
+                                "--figure", str(tmp_path / "g.png")])
+    assert long_rows == [] and len(rows) == 1
+    r = rows[0]
+    assert r["L"] == 8.0 and r["V0"] == 20.0 and r["average_from"] == 2.0
+    k = r["coherence"]["2.0"]
+    assert k["frames"] == 5 and -1.0 <= k["kappa"] <= 1.0 and k["null_error"] > 0 and k["block_error"] is None
+    assert r["energy_work_rate"] > 0 and r["energy_energy_drift"] is not None
+    data = json.loads((tmp_path / "out" / "gas_criterion.json").read_text())
+    assert data["runs"][0]["key"] == r["key"]
+    assert (tmp_path / "g.png").stat().st_size > 10_000
+    assert "| 8 | (20, 1) | 0 |" in capsys.readouterr().out
