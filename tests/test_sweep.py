@@ -160,7 +160,8 @@ def test_velocity_correlation_per_point_enters_the_classification():
 def _same_results(a, b):
     assert [r["key"] for r in a] == [r["key"] for r in b]
     for ra, rb in zip(a, b):
-        for k in SCALARS + ("cyy_first_zero_x", "cyy_first_zero_y", "cyy_frames", "samples_averaged", "steps"):
+        for k in SCALARS + ("cyy_first_zero_x", "cyy_first_zero_y", "cyy_frames", "samples_averaged", "steps",
+                            "work_rate", "excess_rate_y", "transverse_coherence", "transverse_coherence_frames"):
             assert ra.get(k) == rb.get(k), (ra["key"], k)   # bit for bit (CPU, float64)
 
 
@@ -721,3 +722,47 @@ def test_sort_every_reaches_the_points_and_is_result_defining(tmp_path):
     assert rb["drift_velocity"] == pytest.approx(ra["drift_velocity"], rel=1e-6)
     with pytest.raises(ValueError, match="sort_every"):
         sweep.prepare_directory(plain, tmp_path / "b")
+
+
+def test_point_files_hold_the_energy_balance_and_the_transverse_coherence(tmp_path):
+    """Each point's window means of eq. (ene) against numpy on its stored series, and its transverse
+    coherence against TransverseCoherence over the same frames (snapshots re-run separately); a point
+    stopped mid-run continues to the same values bit for bit."""
+    from warplane.analysis import TransverseCoherence
+
+    data = {"params": {"L": 10.0, "init_steps": 100, "V0": 4.0}, "sweep": {"V0": [4.0], "friction_ratio": [0.5],
+                                                                               "seeds": [0]},
+            "run": {"steps": 1200, "thermo_every": 100, "correlation_every": 200, "average_from": 0.4}}
+    cfg = SweepConfig.from_dict(data, name="t")
+    run_sweep(cfg, tmp_path / "a", progress=False)
+    (r,) = load_results(tmp_path / "a")
+    s = load_series(tmp_path / "a", r["key"])
+    p = cfg.points()[0].params
+    w = s["time"] >= 0.4 - 1e-9
+    n = p.N
+    ud = s["drift_velocity"][w]
+    assert r["work_rate"] == pytest.approx(p.ax * p.V0 * ud.mean(), rel=1e-12)
+    assert r["housekeeping_rate"] == pytest.approx(p.ax * np.mean(ud ** 2), rel=1e-12)
+    qx = p.ax * (2 * s["kinetic_energy_x"][w] / p.mass / n - ud ** 2)
+    qy = p.ay * 2 * s["kinetic_energy_y"][w] / p.mass / n
+    assert r["excess_rate_x"] == pytest.approx(qx.mean(), rel=1e-10)
+    assert r["excess_rate_y"] == pytest.approx(qy.mean(), rel=1e-10) and r["excess_rate_y"] > 0
+    # the coherence over the frames at t = 0.4, 0.6, ..., 1.2 of the same trajectory
+    sim = wl.Simulation(p, seed=0)
+    coh = TransverseCoherence(cell_size=2.0)
+    for _ in range(5):
+        sim.run(400 if sim.step == 0 else 200)
+        coh.accumulate(sim.snapshot())
+    assert r["transverse_coherence_frames"] == 5 == coh.n_frames
+    assert r["transverse_coherence"] == coh.coherence and r["transverse_coherence_error"] == coh.null_error
+    # stopped after 700 steps (checkpointed, frames at 400 and 600 inside), then continued
+    polls = []
+    ck_cfg = cfg.replace_run(checkpoint_every=100)
+    summary = run_sweep(ck_cfg, tmp_path / "b", progress=False, should_stop=lambda: polls.append(1) or len(polls) > 8)
+    (ck,) = (tmp_path / "b" / "checkpoints").glob("*.npz")
+    with np.load(ck) as z:
+        assert summary["interrupted"] and any(k.startswith("extra__coh0__") for k in z.files)
+    run_sweep(ck_cfg, tmp_path / "b", progress=False)
+    (rb,) = load_results(tmp_path / "b")
+    _same_results([r], [rb])
+    assert rb["transverse_coherence_error"] == r["transverse_coherence_error"]

@@ -29,7 +29,8 @@ def _point_fields(point: StatePoint) -> dict:
             "params": p.to_dict()}
 
 
-def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from: float, correlation=None) -> dict:
+def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from: float, correlation=None,
+                 coherence=None) -> dict:
     """The stored scalars of one point: time averages over t >= average_from of Phi, Phi_y, u_d and the
     phase label of :func:`warplane.analysis.classify_features` (eq. def-phi; u_d = (1/N) sum s_i u_i).
     ``correlation``: a :class:`~warplane.analysis.VelocityCorrelation` of frames in the window (eq.
@@ -37,7 +38,12 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     flow stopped for good inside the window (``flow_stopped_at``) is labelled by the part after the
     stop, the state it ends in (:func:`warplane.analysis.steady_state_start`); the averages stay over
     the whole window.  A point of ``seed_mode = "per_point"`` records ``seed_mode`` and
-    ``derived_seed`` (the seed of its initial protocol) after ``seed``.
+    ``derived_seed`` (the seed of its initial protocol) after ``seed``.  The energy balance of the
+    window (:func:`warplane.analysis.point_energy_balance`: ``work_rate``, ``housekeeping_rate``,
+    ``excess_rate`` and its ``_x``/``_y`` parts, ``excess_share_y``, ``energy_drift``, per particle) is
+    stored where the series has the kinetic energies; the transverse coherence
+    (:class:`warplane.analysis.TransverseCoherence`, ``transverse_coherence*``) where ``coherence``
+    has frames.
 
     Parameters
     ----------
@@ -51,13 +57,16 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
         sample step at or after it.
     correlation : VelocityCorrelation or None, default None
         C_yy of frames in the window; None (or one without frames): no ``cyy_*`` entries.
+    coherence : TransverseCoherence or None, default None
+        The transverse coherence of the same frames; None (or one without frames): no
+        ``transverse_coherence*`` entries.
 
     Returns
     -------
     dict
         The point file's scalars (JSON-serialisable).
     """
-    from ..analysis import classify_features, phase_features
+    from ..analysis import classify_features, phase_features, point_energy_balance
     from ..analysis.phases import steady_state_window
 
     p = point.params
@@ -74,6 +83,11 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     begin, stop = steady_state_window(series["time"], series["drift_velocity"], float(p.V0), t_min)
     label = f if begin == t_min else phase_features(series, p, t_min=begin)
     ud = series["drift_velocity"][w]
+    extra = {}
+    if "kinetic_energy_x" in series and "kinetic_energy_y" in series:
+        extra.update(point_energy_balance(series, p, t_min))
+    if coherence is not None and coherence.n_frames:
+        extra.update(coherence.as_fields())
     return {**_point_fields(point),
             "steps": int(series["step"][-1]), "t_end": float(series["time"][-1]), "average_from": float(t_min),
             "samples_averaged": int(w.sum()),
@@ -82,7 +96,7 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
             "flow": None if math.isnan(f.flow) else f.flow,
             "temperature_x": f.temperature_x, "temperature_y": f.temperature_y, **cyy,
             "flow_stopped_at": None if math.isnan(stop) else stop,
-            "phase": classify_features(label)}
+            "phase": classify_features(label), **extra}
 
 
 def failure_result(point: StatePoint, error: BaseException, settings: Mapping[str, Any] | None = None) -> dict:

@@ -127,20 +127,25 @@ def _batch_settings(batch: Sequence[StatePoint], settings: BatchSettings) -> dic
     return out
 
 
-def _save_batch(path: Path, sim, settings: dict, rows: list, corrs: list) -> None:
-    """Checkpoint a batch in flight: the simulation's exact state, the series so far, the C_yy sums."""
+def _save_batch(path: Path, sim, settings: dict, rows: list, corrs: list, cohs: list) -> None:
+    """Checkpoint a batch in flight: the simulation's exact state, the series so far, the C_yy and
+    transverse-coherence sums."""
     from ..io.checkpoint import save_checkpoint
 
     arrays = {f"series__{k}": np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}
     for i, c in enumerate(corrs):
         arrays.update({f"corr{i}__{k}": v for k, v in c.state_dict().items()})
+    for i, c in enumerate(cohs):
+        arrays.update({f"coh{i}__{k}": v for k, v in c.state_dict().items() if v is not None})
     path.parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(sim, path, extra={"sweep_batch": settings, "replicas": len(corrs)}, arrays=arrays)
 
 
 def _resume_batch(path: Path, device: str, settings: dict):
-    """(sim, rows, corrs) of a batch checkpoint written with the same settings, or None."""
-    from ..analysis import VelocityCorrelation
+    """(sim, rows, corrs, cohs) of a batch checkpoint written with the same settings, or None (a
+    checkpoint written before the transverse coherence was recorded continues with empty ones: their
+    ``frames`` then count the frames after the checkpoint only)."""
+    from ..analysis import TransverseCoherence, VelocityCorrelation
     from ..ensemble import Ensemble
     from ..io.checkpoint import read_checkpoint
     from ..simulation import Simulation
@@ -166,10 +171,14 @@ def _resume_batch(path: Path, device: str, settings: dict):
     corrs = [VelocityCorrelation.from_state_dict({k.split("__", 1)[1]: v for k, v in arrays.items()
                                                   if k.startswith(f"corr{i}__")})
              for i in range(int(extra["replicas"]))]
-    return sim, rows, corrs
+    cohs = []
+    for i in range(int(extra["replicas"])):
+        st = {k.split("__", 1)[1]: v for k, v in arrays.items() if k.startswith(f"coh{i}__")}
+        cohs.append(TransverseCoherence.from_state_dict(st) if st else TransverseCoherence(cell_size=2.0))
+    return sim, rows, corrs, cohs
 
 
-def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, should_stop, progress, save) -> bool:
+def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, should_stop, progress, save) -> bool:
     """Run a batch to ``steps`` through the simulation's run loop, its periodic work attached in this
     order: the thermo row, the C_yy frame, progress, the checkpoint (``save()``), the last two at
     steps that are multiples of thermo_every as well.  ``should_stop()`` is polled at the start and
@@ -184,8 +193,9 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, should_stop, pr
 
     def frame(s) -> None:
         if s.time >= settings.average_from - 1e-12:
-            for c, snap in zip(corrs, s.snapshots() if len(batch) > 1 else [s.snapshot()]):
+            for c, k, snap in zip(corrs, cohs, s.snapshots() if len(batch) > 1 else [s.snapshot()]):
                 c.accumulate(snap)
+                k.accumulate(snap)
 
     def advance(s) -> None:
         progress.update(len(batch) * thermo_every)
@@ -287,8 +297,9 @@ def run_points(points: Sequence[StatePoint], settings: BatchSettings, *args,
 
 def _start_batch(batch: Sequence[StatePoint], settings: BatchSettings, ck: Path | None, ck_settings: dict,
                  should_stop, progress):
-    """(sim, rows, corrs): a batch continued from its checkpoint, or started with the initial protocol."""
-    from ..analysis import VelocityCorrelation
+    """(sim, rows, corrs, cohs): a batch continued from its checkpoint, or started with the initial
+    protocol."""
+    from ..analysis import TransverseCoherence, VelocityCorrelation
     from ..ensemble import Ensemble
     from ..simulation import Simulation
 
@@ -305,7 +316,8 @@ def _start_batch(batch: Sequence[StatePoint], settings: BatchSettings, ck: Path 
             sim = Simulation(batch[0].params, seed=batch[0].run_seed, **common)
         else:
             sim = Ensemble([pt.params for pt in batch], seeds=[pt.run_seed for pt in batch], **common)
-    return sim, [sim.thermo()], [VelocityCorrelation(cell_size=2.0) for _ in batch]
+    return (sim, [sim.thermo()], [VelocityCorrelation(cell_size=2.0) for _ in batch],
+            [TransverseCoherence(cell_size=2.0) for _ in batch])
 
 
 def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_stop, progress):
@@ -318,13 +330,13 @@ def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_
     ck = None if settings.checkpoint_dir is None else _checkpoint_path(Path(settings.checkpoint_dir), batch)
     ck_settings = _batch_settings(batch, settings)
     try:
-        sim, rows, corrs = _start_batch(batch, settings, ck, ck_settings, should_stop, progress)
+        sim, rows, corrs, cohs = _start_batch(batch, settings, ck, ck_settings, should_stop, progress)
     except ProtocolInterrupted:     # stopped in the initial protocol: nothing to checkpoint yet
         return None
-    if sim.step < settings.steps and _run_batch(sim, batch, settings, rows, corrs, should_stop, progress,
-                                                lambda: _save_batch(ck, sim, ck_settings, rows, corrs)):
+    if sim.step < settings.steps and _run_batch(sim, batch, settings, rows, corrs, cohs, should_stop, progress,
+                                                lambda: _save_batch(ck, sim, ck_settings, rows, corrs, cohs)):
         if ck is not None:
-            _save_batch(ck, sim, ck_settings, rows, corrs)
+            _save_batch(ck, sim, ck_settings, rows, corrs, cohs)
         return None
     wall = time.perf_counter() - t0
     card = device_name(sim.device)     # which card: point files of several machines can be told apart
@@ -333,7 +345,8 @@ def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_
     for i, pt in enumerate(batch):
         series = {k: v[:, i if v.shape[1] > 1 else 0] for k, v in cols.items()}  # time, step: shared
         series["step"] = series["step"].astype(np.int64)
-        res = point_result(pt, series, settings.average_from, corrs[i] if settings.correlation_every else None)
+        res = point_result(pt, series, settings.average_from, corrs[i] if settings.correlation_every else None,
+                           cohs[i] if settings.correlation_every else None)
         res.update(device=sim.device, device_name=card, precision=sim.precision,
                    replicas_in_batch=len(batch), batch_wall_seconds=wall)
         if sim.sort_every:          # as the simulation ran it
