@@ -12,13 +12,16 @@ from warplane.sorting import hilbert_index_host, sort_period
 
 DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
 STEPS = 400  # on CUDA two graph blocks of 200 (sort_every is rounded up to whole blocks there)
+# where the start state is made: on a GPU machine its CUDA variants then need no CPU compiler
+# (run them there with -k cuda)
+START_DEVICE = DEVICES[-1]
 
 
 @pytest.fixture(scope="module")
 def start():
     """A mixed state (100 protocol steps), its particles shuffled so that a sort moves most of them."""
     p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=100)
-    s = wl.Simulation(p, seed=3).snapshot()
+    s = wl.Simulation(p, seed=3, device=START_DEVICE, precision="float64").snapshot()
     perm = np.random.default_rng(0).permutation(s.N)
     return p, wl.Snapshot(s.positions[perm], s.velocities[perm], s.species[perm], s.L, s.time, s.step,
                           s.images[perm])
