@@ -42,6 +42,8 @@ __all__ = ["Engine", "Face", "SimulationError", "ProtocolInterrupted", "one_repl
 
 #: A particle that moves farther than MAX_STEP * sigma in one step stops the run (blow-up).
 MAX_STEP = 0.25
+#: Steps per captured CUDA graph by default (``graph_block`` of Engine, Simulation and Ensemble).
+GRAPH_BLOCK = 200
 # CHECK_EVERY, MAX_MOVE (the CUDA graph blocks' rebuild test): warplane.graphs; STATE_FORMAT and
 # THERMO_SUMS (the exact state, the thermo sums' record type): warplane.readout.
 
@@ -111,7 +113,7 @@ class Engine(GraphBlocks, Readouts):
     """
 
     def __init__(self, params_list: Sequence[Params], seeds: Sequence[int], device: str = "cpu",
-                 precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
+                 precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
                  neighbor_builder: str | None = None, sort_every: int = 0):
         if not params_list:
             raise ValueError("at least one parameter set is needed")

@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .engine import Engine
+from .engine import GRAPH_BLOCK, Engine
 from .face import Face
 from .params import Params
 from .state import Snapshot
@@ -61,7 +61,7 @@ class Ensemble(Face):
     """
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
-                 precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
+                 precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
                  neighbor_builder: str | None = None, should_stop=None, sort_every: int = 0):
         params = list(params)
         seeds = list(range(len(params))) if seeds is None else list(seeds)

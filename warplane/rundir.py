@@ -126,11 +126,9 @@ def _simulation_error_message(err, out: Path, checkpoint_step: int | None) -> st
 
 def _graph_block() -> int:
     """Steps per captured CUDA graph of a Simulation made with the default arguments."""
-    import inspect
+    from .engine import GRAPH_BLOCK
 
-    from .simulation import Simulation
-
-    return int(inspect.signature(Simulation.__init__).parameters["graph_block"].default)
+    return GRAPH_BLOCK
 
 
 class _Run:

@@ -15,7 +15,7 @@ import numpy as np
 
 from typing import Callable
 
-from .engine import (CHECK_EVERY, MAX_MOVE, MAX_STEP, PROTOCOL_CHUNK, STATE_FORMAT, THERMO_SUMS, Engine,  # noqa: F401
+from .engine import (CHECK_EVERY, GRAPH_BLOCK, MAX_MOVE, MAX_STEP, PROTOCOL_CHUNK, STATE_FORMAT, THERMO_SUMS, Engine,  # noqa: F401
                      ProtocolInterrupted, SimulationError)
 from .face import Face
 from .params import Params
@@ -65,7 +65,7 @@ class Simulation(Face):
     """
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
-                 skin: float = 0.4, graph_block: int = 200, neighbor_builder: str | None = None,
+                 skin: float = 0.4, graph_block: int = GRAPH_BLOCK, neighbor_builder: str | None = None,
                  should_stop: Callable[[], bool] | None = None, sort_every: int = 0):
         self._engine = Engine.initial([params], [seed], device=device, precision=precision, skin=skin,
                                       graph_block=graph_block, neighbor_builder=neighbor_builder,
@@ -73,7 +73,7 @@ class Simulation(Face):
 
     @classmethod
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",
-                      precision: str | None = None, skin: float = 0.4, graph_block: int = 200,
+                      precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
                       seed: int = 0, neighbor_builder: str | None = None, sort_every: int = 0) -> "Simulation":
         """Start from a given state (no initial protocol); time and step are taken from the snapshot.
 
