@@ -55,3 +55,15 @@ def test_a_mislabelled_box_is_refused(tmp_path):
     (dst / f.name).write_text(json.dumps(p))
     with pytest.raises(SystemExit, match="expected 120"):
         box_size.load({120.0: "box_L120_t10000"}, results=str(tmp_path))
+
+
+def test_cell_size_table_is_the_one_the_stored_snapshots_give():
+    import cyy_cell_size
+
+    rows = cyy_cell_size.measure(str(ROOT / "media/reproduction/results/long_points_t10000.npz"))
+    stored = json.loads((ROOT / "media/reproduction/results/cyy_cell_size/cyy_cell_size.json").read_text())
+    assert rows == stored and len(rows) == 6
+    for r in rows:              # every run flows at t = 2000; x_c moves by < 1.2 sigma (10 %) between 1 and 4 sigma cells
+        assert 2000.0 in r["frames_t"]
+        xs = [r[f"x_c_cell{c:g}"] for c in cyy_cell_size.CELLS]
+        assert max(xs) - min(xs) < 1.2 and (max(xs) - min(xs)) / r["x_c_cell2"] < 0.1
