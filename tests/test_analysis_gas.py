@@ -120,9 +120,9 @@ def test_as_fields():
 
 
 def test_validation_messages():
-    with pytest.raises(ValueError, match="cell_size must be a finite number > 0"):
+    with pytest.raises(ValueError, match="cell_size must be > 0, got 0.0"):
         TransverseCoherence(cell_size=0.0)
-    with pytest.raises(ValueError, match="cell_size must be a finite number > 0"):
+    with pytest.raises(ValueError, match="cell_size must be .*> 0, got True"):
         TransverseCoherence(cell_size=True)
     with pytest.raises(ValueError, match="component must be 'x' or 'y'"):
         TransverseCoherence(component="z")
