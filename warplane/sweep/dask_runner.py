@@ -215,8 +215,8 @@ class _StopPoller:
 def run_batch(points: Sequence, settings: dict) -> dict:
     """Run one batch of state points on this worker (the task of a Dask sweep).
 
-    ``settings``: device, steps, thermo_every, average_from, precision, skin, sort_every, correlation_every,
-    checkpoint_every, checkpoint_dir and sweep_file (the checkpoint directory is used only when this
+    ``settings``: the fields of :class:`~warplane.sweep.runner.BatchSettings` (``replicas_per_batch`` is
+    the batch's own size here) and sweep_file (the checkpoint directory is used only when this
     worker sees ``sweep_file``: the sweep directory is shared) and stop_event (the name of the Dask
     Event the client sets to stop the sweep: the batch is then checkpointed, where the directory is
     shared, and the task returns).  Returns {"done": [(result, series)], "failed": [failure record],
@@ -226,11 +226,9 @@ def run_batch(points: Sequence, settings: dict) -> dict:
     ck = settings.get("checkpoint_dir")
     if ck is not None and not Path(settings["sweep_file"]).is_file():
         ck = None               # the sweep directory is not shared with this worker
-    base = BatchSettings(settings["device"], settings["steps"], settings["thermo_every"], settings["average_from"],
-                         precision=settings["precision"], skin=settings["skin"],
-                         correlation_every=settings["correlation_every"], checkpoint_dir=ck,
-                         checkpoint_every=settings["checkpoint_every"] if ck is not None else 0,
-                         sort_every=settings.get("sort_every", 0))
+    names = {f.name for f in dataclasses.fields(BatchSettings)}
+    base = BatchSettings(**{k: v for k, v in settings.items() if k in names})
+    base = dataclasses.replace(base, checkpoint_dir=ck, checkpoint_every=base.checkpoint_every if ck is not None else 0)
 
     stop = _StopPoller(settings.get("stop_event"), settings.get("stop_poll_seconds", 1.0))
     if stop():                  # stopped while this task waited on its worker: nothing to do
@@ -291,10 +289,8 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
 
     cpu = _is_cpu(rc.device)
     batches = [[pt] for pt in todo] if cpu else _batches(todo, rc.replicas_per_batch)
-    settings = {"device": rc.device, "steps": rc.steps, "thermo_every": rc.thermo_every,
-                "average_from": rc.average_from, "precision": rc.sim_precision, "skin": rc.skin,
-                "correlation_every": rc.correlation_every, "checkpoint_every": rc.checkpoint_every,
-                "sort_every": rc.sort_every,
+    # the task's settings: BatchSettings' fields (one definition of what a batch needs) + the sweep file
+    settings = {**dataclasses.asdict(BatchSettings.from_run(rc)),
                 "checkpoint_dir": None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve()),
                 "sweep_file": str((Path(out) / CONFIG_FILE).resolve())}
     link = dashboard_link(client)
