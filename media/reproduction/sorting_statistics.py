@@ -28,6 +28,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", ".."))
 from warplane.sweep import SweepConfig, load_results, run_sweep  # noqa: E402
 
+sys.path.insert(0, HERE)
+import arrest_statistics as ars  # noqa: E402
+
 POINTS = {"V0": [4.0], "friction_ratio": [0.2, 1.0]}
 
 
@@ -63,15 +66,8 @@ def permutation_p(a, b) -> float:
 
 
 def fisher_p(a: int, na: int, b: int, nb: int) -> float:
-    """Two-sided Fisher exact test of equal fractions a/na and b/nb (hypergeometric, summing the
-    tables no more likely than the observed one)."""
-    k, n = a + b, na + nb
-
-    def prob(x):
-        return math.comb(na, x) * math.comb(nb, k - x) / math.comb(n, k)
-
-    p0 = prob(a)
-    return float(min(1.0, sum(prob(x) for x in range(max(0, k - nb), min(k, na) + 1) if prob(x) <= p0 * (1 + 1e-9))))
+    """Two-sided Fisher exact test of equal fractions a/na and b/nb (arrest_statistics.fisher_exact)."""
+    return ars.fisher_exact(a, na - a, b, nb - b)
 
 
 def compare(plain: list[dict], sorted_: list[dict]) -> list[dict]:
