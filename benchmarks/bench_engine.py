@@ -9,10 +9,14 @@ inside a conditional node of a captured graph).
     python benchmarks/bench_engine.py --device cuda:0 --ensembles 16,64,256 --out DIR
     python benchmarks/bench_engine.py --device cpu --sizes 80 --lammps   # + LAMMPS serial, same run
     python benchmarks/bench_engine.py --device cuda:0 --sizes 80 --ensembles 64 --sort-every 200  # A/B sorting
+    python benchmarks/bench_engine.py --device cuda:0 --sizes 80 --ensembles 64 --step-path blocks   # A/B path
 
 ``--sort-every K`` runs warplane with spatial sorting every K steps (``sort_every``, warplane.sorting;
 default 0 = off, as the engine's default); ``--shuffle`` starts warplane from a randomly permuted
 particle order (the lattice start is already spatially ordered), the worst case that sorting repairs.
+
+``--step-path graph|blocks|auto`` picks the engine's CUDA step path (warplane.blocks: one thread
+block a replica, many steps a launch; default auto); ``--block-dim B`` its threads per block.
 
 ``--lammps`` (CPU) adds LAMMPS, serial, as a second baseline of each single system
 (``benchmarks/lammps_baseline.py``; skipped with a note where LAMMPS is not installed).
@@ -125,17 +129,18 @@ def shuffled(sim, seed=0):
         snaps.append(wl.Snapshot(s.positions[q], s.velocities[q], s.species[q], s.L, s.time, s.step, s.images[q]))
     e = sim.engine
     eng = type(e).from_snapshots(e.params, snaps, e.seeds, device=e.device, precision=e.precision,
-                                 sort_every=e.sort_every)
+                                 sort_every=e.sort_every, step_path=e._step_path)
     return type(sim)._wrap(eng)
 
 
-def warplane_run(L, device, steps, replicas=1, precision=None, sort_every=0, shuffle=False):
+def warplane_run(L, device, steps, replicas=1, precision=None, sort_every=0, shuffle=False, step_path="auto"):
     base = wl.Params(L=float(L), V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
     if replicas == 1:
-        sim = wl.Simulation(base, device=device, seed=0, precision=precision, sort_every=sort_every)
+        sim = wl.Simulation(base, device=device, seed=0, precision=precision, sort_every=sort_every,
+                            step_path=step_path)
     else:
         sim = wl.Ensemble([base.replace(V0=2.0 + 4.0 * r / replicas) for r in range(replicas)],
-                          device=device, precision=precision, sort_every=sort_every)
+                          device=device, precision=precision, sort_every=sort_every, step_path=step_path)
     if shuffle:
         sim = shuffled(sim)
     sim.run(2000 if device != "cpu" else 200)  # warm-up: flow starts, graphs captured
@@ -169,7 +174,14 @@ def main(argv=None):
                     help="start warplane from a randomly permuted particle order (what sorting repairs)")
     ap.add_argument("--lammps", action="store_true",
                     help="CPU: time LAMMPS (serial, pip install \"lammps[mpi]\") on each single system too")
+    ap.add_argument("--step-path", default="auto", choices=("auto", "graph", "blocks"),
+                    help="the engine's step path (warplane.blocks); default auto")
+    ap.add_argument("--block-dim", type=int, default=0, help="threads per replica block (default: warplane.blocks.BLOCK_DIM)")
     args = ap.parse_args(argv)
+    if args.block_dim:
+        import warplane.blocks  # noqa: PLC0415
+
+        warplane.blocks.BLOCK_DIM = args.block_dim
     global REPEATS
     REPEATS = max(1, args.repeats)
     _warp.init()
@@ -178,7 +190,7 @@ def main(argv=None):
     name = dev.name if dev.is_cuda else (platform.processor() or platform.machine())
     steps = args.steps or (2000 if device == "cpu" else 20000)
     rows = []
-    order = dict(sort_every=args.sort_every, shuffle=args.shuffle)
+    order = dict(sort_every=args.sort_every, shuffle=args.shuffle, step_path=args.step_path)
     lammps_note = ""
     if args.lammps:
         import lammps_baseline  # noqa: PLC0415 (beside this file)
@@ -193,7 +205,8 @@ def main(argv=None):
         rows.append(dict(case=f"single N={n}", N=n, replicas=1, naive_us=t_naive * 1e6, warplane_us=t_wl * 1e6,
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
                          list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
-                         shuffle=args.shuffle, sorts=sim.engine._order.sorts,
+                         shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine._step_path,
+                         block_dim=getattr(sim.engine, "_block_dim", None),
                          naive_cpu_us=getattr(naive_run, "cpu_seconds_per_step", float("nan")) * 1e6,
                          warplane_cpu_us=sim.cpu_seconds_per_step * 1e6,
                          naive_median_us=getattr(naive_run, "median", float("nan")) * 1e6,
@@ -209,13 +222,15 @@ def main(argv=None):
         rows.append(dict(case=f"ensemble {R}x6400", N=n, replicas=R, naive_us=float("nan"), warplane_us=t_wl * 1e6,
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
                          list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
-                         shuffle=args.shuffle, sorts=sim.engine._order.sorts, warplane_median_us=sim.median_seconds_per_step * 1e6))
+                         shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine._step_path,
+                         block_dim=getattr(sim.engine, "_block_dim", None), warplane_median_us=sim.median_seconds_per_step * 1e6))
         print(rows[-1], flush=True)
     stamp = datetime.date.today().isoformat()
     lines = [f"device: {device} ({name}), warp {wp.__version__}, date {stamp}, timed steps {steps} "
              f"in {REPEATS} blocks (best block reported; medians below); warplane sort_every "
              f"{args.sort_every}{' (0 = off)' if not args.sort_every else ''}"
-             f"{', from a shuffled particle order' if args.shuffle else ''}",
+             f"{', from a shuffled particle order' if args.shuffle else ''}; step path {args.step_path}"
+             f"{f', block_dim {args.block_dim}' if args.block_dim else ''}",
              f"{'case':<22} {'naive us/step':>14} {'warplane us/step':>17} {'steps/s':>10} {'particle-steps/s':>17} {'speed-up':>9}"]
     for r in rows:
         sp = r["naive_us"] / r["warplane_us"] if np.isfinite(r["naive_us"]) else float("nan")
@@ -237,7 +252,9 @@ def main(argv=None):
     table = "\n".join(lines)
     if args.out:
         os.makedirs(args.out, exist_ok=True)
-        tail = (f"_sort{args.sort_every}" if args.sort_every else "") + ("_shuffled" if args.shuffle else "")
+        tail = ((f"_sort{args.sort_every}" if args.sort_every else "") + ("_shuffled" if args.shuffle else "")
+                + (f"_{args.step_path}" if args.step_path != "auto" else "")
+                + (f"_bd{args.block_dim}" if args.block_dim else ""))
         with open(os.path.join(args.out, f"bench_engine_{device.replace(':', '')}{tail}.json"), "w") as fh:
             json.dump(dict(device=device, name=name, date=stamp, sort_every=args.sort_every, shuffle=args.shuffle,
                            rows=rows), fh, indent=1)

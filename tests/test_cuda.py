@@ -15,6 +15,7 @@ import pytest
 import warp as wp
 
 import warplane as wl
+from warplane.engine import Engine
 
 from reference import cutoff_of, largest_neighbour_count, random_gas, reference_forces, snapshot_of
 
@@ -343,3 +344,69 @@ def test_cuda_yukawa_forces_and_energy_match_all_pairs_reference(builder):
                                       device=DEV, precision="float64", neighbor_builder=builder)
     np.testing.assert_allclose(sim.forces(), f_ref, rtol=1e-10, atol=1e-10 * scale)
     assert sim.potential_energy() == pytest.approx(e_ref, rel=1e-11, abs=1e-11)
+
+
+# ------------------------------------------------------------------ the replica-block path (warplane.blocks)
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_blocks_equal_graph_bitwise(precision):
+    """One thread block a replica, 200 steps a launch, the rebuild test after every step: the same
+    trajectory as the captured graph blocks (launch per step, test every 4 steps), bit for bit, for
+    replicas of different drive and friction (whose lists are rebuilt at different steps)."""
+    base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=200)
+    params = [base.replace(V0=v, friction_ratio=fr) for v, fr in ((2.0, 1.0), (5.0, 0.2), (8.0, 0.5), (12.0, 1.0))]
+    graph = wl.Ensemble(params, seeds=[0, 1, 2, 3], device=DEV, precision=precision, step_path="graph")
+    blocks = wl.Ensemble(params, seeds=[0, 1, 2, 3], device=DEV, precision=precision, step_path="blocks")
+    assert graph.engine._step_path == "graph" and blocks.engine._step_path == "blocks"
+    for a, b in zip(graph.snapshots(), blocks.snapshots()):  # the initial protocol ran on each path
+        assert same_state(a, b)
+    x0 = graph.snapshot(3).positions
+    graph.run(1001)   # an odd count: the blocks' parity, the graph's host-stepped rest
+    blocks.run(1001)
+    for a, b in zip(graph.snapshots(), blocks.snapshots()):
+        assert same_state(a, b)
+        assert np.array_equal(a.images, b.images)
+    moved = blocks.snapshot(3).positions - x0
+    moved -= 20.0 * np.round(moved / 20.0)
+    assert np.abs(moved).max() > 1.0  # far beyond the skin: lists were rebuilt inside the blocks
+
+
+def test_blocks_list_and_cell_overflow_grow_and_redo_the_chunk():
+    """Row capacity 2 and cell capacity 1 on the block path: the first rebuild inside the blocks
+    overflows, the chunk is redone from its start after both grew, and the run equals the graph
+    path's, bit for bit."""
+    p, snap, _ = stored_reference()
+    ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
+    eng = Engine.from_snapshots([p], [snap], [0], device=DEV, precision="float64", graph_block=100,
+                                          step_path="blocks")
+    nl = eng._nlist
+    nl.capacity = 2
+    nl.nbr = wp.zeros((2, eng._N), dtype=int, device=DEV)
+    nl.cell_capacity = 1
+    nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device=DEV)
+    eng._rebuild.fill_(1)
+    eng.run(400)
+    assert nl.capacity > 2 and nl.cell_capacity > 1
+    assert same_state(eng.snapshots()[0], ref.snapshot())
+
+
+def test_blocks_nan_stops_with_the_chunk_range():
+    base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=0)
+    eng = Engine.initial([base, base.replace(V0=6.0)], [0, 1], device=DEV, step_path="blocks",
+                                   graph_block=100)
+    x = eng._x[eng._parity].numpy()
+    x[7, 0] = np.nan
+    eng._x[eng._parity].assign(x)
+    with pytest.raises(wl.SimulationError, match="between steps 0 and 100"):
+        eng.run(300)
+
+
+def test_auto_path_takes_blocks_for_many_replicas_on_cuda():
+    from warplane.blocks import MIN_REPLICAS
+    base = wl.Params(L=12.0, init_steps=0)
+    many = wl.Ensemble([base] * MIN_REPLICAS, device=DEV)
+    few = wl.Ensemble([base] * (MIN_REPLICAS - 1), device=DEV)
+    one = wl.Simulation(base, device=DEV)
+    assert many.engine._step_path == "blocks"
+    assert few.engine._step_path == "graph" and one.engine._step_path == "graph"
+    hashgrid = wl.Ensemble([base] * MIN_REPLICAS, device=DEV, neighbor_builder="hashgrid")
+    assert hashgrid.engine._step_path == "graph"

@@ -28,6 +28,7 @@ import warp as wp
 
 from . import _warp
 from .face import Face, one_replica
+from .blocks import ReplicaBlocks, choose_step_path
 from .graphs import CHECK_EVERY, MAX_MOVE, GraphBlocks
 from .kernels import ERR_NONFINITE, ST_ERROR, ST_SIZE, get_kernels, pair_params
 from .limits import check_particle_arrays
@@ -101,7 +102,7 @@ class _Attached:
 _COMMON = ("L", "density", "mass", "sigma", "epsilon", "dt", "potential", "kappa", "cutoff")
 
 
-class Engine(GraphBlocks, Readouts):
+class Engine(GraphBlocks, ReplicaBlocks, Readouts):
     """R replicas of the paper's model (eq. cov) in one set of device arrays and kernel launches.
 
     All replicas share N, L, mass, sigma, epsilon, dt and the potential; V0, a_x, friction_ratio and
@@ -114,7 +115,7 @@ class Engine(GraphBlocks, Readouts):
 
     def __init__(self, params_list: Sequence[Params], seeds: Sequence[int], device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
-                 neighbor_builder: str | None = None, sort_every: int = 0):
+                 neighbor_builder: str | None = None, sort_every: int = 0, step_path: str = "auto"):
         if not params_list:
             raise ValueError("at least one parameter set is needed")
         for p in params_list:
@@ -169,6 +170,8 @@ class Engine(GraphBlocks, Readouts):
         self._ay = wp.zeros(self._R, dtype=dtype, device=dev)
         self._nlist = NeighborList(k, self._N, p0.L, p0.cutoff, skin, self._groups, p0.density, dev,
                                    builder=neighbor_builder, n_groups=self._R)
+        self._step_path = choose_step_path(step_path, dev, self._R, self._nlist.builder)
+        self._rflag = None  # the replicas' own rebuild flags of the block path (blocks.py)
         self._backup = None
         self._graphs: dict = {}
         self._set_param_arrays(self._params)
@@ -335,7 +338,9 @@ class Engine(GraphBlocks, Readouts):
             self._advance_device(steps)
 
     def _advance_device(self, steps: int) -> None:
-        if self._device == "cpu":
+        if self._step_path == "blocks":
+            self._advance_blocks(steps)
+        elif self._device == "cpu":
             self._advance_host(steps)
         else:
             self._advance_cuda(steps)

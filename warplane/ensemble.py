@@ -55,6 +55,10 @@ class Ensemble(Face):
         locality; per replica, on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.
         Read-outs keep the original particle order; the force sums then run in another order, so
         a sorted run differs from an unsorted one by round-off (see :mod:`warplane.sorting`).
+    step_path : str, optional
+        How CUDA steps are launched: "auto" (default), "graph" or "blocks" (see
+        :mod:`warplane.blocks`): "blocks" runs each replica in one thread block, many steps a
+        launch; "auto" takes it on CUDA from ``MIN_REPLICAS`` replicas on.  Same trajectory either way.
     should_stop : callable, optional
         ``should_stop() -> bool``, polled between chunks of 200 protocol steps; True raises
         :class:`~warplane.ProtocolInterrupted`.  Default None: never polled.
@@ -62,14 +66,14 @@ class Ensemble(Face):
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
-                 neighbor_builder: str | None = None, should_stop=None, sort_every: int = 0):
+                 neighbor_builder: str | None = None, should_stop=None, sort_every: int = 0, step_path: str = "auto"):
         params = list(params)
         seeds = list(range(len(params))) if seeds is None else list(seeds)
         if len(seeds) != len(params):
             raise ValueError(f"seeds must have one entry per replica ({len(params)}), got {len(seeds)}")
         self._engine = Engine.initial(params, seeds, device=device, precision=precision, skin=skin,
                                       graph_block=graph_block, neighbor_builder=neighbor_builder,
-                                      should_stop=should_stop, sort_every=sort_every)
+                                      should_stop=should_stop, sort_every=sort_every, step_path=step_path)
 
     @classmethod
     def grid(cls, base: Params, V0: Sequence[float], friction_ratio: Sequence[float], seeds_per_point: int = 1,

@@ -45,7 +45,7 @@ import warp as wp
 
 from .potentials import POTENTIALS
 
-__all__ = ["get_kernels", "ERR_NONFINITE", "ERR_FAST", "THERMO_COLUMNS"]
+__all__ = ["get_kernels", "get_block_kernel", "ERR_NONFINITE", "ERR_FAST", "THERMO_COLUMNS"]
 
 #: Error bits of the status array.
 ERR_NONFINITE = wp.constant(1)  # a position or velocity became NaN/inf
@@ -320,8 +320,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                   ay: wp.array(dtype=dtype), n_per_replica: int, L: dtype, half_dt_m: dtype, dt: dtype,
                   x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
-                  status: wp.array(dtype=int)):
+                  rslot: int, status: wp.array(dtype=int)):
         """Given F(x_n) = fe: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1}, wrap, tests.
+        The rebuild request is raised in ``rebuild[rslot]`` (0 for the launch-per-step kernels; the
+        replica's own flag in :func:`run_blocks`).
 
         Requests a list rebuild when x_{n+1} is farther than sqrt(trigger2) from its position at
         the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
@@ -387,7 +389,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         if dy > h:
             dy = L - dy
         if dx * dx + dy * dy > trigger2:
-            rebuild[0] = 1
+            rebuild[rslot] = 1
 
         return 0
 
@@ -410,7 +412,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         else:
             fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
         integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
-                  max_move2, max_step2, x_out, image, rebuild, status)
+                  max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def finish(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -466,14 +468,12 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
 
     # ---- cell-list builder: kernels only, so that it can run inside a conditional CUDA-graph node
     # (HashGrid.build allocates memory, which a conditional graph body may not do).
-    @wp.kernel(module="unique", enable_backward=False)
-    def bin_particles(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
-                      cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
-                      status: wp.array(dtype=int)):
+    @wp.func
+    def bin_one(i: int, x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+                cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), status: wp.array(dtype=int)):
         """Append particle i to its cell (cell_count must be zero before).  Cell indices are clamped:
         inside a captured CUDA block that blew up (the block is then redone or reported) positions run
         far outside [0, L), and an unclamped index would write outside the cell arrays."""
-        i = wp.tid()
         xi = x[i]
         cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
         cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
@@ -484,14 +484,14 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         else:
             status[ST_CELL_OVERFLOW] = 1
         wp.atomic_max(status, ST_CELL_MAXCOUNT, slot + 1)
+        return 0
 
-    @wp.kernel(module="unique", enable_backward=False)
-    def build_list_cells(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
-                         cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
-                         r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                         x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
-        """Verlet list nbr[k, i] from the 3 x 3 surrounding cells (periodic), same result set as build_list."""
-        i = wp.tid()
+    @wp.func
+    def row_from_cells(i: int, x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+                       cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
+                       r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                       x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+        """Particle i's row of the Verlet list from the 3 x 3 surrounding cells (periodic)."""
         xi = x[i]
         cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
         cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
@@ -508,6 +508,23 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                 for s in range(m):
                     c = add_candidate(i, xi, cell_members[cell, s], x, L, r2max, nbr, c)
         finish_row(i, xi, c, nbr, nbr_count, x_build, status)
+        return 0
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def bin_particles(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+                      cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
+                      status: wp.array(dtype=int)):
+        """Append each particle to its cell (:func:`bin_one`)."""
+        bin_one(wp.tid(), x, group, dims, cell_width, cell_count, cell_members, status)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def build_list_cells(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+                         cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
+                         r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                         x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+        """Verlet list nbr[k, i] from the 3 x 3 surrounding cells (periodic), same result set as build_list."""
+        row_from_cells(wp.tid(), x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
+                       x_build, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def clear_rebuild(rebuild: wp.array(dtype=int)):
@@ -557,7 +574,134 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             wp.atomic_add(out, r, a, 0, wp.float64(wp.abs(npl - nmi)) / wp.float64(npl + nmi))
             wp.atomic_add(out, r, a, 1, wp.float64(1.0))
 
+    @wp.kernel(module="unique", enable_backward=False)
+    def spread_rebuild(rebuild: wp.array(dtype=int), rflag: wp.array(dtype=int)):
+        """A pending rebuild request (rebuild[0]) becomes every replica's own flag."""
+        r = wp.tid()
+        if rebuild[0] != 0:
+            rflag[r] = 1
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def gather_rebuild(rflag: wp.array(dtype=int), rebuild: wp.array(dtype=int)):
+        """Any replica's pending flag becomes the request rebuild[0]; the flags are cleared."""
+        r = wp.tid()
+        if rflag[r] != 0:
+            rebuild[0] = 1
+            rflag[r] = 0
+
     for name, obj in list(locals().items()):
         if isinstance(obj, wp.Kernel):
             setattr(ns, name, obj)
+    # the functions that :func:`get_block_kernel` composes into its kernel
+    ns.energy_force = energy_force
+    ns.funcs = dict(pair_force=pair_force, integrate=integrate, bin_one=bin_one, row_from_cells=row_from_cells)
     return ns
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+__syncthreads();
+#endif
+""")
+def block_sync():
+    """Barrier of the CUDA thread block (``__syncthreads``: every thread of the block waits, and the
+    global-memory writes made before it are visible to all of the block's threads after it).  A no-op
+    on the CPU, where a "block" of :func:`get_block_kernel` is one thread."""
+    ...
+
+
+def get_block_kernel(k: _Kernels, block_dim: int):
+    """The replica-block kernel ``run_blocks`` of kernels ``k``, compiled for CUDA thread blocks of
+    ``block_dim`` threads (``__launch_bounds__``); cached."""
+    return _block_kernel(k.dtype, k.energy_force, int(block_dim))
+
+
+@functools.cache
+def _block_kernel(dtype, energy_force, block_dim: int):
+    k = _get_kernels(dtype, energy_force)
+    vec3, vec2, PairParams = k.vec3, k.vec2, k.PairParams
+    pair_force = k.funcs["pair_force"]
+    integrate = k.funcs["integrate"]
+    bin_one = k.funcs["bin_one"]
+    row_from_cells = k.funcs["row_from_cells"]
+
+    @wp.func
+    def block_rebuild(r: int, lane: int, bd: int, n: int, x: wp.array(dtype=vec3), group: wp.array(dtype=int),
+                      dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),
+                      cell_members: wp.array2d(dtype=int), L: dtype, r_list: dtype, nbr: wp.array2d(dtype=int),
+                      nbr_count: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+        """Replica r's Verlet list by its own block: clear its cells, bin its particles, build their
+        rows (:func:`bin_one`, :func:`row_from_cells`: the same rows as the ``cells`` builder)."""
+        c0 = r * dims * dims
+        for c in range(c0 + lane, c0 + dims * dims, bd):
+            cell_count[c] = 0
+        block_sync()
+        for i in range(r * n + lane, (r + 1) * n, bd):
+            bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
+        block_sync()
+        for i in range(r * n + lane, (r + 1) * n, bd):
+            row_from_cells(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
+                           x_build, status)
+        block_sync()
+        return 0
+
+    @wp.func
+    def block_step(r: int, lane: int, bd: int, x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
+                   species: wp.array(dtype=wp.int8), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                   V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype), n: int,
+                   L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3),
+                   trigger2: dtype, max_move2: dtype, max_step2: dtype, x_out: wp.array(dtype=vec3),
+                   image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int), status: wp.array(dtype=int),
+                   f_acc: wp.array(dtype=vec2)):
+        """One step of replica r's particles: exactly the ``step`` kernel's arithmetic per particle
+        (full-row :func:`pair_force`, :func:`integrate`), the rebuild request in rflag[r]."""
+        for i in range(r * n + lane, (r + 1) * n, bd):
+            fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
+            integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, n, L, half_dt_m, dt, x_build, trigger2,
+                      max_move2, max_step2, x_out, image, rflag, r, status)
+        return 0
+
+    @wp.kernel(module="unique", enable_backward=False, launch_bounds=block_dim, grid_stride=False)
+    def run_blocks(x0: wp.array(dtype=vec3), x1: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
+                   species: wp.array(dtype=wp.int8), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                   V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype), n: int,
+                   L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3),
+                   trigger2: dtype, max_step2: dtype, image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int),
+                   status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), group: wp.array(dtype=int),
+                   dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),
+                   cell_members: wp.array2d(dtype=int), r_list: dtype, steps: int, parity: int, bd: int):
+        """``steps`` velocity-Verlet steps of every replica, one replica per thread block of ``bd``
+        threads (on the CPU bd = 1: one thread a replica), with no launch between steps.
+
+        Each step is the ``step`` kernel's, particle by particle (so the trajectory is the same, bit
+        for bit, up to the compiler's contraction of the same expressions); the list test is the exact
+        one of a launch per step (trigger = skin/2, checked after every step) and a replica whose
+        particle crossed it rebuilds its own list, in its block, before its next step.  Blocks
+        synchronise with :func:`block_sync` only; replicas never wait for one another.  Positions
+        ping-pong between x0 and x1 starting from x[parity]; the caller folds the replicas' pending
+        flags into the rebuild request after the launch (``gather_rebuild``)."""
+        tid = wp.tid()
+        r = tid // bd
+        lane = tid - r * bd
+        big = dtype(1.0e30)
+        for s in range(steps):
+            par = (parity + s) % 2
+            if rflag[r] != 0:
+                block_sync()  # every thread has read the flag before it is cleared
+                if lane == 0:
+                    rflag[r] = 0
+                if par == 0:
+                    block_rebuild(r, lane, bd, n, x0, group, dims, cell_width, cell_count, cell_members, L, r_list,
+                                  nbr, nbr_count, x_build, status)
+                else:
+                    block_rebuild(r, lane, bd, n, x1, group, dims, cell_width, cell_count, cell_members, L, r_list,
+                                  nbr, nbr_count, x_build, status)
+            if par == 0:
+                block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
+                           x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc)
+            else:
+                block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
+                           x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc)
+            block_sync()
+
+    return run_blocks

@@ -58,6 +58,10 @@ class Simulation(Face):
         locality; on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.
         Read-outs keep the original particle order; the force sums then run in another order, so
         a sorted run differs from an unsorted one by round-off (see :mod:`warplane.sorting`).
+    step_path : str, optional
+        How CUDA steps are launched: "auto" (default), "graph" or "blocks" (see
+        :mod:`warplane.blocks`): "blocks" runs each replica in one thread block, many steps a
+        launch; "auto" takes it on CUDA from ``MIN_REPLICAS`` replicas on.  Same trajectory either way.
     should_stop : callable, optional
         ``should_stop() -> bool``, polled between chunks of ``PROTOCOL_CHUNK`` (200) steps of the
         initial protocol; when it returns True the constructor raises
@@ -66,10 +70,10 @@ class Simulation(Face):
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
                  skin: float = 0.4, graph_block: int = GRAPH_BLOCK, neighbor_builder: str | None = None,
-                 should_stop: Callable[[], bool] | None = None, sort_every: int = 0):
+                 should_stop: Callable[[], bool] | None = None, sort_every: int = 0, step_path: str = "auto"):
         self._engine = Engine.initial([params], [seed], device=device, precision=precision, skin=skin,
                                       graph_block=graph_block, neighbor_builder=neighbor_builder,
-                                      should_stop=should_stop, sort_every=sort_every)
+                                      should_stop=should_stop, sort_every=sort_every, step_path=step_path)
 
     @classmethod
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",

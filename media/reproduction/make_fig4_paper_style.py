@@ -6,8 +6,9 @@
 RESULT_DIR: sweep directories or packed folders (``points/*.json``, read by
 ``warplane.sweep.load_results``); default: the t = 10^4 results at L = 80 (``diagram_t10000``,
 ``arrest_t10000/*``, ``fig2_point_ax_t10000``).  Only points with the given a_x and L and t_end =
-10^4 are used; a trajectory stored twice (same V0, a_y/a_x, seed and precision: the arrest sweeps
-repeat seeds 0-3 of the diagram and of the a_x sweep) counts once.
+10^4 are used; a trajectory stored twice (same V0, a_y/a_x, initial seed and precision: the arrest
+sweeps repeat seeds 0-3 of the diagram and of the a_x sweep) counts once; a per_point sweep's points
+are told apart by the seed that started them (``derived_seed``).
 
 Left, the paper's style (its caption): one symbol per state point by the bin of the time-averaged Phi
 (0-0.25, 0.25-0.5, 0.5-0.75, 0.75-1; Phi averaged over the seeds that flow), the non-flow symbols
@@ -32,8 +33,9 @@ from warplane.render.figures import _BIN_STYLE, PHASE_MARKERS, PHI_BINS  # noqa:
 from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_DIRS = [HERE / "results" / "diagram_t10000", *sorted((HERE / "results" / "arrest_t10000").glob("arrest_*")),
-                HERE / "results" / "fig2_point_ax_t10000"]
+DEFAULT_DIRS = [d for d in [HERE / "results" / "diagram_t10000", HERE / "results" / "diagram_pp_t10000",
+                             *sorted((HERE / "results" / "arrest_t10000").glob("arrest_*")),
+                             HERE / "results" / "fig2_point_ax_t10000"] if d.exists()]
 COLOURS = {"no-flow": "#ffffff", "jammed": "#d62728", "lane": "#08306b", "gas": "#fdae6b", "turbulence": "#74c476"}
 NAMES = {"no-flow": "no flow", "jammed": "jammed", "lane": "lane", "gas": "gas-like", "turbulence": "turbulence-like"}
 
@@ -47,7 +49,8 @@ def collect(dirs, ax: float = 1.0, L: float = 80.0, t_end: float | None = 10000.
                 continue
             if t_end is not None and abs(r.get("t_end", t_end) - t_end) > 1e-6:
                 continue
-            ident = (r["V0"], r["friction_ratio"], r["seed"], r.get("precision"))
+            # the seed that started the run: per_point sweeps record it as derived_seed
+            ident = (r["V0"], r["friction_ratio"], r.get("derived_seed", r["seed"]), r.get("precision"))
             if ident in seen:
                 continue
             seen.add(ident)

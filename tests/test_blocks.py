@@ -1,0 +1,102 @@
+"""The replica-block step path (warplane.blocks) on the CPU, where a block is one thread: the same
+trajectory as the launch-per-step loop with full rows, bit for bit; overflow, error and the choice
+of the path.  Its CUDA counterparts (many threads a block, against the captured graphs) are in
+tests/test_cuda.py."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warplane as wl
+from warplane.blocks import MIN_REPLICAS, choose_step_path
+from warplane.engine import Engine
+
+BASE = wl.Params(L=16.0, V0=4.0, ax=5.0, init_steps=100)
+POINTS = ((2.0, 1.0), (5.0, 0.2), (9.0, 0.5))
+
+
+def engines(**kw):
+    params = [BASE.replace(V0=v, friction_ratio=fr) for v, fr in POINTS]
+    out = []
+    for path in ("graph", "blocks"):
+        e = Engine.initial(params, [0, 1, 2], device="cpu", neighbor_builder="cells", step_path=path,
+                           graph_block=64, **kw)
+        out.append(e)
+    return out
+
+
+def full_rows(e):
+    """The CPU loop with full rows (the CUDA step's sum), not the CPU's pair-once evaluation."""
+    e._serial_step = False
+    e._graphs.clear()
+    return e
+
+
+def same(a, b):
+    return all(np.array_equal(x.positions, y.positions) and np.array_equal(x.velocities, y.velocities)
+               and np.array_equal(x.images, y.images) for x, y in zip(a.snapshots(), b.snapshots()))
+
+
+def test_blocks_equal_the_step_loop_bitwise():
+    """Protocol and 301 steps (chunks of 64 and an odd rest): every replica's state equals the
+    launch-per-step loop's, bit for bit, though the block path rebuilds each replica's list on its
+    own schedule inside the kernel."""
+    host, blocks = engines()
+    # the initial protocol ran with each engine's own CPU step (pair-once on the host loop), so
+    # compare from one state: restart both from the host engine's snapshots
+    snaps = host.snapshots()
+    params = host.params
+    host = full_rows(Engine.from_snapshots(params, snaps, [0, 1, 2], device="cpu", neighbor_builder="cells",
+                                           step_path="graph", graph_block=64))
+    blocks = Engine.from_snapshots(params, snaps, [0, 1, 2], device="cpu", neighbor_builder="cells",
+                                   step_path="blocks", graph_block=64)
+    host.run(301)
+    blocks.run(301)
+    assert host.step == blocks.step == 301
+    assert same(host, blocks)
+    moved = blocks.snapshots()[2].positions - snaps[2].positions
+    moved -= BASE.L * np.round(moved / BASE.L)
+    assert np.abs(moved).max() > 0.5 * blocks.skin  # the lists had to be rebuilt inside the kernel
+    # thermo read-outs go through the same arrays: equal too
+    assert np.array_equal(host.potential_energies(), blocks.potential_energies())
+
+
+def test_blocks_grow_overflowing_rows_and_cells_and_redo_the_chunk():
+    host, blocks = engines()
+    snaps = host.snapshots()
+    ref = full_rows(Engine.from_snapshots(host.params, snaps, [0, 1, 2], device="cpu", neighbor_builder="cells",
+                                          step_path="graph"))
+    eng = Engine.from_snapshots(host.params, snaps, [0, 1, 2], device="cpu", neighbor_builder="cells",
+                                step_path="blocks", graph_block=64)
+    nl = eng._nlist
+    nl.capacity = 2
+    nl.nbr = wp.zeros((2, eng._N), dtype=int, device="cpu")
+    nl.cell_capacity = 1
+    nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device="cpu")
+    eng._rebuild.fill_(1)
+    ref.run(130)
+    eng.run(130)
+    assert nl.capacity > 2 and nl.cell_capacity > 1
+    assert nl.nbr.shape[0] == nl.capacity and nl.cell_members.shape[1] == nl.cell_capacity
+    assert same(ref, eng)
+
+
+def test_blocks_report_a_nan_with_the_chunk_and_stop():
+    _, eng = engines()
+    x = eng._x[eng._parity].numpy()
+    x[5, 1] = np.nan
+    eng._x[eng._parity].assign(x)
+    with pytest.raises(wl.SimulationError, match=r"between steps 0 and 64 .*NaN"):
+        eng.run(200)
+
+
+def test_step_path_choice_and_bad_values():
+    assert choose_step_path("auto", "cuda:0", MIN_REPLICAS, "cells") == "blocks"
+    assert choose_step_path("auto", "cuda:0", MIN_REPLICAS - 1, "cells") == "graph"
+    assert choose_step_path("auto", "cuda:0", MIN_REPLICAS, "hashgrid") == "graph"
+    assert choose_step_path("auto", "cpu", 10 * MIN_REPLICAS, "cells") == "graph"
+    assert choose_step_path("blocks", "cpu", 1, "cells") == "blocks"
+    with pytest.raises(ValueError, match="step_path must be one of"):
+        wl.Simulation(BASE.replace(init_steps=0), step_path="fast")
+    with pytest.raises(ValueError, match="needs neighbor_builder = 'cells'"):
+        wl.Simulation(BASE.replace(init_steps=0), step_path="blocks")  # CPU default builder: hashgrid

@@ -1,0 +1,113 @@
+"""The replica-block path of the engine's step loop: one CUDA thread block a replica, many steps a
+launch.
+
+A launch of :func:`warplane.kernels.get_block_kernel` advances every replica by a whole chunk of
+steps (``graph_block`` steps, 200 by default): each replica runs in one thread block, whose threads
+share its particles; between steps the block synchronises (``__syncthreads``) and never waits for
+another replica.  A replica's positions, rows and velocities stay in the cache of the one
+multiprocessor that runs it, and there is no launch, graph node or conditional node per step.
+The neighbour list is tested after every step with the exact criterion of the CPU path (trigger =
+skin/2, no unchecked steps); a replica whose particle crossed it rebuilds its own list, inside its
+block, with the ``cells`` builder's functions, before its next step.
+
+Per particle the step is the ``step`` kernel's arithmetic (the same ``wp.func``s), and trajectories
+do not depend on when lists are rebuilt (rows are sorted), so this path and the graph path of
+:mod:`warplane.graphs` give the same trajectory (tests/test_cuda.py checks it bit for bit); only
+speed differs.  It pays where there are enough replicas to fill the GPU, one block per
+multiprocessor: :data:`MIN_REPLICAS` (measured, docs/performance.md).  A chunk is redone from its
+saved start after a list or cell overflow (with grown arrays), as a graph block is.
+
+:class:`ReplicaBlocks` is a part of :class:`warplane.engine.Engine` (one of its bases); it works on
+the engine's arrays.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
+
+__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MIN_REPLICAS", "STEP_PATHS"]
+
+#: Threads per block on CUDA (one block a replica).
+BLOCK_DIM = 512
+#: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on.
+MIN_REPLICAS = 16
+#: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas, else a graph
+#: / host loop), ``"graph"`` (captured graph blocks on CUDA, the host loop on the CPU), ``"blocks"``.
+STEP_PATHS = ("auto", "graph", "blocks")
+
+
+def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str:
+    """The step path an engine takes: ``"blocks"`` or ``"graph"`` (which is the host loop on the
+    CPU).  ``"blocks"`` needs the ``cells`` neighbour builder (its arrays are what a block rebuilds
+    from); on the CPU it runs one thread a replica (for tests: slower than the CPU's own loop)."""
+    if path not in STEP_PATHS:
+        raise ValueError(f"step_path must be one of {STEP_PATHS}, got {path!r}")
+    if path == "auto":
+        return "blocks" if device != "cpu" and replicas >= MIN_REPLICAS and builder == "cells" else "graph"
+    if path == "blocks" and builder != "cells":
+        raise ValueError("step_path = 'blocks' needs neighbor_builder = 'cells' (the default on CUDA), "
+                         f"got {builder!r}")
+    return path
+
+
+class ReplicaBlocks:
+    """The replica-block path of :class:`warplane.engine.Engine` (``_advance_blocks``)."""
+
+    def _block_inputs(self, steps: int) -> list:
+        p = self._params[0]
+        d = self._k.dtype
+        nl = self._nlist
+        from .engine import MAX_STEP  # the engine's blow-up threshold (one definition)
+        return [self._x[0], self._x[1], self._vh, self._species, nl.nbr, nl.count, self._V0, self._ax, self._ay,
+                self._n, d(p.L), self._pair, d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build,
+                d((0.5 * nl.skin) ** 2), d((MAX_STEP * p.sigma) ** 2), self._image, self._rflag, self._status,
+                self._f_acc, self._groups, nl.dims, d(nl.cell_width), nl.cell_count, nl.cell_members,
+                d(nl.r_list), int(steps), self._parity, self._block_dim]
+
+    def _launch_blocks(self, steps: int) -> None:
+        """One launch: ``steps`` steps of every replica (pending requests spread to the replicas
+        before, their flags folded back into the request after)."""
+        k = self._k
+        dev = self._device
+        if getattr(self, "_rflag", None) is None:
+            self._rflag = wp.zeros(self._R, dtype=int, device=dev)
+            self._block_dim = 1 if dev == "cpu" else BLOCK_DIM
+        bd = self._block_dim
+        wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
+        wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
+        kernel = get_block_kernel(k, bd)
+        launch = {} if dev == "cpu" else {"block_dim": bd}
+        wp.launch(kernel, dim=self._R * bd, inputs=self._block_inputs(steps), device=dev, **launch)
+        wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)
+
+    def _advance_blocks(self, steps: int) -> None:
+        """Chunks of at most graph_block steps, one launch each; the status is read after each
+        chunk (an error is reported with the chunk's step range, as a graph block's is).  A chunk
+        whose rebuild overflowed a row or a cell is redone from its saved start with grown arrays."""
+        B = self._graph_block
+        if self._backup is None:
+            self._backup = [wp.empty_like(a) for a in (self._x[0], self._vh, self._image)]
+        while steps > 0:
+            n = min(steps, B)
+            live = (self._x[self._parity], self._vh, self._image)
+            for dst, src in zip(self._backup, live):
+                wp.copy(dst, src)
+            self._launch_blocks(n)
+            status = self._status.numpy()
+            overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
+            if status[ST_ERROR] and not overflow:
+                self._parity ^= n % 2  # the state left is the chunk's end, as after a graph block
+                self._raise_error(int(status[ST_ERROR]), self._step, self._step + n)
+            if overflow:
+                self._nlist.grow(status)
+                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_ERROR] = 0
+                self._status.assign(status)
+                for dst, src in zip(live, self._backup):
+                    wp.copy(dst, src)
+                self._rebuild.fill_(1)
+                continue
+            self._parity ^= n % 2
+            self._step += n
+            steps -= n
