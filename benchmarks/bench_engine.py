@@ -177,11 +177,15 @@ def main(argv=None):
     ap.add_argument("--step-path", default="auto", choices=("auto", "graph", "blocks"),
                     help="the engine's step path (warplane.blocks); default auto")
     ap.add_argument("--block-dim", type=int, default=0, help="threads per replica block (default: warplane.blocks.BLOCK_DIM)")
+    ap.add_argument("--cluster", type=int, default=0,
+                    help="blocks a replica on the block path (default: warplane.blocks.cluster_size)")
     args = ap.parse_args(argv)
-    if args.block_dim:
-        import warplane.blocks  # noqa: PLC0415
+    import warplane.blocks  # noqa: PLC0415
 
+    if args.block_dim:
         warplane.blocks.BLOCK_DIM = args.block_dim
+    if args.cluster:
+        warplane.blocks.CLUSTER = args.cluster
     global REPEATS
     REPEATS = max(1, args.repeats)
     _warp.init()
@@ -207,6 +211,7 @@ def main(argv=None):
                          list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
                          shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine._step_path,
                          block_dim=getattr(sim.engine, "_block_dim", None),
+                         cluster=getattr(sim.engine, "_cluster", None),
                          naive_cpu_us=getattr(naive_run, "cpu_seconds_per_step", float("nan")) * 1e6,
                          warplane_cpu_us=sim.cpu_seconds_per_step * 1e6,
                          naive_median_us=getattr(naive_run, "median", float("nan")) * 1e6,
@@ -223,7 +228,8 @@ def main(argv=None):
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
                          list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
                          shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine._step_path,
-                         block_dim=getattr(sim.engine, "_block_dim", None), warplane_median_us=sim.median_seconds_per_step * 1e6))
+                         block_dim=getattr(sim.engine, "_block_dim", None),
+                         cluster=getattr(sim.engine, "_cluster", None), warplane_median_us=sim.median_seconds_per_step * 1e6))
         print(rows[-1], flush=True)
     stamp = datetime.date.today().isoformat()
     lines = [f"device: {device} ({name}), warp {wp.__version__}, date {stamp}, timed steps {steps} "
@@ -232,10 +238,12 @@ def main(argv=None):
              f"{', from a shuffled particle order' if args.shuffle else ''}; step path {args.step_path}"
              f"{f', block_dim {args.block_dim}' if args.block_dim else ''}",
              f"{'case':<22} {'naive us/step':>14} {'warplane us/step':>17} {'steps/s':>10} {'particle-steps/s':>17} {'speed-up':>9}"]
+    lines[-1] += f" {'path':>7} {'block x cluster':>15}"
     for r in rows:
         sp = r["naive_us"] / r["warplane_us"] if np.isfinite(r["naive_us"]) else float("nan")
         lines.append(f"{r['case']:<22} {r['naive_us']:>14.1f} {r['warplane_us']:>17.2f} {r['steps_per_s']:>10.0f} "
-                     f"{r['particle_steps_per_s']:>17.3e} {sp:>9.2f}")
+                     f"{r['particle_steps_per_s']:>17.3e} {sp:>9.2f} {r['step_path']:>7} "
+                     f"{str(r.get('block_dim')) + ' x ' + str(r.get('cluster')):>15}")
     lines.append("median block, us/step: " + ", ".join(
         f"{r['case']}: naive {r.get('naive_median_us', float('nan')):.1f} / warplane {r['warplane_median_us']:.2f}"
         for r in rows))
@@ -254,7 +262,7 @@ def main(argv=None):
         os.makedirs(args.out, exist_ok=True)
         tail = ((f"_sort{args.sort_every}" if args.sort_every else "") + ("_shuffled" if args.shuffle else "")
                 + (f"_{args.step_path}" if args.step_path != "auto" else "")
-                + (f"_bd{args.block_dim}" if args.block_dim else ""))
+                + (f"_bd{args.block_dim}" if args.block_dim else "") + (f"_c{args.cluster}" if args.cluster else ""))
         with open(os.path.join(args.out, f"bench_engine_{device.replace(':', '')}{tail}.json"), "w") as fh:
             json.dump(dict(device=device, name=name, date=stamp, sort_every=args.sort_every, shuffle=args.shuffle,
                            rows=rows), fh, indent=1)

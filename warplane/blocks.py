@@ -1,10 +1,11 @@
-"""The replica-block path of the engine's step loop: one CUDA thread block a replica, many steps a
-launch.
+"""The replica-block path of the engine's step loop: one CUDA thread block (or cluster of blocks)
+a replica, many steps a launch.
 
 A launch of :func:`warplane.kernels.get_block_kernel` advances every replica by a whole chunk of
-steps (``graph_block`` steps, 200 by default): each replica runs in one thread block, whose threads
-share its particles; between steps the block synchronises (``__syncthreads``) and never waits for
-another replica.  A replica's positions, rows and velocities stay in the cache of the one
+steps (``graph_block`` steps, 200 by default): each replica runs in one thread block, or in a
+cluster of up to MAX_CLUSTER blocks when there are fewer replicas than multiprocessors
+(:func:`cluster_size`), whose threads share its particles; between steps they synchronise
+(``__syncthreads`` or the sm_90 cluster barrier) and never wait for another replica.  A replica's positions, rows and velocities stay in the cache of the one
 multiprocessor that runs it, and there is no launch, graph node or conditional node per step.
 The neighbour list is tested after every step with the exact criterion of the CPU path (trigger =
 skin/2, no unchecked steps); a replica whose particle crossed it rebuilds its own list, inside its
@@ -27,10 +28,15 @@ import warp as wp
 
 from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
 
-__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MIN_REPLICAS", "STEP_PATHS"]
+__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "STEP_PATHS", "choose_step_path",
+           "cluster_size"]
 
-#: Threads per block on CUDA (one block a replica).
+#: Threads per block on CUDA.
 BLOCK_DIM = 512
+#: Largest thread-block cluster a replica runs on (8: the portable cluster size of sm_90).
+MAX_CLUSTER = 8
+#: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare).
+CLUSTER = None
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on.
 MIN_REPLICAS = 16
 #: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas, else a graph
@@ -52,6 +58,17 @@ def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str
     return path
 
 
+def cluster_size(replicas: int, sm_count: int, arch: int) -> int:
+    """Blocks a replica: the largest power of two <= MAX_CLUSTER with replicas x blocks <= the
+    multiprocessors (so that few replicas still fill the GPU), 1 below sm_90 (no clusters)."""
+    if arch < 90:
+        return 1
+    c = 1
+    while 2 * c <= MAX_CLUSTER and replicas * 2 * c <= sm_count:
+        c *= 2
+    return c
+
+
 class ReplicaBlocks:
     """The replica-block path of :class:`warplane.engine.Engine` (``_advance_blocks``)."""
 
@@ -64,7 +81,7 @@ class ReplicaBlocks:
                 self._n, d(p.L), self._pair, d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build,
                 d((0.5 * nl.skin) ** 2), d((MAX_STEP * p.sigma) ** 2), self._image, self._rflag, self._status,
                 self._f_acc, self._groups, nl.dims, d(nl.cell_width), nl.cell_count, nl.cell_members,
-                d(nl.r_list), int(steps), self._parity, self._block_dim]
+                d(nl.r_list), int(steps), self._parity, self._block_dim * self._cluster]
 
     def _launch_blocks(self, steps: int) -> None:
         """One launch: ``steps`` steps of every replica (pending requests spread to the replicas
@@ -73,13 +90,18 @@ class ReplicaBlocks:
         dev = self._device
         if getattr(self, "_rflag", None) is None:
             self._rflag = wp.zeros(self._R, dtype=int, device=dev)
-            self._block_dim = 1 if dev == "cpu" else BLOCK_DIM
-        bd = self._block_dim
+            if dev == "cpu":
+                self._block_dim, self._cluster = 1, 1
+            else:
+                d = wp.get_device(dev)
+                self._block_dim = BLOCK_DIM
+                self._cluster = CLUSTER or cluster_size(self._R, d.sm_count, d.arch)
+        bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
-        kernel = get_block_kernel(k, bd)
+        kernel = get_block_kernel(k, bd, c)
         launch = {} if dev == "cpu" else {"block_dim": bd}
-        wp.launch(kernel, dim=self._R * bd, inputs=self._block_inputs(steps), device=dev, **launch)
+        wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)
 
     def _advance_blocks(self, steps: int) -> None:

@@ -606,19 +606,36 @@ __syncthreads();
 def block_sync():
     """Barrier of the CUDA thread block (``__syncthreads``: every thread of the block waits, and the
     global-memory writes made before it are visible to all of the block's threads after it).  A no-op
-    on the CPU, where a "block" of :func:`get_block_kernel` is one thread."""
+    on the CPU, where a replica of :func:`get_block_kernel` is one thread."""
     ...
 
 
-def get_block_kernel(k: _Kernels, block_dim: int):
+@wp.func_native("""
+#if defined(__CUDA_ARCH__) && (__CUDA_ARCH__ >= 900)
+asm volatile("barrier.cluster.arrive.release.aligned;" ::: "memory");
+asm volatile("barrier.cluster.wait.acquire.aligned;" ::: "memory");
+#elif defined(__CUDA_ARCH__)
+__syncthreads();
+#endif
+""")
+def cluster_sync():
+    """Barrier of a CUDA thread-block cluster (sm_90: ``barrier.cluster`` arrive with release, wait
+    with acquire semantics, so that the writes of every block of the cluster before it are visible to
+    all of the cluster's threads after it).  A no-op on the CPU."""
+    ...
+
+
+def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1):
     """The replica-block kernel ``run_blocks`` of kernels ``k``, compiled for CUDA thread blocks of
-    ``block_dim`` threads (``__launch_bounds__``); cached."""
-    return _block_kernel(k.dtype, k.energy_force, int(block_dim))
+    ``block_dim`` threads (``__launch_bounds__``) and, for ``cluster`` > 1, clusters of that many
+    blocks (one replica a cluster, synchronised with :func:`cluster_sync`); cached."""
+    return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster))
 
 
 @functools.cache
-def _block_kernel(dtype, energy_force, block_dim: int):
+def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
     k = _get_kernels(dtype, energy_force)
+    sync = cluster_sync if cluster > 1 else block_sync
     vec3, vec2, PairParams = k.vec3, k.vec2, k.PairParams
     pair_force = k.funcs["pair_force"]
     integrate = k.funcs["integrate"]
@@ -635,14 +652,14 @@ def _block_kernel(dtype, energy_force, block_dim: int):
         c0 = r * dims * dims
         for c in range(c0 + lane, c0 + dims * dims, bd):
             cell_count[c] = 0
-        block_sync()
+        sync()
         for i in range(r * n + lane, (r + 1) * n, bd):
             bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
-        block_sync()
+        sync()
         for i in range(r * n + lane, (r + 1) * n, bd):
             row_from_cells(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
                            x_build, status)
-        block_sync()
+        sync()
         return 0
 
     @wp.func
@@ -661,7 +678,9 @@ def _block_kernel(dtype, energy_force, block_dim: int):
                       max_move2, max_step2, x_out, image, rflag, r, status)
         return 0
 
-    @wp.kernel(module="unique", enable_backward=False, launch_bounds=block_dim, grid_stride=False)
+    options = dict(cluster_dim=cluster) if cluster > 1 else {}
+
+    @wp.kernel(module="unique", enable_backward=False, launch_bounds=block_dim, grid_stride=False, **options)
     def run_blocks(x0: wp.array(dtype=vec3), x1: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
                    species: wp.array(dtype=wp.int8), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype), n: int,
@@ -670,14 +689,16 @@ def _block_kernel(dtype, energy_force, block_dim: int):
                    status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), group: wp.array(dtype=int),
                    dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),
                    cell_members: wp.array2d(dtype=int), r_list: dtype, steps: int, parity: int, bd: int):
-        """``steps`` velocity-Verlet steps of every replica, one replica per thread block of ``bd``
-        threads (on the CPU bd = 1: one thread a replica), with no launch between steps.
+        """``steps`` velocity-Verlet steps of every replica, ``bd`` threads a replica (one thread
+        block, or a cluster of blocks; on the CPU bd = 1: one thread a replica), with no launch
+        between steps.
 
         Each step is the ``step`` kernel's, particle by particle (so the trajectory is the same, bit
         for bit, up to the compiler's contraction of the same expressions); the list test is the exact
         one of a launch per step (trigger = skin/2, checked after every step) and a replica whose
-        particle crossed it rebuilds its own list, in its block, before its next step.  Blocks
-        synchronise with :func:`block_sync` only; replicas never wait for one another.  Positions
+        particle crossed it rebuilds its own list, in its block, before its next step.  A replica's
+        threads synchronise with :func:`block_sync` (or :func:`cluster_sync`) only; replicas never
+        wait for one another.  Positions
         ping-pong between x0 and x1 starting from x[parity]; the caller folds the replicas' pending
         flags into the rebuild request after the launch (``gather_rebuild``)."""
         tid = wp.tid()
@@ -687,7 +708,7 @@ def _block_kernel(dtype, energy_force, block_dim: int):
         for s in range(steps):
             par = (parity + s) % 2
             if rflag[r] != 0:
-                block_sync()  # every thread has read the flag before it is cleared
+                sync()  # every thread has read the flag before it is cleared
                 if lane == 0:
                     rflag[r] = 0
                 if par == 0:
@@ -702,6 +723,6 @@ def _block_kernel(dtype, energy_force, block_dim: int):
             else:
                 block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
                            x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc)
-            block_sync()
+            sync()
 
     return run_blocks
