@@ -59,12 +59,15 @@ def available() -> tuple[bool, str]:
         lmp.close()
 
 
-def lammps_run(L, steps, repeats=5, V0=4.0, ax=5.0, friction_ratio=0.5, seed=1, warmup=200):
-    """Best and median wall seconds per step of LAMMPS (serial) over ``repeats`` timed blocks."""
-    lmp = _lammps()
-    ay = friction_ratio * ax
-    n_side = int(L)
-    cmds = f"""
+class LammpsSystem:
+    """The model in LAMMPS (serial), set up and warmed up; :meth:`run_block` times a block of steps
+    (so that a caller can interleave it with warplane's blocks: the same machine state for both)."""
+
+    def __init__(self, L, V0=4.0, ax=5.0, friction_ratio=0.5, seed=1, warmup=200):
+        self.lmp = lmp = _lammps()
+        ay = friction_ratio * ax
+        n_side = int(L)
+        cmds = f"""
 units lj
 dimension 2
 boundary p p p
@@ -94,21 +97,35 @@ timestep 0.001
 thermo 0
 run {warmup}
 """
+        try:
+            for line in cmds.strip().splitlines():
+                lmp.command(line)
+            natoms = lmp.get_natoms()
+            if natoms != n_side * n_side:
+                raise RuntimeError(f"LAMMPS made {natoms} atoms, expected {n_side * n_side}")
+        except BaseException:
+            lmp.close()
+            raise
+
+    def run_block(self, steps: int) -> float:
+        """Wall seconds per step of ``steps`` steps."""
+        t = time.perf_counter()
+        self.lmp.command(f"run {int(steps)} pre no post no")
+        return (time.perf_counter() - t) / steps
+
+    def close(self) -> None:
+        self.lmp.close()
+
+
+def lammps_run(L, steps, repeats=5, V0=4.0, ax=5.0, friction_ratio=0.5, seed=1, warmup=200):
+    """Best and median wall seconds per step of LAMMPS (serial) over ``repeats`` timed blocks."""
+    system = LammpsSystem(L, V0, ax, friction_ratio, seed, warmup)
     try:
-        for line in cmds.strip().splitlines():
-            lmp.command(line)
-        natoms = lmp.get_natoms()
-        if natoms != n_side * n_side:
-            raise RuntimeError(f"LAMMPS made {natoms} atoms, expected {n_side * n_side}")
         block = max(1, steps // max(1, repeats))
-        walls = []
-        for _ in range(max(1, repeats)):
-            t = time.perf_counter()
-            lmp.command(f"run {block} pre no post no")
-            walls.append((time.perf_counter() - t) / block)
+        walls = [system.run_block(block) for _ in range(max(1, repeats))]
         return min(walls), float(np.median(walls))
     finally:
-        lmp.close()
+        system.close()
 
 
 def main(argv=None):

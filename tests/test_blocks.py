@@ -99,4 +99,4 @@ def test_step_path_choice_and_bad_values():
     with pytest.raises(ValueError, match="step_path must be one of"):
         wl.Simulation(BASE.replace(init_steps=0), step_path="fast")
     with pytest.raises(ValueError, match="needs neighbor_builder = 'cells'"):
-        wl.Simulation(BASE.replace(init_steps=0), step_path="blocks")  # CPU default builder: hashgrid
+        wl.Simulation(BASE.replace(init_steps=0), step_path="blocks", neighbor_builder="hashgrid")

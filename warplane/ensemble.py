@@ -48,8 +48,8 @@ class Ensemble(Face):
         Steps per captured CUDA graph, an integer >= 2 (rounded up to a multiple of 4); default
         200.  CUDA only.
     neighbor_builder : str, optional
-        "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default None: "hashgrid" on CPU,
-        "cells" on CUDA.
+        "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default None: "cells" (the
+        faster on every device; same trajectory).
     sort_every : int, optional
         Steps between spatial sorts of the particles along a Hilbert curve (better memory
         locality; per replica, on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.

@@ -11,10 +11,12 @@ require dims >= 3 so that a query never visits the same cell twice.
 Replicas share one grid through HashGrid groups (group = replica index).
 
 Two builders fill the same list (same neighbour sets, possibly in another order):
-``"hashgrid"`` queries a ``wp.HashGrid`` (the default on CPU), ``"cells"`` bins particles into the
-same dims x dims cells with atomics and scans the 3 x 3 surrounding cells.  ``"cells"`` uses kernels
-only, so it can run inside a conditional node of a CUDA graph (``HashGrid.build`` allocates memory,
-which a conditional graph body may not do): it is the default on CUDA.
+``"hashgrid"`` queries a ``wp.HashGrid``, ``"cells"`` bins particles into the same dims x dims cells
+with atomics and scans the 3 x 3 surrounding cells.  ``"cells"`` uses kernels only, so it can run
+inside a conditional node of a CUDA graph (``HashGrid.build`` allocates memory, which a conditional
+graph body may not do) and inside the replica blocks (:mod:`warplane.blocks`); it is the default on
+every device (on the CPU its build takes about half the hashgrid builder's time, docs/performance.md).
+Rows are sorted, so both give the same trajectory, bit for bit.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ class NeighborList:
         self.r_list = self.cutoff + self.skin
         self.dims, self.cell_width = grid_dims(self.L, self.r_list)
         if builder is None:
-            builder = "hashgrid" if device == "cpu" else "cells"
+            builder = "cells"
         if builder not in self.BUILDERS:
             raise ValueError(f"neighbour-list builder must be one of {self.BUILDERS}, got {builder!r}")
         self.builder = builder

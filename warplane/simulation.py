@@ -52,7 +52,7 @@ class Simulation(Face):
         ``CHECK_EVERY`` = 4); default 200.  Used on CUDA only.
     neighbor_builder : str, optional
         Neighbour-list builder, "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default
-        None: "hashgrid" on CPU, "cells" on CUDA.
+        None: "cells" (the faster on every device; same trajectory).
     sort_every : int, optional
         Steps between spatial sorts of the particles along a Hilbert curve (better memory
         locality; on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.
@@ -102,7 +102,7 @@ class Simulation(Face):
             Seed recorded with the state (:attr:`seed`); a non-negative integer, default 0.  No
             random numbers are drawn from it here.
         neighbor_builder : str, optional
-            "hashgrid" or "cells"; default None: "hashgrid" on CPU, "cells" on CUDA.
+            "hashgrid" or "cells"; default None: "cells" (the faster on every device; same trajectory).
         sort_every : int, optional
             Steps between spatial sorts of the particles (integer >= 0); default 0: never.
 
