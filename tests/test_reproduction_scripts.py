@@ -224,3 +224,54 @@ def test_gas_criterion_runs_and_table(tmp_path, capsys):
     assert data["runs"][0]["key"] == r["key"]
     assert (tmp_path / "g.png").stat().st_size > 10_000
     assert "| 8 | (20, 1) | 0 |" in capsys.readouterr().out
+
+
+def test_fig4_paper_style_tells_per_point_runs_apart_by_their_derived_seed(tmp_path):
+    """A per_point sweep's seed 2 is another initial condition than a shared sweep's seed 2: both count."""
+    from warplane.sweep import POINTS_DIR
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    _fake_points(a, [(4.0, 0.0, 2, "turbulence", 0.30, "float32")])
+    _fake_points(b, [(4.0, 0.0, 2, "jammed", 0.10, "float32")])
+    f = next((b / POINTS_DIR).glob("*.json"))
+    d = json.loads(f.read_text())
+    d.update(seed_mode="per_point", derived_seed=123456789)
+    f.write_text(json.dumps(d))
+    rows = load("make_fig4_paper_style").collect([a, b])
+    assert rows[0]["n"] == 2 and rows[0]["labels"] == {"turbulence": 1, "jammed": 1}
+
+
+def test_diagram_by_phase_means_and_table(tmp_path, capsys):
+    """Per-phase means and spreads over runs, computed by hand here; runs without the stored energy
+    balance are skipped; the figure is written."""
+    from warplane.sweep import POINT_FORMAT, POINTS_DIR
+
+    d = tmp_path / "sweep"
+    (d / POINTS_DIR).mkdir(parents=True)
+    rows = [  # V0, ratio, seed, phase, W', Q_hk, Q_ex_x, Q_ex_y, kappa
+        (4.0, 1.0, 0, "lane", 4.0, 1.0, 2.0, 1.0, 0.9), (4.0, 1.0, 1, "lane", 6.0, 2.0, 3.0, 1.0, 0.7),
+        (15.0, 1.0, 0, "turbulence", 30.0, 3.0, 20.0, 7.0, 0.3), (1.0, 0.0, 0, "no-flow", 0.0, 0.0, 0.1, 0.1, 0.2)]
+    for V0, ar, seed, phase, w, hk, ex, ey, kappa in rows:
+        key = f"V0={V0!r}_ar={ar!r}_ax=1.0_L=80.0_seed={seed}"
+        (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
+            format=POINT_FORMAT, key=key, V0=V0, friction_ratio=ar, ax=1.0, L=80.0, seed=seed, phase=phase,
+            order_parameter=0.5, drift_velocity=w / V0, temperature_x=1.0, temperature_y=0.5, work_rate=w,
+            housekeeping_rate=hk, excess_rate=ex + ey, excess_rate_x=ex, excess_rate_y=ey,
+            excess_share_y=ey / (ex + ey), energy_drift=0.0, transverse_coherence=kappa)))
+    key = "V0=2.0_ar=1.0_ax=1.0_L=80.0_seed=0"   # an older point file: no energy balance stored
+    (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
+        format=POINT_FORMAT, key=key, V0=2.0, friction_ratio=1.0, ax=1.0, L=80.0, seed=0, phase="lane",
+        order_parameter=0.8, drift_velocity=1.0)))
+    bp = load("diagram_by_phase")
+    out = tmp_path / "bp.png"
+    bp.main([str(d), "--json", str(tmp_path / "bp.json"), "--output", str(out)])
+    stats = json.loads((tmp_path / "bp.json").read_text())
+    assert list(stats) == ["no-flow", "lane", "turbulence"]
+    assert stats["lane"]["runs"] == 2 and stats["lane"]["points"] == 1
+    assert stats["lane"]["work_rate"] == pytest.approx([5.0, np.std([4.0, 6.0], ddof=1)])
+    assert stats["lane"]["transverse_coherence"] == pytest.approx([0.8, np.std([0.9, 0.7], ddof=1)])
+    assert stats["turbulence"]["excess_share_y"] == pytest.approx([7.0 / 27.0, 0.0])
+    text = capsys.readouterr().out
+    assert "1 point files without the energy balance or kappa skipped" in text
+    assert "| lane | 2 (1) | 5 ± 1.4 |" in text
+    assert out.stat().st_size > 10_000

@@ -1,0 +1,147 @@
+"""The energy balance and the transverse coherence by phase, over the L = 80 diagram (issue 16,
+items 3 and 4), from stored sweep point files.
+
+    python media/reproduction/diagram_by_phase.py [RESULT_DIR ...] [--json OUT.json]
+        [--output media/reproduction/diagram_by_phase.png]
+
+RESULT_DIR: sweep directories whose point files store the energy balance and the transverse
+coherence (every sweep run with ``correlation_every`` since the sweep store has had them); default:
+``results/diagram_pp_t10000`` (V0 = 1-10, 64 points x 2 seeds, each point its own initial condition)
+and ``results/diagram_gas_t10000`` (V0 = 12.5-20, 24 points).  Prints, per phase label (the
+classifier's, ``warplane.analysis.classify_phase``), the number of runs and the mean and spread over
+runs of: W'/N (work of the drive), Q'_hk/N (housekeeping heat) and Q'_ex/N (excess heat, its x and y
+parts), Q'_ex,y / Q'_ex, the energy drift, kappa, Phi, u_d/V0, T_x, T_y (the Discussion's eq. ene per
+particle, window 5000 <= t <= 10^4).  The figure: left, the heat shares of the work by phase (mean
+over runs, bars the run-to-run spread); right, kappa against V0 at each a_y/a_x (runs as dots in
+their phase's colour, the line through the per-point mean).
+"""
+
+import argparse
+import collections
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+from warplane.sweep import load_results  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_DIRS = [HERE / "results" / "diagram_pp_t10000", HERE / "results" / "diagram_gas_t10000"]
+PHASE_ORDER = ("no-flow", "lane", "turbulence", "gas", "jammed")
+COLOURS = {"no-flow": "#969696", "jammed": "#d62728", "lane": "#08306b", "gas": "#fd8d3c", "turbulence": "#31a354"}
+FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y", "excess_share_y",
+          "energy_drift", "transverse_coherence", "order_parameter", "u_over_V0", "temperature_x", "temperature_y")
+
+
+def collect(dirs) -> list[dict]:
+    """Every run with the energy balance and kappa stored (runs that lack them are skipped and counted)."""
+    runs, skipped = [], 0
+    for d in dirs:
+        for r in load_results(d):
+            if r.get("work_rate") is None or r.get("transverse_coherence") is None:
+                skipped += 1
+                continue
+            r = dict(r)
+            r["u_over_V0"] = r["drift_velocity"] / r["V0"] if r["V0"] else float("nan")
+            runs.append(r)
+    if not runs:
+        raise ValueError(f"no point files with the energy balance and kappa in {[str(d) for d in dirs]}")
+    if skipped:
+        print(f"({skipped} point files without the energy balance or kappa skipped)")
+    return runs
+
+
+def by_phase(runs: list[dict]) -> dict:
+    """phase -> {"runs": n, field: [mean, standard deviation over runs]} (None where no run has it)."""
+    groups = collections.defaultdict(list)
+    for r in runs:
+        groups[r["phase"]].append(r)
+    out = {}
+    for ph in [p for p in PHASE_ORDER if p in groups] + sorted(set(groups) - set(PHASE_ORDER)):
+        rs = groups[ph]
+        row = {"runs": len(rs), "points": len({(r["V0"], r["friction_ratio"]) for r in rs})}
+        for f in FIELDS:
+            v = np.array([r[f] for r in rs if r.get(f) is not None], dtype=float)
+            v = v[np.isfinite(v)]
+            row[f] = [float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0] if len(v) else None
+        out[ph] = row
+    return out
+
+
+def table(stats: dict) -> str:
+    head = ("| phase | runs (points) | W'/N | Q'_hk/N | Q'_ex/N | Q'_ex,x/N | Q'_ex,y/N | Q'_ex,y/Q'_ex | drift/N "
+            "| kappa | Phi | u_d/V0 | T_x | T_y |")
+    lines = [head, "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"]
+    for ph, row in stats.items():
+        cells = [ph, f"{row['runs']} ({row['points']})"]
+        for f in FIELDS:
+            m = row[f]
+            cells.append("–" if m is None else f"{m[0]:.3g} ± {m[1]:.2g}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot(runs: list[dict], stats: dict, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.6))
+    phases = [ph for ph in stats if stats[ph]["work_rate"] and abs(stats[ph]["work_rate"][0]) > 1e-9]
+    w = 0.25
+    for k, (f, name) in enumerate((("housekeeping_rate", "Q'_hk / W'"), ("excess_rate_x", "Q'_ex,x / W'"),
+                                   ("excess_rate_y", "Q'_ex,y / W'"))):
+        means, errs = [], []
+        for ph in phases:
+            ratios = np.array([r[f] / r["work_rate"] for r in runs if r["phase"] == ph and r["work_rate"] > 1e-9])
+            means.append(ratios.mean() if len(ratios) else np.nan)
+            errs.append(ratios.std(ddof=1) if len(ratios) > 1 else 0.0)
+        a.bar(np.arange(len(phases)) + (k - 1) * w, means, w, yerr=errs, capsize=3, label=name)
+    a.set_xticks(np.arange(len(phases)))
+    a.set_xticklabels([f"{ph}\n({stats[ph]['runs']} runs)" for ph in phases])
+    a.set_ylabel("share of the drive's work W'")
+    a.set_title("energy balance by phase (eq. ene, 5000 <= t <= 10^4)")
+    a.legend(frameon=False)
+    ratios = sorted({r["friction_ratio"] for r in runs})
+    cmap = plt.get_cmap("viridis")
+    for i, ar in enumerate(ratios):
+        rs = [r for r in runs if r["friction_ratio"] == ar]
+        v0s = sorted({r["V0"] for r in rs})
+        mean = [np.mean([r["transverse_coherence"] for r in rs if r["V0"] == v]) for v in v0s]
+        b.plot(v0s, mean, "-", color=cmap(i / max(1, len(ratios) - 1)), lw=1, label=f"{ar:g}")
+        for r in rs:
+            b.plot(r["V0"], r["transverse_coherence"], "o", ms=3.5, color=COLOURS.get(r["phase"], "k"))
+    for ph, c in COLOURS.items():
+        b.plot([], [], "o", color=c, label=ph)
+    b.set_xlabel("V0")
+    b.set_ylabel("transverse coherence kappa (2 sigma cells)")
+    b.set_title("kappa over the L = 80 diagram (lines: a_y/a_x, mean over seeds)")
+    b.legend(fontsize=7, ncol=2, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dirs", nargs="*")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--output", default=str(HERE / "diagram_by_phase.png"))
+    a = ap.parse_args(argv)
+    dirs = [Path(d) for d in a.dirs] or [d for d in DEFAULT_DIRS if d.exists()]
+    runs = collect(dirs)
+    stats = by_phase(runs)
+    print(table(stats))
+    if a.json:
+        Path(a.json).write_text(json.dumps(stats, indent=1))
+    if a.output:
+        plot(runs, stats, a.output)
+        print(f"wrote {a.output}")
+
+
+if __name__ == "__main__":
+    main()
