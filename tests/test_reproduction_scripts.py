@@ -275,3 +275,28 @@ def test_diagram_by_phase_means_and_table(tmp_path, capsys):
     assert "1 point files without the energy balance or kappa skipped" in text
     assert "| lane | 2 (1) | 5 ± 1.4 |" in text
     assert out.stat().st_size > 10_000
+
+
+def test_movie_frames_and_movies_t10000(tmp_path, capsys):
+    """The recorder's frames (quantised positions, float16 velocities, Phi every phi_every) and the
+    movies made from them (1280 px, a Phi strip under the panels, CSV and last frame beside)."""
+    frames = tmp_path / "frames"
+    load("run_movie_frames").main(["--out", str(frames), "--device", "cpu", "--t-end", "1.0",
+                                   "--frame-every", "0.5", "--phi-every", "0.25"])
+    meta = json.loads((frames / "movie_frames.json").read_text())
+    assert meta["frames"] == 3 and meta["points"]["fig5"]["friction_ratio"] == 0.5
+    with np.load(frames / "fig2_pos.npz") as z:
+        assert z["positions"].shape == (3, 6400, 2) and z["positions"].dtype == np.uint16
+        assert np.array_equal(z["time"], [0.0, 0.5, 1.0])
+        assert sorted(np.unique(z["species"])) == [-1, 1]
+    with np.load(frames / "fig2_vel.npz") as z:
+        assert z["velocities"].dtype == np.float16
+        assert np.allclose(z["series_time"], [0.0, 0.25, 0.5, 0.75, 1.0])
+        assert np.all((z["phi"] >= 0) & (z["phi"] <= 1))
+    out = tmp_path / "media"
+    out.mkdir()
+    res = load("make_movies_t10000").main([str(frames), "--out", str(out), "--names", "fig2"])
+    assert res[0]["frames"] == 3 and res[0]["width_px"] == 1280 and res[0]["megabytes"] <= 5.0
+    assert (out / "fig2-L80-t10000.mp4").stat().st_size > 10_000
+    rows = (out / "fig2-L80-t10000-phi.csv").read_text().splitlines()
+    assert rows[0] == "time,order_parameter,order_parameter_y,drift_velocity" and len(rows) == 6

@@ -1,0 +1,129 @@
+"""The t = 10^4 movies of the Fig. 2 and Fig. 5 points from recorded frames (issue 16, item 6).
+
+    python media/reproduction/make_movies_t10000.py FRAMES_DIR [--names fig2 fig5] [--width 1280]
+        [--crf 30] [--max-mb 5] [--out media]
+
+FRAMES_DIR: what ``run_movie_frames.py`` wrote (``<name>_pos.npz``, ``<name>_vel.npz``,
+``movie_frames.json``).  Each movie: the paper's Fig. 2 panels (particles | coarse-grained velocity
+field, ``warplane.render.FrameRenderer``) over a strip of Phi(t) for the whole run with a cursor at
+the frame's time; written to OUT/<name>-L80-t10000.mp4 with Phi(t), Phi_y(t), u_d(t) beside it
+(OUT/<name>-L80-t10000-phi.csv) and the last frame (OUT/<name>-L80-t10000-last.png).  Prints each
+movie's size and the window mean of Phi over 5000 <= t <= 10^4 next to the stored sweep point of the
+same run (seed 0: ``results/fig2_point_ax_t10000``, ``results/diagram_t10000``), which a replica of
+the same system must reproduce.
+"""
+
+import argparse
+import csv
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+import warplane as wl  # noqa: E402
+from warplane.render import FrameRenderer, MovieWriter  # noqa: E402
+from warplane.sweep import load_results  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+STORED = {"fig2": HERE / "results" / "fig2_point_ax_t10000", "fig5": HERE / "results" / "diagram_t10000"}
+STRIP_PX = 160
+
+
+def phi_strip(t, phi, width_px, t_end):
+    """(image (STRIP_PX, width, 3) uint8, function time -> pixel column) of Phi(t) over the run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dpi = 100
+    fig = plt.figure(figsize=(width_px / dpi, STRIP_PX / dpi), dpi=dpi)
+    ax = fig.add_axes([0.06, 0.28, 0.92, 0.62])
+    ax.plot(t, phi, lw=0.6, color="#08306b")
+    ax.set_xlim(0, t_end)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("Φ", rotation=0, labelpad=10)
+    ax.set_xlabel("t", labelpad=1)
+    ax.tick_params(labelsize=8)
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+    x0, x1 = ax.transData.transform([(0, 0), (t_end, 0)])[:, 0]
+    y0, y1 = ax.transAxes.transform([(0, 0), (0, 1)])[:, 1]
+    plt.close(fig)
+    h = img.shape[0]
+    rows = slice(int(h - y1), int(h - y0))
+    return img, (lambda tt: int(round(x0 + (x1 - x0) * min(max(tt / t_end, 0.0), 1.0)))), rows
+
+
+def make(frames_dir: Path, name: str, width: int, crf: int, out: Path, max_mb: float = 5.0) -> dict:
+    """Render one movie; re-encode with a higher crf (3 at a time, at most 51) until it is at most
+    ``max_mb`` megabytes."""
+    while True:
+        res = _make(frames_dir, name, width, crf, out)
+        if res["megabytes"] <= max_mb or crf >= 51:
+            print(json.dumps(res))
+            return res
+        crf = min(51, crf + 3)
+
+
+def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path) -> dict:
+    meta = json.loads((frames_dir / "movie_frames.json").read_text())
+    pt = meta["points"][name]
+    params = wl.Params(L=pt["L"], V0=pt["V0"], friction_ratio=pt["friction_ratio"], ax=pt["ax"])
+    with np.load(frames_dir / f"{name}_pos.npz") as z:
+        pos, species, times = z["positions"], z["species"], z["time"]
+    with np.load(frames_dir / f"{name}_vel.npz") as z:
+        vel = z["velocities"]
+        st, phi, phi_y, ud = z["series_time"], z["phi"], z["phi_y"], z["drift_velocity"]
+    L = params.L
+    renderer = FrameRenderer(params, width_px=width, speed_max=params.V0)
+    strip, column, rows = phi_strip(st, phi, width, meta["t_end"])
+    path = out / f"{name}-L80-t10000.mp4"
+    last = None
+    with MovieWriter(path, fps=25, renderer=renderer, crf=crf, preset="medium") as movie:
+        for k in range(len(times)):
+            snap = wl.Snapshot((pos[k].astype(np.float64) + 0.5) * (L / 65536.0), vel[k].astype(np.float64),
+                               species, L, float(times[k]))
+            frame = renderer.render(snap)
+            s = strip.copy()
+            c = column(float(times[k]))
+            s[rows, max(c - 1, 0):c + 1] = (214, 39, 40)
+            last = np.concatenate([frame, s[:, :frame.shape[1]]], axis=0)
+            movie.append_frame(last)
+    import imageio.v3 as iio
+
+    iio.imwrite(out / f"{name}-L80-t10000-last.png", last)
+    with open(out / f"{name}-L80-t10000-phi.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["time", "order_parameter", "order_parameter_y", "drift_velocity"])
+        w.writerows([(f"{a:.3f}", f"{b:.4f}", f"{c:.4f}", f"{d:.4f}") for a, b, c, d in zip(st, phi, phi_y, ud)])
+    window = (st >= 5000.0) & (st <= 10000.0)
+    res = dict(name=name, frames=len(times), megabytes=path.stat().st_size / 1e6, crf=crf, width_px=last.shape[1],
+               phi_window_movie=float(phi[window].mean()) if window.any() else None)
+    stored = STORED.get(name)
+    if stored is not None and stored.exists():
+        for r in load_results(stored):
+            if (r["V0"], r["friction_ratio"], r["ax"], r["seed"]) == (pt["V0"], pt["friction_ratio"], pt["ax"], pt["seed"]) \
+                    and r.get("precision") == meta["precision"]:
+                res["phi_window_stored"] = r["order_parameter"]
+    return res
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("frames_dir")
+    ap.add_argument("--names", nargs="*", default=["fig2", "fig5"])
+    ap.add_argument("--width", type=int, default=1280)
+    ap.add_argument("--crf", type=int, default=30)
+    ap.add_argument("--max-mb", type=float, default=5.0, help="largest movie file (re-encoded with a higher crf)")
+    ap.add_argument("--out", default=str(HERE.parent))
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    return [make(Path(a.frames_dir), n, a.width, a.crf, out, a.max_mb) for n in a.names]
+
+
+if __name__ == "__main__":
+    main()
