@@ -11,7 +11,7 @@ The neighbour list is tested after every step with the exact criterion of the CP
 skin/2, no unchecked steps); a replica whose particle crossed it rebuilds its own list, inside its
 block, with the ``cells`` builder's functions, before its next step.
 
-Per particle the step is the ``step`` kernel's arithmetic (the same ``wp.func``s), and trajectories
+Per particle the step is the ``step`` kernel's arithmetic (the same ``wp.func`` functions), and trajectories
 do not depend on when lists are rebuilt (rows are sorted), so this path and the graph path of
 :mod:`warplane.graphs` give the same trajectory (tests/test_cuda.py checks it bit for bit); only
 speed differs.  It pays where there are enough replicas to fill the GPU, one block per
