@@ -1,0 +1,79 @@
+"""How fast a bare neighbour-row loop runs on the CPU next to the step kernel (N = 6400, float64):
+full rows in a plain loop, each pair once with a branch on j > i, and warplane's step kernel
+(pair once, unrolled and masked, plus the kicks, drift and tests).
+
+    python benchmarks/probe/pair_loop_probe.py
+"""
+import time, numpy as np, warp as wp
+wp.config.log_level = wp.LOG_WARNING
+import warplane as wl
+from warplane.kernels import get_kernels
+base = wl.Params(L=80.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+sim = wl.Simulation(base, seed=0); sim.run(200)
+e = sim.engine; e._ensure_list(); nl = e._nlist
+x = e._x[e._parity]; N = e._N
+cnt = nl.count.numpy(); print("mean row", cnt.mean(), "cap", nl.capacity)
+
+@wp.kernel
+def rows_only(x: wp.array(dtype=wp.vec3d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64, out: wp.array(dtype=wp.vec2d)):
+    i = wp.tid()
+    xi = x[i]
+    fx = wp.float64(0.0)
+    fy = wp.float64(0.0)
+    for k in range(cnt[i]):
+        j = nbr[k, i]
+        xj = x[j]
+        dx = xi[0] - xj[0]
+        dy = xi[1] - xj[1]
+        h = wp.float64(0.5) * L
+        dx = wp.where(dx > h, dx - L, wp.where(dx < -h, dx + L, dx))
+        dy = wp.where(dy > h, dy - L, wp.where(dy < -h, dy + L, dy))
+        r2 = dx * dx + dy * dy
+        inv = wp.float64(1.0) / r2
+        s6 = inv * inv * inv
+        ff = wp.float64(24.0) * s6 * (wp.float64(2.0) * s6 - wp.float64(1.0)) * inv
+        ff = wp.where(r2 < wp.float64(1.2599), ff, wp.float64(0.0))
+        fx += ff * dx
+        fy += ff * dy
+    out[i] = wp.vec2d(fx, fy)
+
+@wp.kernel
+def rows_half(x: wp.array(dtype=wp.vec3d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64, out: wp.array(dtype=wp.vec2d)):
+    i = wp.tid()
+    xi = x[i]
+    fx = wp.float64(0.0)
+    fy = wp.float64(0.0)
+    acc = out[i]
+    for k in range(cnt[i]):
+        j = nbr[k, i]
+        if j > i:
+            xj = x[j]
+            dx = xi[0] - xj[0]
+            dy = xi[1] - xj[1]
+            h = wp.float64(0.5) * L
+            dx = wp.where(dx > h, dx - L, wp.where(dx < -h, dx + L, dx))
+            dy = wp.where(dy > h, dy - L, wp.where(dy < -h, dy + L, dy))
+            r2 = dx * dx + dy * dy
+            inv = wp.float64(1.0) / r2
+            s6 = inv * inv * inv
+            ff = wp.float64(24.0) * s6 * (wp.float64(2.0) * s6 - wp.float64(1.0)) * inv
+            ff = wp.where(r2 < wp.float64(1.2599), ff, wp.float64(0.0))
+            fx += ff * dx
+            fy += ff * dy
+            out[j] = out[j] - wp.vec2d(ff * dx, ff * dy)
+    out[i] = acc + wp.vec2d(fx, fy)
+
+out = wp.zeros(N, dtype=wp.vec2d)
+cmd_step = e._cmds()[e._parity]
+def t(f, reps=200):
+    f(); best = 1e9
+    for _ in range(5):
+        t0 = time.process_time()
+        for _ in range(reps): f()
+        best = min(best, (time.process_time() - t0) / reps)
+    return best * 1e6
+L = wp.float64(80.0)
+print("rows_only (full row, plain loop) us", t(lambda: wp.launch(rows_only, dim=N, inputs=[x, nl.nbr, nl.count, L, out])))
+print("rows_half (pair once) us", t(lambda: wp.launch(rows_half, dim=N, inputs=[x, nl.nbr, nl.count, L, out])))
+import copy
+print("warplane step kernel us (state advances)", t(lambda: (cmd_step.launch())))
