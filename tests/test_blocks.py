@@ -90,13 +90,35 @@ def test_blocks_report_a_nan_with_the_chunk_and_stop():
         eng.run(200)
 
 
-def test_step_path_choice_and_bad_values():
+def test_step_path_choice_and_bad_values(monkeypatch):
     assert choose_step_path("auto", "cuda:0", MIN_REPLICAS, "cells") == "blocks"
     assert choose_step_path("auto", "cuda:0", MIN_REPLICAS - 1, "cells") == "graph"
     assert choose_step_path("auto", "cuda:0", MIN_REPLICAS, "hashgrid") == "graph"
     assert choose_step_path("auto", "cpu", 10 * MIN_REPLICAS, "cells") == "graph"
     assert choose_step_path("blocks", "cpu", 1, "cells") == "blocks"
+    monkeypatch.setenv("WARPLANE_STEP_PATH", "graph")
+    assert choose_step_path("auto", "cuda:0", MIN_REPLICAS, "cells") == "graph"
+    assert choose_step_path("blocks", "cuda:0", MIN_REPLICAS, "cells") == "blocks"  # an explicit path wins
+    monkeypatch.setenv("WARPLANE_STEP_PATH", "fastest")
+    with pytest.raises(ValueError, match="WARPLANE_STEP_PATH must be one of"):
+        choose_step_path("auto", "cuda:0", 1, "cells")
+    monkeypatch.delenv("WARPLANE_STEP_PATH")
     with pytest.raises(ValueError, match="step_path must be one of"):
         wl.Simulation(BASE.replace(init_steps=0), step_path="fast")
     with pytest.raises(ValueError, match="needs neighbor_builder = 'cells'"):
         wl.Simulation(BASE.replace(init_steps=0), step_path="blocks", neighbor_builder="hashgrid")
+
+
+def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(monkeypatch):
+    from warplane.blocks import MAX_CLUSTER, _env_cluster, cluster_size
+
+    assert cluster_size(1, 132, 90) == MAX_CLUSTER == 8
+    assert cluster_size(16, 132, 90) == 8 and cluster_size(32, 132, 90) == 4 and cluster_size(64, 132, 90) == 2
+    assert cluster_size(66, 132, 90) == 2 and cluster_size(67, 132, 90) == 1 and cluster_size(256, 132, 90) == 1
+    assert cluster_size(1, 132, 80) == 1          # no clusters before sm_90
+    assert _env_cluster() == 0
+    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "2")
+    assert _env_cluster() == 2
+    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "3")
+    with pytest.raises(ValueError, match="WARPLANE_BLOCK_CLUSTER must be a power of two <= 8"):
+        _env_cluster()

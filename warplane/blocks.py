@@ -24,6 +24,8 @@ the engine's arrays.
 
 from __future__ import annotations
 
+import os
+
 import warp as wp
 
 from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
@@ -35,7 +37,8 @@ __all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "STEP_PA
 BLOCK_DIM = 512
 #: Largest thread-block cluster a replica runs on (8: the portable cluster size of sm_90).
 MAX_CLUSTER = 8
-#: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare).
+#: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
+#: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_CLUSTER; 1 turns clusters off).
 CLUSTER = None
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on.
 MIN_REPLICAS = 16
@@ -46,10 +49,14 @@ STEP_PATHS = ("auto", "graph", "blocks")
 
 def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str:
     """The step path an engine takes: ``"blocks"`` or ``"graph"`` (which is the host loop on the
-    CPU).  ``"blocks"`` needs the ``cells`` neighbour builder (its arrays are what a block rebuilds
+    CPU).  ``"auto"`` defers to the environment variable ``WARPLANE_STEP_PATH`` when it is set.  ``"blocks"`` needs the ``cells`` neighbour builder (its arrays are what a block rebuilds
     from); on the CPU it runs one thread a replica (for tests: slower than the CPU's own loop)."""
     if path not in STEP_PATHS:
         raise ValueError(f"step_path must be one of {STEP_PATHS}, got {path!r}")
+    if path == "auto":
+        path = os.environ.get("WARPLANE_STEP_PATH", "auto")  # a process-wide choice, e.g. for a whole sweep
+        if path not in STEP_PATHS:
+            raise ValueError(f"environment variable WARPLANE_STEP_PATH must be one of {STEP_PATHS}, got {path!r}")
     if path == "auto":
         return "blocks" if device != "cpu" and replicas >= MIN_REPLICAS and builder == "cells" else "graph"
     if path == "blocks" and builder != "cells":
@@ -67,6 +74,16 @@ def cluster_size(replicas: int, sm_count: int, arch: int) -> int:
     while 2 * c <= MAX_CLUSTER and replicas * 2 * c <= sm_count:
         c *= 2
     return c
+
+
+def _env_cluster() -> int:
+    text = os.environ.get("WARPLANE_BLOCK_CLUSTER", "")
+    if not text:
+        return 0
+    if text not in {str(2 ** k) for k in range(MAX_CLUSTER.bit_length())}:
+        raise ValueError(f"environment variable WARPLANE_BLOCK_CLUSTER must be a power of two <= {MAX_CLUSTER}, "
+                         f"got {text!r}")
+    return int(text)
 
 
 class ReplicaBlocks:
@@ -95,7 +112,7 @@ class ReplicaBlocks:
             else:
                 d = wp.get_device(dev)
                 self._block_dim = BLOCK_DIM
-                self._cluster = CLUSTER or cluster_size(self._R, d.sm_count, d.arch)
+                self._cluster = CLUSTER or _env_cluster() or cluster_size(self._R, d.sm_count, d.arch)
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)

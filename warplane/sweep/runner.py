@@ -348,7 +348,8 @@ def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_
         res = point_result(pt, series, settings.average_from, corrs[i] if settings.correlation_every else None,
                            cohs[i] if settings.correlation_every else None)
         res.update(device=sim.device, device_name=card, precision=sim.precision,
-                   replicas_in_batch=len(batch), batch_wall_seconds=wall)
+                   replicas_in_batch=len(batch), batch_wall_seconds=wall,
+                   step_path=sim.engine._step_path)  # how it was stepped (same trajectory either way)
         if sim.sort_every:          # as the simulation ran it
             res["sort_every"] = sim.sort_every
         done.append((res, series))
