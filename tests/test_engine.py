@@ -78,7 +78,7 @@ def test_every_time_not_a_whole_number_of_steps_is_refused(start):
         sim.attach(lambda s: None, Periodic(2), every=2)
     with pytest.raises(ValueError, match="trigger must be"):
         sim.attach(lambda s: None, "5")
-    with pytest.raises(ValueError, match="every must be a positive integer"):
+    with pytest.raises(ValueError, match="every must be an integer >= 1"):
         sim.attach(lambda s: None, 0)
 
 

@@ -29,6 +29,7 @@ import os
 import warp as wp
 
 from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
+from .validation import require_choice
 
 __all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "STEP_PATHS", "choose_step_path",
            "cluster_size"]
@@ -51,12 +52,10 @@ def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str
     """The step path an engine takes: ``"blocks"`` or ``"graph"`` (which is the host loop on the
     CPU).  ``"auto"`` defers to the environment variable ``WARPLANE_STEP_PATH`` when it is set.  ``"blocks"`` needs the ``cells`` neighbour builder (its arrays are what a block rebuilds
     from); on the CPU it runs one thread a replica (for tests: slower than the CPU's own loop)."""
-    if path not in STEP_PATHS:
-        raise ValueError(f"step_path must be one of {STEP_PATHS}, got {path!r}")
-    if path == "auto":
-        path = os.environ.get("WARPLANE_STEP_PATH", "auto")  # a process-wide choice, e.g. for a whole sweep
-        if path not in STEP_PATHS:
-            raise ValueError(f"environment variable WARPLANE_STEP_PATH must be one of {STEP_PATHS}, got {path!r}")
+    require_choice("step_path", path, STEP_PATHS)
+    if path == "auto":  # a process-wide choice, e.g. for a whole sweep
+        path = require_choice("environment variable WARPLANE_STEP_PATH", os.environ.get("WARPLANE_STEP_PATH", "auto"),
+                              STEP_PATHS)
     if path == "auto":
         return "blocks" if device != "cpu" and replicas >= MIN_REPLICAS and builder == "cells" else "graph"
     if path == "blocks" and builder != "cells":

@@ -38,6 +38,7 @@ from .sorting import ParticleOrder
 from .readout import STATE_FORMAT, THERMO_SUMS, Readouts, _np_dtype  # noqa: F401 (THERMO_SUMS: re-exported)
 from .state import Snapshot, lattice_configuration
 from .triggers import Periodic, Trigger
+from .validation import require_int
 
 __all__ = ["Engine", "Face", "SimulationError", "ProtocolInterrupted", "one_replica"]
 
@@ -130,10 +131,8 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         if len(seeds) != len(params_list):
             raise ValueError(f"seeds must have one entry per replica ({len(params_list)}), got {len(seeds)}")
         for s in seeds:
-            if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
-                raise ValueError(f"seed must be a non-negative integer, got {s!r}")
-        if isinstance(graph_block, bool) or not isinstance(graph_block, int) or graph_block < 2:
-            raise ValueError(f"graph_block must be an integer >= 2, got {graph_block!r}")
+            require_int("seed", s, low=0)
+        require_int("graph_block", graph_block, low=2)
         # arrays of N = R * n particles: refuse a box too large for Warp's 32-bit indexing before allocating
         check_particle_arrays(p0.L, p0.density, p0.cutoff, skin if isinstance(skin, (int, float)) else 0.4,
                               len(params_list))
@@ -385,8 +384,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         (semantics: :mod:`warplane.triggers`).  Operations are called with ``subject`` (the face
         that owns this engine; default the engine).  ``until()``, if given, is polled after each
         event's operations before the end: True ends the run there (at that step)."""
-        if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 0:
-            raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
+        require_int("steps", steps, low=0)
         subject = self if subject is None else subject
         end = self._step + int(steps)
         while self._step < end:
@@ -414,8 +412,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         if (trigger is None) == (every is None):
             raise ValueError("attach needs exactly one of trigger (a warplane.triggers.Trigger) and every (steps)")
         if every is not None:
-            if isinstance(every, bool) or not isinstance(every, numbers.Integral) or every < 1:
-                raise ValueError(f"every must be a positive integer, got {every!r}")
+            require_int("every", every, low=1)
             trigger = Periodic(int(every))
         elif not isinstance(trigger, Trigger):
             raise ValueError(f"trigger must be a warplane.triggers.Trigger, got {type(trigger).__name__}")
@@ -488,9 +485,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         return self._order.sort_every
 
     def check_replica(self, replica) -> int:
-        if isinstance(replica, bool) or not isinstance(replica, numbers.Integral) or not 0 <= replica < self._R:
-            raise ValueError(f"replica must be an integer in [0, {self._R - 1}], got {replica!r}")
-        return int(replica)
+        return require_int("replica", replica, low=0, high=self._R - 1)
 
 
 def _name(operation) -> str:
