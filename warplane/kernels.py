@@ -317,11 +317,12 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     @wp.func
     def integrate(i: int, fe: vec2, x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
                   species: wp.array(dtype=wp.int8), V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype),
-                  ay: wp.array(dtype=dtype), n_per_replica: int, L: dtype, half_dt_m: dtype, dt: dtype,
+                  ay: wp.array(dtype=dtype), r: int, L: dtype, half_dt_m: dtype, dt: dtype,
                   x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
-        """Given F(x_n) = fe: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1}, wrap, tests.
+        """Given F(x_n) = fe: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1}, wrap, tests
+        (particle i of replica r).
         The rebuild request is raised in ``rebuild[rslot]`` (0 for the launch-per-step kernels; the
         replica's own flag in :func:`run_blocks`).
 
@@ -329,7 +330,6 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
         checked every k steps and trigger = skin/2 - (k - 1) max_move, with steps longer than
         max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step)."""
-        r = i // n_per_replica
         a_x = ax[r]
         a_y = ay[r]
         w = dtype(species[i]) * V0[r]
@@ -411,7 +411,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             fe = pair_force_serial(i, x, nbr, nbr_count, L, pp, f_acc)
         else:
             fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
-        integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, n_per_replica, L, half_dt_m, dt, x_build, trigger2,
+        r = int(0)
+        if V0.shape[0] > 1:  # the replica; no integer division for a single system (CPU: ~10 ns a particle)
+            r = i // n_per_replica
+        integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
                   max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -674,7 +677,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
         (full-row :func:`pair_force`, :func:`integrate`), the rebuild request in rflag[r]."""
         for i in range(r * n + lane, (r + 1) * n, bd):
             fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
-            integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, n, L, half_dt_m, dt, x_build, trigger2,
+            integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
                       max_move2, max_step2, x_out, image, rflag, r, status)
         return 0
 
