@@ -615,8 +615,8 @@ def block_sync():
 
 @wp.func_native("""
 #if defined(__CUDA_ARCH__) && (__CUDA_ARCH__ >= 900)
-asm volatile("barrier.cluster.arrive.release.aligned;" ::: "memory");
-asm volatile("barrier.cluster.wait.acquire.aligned;" ::: "memory");
+asm volatile("barrier.cluster.arrive.release;" ::: "memory");
+asm volatile("barrier.cluster.wait.acquire;" ::: "memory");
 #elif defined(__CUDA_ARCH__)
 __syncthreads();
 #endif
