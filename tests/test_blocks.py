@@ -91,14 +91,20 @@ def test_blocks_report_a_nan_with_the_chunk_and_stop():
 
 
 def test_step_path_choice_and_bad_values(monkeypatch):
-    assert choose_step_path("auto", "cuda:0", MIN_REPLICAS, "cells") == "blocks"
-    assert choose_step_path("auto", "cuda:0", MIN_REPLICAS - 1, "cells") == "graph"
-    assert choose_step_path("auto", "cuda:0", MIN_REPLICAS, "hashgrid") == "graph"
-    assert choose_step_path("auto", "cpu", 10 * MIN_REPLICAS, "cells") == "graph"
+    import warplane.blocks
+
+    if MIN_REPLICAS is None:  # the path has not run on a GPU yet: "auto" never takes it
+        assert choose_step_path("auto", "cuda:0", 1024, "cells") == "graph"
+    monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", 16)
+    MIN = 16
+    assert choose_step_path("auto", "cuda:0", MIN, "cells") == "blocks"
+    assert choose_step_path("auto", "cuda:0", MIN - 1, "cells") == "graph"
+    assert choose_step_path("auto", "cuda:0", MIN, "hashgrid") == "graph"
+    assert choose_step_path("auto", "cpu", 10 * MIN, "cells") == "graph"
     assert choose_step_path("blocks", "cpu", 1, "cells") == "blocks"
     monkeypatch.setenv("WARPLANE_STEP_PATH", "graph")
-    assert choose_step_path("auto", "cuda:0", MIN_REPLICAS, "cells") == "graph"
-    assert choose_step_path("blocks", "cuda:0", MIN_REPLICAS, "cells") == "blocks"  # an explicit path wins
+    assert choose_step_path("auto", "cuda:0", MIN, "cells") == "graph"
+    assert choose_step_path("blocks", "cuda:0", MIN, "cells") == "blocks"  # an explicit path wins
     monkeypatch.setenv("WARPLANE_STEP_PATH", "fastest")
     with pytest.raises(ValueError, match="WARPLANE_STEP_PATH must be one of"):
         choose_step_path("auto", "cuda:0", 1, "cells")

@@ -400,8 +400,10 @@ def test_blocks_nan_stops_with_the_chunk_range():
         eng.run(300)
 
 
-def test_auto_path_takes_blocks_for_many_replicas_on_cuda():
-    from warplane.blocks import MIN_REPLICAS
+def test_auto_path_takes_blocks_for_many_replicas_on_cuda(monkeypatch):
+    import warplane.blocks
+    monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", warplane.blocks.MIN_REPLICAS or 16)
+    MIN_REPLICAS = warplane.blocks.MIN_REPLICAS
     base = wl.Params(L=12.0, init_steps=0)
     many = wl.Ensemble([base] * MIN_REPLICAS, device=DEV)
     few = wl.Ensemble([base] * (MIN_REPLICAS - 1), device=DEV)

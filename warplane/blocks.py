@@ -14,8 +14,9 @@ block, with the ``cells`` builder's functions, before its next step.
 Per particle the step is the ``step`` kernel's arithmetic (the same ``wp.func`` functions), and trajectories
 do not depend on when lists are rebuilt (rows are sorted), so this path and the graph path of
 :mod:`warplane.graphs` give the same trajectory (tests/test_cuda.py checks it bit for bit); only
-speed differs.  It pays where there are enough replicas to fill the GPU, one block per
-multiprocessor: :data:`MIN_REPLICAS` (measured, docs/performance.md).  A chunk is redone from its
+speed differs.  ``step_path = "auto"`` takes it from :data:`MIN_REPLICAS` replicas on, once that
+number is measured (docs/performance.md); until the path has run on a GPU, MIN_REPLICAS is None and
+"auto" keeps the graph path.  A chunk is redone from its
 saved start after a list or cell overflow (with grown arrays), as a graph block is.
 
 :class:`ReplicaBlocks` is a part of :class:`warplane.engine.Engine` (one of its bases); it works on
@@ -41,9 +42,11 @@ MAX_CLUSTER = 8
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
 #: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_CLUSTER; 1 turns clusters off).
 CLUSTER = None
-#: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on.
-MIN_REPLICAS = 16
-#: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas, else a graph
+#: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on; None: never
+#: (the block path has passed its tests on the CPU, where a block is one thread, but not yet run on a
+#: GPU -- tests/test_cuda.py has its CUDA tests -- so "auto" keeps the graph path until it has).
+MIN_REPLICAS = None
+#: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas when that is set, else a graph
 #: / host loop), ``"graph"`` (captured graph blocks on CUDA, the host loop on the CPU), ``"blocks"``.
 STEP_PATHS = ("auto", "graph", "blocks")
 
@@ -57,7 +60,8 @@ def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str
         path = require_choice("environment variable WARPLANE_STEP_PATH", os.environ.get("WARPLANE_STEP_PATH", "auto"),
                               STEP_PATHS)
     if path == "auto":
-        return "blocks" if device != "cpu" and replicas >= MIN_REPLICAS and builder == "cells" else "graph"
+        return ("blocks" if device != "cpu" and MIN_REPLICAS is not None and replicas >= MIN_REPLICAS
+                and builder == "cells" else "graph")
     if path == "blocks" and builder != "cells":
         raise ValueError("step_path = 'blocks' needs neighbor_builder = 'cells' (the default on CUDA), "
                          f"got {builder!r}")

@@ -61,7 +61,8 @@ class Simulation(Face):
     step_path : str, optional
         How CUDA steps are launched: "auto" (default), "graph" or "blocks" (see
         :mod:`warplane.blocks`): "blocks" runs each replica in one thread block, many steps a
-        launch; "auto" takes it on CUDA from ``MIN_REPLICAS`` replicas on.  Same trajectory either way.
+        launch (not yet run on a GPU: "auto" keeps "graph" until ``warplane.blocks.MIN_REPLICAS``
+        is set).  Same trajectory either way.
     should_stop : callable, optional
         ``should_stop() -> bool``, polled between chunks of ``PROTOCOL_CHUNK`` (200) steps of the
         initial protocol; when it returns True the constructor raises
