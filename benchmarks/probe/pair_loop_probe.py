@@ -14,54 +14,50 @@ e = sim.engine; e._ensure_list(); nl = e._nlist
 x = e._x[e._parity]; N = e._N
 cnt = nl.count.numpy(); print("mean row", cnt.mean(), "cap", nl.capacity)
 
-@wp.kernel
-def rows_only(x: wp.array(dtype=wp.vec3d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64, out: wp.array(dtype=wp.vec2d)):
-    i = wp.tid()
-    xi = x[i]
-    fx = wp.float64(0.0)
-    fy = wp.float64(0.0)
-    for k in range(cnt[i]):
-        j = nbr[k, i]
-        xj = x[j]
-        dx = xi[0] - xj[0]
-        dy = xi[1] - xj[1]
-        h = wp.float64(0.5) * L
-        dx = wp.where(dx > h, dx - L, wp.where(dx < -h, dx + L, dx))
-        dy = wp.where(dy > h, dy - L, wp.where(dy < -h, dy + L, dy))
-        r2 = dx * dx + dy * dy
-        inv = wp.float64(1.0) / r2
-        s6 = inv * inv * inv
-        ff = wp.float64(24.0) * s6 * (wp.float64(2.0) * s6 - wp.float64(1.0)) * inv
-        ff = wp.where(r2 < wp.float64(1.2599), ff, wp.float64(0.0))
-        fx += ff * dx
-        fy += ff * dy
-    out[i] = wp.vec2d(fx, fy)
+@wp.func
+def wca_pair(xi: wp.vec3d, xj: wp.vec3d, L: wp.float64):
+    """(F_x, F_y) of a WCA pair, minimum image, zero beyond the cut-off (branch-free)."""
+    dx = xi[0] - xj[0]
+    dy = xi[1] - xj[1]
+    h = wp.float64(0.5) * L
+    dx = wp.where(dx > h, dx - L, wp.where(dx < -h, dx + L, dx))
+    dy = wp.where(dy > h, dy - L, wp.where(dy < -h, dy + L, dy))
+    r2 = dx * dx + dy * dy
+    inv = wp.float64(1.0) / r2
+    s6 = inv * inv * inv
+    ff = wp.float64(24.0) * s6 * (wp.float64(2.0) * s6 - wp.float64(1.0)) * inv
+    ff = wp.where(r2 < wp.float64(1.2599), ff, wp.float64(0.0))
+    return wp.vec2d(ff * dx, ff * dy)
+
 
 @wp.kernel
-def rows_half(x: wp.array(dtype=wp.vec3d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64, out: wp.array(dtype=wp.vec2d)):
+def rows_only(x: wp.array(dtype=wp.vec3d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64,
+              out: wp.array(dtype=wp.vec2d)):
+    """Full rows, a plain loop."""
     i = wp.tid()
     xi = x[i]
-    fx = wp.float64(0.0)
-    fy = wp.float64(0.0)
+    f = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for k in range(cnt[i]):
+        f += wca_pair(xi, x[nbr[k, i]], L)
+    out[i] = f
+
+
+@wp.kernel
+def rows_half(x: wp.array(dtype=wp.vec3d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64,
+              out: wp.array(dtype=wp.vec2d)):
+    """Each pair once (j > i), the reaction scattered to j (valid on the CPU's in-order threads)."""
+    i = wp.tid()
+    xi = x[i]
+    f = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
     acc = out[i]
     for k in range(cnt[i]):
         j = nbr[k, i]
         if j > i:
-            xj = x[j]
-            dx = xi[0] - xj[0]
-            dy = xi[1] - xj[1]
-            h = wp.float64(0.5) * L
-            dx = wp.where(dx > h, dx - L, wp.where(dx < -h, dx + L, dx))
-            dy = wp.where(dy > h, dy - L, wp.where(dy < -h, dy + L, dy))
-            r2 = dx * dx + dy * dy
-            inv = wp.float64(1.0) / r2
-            s6 = inv * inv * inv
-            ff = wp.float64(24.0) * s6 * (wp.float64(2.0) * s6 - wp.float64(1.0)) * inv
-            ff = wp.where(r2 < wp.float64(1.2599), ff, wp.float64(0.0))
-            fx += ff * dx
-            fy += ff * dy
-            out[j] = out[j] - wp.vec2d(ff * dx, ff * dy)
-    out[i] = acc + wp.vec2d(fx, fy)
+            t = wca_pair(xi, x[j], L)
+            f += t
+            out[j] = out[j] - t
+    out[i] = acc + f
+
 
 out = wp.zeros(N, dtype=wp.vec2d)
 cmd_step = e._cmds()[e._parity]
