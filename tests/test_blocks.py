@@ -128,3 +128,17 @@ def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(mo
     monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "3")
     with pytest.raises(ValueError, match="WARPLANE_BLOCK_CLUSTER must be a power of two <= 8"):
         _env_cluster()
+
+
+def test_blocks_with_spatial_sorting_equal_the_step_loop_with_it():
+    """Sorting every 50 steps permutes the particles and forces a rebuild, which the block path takes
+    as every replica's request: the same trajectory as the step loop sorting at the same steps."""
+    host, _ = engines()
+    snaps, params = host.snapshots(), host.params
+    kw = dict(device="cpu", neighbor_builder="cells", graph_block=64, sort_every=50)
+    a = full_rows(Engine.from_snapshots(params, snaps, [0, 1, 2], step_path="graph", **kw))
+    b = Engine.from_snapshots(params, snaps, [0, 1, 2], step_path="blocks", **kw)
+    a.run(170)
+    b.run(170)
+    assert a._order.sorts == b._order.sorts > 0
+    assert same(a, b)
