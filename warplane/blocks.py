@@ -5,19 +5,20 @@ A launch of :func:`warplane.kernels.get_block_kernel` advances every replica by 
 steps (``graph_block`` steps, 200 by default): each replica runs in one thread block, or in a
 cluster of up to MAX_CLUSTER blocks when there are fewer replicas than multiprocessors
 (:func:`cluster_size`), whose threads share its particles; between steps they synchronise
-(``__syncthreads`` or the sm_90 cluster barrier) and never wait for another replica.  A replica's positions, rows and velocities stay in the cache of the one
-multiprocessor that runs it, and there is no launch, graph node or conditional node per step.
+(``__syncthreads`` or the sm_90 cluster barrier) and never wait for another replica.  A replica's
+positions, rows and velocities stay in the caches of the multiprocessors that run it, and there is no
+launch, graph node or conditional node per step.
 The neighbour list is tested after every step with the exact criterion of the CPU path (trigger =
 skin/2, no unchecked steps); a replica whose particle crossed it rebuilds its own list, inside its
 block, with the ``cells`` builder's functions, before its next step.
 
-Per particle the step is the ``step`` kernel's arithmetic (the same ``wp.func`` functions), and trajectories
-do not depend on when lists are rebuilt (rows are sorted), so this path and the graph path of
-:mod:`warplane.graphs` give the same trajectory (tests/test_cuda.py checks it bit for bit); only
-speed differs.  ``step_path = "auto"`` takes it from :data:`MIN_REPLICAS` replicas on, once that
+Per particle the step is the ``step`` kernel's arithmetic (the same ``wp.func`` functions), and
+trajectories do not depend on when lists are rebuilt (rows are sorted), so this path and the graph
+path of :mod:`warplane.graphs` give the same trajectory (tests/test_cuda.py checks it bit for bit);
+only speed differs.  ``step_path = "auto"`` takes it from :data:`MIN_REPLICAS` replicas on, once that
 number is measured (docs/performance.md); until the path has run on a GPU, MIN_REPLICAS is None and
-"auto" keeps the graph path.  A chunk is redone from its
-saved start after a list or cell overflow (with grown arrays), as a graph block is.
+"auto" keeps the graph path.  A chunk is redone from its saved start after a list or cell overflow
+(with grown arrays), as a graph block is.
 
 :class:`ReplicaBlocks` is a part of :class:`warplane.engine.Engine` (one of its bases); it works on
 the engine's arrays.
@@ -46,15 +47,17 @@ CLUSTER = None
 #: (the block path has passed its tests on the CPU, where a block is one thread, but not yet run on a
 #: GPU -- tests/test_cuda.py has its CUDA tests -- so "auto" keeps the graph path until it has).
 MIN_REPLICAS = None
-#: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas when that is set, else a graph
-#: / host loop), ``"graph"`` (captured graph blocks on CUDA, the host loop on the CPU), ``"blocks"``.
+#: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas when that is
+#: set, else as "graph"), ``"graph"`` (captured graph blocks on CUDA, the host loop on the CPU),
+#: ``"blocks"``.
 STEP_PATHS = ("auto", "graph", "blocks")
 
 
 def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str:
     """The step path an engine takes: ``"blocks"`` or ``"graph"`` (which is the host loop on the
-    CPU).  ``"auto"`` defers to the environment variable ``WARPLANE_STEP_PATH`` when it is set.  ``"blocks"`` needs the ``cells`` neighbour builder (its arrays are what a block rebuilds
-    from); on the CPU it runs one thread a replica (for tests: slower than the CPU's own loop)."""
+    CPU).  ``"auto"`` defers to the environment variable ``WARPLANE_STEP_PATH`` when it is set.
+    ``"blocks"`` needs the ``cells`` neighbour builder (its arrays are what a block rebuilds from); on
+    the CPU it runs one thread a replica (for tests: slower than the CPU's own loop)."""
     require_choice("step_path", path, STEP_PATHS)
     if path == "auto":  # a process-wide choice, e.g. for a whole sweep
         path = require_choice("environment variable WARPLANE_STEP_PATH", os.environ.get("WARPLANE_STEP_PATH", "auto"),
@@ -63,7 +66,7 @@ def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str
         return ("blocks" if device != "cpu" and MIN_REPLICAS is not None and replicas >= MIN_REPLICAS
                 and builder == "cells" else "graph")
     if path == "blocks" and builder != "cells":
-        raise ValueError("step_path = 'blocks' needs neighbor_builder = 'cells' (the default on CUDA), "
+        raise ValueError("step_path = 'blocks' needs neighbor_builder = 'cells' (the default), "
                          f"got {builder!r}")
     return path
 
@@ -108,7 +111,7 @@ class ReplicaBlocks:
         before, their flags folded back into the request after)."""
         k = self._k
         dev = self._device
-        if getattr(self, "_rflag", None) is None:
+        if self._rflag is None:
             self._rflag = wp.zeros(self._R, dtype=int, device=dev)
             if dev == "cpu":
                 self._block_dim, self._cluster = 1, 1
@@ -129,13 +132,9 @@ class ReplicaBlocks:
         chunk (an error is reported with the chunk's step range, as a graph block's is).  A chunk
         whose rebuild overflowed a row or a cell is redone from its saved start with grown arrays."""
         B = self._graph_block
-        if self._backup is None:
-            self._backup = [wp.empty_like(a) for a in (self._x[0], self._vh, self._image)]
         while steps > 0:
             n = min(steps, B)
-            live = (self._x[self._parity], self._vh, self._image)
-            for dst, src in zip(self._backup, live):
-                wp.copy(dst, src)
+            live = self._save_chunk_start()
             self._launch_blocks(n)
             status = self._status.numpy()
             overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
@@ -144,11 +143,7 @@ class ReplicaBlocks:
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step + n)
             if overflow:
                 self._nlist.grow(status)
-                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_ERROR] = 0
-                self._status.assign(status)
-                for dst, src in zip(live, self._backup):
-                    wp.copy(dst, src)
-                self._rebuild.fill_(1)
+                self._redo_chunk(live, status)
                 continue
             self._parity ^= n % 2
             self._step += n

@@ -30,7 +30,8 @@ from . import _warp
 from .face import Face, one_replica
 from .blocks import ReplicaBlocks, choose_step_path
 from .graphs import CHECK_EVERY, MAX_MOVE, GraphBlocks
-from .kernels import ERR_NONFINITE, ST_ERROR, ST_SIZE, get_kernels, pair_params
+from .kernels import (ERR_NONFINITE, ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_SIZE, ST_UNSAFE, get_kernels,
+                      pair_params)
 from .limits import check_particle_arrays
 from .neighbors import NeighborList
 from .params import Params
@@ -367,6 +368,26 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         if key not in self._graphs:
             self._graphs[key] = [self._step_cmd(0, check_every), self._step_cmd(1, check_every)]
         return self._graphs[key]
+
+    def _save_chunk_start(self) -> tuple:
+        """Copy the live state (x_n at the current parity, v_{n-1/2}, images) into the backup, before a
+        CUDA chunk (a graph block or a replica-block launch) that may have to be redone; returns the
+        live arrays for :meth:`_redo_chunk`."""
+        if self._backup is None:
+            self._backup = [wp.empty_like(a) for a in (self._x[0], self._vh, self._image)]
+        live = (self._x[self._parity], self._vh, self._image)
+        for dst, src in zip(self._backup, live):
+            wp.copy(dst, src)
+        return live
+
+    def _redo_chunk(self, live: tuple, status) -> None:
+        """Back to the chunk's saved start: clear the overflow, unsafe and error flags of ``status``
+        (the host copy) on the device, restore ``live`` from the backup, request a rebuild."""
+        status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_UNSAFE] = status[ST_ERROR] = 0
+        self._status.assign(status)
+        for dst, src in zip(live, self._backup):
+            wp.copy(dst, src)
+        self._rebuild.fill_(1)
 
     def _raise_error(self, bits: int, first: int, last: int) -> None:
         when = f"at step {last}" if first == last else f"between steps {first} and {last}"

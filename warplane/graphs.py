@@ -52,12 +52,8 @@ class GraphBlocks:
         step by step with the host-driven loop (a rebuild test every step) if a particle moved more
         than MAX_MOVE in one step, which the unchecked steps do not allow."""
         B = self._graph_block
-        if self._backup is None:
-            self._backup = [wp.empty_like(a) for a in (self._x[0], self._vh, self._image)]
         while steps >= B:
-            live = (self._x[self._parity], self._vh, self._image)
-            for dst, src in zip(self._backup, live):
-                wp.copy(dst, src)
+            live = self._save_chunk_start()
             wp.capture_launch(self._graph(self._graph_check_every()))
             status = self._status.numpy()
             overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
@@ -69,11 +65,7 @@ class GraphBlocks:
             if overflow:
                 self._nlist.grow(status)
             if overflow or unsafe:
-                status[ST_OVERFLOW] = status[ST_CELL_OVERFLOW] = status[ST_UNSAFE] = status[ST_ERROR] = 0
-                self._status.assign(status)
-                for dst, src in zip(live, self._backup):
-                    wp.copy(dst, src)
-                self._rebuild.fill_(1)
+                self._redo_chunk(live, status)
                 if unsafe:
                     self.unsafe_blocks += 1
                     self._advance_host(B)  # advances self._step
