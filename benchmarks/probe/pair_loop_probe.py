@@ -1,10 +1,15 @@
 """How fast a bare neighbour-row loop runs on the CPU next to the step kernel (N = 6400, float64):
-full rows in a plain loop, each pair once with a branch on j > i, and warplane's step kernel
-(pair once, unrolled and masked, plus the kicks, drift and tests).
+full rows in a plain loop, the same loop over vec2 positions (issue 14's "vec2 instead of vec3 with
+z = 0" lever), each pair once with a branch on j > i, and warplane's step kernel (pair once, unrolled
+and masked, plus the kicks, drift and tests).
 
     python benchmarks/probe/pair_loop_probe.py
 """
-import time, numpy as np, warp as wp
+import time
+from typing import Any
+
+import numpy as np
+import warp as wp
 wp.config.log_level = wp.LOG_WARNING
 import warplane as wl
 from warplane.kernels import get_kernels
@@ -15,7 +20,7 @@ x = e._x[e._parity]; N = e._N
 cnt = nl.count.numpy(); print("mean row", cnt.mean(), "cap", nl.capacity)
 
 @wp.func
-def wca_pair(xi: wp.vec3d, xj: wp.vec3d, L: wp.float64):
+def wca_pair(xi: Any, xj: Any, L: wp.float64):
     """(F_x, F_y) of a WCA pair, minimum image, zero beyond the cut-off (branch-free)."""
     dx = xi[0] - xj[0]
     dy = xi[1] - xj[1]
@@ -31,15 +36,19 @@ def wca_pair(xi: wp.vec3d, xj: wp.vec3d, L: wp.float64):
 
 
 @wp.kernel
-def rows_only(x: wp.array(dtype=wp.vec3d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64,
+def rows_only(x: wp.array(dtype=Any), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64,
               out: wp.array(dtype=wp.vec2d)):
-    """Full rows, a plain loop."""
+    """Full rows, a plain loop (positions vec3d or vec2d)."""
     i = wp.tid()
     xi = x[i]
     f = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
     for k in range(cnt[i]):
         f += wca_pair(xi, x[nbr[k, i]], L)
     out[i] = f
+
+
+for _v in (wp.vec3d, wp.vec2d):
+    wp.overload(rows_only, {"x": wp.array(dtype=_v)})
 
 
 @wp.kernel
@@ -69,7 +78,13 @@ def t(f, reps=200):
         best = min(best, (time.process_time() - t0) / reps)
     return best * 1e6
 L = wp.float64(80.0)
-print("rows_only (full row, plain loop) us", t(lambda: wp.launch(rows_only, dim=N, inputs=[x, nl.nbr, nl.count, L, out])))
+x2 = wp.array(x.numpy()[:, :2].copy(), dtype=wp.vec2d)
+out2 = wp.zeros(N, dtype=wp.vec2d)
+for _ in range(3):  # alternated: this VM's speed drifts between phases
+    a = t(lambda: wp.launch(rows_only, dim=N, inputs=[x, nl.nbr, nl.count, L, out]))
+    b = t(lambda: wp.launch(rows_only, dim=N, inputs=[x2, nl.nbr, nl.count, L, out2]))
+    print(f"rows_only (full row, plain loop) us: vec3 {a:.0f}, vec2 {b:.0f} (vec2/vec3 {b / a:.3f})")
+print("vec2 forces bitwise equal to vec3:", np.array_equal(out.numpy(), out2.numpy()))
 print("rows_half (pair once) us", t(lambda: wp.launch(rows_half, dim=N, inputs=[x, nl.nbr, nl.count, L, out])))
 import copy
 print("warplane step kernel us (state advances)", t(lambda: (cmd_step.launch())))
