@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The GPU runs that issue 16's items 3-6 wait for, all at once on one card (they share it):
-#   the L = 80 diagram with seeds 2, 3 and each point its own initial condition (128 points, t = 10^4,
+#   the L = 80 diagram with seeds 2, 3 and each point its own initial condition (128 points in two batches of 64, t = 10^4,
 #   energy balance and kappa in every point file), the diagram to V0 = 20 (24 points), and the frames
 #   of the t = 10^4 movies of the Fig. 2 and Fig. 5 points.
 #   export PYTHONPATH=/tmp/site:$PWD; bash media/reproduction/run_issue16_gpu.sh OUTDIR
