@@ -108,8 +108,8 @@ def analyse_long(path):
 
 
 def table(rows):
-    print("| L | (V0, a_y/a_x) | seed | phase | Phi | u_d/V0 | T_x | T_y | Q_ex,y/Q_ex | x_c | kappa(1) | kappa(2) +- null, block | kappa(4) | V_c^2/v^2 (2) [gas] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| L | (V0, a_y/a_x) | seed | window (frames) | phase | Phi | u_d/V0 | T_x | T_y | Q_ex,y/Q_ex | x_c | kappa(1) | kappa(2) +- null, block | kappa(4) | V_c^2/v^2 (2) [gas] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         c = r.get("coherence")
         if not c:
@@ -117,7 +117,8 @@ def table(rows):
         k1, k2, k4 = c["1.0"], c["2.0"], c["4.0"]
         be = k2.get("block_error")
         fmt = (lambda x, f="{:.3f}": "–" if x is None else f.format(x))
-        print(f"| {r['L']:g} | ({r['V0']:g}, {r['friction_ratio']:g}) | {r['seed']} | {r.get('phase', '–')} | "
+        print(f"| {r['L']:g} | ({r['V0']:g}, {r['friction_ratio']:g}) | {r['seed']} | "
+              f"{r['average_from']:g}-{r['t_end']:g} ({k2['frames']}) | {r.get('phase', '–')} | "
               f"{fmt(r.get('order_parameter'))} | {fmt(r.get('flow'))} | {fmt(r.get('temperature_x'), '{:.2f}')} | "
               f"{fmt(r.get('temperature_y'), '{:.2f}')} | {fmt(r.get('energy_excess_share_y'))} | "
               f"{fmt(r.get('cyy_first_zero_x'), '{:.1f}')} | {k1['kappa']:.3f} | "
