@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from warplane import Snapshot
-from warplane.analysis import TransverseCoherence, coherence_phase, transverse_coherence
+from warplane.analysis import (SpeciesDemixing, TransverseCoherence, coherence_phase, species_demixing,
+                               transverse_coherence)
 
 
 def _frame(rng, L, rho=1.0, v_of_x=None, noise=1.0):
@@ -157,3 +158,76 @@ def test_coherence_phase_splits_only_disordered_flow():
         assert coherence_phase(other, 0.3, 0.05, 0.1, threshold=0.3) == other
     assert coherence_phase("turbulence", 0.3, 0.05, None, threshold=0.3) == "turbulence"
     assert coherence_phase("turbulence", 0.3, 0.05, float("nan"), threshold=0.3) == "turbulence"
+
+
+# ---- SpeciesDemixing: the local demixing psi (the second candidate) ------------------------------
+
+def _lattice(L, species_of_row):
+    """Square lattice of spacing 1 filling an L x L box, species set by the row (y)."""
+    g = np.arange(L) + 0.5
+    X, Y = np.meshgrid(g, g, indexing="xy")
+    pos = np.column_stack([X.ravel(), Y.ravel()])
+    sp = np.array([species_of_row(int(y)) for y in Y.ravel() - 0.5], dtype=np.int8)
+    return Snapshot(pos, np.zeros_like(pos), sp, float(L))
+
+
+@pytest.mark.parametrize("w", [1, 2, 5])
+def test_demixing_of_stripes_matches_the_lattice_count(w):
+    """Alternating stripes w rows wide (L = 20: 20/w stripes, periodic): f = 1 - 3 / (4 w) exactly
+    (4 first-shell pairs a site at r = 1 and sqrt 2 < 1.5; 3 of them cross each stripe edge)."""
+    L = 20
+    d = species_demixing([_lattice(L, lambda y: 1 if (y // w) % 2 == 0 else -1)])
+    N = L * L
+    f0 = 2 * (N / 2) * (N / 2 - 1) / (N * (N - 1))
+    assert d.pairs == 4 * N
+    assert d.same_fraction == pytest.approx(1 - 3 / (4 * w), abs=1e-12)
+    assert d.random_fraction == pytest.approx(f0, abs=1e-12)
+    assert d.demixing == pytest.approx((1 - 3 / (4 * w) - f0) / (1 - f0), abs=1e-12)
+
+
+def test_demixing_of_random_labels_is_zero_on_average():
+    """Species shuffled at random over fixed random positions: psi averages to 0 (within 4
+    standard errors of the mean over 200 shuffles), each shuffle within a few hundredths."""
+    rng = np.random.default_rng(3)
+    base = _frame(rng, 30.0)
+    vals = []
+    for _ in range(200):
+        sp = rng.permutation(base.species)
+        vals.append(species_demixing([Snapshot(base.positions, base.velocities, sp, base.L)]).demixing)
+    vals = np.array(vals)
+    assert abs(vals.mean()) < 4 * vals.std(ddof=1) / math.sqrt(len(vals))
+    assert np.abs(vals).max() < 0.06
+
+
+def test_demixing_counts_pairs_like_a_plain_double_loop():
+    """An independent reference: every unordered pair by a Python double loop, minimum image."""
+    rng = np.random.default_rng(5)
+    s = _frame(rng, 7.0)
+    x, sp, L = s.positions, s.species, s.L
+    same = pairs = 0
+    for i in range(len(x)):
+        for j in range(i + 1, len(x)):
+            d = x[i] - x[j]
+            d -= L * np.round(d / L)
+            if d @ d < 1.5 ** 2:
+                pairs += 1
+                same += int(sp[i] == sp[j])
+    d = species_demixing([s, s])
+    assert d.pairs == 2 * pairs and d.same_fraction == pytest.approx(same / pairs, abs=1e-15)
+    assert d.n_frames == 2 and d.frame_values[0] == d.frame_values[1] == pytest.approx(d.demixing)
+    assert d.block_error() is None
+
+
+def test_demixing_validation_messages():
+    s = _frame(np.random.default_rng(0), 6.0)
+    with pytest.raises(ValueError, match="r_shell"):
+        SpeciesDemixing(0.0)
+    with pytest.raises(ValueError, match=r"r_shell must be in \(0, L/2 = 3\)"):
+        SpeciesDemixing(3.5).accumulate(s)
+    with pytest.raises(ValueError, match="no frame"):
+        SpeciesDemixing().demixing
+    with pytest.raises(ValueError, match="at least one snapshot"):
+        species_demixing([])
+    d = SpeciesDemixing().accumulate(s)
+    with pytest.raises(ValueError, match="earlier frames had L = 6"):
+        d.accumulate(_frame(np.random.default_rng(1), 8.0))

@@ -220,6 +220,9 @@ def test_gas_criterion_runs_and_table(tmp_path, capsys):
     k = r["coherence"]["2.0"]
     assert k["frames"] == 5 and -1.0 <= k["kappa"] <= 1.0 and k["null_error"] > 0 and k["block_error"] is None
     assert r["energy_work_rate"] > 0 and r["energy_energy_drift"] is not None
+    d = r["demixing"]
+    assert d["frames"] == 5 and -1.0 <= d["psi"] <= 1.0 and d["block_error"] is None
+    assert d["psi"] == pytest.approx((d["same_fraction"] - d["random_fraction"]) / (1 - d["random_fraction"]))
     data = json.loads((tmp_path / "out" / "gas_criterion.json").read_text())
     assert data["runs"][0]["key"] == r["key"]
     assert (tmp_path / "g.png").stat().st_size > 10_000

@@ -9,9 +9,10 @@ C_yy from the frames: Phi, u_d/V0, T_x, T_y, x_c, y_c, phase), the window energy
 (``analysis.point_energy_balance``: Q'_ex,y / Q'_ex), and ``analysis.TransverseCoherence`` of the frames
 at 1, 2 and 4 sigma cells: kappa, its null standard error (independent velocities) and a block
 error (standard deviation of the means of blocks of 10 frames / sqrt(blocks), which also counts the
-frames' correlation in time).  With --long, the same kappa at L = 80 from the snapshots stored in
-``long_points_t10000.npz`` (t = 2000 and 10^4, float32 GPU runs; only snapshots of a run that still
-flows then).  Writes ``OUT/gas_criterion.json`` and prints a table.
+frames' correlation in time); and the local demixing psi of the species (``analysis.SpeciesDemixing``,
+first-shell pairs r < 1.5 sigma, 0 for a random mixture) with its block error.  With --long, the same
+kappa and psi at L = 80 from the snapshots stored in ``long_points_t10000.npz`` (t = 2000 and 10^4,
+float32 GPU runs; only snapshots of a run that still flows then).  Writes ``OUT/gas_criterion.json`` and prints a table.
 """
 
 import argparse
@@ -27,12 +28,13 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 import warplane as wl  # noqa: E402
 from warplane.analysis import (VelocityCorrelation, flow_stop_time, point_energy_balance,  # noqa: E402
-                               transverse_coherence)
+                               species_demixing, transverse_coherence)
 from warplane.sweep import StatePoint, point_result  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 CELLS = (1.0, 2.0, 4.0)
 BLOCK = 10
+R_SHELL = 1.5
 
 
 def _coherence(frames, cell):
@@ -68,7 +70,15 @@ def analyse_run(path):
     if res["flow_stopped_at"] is not None:          # only the frames before the stop
         frames = [s for s in frames if s.time < res["flow_stopped_at"] - 50.0]
     out["coherence"] = {repr(c): _coherence(frames, c) for c in CELLS} if len(frames) >= 2 else None
+    out["demixing"] = _demixing(frames) if len(frames) >= 2 else None
     return out
+
+
+def _demixing(frames):
+    """psi (``analysis.SpeciesDemixing``, first shell r < 1.5 sigma) over the frames, with its block error."""
+    d = species_demixing(frames, r_shell=R_SHELL)
+    return {"psi": d.demixing, "block_error": d.block_error(BLOCK), "same_fraction": d.same_fraction,
+            "random_fraction": d.random_fraction, "frames": d.n_frames}
 
 
 def analyse_long(path):
@@ -103,13 +113,14 @@ def analyse_long(path):
         row.update({f"energy_{k}": v for k, v in point_energy_balance(series, params, 5000.0).items()})
         row["coherence"] = ({repr(c): {k: v for k, v in _coherence(frames, c).items() if k != "block_error"}
                              for c in CELLS} if frames else None)
+        row["demixing"] = ({k: v for k, v in _demixing(frames).items() if k != "block_error"} if frames else None)
         rows.append(row)
     return rows
 
 
 def table(rows):
-    print("| L | (V0, a_y/a_x) | seed | window (frames) | phase | Phi | u_d/V0 | T_x | T_y | Q_ex,y/Q_ex | x_c | kappa(1) | kappa(2) +- null, block | kappa(4) | V_c^2/v^2 (2) [gas] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| L | (V0, a_y/a_x) | seed | window (frames) | phase | Phi | u_d/V0 | T_x | T_y | Q_ex,y/Q_ex | x_c | kappa(1) | kappa(2) +- null, block | kappa(4) | V_c^2/v^2 (2) [gas] | psi +- block |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         c = r.get("coherence")
         if not c:
@@ -123,7 +134,14 @@ def table(rows):
               f"{fmt(r.get('temperature_y'), '{:.2f}')} | {fmt(r.get('energy_excess_share_y'))} | "
               f"{fmt(r.get('cyy_first_zero_x'), '{:.1f}')} | {k1['kappa']:.3f} | "
               f"{k2['kappa']:.3f} ± {k2['null_error']:.3f}, {fmt(be)} | {k4['kappa']:.3f} | "
-              f"{k2['variance_ratio']:.3f} [{k2['gas_variance_ratio']:.3f}] |")
+              f"{k2['variance_ratio']:.3f} [{k2['gas_variance_ratio']:.3f}] | {_psi(r.get('demixing'))} |")
+
+
+def _psi(d):
+    if not d:
+        return "–"
+    be = d.get("block_error")
+    return f"{d['psi']:.3f}" + (f" ± {be:.3f}" if be is not None else "")
 
 
 def energy_table(rows):
@@ -141,30 +159,41 @@ def energy_table(rows):
 
 
 def figure(rows, path):
-    """Left: kappa (2 sigma cells) per run against L, by state point; right: W' split into Q'_hk,
-    Q'_ex,x, Q'_ex,y (per particle, normalized by W') per run, labelled by phase."""
+    """Left: kappa (2 sigma cells) per run against L, by state point; middle: the demixing psi the
+    same way; right: W' split into Q'_hk, Q'_ex,x, Q'_ex,y (per particle, normalized by W') per run,
+    labelled by phase."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    fig, (a, m, b) = plt.subplots(1, 3, figsize=(14, 3.8), layout="constrained",
+                                  gridspec_kw={"width_ratios": [1, 1, 1.3]})
     pts = sorted({(r["V0"], r["friction_ratio"]) for r in rows if r.get("coherence")})
-    for k, (V0, ratio) in enumerate(pts):
-        rs = [r for r in rows if (r["V0"], r["friction_ratio"]) == (V0, ratio) and r.get("coherence")]
-        L = np.array([r["L"] for r in rs]) * (1 + 0.02 * (k - len(pts) / 2))
-        kap = [r["coherence"]["2.0"]["kappa"] for r in rs]
-        err = [r["coherence"]["2.0"].get("block_error") or r["coherence"]["2.0"]["null_error"] for r in rs]
-        h = a.errorbar(L, kap, yerr=err, fmt="o", ms=4, capsize=2, label=f"({V0:g}, {ratio:g})")
-        Ls = sorted({r["L"] for r in rs})
-        if len(Ls) > 1:       # a line through the mean over seeds at each L
-            a.plot(Ls, [np.mean([kk for r, kk in zip(rs, kap) if r["L"] == v]) for v in Ls], "-",
-                   color=h[0].get_color(), lw=1)
-    a.axhline(0, color="0.6", lw=0.6)
-    a.set_xscale("log")
-    a.set_xticks([20, 40, 80], ["20", "40", "80"])
-    a.minorticks_off()
-    a.set_xlabel("L")
-    a.set_ylabel(r"transverse coherence $\kappa$ (2$\sigma$ cells)")
+    measures = [(a, lambda r: r.get("coherence") and r["coherence"]["2.0"]["kappa"],
+                 lambda r: r["coherence"]["2.0"].get("block_error") or r["coherence"]["2.0"]["null_error"],
+                 r"transverse coherence $\kappa$ (2$\sigma$ cells)"),
+                (m, lambda r: r.get("demixing") and r["demixing"]["psi"],
+                 lambda r: r["demixing"].get("block_error") or 0.0, r"demixing $\psi$ (first shell)")]
+    for ax, value, error, label in measures:
+        for k, (V0, ratio) in enumerate(pts):
+            rs = [r for r in rows if (r["V0"], r["friction_ratio"]) == (V0, ratio) and value(r) is not None
+                  and value(r) is not False]
+            if not rs:
+                continue
+            L = np.array([r["L"] for r in rs]) * (1 + 0.02 * (k - len(pts) / 2))
+            val = [value(r) for r in rs]
+            h = ax.errorbar(L, val, yerr=[error(r) for r in rs], fmt="o", ms=4, capsize=2,
+                            label=f"({V0:g}, {ratio:g})")
+            Ls = sorted({r["L"] for r in rs})
+            if len(Ls) > 1:       # a line through the mean over seeds at each L
+                ax.plot(Ls, [np.mean([kk for r, kk in zip(rs, val) if r["L"] == v]) for v in Ls], "-",
+                        color=h[0].get_color(), lw=1)
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.set_xscale("log")
+        ax.set_xticks([20, 40, 80], ["20", "40", "80"])
+        ax.minorticks_off()
+        ax.set_xlabel("L")
+        ax.set_ylabel(label)
     a.legend(title=r"($V_0$, $a_y/a_x$)", fontsize=7, title_fontsize=7, ncol=2, frameon=False)
     er = [r for r in rows if r.get("energy_work_rate")]
     x = np.arange(len(er))

@@ -14,7 +14,8 @@ from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, d
                      particle_current, phase_features, species_mean_velocity,
                      steady_state_start)
 from .recorder import Recorder
-from .gas import GAS_COHERENCE_MAX, TransverseCoherence, coherence_phase, transverse_coherence
+from .gas import (GAS_COHERENCE_MAX, SpeciesDemixing, TransverseCoherence, coherence_phase, species_demixing,
+                  transverse_coherence)
 from .balance import ENERGY_FIELDS, point_energy_balance
 
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
@@ -26,4 +27,5 @@ __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
            "flow_stop_time", "steady_state_start", "drift_velocity", "particle_current", "species_mean_velocity", "Recorder",
            "TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX",
+           "SpeciesDemixing", "species_demixing",
            "point_energy_balance", "ENERGY_FIELDS"]

@@ -39,7 +39,8 @@ import numpy as np
 from ._common import check_snapshot, n_bins, positive
 from .fields import cell_sums
 
-__all__ = ["TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX"]
+__all__ = ["TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX",
+           "SpeciesDemixing", "species_demixing"]
 
 #: A disordered flowing run with transverse coherence kappa below this is gas-like
 #: (:func:`coherence_phase`).  NaN: no threshold chosen -- in the runs of
@@ -314,3 +315,137 @@ def coherence_phase(phase: str, phi: float, phi_std: float, coherence, threshold
     if not (phi < PHI_ORDERED and phi_std < PHI_FLUCTUATION) or not math.isfinite(thr):
         return phase
     return "gas" if float(coherence) < thr else "turbulence"
+
+
+class SpeciesDemixing:
+    r"""Local demixing of the two species: how much more often than chance two neighbours are alike.
+
+    The second candidate for the gas-like criterion (issue 16, item 3), from positions and species
+    only: a uniform gas-like mixture has its species mixed at the scale of one particle, lanes and
+    the turbulence-like flow's bent lanes and domains do not.  Over the neighbour pairs of a frame
+    (unordered pairs closer than ``r_shell``, minimum image; the default 1.5 sigma is the first
+    minimum of g(r) of the WCA fluid at rho sigma^2 = 1, so the first shell), with f the fraction of
+    pairs of equal species accumulated over frames and f_0 = sum_s n_s (n_s - 1) / (N (N - 1)) its
+    expectation for species assigned at random to the same positions,
+
+        psi = (f - f_0) / (1 - f_0),
+
+    0 for a random mixture (any box, any density), 1 when no pair of neighbours differs; for
+    alternating stripes w lattice rows wide on a square lattice (4 unordered first-shell pairs a
+    site, 3 of them across a stripe edge for the sites of an edge row) f = 1 - 3 / (4 w).
+    Like :class:`TransverseCoherence` the measure is local, so it does not depend on L where the
+    structure does not.  Pairs are found by brute force in row blocks, O(N^2) a frame (0.3 s at
+    N = 6400).
+
+    Parameters
+    ----------
+    r_shell : float, default 1.5
+        Neighbour distance, in sigma; > 0 and < L / 2.
+    """
+
+    def __init__(self, r_shell: float = 1.5):
+        self.r_shell = positive("r_shell", r_shell)
+        self.L = None
+        self.n_frames = 0
+        self._same = 0.0
+        self._pairs = 0.0
+        self._null = 0.0
+        self.frame_values = []
+
+    def accumulate(self, snapshot) -> "SpeciesDemixing":
+        """Add one frame (same L as the earlier ones); returns ``self``.
+
+        Parameters
+        ----------
+        snapshot : Snapshot
+            Any object with ``positions`` (N, 2), ``velocities``, ``species`` (N,) and box side ``L``.
+        """
+        x, _, species, L = check_snapshot(snapshot)
+        if len(x) < 2:
+            raise ValueError("snapshot needs at least 2 particles")
+        if not self.r_shell < 0.5 * L:
+            raise ValueError(f"r_shell must be in (0, L/2 = {0.5 * L:g}), got {self.r_shell!r}")
+        if self.L is None:
+            self.L = L
+        elif abs(L - self.L) > 1e-9 * self.L:
+            raise ValueError(f"frame has L = {L:g}; earlier frames had L = {self.L:g}")
+        n = len(x)
+        sp = np.asarray(species)
+        block = max(1, 2_000_000 // n)
+        same = pairs = 0
+        rc2 = self.r_shell ** 2
+        for a in range(0, n, block):
+            b = min(n, a + block)
+            d = x[a:b, None, :] - x[None, :, :]
+            d -= L * np.round(d / L)
+            r2 = np.einsum("ijk,ijk->ij", d, d)
+            near = (r2 < rc2) & (np.arange(n)[None, :] > np.arange(a, b)[:, None])
+            pairs += int(near.sum())
+            same += int((near & (sp[a:b, None] == sp[None, :])).sum())
+        if pairs == 0:
+            raise ValueError(f"no pair of particles closer than r_shell = {self.r_shell:g}")
+        counts = np.unique(sp, return_counts=True)[1].astype(np.float64)
+        f0 = float(np.sum(counts * (counts - 1.0)) / (n * (n - 1.0)))
+        self._same += same
+        self._pairs += pairs
+        self._null += f0 * pairs
+        self.n_frames += 1
+        self.frame_values.append((same / pairs - f0) / (1.0 - f0) if f0 < 1.0 else float("nan"))
+        return self
+
+    def _check(self):
+        if self.n_frames == 0:
+            raise ValueError("no frame accumulated yet")
+
+    @property
+    def same_fraction(self) -> float:
+        """f: the fraction of neighbour pairs of equal species, over all frames."""
+        self._check()
+        return self._same / self._pairs
+
+    @property
+    def random_fraction(self) -> float:
+        """f_0: the same fraction expected for species assigned at random (pair-weighted over frames)."""
+        self._check()
+        return self._null / self._pairs
+
+    @property
+    def demixing(self) -> float:
+        """psi = (f - f_0) / (1 - f_0) over all frames (NaN with a single species)."""
+        f0 = self.random_fraction
+        return (self.same_fraction - f0) / (1.0 - f0) if f0 < 1.0 else float("nan")
+
+    @property
+    def pairs(self) -> int:
+        """Neighbour pairs counted, over all frames."""
+        self._check()
+        return int(self._pairs)
+
+    def block_error(self, block: int = 10) -> float | None:
+        """Standard error of psi from the means of consecutive blocks of ``block`` frames (None with
+        fewer than two blocks): it counts the frames' correlation in time."""
+        v = np.asarray(self.frame_values, dtype=np.float64)
+        means = [v[i:i + block].mean() for i in range(0, len(v) - block + 1, block)]
+        return float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else None
+
+
+def species_demixing(snapshots, r_shell: float = 1.5) -> SpeciesDemixing:
+    """:class:`SpeciesDemixing` accumulated over an iterable of snapshots of one run (at least one).
+
+    Parameters
+    ----------
+    snapshots : iterable of Snapshot
+        Frames of one run (same L).
+    r_shell : float, default 1.5
+        Neighbour distance, in sigma, in (0, L/2).
+
+    Returns
+    -------
+    SpeciesDemixing
+    """
+    d = SpeciesDemixing(r_shell)
+    for s in snapshots:
+        d.accumulate(s)
+    if d.n_frames == 0:
+        raise ValueError("snapshots must contain at least one snapshot")
+    return d
