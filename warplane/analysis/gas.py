@@ -334,8 +334,8 @@ class SpeciesDemixing:
     alternating stripes w lattice rows wide on a square lattice (4 unordered first-shell pairs a
     site, 3 of them across a stripe edge for the sites of an edge row) f = 1 - 3 / (4 w).
     Like :class:`TransverseCoherence` the measure is local, so it does not depend on L where the
-    structure does not.  Pairs are found by brute force in row blocks, O(N^2) a frame (0.3 s at
-    N = 6400).
+    structure does not.  Pairs are found through square cells at least ``r_shell`` wide (O(N) a
+    frame; brute force when fewer than 3 cells fit across the box).
 
     Parameters
     ----------
@@ -371,17 +371,7 @@ class SpeciesDemixing:
             raise ValueError(f"frame has L = {L:g}; earlier frames had L = {self.L:g}")
         n = len(x)
         sp = np.asarray(species)
-        block = max(1, 2_000_000 // n)
-        same = pairs = 0
-        rc2 = self.r_shell ** 2
-        for a in range(0, n, block):
-            b = min(n, a + block)
-            d = x[a:b, None, :] - x[None, :, :]
-            d -= L * np.round(d / L)
-            r2 = np.einsum("ijk,ijk->ij", d, d)
-            near = (r2 < rc2) & (np.arange(n)[None, :] > np.arange(a, b)[:, None])
-            pairs += int(near.sum())
-            same += int((near & (sp[a:b, None] == sp[None, :])).sum())
+        same, pairs = _shell_pairs(x, sp, L, self.r_shell)
         if pairs == 0:
             raise ValueError(f"no pair of particles closer than r_shell = {self.r_shell:g}")
         counts = np.unique(sp, return_counts=True)[1].astype(np.float64)
@@ -427,6 +417,51 @@ class SpeciesDemixing:
         v = np.asarray(self.frame_values, dtype=np.float64)
         means = [v[i:i + block].mean() for i in range(0, len(v) - block + 1, block)]
         return float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else None
+
+
+#: The cell offsets that pair each cell with itself and with half of its 8 neighbours.
+_HALF_OFFSETS = ((0, 0), (1, 0), (-1, 1), (0, 1), (1, 1))
+
+
+def _shell_pairs(x: np.ndarray, species: np.ndarray, L: float, r_shell: float) -> tuple[int, int]:
+    """(equal-species pairs, pairs) among the unordered pairs closer than r_shell, minimum image."""
+    n = len(x)
+    rc2 = r_shell * r_shell
+    nc = int(L // r_shell)
+    if nc < 3:                                  # brute force in row blocks
+        same = pairs = 0
+        block = max(1, 2_000_000 // n)
+        for a in range(0, n, block):
+            b = min(n, a + block)
+            d = x[a:b, None, :] - x[None, :, :]
+            d -= L * np.round(d / L)
+            near = (np.einsum("ijk,ijk->ij", d, d) < rc2) & (np.arange(n)[None, :] > np.arange(a, b)[:, None])
+            pairs += int(near.sum())
+            same += int((near & (species[a:b, None] == species[None, :])).sum())
+        return same, pairs
+    c = np.minimum((x / (L / nc)).astype(np.int64), nc - 1)
+    cell = c[:, 1] * nc + c[:, 0]
+    order = np.argsort(cell, kind="stable")
+    counts = np.bincount(cell, minlength=nc * nc)
+    start = np.cumsum(counts) - counts
+    members = np.full((nc * nc, counts.max()), -1, dtype=np.int64)
+    members[cell[order], np.arange(n) - start[cell[order]]] = order
+    gy, gx = np.divmod(np.arange(nc * nc), nc)
+    cap = members.shape[1]
+    upper = np.triu(np.ones((cap, cap), dtype=bool), 1)
+    same = pairs = 0
+    for ox, oy in _HALF_OFFSETS:
+        a = members
+        b = members[((gy + oy) % nc) * nc + (gx + ox) % nc]
+        ok = (a[:, :, None] >= 0) & (b[:, None, :] >= 0)
+        if ox == 0 and oy == 0:
+            ok &= upper[None]
+        d = x[a][:, :, None, :] - x[b][:, None, :, :]
+        d -= L * np.round(d / L)
+        near = ok & (np.einsum("cijk,cijk->cij", d, d) < rc2)
+        pairs += int(near.sum())
+        same += int((near & (species[a][:, :, None] == species[b][:, None, :])).sum())
+    return same, pairs
 
 
 def species_demixing(snapshots, r_shell: float = 1.5) -> SpeciesDemixing:
