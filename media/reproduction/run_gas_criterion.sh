@@ -10,4 +10,11 @@ python $R --out $S --points 15,1                           # (run in parallel wi
 python $R --out $S --points 10,1
 python $R --out ${S}_L20 --L 20 --points 20,1 4,0 --t-end 600 --average-from 300 --frame-every 3
 python $R --out ${S}_b --points 5,0.2 --t-end 600 --average-from 300
-python media/reproduction/gas_criterion.py $S ${S}_L20 ${S}_b     # -> results/gas_criterion/gas_criterion.json
+# L = 80 (2026-12-16, session 5; one core a run, 2 runs at a time, niced, 18-23 min each at t = 800):
+python $R --out ${S}_L80 --L 80 --points 20,1                # and, in parallel, 15,1; then 4,0 and 5,0.2
+python $R --out ${S}_L80 --L 80 --points 15,1
+python $R --out ${S}_L80 --L 80 --points 4,0
+python $R --out ${S}_L80 --L 80 --points 5,0.2
+python $R --out ${S}_L80_t2000 --L 80 --points 20,1 --t-end 2000 --average-from 1200 --frame-every 8   # || 15,1
+python $R --out ${S}_L80_t2000 --L 80 --points 15,1 --t-end 2000 --average-from 1200 --frame-every 8
+python media/reproduction/gas_criterion.py $S ${S}_L20 ${S}_b ${S}_L80 ${S}_L80_t2000   # -> results/gas_criterion/gas_criterion.json
