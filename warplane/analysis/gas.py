@@ -413,8 +413,14 @@ class SpeciesDemixing:
         return int(self._pairs)
 
     def block_error(self, block: int = 10) -> float | None:
-        """Standard error of psi from the means of consecutive blocks of ``block`` frames (None with
-        fewer than two blocks): it counts the frames' correlation in time."""
+        """Standard error of psi from the means of consecutive blocks of frames: it counts the frames'
+        correlation in time.
+
+        Parameters
+        ----------
+        block : int, default 10
+            Frames a block; None is returned with fewer than two whole blocks.
+        """
         v = np.asarray(self.frame_values, dtype=np.float64)
         means = [v[i:i + block].mean() for i in range(0, len(v) - block + 1, block)]
         return float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else None
