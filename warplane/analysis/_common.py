@@ -6,7 +6,7 @@ import numpy as np
 
 from ..validation import require_real, require_snapshot
 
-__all__ = ["check_snapshot", "positive", "n_bins", "bin_index"]
+__all__ = ["check_snapshot", "positive", "n_bins", "bin_index", "pair_blocks"]
 
 
 #: (positions, velocities, species, L) of a Snapshot-like object, validated
@@ -40,3 +40,18 @@ def bin_index(coord: np.ndarray, L: float, n: int) -> np.ndarray:
     if c.size and (c.min() < 0.0 or c.max() >= L):
         c = np.mod(c, L)
     return np.minimum((c / w).astype(np.intp), n - 1)
+
+
+def pair_blocks(x: np.ndarray, L: float, r_cut: float):
+    """The unordered pairs i < j closer than r_cut (minimum image) by brute force, O(N^2), in row
+    blocks of ~2e6 pair distances: yields (a, b, near, r2) for rows a..b-1, with r2[i - a, j] the
+    squared distance and near[i - a, j] True for the pairs within r_cut."""
+    n = len(x)
+    block = max(1, 2_000_000 // max(n, 1))
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        d = x[a:b, None, :] - x[None, :, :]
+        d -= L * np.round(d / L)
+        r2 = np.einsum("ijk,ijk->ij", d, d)
+        near = (np.arange(n)[None, :] > np.arange(a, b)[:, None]) & (r2 < r_cut * r_cut)
+        yield a, b, near, r2

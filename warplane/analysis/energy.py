@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..potentials import get_potential
-from ._common import check_snapshot
+from ._common import check_snapshot, pair_blocks
 
 __all__ = ["EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy"]
 
@@ -88,17 +88,9 @@ def pair_potential_energy(snapshot, params) -> float:
     except AttributeError:
         raise ValueError("params must be a warplane.Params (potential, cutoff, sigma, epsilon and the "
                          "potential's own parameters)") from None
-    n = len(x)
-    block = max(1, 2_000_000 // max(n, 1))
     total = 0.0
-    for a in range(0, n, block):
-        b = min(n, a + block)
-        d = x[a:b, None, :] - x[None, :, :]
-        d -= L * np.round(d / L)
-        r2 = np.einsum("ijk,ijk->ij", d, d)
-        upper = np.arange(n)[None, :] > np.arange(a, b)[:, None]
-        r2 = r2[upper & (r2 < rc * rc)]
-        total += float(np.sum(pot.energy(np.sqrt(r2), params) + shift))
+    for _, _, near, r2 in pair_blocks(x, L, rc):
+        total += float(np.sum(pot.energy(np.sqrt(r2[near]), params) + shift))
     return total
 
 

@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from ._common import check_snapshot, n_bins, positive
+from ._common import check_snapshot, n_bins, pair_blocks, positive
 from .fields import cell_sums
 
 __all__ = ["TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX",
@@ -437,12 +437,7 @@ def _shell_pairs(x: np.ndarray, species: np.ndarray, L: float, r_shell: float) -
     nc = int(L // r_shell)
     if nc < 3:                                  # brute force in row blocks
         same = pairs = 0
-        block = max(1, 2_000_000 // n)
-        for a in range(0, n, block):
-            b = min(n, a + block)
-            d = x[a:b, None, :] - x[None, :, :]
-            d -= L * np.round(d / L)
-            near = (np.einsum("ijk,ijk->ij", d, d) < rc2) & (np.arange(n)[None, :] > np.arange(a, b)[:, None])
+        for a, b, near, _ in pair_blocks(x, L, r_shell):
             pairs += int(near.sum())
             same += int((near & (species[a:b, None] == species[None, :])).sum())
         return same, pairs
