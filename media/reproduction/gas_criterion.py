@@ -176,8 +176,7 @@ def figure(rows, path):
                  lambda r: r["demixing"].get("block_error") or 0.0, r"demixing $\psi$ (first shell)")]
     for ax, value, error, label in measures:
         for k, (V0, ratio) in enumerate(pts):
-            rs = [r for r in rows if (r["V0"], r["friction_ratio"]) == (V0, ratio) and value(r) is not None
-                  and value(r) is not False]
+            rs = [r for r in rows if (r["V0"], r["friction_ratio"]) == (V0, ratio) and value(r) is not None]
             if not rs:
                 continue
             L = np.array([r["L"] for r in rs]) * (1 + 0.02 * (k - len(pts) / 2))
