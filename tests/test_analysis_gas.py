@@ -199,10 +199,10 @@ def test_demixing_of_random_labels_is_zero_on_average():
     assert np.abs(vals).max() < 0.06
 
 
-@pytest.mark.parametrize("L", [4.0, 7.0, 9.5])
+@pytest.mark.parametrize("L", [4.0, 4.6, 7.0, 9.5])
 def test_demixing_counts_pairs_like_a_plain_double_loop(L):
     """An independent reference: every unordered pair by a Python double loop, minimum image (L = 4:
-    2 cells across, the brute-force branch; 7 and 9.5: the cell branch, 4 and 6 cells)."""
+    2 cells across, the brute-force branch; 4.6, 7 and 9.5: the cell branch, 3, 4 and 6 cells)."""
     rng = np.random.default_rng(5)
     s = _frame(rng, L)
     x, sp, L = s.positions, s.species, s.L

@@ -444,25 +444,25 @@ def _shell_pairs(x: np.ndarray, species: np.ndarray, L: float, r_shell: float) -
     c = np.minimum((x / (L / nc)).astype(np.int64), nc - 1)
     cell = c[:, 1] * nc + c[:, 0]
     order = np.argsort(cell, kind="stable")
+    xs, ss = x[order], species[order]
     counts = np.bincount(cell, minlength=nc * nc)
     start = np.cumsum(counts) - counts
-    members = np.full((nc * nc, counts.max()), -1, dtype=np.int64)
-    members[cell[order], np.arange(n) - start[cell[order]]] = order
-    gy, gx = np.divmod(np.arange(nc * nc), nc)
-    cap = members.shape[1]
-    upper = np.triu(np.ones((cap, cap), dtype=bool), 1)
+    gy, gx = np.divmod(cell[order], nc)
+    idx = np.arange(n)
     same = pairs = 0
-    for ox, oy in _HALF_OFFSETS:
-        a = members
-        b = members[((gy + oy) % nc) * nc + (gx + ox) % nc]
-        ok = (a[:, :, None] >= 0) & (b[:, None, :] >= 0)
-        if ox == 0 and oy == 0:
-            ok &= upper[None]
-        d = x[a][:, :, None, :] - x[b][:, None, :, :]
+    for ox, oy in _HALF_OFFSETS:                # each particle against the members of one cell
+        nb = ((gy + oy) % nc) * nc + (gx + ox) % nc
+        k = counts[nb]
+        ii = np.repeat(idx, k)
+        jj = np.repeat(start[nb] - (np.cumsum(k) - k), k) + np.arange(int(k.sum()))
+        if ox == 0 and oy == 0:                 # a cell with itself: each unordered pair once
+            keep = jj > ii
+            ii, jj = ii[keep], jj[keep]
+        d = xs[ii] - xs[jj]
         d -= L * np.round(d / L)
-        near = ok & (np.einsum("cijk,cijk->cij", d, d) < rc2)
+        near = np.einsum("ij,ij->i", d, d) < rc2
         pairs += int(near.sum())
-        same += int((near & (species[a][:, :, None] == species[b][:, None, :])).sum())
+        same += int((ss[ii[near]] == ss[jj[near]]).sum())
     return same, pairs
 
 
