@@ -260,7 +260,8 @@ def test_diagram_by_phase_means_and_table(tmp_path, capsys):
             format=POINT_FORMAT, key=key, V0=V0, friction_ratio=ar, ax=1.0, L=80.0, seed=seed, phase=phase,
             order_parameter=0.5, drift_velocity=w / V0, temperature_x=1.0, temperature_y=0.5, work_rate=w,
             housekeeping_rate=hk, excess_rate=ex + ey, excess_rate_x=ex, excess_rate_y=ey,
-            excess_share_y=ey / (ex + ey), energy_drift=0.0, transverse_coherence=kappa)))
+            excess_share_y=ey / (ex + ey), energy_drift=0.0, transverse_coherence=kappa,
+            **({"species_demixing": 1.0 - kappa} if phase == "lane" else {}))))
     key = "V0=2.0_ar=1.0_ax=1.0_L=80.0_seed=0"   # an older point file: no energy balance stored
     (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
         format=POINT_FORMAT, key=key, V0=2.0, friction_ratio=1.0, ax=1.0, L=80.0, seed=0, phase="lane",
@@ -274,6 +275,8 @@ def test_diagram_by_phase_means_and_table(tmp_path, capsys):
     assert stats["lane"]["work_rate"] == pytest.approx([5.0, np.std([4.0, 6.0], ddof=1)])
     assert stats["lane"]["transverse_coherence"] == pytest.approx([0.8, np.std([0.9, 0.7], ddof=1)])
     assert stats["turbulence"]["excess_share_y"] == pytest.approx([7.0 / 27.0, 0.0])
+    assert stats["lane"]["species_demixing"] == pytest.approx([0.2, np.std([0.1, 0.3], ddof=1)])
+    assert stats["turbulence"]["species_demixing"] is None          # not stored there
     text = capsys.readouterr().out
     assert "1 point files without the energy balance or kappa skipped" in text
     assert "| lane | 2 (1) | 5 ± 1.4 |" in text

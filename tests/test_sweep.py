@@ -161,7 +161,8 @@ def _same_results(a, b):
     assert [r["key"] for r in a] == [r["key"] for r in b]
     for ra, rb in zip(a, b):
         for k in SCALARS + ("cyy_first_zero_x", "cyy_first_zero_y", "cyy_frames", "samples_averaged", "steps",
-                            "work_rate", "excess_rate_y", "transverse_coherence", "transverse_coherence_frames"):
+                            "work_rate", "excess_rate_y", "transverse_coherence", "transverse_coherence_frames",
+                            "species_demixing", "species_demixing_error", "species_demixing_frames"):
             assert ra.get(k) == rb.get(k), (ra["key"], k)   # bit for bit (CPU, float64)
 
 
@@ -312,6 +313,7 @@ BAD = [
     ({"run": {"correlation_every": 150}}, "run key 'correlation_every' must be 0 (off) or a positive multiple"),
     ({"run": {"workers": 0}}, "run key 'workers' must be an integer >= 1"),
     ({"run": {"checkpoint_every": 250}}, "run key 'checkpoint_every' must be 0 (off) or a positive multiple"),
+    ({"run": {"demixing_every": -100}}, "run key 'demixing_every' must be 0 (off) or a positive multiple"),
     ({"sweep": {"seed_mode": "per-point"}}, "sweep key 'seed_mode' must be one of ['shared', 'per_point']"),
 ]
 
@@ -574,6 +576,17 @@ def small(seed_mode=None, **run) -> SweepConfig:
     return config(sweep=sw, run={"steps": 200, "thermo_every": 100, **run})
 
 
+def test_demixing_every_is_written_only_when_on_and_reads_back():
+    import tomllib
+
+    plain = small()
+    assert plain.run.demixing_every == 0 and "demixing_every" not in plain.to_toml()
+    dmx = plain.replace_run(demixing_every=200)
+    assert "demixing_every = 200" in dmx.to_toml()
+    assert SweepConfig.from_dict(tomllib.loads(dmx.to_toml()), name="t") == dmx
+    assert plain.differences(dmx) == ["[run] demixing_every: 0 -> 200"]    # it defines results
+
+
 def test_seed_mode_is_validated_stored_and_shared_by_default():
     import tomllib
 
@@ -724,15 +737,17 @@ def test_sort_every_reaches_the_points_and_is_result_defining(tmp_path):
         sweep.prepare_directory(plain, tmp_path / "b")
 
 
-def test_point_files_hold_the_energy_balance_and_the_transverse_coherence(tmp_path):
-    """Each point's window means of eq. (ene) against numpy on its stored series, and its transverse
-    coherence against TransverseCoherence over the same frames (snapshots re-run separately); a point
-    stopped mid-run continues to the same values bit for bit."""
-    from warplane.analysis import TransverseCoherence
+def test_point_files_hold_the_energy_balance_the_transverse_coherence_and_the_demixing(tmp_path):
+    """Each point's window means of eq. (ene) against numpy on its stored series, its transverse
+    coherence and its species demixing against TransverseCoherence and SpeciesDemixing over the same
+    frames (snapshots re-run separately); a point stopped mid-run continues to the same values bit for
+    bit."""
+    from warplane.analysis import SpeciesDemixing, TransverseCoherence
 
     data = {"params": {"L": 10.0, "init_steps": 100, "V0": 4.0}, "sweep": {"V0": [4.0], "friction_ratio": [0.5],
                                                                                "seeds": [0]},
-            "run": {"steps": 1200, "thermo_every": 100, "correlation_every": 200, "average_from": 0.4}}
+            "run": {"steps": 1200, "thermo_every": 100, "correlation_every": 200, "average_from": 0.4,
+                    "demixing_every": 400}}
     cfg = SweepConfig.from_dict(data, name="t")
     run_sweep(cfg, tmp_path / "a", progress=False)
     (r,) = load_results(tmp_path / "a")
@@ -749,12 +764,17 @@ def test_point_files_hold_the_energy_balance_and_the_transverse_coherence(tmp_pa
     assert r["excess_rate_y"] == pytest.approx(qy.mean(), rel=1e-10) and r["excess_rate_y"] > 0
     # the coherence over the frames at t = 0.4, 0.6, ..., 1.2 of the same trajectory
     sim = wl.Simulation(p, seed=0)
-    coh = TransverseCoherence(cell_size=2.0)
+    coh, dmx = TransverseCoherence(cell_size=2.0), SpeciesDemixing()
     for _ in range(5):
         sim.run(400 if sim.step == 0 else 200)
         coh.accumulate(sim.snapshot())
+        if sim.step % 400 == 0:         # the demixing frames: t = 0.4, 0.8, 1.2
+            dmx.accumulate(sim.snapshot())
     assert r["transverse_coherence_frames"] == 5 == coh.n_frames
     assert r["transverse_coherence"] == coh.coherence and r["transverse_coherence_error"] == coh.null_error
+    assert r["species_demixing_frames"] == 3 == dmx.n_frames and r["species_demixing_shell"] == 1.5
+    assert r["species_demixing"] == dmx.demixing and abs(r["species_demixing"]) < 0.2   # still mixed at t <= 1.2
+    assert r["species_demixing_error"] is None             # fewer than 2 blocks of 5 frames
     # stopped after 700 steps (checkpointed, frames at 400 and 600 inside), then continued
     polls = []
     ck_cfg = cfg.replace_run(checkpoint_every=100)
@@ -762,6 +782,8 @@ def test_point_files_hold_the_energy_balance_and_the_transverse_coherence(tmp_pa
     (ck,) = (tmp_path / "b" / "checkpoints").glob("*.npz")
     with np.load(ck) as z:
         assert summary["interrupted"] and any(k.startswith("extra__coh0__") for k in z.files)
+        done = int(z["extra__series__step"].ravel()[-1])       # where it stopped, inside the run
+        assert 400 <= done < 1200 and z["extra__dmx0__n_frames"] == done // 400
     run_sweep(ck_cfg, tmp_path / "b", progress=False)
     (rb,) = load_results(tmp_path / "b")
     _same_results([r], [rb])

@@ -1,5 +1,5 @@
-"""The energy balance and the transverse coherence by phase, over the L = 80 diagram (issue 16,
-items 3 and 4), from stored sweep point files.
+"""The energy balance, the transverse coherence and the species demixing by phase, over the L = 80
+diagram (issue 16, items 3 and 4), from stored sweep point files.
 
     python media/reproduction/diagram_by_phase.py [RESULT_DIR ...] [--json OUT.json]
         [--output media/reproduction/diagram_by_phase.png]
@@ -10,10 +10,11 @@ coherence (every sweep run with ``correlation_every`` since the sweep store has 
 and ``results/diagram_gas_t10000`` (V0 = 12.5-20, 24 points).  Prints, per phase label (the
 classifier's, ``warplane.analysis.classify_phase``), the number of runs and the mean and spread over
 runs of: W'/N (work of the drive), Q'_hk/N (housekeeping heat) and Q'_ex/N (excess heat, its x and y
-parts), Q'_ex,y / Q'_ex, the energy drift, kappa, Phi, u_d/V0, T_x, T_y (the Discussion's eq. ene per
-particle, window 5000 <= t <= 10^4).  The figure: left, the heat shares of the work by phase (mean
-over runs, bars the run-to-run spread); right, kappa against V0 at each a_y/a_x (runs as dots in
-their phase's colour, the line through the per-point mean).
+parts), Q'_ex,y / Q'_ex, the energy drift, kappa, psi (where the sweep ran with ``demixing_every``),
+Phi, u_d/V0, T_x, T_y (the Discussion's eq. ene per particle, window 5000 <= t <= 10^4).  The figure:
+left, the heat shares of the work by phase (mean over runs, bars the run-to-run spread); middle,
+kappa against V0 at each a_y/a_x (runs as dots in their phase's colour, the line through the
+per-point mean); right, psi the same way (runs that stored it).
 """
 
 import argparse
@@ -33,7 +34,7 @@ DEFAULT_DIRS = [HERE / "results" / "diagram_pp_t10000", HERE / "results" / "diag
 PHASE_ORDER = ("no-flow", "lane", "turbulence", "gas", "jammed")
 COLOURS = {"no-flow": "#969696", "jammed": "#d62728", "lane": "#08306b", "gas": "#fd8d3c", "turbulence": "#31a354"}
 FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y", "excess_share_y",
-          "energy_drift", "transverse_coherence", "order_parameter", "u_over_V0", "temperature_x", "temperature_y")
+          "energy_drift", "transverse_coherence", "species_demixing", "order_parameter", "u_over_V0", "temperature_x", "temperature_y")
 
 
 def collect(dirs) -> list[dict]:
@@ -73,7 +74,7 @@ def by_phase(runs: list[dict]) -> dict:
 
 def table(stats: dict) -> str:
     head = ("| phase | runs (points) | W'/N | Q'_hk/N | Q'_ex/N | Q'_ex,x/N | Q'_ex,y/N | Q'_ex,y/Q'_ex | drift/N "
-            "| kappa | Phi | u_d/V0 | T_x | T_y |")
+            "| kappa | psi | Phi | u_d/V0 | T_x | T_y |")
     lines = [head, "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"]
     for ph, row in stats.items():
         cells = [ph, f"{row['runs']} ({row['points']})"]
@@ -90,7 +91,7 @@ def plot(runs: list[dict], stats: dict, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.6))
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(17, 4.6))
     phases = [ph for ph in stats if stats[ph]["work_rate"] and abs(stats[ph]["work_rate"][0]) > 1e-9]
     w = 0.25
     for k, (f, name) in enumerate((("housekeeping_rate", "Q'_hk / W'"), ("excess_rate_x", "Q'_ex,x / W'"),
@@ -108,19 +109,22 @@ def plot(runs: list[dict], stats: dict, path) -> None:
     a.legend(frameon=False)
     ratios = sorted({r["friction_ratio"] for r in runs})
     cmap = plt.get_cmap("viridis")
-    for i, ar in enumerate(ratios):
-        rs = [r for r in runs if r["friction_ratio"] == ar]
-        v0s = sorted({r["V0"] for r in rs})
-        mean = [np.mean([r["transverse_coherence"] for r in rs if r["V0"] == v]) for v in v0s]
-        b.plot(v0s, mean, "-", color=cmap(i / max(1, len(ratios) - 1)), lw=1, label=f"{ar:g}")
-        for r in rs:
-            b.plot(r["V0"], r["transverse_coherence"], "o", ms=3.5, color=COLOURS.get(r["phase"], "k"))
-    for ph, c in COLOURS.items():
-        b.plot([], [], "o", color=c, label=ph)
-    b.set_xlabel("V0")
-    b.set_ylabel("transverse coherence kappa (2 sigma cells)")
-    b.set_title("kappa over the L = 80 diagram (lines: a_y/a_x, mean over seeds)")
-    b.legend(fontsize=7, ncol=2, frameon=False)
+    for ax, f, name in ((b, "transverse_coherence", "transverse coherence kappa (2 sigma cells)"),
+                        (c, "species_demixing", "species demixing psi (r < 1.5 sigma)")):
+        for i, ar in enumerate(ratios):
+            rs = [r for r in runs if r["friction_ratio"] == ar and r.get(f) is not None]
+            v0s = sorted({r["V0"] for r in rs})
+            mean = [np.mean([r[f] for r in rs if r["V0"] == v]) for v in v0s]
+            ax.plot(v0s, mean, "-", color=cmap(i / max(1, len(ratios) - 1)), lw=1, label=f"{ar:g}")
+            for r in rs:
+                ax.plot(r["V0"], r[f], "o", ms=3.5, color=COLOURS.get(r["phase"], "k"))
+        for ph, col in COLOURS.items():
+            ax.plot([], [], "o", color=col, label=ph)
+        ax.set_xlabel("V0")
+        ax.set_ylabel(name)
+        ax.set_title(f"{name.split(' (')[0].split()[-1]} over the L = 80 diagram (lines: a_y/a_x, mean over seeds)",
+                     fontsize=9)
+        ax.legend(fontsize=7, ncol=2, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -384,6 +384,53 @@ class SpeciesDemixing:
         self.frame_values.append((same / pairs - f0) / (1.0 - f0) if f0 < 1.0 else float("nan"))
         return self
 
+    # ---- state (to continue across a sweep's batch checkpoint)
+    def state_dict(self) -> dict:
+        """The accumulated sums and per-frame values as numpy arrays (for :meth:`from_state_dict`)."""
+        return {"r_shell": np.float64(self.r_shell), "L": np.float64(np.nan if self.L is None else self.L),
+                "n_frames": np.int64(self.n_frames), "same": np.float64(self._same),
+                "pairs": np.float64(self._pairs), "null": np.float64(self._null),
+                "frame_values": np.asarray(self.frame_values, dtype=np.float64)}
+
+    @classmethod
+    def from_state_dict(cls, state) -> "SpeciesDemixing":
+        """The accumulator whose state :meth:`state_dict` returned.
+
+        Parameters
+        ----------
+        state : Mapping
+            A dict from :meth:`state_dict` (or an ``npz`` holding its entries).
+
+        Returns
+        -------
+        SpeciesDemixing
+        """
+        d = cls(float(state["r_shell"]))
+        if int(state["n_frames"]):
+            d.L, d.n_frames = float(state["L"]), int(state["n_frames"])
+            d._same, d._pairs, d._null = float(state["same"]), float(state["pairs"]), float(state["null"])
+            d.frame_values = [float(v) for v in np.atleast_1d(state["frame_values"])]
+        return d
+
+    def as_fields(self, prefix: str = "species_demixing") -> dict:
+        """The results as plain floats for a sweep point file: ``{prefix}`` (psi over all frames),
+        ``{prefix}_error`` (the block error over blocks of 5 frames, None with fewer than 10 frames),
+        ``{prefix}_shell`` (r_shell) and ``{prefix}_frames``; value and error None (frames 0) without a
+        frame.
+
+        Parameters
+        ----------
+        prefix : str, default "species_demixing"
+            Name of the main field; the others append ``_error``, ``_shell``, ``_frames``.
+
+        Returns
+        -------
+        dict
+        """
+        val = None if self.n_frames == 0 or not math.isfinite(self.demixing) else float(self.demixing)
+        return {prefix: val, f"{prefix}_error": self.block_error(5) if self.n_frames else None,
+                f"{prefix}_shell": float(self.r_shell), f"{prefix}_frames": int(self.n_frames)}
+
     def _check(self):
         if self.n_frames == 0:
             raise ValueError("no frame accumulated yet")

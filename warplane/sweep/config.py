@@ -39,7 +39,7 @@ SWEEP_KEYS = ("V0", "friction_ratio", "L", "ax", "seeds", "n_seeds", "seed_mode"
 SEED_MODES = ("shared", "per_point")
 SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "correlation_every", "device",
                   "precision", "replicas_per_batch", "workers", "skin", "checkpoint_every", "scheduler",
-                  "sort_every")
+                  "sort_every", "demixing_every")
 #: [run] keys that only say how the points are computed; they may change between a sweep and its resumption.
 EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers", "checkpoint_every", "scheduler")
 #: The ``phase`` of a point whose simulation failed (a failure record, see :func:`failure_result`).
@@ -65,6 +65,7 @@ class SweepRun:
     checkpoint_every: int = 0
     scheduler: str = ""
     sort_every: int = 0
+    demixing_every: int = 0
 
     @property
     def sim_precision(self) -> str | None:
@@ -203,6 +204,7 @@ class SweepConfig:
             raise ValueError(f"run key 'replicas_per_batch' must be an integer >= 1, got {rpb!r}")
         corr_every = rt.pop("correlation_every", 0)
         ck_every = rt.pop("checkpoint_every", 0)
+        dmx_every = rt.pop("demixing_every", 0)
         workers = rt.pop("workers", 1)
         if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
             raise ValueError(f"run key 'workers' must be an integer >= 1, got {workers!r}")
@@ -232,7 +234,8 @@ class SweepConfig:
         if isinstance(average_from, bool) or not isinstance(average_from, numbers.Real) or not (
                 0.0 <= average_from <= t_end):
             raise ValueError(f"run key 'average_from' must be a time in [0, t_end = {t_end:g}], got {average_from!r}")
-        for key, every in (("correlation_every", corr_every), ("checkpoint_every", ck_every)):
+        for key, every in (("correlation_every", corr_every), ("checkpoint_every", ck_every),
+                           ("demixing_every", dmx_every)):
             if (isinstance(every, bool) or not isinstance(every, numbers.Integral) or every < 0
                     or (every and every % rc.thermo_every)):
                 raise ValueError(f"run key '{key}' must be 0 (off) or a positive multiple of thermo_every "
@@ -240,7 +243,7 @@ class SweepConfig:
         run = SweepRun(steps=steps, average_from=float(average_from), thermo_every=rc.thermo_every, name=rc.name,
                        device=rc.device, precision=rc.precision, replicas_per_batch=int(rpb), skin=rc.skin,
                        correlation_every=int(corr_every), workers=int(workers), checkpoint_every=int(ck_every),
-                       scheduler=scheduler.strip(), sort_every=rc.sort_every)
+                       scheduler=scheduler.strip(), sort_every=rc.sort_every, demixing_every=int(dmx_every))
         return cls(base, V0, fr, L, ax, seeds, run, tuple(str(w.message) for w in caught), seed_mode)
 
     @classmethod
@@ -273,13 +276,14 @@ class SweepConfig:
 
     def to_toml(self) -> str:
         """TOML text that :meth:`load` reads back to an equal SweepConfig (``seed_mode`` is written only
-        when it is not the default "shared", and ``sort_every`` only when sorting is on: the sweep.toml of
-        such sweeps is unchanged)."""
+        when it is not the default "shared", ``sort_every`` only when sorting is on and ``demixing_every``
+        only when on: the sweep.toml of such sweeps is unchanged)."""
         data = self.to_dict()
         if self.seed_mode == "shared":
             del data["sweep"]["seed_mode"]
-        if not self.run.sort_every:
-            del data["run"]["sort_every"]
+        for key in ("sort_every", "demixing_every"):
+            if not getattr(self.run, key):
+                del data["run"][key]
         return tables_to_toml(data, "# warplane sweep configuration (see docs/cli.md)")
 
     def differences(self, other: "SweepConfig") -> list[str]:

@@ -30,7 +30,7 @@ def _point_fields(point: StatePoint) -> dict:
 
 
 def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from: float, correlation=None,
-                 coherence=None) -> dict:
+                 coherence=None, demixing=None) -> dict:
     """The stored scalars of one point: time averages over t >= average_from of Phi, Phi_y, u_d and the
     phase label of :func:`warplane.analysis.classify_features` (eq. def-phi; u_d = (1/N) sum s_i u_i).
     ``correlation``: a :class:`~warplane.analysis.VelocityCorrelation` of frames in the window (eq.
@@ -43,7 +43,8 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     ``excess_rate`` and its ``_x``/``_y`` parts, ``excess_share_y``, ``energy_drift``, per particle) is
     stored where the series has the kinetic energies; the transverse coherence
     (:class:`warplane.analysis.TransverseCoherence`, ``transverse_coherence*``) where ``coherence``
-    has frames.
+    has frames; the species' first-shell demixing (:class:`warplane.analysis.SpeciesDemixing`,
+    ``species_demixing*``) where ``demixing`` is given.
 
     Parameters
     ----------
@@ -60,6 +61,9 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     coherence : TransverseCoherence or None, default None
         The transverse coherence of the same frames; None (or one without frames): no
         ``transverse_coherence*`` entries.
+    demixing : SpeciesDemixing or None, default None
+        psi of frames in the window (``[run] demixing_every``); None: no ``species_demixing*`` entries
+        (with no frame: they are None, frames 0).
 
     Returns
     -------
@@ -88,6 +92,8 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
         extra.update(point_energy_balance(series, p, t_min))
     if coherence is not None and coherence.n_frames:
         extra.update(coherence.as_fields())
+    if demixing is not None:
+        extra.update(demixing.as_fields())
     return {**_point_fields(point),
             "steps": int(series["step"][-1]), "t_end": float(series["time"][-1]), "average_from": float(t_min),
             "samples_averaged": int(w.sum()),

@@ -73,6 +73,10 @@ class BatchSettings:
     sort_every : int, default 0
         > 0: steps between spatial sorts of the particles (``Engine(sort_every=...)``; a sorted run
         differs from an unsorted one by round-off); 0: off.
+    demixing_every : int, default 0
+        > 0: every that many steps at t >= average_from each point's snapshot is added to its
+        :class:`~warplane.analysis.SpeciesDemixing` (the first-shell demixing psi, stored as
+        ``species_demixing*``); 0: off.
     """
 
     device: str
@@ -86,6 +90,7 @@ class BatchSettings:
     checkpoint_dir: str | Path | None = None
     checkpoint_every: int = 0
     sort_every: int = 0
+    demixing_every: int = 0
 
     def __post_init__(self) -> None:
         rpb = self.replicas_per_batch
@@ -109,7 +114,8 @@ class BatchSettings:
         return cls(run.device, run.steps, run.thermo_every, run.average_from, precision=run.sim_precision,
                    skin=run.skin, replicas_per_batch=1 if _is_cpu(run.device) else run.replicas_per_batch,
                    correlation_every=run.correlation_every, checkpoint_dir=checkpoint_dir,
-                   checkpoint_every=run.checkpoint_every, sort_every=run.sort_every)
+                   checkpoint_every=run.checkpoint_every, sort_every=run.sort_every,
+                   demixing_every=run.demixing_every)
 
 
 def _checkpoint_path(checkpoint_dir: Path, batch: Sequence[StatePoint]) -> Path:
@@ -124,12 +130,14 @@ def _batch_settings(batch: Sequence[StatePoint], settings: BatchSettings) -> dic
            "average_from": float(settings.average_from), "correlation_every": int(settings.correlation_every)}
     if any(pt.seed_mode != "shared" for pt in batch):
         out["run_seeds"] = [pt.run_seed for pt in batch]
+    if settings.demixing_every:
+        out["demixing_every"] = int(settings.demixing_every)
     return out
 
 
-def _save_batch(path: Path, sim, settings: dict, rows: list, corrs: list, cohs: list) -> None:
-    """Checkpoint a batch in flight: the simulation's exact state, the series so far, the C_yy and
-    transverse-coherence sums."""
+def _save_batch(path: Path, sim, settings: dict, rows: list, corrs: list, cohs: list, dmxs: list) -> None:
+    """Checkpoint a batch in flight: the simulation's exact state, the series so far, the C_yy,
+    transverse-coherence and demixing sums."""
     from ..io.checkpoint import save_checkpoint
 
     arrays = {f"series__{k}": np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}
@@ -137,15 +145,17 @@ def _save_batch(path: Path, sim, settings: dict, rows: list, corrs: list, cohs: 
         arrays.update({f"corr{i}__{k}": v for k, v in c.state_dict().items()})
     for i, c in enumerate(cohs):
         arrays.update({f"coh{i}__{k}": v for k, v in c.state_dict().items() if v is not None})
+    for i, d in enumerate(dmxs):
+        arrays.update({f"dmx{i}__{k}": v for k, v in d.state_dict().items()})
     path.parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(sim, path, extra={"sweep_batch": settings, "replicas": len(corrs)}, arrays=arrays)
 
 
 def _resume_batch(path: Path, device: str, settings: dict):
-    """(sim, rows, corrs, cohs) of a batch checkpoint written with the same settings, or None (a
+    """(sim, rows, corrs, cohs, dmxs) of a batch checkpoint written with the same settings, or None (a
     checkpoint written before the transverse coherence was recorded continues with empty ones: their
     ``frames`` then count the frames after the checkpoint only)."""
-    from ..analysis import TransverseCoherence, VelocityCorrelation
+    from ..analysis import SpeciesDemixing, TransverseCoherence, VelocityCorrelation
     from ..ensemble import Ensemble
     from ..io.checkpoint import read_checkpoint
     from ..simulation import Simulation
@@ -175,13 +185,17 @@ def _resume_batch(path: Path, device: str, settings: dict):
     for i in range(int(extra["replicas"])):
         st = {k.split("__", 1)[1]: v for k, v in arrays.items() if k.startswith(f"coh{i}__")}
         cohs.append(TransverseCoherence.from_state_dict(st) if st else TransverseCoherence(cell_size=2.0))
-    return sim, rows, corrs, cohs
+    dmxs = []
+    for i in range(int(extra["replicas"])):
+        st = {k.split("__", 1)[1]: v for k, v in arrays.items() if k.startswith(f"dmx{i}__")}
+        dmxs.append(SpeciesDemixing.from_state_dict(st) if st else SpeciesDemixing())
+    return sim, rows, corrs, cohs, dmxs
 
 
-def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, should_stop, progress, save) -> bool:
+def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, dmxs, should_stop, progress, save) -> bool:
     """Run a batch to ``steps`` through the simulation's run loop, its periodic work attached in this
-    order: the thermo row, the C_yy frame, progress, the checkpoint (``save()``), the last two at
-    steps that are multiples of thermo_every as well.  ``should_stop()`` is polled at the start and
+    order: the thermo row, the C_yy frame, the demixing frame, progress, the checkpoint (``save()``),
+    the last three at steps that are multiples of thermo_every as well.  ``should_stop()`` is polled at the start and
     after every event; returns True if it stopped the batch before ``steps``."""
     from ..triggers import Periodic
 
@@ -197,6 +211,11 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, should_st
                 c.accumulate(snap)
                 k.accumulate(snap)
 
+    def demix(s) -> None:
+        if s.time >= settings.average_from - 1e-12:
+            for d, snap in zip(dmxs, s.snapshots() if len(batch) > 1 else [s.snapshot()]):
+                d.accumulate(snap)
+
     def advance(s) -> None:
         progress.update(len(batch) * thermo_every)
 
@@ -207,6 +226,8 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, should_st
     ops = [(record, thermo_every)]
     if correlation_every:
         ops.append((frame, math.lcm(thermo_every, correlation_every)))
+    if settings.demixing_every:
+        ops.append((demix, math.lcm(thermo_every, settings.demixing_every)))
     if progress is not None:
         ops.append((advance, thermo_every))
     if checkpoint_every:
@@ -297,9 +318,9 @@ def run_points(points: Sequence[StatePoint], settings: BatchSettings, *args,
 
 def _start_batch(batch: Sequence[StatePoint], settings: BatchSettings, ck: Path | None, ck_settings: dict,
                  should_stop, progress):
-    """(sim, rows, corrs, cohs): a batch continued from its checkpoint, or started with the initial
-    protocol."""
-    from ..analysis import TransverseCoherence, VelocityCorrelation
+    """(sim, rows, corrs, cohs, dmxs): a batch continued from its checkpoint, or started with the
+    initial protocol."""
+    from ..analysis import SpeciesDemixing, TransverseCoherence, VelocityCorrelation
     from ..ensemble import Ensemble
     from ..simulation import Simulation
 
@@ -317,7 +338,7 @@ def _start_batch(batch: Sequence[StatePoint], settings: BatchSettings, ck: Path 
         else:
             sim = Ensemble([pt.params for pt in batch], seeds=[pt.run_seed for pt in batch], **common)
     return (sim, [sim.thermo()], [VelocityCorrelation(cell_size=2.0) for _ in batch],
-            [TransverseCoherence(cell_size=2.0) for _ in batch])
+            [TransverseCoherence(cell_size=2.0) for _ in batch], [SpeciesDemixing() for _ in batch])
 
 
 def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_stop, progress):
@@ -330,13 +351,14 @@ def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_
     ck = None if settings.checkpoint_dir is None else _checkpoint_path(Path(settings.checkpoint_dir), batch)
     ck_settings = _batch_settings(batch, settings)
     try:
-        sim, rows, corrs, cohs = _start_batch(batch, settings, ck, ck_settings, should_stop, progress)
+        sim, rows, corrs, cohs, dmxs = _start_batch(batch, settings, ck, ck_settings, should_stop, progress)
     except ProtocolInterrupted:     # stopped in the initial protocol: nothing to checkpoint yet
         return None
-    if sim.step < settings.steps and _run_batch(sim, batch, settings, rows, corrs, cohs, should_stop, progress,
-                                                lambda: _save_batch(ck, sim, ck_settings, rows, corrs, cohs)):
+    if sim.step < settings.steps and _run_batch(sim, batch, settings, rows, corrs, cohs, dmxs, should_stop,
+                                                progress,
+                                                lambda: _save_batch(ck, sim, ck_settings, rows, corrs, cohs, dmxs)):
         if ck is not None:
-            _save_batch(ck, sim, ck_settings, rows, corrs, cohs)
+            _save_batch(ck, sim, ck_settings, rows, corrs, cohs, dmxs)
         return None
     wall = time.perf_counter() - t0
     card = device_name(sim.device)     # which card: point files of several machines can be told apart
@@ -346,7 +368,8 @@ def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_
         series = {k: v[:, i if v.shape[1] > 1 else 0] for k, v in cols.items()}  # time, step: shared
         series["step"] = series["step"].astype(np.int64)
         res = point_result(pt, series, settings.average_from, corrs[i] if settings.correlation_every else None,
-                           cohs[i] if settings.correlation_every else None)
+                           cohs[i] if settings.correlation_every else None,
+                           dmxs[i] if settings.demixing_every else None)
         res.update(device=sim.device, device_name=card, precision=sim.precision,
                    replicas_in_batch=len(batch), batch_wall_seconds=wall,
                    step_path=sim.engine._step_path)  # how it was stepped (same trajectory either way)
