@@ -157,6 +157,26 @@ def test_velocity_correlation_per_point_enters_the_classification():
     assert "cyy_frames" not in plain[0]
 
 
+def test_species_demixing_per_point_in_an_ensemble_batch():
+    """With demixing_every, each replica of an Ensemble batch stores the psi of its own frames: the
+    same as SpeciesDemixing over that point's Simulation run alone (a replica follows it)."""
+    from warplane.analysis import SpeciesDemixing
+    from warplane.sweep import BatchSettings
+
+    pts = config().points()[:3]
+    res = run_points(pts, BatchSettings("cpu", 1000, 100, 0.5, replicas_per_batch=3, demixing_every=200))
+    for pt, r in zip(pts, res):
+        sim = wl.Simulation(pt.params, seed=pt.seed)
+        dmx = SpeciesDemixing()
+        for _ in range(5):
+            sim.run(200)
+            if sim.time >= 0.5:
+                dmx.accumulate(sim.snapshot())
+        assert r["replicas_in_batch"] == 3 and r["species_demixing_frames"] == 3 == dmx.n_frames
+        assert r["species_demixing"] == dmx.demixing
+    assert "species_demixing" not in run_points(pts[:1], BatchSettings("cpu", 200, 100, 0.1))[0]
+
+
 def _same_results(a, b):
     assert [r["key"] for r in a] == [r["key"] for r in b]
     for ra, rb in zip(a, b):
