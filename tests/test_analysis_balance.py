@@ -92,3 +92,25 @@ def test_static_box_and_validation(run):
         point_energy_balance(series, P, t_min=float("nan"))
     with pytest.raises(ValueError, match="missing the series"):
         point_energy_balance({"time": series["time"], "total_energy": series["time"]}, P, t_min=0.0)
+
+
+def test_from_a_point_files_stored_means_equals_the_series_balance():
+    """energy_balance_from_means on what an older point file stores (u_d mean and std, T_x, T_y over
+    the window) gives the balance point_energy_balance takes from the series, to round-off: the same
+    samples, by the identities Q'_ex,x / N = 2 a_x T_x / m, Q'_ex,y / N = 2 a_y T_y / m and
+    <u_d^2> = <u_d>^2 + std^2 (mass 2 and a_x = 3, so that a missing factor shows)."""
+    from warplane.analysis import energy_balance_from_means
+    from warplane.sweep import BatchSettings, StatePoint, run_points
+
+    p = wl.Params(L=10.0, V0=4.0, friction_ratio=0.5, ax=3.0, mass=2.0, init_steps=200)
+    (r,) = run_points([StatePoint(p, 1)], BatchSettings("cpu", 1000, 20, 0.4))
+    got = energy_balance_from_means(p, r["drift_velocity"], r["drift_velocity_std"], r["temperature_x"],
+                                    r["temperature_y"])
+    assert set(got) == set(ENERGY_FIELDS) and got["energy_drift"] is None and r["energy_drift"] is not None
+    for k in ENERGY_FIELDS[:-1]:
+        assert got[k] == pytest.approx(r[k], rel=1e-9, abs=1e-12), k
+    assert r["work_rate"] > 0 and r["excess_rate_y"] > 0
+    with pytest.raises(ValueError, match="temperature_x must be a finite number"):
+        energy_balance_from_means(p, 0.1, 0.0, None, 1.0)
+    with pytest.raises(ValueError, match="drift_velocity_std must be >= 0"):
+        energy_balance_from_means(p, 0.1, -1.0, 1.0, 1.0)

@@ -12,6 +12,11 @@ From the series a sweep records (the columns of ``Simulation.thermo()``: ``time`
 L compare), and the energy drift [E(t_end) - E(t_min)] / (N (t_end - t_min)), which in a steady
 state is ~0 and equals <W' - Q'> up to the sampling error of the window means.  No thermo column
 beyond today's ``THERMO_COLUMNS`` is needed: sum u^2, sum v^2 and sum s u give all the terms.
+
+Point files written before the energy balance was stored still hold what it follows from: the window
+means T_x = <K_x / N - m u_d^2 / 2> and T_y = <K_y / N> (``temperature_x``, ``temperature_y``) and the
+mean and standard deviation of u_d over the same samples, so that <Q'_ex,x> / N = 2 a_x T_x / m,
+<Q'_ex,y> / N = 2 a_y T_y / m and <u_d^2> = <u_d>^2 + std(u_d)^2 (:func:`energy_balance_from_means`).
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import numpy as np
 
 from .energy import energy_balance
 
-__all__ = ["point_energy_balance", "ENERGY_FIELDS"]
+__all__ = ["point_energy_balance", "energy_balance_from_means", "ENERGY_FIELDS"]
 
 #: The keys of :func:`point_energy_balance` (the fields a sweep point file gets).
 ENERGY_FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y",
@@ -78,3 +83,42 @@ def point_energy_balance(series, params, t_min: float, t_max: float | None = Non
     t, e = bal.time[m], bal.energy[m]
     mean["energy_drift"] = float((e[-1] - e[0]) / (n * (t[-1] - t[0]))) if len(t) > 1 and has_energy else None
     return mean
+
+
+def energy_balance_from_means(params, drift_velocity: float, drift_velocity_std: float, temperature_x: float,
+                              temperature_y: float) -> dict:
+    """The window means of :func:`point_energy_balance` from a point file's stored window means, for
+    point files written before the energy balance was stored (the module docstring: the same samples
+    give the same values, to round-off; ``energy_drift`` is None, the energy series not being stored).
+
+    Parameters
+    ----------
+    params : Params
+        The point's parameters (``V0``, ``ax``, ``friction_ratio``, ``mass``).
+    drift_velocity, drift_velocity_std : float
+        Mean and (population) standard deviation of u_d over the window (``drift_velocity``,
+        ``drift_velocity_std`` of a point file).
+    temperature_x, temperature_y : float
+        <K_x / N - m u_d^2 / 2> and <K_y / N> over the window (``temperature_x``, ``temperature_y``).
+
+    Returns
+    -------
+    dict
+        The keys of :data:`ENERGY_FIELDS`, per particle.
+    """
+    vals = {"drift_velocity": drift_velocity, "drift_velocity_std": drift_velocity_std,
+            "temperature_x": temperature_x, "temperature_y": temperature_y}
+    for name, v in vals.items():
+        if v is None or isinstance(v, bool) or not math.isfinite(float(v)):
+            raise ValueError(f"{name} must be a finite number, got {v!r}")
+    if float(drift_velocity_std) < 0.0:
+        raise ValueError(f"drift_velocity_std must be >= 0, got {drift_velocity_std!r}")
+    ax, m = float(params.ax), float(params.mass)
+    ay = float(params.ay)
+    ud, sd = float(drift_velocity), float(drift_velocity_std)
+    out = {"work_rate": ax * float(params.V0) * ud, "housekeeping_rate": ax * (ud * ud + sd * sd),
+           "excess_rate_x": 2.0 * ax * float(temperature_x) / m, "excess_rate_y": 2.0 * ay * float(temperature_y) / m}
+    out["excess_rate"] = out["excess_rate_x"] + out["excess_rate_y"]
+    out["excess_share_y"] = out["excess_rate_y"] / out["excess_rate"] if out["excess_rate"] > 0 else None
+    out["energy_drift"] = None
+    return {k: out[k] for k in ENERGY_FIELDS}
