@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import warplane as wl
+
 ROOT = Path(__file__).resolve().parents[1] / "media" / "reproduction"
 
 
@@ -266,11 +268,26 @@ def test_diagram_by_phase_means_and_table(tmp_path, capsys):
     (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
         format=POINT_FORMAT, key=key, V0=2.0, friction_ratio=1.0, ax=1.0, L=80.0, seed=0, phase="lane",
         order_parameter=0.8, drift_velocity=1.0)))
+    # an older point file with the window means only: its balance is derived (a_x = 2, a_y = 1, m = 1)
+    key = "V0=5.0_ar=0.5_ax=2.0_L=80.0_seed=0"
+    (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
+        format=POINT_FORMAT, key=key, V0=5.0, friction_ratio=0.5, ax=2.0, L=80.0, seed=0, phase="jammed",
+        order_parameter=0.3, drift_velocity=0.5, drift_velocity_std=0.2, temperature_x=1.5, temperature_y=0.5,
+        params=wl.Params(L=80.0, V0=5.0, friction_ratio=0.5, ax=2.0).to_dict())))
     bp = load("diagram_by_phase")
     out = tmp_path / "bp.png"
-    bp.main([str(d), "--json", str(tmp_path / "bp.json"), "--output", str(out)])
+    bp.main([str(d), "--json", str(tmp_path / "bp.json"), "--output", str(out), "--points-json",
+             str(tmp_path / "runs.json")])
+    per_run = {r["key"]: r for r in json.loads((tmp_path / "runs.json").read_text())}
+    assert len(per_run) == 5 and per_run["V0=5.0_ar=0.5_ax=2.0_L=80.0_seed=0"]["energy_derived"] is True
+    assert per_run["V0=15.0_ar=1.0_ax=1.0_L=80.0_seed=0"]["work_rate"] == 30.0
     stats = json.loads((tmp_path / "bp.json").read_text())
-    assert list(stats) == ["no-flow", "lane", "turbulence"]
+    assert list(stats) == ["no-flow", "lane", "turbulence", "jammed"]
+    jam = {k: v[0] for k, v in stats["jammed"].items() if isinstance(v, list)}
+    assert stats["jammed"]["energy_derived"] == 1 and stats["lane"]["energy_derived"] == 0
+    assert jam["work_rate"] == pytest.approx(2.0 * 5.0 * 0.5)              # a_x V0 <u_d>
+    assert jam["housekeeping_rate"] == pytest.approx(2.0 * (0.25 + 0.04))   # a_x (<u_d>^2 + std^2)
+    assert jam["excess_rate_x"] == pytest.approx(2 * 2.0 * 1.5) and jam["excess_rate_y"] == pytest.approx(2 * 1.0 * 0.5)
     assert stats["lane"]["runs"] == 2 and stats["lane"]["points"] == 1
     assert stats["lane"]["work_rate"] == pytest.approx([5.0, np.std([4.0, 6.0], ddof=1)])
     assert stats["lane"]["transverse_coherence"] == pytest.approx([0.8, np.std([0.9, 0.7], ddof=1)])
@@ -278,7 +295,8 @@ def test_diagram_by_phase_means_and_table(tmp_path, capsys):
     assert stats["lane"]["species_demixing"] == pytest.approx([0.2, np.std([0.1, 0.3], ddof=1)])
     assert stats["turbulence"]["species_demixing"] is None          # not stored there
     text = capsys.readouterr().out
-    assert "1 point files without the energy balance or kappa skipped" in text
+    assert "1 point files without the energy balance or the means it follows from skipped" in text
+    assert "1 of 5 runs: energy balance derived" in text
     assert "| lane | 2 (1) | 5 ± 1.4 |" in text
     assert out.stat().st_size > 10_000
 

@@ -2,19 +2,21 @@
 diagram (issue 16, items 3 and 4), from stored sweep point files.
 
     python media/reproduction/diagram_by_phase.py [RESULT_DIR ...] [--json OUT.json]
-        [--output media/reproduction/diagram_by_phase.png]
+        [--points-json RUNS.json] [--output media/reproduction/diagram_by_phase.png]
 
-RESULT_DIR: sweep directories whose point files store the energy balance and the transverse
-coherence (every sweep run with ``correlation_every`` since the sweep store has had them); default:
-``results/diagram_pp_t10000`` (V0 = 1-10, 64 points x 2 seeds, each point its own initial condition)
-and ``results/diagram_gas_t10000`` (V0 = 12.5-20, 24 points).  Prints, per phase label (the
-classifier's, ``warplane.analysis.classify_phase``), the number of runs and the mean and spread over
-runs of: W'/N (work of the drive), Q'_hk/N (housekeeping heat) and Q'_ex/N (excess heat, its x and y
-parts), Q'_ex,y / Q'_ex, the energy drift, kappa, psi (where the sweep ran with ``demixing_every``),
-Phi, u_d/V0, T_x, T_y (the Discussion's eq. ene per particle, window 5000 <= t <= 10^4).  The figure:
-left, the heat shares of the work by phase (mean over runs, bars the run-to-run spread); middle,
-kappa against V0 at each a_y/a_x (runs as dots in their phase's colour, the line through the
-per-point mean); right, psi the same way (runs that stored it).
+RESULT_DIR: sweep directories; default: those of ``results/diagram_t10000`` (V0 = 1-10, 64 points x
+seeds 0, 1, each seed one initial condition for all points), ``results/diagram_pp_t10000`` (seeds 2, 3,
+each point its own initial condition) and ``results/diagram_gas_t10000`` (V0 = 12.5-20, 24 points) that
+exist. Point files store the energy balance (sweeps since it was added) or the window means it follows
+from (older ones: ``warplane.analysis.energy_balance_from_means``; counted as "derived"); kappa and psi
+where the sweep took their frames. Prints, per phase label (the classifier's,
+``warplane.analysis.classify_phase``), the number of runs and the mean and spread over runs of: W'/N
+(work of the drive), Q'_hk/N (housekeeping heat) and Q'_ex/N (excess heat, its x and y parts), the
+shares Q'_hk / W' and Q'_ex / W' (runs with W'/N > 1e-3), Q'_ex,y / Q'_ex, the energy drift, kappa, psi
+(where the sweep ran with ``demixing_every``), Phi, u_d/V0, T_x, T_y (the Discussion's eq. ene per
+particle, window 5000 <= t <= 10^4). The figure: left, the heat shares of the work by phase (mean over
+runs, bars the run-to-run spread); middle, kappa against V0 at each a_y/a_x (runs as dots in their
+phase's colour, the line through the per-point mean); right, psi the same way (runs that stored it).
 """
 
 import argparse
@@ -27,31 +29,48 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+from warplane import Params  # noqa: E402
+from warplane.analysis import energy_balance_from_means  # noqa: E402
 from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_DIRS = [HERE / "results" / "diagram_pp_t10000", HERE / "results" / "diagram_gas_t10000"]
+DEFAULT_DIRS = [HERE / "results" / "diagram_t10000", HERE / "results" / "diagram_pp_t10000",
+                HERE / "results" / "diagram_gas_t10000"]
+#: Runs with W'/N below this have no heat shares (no-flow: W' ~ 0 within its noise).
+WORK_MIN = 1e-3
 PHASE_ORDER = ("no-flow", "lane", "turbulence", "gas", "jammed")
 COLOURS = {"no-flow": "#969696", "jammed": "#d62728", "lane": "#08306b", "gas": "#fd8d3c", "turbulence": "#31a354"}
-FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y", "excess_share_y",
+FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y", "housekeeping_share",
+          "excess_share", "excess_share_y",
           "energy_drift", "transverse_coherence", "species_demixing", "order_parameter", "u_over_V0", "temperature_x", "temperature_y")
 
 
 def collect(dirs) -> list[dict]:
-    """Every run with the energy balance and kappa stored (runs that lack them are skipped and counted)."""
+    """Every run with the energy balance stored or derivable from its stored window means (others are
+    skipped and counted); ``energy_derived`` marks the derived ones."""
     runs, skipped = [], 0
     for d in dirs:
         for r in load_results(d):
-            if r.get("work_rate") is None or r.get("transverse_coherence") is None:
-                skipped += 1
-                continue
             r = dict(r)
+            if r.get("work_rate") is None:
+                need = ("drift_velocity", "drift_velocity_std", "temperature_x", "temperature_y")
+                if any(r.get(k) is None for k in need) or "params" not in r:
+                    skipped += 1
+                    continue
+                r.update(energy_balance_from_means(Params.from_dict(r["params"]), *(r[k] for k in need)))
+                r["energy_derived"] = True
             r["u_over_V0"] = r["drift_velocity"] / r["V0"] if r["V0"] else float("nan")
+            flowing = r["work_rate"] > WORK_MIN
+            r["housekeeping_share"] = r["housekeeping_rate"] / r["work_rate"] if flowing else None
+            r["excess_share"] = r["excess_rate"] / r["work_rate"] if flowing else None
             runs.append(r)
     if not runs:
-        raise ValueError(f"no point files with the energy balance and kappa in {[str(d) for d in dirs]}")
+        raise ValueError(f"no point files with the energy balance or its window means in {[str(d) for d in dirs]}")
     if skipped:
-        print(f"({skipped} point files without the energy balance or kappa skipped)")
+        print(f"({skipped} point files without the energy balance or the means it follows from skipped)")
+    derived = sum(1 for r in runs if r.get("energy_derived"))
+    if derived:
+        print(f"({derived} of {len(runs)} runs: energy balance derived from the stored T_x, T_y and u_d)")
     return runs
 
 
@@ -63,7 +82,8 @@ def by_phase(runs: list[dict]) -> dict:
     out = {}
     for ph in [p for p in PHASE_ORDER if p in groups] + sorted(set(groups) - set(PHASE_ORDER)):
         rs = groups[ph]
-        row = {"runs": len(rs), "points": len({(r["V0"], r["friction_ratio"]) for r in rs})}
+        row = {"runs": len(rs), "points": len({(r["V0"], r["friction_ratio"]) for r in rs}),
+               "energy_derived": sum(1 for r in rs if r.get("energy_derived"))}
         for f in FIELDS:
             v = np.array([r[f] for r in rs if r.get(f) is not None], dtype=float)
             v = v[np.isfinite(v)]
@@ -73,7 +93,8 @@ def by_phase(runs: list[dict]) -> dict:
 
 
 def table(stats: dict) -> str:
-    head = ("| phase | runs (points) | W'/N | Q'_hk/N | Q'_ex/N | Q'_ex,x/N | Q'_ex,y/N | Q'_ex,y/Q'_ex | drift/N "
+    head = ("| phase | runs (points) | W'/N | Q'_hk/N | Q'_ex/N | Q'_ex,x/N | Q'_ex,y/N | Q'_hk/W' | Q'_ex/W' "
+            "| Q'_ex,y/Q'_ex | drift/N "
             "| kappa | psi | Phi | u_d/V0 | T_x | T_y |")
     lines = [head, "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"]
     for ph, row in stats.items():
@@ -92,19 +113,20 @@ def plot(runs: list[dict], stats: dict, path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (a, b, c) = plt.subplots(1, 3, figsize=(17, 4.6))
-    phases = [ph for ph in stats if stats[ph]["work_rate"] and abs(stats[ph]["work_rate"][0]) > 1e-9]
+    phases = [ph for ph in stats if any(r["phase"] == ph and r["work_rate"] > WORK_MIN for r in runs)]
     w = 0.25
     for k, (f, name) in enumerate((("housekeeping_rate", "Q'_hk / W'"), ("excess_rate_x", "Q'_ex,x / W'"),
                                    ("excess_rate_y", "Q'_ex,y / W'"))):
         means, errs = [], []
         for ph in phases:
-            ratios = np.array([r[f] / r["work_rate"] for r in runs if r["phase"] == ph and r["work_rate"] > 1e-9])
+            ratios = np.array([r[f] / r["work_rate"] for r in runs if r["phase"] == ph and r["work_rate"] > WORK_MIN])
             means.append(ratios.mean() if len(ratios) else np.nan)
             errs.append(ratios.std(ddof=1) if len(ratios) > 1 else 0.0)
         a.bar(np.arange(len(phases)) + (k - 1) * w, means, w, yerr=errs, capsize=3, label=name)
     a.set_xticks(np.arange(len(phases)))
-    a.set_xticklabels([f"{ph}\n({stats[ph]['runs']} runs)" for ph in phases])
-    a.set_ylabel("share of the drive's work W'")
+    a.set_xticklabels([f"{ph}\n({sum(1 for r in runs if r['phase'] == ph and r['work_rate'] > WORK_MIN)} runs)"
+                       for ph in phases])
+    a.set_ylabel(f"share of the drive's work W' (runs with W'/N > {WORK_MIN:g})")
     a.set_title("energy balance by phase (eq. ene, 5000 <= t <= 10^4)")
     a.legend(frameon=False)
     ratios = sorted({r["friction_ratio"] for r in runs})
@@ -118,6 +140,8 @@ def plot(runs: list[dict], stats: dict, path) -> None:
             ax.plot(v0s, mean, "-", color=cmap(i / max(1, len(ratios) - 1)), lw=1, label=f"{ar:g}")
             for r in rs:
                 ax.plot(r["V0"], r[f], "o", ms=3.5, color=COLOURS.get(r["phase"], "k"))
+        if not any(r.get(f) is not None for r in runs):
+            ax.text(0.5, 0.5, f"no run with {f} stored", transform=ax.transAxes, ha="center", va="center")
         for ph, col in COLOURS.items():
             ax.plot([], [], "o", color=col, label=ph)
         ax.set_xlabel("V0")
@@ -133,7 +157,9 @@ def plot(runs: list[dict], stats: dict, path) -> None:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dirs", nargs="*")
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--json", default=None, help="the per-phase table as JSON")
+    ap.add_argument("--points-json", default=None,
+                    help="every run's energy balance (key, phase, the fields, energy_derived) as JSON")
     ap.add_argument("--output", default=str(HERE / "diagram_by_phase.png"))
     a = ap.parse_args(argv)
     dirs = [Path(d) for d in a.dirs] or [d for d in DEFAULT_DIRS if d.exists()]
@@ -142,6 +168,9 @@ def main(argv=None):
     print(table(stats))
     if a.json:
         Path(a.json).write_text(json.dumps(stats, indent=1))
+    if a.points_json:
+        keep = ("key", "V0", "friction_ratio", "seed", "phase", "flow_stopped_at", "energy_derived") + FIELDS
+        Path(a.points_json).write_text(json.dumps([{k: r.get(k) for k in keep} for r in runs], indent=0))
     if a.output:
         plot(runs, stats, a.output)
         print(f"wrote {a.output}")
