@@ -324,3 +324,30 @@ def test_movie_frames_and_movies_t10000(tmp_path, capsys):
     assert (out / "fig2-L80-t10000.mp4").stat().st_size > 10_000
     rows = (out / "fig2-L80-t10000-phi.csv").read_text().splitlines()
     assert rows[0] == "time,order_parameter,order_parameter_y,drift_velocity" and len(rows) == 6
+
+
+def test_excess_heat_by_state_groups_runs_and_takes_the_welch_difference(tmp_path, capsys):
+    """Runs of one point with two flowing labels: per-label means and spreads, and the difference of
+    the mean Q'_ex/N with its Welch standard error, computed by hand here."""
+    from warplane.sweep import POINT_FORMAT, POINTS_DIR
+
+    d = tmp_path / "sweep"
+    (d / POINTS_DIR).mkdir(parents=True)
+    qex = {"lane": [4.0, 4.2, 4.4], "turbulence": [5.0, 4.6]}
+    seed = 0
+    for phase, vals in qex.items():
+        for q in vals:
+            key = f"V0=5.0_ar=0.5_ax=1.0_L=80.0_seed={seed}"
+            (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
+                format=POINT_FORMAT, key=key, V0=5.0, friction_ratio=0.5, ax=1.0, L=80.0, seed=seed, phase=phase,
+                precision="float32", work_rate=10.0, housekeeping_rate=10.0 - q, excess_rate=q,
+                excess_rate_x=0.9 * q, excess_rate_y=0.1 * q)))
+            seed += 1
+    eh = load("excess_heat_by_state")
+    eh.main([str(d), "--json", str(tmp_path / "eh.json")])
+    row = json.loads((tmp_path / "eh.json").read_text())["(5, 0.5) float32"]
+    assert row["lane"]["runs"] == 3 and row["lane"]["excess_rate"] == pytest.approx([4.2, 0.2])
+    se = np.sqrt(0.2 ** 2 / 3 + np.std([5.0, 4.6], ddof=1) ** 2 / 2)
+    assert row["difference"]["excess_rate"] == pytest.approx(4.2 - 4.8)
+    assert row["difference"]["error"] == pytest.approx(se)
+    assert "lane - turbulence = -0.600" in capsys.readouterr().out
