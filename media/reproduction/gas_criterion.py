@@ -220,7 +220,7 @@ def main(argv=None):
     ap.add_argument("--figure", default=str(HERE / "gas_criterion.png"), help="'' for none")
     a = ap.parse_args(argv)
     rows = [analyse_run(p) for d in a.scratch for p in sorted(Path(d).glob("V0=*.npz"))
-            if not p.name.endswith(".part.npz")]
+            if not p.name.endswith((".part.npz", ".ckpt.npz"))]
     rows.sort(key=lambda r: (r["L"], r["friction_ratio"], r["V0"], r["seed"]))
     long_rows = analyse_long(a.long) if a.long else []
     out = Path(a.out)
