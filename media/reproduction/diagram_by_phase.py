@@ -65,7 +65,8 @@ def collect(dirs) -> list[dict]:
             r["excess_share"] = r["excess_rate"] / r["work_rate"] if flowing else None
             runs.append(r)
     if not runs:
-        raise ValueError(f"no point files with the energy balance or its window means in {[str(d) for d in dirs]}")
+        raise ValueError("no point files with the energy balance or its window means in "
+                         f"{[str(d) for d in dirs]}")
     if skipped:
         print(f"({skipped} point files without the energy balance or the means it follows from skipped)")
     derived = sum(1 for r in runs if r.get("energy_derived"))
