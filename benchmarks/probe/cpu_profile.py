@@ -82,7 +82,9 @@ def main():
     line("host checks of one step (rebuild[0], status[ERR])", timed(lambda: (rebuild[0], status[0]), 20000))
     nl = e._nlist
     x = e._x[e._parity]
-    line("list build: HashGrid.build alone", timed(lambda: nl.grid.build(x, nl.cell_width, groups=nl.groups), R // 4))
+    if hasattr(nl, "grid"):     # the hashgrid builder (the cells builder, the CPU default, has no grid)
+        line("list build: HashGrid.build alone", timed(lambda: nl.grid.build(x, nl.cell_width, groups=nl.groups),
+                                                       R // 4))
     line("list build: launch_build (grid + rows + sort_row + clear)",
          timed(lambda: nl.launch_build(x, e._rebuild, e._status), R // 4))
     line("list build: build() as the host loop calls it (+ status read)",
