@@ -17,8 +17,9 @@ python $R --out ${S}_L80 --L 80 --points 4,0
 python $R --out ${S}_L80 --L 80 --points 5,0.2
 python $R --out ${S}_L80_t2000 --L 80 --points 20,1 --t-end 2000 --average-from 1200 --frame-every 8   # || 15,1
 python $R --out ${S}_L80_t2000 --L 80 --points 15,1 --t-end 2000 --average-from 1200 --frame-every 8
-# L = 80 hot states to t = 4000 (2026-12-16, session 6; niced, one core a run, ~28 time units a minute,
-# checkpointed every 100: the same command again continues an interrupted run bit for bit):
-python $R --out ${S}_L80_t4000 --L 80 --points 15,1 --t-end 4000 --average-from 3000 --frame-every 10 --checkpoint-every 100  # || 20,1
-python $R --out ${S}_L80_t4000 --L 80 --points 20,1 --t-end 4000 --average-from 3000 --frame-every 10 --checkpoint-every 100
-python media/reproduction/gas_criterion.py $S ${S}_L20 ${S}_b ${S}_L80 ${S}_L80_t2000 ${S}_L80_t4000   # -> results/gas_criterion/gas_criterion.json
+# L = 80 hot states to t = 3200 (2026-12-16, session 6; niced, one core a run, ~23 time units a minute beside other work;
+# checkpointed every 100: the same command again continues an interrupted run bit for bit; the
+# runs were started with --t-end 5000, then 4000, and continued from their checkpoints as they stand here):
+python $R --out ${S}_L80_t3200 --L 80 --points 15,1 --t-end 3200 --average-from 2400 --frame-every 8 --checkpoint-every 100  # || 20,1
+python $R --out ${S}_L80_t3200 --L 80 --points 20,1 --t-end 3200 --average-from 2400 --frame-every 8 --checkpoint-every 100
+python media/reproduction/gas_criterion.py $S ${S}_L20 ${S}_b ${S}_L80 ${S}_L80_t2000 ${S}_L80_t3200   # -> results/gas_criterion/gas_criterion.json
