@@ -231,6 +231,25 @@ def test_gas_criterion_runs_and_table(tmp_path, capsys):
     assert "| 8 | (20, 1) | 0 |" in capsys.readouterr().out
 
 
+def test_gas_criterion_run_continues_from_its_checkpoint_bit_for_bit(tmp_path, capsys):
+    """A run stopped at t = 2 (its checkpoint kept) and run again to t = 4 equals a run straight to
+    t = 4: series and frames bit for bit; the stored checkpoint is not taken for a result."""
+    run = load("run_gas_criterion")
+    args = ["--points", "5,0.2", "--L", "8", "--average-from", "1", "--frame-every", "1"]
+    run.main(["--out", str(tmp_path / "a"), "--t-end", "4"] + args)
+    b = tmp_path / "b"
+    run.main(["--out", str(b), "--t-end", "2", "--checkpoint-every", "1"] + args)
+    (done,) = [p for p in b.glob("V0=*.npz") if not p.name.endswith(".ckpt.npz")]
+    done.unlink()                                      # as if stopped: only the checkpoint is left
+    run.main(["--out", str(b), "--t-end", "4", "--checkpoint-every", "1"] + args)
+    assert "resumed at t = 2 (2 frames)" in capsys.readouterr().out
+    with np.load(tmp_path / "a" / done.name) as za, np.load(done) as zb:
+        for k in za.files:
+            if k != "wall_seconds":
+                assert np.array_equal(za[k], zb[k]), k
+        assert len(zb["frame_time"]) == 4
+
+
 def test_fig4_paper_style_tells_per_point_runs_apart_by_their_derived_seed(tmp_path):
     """A per_point sweep's seed 2 is another initial condition than a shared sweep's seed 2: both count."""
     from warplane.sweep import POINTS_DIR
