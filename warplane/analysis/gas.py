@@ -47,7 +47,7 @@ __all__ = ["TransverseCoherence", "transverse_coherence", "coherence_phase", "GA
 #: media/reproduction/run_gas_criterion.py (L = 20, 40, 80) and the stored L = 80 snapshots, kappa of the
 #: turbulence-like flows grows with L (0.09, 0.29, 0.62 at (4, 0), the same protocol), at L = 40 the hot
 #: a_y/a_x = 1 states (0.21-0.27) lie within a block error of them, and at L = 80 those states are still
-#: lanes at t = 800 (docs/reproduction.md, "The gas-like phase"), so no value separates the two
+#: lanes at t = 800-3200 (docs/reproduction.md, "The gas-like phase"), so no value separates the two
 #: independently of the box.
 GAS_COHERENCE_MAX = float("nan")
 
