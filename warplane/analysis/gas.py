@@ -428,7 +428,7 @@ class SpeciesDemixing:
         dict
         """
         val = None if self.n_frames == 0 or not math.isfinite(self.demixing) else float(self.demixing)
-        return {prefix: val, f"{prefix}_error": self.block_error(5) if self.n_frames else None,
+        return {prefix: val, f"{prefix}_error": self.block_error(5),
                 f"{prefix}_shell": float(self.r_shell), f"{prefix}_frames": int(self.n_frames)}
 
     def _check(self):

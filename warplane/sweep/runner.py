@@ -205,15 +205,25 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, dmxs, sho
     def record(s) -> None:
         rows.append(s.thermo())
 
+    taken: dict = {}
+
+    def snapshots(s) -> list:
+        """The batch's snapshots at this step, copied from the device once for the C_yy and the
+        demixing frame alike (their steps coincide where demixing_every is a multiple of
+        correlation_every)."""
+        if taken.get("step") != s.step:
+            taken.update(step=s.step, snaps=s.snapshots() if len(batch) > 1 else [s.snapshot()])
+        return taken["snaps"]
+
     def frame(s) -> None:
         if s.time >= settings.average_from - 1e-12:
-            for c, k, snap in zip(corrs, cohs, s.snapshots() if len(batch) > 1 else [s.snapshot()]):
+            for c, k, snap in zip(corrs, cohs, snapshots(s)):
                 c.accumulate(snap)
                 k.accumulate(snap)
 
     def demix(s) -> None:
         if s.time >= settings.average_from - 1e-12:
-            for d, snap in zip(dmxs, s.snapshots() if len(batch) > 1 else [s.snapshot()]):
+            for d, snap in zip(dmxs, snapshots(s)):
                 d.accumulate(snap)
 
     def advance(s) -> None:
