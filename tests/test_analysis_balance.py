@@ -110,6 +110,14 @@ def test_from_a_point_files_stored_means_equals_the_series_balance():
     for k in ENERGY_FIELDS[:-1]:
         assert got[k] == pytest.approx(r[k], rel=1e-9, abs=1e-12), k
     assert r["work_rate"] > 0 and r["excess_rate_y"] > 0
+    # a point file's balance: the stored fields as they are, else derived from its means
+    from warplane.analysis import stored_energy_balance
+
+    assert stored_energy_balance(r) == ({k: r[k] for k in ENERGY_FIELDS}, False)
+    older = {k: v for k, v in r.items() if k not in ENERGY_FIELDS}
+    assert stored_energy_balance(older) == (got, True)
+    with pytest.raises(ValueError, match=r"has no energy balance and lacks \['temperature_y'\]"):
+        stored_energy_balance({k: v for k, v in older.items() if k != "temperature_y"})
     with pytest.raises(ValueError, match="temperature_x must be a finite number"):
         energy_balance_from_means(p, 0.1, 0.0, None, 1.0)
     with pytest.raises(ValueError, match="drift_velocity_std must be >= 0"):

@@ -29,8 +29,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-from warplane import Params  # noqa: E402
-from warplane.analysis import energy_balance_from_means  # noqa: E402
+from warplane.analysis import stored_energy_balance  # noqa: E402
 from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -52,13 +51,12 @@ def collect(dirs) -> list[dict]:
     for d in dirs:
         for r in load_results(d):
             r = dict(r)
-            if r.get("work_rate") is None:
-                need = ("drift_velocity", "drift_velocity_std", "temperature_x", "temperature_y")
-                if any(r.get(k) is None for k in need) or "params" not in r:
-                    skipped += 1
-                    continue
-                r.update(energy_balance_from_means(Params.from_dict(r["params"]), *(r[k] for k in need)))
-                r["energy_derived"] = True
+            try:
+                balance, r["energy_derived"] = stored_energy_balance(r)
+            except ValueError:
+                skipped += 1
+                continue
+            r.update(balance)
             r["u_over_V0"] = r["drift_velocity"] / r["V0"] if r["V0"] else float("nan")
             flowing = r["work_rate"] > WORK_MIN
             r["housekeeping_share"] = r["housekeeping_rate"] / r["work_rate"] if flowing else None

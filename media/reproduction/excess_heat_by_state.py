@@ -8,7 +8,7 @@ sweeps ``results/arrest_t10000/*`` (the four figure points at L = 80, 16 float32
 seeds each, t = 10^4).  For every state point and phase label (the classifier's) prints the runs,
 and the mean and standard deviation over them of W'/N, Q'_hk/N and Q'_ex/N (its x and y parts) over
 the window 5000 <= t <= 10^4 (eq. ene; from the stored energy balance or, in older point files, from
-the stored T_x, T_y and u_d: ``warplane.analysis.energy_balance_from_means``), and where a point has
+the stored T_x, T_y and u_d: ``warplane.analysis.stored_energy_balance``), and where a point has
 runs of two flowing labels the difference of their mean Q'_ex/N with its standard error (Welch).
 Runs labelled by the state they end in (``flow_stopped_at``: the part after the stop) still average
 over the whole window, so jammed runs mix flow and arrest.
@@ -25,20 +25,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-from warplane import Params  # noqa: E402
-from warplane.analysis import energy_balance_from_means  # noqa: E402
+from warplane.analysis import stored_energy_balance  # noqa: E402
 from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 FLOWING = ("lane", "turbulence", "gas")
 FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y")
-
-
-def balance(r: dict) -> dict:
-    if r.get("work_rate") is not None:
-        return {k: r[k] for k in FIELDS}
-    return energy_balance_from_means(Params.from_dict(r["params"]), r["drift_velocity"], r["drift_velocity_std"],
-                                     r["temperature_x"], r["temperature_y"])
 
 
 def by_state(dirs) -> dict:
@@ -47,7 +39,7 @@ def by_state(dirs) -> dict:
     for d in dirs:
         for r in load_results(d):
             key = f"({r['V0']:g}, {r['friction_ratio']:g}) {r.get('precision', '?')}"
-            groups[key][r["phase"]].append(balance(r))
+            groups[key][r["phase"]].append(stored_energy_balance(r)[0])
     out = {}
     for key in sorted(groups):
         row = {}

@@ -27,7 +27,7 @@ import numpy as np
 
 from .energy import energy_balance
 
-__all__ = ["point_energy_balance", "energy_balance_from_means", "ENERGY_FIELDS"]
+__all__ = ["point_energy_balance", "energy_balance_from_means", "stored_energy_balance", "ENERGY_FIELDS"]
 
 #: The keys of :func:`point_energy_balance` (the fields a sweep point file gets).
 ENERGY_FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y",
@@ -122,3 +122,38 @@ def energy_balance_from_means(params, drift_velocity: float, drift_velocity_std:
     out["excess_share_y"] = out["excess_rate_y"] / out["excess_rate"] if out["excess_rate"] > 0 else None
     out["energy_drift"] = None
     return {k: out[k] for k in ENERGY_FIELDS}
+
+
+#: What :func:`stored_energy_balance` derives the balance from in a point file without it.
+_MEANS = ("drift_velocity", "drift_velocity_std", "temperature_x", "temperature_y")
+
+
+def stored_energy_balance(point: dict) -> tuple[dict, bool]:
+    """The energy balance of a sweep point file (a dict of :func:`warplane.sweep.load_results`): its
+    stored fields, or, for a file written before they were stored, :func:`energy_balance_from_means` of
+    its stored window means and ``params``.
+
+    Parameters
+    ----------
+    point : dict
+        A point file's scalars.
+
+    Returns
+    -------
+    (dict, bool)
+        The keys of :data:`ENERGY_FIELDS`, and whether they were derived.
+
+    Raises
+    ------
+    ValueError
+        When the file has neither the balance nor every one of ``params``, ``drift_velocity``,
+        ``drift_velocity_std``, ``temperature_x``, ``temperature_y`` (a failure record, a very old file).
+    """
+    if point.get("work_rate") is not None:
+        return {k: point.get(k) for k in ENERGY_FIELDS}, False
+    missing = [k for k in ("params",) + _MEANS if point.get(k) is None]
+    if missing:
+        raise ValueError(f"point {point.get('key', '?')!r} has no energy balance and lacks {missing}")
+    from ..params import Params
+
+    return energy_balance_from_means(Params.from_dict(point["params"]), *(point[k] for k in _MEANS)), True
