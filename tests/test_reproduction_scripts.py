@@ -345,6 +345,32 @@ def test_movie_frames_and_movies_t10000(tmp_path, capsys):
     assert rows[0] == "time,order_parameter,order_parameter_y,drift_velocity" and len(rows) == 6
 
 
+def test_movie_frames_resume_from_checkpoint_bit_for_bit(tmp_path):
+    """One point, float64 on the CPU: a run stopped at its checkpoint (t = 0.5) and continued by the
+    same command to t = 1 has the frames and series of the run made in one go, bit for bit; a
+    checkpoint of another run is refused."""
+    mod = load("run_movie_frames")
+    args = ["--device", "cpu", "--frame-every", "0.25", "--phi-every", "0.25", "--points", "fig5",
+            "--checkpoint-every", "0.5"]
+    mod.main(["--out", str(tmp_path / "whole"), "--t-end", "1.0"] + args)
+    mod.main(["--out", str(tmp_path / "legs"), "--t-end", "0.5"] + args)
+    assert (tmp_path / "legs" / "movie.ckpt.npz").exists()
+    mod.main(["--out", str(tmp_path / "legs"), "--t-end", "1.0"] + args)
+    meta = json.loads((tmp_path / "legs" / "movie_frames.json").read_text())
+    assert meta["resumed_at"] == pytest.approx(0.5) and meta["frames"] == 5
+    assert meta["precision"] == "float64" and list(meta["points"]) == ["fig5"]
+    for f in ("fig5_pos.npz", "fig5_vel.npz"):
+        with np.load(tmp_path / "whole" / f) as a, np.load(tmp_path / "legs" / f) as b:
+            assert sorted(a.files) == sorted(b.files)
+            for k in a.files:
+                assert np.array_equal(a[k], b[k]), (f, k)
+    with pytest.raises(SystemExit, match="another run"):
+        mod.main(["--out", str(tmp_path / "legs"), "--t-end", "1.0", "--device", "cpu", "--frame-every", "0.25",
+                  "--points", "fig2", "--checkpoint-every", "0.5"])
+    with pytest.raises(SystemExit, match="multiple of --frame-every"):
+        mod.main(["--out", str(tmp_path / "x"), "--device", "cpu", "--frame-every", "0.25", "--checkpoint-every", "0.3"])
+
+
 def test_excess_heat_by_state_groups_runs_and_takes_the_welch_difference(tmp_path, capsys):
     """Runs of one point with two flowing labels: per-label means and spreads, and the difference of
     the mean Q'_ex/N with its Welch standard error, computed by hand here."""
