@@ -284,6 +284,75 @@ def test_cell_builder_matches_hashgrid_builder():
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
 
 
+def _list_arrays(sim):
+    nl = sim.engine._nlist
+    return nl.nbr.numpy().copy(), nl.count.numpy().copy(), nl.first.numpy().copy()
+
+
+def test_one_thread_cpu_build_matches_the_per_particle_kernels_and_stores_row_starts():
+    """The CPU's one-thread cells build (kernels.build_cells_serial) fills the same rows and counts
+    as the per-particle kernels CUDA launches (bin_particles, build_list_cells, run here on the CPU
+    with serial_build off), and so the same trajectory; every builder stores where each sorted row's
+    j > i part starts, equal to an independent numpy count and to neighbors.row_first."""
+    from warplane.neighbors import row_first
+
+    p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=200)
+    snap = wl.Simulation(p, seed=9).snapshot()
+    one = wl.Simulation.from_snapshot(p, snap)
+    per = wl.Simulation.from_snapshot(p, snap)
+    hg = wl.Simulation.from_snapshot(p, snap, neighbor_builder="hashgrid")
+    assert one.engine._nlist.serial_build
+    per.engine._nlist.serial_build = False
+    for sim in (one, per, hg):
+        sim.run(300)
+        assert sim.engine.neighbor_list_builds >= 3
+        sim.engine._rebuild.fill_(1)
+        sim.engine._ensure_list()
+    a, b, c = _list_arrays(one), _list_arrays(per), _list_arrays(hg)
+    for u, v, w in zip(a, b, c):
+        assert np.array_equal(u, v) and np.array_equal(u, w)
+    nbr, count, first = a
+    n = len(count)
+    for i in range(n):
+        row = nbr[:count[i], i]
+        assert np.all(np.diff(row) > 0)
+        assert first[i] == np.count_nonzero(row < i)
+    assert 0 < first.mean() < count.mean()
+    assert np.array_equal(row_first(nbr, count), first)
+    sa, sb = one.snapshot(), per.snapshot()
+    assert np.array_equal(sa.positions, sb.positions) and np.array_equal(sa.velocities, sb.velocities)
+
+
+def test_state_holding_the_list_restores_row_starts():
+    """A state dict that carries the Verlet list (checkpoints written before 2026-12-13) restores it
+    as it was, with the rows' j > i starts recomputed on the host: the run continues bit for bit
+    (a wrong start would change the CPU step's forces)."""
+    p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=100)
+    sim = wl.Simulation(p, seed=4).run(150)
+    e = sim.engine
+    nl = e._nlist
+    state = sim.state_dict()
+    state.update(nbr=nl.nbr.numpy().copy(), nbr_count=nl.count.numpy().copy(), x_build=nl.x_build.numpy().copy(),
+                 rebuild=int(e._rebuild.numpy()[0]))
+    first = nl.first.numpy().copy()
+    back = wl.Simulation.from_state_dict(state)
+    assert np.array_equal(back.engine._nlist.first.numpy(), first)
+    a, b = sim.run(200).snapshot(), back.run(200).snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
+def test_row_first_host_twin_counts_leading_lower_entries():
+    """neighbors.row_first on hand-made rows (columns): leading entries j < i among the first count."""
+    from warplane.neighbors import row_first
+
+    nbr = np.array([[1, 0, 0, 1],
+                    [2, 3, 1, 2],
+                    [3, 2, 3, 0]])
+    count = np.array([3, 2, 3, 1])
+    # i = 0: 1, 2, 3 -> 0; i = 1: 0, 3 -> 1; i = 2: 0, 1, 3 -> 2; i = 3: 1 (count 1) -> 1
+    assert list(row_first(nbr, count)) == [0, 1, 2, 1]
+
+
 def test_list_capacity_grows_when_crowded():
     """A list too small for the real neighbour counts overflows on its build; the build grows it to
     hold the largest count and redoes itself, so the run equals one that never overflowed."""

@@ -104,7 +104,7 @@ class ReplicaBlocks:
                 self._n, d(p.L), self._pair, d(0.5 * p.dt / p.mass), d(p.dt), nl.x_build,
                 d((0.5 * nl.skin) ** 2), d((MAX_STEP * p.sigma) ** 2), self._image, self._rflag, self._status,
                 self._f_acc, self._groups, nl.dims, d(nl.cell_width), nl.cell_count, nl.cell_members,
-                d(nl.r_list), int(steps), self._parity, self._block_dim * self._cluster]
+                d(nl.r_list), nl.first, int(steps), self._parity, self._block_dim * self._cluster]
 
     def _launch_blocks(self, steps: int) -> None:
         """One launch: ``steps`` steps of every replica (pending requests spread to the replicas

@@ -322,10 +322,11 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
                 raise ValueError(f"skin {nl.skin:g} leaves no room for {check_every - 1} unchecked steps")
         inputs = self._pair_args(x_in, self._vh) + [
             d(p.dt), nl.x_build, d(trigger ** 2), d(max_move ** 2), d((MAX_STEP * p.sigma) ** 2),
-            x_out, self._image, self._rebuild, self._status, self._f_acc,
-            # Warp's CPU backend runs threads in index order: there each pair is evaluated once
-            1 if self._serial_step else 0]
-        return wp.launch(self._k.step, dim=self._N, inputs=inputs, device=self._device, record_cmd=True)
+            x_out, self._image, self._rebuild, self._status, self._f_acc]
+        if self._serial_step:  # CPU: one thread runs the particles in index order, each pair evaluated once
+            return wp.launch(self._k.step_serial, dim=1, inputs=inputs + [nl.first], device=self._device,
+                             record_cmd=True)
+        return wp.launch(self._k.step, dim=self._N, inputs=inputs + [0], device=self._device, record_cmd=True)
 
     # ------------------------------------------------------------------ stepping
     def _advance(self, steps: int) -> None:

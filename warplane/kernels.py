@@ -193,7 +193,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
           index, which adds it to its own force and subtracts it from f_acc[j] of the later particle j.
           When thread i runs, every pair (j < i, i) is already in f_acc[i], so the force on i is
           complete; f_acc is zero before and after the launch.  Rows are sorted (sort_row), so the
-          j > i entries are the row's tail.
+          j > i entries are the row's tail, from position ``first`` on (:func:`row_first`; the
+          builders store it per particle in ``nbr_first``).  The other variants ignore ``first``.
 
         Returns (F_x, F_y, energy or 0).  ``f_acc`` is read and written by the serial variant only
         (the others may be passed any vec2 array).  The loop is unrolled by 4: four independent
@@ -203,7 +204,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         rebuild schedule, bit for bit."""
 
         def row_sum(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                    L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
+                    L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2), first: int):
             xi = x[i]
             inv_L = dtype(1.0) / L
             fx = dtype(0.0)
@@ -211,10 +212,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             e = dtype(0.0)
             cap = nbr.shape[0]
             m = wp.min(nbr_count[i], cap)
-            first = int(0)
             if wp.static(serial):
-                while first < m and nbr[first, i] < i:
-                    first += 1
                 acc = f_acc[i]
                 fx = acc[0]
                 fy = acc[1]
@@ -263,9 +261,37 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         row_sum.__name__ = row_sum.__qualname__ = name  # one Warp function per variant
         return wp.func(row_sum)
 
-    pair_force = make_row_sum("pair_force", serial=False, energy=False)
-    pair_force_energy = make_row_sum("pair_force_energy", serial=False, energy=True)
-    pair_force_serial = make_row_sum("pair_force_serial", serial=True, energy=False)
+    @wp.func
+    def row_first(i: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int)):
+        """The position in i's sorted row of its first neighbour j > i (the row's length if none)."""
+        m = wp.min(nbr_count[i], nbr.shape[0])
+        first = int(0)
+        while first < m and nbr[first, i] < i:
+            first += 1
+        return first
+
+    full_rows = make_row_sum("full_row_sum", serial=False, energy=False)
+    full_rows_energy = make_row_sum("full_row_sum_energy", serial=False, energy=True)
+    pair_force_serial_from = make_row_sum("pair_force_serial_from", serial=True, energy=False)
+
+    @wp.func
+    def pair_force(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                   L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
+        """The force on i summed over its whole row (``f_acc`` unused)."""
+        return full_rows(i, x, nbr, nbr_count, L, pp, f_acc, 0)
+
+    @wp.func
+    def pair_force_energy(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
+                          nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
+        """The force on i over its whole row and half its pair energy (``f_acc`` unused)."""
+        return full_rows_energy(i, x, nbr, nbr_count, L, pp, f_acc, 0)
+
+    @wp.func
+    def pair_force_serial(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
+                          nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
+        """Each pair once (CPU, in index order), the row's j > i part found by a scan (:func:`row_first`);
+        :func:`step_serial` reads it from the list's ``nbr_first`` instead."""
+        return pair_force_serial_from(i, x, nbr, nbr_count, L, pp, f_acc, row_first(i, nbr, nbr_count))
 
     @wp.func
     def sort_row(nbr: wp.array2d(dtype=int), i: int, count: int):
@@ -299,10 +325,12 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
 
     @wp.func
     def finish_row(i: int, xi: vec3, c: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
-        """Sort the row, store its count and the reference position, report an overflow."""
+                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+        """Sort the row, store its count, the position of its first j > i (:func:`row_first`) and
+        the reference position, report an overflow."""
         sort_row(nbr, i, c)
         nbr_count[i] = c
+        nbr_first[i] = row_first(i, nbr, nbr_count)
         x_build[i] = xi
         if c > nbr.shape[0]:
             status[ST_OVERFLOW] = 1
@@ -418,6 +446,31 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                   max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
+    def step_serial(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+                    nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                    V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
+                    n_per_replica: int, L: dtype, pp: PairParams,
+                    half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
+                    max_step2: dtype,
+                    x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+                    status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), nbr_first: wp.array(dtype=int)):
+        """The CPU step: :func:`step` with ``serial = 1`` for every particle, launched as ONE Warp
+        thread (dim = 1) that runs the particles in index order itself.  Warp's CPU backend runs a
+        kernel's threads one after another anyway, but each thread is a call that copies the launch's
+        arguments (16 arrays here); the loop pays that once a step (~18 % of the step at N = 6400,
+        docs/performance.md).  The order of the particles, and so every sum and the trajectory, is
+        that of :func:`step` bit for bit; the pair-once scheme of :func:`pair_force_serial` no longer
+        depends on the backend's thread order.  The j > i part of each row starts at ``nbr_first[i]``,
+        stored by the list build (the scan of :func:`pair_force_serial` is ~8 % of the step)."""
+        for i in range(x.shape[0]):
+            fe = pair_force_serial_from(i, x, nbr, nbr_count, L, pp, f_acc, nbr_first[i])
+            r = int(0)
+            if V0.shape[0] > 1:
+                r = i // n_per_replica
+            integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
+                      max_move2, max_step2, x_out, image, rebuild, 0, status)
+
+    @wp.kernel(module="unique", enable_backward=False)
     def finish(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
@@ -455,7 +508,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     @wp.kernel(module="unique", enable_backward=False)
     def build_list(grid: wp.uint64, x: wp.array(dtype=vec3), group: wp.array(dtype=int), L: dtype,
                    r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
         """Verlet list nbr[k, i]: every j != i of the same replica within r_list (minimum image)."""
         tid = wp.tid()
         i = wp.hash_grid_point_id(grid, tid)
@@ -467,7 +520,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
-        finish_row(i, xi, c, nbr, nbr_count, x_build, status)
+        finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status)
 
     # ---- cell-list builder: kernels only, so that it can run inside a conditional CUDA-graph node
     # (HashGrid.build allocates memory, which a conditional graph body may not do).
@@ -493,7 +546,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     def row_from_cells(i: int, x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                        cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                        r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                       x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+                       nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
         """Particle i's row of the Verlet list from the 3 x 3 surrounding cells (periodic)."""
         xi = x[i]
         cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
@@ -510,7 +563,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                 m = wp.min(cell_count[cell], ccap)
                 for s in range(m):
                     c = add_candidate(i, xi, cell_members[cell, s], x, L, r2max, nbr, c)
-        finish_row(i, xi, c, nbr, nbr_count, x_build, status)
+        finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status)
         return 0
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -524,10 +577,26 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     def build_list_cells(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                          cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                          r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                         x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+                         nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
         """Verlet list nbr[k, i] from the 3 x 3 surrounding cells (periodic), same result set as build_list."""
         row_from_cells(wp.tid(), x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
-                       x_build, status)
+                       nbr_first, x_build, status)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def build_cells_serial(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+                           cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
+                           r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                           nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3),
+                           status: wp.array(dtype=int)):
+        """The CPU cell-list build in one launch of ONE thread (dim = 1): :func:`bin_particles`, then
+        :func:`build_list_cells`, each over the particles in index order (what the CPU backend's
+        threads do, without a call per particle; the same cells and rows, see :func:`step_serial`)."""
+        n = x.shape[0]
+        for i in range(n):
+            bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
+        for i in range(n):
+            row_from_cells(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
+                           nbr_first, x_build, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def clear_rebuild(rebuild: wp.array(dtype=int)):
@@ -597,7 +666,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             setattr(ns, name, obj)
     # the functions that :func:`get_block_kernel` composes into its kernel
     ns.energy_force = energy_force
-    ns.funcs = dict(pair_force=pair_force, integrate=integrate, bin_one=bin_one, row_from_cells=row_from_cells)
+    ns.funcs = dict(pair_force=pair_force, pair_force_serial=pair_force_serial, integrate=integrate, bin_one=bin_one,
+                    row_from_cells=row_from_cells)
     return ns
 
 
@@ -649,7 +719,8 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
     def block_rebuild(r: int, lane: int, bd: int, n: int, x: wp.array(dtype=vec3), group: wp.array(dtype=int),
                       dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),
                       cell_members: wp.array2d(dtype=int), L: dtype, r_list: dtype, nbr: wp.array2d(dtype=int),
-                      nbr_count: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+                      nbr_count: wp.array(dtype=int), nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3),
+                      status: wp.array(dtype=int)):
         """Replica r's Verlet list by its own block: clear its cells, bin its particles, build their
         rows (:func:`bin_one`, :func:`row_from_cells`: the same rows as the ``cells`` builder)."""
         c0 = r * dims * dims
@@ -661,7 +732,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
         sync()
         for i in range(r * n + lane, (r + 1) * n, bd):
             row_from_cells(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
-                           x_build, status)
+                           nbr_first, x_build, status)
         sync()
         return 0
 
@@ -691,7 +762,8 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
                    trigger2: dtype, max_step2: dtype, image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int),
                    status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), group: wp.array(dtype=int),
                    dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),
-                   cell_members: wp.array2d(dtype=int), r_list: dtype, steps: int, parity: int, bd: int):
+                   cell_members: wp.array2d(dtype=int), r_list: dtype, nbr_first: wp.array(dtype=int), steps: int,
+                   parity: int, bd: int):
         """``steps`` velocity-Verlet steps of every replica, ``bd`` threads a replica (one thread
         block, or a cluster of blocks; on the CPU bd = 1: one thread a replica), with no launch
         between steps.
@@ -716,10 +788,10 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
                     rflag[r] = 0
                 if par == 0:
                     block_rebuild(r, lane, bd, n, x0, group, dims, cell_width, cell_count, cell_members, L, r_list,
-                                  nbr, nbr_count, x_build, status)
+                                  nbr, nbr_count, nbr_first, x_build, status)
                 else:
                     block_rebuild(r, lane, bd, n, x1, group, dims, cell_width, cell_count, cell_members, L, r_list,
-                                  nbr, nbr_count, x_build, status)
+                                  nbr, nbr_count, nbr_first, x_build, status)
             if par == 0:
                 block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
                            x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc)

@@ -29,7 +29,18 @@ import warp as wp
 from .limits import cell_capacity, list_capacity
 from .kernels import ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_MAXCOUNT, ST_OVERFLOW
 
-__all__ = ["NeighborList", "grid_dims"]
+__all__ = ["NeighborList", "grid_dims", "row_first"]
+
+
+def row_first(nbr, count) -> np.ndarray:
+    """Host twin of ``kernels.row_first`` for every particle: in row i of ``nbr`` (shape
+    (capacity, n), column i) the number of leading entries j < i among its first ``count[i]``,
+    i.e. where the j > i part of a sorted row starts (int32, shape (n,))."""
+    nbr = np.asarray(nbr)
+    count = np.asarray(count)
+    cap, n = nbr.shape
+    lead = (nbr < np.arange(n)[None, :]) & (np.arange(cap)[:, None] < np.minimum(count, cap)[None, :])
+    return np.cumprod(lead, axis=0).sum(axis=0).astype(np.int32)
 
 
 def grid_dims(L: float, r_list: float) -> tuple[int, float]:
@@ -80,8 +91,12 @@ class NeighborList:
         self.capacity = int(capacity)
         self.nbr = wp.zeros((self.capacity, n_total), dtype=int, device=device)
         self.count = wp.zeros(n_total, dtype=int, device=device)
+        self.first = wp.zeros(n_total, dtype=int, device=device)  # position of the first j > i in row i
         self.x_build = wp.zeros(n_total, dtype=kernels.vec3, device=device)
         self.builds = 0
+        # the cells build as one thread looping over the particles (CPU); False: a thread per particle,
+        # the CUDA kernels (the same rows; tests run them on the CPU this way)
+        self.serial_build = device == "cpu"
 
     def grow(self, status_host: np.ndarray) -> None:
         """Enlarge whatever overflowed (per-particle list or per-cell capacity), with head-room."""
@@ -100,7 +115,13 @@ class NeighborList:
             self.grid.build(x, self.cell_width, groups=self.groups)
             wp.launch(self.k.build_list, dim=self.n_total,
                       inputs=[self.grid.id, x, self.groups, d(self.L), d(self.r_list),
-                              self.nbr, self.count, self.x_build, status], device=self.device)
+                              self.nbr, self.count, self.first, self.x_build, status], device=self.device)
+        elif self.serial_build:  # CPU: one launch of one thread, no call per particle (kernels.build_cells_serial)
+            self.cell_count.zero_()
+            wp.launch(self.k.build_cells_serial, dim=1,
+                      inputs=[x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members,
+                              d(self.L), d(self.r_list), self.nbr, self.count, self.first, self.x_build, status],
+                      device=self.device)
         else:
             self.cell_count.zero_()
             wp.launch(self.k.bin_particles, dim=self.n_total,
@@ -108,7 +129,7 @@ class NeighborList:
                               status], device=self.device)
             wp.launch(self.k.build_list_cells, dim=self.n_total,
                       inputs=[x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members,
-                              d(self.L), d(self.r_list), self.nbr, self.count, self.x_build, status],
+                              d(self.L), d(self.r_list), self.nbr, self.count, self.first, self.x_build, status],
                       device=self.device)
         wp.launch(self.k.clear_rebuild, dim=1, inputs=[rebuild], device=self.device)
 

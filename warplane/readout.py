@@ -13,6 +13,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import THERMO_COLUMNS
+from .neighbors import row_first
 from .state import Snapshot
 
 __all__ = ["Readouts", "STATE_FORMAT", "THERMO_SUMS"]
@@ -173,6 +174,7 @@ class Readouts:
                 nl.nbr = wp.zeros((nl.capacity, self._N), dtype=int, device=self._device)
             nl.nbr.assign(np.asarray(state["nbr"], dtype=np.int32))
             nl.count.assign(np.asarray(state["nbr_count"], dtype=np.int32))
+            nl.first.assign(row_first(state["nbr"], state["nbr_count"]))
             nl.x_build.assign(np.asarray(state["x_build"], dtype=npd))
             self._rebuild.assign(np.array([state["rebuild"]], dtype=np.int32))
         else:
