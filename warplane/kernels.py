@@ -197,11 +197,11 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
           builders store it per particle in ``nbr_first``).  The other variants ignore ``first``.
 
         Returns (F_x, F_y, energy or 0).  ``f_acc`` is read and written by the serial variant only
-        (the others may be passed any vec2 array).  The loop is unrolled by 4: four independent
-        gathers in flight (latency-bound on GPUs); entries past the row's end are masked to exact
-        zeros (their scatter subtracts zero), so every sum is the plain sequential one over the row
-        in index order, whatever the build time or builder: trajectories stay independent of the
-        rebuild schedule, bit for bit."""
+        (the others may be passed any vec2 array).  The full-row loop is unrolled by 4: four
+        independent gathers in flight (latency-bound on GPUs); the serial one by 2 (the CPU).
+        Entries past the row's end are masked to exact zeros (their scatter subtracts zero), so every
+        sum is the plain sequential one over the row in index order, whatever the unroll, build time
+        or builder: trajectories stay independent of the rebuild schedule, bit for bit."""
 
         def row_sum(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                     L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2), first: int):
@@ -213,49 +213,59 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             cap = nbr.shape[0]
             m = wp.min(nbr_count[i], cap)
             if wp.static(serial):
+                # the CPU's pair-once sum: two entries an iteration (the compiler pairs them in one SIMD
+                # register; 7 % faster than four here, whose masked slots are mostly idle in a j > i tail
+                # of ~4 entries)
                 acc = f_acc[i]
                 fx = acc[0]
                 fy = acc[1]
-            for kb in range(first, m, 4):
-                k1 = wp.min(kb + 1, cap - 1)
-                k2 = wp.min(kb + 2, cap - 1)
-                k3 = wp.min(kb + 3, cap - 1)
-                j0 = nbr[kb, i]
-                j1 = nbr[k1, i]
-                j2 = nbr[k2, i]
-                j3 = nbr[k3, i]
-                x0 = x[j0]
-                x1 = x[j1]
-                x2 = x[j2]
-                x3 = x[j3]
-                t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
-                t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
-                t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
-                t3, in3 = pair_terms(xi, x3, L, inv_L, pp, kb + 3 < m)
-                fx += t0[0]
-                fy += t0[1]
-                fx += t1[0]
-                fy += t1[1]
-                fx += t2[0]
-                fy += t2[1]
-                fx += t3[0]
-                fy += t3[1]
-                if wp.static(energy):
-                    if in0:
-                        e += dtype(0.5) * (t0[2] + pp.shift)
-                    if in1:
-                        e += dtype(0.5) * (t1[2] + pp.shift)
-                    if in2:
-                        e += dtype(0.5) * (t2[2] + pp.shift)
-                    if in3:
-                        e += dtype(0.5) * (t3[2] + pp.shift)
-                if wp.static(serial):
+                for kb in range(first, m, 2):
+                    k1 = wp.min(kb + 1, cap - 1)
+                    j0 = nbr[kb, i]
+                    j1 = nbr[k1, i]
+                    t0, in0 = pair_terms(xi, x[j0], L, inv_L, pp, True)
+                    t1, in1 = pair_terms(xi, x[j1], L, inv_L, pp, kb + 1 < m)
+                    fx += t0[0]
+                    fy += t0[1]
+                    fx += t1[0]
+                    fy += t1[1]
                     f_acc[j0] = f_acc[j0] - vec2(t0[0], t0[1])
                     f_acc[j1] = f_acc[j1] - vec2(t1[0], t1[1])
-                    f_acc[j2] = f_acc[j2] - vec2(t2[0], t2[1])
-                    f_acc[j3] = f_acc[j3] - vec2(t3[0], t3[1])
-            if wp.static(serial):
                 f_acc[i] = vec2(dtype(0.0), dtype(0.0))
+            else:
+                for kb in range(0, m, 4):
+                    k1 = wp.min(kb + 1, cap - 1)
+                    k2 = wp.min(kb + 2, cap - 1)
+                    k3 = wp.min(kb + 3, cap - 1)
+                    j0 = nbr[kb, i]
+                    j1 = nbr[k1, i]
+                    j2 = nbr[k2, i]
+                    j3 = nbr[k3, i]
+                    x0 = x[j0]
+                    x1 = x[j1]
+                    x2 = x[j2]
+                    x3 = x[j3]
+                    t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
+                    t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
+                    t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
+                    t3, in3 = pair_terms(xi, x3, L, inv_L, pp, kb + 3 < m)
+                    fx += t0[0]
+                    fy += t0[1]
+                    fx += t1[0]
+                    fy += t1[1]
+                    fx += t2[0]
+                    fy += t2[1]
+                    fx += t3[0]
+                    fy += t3[1]
+                    if wp.static(energy):
+                        if in0:
+                            e += dtype(0.5) * (t0[2] + pp.shift)
+                        if in1:
+                            e += dtype(0.5) * (t1[2] + pp.shift)
+                        if in2:
+                            e += dtype(0.5) * (t2[2] + pp.shift)
+                        if in3:
+                            e += dtype(0.5) * (t3[2] + pp.shift)
             return vec3(fx, fy, e)
 
         row_sum.__name__ = row_sum.__qualname__ = name  # one Warp function per variant
@@ -667,6 +677,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     # the functions that :func:`get_block_kernel` composes into its kernel
     ns.energy_force = energy_force
     ns.funcs = dict(pair_force=pair_force, pair_force_serial=pair_force_serial, integrate=integrate, bin_one=bin_one,
+                    pair_terms=pair_terms,
                     row_from_cells=row_from_cells)
     return ns
 
