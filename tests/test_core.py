@@ -285,15 +285,19 @@ def test_cell_builder_matches_hashgrid_builder():
 
 
 def _list_arrays(sim):
+    """(rows with the slots past each count set to -1, counts, row starts) of the Verlet list."""
     nl = sim.engine._nlist
-    return nl.nbr.numpy().copy(), nl.count.numpy().copy(), nl.first.numpy().copy()
+    nbr, count = nl.nbr.numpy().copy(), nl.count.numpy().copy()
+    nbr[np.arange(nbr.shape[0])[:, None] >= count[None, :]] = -1
+    return nbr, count, nl.first.numpy().copy()
 
 
 def test_one_thread_cpu_build_matches_the_per_particle_kernels_and_stores_row_starts():
-    """The CPU's one-thread cells build (kernels.build_cells_serial) fills the same rows and counts
-    as the per-particle kernels CUDA launches (bin_particles, build_list_cells, run here on the CPU
-    with serial_build off), and so the same trajectory; every builder stores where each sorted row's
-    j > i part starts, equal to an independent numpy count and to neighbors.row_first."""
+    """The CPU's one-thread cells build (kernels.build_cells_serial, each pair tested once) fills the
+    same rows and counts as the per-particle kernels CUDA launches (bin_particles, build_list_cells,
+    run here on the CPU with serial_build off) and the hashgrid builder, and so the same trajectory;
+    every builder stores where each sorted row's j > i part starts, equal to an independent numpy
+    count and to neighbors.row_first.  (Slots past a row's count are scratch: not compared.)"""
     from warplane.neighbors import row_first
 
     p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=200)
@@ -319,6 +323,14 @@ def test_one_thread_cpu_build_matches_the_per_particle_kernels_and_stores_row_st
         assert first[i] == np.count_nonzero(row < i)
     assert 0 < first.mean() < count.mean()
     assert np.array_equal(row_first(nbr, count), first)
+    # each row against an O(N^2) search at the build positions
+    xb = one.engine._nlist.x_build.numpy()[:, :2]
+    d = xb[:, None, :] - xb[None, :, :]
+    d -= p.L * np.round(d / p.L)
+    close = (d ** 2).sum(-1) < one.engine._nlist.r_list ** 2
+    np.fill_diagonal(close, False)
+    for i in range(n):
+        assert list(nbr[:count[i], i]) == list(np.flatnonzero(close[i]))
     sa, sb = one.snapshot(), per.snapshot()
     assert np.array_equal(sa.positions, sb.positions) and np.array_equal(sa.velocities, sb.velocities)
 

@@ -304,15 +304,16 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return pair_force_serial_from(i, x, nbr, nbr_count, L, pp, f_acc, row_first(i, nbr, nbr_count))
 
     @wp.func
-    def sort_row(nbr: wp.array2d(dtype=int), i: int, count: int):
-        """Insertion sort of particle i's neighbours by index.  The force sum then runs over j in
-        increasing order whatever the build time or builder, so trajectories do not depend on the
-        rebuild schedule (bitwise), nor on the replica batch."""
+    def sort_row(nbr: wp.array2d(dtype=int), i: int, start: int, count: int):
+        """Insertion sort of particle i's neighbours at row positions [start, count) by index (start
+        0: the whole row).  The force sum then runs over j in increasing order whatever the build time
+        or builder, so trajectories do not depend on the rebuild schedule (bitwise), nor on the
+        replica batch."""
         m = wp.min(count, nbr.shape[0])
-        for a in range(1, m):
+        for a in range(start + 1, m):
             key = nbr[a, i]
             b = a - 1
-            while b >= 0 and nbr[b, i] > key:
+            while b >= start and nbr[b, i] > key:
                 nbr[b + 1, i] = nbr[b, i]
                 b -= 1
             nbr[b + 1, i] = key
@@ -338,7 +339,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                    nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
         """Sort the row, store its count, the position of its first j > i (:func:`row_first`) and
         the reference position, report an overflow."""
-        sort_row(nbr, i, c)
+        sort_row(nbr, i, 0, c)
         nbr_count[i] = c
         nbr_first[i] = row_first(i, nbr, nbr_count)
         x_build[i] = xi
@@ -598,15 +599,65 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                            r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                            nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3),
                            status: wp.array(dtype=int)):
-        """The CPU cell-list build in one launch of ONE thread (dim = 1): :func:`bin_particles`, then
-        :func:`build_list_cells`, each over the particles in index order (what the CPU backend's
-        threads do, without a call per particle; the same cells and rows, see :func:`step_serial`)."""
+        """The CPU cell-list build in one launch of ONE thread (dim = 1), each pair tested once.
+
+        Bins the particles (:func:`bin_one`, in index order), then visits them in index order: i
+        tests only the candidates j > i of its 3 x 3 cells, appends the close ones to its own row and
+        then itself to each of their rows.  Row j thus receives its entries i < j in increasing order
+        before j's own turn, which appends (and sorts) the j' > j part behind them: every row comes
+        out sorted, with the same entries as :func:`build_list_cells` and ``build_list`` (the distance
+        test is symmetric in i, j exactly), and its j > i start (``nbr_first``) is known without a
+        scan.  Half the distance tests of a per-particle build and a quarter of its sorting; the
+        append is branch-free (a rejected candidate's slot is overwritten by the next).  Counts past
+        the capacity are counted, not stored, and reported as an overflow, as :func:`finish_row` does
+        (the caller grows the list and builds again)."""
         n = x.shape[0]
+        cap = nbr.shape[0]
+        ccap = cell_members.shape[1]
+        r2max = r_list * r_list
+        inv_L = dtype(1.0) / L
         for i in range(n):
             bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
+            nbr_count[i] = 0
         for i in range(n):
-            row_from_cells(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
-                           nbr_first, x_build, status)
+            xi = x[i]
+            c0 = nbr_count[i]  # the entries j < i, appended in increasing order by the particles before i
+            c = c0
+            cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
+            cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
+            base = group[i] * dims * dims
+            for oy in range(-1, 2):
+                yy = cy + oy  # periodic wrap by selects: no integer division
+                yy = wp.where(yy < 0, yy + dims, wp.where(yy >= dims, yy - dims, yy))
+                for ox in range(-1, 2):
+                    xx = cx + ox
+                    xx = wp.where(xx < 0, xx + dims, wp.where(xx >= dims, xx - dims, xx))
+                    cell = base + yy * dims + xx
+                    m = wp.min(cell_count[cell], ccap)
+                    for s in range(m):
+                        j = cell_members[cell, s]
+                        xj = x[j]
+                        dx = min_image(xi[0] - xj[0], L, inv_L)
+                        dy = min_image(xi[1] - xj[1], L, inv_L)
+                        if c < cap:
+                            nbr[c, i] = j
+                        # a product, not `and`: both tests evaluated, no branch on j > i
+                        c += wp.where(j > i, 1, 0) * wp.where(dx * dx + dy * dy < r2max, 1, 0)
+            sort_row(nbr, i, c0, c)
+            nbr_count[i] = c
+            nbr_first[i] = wp.min(c0, cap)
+            for k in range(c0, wp.min(c, cap)):
+                j = nbr[k, i]
+                cj = nbr_count[j]
+                if cj < cap:
+                    nbr[cj, j] = i
+                nbr_count[j] = cj + 1
+        for i in range(n):
+            c = nbr_count[i]
+            x_build[i] = x[i]
+            if c > cap:
+                status[ST_OVERFLOW] = 1
+            wp.atomic_max(status, ST_MAXCOUNT, c)
 
     @wp.kernel(module="unique", enable_backward=False)
     def clear_rebuild(rebuild: wp.array(dtype=int)):

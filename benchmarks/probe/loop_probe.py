@@ -104,7 +104,7 @@ def main():
 
 def build_ab(e, pairs):
     """The cells build as two launches of a thread per particle against ``build_cells_serial`` (one
-    thread): same rows and counts, then alternated timings."""
+    thread, each pair tested once): same rows, counts and row starts, then alternated timings."""
     k, nl = e._k, e._nlist
     d = k.dtype
     x = e._x[e._parity]
@@ -120,12 +120,17 @@ def build_ab(e, pairs):
         nl.cell_count.zero_()
         wp.launch(k.build_cells_serial, dim=1, inputs=common + rows, device="cpu")
 
+    def listed():  # the rows up to their counts (slots past them are scratch), counts, row starts
+        nbr, count = nl.nbr.numpy().copy(), nl.count.numpy().copy()
+        nbr[np.arange(nbr.shape[0])[:, None] >= count[None, :]] = -1
+        return nbr, count, nl.first.numpy().copy()
+
     per_thread()
-    a = (nl.nbr.numpy().copy(), nl.count.numpy().copy(), nl.first.numpy().copy(), nl.cell_members.numpy().copy())
+    a = listed()
     one_thread()
-    b = (nl.nbr.numpy().copy(), nl.count.numpy().copy(), nl.first.numpy().copy(), nl.cell_members.numpy().copy())
+    b = listed()
     same = all(np.array_equal(u, v) for u, v in zip(a, b))
-    print(f"cells build: one thread == a thread per particle (rows, counts, cells), bit for bit: {same}")
+    print(f"cells build: one thread (pair-once) == a thread per particle (rows, counts, starts): {same}")
     if not same:
         raise SystemExit("the one-thread build differs")
     ta, tb = [], []
