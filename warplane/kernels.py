@@ -22,9 +22,10 @@ for a free particle up to O(dt^3) per step, and the friction part is stable for 
 One fused kernel (:func:`step`) does, per particle, the force at x_n from the neighbour list, the
 implicit half-kick that completes v_n, the next explicit half-kick and the drift into the other
 position buffer.  The state carried between steps is therefore (x_n, v_{n-1/2}); ``finish``
-computes v_n (and F_n, per-particle energy) at x_n without advancing.  On the CPU the step evaluates
-each pair once (:func:`pair_force_serial`, relying on the CPU backend's in-order threads); elsewhere
-each particle sums its full row.
+computes v_n (and F_n, per-particle energy) at x_n without advancing.  On the CPU the step is
+:func:`step_serial`: one Warp thread that runs the particles in index order and evaluates each pair
+once (:func:`pair_force_serial_from`), and the cells build is :func:`build_cells_serial`, one thread
+testing each pair once; elsewhere each particle sums its full row, a thread per particle.
 
 Pair potential: every pair kernel calls ``energy_force(r2, pp)``, one ``wp.func`` per potential
 (``_pair_funcs``: -dphi/dr / r and phi of r^2) chosen when the kernels are generated
