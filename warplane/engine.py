@@ -159,7 +159,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         self._f = wp.zeros(self._N, dtype=k.vec2, device=dev)
         self._e = wp.zeros(self._N, dtype=dtype, device=dev)
         self._image = wp.zeros(self._N, dtype=wp.vec2i, device=dev)
-        self._f_acc = wp.zeros(self._N, dtype=k.vec2, device=dev)  # scatter buffer of pair_force_serial
+        self._f_acc = wp.zeros(self._N, dtype=k.vec2, device=dev)  # scatter buffer of pair_force_serial_from
         self._serial_step = dev == "cpu"
         self._species = wp.zeros(self._N, dtype=wp.int8, device=dev)
         self._rebuild = wp.ones(1, dtype=int, device=dev)
@@ -326,7 +326,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         if self._serial_step:  # CPU: one thread runs the particles in index order, each pair evaluated once
             return wp.launch(self._k.step_serial, dim=1, inputs=inputs + [nl.first], device=self._device,
                              record_cmd=True)
-        return wp.launch(self._k.step, dim=self._N, inputs=inputs + [0], device=self._device, record_cmd=True)
+        return wp.launch(self._k.step, dim=self._N, inputs=inputs, device=self._device, record_cmd=True)
 
     # ------------------------------------------------------------------ stepping
     def _advance(self, steps: int) -> None:

@@ -185,13 +185,14 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         """The one neighbour-row loop, generated in three variants (``serial`` and ``energy`` are
         compile-time constants: ``wp.static`` drops the code of the other variants):
 
-        * ``pair_force`` (serial = energy = False): the force on i summed over its whole row (paper
-          eq. wca for WCA); any backend, the CUDA step.
-        * ``pair_force_energy`` (energy = True): also half of i's pair energy, phi(r) + shift
-          (phi(r_c) + shift = 0), in the third component; ``finish`` and ``half_step_velocity``.
-        * ``pair_force_serial`` (serial = True): for a backend that runs threads one after another in
-          index order (Warp's CPU backend) each pair is evaluated once, by the thread of its smaller
-          index, which adds it to its own force and subtracts it from f_acc[j] of the later particle j.
+        * ``full_row_sum`` (serial = energy = False, through ``pair_force``): the force on i summed
+          over its whole row (paper eq. wca for WCA); any backend, the CUDA step.
+        * ``full_row_sum_energy`` (energy = True, through ``pair_force_energy``): also half of i's
+          pair energy, phi(r) + shift (phi(r_c) + shift = 0), in the third component; ``finish`` and
+          ``half_step_velocity``.
+        * ``pair_force_serial_from`` (serial = True): when particles run one after another in index
+          order (:func:`step_serial`, the CPU) each pair is evaluated once, at its smaller index,
+          which adds it to its own force and subtracts it from f_acc[j] of the later particle j.
           When thread i runs, every pair (j < i, i) is already in f_acc[i], so the force on i is
           complete; f_acc is zero before and after the launch.  Rows are sorted (sort_row), so the
           j > i entries are the row's tail, from position ``first`` on (:func:`row_first`; the
@@ -297,12 +298,6 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         """The force on i over its whole row and half its pair energy (``f_acc`` unused)."""
         return full_rows_energy(i, x, nbr, nbr_count, L, pp, f_acc, 0)
 
-    @wp.func
-    def pair_force_serial(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
-                          nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
-        """Each pair once (CPU, in index order), the row's j > i part found by a scan (:func:`row_first`);
-        :func:`step_serial` reads it from the list's ``nbr_first`` instead."""
-        return pair_force_serial_from(i, x, nbr, nbr_count, L, pp, f_acc, row_first(i, nbr, nbr_count))
 
     @wp.func
     def sort_row(nbr: wp.array2d(dtype=int), i: int, start: int, count: int):
@@ -441,16 +436,12 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
              half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
              max_step2: dtype,
              x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
-             status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), serial: int):
-        """One velocity-Verlet step of particle i (module docstring): the force at x_n, then
-        :func:`integrate`; writes x_{n+1}, v_{n+1/2}.  ``serial = 1`` (CPU only) evaluates each pair
-        once (:func:`pair_force_serial`); ``serial = 0`` sums i's full row (any backend)."""
+             status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2)):
+        """One velocity-Verlet step of particle i (module docstring), a thread per particle (CUDA;
+        on the CPU where a test asks for full rows): the force at x_n summed over i's full row
+        (``f_acc`` unused), then :func:`integrate`; writes x_{n+1}, v_{n+1/2}."""
         i = wp.tid()
-        fe = vec3(dtype(0.0), dtype(0.0), dtype(0.0))
-        if serial != 0:
-            fe = pair_force_serial(i, x, nbr, nbr_count, L, pp, f_acc)
-        else:
-            fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
+        fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
         r = int(0)
         if V0.shape[0] > 1:  # the replica; no integer division for a single system (CPU: ~10 ns a particle)
             r = i // n_per_replica
@@ -466,14 +457,13 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     max_step2: dtype,
                     x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                     status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), nbr_first: wp.array(dtype=int)):
-        """The CPU step: :func:`step` with ``serial = 1`` for every particle, launched as ONE Warp
-        thread (dim = 1) that runs the particles in index order itself.  Warp's CPU backend runs a
+        """The CPU step: each pair evaluated once (:func:`pair_force_serial_from`), launched as ONE
+        Warp thread (dim = 1) that runs the particles in index order itself.  Warp's CPU backend runs a
         kernel's threads one after another anyway, but each thread is a call that copies the launch's
         arguments (16 arrays here); the loop pays that once a step (~18 % of the step at N = 6400,
-        docs/performance.md).  The order of the particles, and so every sum and the trajectory, is
-        that of :func:`step` bit for bit; the pair-once scheme of :func:`pair_force_serial` no longer
-        depends on the backend's thread order.  The j > i part of each row starts at ``nbr_first[i]``,
-        stored by the list build (the scan of :func:`pair_force_serial` is ~8 % of the step)."""
+        docs/performance.md).  The pair-once scheme needs the particles in index order, which the
+        loop now guarantees itself.  The j > i part of each row starts at ``nbr_first[i]``, stored by
+        the list build (scanning the row for it cost ~8 % of the step)."""
         for i in range(x.shape[0]):
             fe = pair_force_serial_from(i, x, nbr, nbr_count, L, pp, f_acc, nbr_first[i])
             r = int(0)
@@ -728,9 +718,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             setattr(ns, name, obj)
     # the functions that :func:`get_block_kernel` composes into its kernel
     ns.energy_force = energy_force
-    ns.funcs = dict(pair_force=pair_force, pair_force_serial=pair_force_serial, integrate=integrate, bin_one=bin_one,
-                    pair_terms=pair_terms,
-                    row_from_cells=row_from_cells)
+    ns.funcs = dict(pair_force=pair_force, pair_force_serial_from=pair_force_serial_from, row_first=row_first,
+                    integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
     return ns
 
 
