@@ -340,6 +340,10 @@ def test_movie_frames_and_movies_t10000(tmp_path, capsys):
     out.mkdir()
     res = load("make_movies_t10000").main([str(frames), "--out", str(out), "--names", "fig2"])
     assert res[0]["frames"] == 3 and res[0]["width_px"] == 1280 and res[0]["megabytes"] <= 5.0
+    spread = res[0]["phi_window_seeds"]  # the stored arrest runs at (5, 0.2): 16 float32, 4 float64 seeds
+    assert spread["float32"]["n"] == 16 and spread["float64"]["n"] == 4
+    assert spread["float32"]["min"] <= spread["float32"]["mean"] <= spread["float32"]["max"]
+    assert sum(spread["float32"]["phases"].values()) == 16
     assert (out / "fig2-L80-t10000.mp4").stat().st_size > 10_000
     rows = (out / "fig2-L80-t10000-phi.csv").read_text().splitlines()
     assert rows[0] == "time,order_parameter,order_parameter_y,drift_velocity" and len(rows) == 6

@@ -10,7 +10,9 @@ the frame's time; written to OUT/<name>-L80-t10000.mp4 with Phi(t), Phi_y(t), u_
 (OUT/<name>-L80-t10000-phi.csv) and the last frame (OUT/<name>-L80-t10000-last.png).  Prints each
 movie's size and the window mean of Phi over 5000 <= t <= 10^4 next to the stored sweep point of the
 same run (seed 0: ``results/fig2_point_ax_t10000``, ``results/diagram_t10000``), which a replica of
-the same system must reproduce.
+the same system must reproduce, and next to the spread over the stored seeds of the arrest statistics
+at the same point (``results/arrest_t10000``, 16 float32 and 4 float64 runs), against which a run
+that is not stored (e.g. float64 on the CPU) is read.
 """
 
 import argparse
@@ -29,6 +31,9 @@ from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 STORED = {"fig2": HERE / "results" / "fig2_point_ax_t10000", "fig5": HERE / "results" / "diagram_t10000"}
+#: the 16 float32 and 4 float64 seeds of the arrest statistics at V0 = 5 (both movie points): the spread
+#: a movie's window mean is read against when its own run is not stored (a CPU float64 run, say)
+SEEDS = [HERE / "results" / "arrest_t10000" / "arrest_V5_t10000", HERE / "results" / "arrest_t10000" / "arrest_V5_t10000_f64"]
 STRIP_PX = 160
 
 
@@ -109,7 +114,28 @@ def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path) -> dict:
             if (r["V0"], r["friction_ratio"], r["ax"], r["seed"]) == (pt["V0"], pt["friction_ratio"], pt["ax"], pt["seed"]) \
                     and r.get("precision") == meta["precision"]:
                 res["phi_window_stored"] = r["order_parameter"]
+    res["phi_window_seeds"] = seed_spread(pt)
     return res
+
+
+def seed_spread(pt: dict) -> dict:
+    """Per precision, the window means of Phi of the stored arrest-statistics runs at the movie's point
+    (L = 80, t = 10^4, 5000 <= t <= 10^4): n, mean, sample standard deviation, range, phase counts."""
+    out = {}
+    for d in SEEDS:
+        if not d.exists():
+            continue
+        for r in load_results(d):
+            if (r["V0"], r["friction_ratio"], r["ax"], r["L"]) != (pt["V0"], pt["friction_ratio"], pt["ax"], pt["L"]):
+                continue
+            o = out.setdefault(r.get("precision", "?"), {"phi": [], "phases": {}})
+            o["phi"].append(float(r["order_parameter"]))
+            o["phases"][r["phase"]] = o["phases"].get(r["phase"], 0) + 1
+    for o in out.values():
+        v = np.array(o.pop("phi"))
+        o.update(n=len(v), mean=float(v.mean()), sd=float(v.std(ddof=1)) if len(v) > 1 else None,
+                 min=float(v.min()), max=float(v.max()))
+    return out
 
 
 def main(argv=None):
