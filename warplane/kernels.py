@@ -298,7 +298,6 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         """The force on i over its whole row and half its pair energy (``f_acc`` unused)."""
         return full_rows_energy(i, x, nbr, nbr_count, L, pp, f_acc, 0)
 
-
     @wp.func
     def sort_row(nbr: wp.array2d(dtype=int), i: int, start: int, count: int):
         """Insertion sort of particle i's neighbours at row positions [start, count) by index (start
@@ -716,7 +715,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     for name, obj in list(locals().items()):
         if isinstance(obj, wp.Kernel):
             setattr(ns, name, obj)
-    # the functions that :func:`get_block_kernel` composes into its kernel
+    # the functions that :func:`get_block_kernel` composes into its kernel (and the probes in benchmarks/probe)
     ns.energy_force = energy_force
     ns.funcs = dict(pair_force=pair_force, pair_force_serial_from=pair_force_serial_from, row_first=row_first,
                     integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
