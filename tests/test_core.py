@@ -353,6 +353,23 @@ def test_state_holding_the_list_restores_row_starts():
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
 
 
+def test_cpu_run_reproduces_the_stored_reference_bit_for_bit():
+    """The CPU float64 trajectory stored in tests/data/cpu_float64_reference.npz (400 steps at L = 20,
+    written by tests/data/make_cuda_reference.py with an earlier version of the engine) is reproduced
+    bit for bit: a change of the CPU step, list build or summation order shows here.  (IEEE float64
+    with no fused multiply-adds in Warp's CPU code, so the file holds on any x86-64 CPU.)"""
+    import json
+    from pathlib import Path
+
+    with np.load(Path(__file__).parent / "data" / "cpu_float64_reference.npz") as z:
+        p = wl.Params.from_dict(json.loads(str(z["params"])))
+        snap = wl.Snapshot(z["positions0"], z["velocities0"], z["species"], p.L)
+        end = wl.Simulation.from_snapshot(p, snap).run(int(z["steps"])).snapshot()
+        assert np.array_equal(end.positions, z["positions"])
+        assert np.array_equal(end.velocities, z["velocities"])
+        assert np.array_equal(end.images, z["images"])
+
+
 def test_row_first_host_twin_counts_leading_lower_entries():
     """neighbors.row_first on hand-made rows (columns): leading entries j < i among the first count."""
     from warplane.neighbors import row_first
