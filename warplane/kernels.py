@@ -597,15 +597,13 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         before j's own turn, which appends (and sorts) the j' > j part behind them: every row comes
         out sorted, with the same entries as :func:`build_list_cells` and ``build_list`` (the distance
         test is symmetric in i, j exactly), and its j > i start (``nbr_first``) is known without a
-        scan.  Half the distance tests of a per-particle build and a quarter of its sorting; the
-        append is branch-free (a rejected candidate's slot is overwritten by the next).  Counts past
-        the capacity are counted, not stored, and reported as an overflow, as :func:`finish_row` does
-        (the caller grows the list and builds again)."""
+        scan.  Half the distance tests of a per-particle build (the builders' :func:`add_candidate`)
+        and a quarter of its sorting.  Counts past the capacity are counted, not stored, and reported
+        as an overflow, as :func:`finish_row` does (the caller grows the list and builds again)."""
         n = x.shape[0]
         cap = nbr.shape[0]
         ccap = cell_members.shape[1]
         r2max = r_list * r_list
-        inv_L = dtype(1.0) / L
         for i in range(n):
             bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
             nbr_count[i] = 0
@@ -617,22 +615,15 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
             base = group[i] * dims * dims
             for oy in range(-1, 2):
-                yy = cy + oy  # periodic wrap by selects: no integer division
-                yy = wp.where(yy < 0, yy + dims, wp.where(yy >= dims, yy - dims, yy))
+                yy = (cy + oy + dims) % dims
                 for ox in range(-1, 2):
-                    xx = cx + ox
-                    xx = wp.where(xx < 0, xx + dims, wp.where(xx >= dims, xx - dims, xx))
+                    xx = (cx + ox + dims) % dims
                     cell = base + yy * dims + xx
                     m = wp.min(cell_count[cell], ccap)
                     for s in range(m):
                         j = cell_members[cell, s]
-                        xj = x[j]
-                        dx = min_image(xi[0] - xj[0], L, inv_L)
-                        dy = min_image(xi[1] - xj[1], L, inv_L)
-                        if c < cap:
-                            nbr[c, i] = j
-                        # a product, not `and`: both tests evaluated, no branch on j > i
-                        c += wp.where(j > i, 1, 0) * wp.where(dx * dx + dy * dy < r2max, 1, 0)
+                        if j > i:
+                            c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
             sort_row(nbr, i, c0, c)
             nbr_count[i] = c
             nbr_first[i] = wp.min(c0, cap)
