@@ -116,21 +116,15 @@ class NeighborList:
             wp.launch(self.k.build_list, dim=self.n_total,
                       inputs=[self.grid.id, x, self.groups, d(self.L), d(self.r_list),
                               self.nbr, self.count, self.first, self.x_build, status], device=self.device)
-        elif self.serial_build:  # CPU: one launch of one thread, no call per particle (kernels.build_cells_serial)
-            self.cell_count.zero_()
-            wp.launch(self.k.build_cells_serial, dim=1,
-                      inputs=[x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members,
-                              d(self.L), d(self.r_list), self.nbr, self.count, self.first, self.x_build, status],
-                      device=self.device)
         else:
             self.cell_count.zero_()
-            wp.launch(self.k.bin_particles, dim=self.n_total,
-                      inputs=[x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members,
-                              status], device=self.device)
-            wp.launch(self.k.build_list_cells, dim=self.n_total,
-                      inputs=[x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members,
-                              d(self.L), d(self.r_list), self.nbr, self.count, self.first, self.x_build, status],
-                      device=self.device)
+            cells = [x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members]
+            rows = [d(self.L), d(self.r_list), self.nbr, self.count, self.first, self.x_build, status]
+            if self.serial_build:  # CPU: one launch of one thread, no call per particle (kernels.build_cells_serial)
+                wp.launch(self.k.build_cells_serial, dim=1, inputs=cells + rows, device=self.device)
+            else:
+                wp.launch(self.k.bin_particles, dim=self.n_total, inputs=cells + [status], device=self.device)
+                wp.launch(self.k.build_list_cells, dim=self.n_total, inputs=cells + rows, device=self.device)
         wp.launch(self.k.clear_rebuild, dim=1, inputs=[rebuild], device=self.device)
 
     def build(self, x: wp.array, rebuild: wp.array, status: wp.array) -> None:
