@@ -23,40 +23,29 @@ from warplane import _warp
 from warplane.kernels import get_kernels
 
 
-def baseline_kernels(k):
-    """The CPU step as it was before ``step_serial`` (session 7): a thread per particle, each
-    scanning its sorted row for the j > i part; and one thread looping over the particles with that
-    scan.  Both call the engine's ``wp.func``s."""
+def baseline_kernel(k):
+    """The CPU step as it was before ``step_serial`` (session 7), each particle scanning its sorted
+    row for the j > i part, over ``chunk`` particles a Warp thread: launched with dim = n and chunk 1
+    it is the old engine's thread per particle, with dim = 1 and chunk n one thread looping over all.
+    It calls the engine's ``wp.func``s."""
     vec3, vec2, PP, d = k.vec3, k.vec2, k.PairParams, k.dtype
     pfs, first, integ = k.funcs["pair_force_serial_from"], k.funcs["row_first"], k.funcs["integrate"]
 
     @wp.kernel(module="unique", enable_backward=False)
-    def step_per_thread(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
-                        nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                        V0: wp.array(dtype=d), ax: wp.array(dtype=d), ay: wp.array(dtype=d),
-                        n_per_replica: int, L: d, pp: PP, half_dt_m: d, dt: d, x_build: wp.array(dtype=vec3),
-                        trigger2: d, max_move2: d, max_step2: d, x_out: wp.array(dtype=vec3),
-                        image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int), status: wp.array(dtype=int),
-                        f_acc: wp.array(dtype=vec2), n: int):
-        i = wp.tid()
-        fe = pfs(i, x, nbr, nbr_count, L, pp, f_acc, first(i, nbr, nbr_count))
-        integ(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, 0, L, half_dt_m, dt, x_build, trigger2,
-              max_move2, max_step2, x_out, image, rebuild, 0, status)
-
-    @wp.kernel(module="unique", enable_backward=False)
-    def step_loop(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+    def step_scan(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                   nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                   V0: wp.array(dtype=d), ax: wp.array(dtype=d), ay: wp.array(dtype=d),
                   n_per_replica: int, L: d, pp: PP, half_dt_m: d, dt: d, x_build: wp.array(dtype=vec3),
                   trigger2: d, max_move2: d, max_step2: d, x_out: wp.array(dtype=vec3),
                   image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int), status: wp.array(dtype=int),
-                  f_acc: wp.array(dtype=vec2), n: int):
-        for i in range(n):
+                  f_acc: wp.array(dtype=vec2), chunk: int):
+        lo = wp.tid() * chunk
+        for i in range(lo, wp.min(lo + chunk, x.shape[0])):
             fe = pfs(i, x, nbr, nbr_count, L, pp, f_acc, first(i, nbr, nbr_count))
             integ(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, 0, L, half_dt_m, dt, x_build, trigger2,
                   max_move2, max_step2, x_out, image, rebuild, 0, status)
 
-    return step_per_thread, step_loop
+    return step_scan
 
 
 def main():
@@ -71,7 +60,7 @@ def main():
     sim = wl.Simulation(p, seed=0, precision=a.precision).run(2000)
     e = sim.engine
     k = e._k
-    per_thread_kernel, loop_kernel = baseline_kernels(k)
+    scan_kernel = baseline_kernel(k)
     par = e._parity
     d = k.dtype
     nl = e._nlist
@@ -79,8 +68,8 @@ def main():
     base = e._pair_args(x_in, e._vh) + [d(p.dt), nl.x_build, d((0.5 * nl.skin) ** 2), d(1e60), d(1e60)]
     tail = [x_out, e._image, e._rebuild, e._status, e._f_acc]
     variants = {  # name: (kernel, dim, last inputs)
-        "per-thread": (per_thread_kernel, e._N, [e._N]),    # the engine before: a thread per particle
-        "one-thread scan": (loop_kernel, 1, [e._N]),        # one thread, each row's j > i part found by a scan
+        "per-thread": (scan_kernel, e._N, [1]),             # the engine before: a thread per particle
+        "one-thread scan": (scan_kernel, 1, [e._N]),        # one thread, each row's j > i part found by a scan
         "step_serial": (k.step_serial, 1, [nl.first]),      # the engine now: one thread, nbr_first from the build
     }
     # bit for bit from the same state (the velocity is updated in place: restore it between them)
