@@ -16,6 +16,7 @@ from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, d
 from .recorder import Recorder
 from .gas import (GAS_COHERENCE_MAX, SpeciesDemixing, TransverseCoherence, coherence_phase, species_demixing,
                   transverse_coherence)
+from .spectrum import VelocitySpectrum, velocity_spectrum
 from .balance import ENERGY_FIELDS, energy_balance_from_means, point_energy_balance, stored_energy_balance
 
 __all__ = ["VelocityField", "velocity_field", "cell_sums",
@@ -27,5 +28,5 @@ __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
            "flow_stop_time", "steady_state_start", "drift_velocity", "particle_current", "species_mean_velocity", "Recorder",
            "TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX",
-           "SpeciesDemixing", "species_demixing",
+           "SpeciesDemixing", "species_demixing", "VelocitySpectrum", "velocity_spectrum",
            "point_energy_balance", "energy_balance_from_means", "stored_energy_balance", "ENERGY_FIELDS"]
