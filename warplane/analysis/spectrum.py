@@ -9,9 +9,9 @@ k = 2 pi (n_x, n_y) / L,
 
     v(k) = sum_i v_i exp(-i k . r_i),        S(k) = <|v(k)|^2> / <sum_i v_i^2>,
 
-averaged over frames.  Since |v(k)|^2 = sum_i v_i^2 + sum_{i != j} v_i v_j cos(k . r_ij),
+averaged over frames.  Since ``|v(k)|^2 = sum_i v_i^2 + sum_{i != j} v_i v_j cos(k . r_ij)``,
 **independent velocities of zero mean give S(k) = 1 at every k != 0**, whatever the positions (for
-Gaussian velocities |v(k)|^2 / sum v^2 is exponentially distributed, so a mean over M independent
+Gaussian velocities ``|v(k)|^2`` / sum v^2 is exponentially distributed, so a mean over M independent
 modes has the null standard error 1 / sqrt(M); k and -k carry the same mode).  A flow smooth on the
 scale 2 pi / k gives S(k) >> 1 (a single mode of amplitude A on N particles: S = N / 2 at its k).  At
 wave numbers above the flow's, S is the share of <v^2> that is not collective plus the collective share
@@ -20,10 +20,10 @@ static structure factor S_pos(k) (1 for Poisson positions, small at k sigma << 2
 peaked near k sigma ~ 2 pi, zero off the reciprocal vectors of a lattice).  So S at short wavelengths
 is not a clean measure of the uncorrelated share; compare runs at the same density and wavelength.
 
-``shell_spectrum`` averages S over shells of |k| one lattice step 2 pi / L wide; ``band`` over the modes
+``shell_spectrum`` averages S over shells of ``|k|`` one lattice step 2 pi / L wide; ``band`` over the modes
 with wavelengths in a fixed range (in sigma), which does not depend on the box by construction;
 ``energy_spectrum`` is the active-turbulence E(k): the kinetic energy per particle in a shell per unit
-wave number, (1 / 2N^2) sum_shell <|v(k)|^2> / dk (Parseval: the N modes of a lattice's Brillouin
+wave number, (1 / 2N^2) ``sum_shell <|v(k)|^2>`` / dk (Parseval: the N modes of a lattice's Brillouin
 zone hold (1 / 2N) sum_i v_i^2 in all, so a gas puts <v^2> / 2N in each mode).
 
 The sums are exact particle sums (no grid, no aliasing): exp(-i k . r) factorizes into its x and y
@@ -43,7 +43,7 @@ __all__ = ["VelocitySpectrum", "velocity_spectrum"]
 
 
 def mode_power(x: np.ndarray, v: np.ndarray, L: float, n_max: int) -> np.ndarray:
-    """|v(k)|^2 = |sum_i v_i exp(-i k . r_i)|^2 for k = 2 pi (a, b) / L, a, b = -n_max..n_max, as a
+    """``|v(k)|^2 = |sum_i v_i exp(-i k . r_i)|^2`` for k = 2 pi (a, b) / L, a, b = -n_max..n_max, as a
     (2 n_max + 1, 2 n_max + 1) array indexed [a + n_max, b + n_max]."""
     n = np.arange(-n_max, n_max + 1)
     k = (2.0 * np.pi / L) * n
@@ -63,7 +63,7 @@ class VelocitySpectrum:
     Parameters
     ----------
     wavelength_min : float, default 1.0
-        The shortest wavelength kept, in sigma, in (0, L / 2]: modes with |k| <= 2 pi / wavelength_min.
+        The shortest wavelength kept, in sigma, in (0, L / 2]: modes with ``|k| <= 2 pi / wavelength_min``.
     component : {"y", "x"}, default "y"
         The velocity component: "y" (transverse) or "x" (along the drive, where the species' opposite
         drift dominates unless ``subtract_species_mean``).
@@ -127,7 +127,7 @@ class VelocitySpectrum:
             raise ValueError(f"the {self.component} velocity is identically zero: the spectrum is undefined")
 
     def _modes(self):
-        """|n| of every mode and the mask of the modes kept (0 < |k| <= 2 pi / wavelength_min)."""
+        """``|n|`` of every mode and the mask of the modes kept (0 < ``|k|`` <= 2 pi / wavelength_min)."""
         n = np.arange(-self.n_max, self.n_max + 1)
         nn = np.hypot(n[:, None], n[None, :])
         return nn, (nn > 0) & (nn <= self.L / self.wavelength_min + 1e-9)
@@ -142,7 +142,7 @@ class VelocitySpectrum:
 
     @property
     def k(self) -> np.ndarray:
-        """Shell centres |k| = 2 pi m / L, m = 1, 2, ..., in 1 / sigma."""
+        """Shell centres ``|k|`` = 2 pi m / L, m = 1, 2, ..., in 1 / sigma."""
         self._need()
         nn, keep = self._modes()
         m = np.arange(1, int(np.rint(nn[keep].max())) + 1)
@@ -160,7 +160,7 @@ class VelocitySpectrum:
 
     @property
     def shell_spectrum(self) -> np.ndarray:
-        """S averaged over the modes of each shell (|n| rounded to m), at :attr:`k`: 1 for independent
+        """S averaged over the modes of each shell (``|n|`` rounded to m), at :attr:`k`: 1 for independent
         velocities."""
         return self._shells()[0]
 
@@ -177,7 +177,7 @@ class VelocitySpectrum:
 
     @property
     def energy_spectrum(self) -> np.ndarray:
-        """E(k) at :attr:`k`: (1 / 2N^2) sum over the shell's modes of <|v(k)|^2>, per unit wave
+        """E(k) at :attr:`k`: (1 / 2N^2) sum over the shell's modes of ``<|v(k)|^2>``, per unit wave
         number (shell width 2 pi / L), in (epsilon / m) sigma; for this one component.  A single
         mode v = A sin(k . r) gives E dk = A^2 / 4, its kinetic energy per particle."""
         mean, count = self._shells()
@@ -185,7 +185,7 @@ class VelocitySpectrum:
         return per_mode * count / (2.0 * self.n_particles ** 2) / (2.0 * np.pi / self.L)
 
     def band(self, wavelength_lo: float, wavelength_hi: float) -> tuple[float, float, int]:
-        """Mean S over the modes with wavelengths 2 pi / |k| in [``wavelength_lo``, ``wavelength_hi``)
+        """Mean S over the modes with wavelengths 2 pi / ``|k|`` in [``wavelength_lo``, ``wavelength_hi``)
         (sigma): (mean, null standard error, number of modes).  Fixed wavelengths do not depend on the
         box: 1 for independent velocities at any L.
 
@@ -214,7 +214,7 @@ class VelocitySpectrum:
         return float(self.mode_spectrum[m].mean()), 1.0 / math.sqrt(max(count / 2.0, 1.0) * self.n_frames), count
 
     def plot(self, ax=None, **kw):
-        """S against |k| on log axes, the independent-velocity value 1 dashed.
+        """S against ``|k|`` on log axes, the independent-velocity value 1 dashed.
 
         Parameters
         ----------
