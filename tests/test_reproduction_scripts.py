@@ -229,6 +229,21 @@ def test_gas_criterion_runs_and_table(tmp_path, capsys):
     assert data["runs"][0]["key"] == r["key"]
     assert (tmp_path / "g.png").stat().st_size > 10_000
     assert "| 8 | (20, 1) | 0 |" in capsys.readouterr().out
+    # the velocity spectrum of the same frames, with the phase and kappa read from gas_criterion.json
+    spec = load("gas_spectrum")
+    srows = spec.main([str(scratch), "--out", str(tmp_path / "out"), "--figure", str(tmp_path / "s.png")])
+    assert len(srows) == 1 and srows[0]["phase"] == r["phase"] and srows[0]["kappa"] == k["kappa"]
+    z = np.load(next(scratch.glob("*.npz")))
+    from warplane.analysis import velocity_spectrum
+    ref = velocity_spectrum([wl.Snapshot(x, v, z["species"], 8.0) for x, v in
+                             zip(z["frame_positions"], z["frame_velocities"])], wavelength_min=1.0)
+    np.testing.assert_allclose(srows[0]["shell_spectrum"], ref.shell_spectrum, rtol=1e-4)
+    assert srows[0]["box_mode_share"] == pytest.approx(ref.shell_spectrum[0] * ref.shell_modes[0] / 64)
+    assert set(srows[0]["bands"]) == {"1-2", "2-4", "4-8", "8-16"}   # L = 8: no wavelength of 16-32 sigma
+    stored = json.loads((tmp_path / "out" / "spectrum.json").read_text())
+    assert stored["runs"][0]["bands"]["2-4"]["S"] == pytest.approx(ref.band(2.0, 4.0)[0])
+    assert (tmp_path / "s.png").stat().st_size > 10_000
+    assert "| 8 | (20, 1) | 2-6 (5) |" in capsys.readouterr().out
 
 
 def test_gas_criterion_run_continues_from_its_checkpoint_bit_for_bit(tmp_path, capsys):
