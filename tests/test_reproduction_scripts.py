@@ -353,7 +353,8 @@ def test_movie_frames_and_movies_t10000(tmp_path, capsys):
         assert np.all((z["phi"] >= 0) & (z["phi"] <= 1))
     out = tmp_path / "media"
     out.mkdir()
-    res = load("make_movies_t10000").main([str(frames), "--out", str(out), "--names", "fig2"])
+    res = load("make_movies_t10000").main([str(frames), "--out", str(out), "--names", "fig2",
+                                           "--series-every", "0.5", "--still-width", "320"])
     assert res[0]["frames"] == 3 and res[0]["width_px"] == 1280 and res[0]["megabytes"] <= 5.0
     spread = res[0]["phi_window_seeds"]  # the stored arrest runs at (5, 0.2): 16 float32, 4 float64 seeds
     assert spread["float32"]["n"] == 16 and spread["float64"]["n"] == 4
@@ -361,7 +362,11 @@ def test_movie_frames_and_movies_t10000(tmp_path, capsys):
     assert sum(spread["float32"]["phases"].values()) == 16
     assert (out / "fig2-L80-t10000.mp4").stat().st_size > 10_000
     rows = (out / "fig2-L80-t10000-phi.csv").read_text().splitlines()
-    assert rows[0] == "time,order_parameter,order_parameter_y,drift_velocity" and len(rows) == 6
+    assert rows[0] == "time,order_parameter,order_parameter_y,drift_velocity"
+    assert [r.split(",")[0] for r in rows[1:]] == ["0.000", "0.500", "1.000"]     # thinned to every 0.5
+    import imageio.v3 as iio
+    still = iio.imread(out / "fig2-L80-t10000-last.png")
+    assert 300 <= still.shape[1] <= 320 and still.dtype == np.uint8
 
 
 def test_movie_frames_resume_from_checkpoint_bit_for_bit(tmp_path):

@@ -1,13 +1,14 @@
 """The t = 10^4 movies of the Fig. 2 and Fig. 5 points from recorded frames (issue 16, item 6).
 
     python media/reproduction/make_movies_t10000.py FRAMES_DIR [--names fig2 fig5] [--width 1280]
-        [--crf 30] [--max-mb 5] [--out media]
+        [--crf 30] [--max-mb 5] [--series-every 5] [--still-width 640] [--out media]
 
 FRAMES_DIR: what ``run_movie_frames.py`` wrote (``<name>_pos.npz``, ``<name>_vel.npz``,
 ``movie_frames.json``).  Each movie: the paper's Fig. 2 panels (particles | coarse-grained velocity
 field, ``warplane.render.FrameRenderer``) over a strip of Phi(t) for the whole run with a cursor at
 the frame's time; written to OUT/<name>-L80-t10000.mp4 with Phi(t), Phi_y(t), u_d(t) beside it
-(OUT/<name>-L80-t10000-phi.csv) and the last frame (OUT/<name>-L80-t10000-last.png).  Prints each
+(OUT/<name>-L80-t10000-phi.csv, every --series-every time units; the window mean below uses every
+sample) and the last frame scaled down to ~--still-width px (OUT/<name>-L80-t10000-last.png).  Prints each
 movie's size and the window mean of Phi over 5000 <= t <= 10^4 next to the stored sweep point of the
 same run (seed 0: ``results/fig2_point_ax_t10000``, ``results/diagram_t10000``), which a replica of
 the same system must reproduce, and next to the spread over the stored seeds of the arrest statistics
@@ -63,18 +64,30 @@ def phi_strip(t, phi, width_px, t_end):
     return img, (lambda tt: int(round(x0 + (x1 - x0) * min(max(tt / t_end, 0.0), 1.0)))), rows
 
 
-def make(frames_dir: Path, name: str, width: int, crf: int, out: Path, max_mb: float = 5.0) -> dict:
+def thin(t: np.ndarray, every: float) -> np.ndarray:
+    """Indices of the samples at multiples of ``every`` (all samples when ``every`` <= 0 or not above
+    their spacing)."""
+    if every <= 0 or len(t) < 2 or every <= float(np.min(np.diff(t))) * (1 + 1e-9):
+        return np.arange(len(t))
+    r = np.asarray(t) / every
+    return np.flatnonzero(np.abs(r - np.round(r)) < 1e-6 * max(1.0, 1.0 / every))
+
+
+def make(frames_dir: Path, name: str, width: int, crf: int, out: Path, max_mb: float = 5.0,
+         series_every: float = 5.0, still_width: int = 640) -> dict:
     """Render one movie; re-encode with a higher crf (3 at a time, at most 51) until it is at most
-    ``max_mb`` megabytes."""
+    ``max_mb`` megabytes.  The CSV beside it keeps Phi(t) every ``series_every`` time units, the still
+    is the last frame scaled down to about ``still_width`` pixels (media/ stays lean)."""
     while True:
-        res = _make(frames_dir, name, width, crf, out)
+        res = _make(frames_dir, name, width, crf, out, series_every, still_width)
         if res["megabytes"] <= max_mb or crf >= 51:
             print(json.dumps(res))
             return res
         crf = min(51, crf + 3)
 
 
-def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path) -> dict:
+def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path, series_every: float,
+          still_width: int) -> dict:
     meta = json.loads((frames_dir / "movie_frames.json").read_text())
     pt = meta["points"][name]
     params = wl.Params(L=pt["L"], V0=pt["V0"], friction_ratio=pt["friction_ratio"], ax=pt["ax"])
@@ -100,11 +113,18 @@ def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path) -> dict:
             movie.append_frame(last)
     import imageio.v3 as iio
 
-    iio.imwrite(out / f"{name}-L80-t10000-last.png", last)
+    if still_width and still_width < last.shape[1]:          # a lean still: block means of f x f pixels
+        f = int(np.ceil(last.shape[1] / still_width))
+        h, w_ = (last.shape[0] // f) * f, (last.shape[1] // f) * f
+        still = last[:h, :w_].reshape(h // f, f, w_ // f, f, -1).mean(axis=(1, 3)).round().astype(np.uint8)
+    else:
+        still = last
+    iio.imwrite(out / f"{name}-L80-t10000-last.png", still)
+    keep = thin(st, series_every)
     with open(out / f"{name}-L80-t10000-phi.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["time", "order_parameter", "order_parameter_y", "drift_velocity"])
-        w.writerows([(f"{a:.3f}", f"{b:.4f}", f"{c:.4f}", f"{d:.4f}") for a, b, c, d in zip(st, phi, phi_y, ud)])
+        w.writerows([(f"{st[i]:.3f}", f"{phi[i]:.4f}", f"{phi_y[i]:.4f}", f"{ud[i]:.4f}") for i in keep])
     window = (st >= 5000.0) & (st <= 10000.0)
     res = dict(name=name, frames=len(times), megabytes=path.stat().st_size / 1e6, crf=crf, width_px=last.shape[1],
                phi_window_movie=float(phi[window].mean()) if window.any() else None)
@@ -145,10 +165,18 @@ def main(argv=None):
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--crf", type=int, default=30)
     ap.add_argument("--max-mb", type=float, default=5.0, help="largest movie file (re-encoded with a higher crf)")
+    ap.add_argument("--series-every", type=float, default=5.0,
+                    help="time units between the CSV's samples (0: every recorded sample)")
+    ap.add_argument("--still-width", type=int, default=640, help="width of the last-frame still (0: full size)")
     ap.add_argument("--out", default=str(HERE.parent))
     a = ap.parse_args(argv)
+    if a.series_every < 0:
+        ap.error(f"--series-every must be >= 0, got {a.series_every}")
+    if a.still_width < 0:
+        ap.error(f"--still-width must be >= 0, got {a.still_width}")
     out = Path(a.out)
-    return [make(Path(a.frames_dir), n, a.width, a.crf, out, a.max_mb) for n in a.names]
+    return [make(Path(a.frames_dir), n, a.width, a.crf, out, a.max_mb, a.series_every, a.still_width)
+            for n in a.names]
 
 
 if __name__ == "__main__":
