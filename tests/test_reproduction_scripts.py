@@ -356,6 +356,10 @@ def test_movie_frames_and_movies_t10000(tmp_path, capsys):
     res = load("make_movies_t10000").main([str(frames), "--out", str(out), "--names", "fig2",
                                            "--series-every", "0.5", "--still-width", "320"])
     assert res[0]["frames"] == 3 and res[0]["width_px"] == 1280 and res[0]["megabytes"] <= 5.0
+    # every second recorded frame, and always the last: frames 0, 1.0 of 0, 0.5, 1.0
+    res2 = load("make_movies_t10000").main([str(frames), "--out", str(tmp_path), "--names", "fig2",
+                                            "--frame-stride", "2", "--fps", "10"])
+    assert res2[0]["frames"] == 2 and res2[0]["frame_every"] == 1.0 and res2[0]["fps"] == 10.0
     spread = res[0]["phi_window_seeds"]  # the stored arrest runs at (5, 0.2): 16 float32, 4 float64 seeds
     assert spread["float32"]["n"] == 16 and spread["float64"]["n"] == 4
     assert spread["float32"]["min"] <= spread["float32"]["mean"] <= spread["float32"]["max"]

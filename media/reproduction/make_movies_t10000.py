@@ -1,7 +1,8 @@
 """The t = 10^4 movies of the Fig. 2 and Fig. 5 points from recorded frames (issue 16, item 6).
 
     python media/reproduction/make_movies_t10000.py FRAMES_DIR [--names fig2 fig5] [--width 1280]
-        [--crf 30] [--max-mb 5] [--series-every 5] [--still-width 640] [--out media]
+        [--crf 30] [--max-mb 5] [--frame-stride 1] [--fps 25] [--preset slow] [--series-every 5]
+        [--still-width 640] [--out media]
 
 FRAMES_DIR: what ``run_movie_frames.py`` wrote (``<name>_pos.npz``, ``<name>_vel.npz``,
 ``movie_frames.json``).  Each movie: the paper's Fig. 2 panels (particles | coarse-grained velocity
@@ -74,20 +75,12 @@ def thin(t: np.ndarray, every: float) -> np.ndarray:
 
 
 def make(frames_dir: Path, name: str, width: int, crf: int, out: Path, max_mb: float = 5.0,
-         series_every: float = 5.0, still_width: int = 640) -> dict:
-    """Render one movie; re-encode with a higher crf (3 at a time, at most 51) until it is at most
-    ``max_mb`` megabytes.  The CSV beside it keeps Phi(t) every ``series_every`` time units, the still
-    is the last frame scaled down to about ``still_width`` pixels (media/ stays lean)."""
-    while True:
-        res = _make(frames_dir, name, width, crf, out, series_every, still_width)
-        if res["megabytes"] <= max_mb or crf >= 51:
-            print(json.dumps(res))
-            return res
-        crf = min(51, crf + 3)
-
-
-def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path, series_every: float,
-          still_width: int) -> dict:
+         series_every: float = 5.0, still_width: int = 640, frame_stride: int = 1, fps: float = 25.0,
+         preset: str = "slow") -> dict:
+    """Render one movie from every ``frame_stride``-th recorded frame (once, kept in memory) and encode
+    it with a higher crf (3 at a time, at most 51) until it is at most ``max_mb`` megabytes.  The CSV
+    beside it keeps Phi(t) every ``series_every`` time units, the still is the last frame scaled down
+    to about ``still_width`` pixels (media/ stays lean)."""
     meta = json.loads((frames_dir / "movie_frames.json").read_text())
     pt = meta["points"][name]
     params = wl.Params(L=pt["L"], V0=pt["V0"], friction_ratio=pt["friction_ratio"], ax=pt["ax"])
@@ -99,18 +92,27 @@ def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path, series_e
     L = params.L
     renderer = FrameRenderer(params, width_px=width, speed_max=params.V0)
     strip, column, rows = phi_strip(st, phi, width, meta["t_end"])
+    picked = list(range(0, len(times), frame_stride))
+    if picked[-1] != len(times) - 1:
+        picked.append(len(times) - 1)                 # always end on the last frame
+    images = []
+    for k in picked:
+        snap = wl.Snapshot((pos[k].astype(np.float64) + 0.5) * (L / 65536.0), vel[k].astype(np.float64),
+                           species, L, float(times[k]))
+        frame = renderer.render(snap)
+        s = strip.copy()
+        c = column(float(times[k]))
+        s[rows, max(c - 1, 0):c + 1] = (214, 39, 40)
+        images.append(np.concatenate([frame, s[:, :frame.shape[1]]], axis=0))
     path = out / f"{name}-L80-t10000.mp4"
-    last = None
-    with MovieWriter(path, fps=25, renderer=renderer, crf=crf, preset="medium") as movie:
-        for k in range(len(times)):
-            snap = wl.Snapshot((pos[k].astype(np.float64) + 0.5) * (L / 65536.0), vel[k].astype(np.float64),
-                               species, L, float(times[k]))
-            frame = renderer.render(snap)
-            s = strip.copy()
-            c = column(float(times[k]))
-            s[rows, max(c - 1, 0):c + 1] = (214, 39, 40)
-            last = np.concatenate([frame, s[:, :frame.shape[1]]], axis=0)
-            movie.append_frame(last)
+    while True:
+        with MovieWriter(path, fps=fps, renderer=renderer, crf=crf, preset=preset) as movie:
+            for im in images:
+                movie.append_frame(im)
+        if path.stat().st_size / 1e6 <= max_mb or crf >= 51:
+            break
+        crf = min(51, crf + 3)
+    last = images[-1]
     import imageio.v3 as iio
 
     if still_width and still_width < last.shape[1]:          # a lean still: block means of f x f pixels
@@ -126,7 +128,8 @@ def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path, series_e
         w.writerow(["time", "order_parameter", "order_parameter_y", "drift_velocity"])
         w.writerows([(f"{st[i]:.3f}", f"{phi[i]:.4f}", f"{phi_y[i]:.4f}", f"{ud[i]:.4f}") for i in keep])
     window = (st >= 5000.0) & (st <= 10000.0)
-    res = dict(name=name, frames=len(times), megabytes=path.stat().st_size / 1e6, crf=crf, width_px=last.shape[1],
+    res = dict(name=name, frames=len(images), frame_every=float(np.median(np.diff(times[picked]))) if len(picked) > 1 else None,
+               fps=fps, megabytes=path.stat().st_size / 1e6, crf=crf, preset=preset, width_px=last.shape[1],
                phi_window_movie=float(phi[window].mean()) if window.any() else None)
     stored = STORED.get(name)
     if stored is not None and stored.exists():
@@ -135,6 +138,7 @@ def _make(frames_dir: Path, name: str, width: int, crf: int, out: Path, series_e
                     and r.get("precision") == meta["precision"]:
                 res["phi_window_stored"] = r["order_parameter"]
     res["phi_window_seeds"] = seed_spread(pt)
+    print(json.dumps(res))
     return res
 
 
@@ -168,15 +172,22 @@ def main(argv=None):
     ap.add_argument("--series-every", type=float, default=5.0,
                     help="time units between the CSV's samples (0: every recorded sample)")
     ap.add_argument("--still-width", type=int, default=640, help="width of the last-frame still (0: full size)")
+    ap.add_argument("--frame-stride", type=int, default=1, help="use every STRIDE-th recorded frame (and the last)")
+    ap.add_argument("--fps", type=float, default=25.0)
+    ap.add_argument("--preset", default="slow", help="x264 preset")
     ap.add_argument("--out", default=str(HERE.parent))
     a = ap.parse_args(argv)
+    if a.frame_stride < 1:
+        ap.error(f"--frame-stride must be >= 1, got {a.frame_stride}")
+    if not a.fps > 0:
+        ap.error(f"--fps must be > 0, got {a.fps}")
     if a.series_every < 0:
         ap.error(f"--series-every must be >= 0, got {a.series_every}")
     if a.still_width < 0:
         ap.error(f"--still-width must be >= 0, got {a.still_width}")
     out = Path(a.out)
-    return [make(Path(a.frames_dir), n, a.width, a.crf, out, a.max_mb, a.series_every, a.still_width)
-            for n in a.names]
+    return [make(Path(a.frames_dir), n, a.width, a.crf, out, a.max_mb, a.series_every, a.still_width,
+                 a.frame_stride, a.fps, a.preset) for n in a.names]
 
 
 if __name__ == "__main__":
