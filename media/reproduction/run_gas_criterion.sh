@@ -23,3 +23,11 @@ python $R --out ${S}_L80_t2000 --L 80 --points 15,1 --t-end 2000 --average-from 
 python $R --out ${S}_L80_t3200 --L 80 --points 15,1 --t-end 3200 --average-from 2400 --frame-every 8 --checkpoint-every 100  # || 20,1
 python $R --out ${S}_L80_t3200 --L 80 --points 20,1 --t-end 3200 --average-from 2400 --frame-every 8 --checkpoint-every 100
 python media/reproduction/gas_criterion.py $S ${S}_L20 ${S}_b ${S}_L80 ${S}_L80_t2000 ${S}_L80_t3200   # -> results/gas_criterion/gas_criterion.json
+# (20, 1) at L = 80 continued from its t = 3200 checkpoint (2026-12-17, session 8; a copy of the t = 3200
+# checkpoint in ${S}_L80_t10000, one core, niced; started with --average-from 5000, restarted at t = 3700
+# with 4000 so that frames start at t = 4000; stopped when the session's time ran out, then written out
+# from its last checkpoint by the same command with --t-end 1, and analysed on its own):
+python $R --out ${S}_L80_t10000 --L 80 --points 20,1 --t-end 10000 --average-from 4000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}_L80_t10000 --L 80 --points 20,1 --t-end 1 --average-from 4000 --frame-every 10 --checkpoint-every 100
+python media/reproduction/gas_criterion.py ${S}_L80_t10000 --long '' --out media/reproduction/results/gas_criterion/L80_hot_long --figure ''
+python media/reproduction/gas_spectrum.py ${S}_L80_t10000 --out media/reproduction/results/gas_criterion/L80_hot_long --figure ''
