@@ -143,12 +143,10 @@ class VelocitySpectrum:
     @property
     def k(self) -> np.ndarray:
         """Shell centres ``|k|`` = 2 pi m / L, m = 1, 2, ..., in 1 / sigma."""
-        self._need()
-        nn, keep = self._modes()
-        m = np.arange(1, int(np.rint(nn[keep].max())) + 1)
-        return 2.0 * np.pi * m / self.L
+        return 2.0 * np.pi * self._shells()[2] / self.L
 
     def _shells(self):
+        """(mean S, mode count, shell index m) of the shells m = 1, 2, ... of the kept modes."""
         self._need()
         nn, keep = self._modes()
         shell = np.rint(nn).astype(int)
@@ -156,7 +154,7 @@ class VelocitySpectrum:
         s = self.mode_spectrum
         mean = np.array([s[keep & (shell == j)].mean() for j in m])
         count = np.array([np.count_nonzero(keep & (shell == j)) for j in m])
-        return mean, count
+        return mean, count, m
 
     @property
     def shell_spectrum(self) -> np.ndarray:
@@ -180,7 +178,7 @@ class VelocitySpectrum:
         """E(k) at :attr:`k`: (1 / 2N^2) sum over the shell's modes of ``<|v(k)|^2>``, per unit wave
         number (shell width 2 pi / L), in (epsilon / m) sigma; for this one component.  A single
         mode v = A sin(k . r) gives E dk = A^2 / 4, its kinetic energy per particle."""
-        mean, count = self._shells()
+        mean, count, _ = self._shells()
         per_mode = mean * self._square_sum / self.n_frames      # <|v(k)|^2>
         return per_mode * count / (2.0 * self.n_particles ** 2) / (2.0 * np.pi / self.L)
 
