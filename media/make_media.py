@@ -16,7 +16,7 @@ import csv
 import time
 from pathlib import Path
 
-import imageio.v3 as iio
+from PIL import Image
 
 import warplane as wl
 from warplane.render import FrameRenderer, MovieWriter
@@ -39,7 +39,7 @@ CRF = 32
 PRESET = "medium"   # slower than the default, smaller files
 
 
-def make(name: str) -> None:
+def make(name: str, crf: int = CRF) -> None:
     params, seed, steps, every, fps = MOVIES[name]
     sim = wl.Simulation(params, device="cpu", seed=seed)
     renderer = FrameRenderer(params, width_px=WIDTH_PX, speed_max=params.V0)
@@ -50,7 +50,7 @@ def make(name: str) -> None:
         rows.append((s.step, s.time, th["order_parameter"], th["order_parameter_y"], th["drift_velocity"]))
 
     t0 = time.perf_counter()
-    movie = MovieWriter(HERE / f"{name}.mp4", fps=fps, renderer=renderer, crf=CRF, preset=PRESET,
+    movie = MovieWriter(HERE / f"{name}.mp4", fps=fps, renderer=renderer, crf=crf, preset=PRESET,
                         progress=True, total=steps // every + 1)
     with movie:
         movie.capture(sim)
@@ -58,7 +58,9 @@ def make(name: str) -> None:
         sim.attach(movie.capture, every=every)
         sim.attach(record, every=every)
         sim.run(steps)
-    iio.imwrite(HERE / f"{name}-last.png", renderer.render(sim.snapshot()))
+    # the still as a 256-colour palette PNG (a quarter of the full-colour file; media/README.md, Size)
+    Image.fromarray(renderer.render(sim.snapshot())).quantize(
+        256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(HERE / f"{name}-last.png", optimize=True)
     with open(HERE / f"{name}-phi.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["step", "time", "order_parameter", "order_parameter_y", "drift_velocity"])
@@ -71,8 +73,13 @@ def make(name: str) -> None:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*", default=list(MOVIES), choices=list(MOVIES))
-    for name in ap.parse_args(argv).names:
-        make(name)
+    ap.add_argument("--crf", type=int, default=CRF,
+                    help=f"H.264 constant rate factor, 0-51 (default {CRF}; higher: smaller, coarser)")
+    args = ap.parse_args(argv)
+    if not 0 <= args.crf <= 51:
+        ap.error(f"--crf must be in 0..51, got {args.crf}")
+    for name in args.names:
+        make(name, args.crf)
 
 
 if __name__ == "__main__":
