@@ -191,6 +191,9 @@ def test_fig4_paper_style_from_a_tiny_results_dir(tmp_path, capsys):
     assert fig4.paper_symbol(by[(4.0, 1.0)]) == ("bin3", None)
     assert fig4.paper_symbol(by[(1.0, 0.0)]) == ("no-flow", None)
     assert fig4.paper_symbol(by[(3.0, 0.0)]) == ("jammed", None)
+    # no seed flows: the majority's symbol, and k/n marked where some but not all seeds jammed
+    assert fig4.paper_symbol({"labels": {"no-flow": 2, "jammed": 1}, "n": 3, "phi_flowing": None}) == ("no-flow", 1)
+    assert fig4.paper_symbol({"labels": {"no-flow": 1, "jammed": 2}, "n": 3, "phi_flowing": None}) == ("jammed", 2)
     assert 10_000 < out.stat().st_size < 300_000
     assert "| 4 | 0 | 4 | jammed 1, turbulence-like 3 | 0.300 | Φ in 0.25-0.50, x (1 jammed) |" in capsys.readouterr().out
     with pytest.raises(ValueError, match="no stored points with a_x = 2"):

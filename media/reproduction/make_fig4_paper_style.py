@@ -74,8 +74,8 @@ def paper_symbol(row) -> tuple[str, int | None]:
     """('bin0'..'bin3' | 'no-flow' | 'jammed', number of jammed seeds to mark or None)."""
     lab = row["labels"]
     jammed = lab.get("jammed", 0)
-    if row["phi_flowing"] is None:
-        return ("jammed" if jammed >= lab.get("no-flow", 0) else "no-flow"), None
+    if row["phi_flowing"] is None:      # no seed flows: the majority's symbol, k/n where not all jammed
+        return ("jammed" if jammed >= lab.get("no-flow", 0) else "no-flow"), (jammed if 0 < jammed < row["n"] else None)
     k = int(np.digitize(row["phi_flowing"], [b[1] for b in PHI_BINS[:-1]]))
     return f"bin{k}", (jammed or None)
 
@@ -147,7 +147,8 @@ def print_table(rows):
         sym, jam = paper_symbol(r)
         if sym.startswith("bin"):
             lo, hi = PHI_BINS[int(sym[3])]
-            sym = f"Φ in {lo:.2f}-{hi:.2f}" + (f", x ({jam} jammed)" if jam else "")
+            sym = f"Φ in {lo:.2f}-{hi:.2f}"
+        sym += f", x ({jam} jammed)" if jam else ""
         phi = "–" if r["phi_flowing"] is None else f"{r['phi_flowing']:.3f}"
         print(f"| {r['V0']:g} | {r['friction_ratio']:g} | {r['n']} | {lab} | {phi} | {sym} |")
 
