@@ -402,6 +402,7 @@ def test_blocks_nan_stops_with_the_chunk_range():
 
 def test_auto_path_takes_blocks_for_many_replicas_on_cuda(monkeypatch):
     import warplane.blocks
+    monkeypatch.delenv("WARPLANE_STEP_PATH", raising=False)   # "auto" itself, not a forced path
     monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", warplane.blocks.MIN_REPLICAS or 16)
     MIN_REPLICAS = warplane.blocks.MIN_REPLICAS
     base = wl.Params(L=12.0, init_steps=0)
