@@ -140,6 +140,29 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
             np.testing.assert_array_equal(data[f"{r['key']}__{name}"], s[name][::2].astype(np.float32))
     with pytest.raises(ValueError, match="--every"):
         pack.pack([out], packed, every=0.0)
+    # a later seed joins the packed folder without the first sweep's full series
+    cfg2 = SweepConfig.from_dict({"params": {"L": 8.0, "init_steps": 100},
+                                  "sweep": {"V0": [3.0], "friction_ratio": [1.0], "ax": [1.0], "seeds": [7]},
+                                  "run": {"name": "tiny_onset_seed7", "steps": 400, "thermo_every": 50}})
+    out2 = tmp_path / "sweep7"
+    run_sweep(cfg2, out2, progress=False)
+    before = dict(np.load(packed / "series.npz"))
+    info = pack.pack([out2], packed, every=0.1, append=True)
+    assert info["points"] == 9 and len(load_results(packed)) == 9
+    after = np.load(packed / "series.npz")
+    for k, v in before.items():
+        np.testing.assert_array_equal(after[k], v)              # the stored series untouched
+    (r7,) = load_results(out2)
+    np.testing.assert_array_equal(after[f"{r7['key']}__order_parameter"],
+                                  load_series(out2, r7["key"])["order_parameter"][::2].astype(np.float32))
+    with pytest.raises(ValueError, match="already in"):
+        pack.pack([out2], packed, every=0.1, append=True)
+    with pytest.raises(ValueError, match="not a packed folder"):
+        pack.pack([out2], tmp_path / "nothing", every=0.1, append=True)
+    pack.pack([out], packed, every=0.1)                        # as before, for what follows
+    for f in (packed / "points").glob("*.json"):
+        if f.stem == r7["key"]:
+            f.unlink()
     assert cli.main(["phase-diagram", str(packed), "-q"]) == 0  # Fig. 4 from the packed folder
 
     figs = load("make_sweep_figures")

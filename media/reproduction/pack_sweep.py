@@ -1,7 +1,7 @@
 """Pack a finished sweep directory into a small folder for the repository.
 
     python media/reproduction/pack_sweep.py SWEEP_DIR [SWEEP_DIR ...] --out media/reproduction/results/NAME \
-        [--every 10]
+        [--every 10] [--append]
 
 Copies each sweep's point files (``points/*.json``: averages, phase, C_yy zeros, flow_stopped_at) into
 ``OUT/points/`` and its ``sweep.toml`` as ``OUT/<sweep name>.toml``, and writes ``OUT/series.npz``:
@@ -9,6 +9,9 @@ Phi(t), Phi_y(t), u_d(t) of every point, float32, one sample every ``--every`` t
 keys ``<point key>__time``, ``<point key>__order_parameter``, ... .  The full series (``points/*.npz``)
 stay in the sweep directory.  ``warplane phase-diagram OUT`` draws Fig. 4 from the packed folder (seeds
 of one state point are averaged); ``--relabel`` needs the full series and is not available there.
+``--append`` adds the sweeps to an existing packed folder (its points and series stay; a point key
+that is there already is an error), so that a later seed joins the stored ones without their full
+series.
 """
 
 import argparse
@@ -27,13 +30,24 @@ from warplane.sweep import CONFIG_FILE, POINTS_DIR, SweepConfig, load_results, l
 SERIES = ("order_parameter", "order_parameter_y", "drift_velocity")
 
 
-def pack(sweep_dirs, out, every: float) -> dict:
-    """Copy the point files and thin the series of ``sweep_dirs`` into ``out``; returns counts."""
+def pack(sweep_dirs, out, every: float, append: bool = False) -> dict:
+    """Copy the point files and thin the series of ``sweep_dirs`` into ``out``; returns counts.
+    ``append``: keep what ``out`` holds and add to it (a key present in both is an error)."""
     if not every > 0:
         raise ValueError(f"--every must be a positive time, got {every!r}")
     out = Path(out)
-    (out / POINTS_DIR).mkdir(parents=True, exist_ok=True)
     arrays, n = {}, 0
+    if append:
+        if not (out / "series.npz").is_file():
+            raise ValueError(f"--append: {str(out)!r} is not a packed folder (no series.npz)")
+        with np.load(out / "series.npz") as z:
+            arrays = {k: z[k] for k in z.files}
+        n = len(list((out / POINTS_DIR).glob("*.json")))
+    for d in map(Path, sweep_dirs):
+        for r in load_results(d):
+            if f"{r['key']}__time" in arrays:
+                raise ValueError(f"point {r['key']!r} of {str(d)!r} is already in {str(out)!r}")
+    (out / POINTS_DIR).mkdir(parents=True, exist_ok=True)
     for d in map(Path, sweep_dirs):
         results = load_results(d)
         if not results:
@@ -60,8 +74,9 @@ def main(argv=None):
     ap.add_argument("sweep_dirs", nargs="+")
     ap.add_argument("--out", required=True)
     ap.add_argument("--every", type=float, default=10.0, help="time between kept samples of the series")
+    ap.add_argument("--append", action="store_true", help="add to an existing packed folder")
     a = ap.parse_args(argv)
-    info = pack(a.sweep_dirs, a.out, a.every)
+    info = pack(a.sweep_dirs, a.out, a.every, a.append)
     print(json.dumps({k: str(v) for k, v in info.items()}))
 
 

@@ -1,28 +1,75 @@
 #!/usr/bin/env bash
-# The GPU runs that issue 16's items 3-6 wait for, all at once on one card (they share it):
-#   the L = 80 diagram, each point its own initial condition, seed 2 and then seed 3 (64 points each,
-#   t = 10^4, energy balance and kappa in every point file), the diagram to V0 = 20 (24 points), and the frames
-#   of the t = 10^4 movies of the Fig. 2 and Fig. 5 points.
-#   export PYTHONPATH=/tmp/site:$PWD; bash media/reproduction/run_issue16_gpu.sh OUTDIR
-# Expected time: (128 + 24) x 6400 particles x 10^7 steps at the graph path's ~1.3e10 particle-steps/s
-# (H100) is ~12.5 minutes, more than a device call's 10: start it in the background
-# (setsid nohup bash media/reproduction/run_issue16_gpu.sh /tmp/i16 > /tmp/i16.out 2>&1 &) and collect
-# it in a later call on the same warm machine; WARPLANE_STEP_PATH=blocks once benchmarks/blocks_check.sh
-# has passed.  A sweep that is stopped resumes from its batch checkpoint when the same command runs again.  Then, on
-# any machine: pack OUTDIR/diagram_pp_t10000 with OUTDIR/diagram_pp_t10000_seed3, and OUTDIR/diagram_gas_t10000, into
-# results/ (media/reproduction/pack_sweep.py DIR... --out results/NAME) and run
-#   python media/reproduction/diagram_by_phase.py             # energy balance and kappa by phase
-#   python media/reproduction/make_fig4_paper_style.py        # Fig. 4 with 4 seeds a point
-#   python media/reproduction/make_movies_t10000.py OUTDIR/movie --out media
+# The GPU runs that issue 16's items 3 and 5 still wait for, both at once on one card (they share it):
+#   diagram_pp_t10000_seed3  the L = 80 diagram's fourth seed, each point its own initial condition
+#                            (64 points, t = 10^4, energy balance, kappa, psi in every point file)
+#   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8)
+# (Seed 2, diagram_pp_t10000, is stored: H200, 2026-12-17. The movies are made: on the CPU.)
+#
+#   export PYTHONPATH=/tmp/site:$PWD
+#   bash media/reproduction/run_issue16_gpu.sh start   OUTDIR           # returns at once; runs in the background
+#   bash media/reproduction/run_issue16_gpu.sh collect OUTDIR SECONDS   # waits <= SECONDS, packs what exists
+#   bash media/reproduction/run_issue16_gpu.sh post    TGZ...           # any machine: results/, figures, tables
+#
+# Times on an H200 (2026-12-17, both sweeps and a third at once): a 64-point diagram 561 s; the gas sweep's
+# one batch of 24 had not finished after 19 minutes (hence batches of 8). A device call lasts at most
+# 10 minutes and a machine may be taken back between calls, so `collect` packs every finished batch each
+# time, one tarball per sweep under $OUT (a device call returns files up to ~10 MB each; one 17 MB
+# tarball did not come back), with the batch checkpoints in a tarball of their own: after a lost
+# machine, unpack it on the next one and `start` again with the same OUTDIR to resume the batch.
 set -uo pipefail
 export PYTHONUNBUFFERED=1
-out=${1:?usage: run_issue16_gpu.sh OUTDIR}
-mkdir -p "$out"
-run() { local tag=$1; shift; ( t0=$(date +%s); "$@" > "$out/$tag.log" 2>&1; echo "rc $? wall $(( $(date +%s) - t0 )) s" >> "$out/$tag.log" ) & sleep 4; }
+mode=${1:?usage: run_issue16_gpu.sh start|collect|post ...}
+shift
 sw=media/reproduction/sweeps
-run diagram_pp bash -c "python3 -m warplane.cli sweep $sw/diagram_pp_t10000.toml --out $out/diagram_pp_t10000 --quiet && \
-  python3 -m warplane.cli sweep $sw/diagram_pp_t10000_seed3.toml --out $out/diagram_pp_t10000_seed3 --quiet"
-run gas python3 -m warplane.cli sweep media/reproduction/sweeps/diagram_gas_t10000.toml --out "$out/diagram_gas_t10000" --quiet
-run movie python3 media/reproduction/run_movie_frames.py --out "$out/movie"
-wait
-for t in diagram_pp gas movie; do echo "$t: $(tail -n 1 "$out/$t.log")"; done
+names="diagram_pp_t10000_seed3 diagram_gas_t10000"
+
+case $mode in
+start)
+  out=${1:?usage: run_issue16_gpu.sh start OUTDIR}
+  mkdir -p "$out"
+  for n in $names; do
+    ( t0=$(date +%s); python3 -m warplane.cli sweep "$sw/$n.toml" --out "$out/$n" --quiet > "$out/$n.log" 2>&1
+      echo "rc $? wall $(( $(date +%s) - t0 )) s" >> "$out/$n.log" ) < /dev/null > /dev/null 2>&1 &
+    disown
+    sleep 2
+  done
+  echo "started: $names in $out"
+  ;;
+collect)
+  out=${1:?usage: run_issue16_gpu.sh collect OUTDIR SECONDS}
+  end=$(( $(date +%s) + ${2:-300} ))
+  dest=${OUT:-.}
+  done_all() { for n in $names; do grep -q "^rc " "$out/$n.log" 2>/dev/null || return 1; done; }
+  while ! done_all && [ "$(date +%s)" -lt $end ]; do sleep 5; done
+  for n in $names; do
+    echo "$n: $(ls "$out/$n/points" 2>/dev/null | grep -c '\.json$') point files; $(tail -n 1 "$out/$n.log" 2>/dev/null)"
+    [ -d "$out/$n" ] || continue
+    tar czf "$dest/$n.tgz" -C "$out" --exclude='*checkpoint*' --exclude='*.ckpt*' "$n" "$n.log"
+    ck=$(cd "$out" && find "$n" \( -name '*checkpoint*' -o -name '*.ckpt*' \) 2>/dev/null)
+    [ -n "$ck" ] && (cd "$out" && tar czf "$dest/$n-checkpoints.tgz" $ck)
+  done
+  ls -la "$dest"/*.tgz 2>/dev/null
+  nvidia-smi --query-gpu=name,utilization.gpu,memory.used --format=csv,noheader 2>/dev/null
+  ;;
+post)
+  [ $# -gt 0 ] || { echo "usage: run_issue16_gpu.sh post TGZ..." >&2; exit 2; }
+  tmp=$(mktemp -d)
+  for t in "$@"; do tar xzf "$t" -C "$tmp"; done
+  R=media/reproduction
+  if ls "$tmp"/diagram_pp_t10000_seed3/points/*.json > /dev/null 2>&1; then
+    # seed 3 joins the stored seed 2
+    python3 $R/pack_sweep.py "$tmp/diagram_pp_t10000_seed3" --out $R/results/diagram_pp_t10000 --append
+  fi
+  if ls "$tmp"/diagram_gas_t10000/points/*.json > /dev/null 2>&1; then
+    python3 $R/pack_sweep.py "$tmp/diagram_gas_t10000" --out $R/results/diagram_gas_t10000
+  fi
+  python3 $R/diagram_by_phase.py --json $R/results/diagram_by_phase.json --points-json $R/results/diagram_by_phase_runs.json
+  python3 $R/make_fig4_paper_style.py
+  # palette PNGs, as media/README.md's Size rule asks (a quarter of the size)
+  python3 -c "import sys; from PIL import Image; [Image.open(f).convert('RGB').quantize(256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(f, optimize=True) for f in sys.argv[1:]]" \
+    $R/diagram_by_phase.png $R/fig4_paper_style.png
+  rm -rf "$tmp"
+  ;;
+*)
+  echo "run_issue16_gpu.sh: mode must be start, collect or post, got '$mode'" >&2; exit 2 ;;
+esac
