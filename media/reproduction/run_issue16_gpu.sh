@@ -14,7 +14,8 @@
 # one batch of 24 had not finished after 19 minutes (hence batches of 8). A device call lasts at most
 # 10 minutes and a machine may be taken back between calls, so `collect` packs every finished batch each
 # time, one tarball per sweep under $OUT (a device call returns files up to ~10 MB each; one 17 MB
-# tarball did not come back), with the batch checkpoints in a tarball of their own: after a lost
+# tarball did not come back), with the batch checkpoints (both sweeps write one every t = 1000) in a
+# tarball of their own: after a lost
 # machine, unpack it on the next one and `start` again with the same OUTDIR to resume the batch.
 set -uo pipefail
 export PYTHONUNBUFFERED=1
