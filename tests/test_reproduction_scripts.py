@@ -450,3 +450,17 @@ def test_excess_heat_by_state_groups_runs_and_takes_the_welch_difference(tmp_pat
     assert row["difference"]["excess_rate"] == pytest.approx(4.2 - 4.8)
     assert row["difference"]["error"] == pytest.approx(se)
     assert "lane - turbulence = -0.600" in capsys.readouterr().out
+
+
+def test_stored_sweep_configs_load_and_the_diagram_seeds_differ_only_in_their_seed():
+    """Every configuration under media/reproduction/sweeps/ loads; the per-point diagram's seed-3 sweep,
+    whose results join the stored seed 2, and the gas sweep, which extends it to V0 = 20, differ from
+    the seed-2 sweep only where they must (seeds; V0; execution keys such as checkpoint_every)."""
+    from warplane.sweep import SweepConfig
+    configs = {p.stem: SweepConfig.load(p) for p in sorted((ROOT / "sweeps").glob("*.toml"))}
+    assert len(configs) >= 19 and all(len(c.points()) > 0 for c in configs.values())
+    pp = configs["diagram_pp_t10000"]
+    assert configs["diagram_pp_t10000_seed3"].differences(pp) == ["[sweep] seeds: [3] -> [2]"]
+    gas = configs["diagram_gas_t10000"].differences(pp)
+    assert {d.split(":")[0] for d in gas} == {"[sweep] V0", "[sweep] seeds"} and len(gas) == 2, gas
+    assert pp.seed_mode == "per_point" and configs["diagram_gas_t10000"].seed_mode == "per_point"
