@@ -72,6 +72,14 @@ def main(argv=None):
                     help="'left-half' or LEFT,TOP,RIGHT,BOTTOM in pixels (default: the particle panel of "
                          "the make_movies_t10000.py frames, %s)" % ",".join(map(str, T10000_PANEL)))
     args = ap.parse_args(argv)
+    if args.every < 1:
+        ap.error(f"--every must be an integer >= 1, got {args.every}")
+    if not 16 <= args.size <= 4096:
+        ap.error(f"--size must be in 16..4096 pixels, got {args.size}")
+    if not 0 <= args.quality <= 100:
+        ap.error(f"--quality must be in 0..100, got {args.quality}")
+    if not os.path.isfile(args.movie):
+        ap.error(f"movie {args.movie!r} does not exist")
     frames, fps = panel_frames(args.movie, args.every, args.size, args.crop)
     tmp = args.out + ".part.webp"
     frames[0].save(tmp, save_all=True, append_images=frames[1:], duration=int(round(1000 / fps)), loop=0,

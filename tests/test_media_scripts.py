@@ -73,6 +73,20 @@ def test_preview_refuses_a_box_outside_the_frames(tmp_path):
     assert not (tmp_path / "x.webp").exists()
 
 
+def test_preview_checks_its_options_first(tmp_path, capsys):
+    mp = load("make_preview")
+    movie = tmp_path / "m.mp4"
+    _movie(movie, n=2)
+    for args, msg in [(["--every", "0"], "--every must be"), (["--size", "4"], "--size must be"),
+                      (["--quality", "101"], "--quality must be")]:
+        with pytest.raises(SystemExit):
+            mp.main([str(movie), str(tmp_path / "x.webp"), *args])
+        assert msg in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        mp.main([str(tmp_path / "missing.mp4"), str(tmp_path / "x.webp")])
+    assert "does not exist" in capsys.readouterr().err
+
+
 def test_make_media_checks_crf_before_running(capsys):
     mm = load("make_media")
     with pytest.raises(SystemExit):
