@@ -29,5 +29,9 @@ python media/reproduction/gas_criterion.py $S ${S}_L20 ${S}_b ${S}_L80 ${S}_L80_
 # from its last checkpoint by the same command with --t-end 1, and analysed on its own):
 python $R --out ${S}_L80_t10000 --L 80 --points 20,1 --t-end 10000 --average-from 4000 --frame-every 10 --checkpoint-every 100
 python $R --out ${S}_L80_t10000 --L 80 --points 20,1 --t-end 1 --average-from 4000 --frame-every 10 --checkpoint-every 100
+# continued again (2026-12-17, session 9): the written-out V0=20 npz deleted, the first command above
+# resumed (20, 1) from t = 5800 to 9400, and the same with --points 15,1 resumed (15, 1) from its t = 3200
+# checkpoint (a copy of the one in ${S}_L80_t3200) to 6900 (one core each, niced); both stopped when the session's time ran out and written
+# out from their last checkpoints with --t-end 1 (the second command, once per point), then analysed:
 python media/reproduction/gas_criterion.py ${S}_L80_t10000 --long '' --out media/reproduction/results/gas_criterion/L80_hot_long --figure ''
 python media/reproduction/gas_spectrum.py ${S}_L80_t10000 --out media/reproduction/results/gas_criterion/L80_hot_long --figure ''
