@@ -43,15 +43,15 @@ def pack(sweep_dirs, out, every: float, append: bool = False) -> dict:
         with np.load(out / "series.npz") as z:
             arrays = {k: z[k] for k in z.files}
         n = len(list((out / POINTS_DIR).glob("*.json")))
-    for d in map(Path, sweep_dirs):
-        for r in load_results(d):
+    sweeps = [(d, load_results(d)) for d in map(Path, sweep_dirs)]    # every check before anything is written
+    for d, results in sweeps:
+        if not results:
+            raise ValueError(f"{str(d)!r} holds no finished state points ({POINTS_DIR}/*.json)")
+        for r in results:
             if f"{r['key']}__time" in arrays:
                 raise ValueError(f"point {r['key']!r} of {str(d)!r} is already in {str(out)!r}")
     (out / POINTS_DIR).mkdir(parents=True, exist_ok=True)
-    for d in map(Path, sweep_dirs):
-        results = load_results(d)
-        if not results:
-            raise ValueError(f"{str(d)!r} holds no finished state points ({POINTS_DIR}/*.json)")
+    for d, results in sweeps:
         if (d / CONFIG_FILE).is_file():
             shutil.copyfile(d / CONFIG_FILE, out / f"{SweepConfig.load(d / CONFIG_FILE).run.name}.toml")
         for r in results:
