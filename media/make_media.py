@@ -13,15 +13,16 @@ from __future__ import annotations
 
 import argparse
 import csv
+import sys
 import time
 from pathlib import Path
-
-from PIL import Image
 
 import warplane as wl
 from warplane.render import FrameRenderer, MovieWriter
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import palette_png  # noqa: E402
 
 MOVIES = {
     # name: (params, seed, steps, every, fps)
@@ -58,9 +59,7 @@ def make(name: str, crf: int = CRF) -> None:
         sim.attach(movie.capture, every=every)
         sim.attach(record, every=every)
         sim.run(steps)
-    # the still as a 256-colour palette PNG (a quarter of the full-colour file; media/README.md, Size)
-    Image.fromarray(renderer.render(sim.snapshot())).quantize(
-        256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(HERE / f"{name}-last.png", optimize=True)
+    palette_png.save(renderer.render(sim.snapshot()), HERE / f"{name}-last.png")   # media/README.md, Size
     with open(HERE / f"{name}-phi.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["step", "time", "order_parameter", "order_parameter_y", "drift_velocity"])

@@ -92,3 +92,19 @@ def test_make_media_checks_crf_before_running(capsys):
     with pytest.raises(SystemExit):
         mm.main(["lanes", "--crf", "60"])
     assert "--crf must be in 0..51" in capsys.readouterr().err
+
+
+def test_palette_png_keeps_an_image_of_few_colours_exactly(tmp_path):
+    from PIL import Image
+    pp = load("palette_png")
+    img = np.zeros((40, 60, 3), np.uint8)
+    img[:, :20] = (220, 20, 20)
+    img[:, 20:40] = (255, 255, 255)
+    img[10:30, 45:55] = (8, 48, 107)
+    pp.save(img, tmp_path / "a.png")
+    back = Image.open(tmp_path / "a.png")
+    assert back.mode == "P" and np.array_equal(np.asarray(back.convert("RGB")), img)
+    Image.fromarray(img).save(tmp_path / "b.png")                  # full colour, rewritten in place
+    pp.main([str(tmp_path / "b.png")])
+    assert Image.open(tmp_path / "b.png").mode == "P"
+    assert np.array_equal(np.asarray(Image.open(tmp_path / "b.png").convert("RGB")), img)

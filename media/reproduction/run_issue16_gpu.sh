@@ -67,8 +67,7 @@ post)
   python3 $R/diagram_by_phase.py --json $R/results/diagram_by_phase.json --points-json $R/results/diagram_by_phase_runs.json
   python3 $R/make_fig4_paper_style.py
   # palette PNGs, as media/README.md's Size rule asks (a quarter of the size)
-  python3 -c "import sys; from PIL import Image; [Image.open(f).convert('RGB').quantize(256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(f, optimize=True) for f in sys.argv[1:]]" \
-    $R/diagram_by_phase.png $R/fig4_paper_style.png
+  python3 media/palette_png.py $R/diagram_by_phase.png $R/fig4_paper_style.png
   rm -rf "$tmp"
   ;;
 *)
