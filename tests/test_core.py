@@ -490,6 +490,91 @@ def test_graph_loop_redoes_a_block_whose_list_overflowed(case, monkeypatch):
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
 
 
+def _logged_graph_loop(sim, monkeypatch) -> list:
+    """_emulated_graph_loop, and the check_every of every block it runs, in order."""
+    _emulated_graph_loop(sim, monkeypatch)
+    emulated, log = sim.engine._graph, []
+
+    def graph(check_every):
+        log.append(check_every)
+        return emulated(check_every)
+
+    monkeypatch.setattr(sim.engine, "_graph", graph)
+    return log
+
+
+def test_unsafe_graph_blocks_are_redone_as_graphs_tested_every_step(monkeypatch):
+    """|v| = 25 at V0 = 0 moves 0.025 sigma a step > max_move = 0.02: the first block (tested every
+    CHECK_EVERY steps) is flagged unsafe, redone from its start as a graph tested every step, and the
+    UNSAFE_HOLD blocks after the redo keep that test before CHECK_EVERY is tried again; the run must
+    equal the host loop (a test every step) bit for bit."""
+    from warplane.graphs import CHECK_EVERY, UNSAFE_HOLD
+
+    p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=25.0, init_steps=0)
+    snap = wl.Simulation(p, seed=0).snapshot()
+    blocks = UNSAFE_HOLD + 3
+    sim = wl.Simulation.from_snapshot(p, snap, graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, graph_block=100)
+    host.engine._serial_step = False  # the full-row step kernel, as the emulated graph loop runs
+    log = _logged_graph_loop(sim, monkeypatch)
+    assert sim.engine._max_move() == pytest.approx(0.02)
+    sim.engine._advance_cuda(blocks * 100)
+    host.engine._advance_host(blocks * 100)
+    # block 1 unsafe -> redo + UNSAFE_HOLD held blocks at k = 1 -> CHECK_EVERY again (unsafe again) -> k = 1
+    assert log == [CHECK_EVERY] + [1] * (UNSAFE_HOLD + 1) + [CHECK_EVERY] + [1] * 2
+    assert sim.unsafe_blocks == 2
+    assert sim.step == host.step == blocks * 100
+    a, b = sim.snapshot(), host.snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
+def test_max_move_of_the_unchecked_steps_grows_with_the_drive():
+    """max_move = max(MAX_MOVE sigma, MOVE_PER_V0 V0 dt) at the ensemble's largest V0, and the
+    rebuild trigger of a block tested every CHECK_EVERY steps is skin/2 - (CHECK_EVERY - 1) max_move."""
+    from warplane.graphs import CHECK_EVERY, MAX_MOVE, MOVE_PER_V0
+
+    base = wl.Params(L=20.0, V0=4.0, ax=1.0, friction_ratio=1.0, init_steps=0)
+    slow = wl.Simulation(base, seed=0)
+    assert slow.engine._max_move() == pytest.approx(MAX_MOVE)
+    fast = wl.Ensemble([base, base.replace(V0=20.0), base.replace(V0=12.0)], seeds=[0, 1, 2])
+    assert fast.engine._max_move() == pytest.approx(MOVE_PER_V0 * 20.0 * base.dt)  # 0.03
+    assert fast.engine._graph_check_every() == CHECK_EVERY
+    trigger = 0.5 * fast.engine.skin - (CHECK_EVERY - 1) * MOVE_PER_V0 * 20.0 * base.dt
+    assert trigger > 0.1
+    # a skin without room for three unchecked steps of 0.03 tests every step
+    tight = wl.Simulation(base.replace(V0=20.0), seed=0, skin=0.15)
+    assert tight.engine._graph_check_every() == 1
+
+
+def test_driven_lanes_at_v0_20_keep_their_graph_blocks_and_their_trajectory(monkeypatch):
+    """Lanes at V0 = 20 (a_y/a_x = 1, the gas-like corner of the diagram): u = s V0 plus noise, so
+    the fastest particles move 0.023-0.024 sigma a step over the first 300 steps (the lane interfaces,
+    one lattice spacing apart, then roughen and collisions throw particles faster).  The bound of
+    0.02 sigma flagged such blocks unsafe; grown to 0.03 it lets the emulated graph blocks (a test
+    every CHECK_EVERY steps) run unflagged, and the run equals the host loop (a test every step)
+    bit for bit."""
+    from warplane.graphs import CHECK_EVERY, MAX_MOVE
+
+    p = wl.Params(L=20.0, V0=20.0, ax=1.0, friction_ratio=1.0, init_steps=0)
+    lattice = wl.Simulation(p, seed=0).snapshot()
+    rng = np.random.default_rng(1)
+    species = np.where(lattice.positions[:, 1] % 10.0 < 5.0, 1, -1).astype(np.int8)  # four lanes
+    vel = np.column_stack([species * p.V0 + rng.normal(0.0, 1.5, len(species)),
+                           rng.normal(0.0, 1.0, len(species))])
+    snap = wl.Snapshot(lattice.positions, vel, species, p.L)
+    assert np.hypot(*vel.T).max() * p.dt > MAX_MOVE
+    sim = wl.Simulation.from_snapshot(p, snap, graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, graph_block=100)
+    host.engine._serial_step = False  # the full-row step kernel, as the emulated graph loop runs
+    log = _logged_graph_loop(sim, monkeypatch)
+    sim.engine._advance_cuda(300)
+    host.engine._advance_host(300)
+    assert sim.unsafe_blocks == 0 and log == [CHECK_EVERY] * 3
+    a, b = sim.snapshot(), host.snapshot()
+    assert np.hypot(*b.velocities.T).max() * p.dt > MAX_MOVE  # still faster than the old bound at the end
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
 # ---------------------------------------------------------------------------------- float32, lanes
 
 

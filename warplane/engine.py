@@ -146,7 +146,8 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         self._N = self._R * self._n
         # a whole number of rebuild-test periods (CHECK_EVERY is even: the ping-pong parity returns)
         self._graph_block = -(-graph_block // CHECK_EVERY) * CHECK_EVERY
-        self.unsafe_blocks = 0  # CUDA blocks redone with a check every step (a step > MAX_MOVE)
+        self.unsafe_blocks = 0  # CUDA blocks redone with a check every step (a step > max_move)
+        self._unsafe_hold = 0   # graph blocks left to run with a test every step after an unsafe one
         self._step = 0
         self._attached: list[_Attached] = []
         k = self._k = get_kernels(dtype, p0.potential)
@@ -316,7 +317,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         if check_every == 1:
             trigger, max_move = 0.5 * nl.skin, 1e30
         else:
-            max_move = MAX_MOVE * p.sigma
+            max_move = self._max_move()
             trigger = 0.5 * nl.skin - (check_every - 1) * max_move
             if trigger <= 0.0:
                 raise ValueError(f"skin {nl.skin:g} leaves no room for {check_every - 1} unchecked steps")

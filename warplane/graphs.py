@@ -12,21 +12,41 @@ import warp as wp
 
 from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, ST_UNSAFE
 
-__all__ = ["GraphBlocks", "CHECK_EVERY", "MAX_MOVE"]
+__all__ = ["GraphBlocks", "CHECK_EVERY", "MAX_MOVE", "MOVE_PER_V0", "UNSAFE_HOLD"]
 
 #: On CUDA the rebuild request is checked every CHECK_EVERY steps inside the captured graph (a
 #: conditional node costs ~5 us, as much as the step itself at N = 6400); the list then has to stay
-#: valid for CHECK_EVERY - 1 unchecked steps of at most MAX_MOVE * sigma each.
+#: valid for CHECK_EVERY - 1 unchecked steps of at most ``max_move`` each (:meth:`GraphBlocks._max_move`:
+#: MAX_MOVE * sigma, or MOVE_PER_V0 * V0 * dt for a faster drive).
 CHECK_EVERY = 4
 MAX_MOVE = 0.02
+#: The fastest particles of a driven run move at up to ~1.4 V0 (L = 80, a_y/a_x = 1: |v| <= 25.5-28 at
+#: V0 = 20, <= 19.8-22.9 at V0 = 15 over t = 4000-9400), so above V0 ~ 13 a bound of 0.02 sigma a step
+#: flagged every block unsafe and the whole run fell back to the host loop; the bound grows with V0.
+MOVE_PER_V0 = 1.5
+#: After a block flagged unsafe, this many blocks run as graphs with a test every step before blocks
+#: with CHECK_EVERY are tried again (a run whose every block is unsafe then redoes one block in 11).
+UNSAFE_HOLD = 10
 
 
 class GraphBlocks:
     """The CUDA graph blocks of :class:`warplane.engine.Engine` (``_advance_cuda`` and its graphs)."""
 
+    def _max_move(self) -> float:
+        """The longest step the unchecked steps of a graph block allow without a redo: MAX_MOVE sigma,
+        or MOVE_PER_V0 * V0 * dt at the ensemble's largest V0 when that is longer.  A longer step
+        is flagged (status[ST_UNSAFE]) and the block redone with a test every step, so the bound
+        decides the speed, never the trajectory."""
+        p0 = self._params[0]
+        fast = MOVE_PER_V0 * max(abs(p.V0) for p in self._params) * p0.dt
+        return max(MAX_MOVE * p0.sigma, fast)
+
     def _graph_check_every(self) -> int:
-        """CHECK_EVERY if the skin leaves room for the unchecked steps' margin, else 1 (test every step)."""
-        margin = (CHECK_EVERY - 1) * MAX_MOVE * self._params[0].sigma
+        """CHECK_EVERY if the skin leaves room for the unchecked steps' margin and no block was
+        flagged unsafe in the last UNSAFE_HOLD blocks, else 1 (test every step)."""
+        if self._unsafe_hold > 0:
+            return 1
+        margin = (CHECK_EVERY - 1) * self._max_move()
         return CHECK_EVERY if 0.5 * self._nlist.skin > margin else 1
 
     def _graph(self, check_every: int):
@@ -49,12 +69,15 @@ class GraphBlocks:
     def _advance_cuda(self, steps: int) -> None:
         """Blocks of graph_block steps as one captured graph (rebuild test every CHECK_EVERY steps);
         a block is redone from its saved start if a list or cell overflowed (after growing it), or
-        step by step with the host-driven loop (a rebuild test every step) if a particle moved more
-        than MAX_MOVE in one step, which the unchecked steps do not allow."""
+        as a graph with a rebuild test every step if a particle moved more than ``max_move`` in one
+        step, which the unchecked steps do not allow; the UNSAFE_HOLD blocks after it keep the test
+        every step.  (Until 2026-12-17 an unsafe block was redone with the host-driven loop, a host
+        synchronisation a step: a run at V0 = 20 spent all of its time there.)"""
         B = self._graph_block
         while steps >= B:
             live = self._save_chunk_start()
-            wp.capture_launch(self._graph(self._graph_check_every()))
+            check_every = self._graph_check_every()
+            wp.capture_launch(self._graph(check_every))
             status = self._status.numpy()
             overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
             # after an overflow the block ran on truncated lists: a blow-up there is an artefact of
@@ -66,11 +89,12 @@ class GraphBlocks:
                 self._nlist.grow(status)
             if overflow or unsafe:
                 self._redo_chunk(live, status)
-                if unsafe:
+                if unsafe:  # only a block with unchecked steps can be (max_move is infinite at k = 1)
                     self.unsafe_blocks += 1
-                    self._advance_host(B)  # advances self._step
-                    steps -= B
+                    self._unsafe_hold = UNSAFE_HOLD + 1  # the redo is the first of the held blocks
                 continue
+            if check_every == 1 and self._unsafe_hold > 0:
+                self._unsafe_hold -= 1
             self._step += B
             steps -= B
         self._advance_host(steps)
