@@ -125,6 +125,7 @@ def test_ensemble_batches_equal_points_run_one_by_one(straight):
     pts = cfg.points()[::2] + cfg.points()[1::2]      # mixed order: batches are not in sweep order
     batched = run_points(pts, "cpu", 1000, 100, 0.5, replicas_per_batch=3)
     assert [r["replicas_in_batch"] for r in batched] == [3, 3, 3, 3, 3, 3, 2, 2]
+    assert {r["unsafe_blocks"] for r in batched} == {0}  # stored; the CPU tests the list every step
     alone = {r["key"]: r for r in load_results(straight)}
     for r in batched:
         ref = alone[r["key"]]
