@@ -1,21 +1,16 @@
 """media/make_preview.py (the README's animated preview) and make_media.py's argument checks."""
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scripts import load_script
 
 MEDIA = Path(__file__).resolve().parents[1] / "media"
 
 
 def load(name):
-    spec = importlib.util.spec_from_file_location(name, MEDIA / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(MEDIA, name)
 
 
 def _movie(path, n=6, h=96, w=192):

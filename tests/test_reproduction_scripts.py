@@ -1,13 +1,12 @@
 """The paper-reproduction scripts of media/reproduction run end to end (tiny CPU versions), so they
 do not rot between GPU sessions."""
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scripts import load_script
 
 import warplane as wl
 
@@ -25,14 +24,7 @@ def strip_order_parameter(positions, species, L, n_strips):
 
 
 def load(name):
-    """The script as module ``name``, importable by that name (worker processes import it again)."""
-    if str(ROOT) not in sys.path:
-        sys.path.insert(0, str(ROOT))
-    spec = importlib.util.spec_from_file_location(name, ROOT / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(ROOT, name)
 
 
 @pytest.mark.slow
