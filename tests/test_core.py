@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import warplane as wl
-from reference import (cutoff_of, largest_neighbour_count, random_gas, reference_forces, simple_order_parameter,
-                       snapshot_of)
+from reference import (cutoff_of, fast_lanes, largest_neighbour_count, random_gas, reference_forces,
+                       simple_order_parameter, snapshot_of)
 
 # ---------------------------------------------------------------------------------- forces
 
@@ -547,21 +547,16 @@ def test_max_move_of_the_unchecked_steps_grows_with_the_drive():
 
 
 def test_driven_lanes_at_v0_20_keep_their_graph_blocks_and_their_trajectory(monkeypatch):
-    """Lanes at V0 = 20 (a_y/a_x = 1, the gas-like corner of the diagram): u = s V0 plus noise, so
-    the fastest particles move 0.023-0.024 sigma a step over the first 300 steps (the lane interfaces,
-    one lattice spacing apart, then roughen and collisions throw particles faster).  The bound of
+    """Lanes at V0 = 20 (a_y/a_x = 1, the gas-like corner of the diagram; ``reference.fast_lanes``):
+    the fastest particles move 0.023-0.024 sigma a step over the first 300 steps.  The bound of
     0.02 sigma flagged such blocks unsafe; grown to 0.03 it lets the emulated graph blocks (a test
     every CHECK_EVERY steps) run unflagged, and the run equals the host loop (a test every step)
     bit for bit."""
     from warplane.graphs import CHECK_EVERY, MAX_MOVE
 
     p = wl.Params(L=20.0, V0=20.0, ax=1.0, friction_ratio=1.0, init_steps=0)
-    lattice = wl.Simulation(p, seed=0).snapshot()
-    rng = np.random.default_rng(1)
-    species = np.where(lattice.positions[:, 1] % 10.0 < 5.0, 1, -1).astype(np.int8)  # four lanes
-    vel = np.column_stack([species * p.V0 + rng.normal(0.0, 1.5, len(species)),
-                           rng.normal(0.0, 1.0, len(species))])
-    snap = wl.Snapshot(lattice.positions, vel, species, p.L)
+    snap = fast_lanes(p)
+    vel = snap.velocities
     assert np.hypot(*vel.T).max() * p.dt > MAX_MOVE
     sim = wl.Simulation.from_snapshot(p, snap, graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, graph_block=100)

@@ -17,7 +17,7 @@ import warp as wp
 import warplane as wl
 from warplane.engine import Engine
 
-from reference import cutoff_of, largest_neighbour_count, random_gas, reference_forces, snapshot_of
+from reference import cutoff_of, fast_lanes, largest_neighbour_count, random_gas, reference_forces, snapshot_of
 
 pytestmark = pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
 
@@ -136,7 +136,7 @@ def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
     _shrink_list(sim, 2)
     sim.run(400)  # four captured blocks
     # the blown-up block also moved particles farther than MAX_MOVE per step, so after the list grew it
-    # is redone with a test every step (the host loop); the blocks after it run as graphs again
+    # is redone as a graph with a test every step; the blocks after it run as graphs too
     assert sim.unsafe_blocks <= 1
     assert sim.engine._nlist.capacity >= most
     assert sim.engine._nlist.nbr.shape[0] == sim.engine._nlist.capacity
@@ -176,21 +176,35 @@ def test_cell_overflow_in_a_graph_rebuild_grows_and_redoes_the_block():
     sim.engine._graphs.clear()
     sim.engine._rebuild.fill_(1)
     sim.run(400)
-    assert sim.unsafe_blocks <= 1      # the blown-up block, redone step by step (see above)
+    assert sim.unsafe_blocks <= 1      # the blown-up block, redone with a test every step (see above)
     assert nl.cell_capacity >= fullest and nl.cell_members.shape[1] == nl.cell_capacity
     assert same_state(sim.snapshot(), ref.snapshot())
 
 
 def test_fast_particles_make_blocks_redo_with_a_test_every_step():
-    """|v| = 25 moves 0.025 sigma per step > MAX_MOVE = 0.02: every graph block is flagged unsafe
-    and redone with a rebuild test every step, which must give the host loop's trajectory."""
+    """|v| = 25 moves 0.025 sigma per step > MAX_MOVE = 0.02 (V0 = 0): the first graph block is
+    flagged unsafe and redone as a graph with a rebuild test every step, the three after it keep that
+    test (UNSAFE_HOLD), and the run must give the host loop's trajectory."""
     p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=25.0, init_steps=0)
     snap = start(p)
     graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     graph.run(400)
     host.engine._advance_host(400)
-    assert graph.unsafe_blocks >= 1
+    assert graph.unsafe_blocks == 1
+    assert same_state(graph.snapshot(), host.snapshot())
+
+
+def test_fast_drive_keeps_its_graph_blocks():
+    """Lanes at V0 = 20 (fastest steps 0.023-0.024 sigma over 300 steps): the unchecked steps' bound
+    is 1.5 V0 dt = 0.03, so no block is flagged, and the run equals the host loop."""
+    p = wl.Params(L=20.0, V0=20.0, ax=1.0, friction_ratio=1.0, init_steps=0)
+    snap = fast_lanes(p)
+    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    graph.run(300)
+    host.engine._advance_host(300)
+    assert graph.unsafe_blocks == 0
     assert same_state(graph.snapshot(), host.snapshot())
 
 

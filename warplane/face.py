@@ -145,7 +145,8 @@ class Face:
 
     @property
     def unsafe_blocks(self) -> int:
-        """CUDA graph blocks redone with a rebuild test every step (a step longer than MAX_MOVE)."""
+        """CUDA graph blocks redone with a rebuild test every step (a step longer than the unchecked
+        steps allow: ``warplane.graphs``, max(MAX_MOVE sigma, MOVE_PER_V0 V0 dt))."""
         return self._engine.unsafe_blocks
 
     # ---- exact state
