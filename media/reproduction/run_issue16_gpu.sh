@@ -7,6 +7,7 @@
 #
 #   export PYTHONPATH=/tmp/site:$PWD
 #   bash media/reproduction/run_issue16_gpu.sh start   OUTDIR           # returns at once; runs in the background
+#   SEQUENTIAL="diagram_gas_t10000 diagram_pp_t10000_seed3" bash ... start OUTDIR   # one after the other
 #   bash media/reproduction/run_issue16_gpu.sh collect OUTDIR SECONDS   # waits <= SECONDS, packs what exists
 #   bash media/reproduction/run_issue16_gpu.sh post    TGZ...           # any machine: results/, figures, tables
 #
@@ -28,12 +29,19 @@ case $mode in
 start)
   out=${1:?usage: run_issue16_gpu.sh start OUTDIR}
   mkdir -p "$out"
-  for n in $names; do
-    ( t0=$(date +%s); python3 -m warplane.cli sweep "$sw/$n.toml" --out "$out/$n" --quiet > "$out/$n.log" 2>&1
-      echo "rc $? wall $(( $(date +%s) - t0 )) s" >> "$out/$n.log" ) < /dev/null > /dev/null 2>&1 &
+  one() { t0=$(date +%s); python3 -m warplane.cli sweep "$sw/$1.toml" --out "$out/$1" --quiet > "$out/$1.log" 2>&1
+          echo "rc $? wall $(( $(date +%s) - t0 )) s" >> "$out/$1.log"; }
+  if [ -n "${SEQUENTIAL:-}" ]; then   # one after the other, in the order given (the first finishes soonest)
+    names=$SEQUENTIAL
+    ( for n in $names; do one "$n"; done ) < /dev/null > /dev/null 2>&1 &
     disown
-    sleep 2
-  done
+  else
+    for n in $names; do
+      ( one "$n" ) < /dev/null > /dev/null 2>&1 &
+      disown
+      sleep 2
+    done
+  fi
   echo "started: $names in $out"
   ;;
 collect)
