@@ -33,5 +33,8 @@ python $R --out ${S}_L80_t10000 --L 80 --points 20,1 --t-end 1 --average-from 40
 # resumed (20, 1) from t = 5800 to 9400, and the same with --points 15,1 resumed (15, 1) from its t = 3200
 # checkpoint (a copy of the one in ${S}_L80_t3200) to 6900 (one core each, niced); both stopped when the session's time ran out and written
 # out from their last checkpoints with --t-end 1 (the second command, once per point), then analysed:
+# continued to the end (2026-12-17, session 10): the two written-out npz deleted again, the first
+# command above with --points 20,1 and with --points 15,1 (one core each, niced) resumed them from
+# t = 9400 and 6900 and ran both to t = 10^4 (14 and 73 minutes); then analysed:
 python media/reproduction/gas_criterion.py ${S}_L80_t10000 --long '' --out media/reproduction/results/gas_criterion/L80_hot_long --figure ''
 python media/reproduction/gas_spectrum.py ${S}_L80_t10000 --out media/reproduction/results/gas_criterion/L80_hot_long --figure ''
