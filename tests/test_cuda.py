@@ -186,26 +186,25 @@ def test_fast_particles_make_blocks_redo_with_a_test_every_step():
     flagged unsafe and redone as a graph with a rebuild test every step, the three after it keep that
     test (UNSAFE_HOLD), and the run must give the host loop's trajectory."""
     p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=25.0, init_steps=0)
-    snap = start(p)
+    assert graph_against_host_loop(p, start(p), 400) == 1
+
+
+def graph_against_host_loop(p, snap, steps) -> int:
+    """Run ``snap`` ``steps`` steps in graph blocks of 100 and with the host loop (a list test every
+    step), float64; assert the same state; return the graph run's unsafe blocks."""
     graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    graph.run(400)
-    host.engine._advance_host(400)
-    assert graph.unsafe_blocks == 1
+    graph.run(steps)
+    host.engine._advance_host(steps)
     assert same_state(graph.snapshot(), host.snapshot())
+    return graph.unsafe_blocks
 
 
 def test_fast_drive_keeps_its_graph_blocks():
     """Lanes at V0 = 20 (fastest steps 0.023-0.024 sigma over 300 steps): the unchecked steps' bound
     is 1.5 V0 dt = 0.03, so no block is flagged, and the run equals the host loop."""
     p = wl.Params(L=20.0, V0=20.0, ax=1.0, friction_ratio=1.0, init_steps=0)
-    snap = fast_lanes(p)
-    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    graph.run(300)
-    host.engine._advance_host(300)
-    assert graph.unsafe_blocks == 0
-    assert same_state(graph.snapshot(), host.snapshot())
+    assert graph_against_host_loop(p, fast_lanes(p), 300) == 0
 
 
 def test_small_skin_falls_back_to_a_test_every_step():
