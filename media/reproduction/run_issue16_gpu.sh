@@ -8,7 +8,8 @@
 #   export PYTHONPATH=/tmp/site:$PWD
 #   bash media/reproduction/run_issue16_gpu.sh start   OUTDIR           # returns at once; runs in the background
 #   SEQUENTIAL="diagram_gas_t10000 diagram_pp_t10000_seed3" bash ... start OUTDIR   # one after the other
-#   bash media/reproduction/run_issue16_gpu.sh collect OUTDIR SECONDS   # waits <= SECONDS, packs what exists
+#   bash media/reproduction/run_issue16_gpu.sh collect OUTDIR SECONDS   # waits <= SECONDS or until a sweep
+#                                                                     # ends, packs what exists
 #   bash media/reproduction/run_issue16_gpu.sh post    TGZ...           # any machine: results/, figures, tables
 #
 # Times on an H200 (2026-12-17, both sweeps and a third at once): a 64-point diagram 561 s; the gas sweep's
@@ -48,8 +49,12 @@ collect)
   out=${1:?usage: run_issue16_gpu.sh collect OUTDIR SECONDS}
   end=$(( $(date +%s) + ${2:-300} ))
   dest=${OUT:-.}
-  done_all() { for n in $names; do grep -q "^rc " "$out/$n.log" 2>/dev/null || return 1; done; }
-  while ! done_all && [ "$(date +%s)" -lt $end ]; do sleep 5; done
+  n_done() { local k=0; for n in $names; do grep -q "^rc " "$out/$n.log" 2>/dev/null && k=$((k + 1)); done; echo $k; }
+  # wait until a sweep finishes (then its results travel back at once), all have, or SECONDS pass
+  first=$(n_done)
+  while [ "$(n_done)" -eq "$first" ] && [ "$first" -lt $(echo $names | wc -w) ] && [ "$(date +%s)" -lt $end ]; do
+    sleep 5
+  done
   for n in $names; do
     echo "$n: $(ls "$out/$n/points" 2>/dev/null | grep -c '\.json$') point files; $(tail -n 1 "$out/$n.log" 2>/dev/null)"
     [ -d "$out/$n" ] || continue
