@@ -528,6 +528,22 @@ def test_unsafe_graph_blocks_are_redone_as_graphs_tested_every_step(monkeypatch)
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
 
 
+def test_a_blow_up_in_an_unsafe_graph_block_is_redone_then_reported(monkeypatch):
+    """Two particles 0.4 sigma apart blow apart in the first step (a step > MAX_STEP and so also
+    > max_move): the block flagged unsafe may have run on a stale list, so it is redone tested every
+    step, and the error, which recurs there, is reported with the block's step range."""
+    p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=0.1, init_steps=0)
+    snap = wl.Simulation(p, seed=0).snapshot()
+    pos = snap.positions.copy()
+    pos[1] = pos[0] + np.array([0.4, 0.0])
+    sim = wl.Simulation.from_snapshot(p, wl.Snapshot(pos % p.L, snap.velocities, snap.species, p.L),
+                                      graph_block=100)
+    log = _logged_graph_loop(sim, monkeypatch)
+    with pytest.raises(wl.SimulationError, match="between steps 0 and 100.*blew up"):
+        sim.engine._advance_cuda(100)
+    assert log == [4, 1] and sim.unsafe_blocks == 1
+
+
 def test_max_move_of_the_unchecked_steps_grows_with_the_drive():
     """max_move = max(MAX_MOVE sigma, MOVE_PER_V0 V0 dt) at the ensemble's largest V0, and the
     rebuild trigger of a block tested every CHECK_EVERY steps is skin/2 - (CHECK_EVERY - 1) max_move."""

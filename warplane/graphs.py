@@ -80,11 +80,13 @@ class GraphBlocks:
             wp.capture_launch(self._graph(check_every))
             status = self._status.numpy()
             overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
-            # after an overflow the block ran on truncated lists: a blow-up there is an artefact of
-            # the missing pairs (it follows within ~50 steps), so the block is redone, not reported
-            if status[ST_ERROR] and not overflow:
-                self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
             unsafe = bool(status[ST_UNSAFE])
+            # after an overflow the block ran on truncated lists, and after an unsafe step on a list
+            # that may have been stale: an error there may be an artefact of the missing pairs (a
+            # blow-up follows an overflow within ~50 steps), so the block is redone (tested every
+            # step after an unsafe one), and an error that recurs is reported from the redo
+            if status[ST_ERROR] and not (overflow or unsafe):
+                self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
             if overflow:
                 self._nlist.grow(status)
             if overflow or unsafe:
