@@ -20,9 +20,10 @@ __all__ = ["GraphBlocks", "CHECK_EVERY", "MAX_MOVE", "MOVE_PER_V0", "UNSAFE_HOLD
 #: MAX_MOVE * sigma, or MOVE_PER_V0 * V0 * dt for a faster drive).
 CHECK_EVERY = 4
 MAX_MOVE = 0.02
-#: The fastest particles of a driven run move at up to ~1.4 V0 (L = 80, a_y/a_x = 1: |v| <= 25.5-28 at
-#: V0 = 20, <= 19.8-22.9 at V0 = 15 over t = 4000-9400), so above V0 ~ 13 a bound of 0.02 sigma a step
-#: flagged every block unsafe and the whole run fell back to the host loop; the bound grows with V0.
+#: The fastest particles of a driven run move at up to ~1.5 V0 (L = 80, a_y/a_x = 1, frames every
+#: t = 10 over 4000 <= t <= 10^4: the fastest |v| of a frame is 20.8-29.4, median 24.5, at V0 = 20 and
+#: 18.0-22.9, median 19.4, at V0 = 15), so a bound of 0.02 sigma a step flagged every block at V0 = 20
+#: and many at V0 = 15; the bound grows with V0.
 MOVE_PER_V0 = 1.5
 #: After a block flagged unsafe, this many blocks run as graphs with a test every step before blocks
 #: with CHECK_EVERY are tried again (a run whose every block is unsafe then redoes one block in 11).
@@ -72,7 +73,7 @@ class GraphBlocks:
         as a graph with a rebuild test every step if a particle moved more than ``max_move`` in one
         step, which the unchecked steps do not allow; the UNSAFE_HOLD blocks after it keep the test
         every step.  (Until 2026-12-17 an unsafe block was redone with the host-driven loop, a host
-        synchronisation a step: a run at V0 = 20 spent all of its time there.)"""
+        synchronisation a step, and with a bound of 0.02 sigma every block at V0 = 20 was flagged.)"""
         B = self._graph_block
         while steps >= B:
             live = self._save_chunk_start()
