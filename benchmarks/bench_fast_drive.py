@@ -54,9 +54,9 @@ def main(argv=None) -> dict:
     sim.run(a.steps)
     wp.synchronize_device(a.device)
     dt = time.perf_counter() - t1
-    snaps = [sim.snapshot()] if a.replicas == 1 else [sim.snapshot(r) for r in range(a.replicas)]
+    snaps = [sim.snapshot()] if a.replicas == 1 else sim.snapshots()   # one device-to-host copy
     fastest = max(float(np.hypot(*s.velocities.T).max()) for s in snaps) * base.dt
-    n = int(round(a.L * a.L))
+    n = base.N
     res = dict(label=a.label, device=a.device, L=a.L, V0=v0s, friction_ratio=a.friction_ratio,
                replicas=a.replicas, precision=a.precision, warm_steps=a.warm, steps=a.steps,
                warm_seconds=round(t_warm, 3), seconds=round(dt, 4), us_per_step=round(1e6 * dt / a.steps, 3),

@@ -503,6 +503,22 @@ def _logged_graph_loop(sim, monkeypatch) -> list:
     return log
 
 
+def _emulated_against_host_loop(p, snap, steps, monkeypatch):
+    """Run ``snap`` ``steps`` steps through the emulated graph loop (blocks of 100) and through the
+    host loop (a list test every step, the same full-row step kernel); assert the same state bit for
+    bit; return (graph run, host run, the check_every of every emulated block)."""
+    sim = wl.Simulation.from_snapshot(p, snap, graph_block=100)
+    host = wl.Simulation.from_snapshot(p, snap, graph_block=100)
+    host.engine._serial_step = False  # the full-row step kernel, as the emulated graph loop runs
+    log = _logged_graph_loop(sim, monkeypatch)
+    sim.engine._advance_cuda(steps)
+    host.engine._advance_host(steps)
+    assert sim.step == host.step == steps
+    a, b = sim.snapshot(), host.snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+    return sim, host, log
+
+
 def test_unsafe_graph_blocks_are_redone_as_graphs_tested_every_step(monkeypatch):
     """|v| = 25 at V0 = 0 moves 0.025 sigma a step > max_move = 0.02: the first block (tested every
     CHECK_EVERY steps) is flagged unsafe, redone from its start as a graph tested every step, and the
@@ -513,25 +529,19 @@ def test_unsafe_graph_blocks_are_redone_as_graphs_tested_every_step(monkeypatch)
     p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=25.0, init_steps=0)
     snap = wl.Simulation(p, seed=0).snapshot()
     blocks = UNSAFE_HOLD + 3
-    sim = wl.Simulation.from_snapshot(p, snap, graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, graph_block=100)
-    host.engine._serial_step = False  # the full-row step kernel, as the emulated graph loop runs
-    log = _logged_graph_loop(sim, monkeypatch)
+    sim, _, log = _emulated_against_host_loop(p, snap, blocks * 100, monkeypatch)
     assert sim.engine._max_move() == pytest.approx(0.02)
-    sim.engine._advance_cuda(blocks * 100)
-    host.engine._advance_host(blocks * 100)
     # block 1 unsafe -> redo + UNSAFE_HOLD held blocks at k = 1 -> CHECK_EVERY again (unsafe again) -> k = 1
     assert log == [CHECK_EVERY] + [1] * (UNSAFE_HOLD + 1) + [CHECK_EVERY] + [1] * 2
     assert sim.unsafe_blocks == 2
-    assert sim.step == host.step == blocks * 100
-    a, b = sim.snapshot(), host.snapshot()
-    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
 
 
 def test_a_blow_up_in_an_unsafe_graph_block_is_redone_then_reported(monkeypatch):
     """Two particles 0.4 sigma apart blow apart in the first step (a step > MAX_STEP and so also
     > max_move): the block flagged unsafe may have run on a stale list, so it is redone tested every
     step, and the error, which recurs there, is reported with the block's step range."""
+    from warplane.graphs import CHECK_EVERY
+
     p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=0.1, init_steps=0)
     snap = wl.Simulation(p, seed=0).snapshot()
     pos = snap.positions.copy()
@@ -541,7 +551,7 @@ def test_a_blow_up_in_an_unsafe_graph_block_is_redone_then_reported(monkeypatch)
     log = _logged_graph_loop(sim, monkeypatch)
     with pytest.raises(wl.SimulationError, match="between steps 0 and 100.*blew up"):
         sim.engine._advance_cuda(100)
-    assert log == [4, 1] and sim.unsafe_blocks == 1
+    assert log == [CHECK_EVERY, 1] and sim.unsafe_blocks == 1
 
 
 def test_max_move_of_the_unchecked_steps_grows_with_the_drive():
@@ -572,18 +582,10 @@ def test_driven_lanes_at_v0_20_keep_their_graph_blocks_and_their_trajectory(monk
 
     p = wl.Params(L=20.0, V0=20.0, ax=1.0, friction_ratio=1.0, init_steps=0)
     snap = fast_lanes(p)
-    vel = snap.velocities
-    assert np.hypot(*vel.T).max() * p.dt > MAX_MOVE
-    sim = wl.Simulation.from_snapshot(p, snap, graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, graph_block=100)
-    host.engine._serial_step = False  # the full-row step kernel, as the emulated graph loop runs
-    log = _logged_graph_loop(sim, monkeypatch)
-    sim.engine._advance_cuda(300)
-    host.engine._advance_host(300)
+    assert np.hypot(*snap.velocities.T).max() * p.dt > MAX_MOVE
+    sim, host, log = _emulated_against_host_loop(p, snap, 300, monkeypatch)
     assert sim.unsafe_blocks == 0 and log == [CHECK_EVERY] * 3
-    a, b = sim.snapshot(), host.snapshot()
-    assert np.hypot(*b.velocities.T).max() * p.dt > MAX_MOVE  # still faster than the old bound at the end
-    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+    assert np.hypot(*host.snapshot().velocities.T).max() * p.dt > MAX_MOVE  # still faster than the old bound at the end
 
 
 # ---------------------------------------------------------------------------------- float32, lanes
