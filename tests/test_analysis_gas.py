@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from warplane import Snapshot
-from warplane.analysis import (SpeciesDemixing, TransverseCoherence, coherence_phase, species_demixing,
+from warplane.analysis import (GAS_DEMIXING_MAX, SpeciesDemixing, TransverseCoherence, coherence_phase,
+                               demixing_phase, species_demixing,
                                transverse_coherence)
 
 
@@ -158,6 +159,38 @@ def test_coherence_phase_splits_only_disordered_flow():
         assert coherence_phase(other, 0.3, 0.05, 0.1, threshold=0.3) == other
     assert coherence_phase("turbulence", 0.3, 0.05, None, threshold=0.3) == "turbulence"
     assert coherence_phase("turbulence", 0.3, 0.05, float("nan"), threshold=0.3) == "turbulence"
+
+
+def test_demixing_phase_splits_only_disordered_flow_by_psi():
+    """The psi split: the chosen threshold by default, disordered flow only, psi missing: unchanged."""
+    assert GAS_DEMIXING_MAX == 0.1
+    assert demixing_phase("turbulence", 0.10, 0.02, 0.065) == "gas"            # (20, 0) at L = 80
+    assert demixing_phase("turbulence", 0.15, 0.05, 0.197) == "turbulence"     # (10, 0) at L = 80
+    assert demixing_phase("gas", 0.3, 0.05, 0.5) == "turbulence"
+    assert demixing_phase("turbulence", 0.3, 0.05, 0.15, threshold=0.2) == "gas"
+    assert demixing_phase("turbulence", 0.3, 0.2, 0.01) == "turbulence"       # Phi spikes (Fig. 5)
+    for other in ("lane", "jammed", "no-flow"):
+        assert demixing_phase(other, 0.1, 0.05, 0.01) == other
+    assert demixing_phase("turbulence", 0.1, 0.05, None) == "turbulence"
+    assert demixing_phase("turbulence", 0.1, 0.05, float("nan")) == "turbulence"
+
+
+def test_demixing_phase_of_a_random_mixture_and_of_stripes():
+    """From positions and species: species shuffled over a lattice (psi ~ 0) split as gas-like, stripes
+    of 4 rows (f = 1 - 3/(4 w) = 0.81 of the first-shell pairs alike: psi ~ 0.69) as turbulence-like."""
+    L, n = 20.0, 20
+    g = (np.arange(n) + 0.5) * (L / n)
+    x, y = np.meshgrid(g, g, indexing="ij")
+    pos = np.stack([x.ravel(), y.ravel()], axis=1)
+    v = np.zeros_like(pos)
+    rng = np.random.default_rng(3)
+    mixed = rng.permutation(np.repeat([-1, 1], n * n // 2)).astype(np.int8)
+    stripes = (1 - 2 * ((np.arange(n * n) % n) // 4 % 2)).astype(np.int8)
+    psi_mixed = species_demixing([Snapshot(pos, v, mixed, L, 0.0)]).demixing
+    psi_stripes = species_demixing([Snapshot(pos, v, stripes, L, 0.0)]).demixing
+    assert abs(psi_mixed) < GAS_DEMIXING_MAX < psi_stripes
+    assert demixing_phase("turbulence", 0.1, 0.02, psi_mixed) == "gas"
+    assert demixing_phase("turbulence", 0.1, 0.02, psi_stripes) == "turbulence"
 
 
 # ---- SpeciesDemixing: the local demixing psi (the second candidate) ------------------------------

@@ -161,7 +161,7 @@ def test_velocity_correlation_per_point_enters_the_classification():
 def test_species_demixing_per_point_in_an_ensemble_batch():
     """With demixing_every, each replica of an Ensemble batch stores the psi of its own frames: the
     same as SpeciesDemixing over that point's Simulation run alone (a replica follows it)."""
-    from warplane.analysis import SpeciesDemixing
+    from warplane.analysis import SpeciesDemixing, demixing_phase
     from warplane.sweep import BatchSettings
 
     pts = config().points()[:3]
@@ -175,7 +175,11 @@ def test_species_demixing_per_point_in_an_ensemble_batch():
                 dmx.accumulate(sim.snapshot())
         assert r["replicas_in_batch"] == 3 and r["species_demixing_frames"] == 3 == dmx.n_frames
         assert r["species_demixing"] == dmx.demixing
-    assert "species_demixing" not in run_points(pts[:1], BatchSettings("cpu", 200, 100, 0.1))[0]
+        # the label split by psi (analysis.demixing_phase), stored beside the unchanged label
+        assert r["phase_demixing"] == demixing_phase(r["phase"], r["order_parameter"], r["order_parameter_std"],
+                                                     r["species_demixing"])
+    plain = run_points(pts[:1], BatchSettings("cpu", 200, 100, 0.1))[0]
+    assert "species_demixing" not in plain and "phase_demixing" not in plain
 
 
 def _same_results(a, b):

@@ -14,8 +14,8 @@ from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, d
                      particle_current, phase_features, species_mean_velocity,
                      steady_state_start)
 from .recorder import Recorder
-from .gas import (GAS_COHERENCE_MAX, SpeciesDemixing, TransverseCoherence, coherence_phase, species_demixing,
-                  transverse_coherence)
+from .gas import (GAS_COHERENCE_MAX, GAS_DEMIXING_MAX, SpeciesDemixing, TransverseCoherence, coherence_phase,
+                  demixing_phase, species_demixing, transverse_coherence)
 from .spectrum import VelocitySpectrum, velocity_spectrum
 from .balance import ENERGY_FIELDS, energy_balance_from_means, point_energy_balance, stored_energy_balance
 
@@ -28,5 +28,6 @@ __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
            "flow_stop_time", "steady_state_start", "drift_velocity", "particle_current", "species_mean_velocity", "Recorder",
            "TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX",
-           "SpeciesDemixing", "species_demixing", "VelocitySpectrum", "velocity_spectrum",
+           "SpeciesDemixing", "species_demixing", "demixing_phase", "GAS_DEMIXING_MAX",
+           "VelocitySpectrum", "velocity_spectrum",
            "point_energy_balance", "energy_balance_from_means", "stored_energy_balance", "ENERGY_FIELDS"]

@@ -40,7 +40,7 @@ from ._common import check_snapshot, n_bins, pair_blocks, positive
 from .fields import cell_sums
 
 __all__ = ["TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX",
-           "SpeciesDemixing", "species_demixing"]
+           "SpeciesDemixing", "species_demixing", "demixing_phase", "GAS_DEMIXING_MAX"]
 
 #: A disordered flowing run with transverse coherence kappa below this is gas-like
 #: (:func:`coherence_phase`).  NaN: no threshold chosen -- in the runs of
@@ -50,6 +50,16 @@ __all__ = ["TransverseCoherence", "transverse_coherence", "coherence_phase", "GA
 #: lanes at t = 800-3200 (docs/reproduction.md, "The gas-like phase"), so no value separates the two
 #: independently of the box.
 GAS_COHERENCE_MAX = float("nan")
+
+#: A disordered flowing run whose species demixing psi (:class:`SpeciesDemixing`, first shell) is below
+#: this is gas-like (:func:`demixing_phase`): its species are mixed at the scale of one particle, as in
+#: a uniform mixture (psi = 0 at any L).  Chosen from data (docs/reproduction.md, "The gas-like
+#: phase"): the hot (V0, a_y/a_x) = (20, 0) flows have psi = 0.06-0.07 at L = 40 and 80 (float64 CPU
+#: runs, t <= 8000), the randomly mixed no-flow runs of the L = 80 diagram psi <= 0.045, while every
+#: other flowing run at L = 20-80 has psi >= 0.17 (the lowest: (20, 1) at L = 20; at L = 80 the
+#: diagram's disordered flows 0.20-0.61 and its lanes 0.5-0.86).  psi of (20, 0) does not change
+#: between L = 40 and 80 (0.059, 0.065), where kappa does (0.14, 0.23).
+GAS_DEMIXING_MAX = 0.1
 
 
 class TransverseCoherence:
@@ -308,14 +318,44 @@ def coherence_phase(phase: str, phi: float, phi_std: float, coherence, threshold
     -------
     str
     """
+    return _split_disordered(phase, phi, phi_std, coherence, GAS_COHERENCE_MAX if threshold is None else threshold)
+
+
+def demixing_phase(phase: str, phi: float, phi_std: float, demixing, threshold: float | None = None) -> str:
+    """The label of a disordered flowing run split by its species demixing psi: "gas" below the
+    threshold (species mixed at the particle scale), "turbulence" at or above it; every other label is
+    returned unchanged.  The same split as :func:`coherence_phase`, by psi instead of kappa: the runs
+    it applies to are those :func:`~warplane.analysis.classify_features` called "turbulence" or "gas"
+    with Phi < PHI_ORDERED and std Phi < PHI_FLUCTUATION.
+
+    Parameters
+    ----------
+    phase : str
+        The label from :func:`~warplane.analysis.classify_features`.
+    phi, phi_std : float
+        Mean and standard deviation of Phi(t) over the window.
+    demixing : float or None
+        psi of the window (:attr:`SpeciesDemixing.demixing`); None or NaN: ``phase`` unchanged.
+    threshold : float or None, default None
+        The psi below which the flow is gas-like; None: :data:`GAS_DEMIXING_MAX`.
+
+    Returns
+    -------
+    str
+    """
+    return _split_disordered(phase, phi, phi_std, demixing, GAS_DEMIXING_MAX if threshold is None else threshold)
+
+
+def _split_disordered(phase, phi, phi_std, value, threshold) -> str:
+    """"gas" / "turbulence" for a disordered flowing run by ``value`` < ``threshold``; else ``phase``."""
     from .phases import PHI_FLUCTUATION, PHI_ORDERED
 
-    thr = GAS_COHERENCE_MAX if threshold is None else float(threshold)
-    if phase not in ("turbulence", "gas") or coherence is None or not math.isfinite(float(coherence)):
+    thr = float(threshold)
+    if phase not in ("turbulence", "gas") or value is None or not math.isfinite(float(value)):
         return phase
     if not (phi < PHI_ORDERED and phi_std < PHI_FLUCTUATION) or not math.isfinite(thr):
         return phase
-    return "gas" if float(coherence) < thr else "turbulence"
+    return "gas" if float(value) < thr else "turbulence"
 
 
 class SpeciesDemixing:

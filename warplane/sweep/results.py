@@ -44,7 +44,9 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     stored where the series has the kinetic energies; the transverse coherence
     (:class:`warplane.analysis.TransverseCoherence`, ``transverse_coherence*``) where ``coherence``
     has frames; the species' first-shell demixing (:class:`warplane.analysis.SpeciesDemixing`,
-    ``species_demixing*``) where ``demixing`` is given.
+    ``species_demixing*``) where ``demixing`` is given, with ``phase_demixing``, the label split by psi
+    (:func:`warplane.analysis.demixing_phase`: a disordered flow with psi < ``GAS_DEMIXING_MAX`` is
+    "gas"; ``phase`` itself is unchanged).
 
     Parameters
     ----------
@@ -70,7 +72,7 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
     dict
         The point file's scalars (JSON-serialisable).
     """
-    from ..analysis import classify_features, phase_features, point_energy_balance
+    from ..analysis import classify_features, demixing_phase, phase_features, point_energy_balance
     from ..analysis.phases import steady_state_window
 
     p = point.params
@@ -92,8 +94,10 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
         extra.update(point_energy_balance(series, p, t_min))
     if coherence is not None and coherence.n_frames:
         extra.update(coherence.as_fields())
+    phase = classify_features(label)
     if demixing is not None:
         extra.update(demixing.as_fields())
+        extra["phase_demixing"] = demixing_phase(phase, label.phi, label.phi_std, extra["species_demixing"])
     return {**_point_fields(point),
             "steps": int(series["step"][-1]), "t_end": float(series["time"][-1]), "average_from": float(t_min),
             "samples_averaged": int(w.sum()),
@@ -102,7 +106,7 @@ def point_result(point: StatePoint, series: dict[str, np.ndarray], average_from:
             "flow": None if math.isnan(f.flow) else f.flow,
             "temperature_x": f.temperature_x, "temperature_y": f.temperature_y, **cyy,
             "flow_stopped_at": None if math.isnan(stop) else stop,
-            "phase": classify_features(label), **extra}
+            "phase": phase, **extra}
 
 
 def failure_result(point: StatePoint, error: BaseException, settings: Mapping[str, Any] | None = None) -> dict:
