@@ -125,12 +125,13 @@ def largest_neighbour_count(positions, L, radius):
     return int(np.max(np.sum(r2 < radius ** 2, axis=1)))
 
 
-def fast_lanes(p, seed=1):
+def fast_lanes(p, seed=1, device="cpu"):
     """A lanes state of ``p``'s box at its drive: the paper's lattice (species in four bands along y,
     L/2 wide each: two lanes of each species), u = s V0 + N(0, 1.5), v = N(0, 1).  At V0 = 20 its
     fastest particles move 0.023-0.024 sigma a step over the first 300 steps (then the interfaces,
-    one lattice spacing apart, roughen and collisions throw particles faster)."""
-    lattice = wl.Simulation(p, seed=0).snapshot()
+    one lattice spacing apart, roughen and collisions throw particles faster).  ``device``: where the
+    lattice is made (``p.init_steps`` = 0: no step runs; a GPU machine may have no CPU compiler)."""
+    lattice = wl.Simulation(p, seed=0, device=device).snapshot()
     rng = np.random.default_rng(seed)
     species = np.where(lattice.positions[:, 1] % (p.L / 2) < p.L / 4, 1, -1).astype(np.int8)
     vel = np.column_stack([species * p.V0 + rng.normal(0.0, 1.5, len(species)),

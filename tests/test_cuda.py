@@ -204,7 +204,7 @@ def test_fast_drive_keeps_its_graph_blocks():
     """Lanes at V0 = 20 (fastest steps 0.023-0.024 sigma over 300 steps): the unchecked steps' bound
     is 1.5 V0 dt = 0.03, so no block is flagged, and the run equals the host loop."""
     p = wl.Params(L=20.0, V0=20.0, ax=1.0, friction_ratio=1.0, init_steps=0)
-    assert graph_against_host_loop(p, fast_lanes(p), 300) == 0
+    assert graph_against_host_loop(p, fast_lanes(p, device=DEV), 300) == 0
 
 
 def test_small_skin_falls_back_to_a_test_every_step():

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-from warplane.analysis import stored_energy_balance  # noqa: E402
+from warplane.analysis import demixing_phase, stored_energy_balance  # noqa: E402
 from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -51,6 +51,9 @@ def collect(dirs) -> list[dict]:
     for d in dirs:
         for r in load_results(d):
             r = dict(r)
+            # the gas-like criterion (a disordered flow with psi < GAS_DEMIXING_MAX); runs without psi keep theirs
+            r["phase"] = demixing_phase(r["phase"], r["order_parameter"], r.get("order_parameter_std", float("nan")),
+                                        r.get("species_demixing"))
             try:
                 balance, r["energy_derived"] = stored_energy_balance(r)
             except ValueError:

@@ -38,3 +38,12 @@ python $R --out ${S}_L80_t10000 --L 80 --points 20,1 --t-end 1 --average-from 40
 # t = 9400 and 6900 and ran both to t = 10^4 (14 and 73 minutes); then analysed:
 python media/reproduction/gas_criterion.py ${S}_L80_t10000 --long '' --out media/reproduction/results/gas_criterion/L80_hot_long --figure ''
 python media/reproduction/gas_spectrum.py ${S}_L80_t10000 --out media/reproduction/results/gas_criterion/L80_hot_long --figure ''
+# The psi criterion's runs (2026-12-17, session 11; one core each, niced, checkpointed every 100; frames
+# every 10 from t = 1000, or from the t = 3900 resume for (20, 0.5), which was started with --average-from 4000):
+python $R --out ${S}_V20 --L 80 --points 20,0.5 --t-end 10000 --average-from 1000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}_V20 --L 80 --points 20,0 --t-end 10000 --average-from 1000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}_V20_L40 --L 40 --points 20,0 20,0.5 --t-end 3000 --average-from 1000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}_V20_L20 --L 20 --points 20,0 --t-end 3000 --average-from 1000 --frame-every 10 --checkpoint-every 100
+# the L = 80 runs stopped when the session's time ran out, written out from their last checkpoints (the
+# same two commands with --t-end 1), then analysed together:
+python media/reproduction/gas_criterion.py ${S}_V20 ${S}_V20_L40 ${S}_V20_L20 --long '' --out media/reproduction/results/gas_criterion/V20_psi --figure ''
