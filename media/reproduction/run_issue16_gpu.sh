@@ -2,8 +2,10 @@
 # The GPU runs that issue 16's items 3 and 5 still wait for, both at once on one card (they share it):
 #   diagram_pp_t10000_seed3  the L = 80 diagram's fourth seed, each point its own initial condition
 #                            (64 points, t = 10^4, energy balance, kappa, psi in every point file)
-#   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8)
-# (Seed 2, diagram_pp_t10000, is stored: H200, 2026-12-17. The movies are made: on the CPU.)
+#   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8, V0 = 20 first)
+# (Seed 2, diagram_pp_t10000, is stored: H200, 2026-12-17. The movies are made: on the CPU. The gas
+# sweep's V0 = 20 batch is stored (H100, 2026-12-17, 153.5 s a batch of 8); `post` of a whole gas sweep
+# replaces it with all 24 points, the V0 = 20 ones computed again from the same per-point seeds.)
 #
 #   export PYTHONPATH=/tmp/site:$PWD
 #   bash media/reproduction/run_issue16_gpu.sh start   OUTDIR           # returns at once; runs in the background
