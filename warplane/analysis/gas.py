@@ -55,9 +55,10 @@ GAS_COHERENCE_MAX = float("nan")
 #: this is gas-like (:func:`demixing_phase`): its species are mixed at the scale of one particle, within
 #: a tenth of the way from a uniform mixture (psi = 0 at any L) to full demixing.  Chosen from data
 #: (docs/reproduction.md, "The gas-like phase"): the randomly mixed no-flow runs of the L = 80 diagram
-#: have psi <= 0.045; the hot (V0, a_y/a_x) = (20, 0) flow psi = 0.052, 0.059, 0.065 at L = 20, 40, 80
+#: have psi <= 0.045; the hot (V0, a_y/a_x) = (20, 0) flow psi = 0.052, 0.059, 0.066 at L = 20, 40, 80
 #: (float64 CPU runs; 0.065 in the float32 GPU run at L = 80) -- nearly independent of the box, where
 #: kappa grows fourfold (0.06, 0.14, 0.23); every flowing run at V0 <= 10 has psi > 0.19 (L = 20-80).
+#: (Less mixed flows' psi does grow with L: 0.14 and 0.21 at (20, 0.5), L = 40 and 80.)
 #: There is no gap at V0 = 20: along it (L = 80) psi rises steadily with a_y/a_x (0.065, 0.080, 0.107,
 #: 0.129, 0.23 at 0-0.5, lanes 0.51 at 1), so this value places the edge of a crossover, between
 #: a_y/a_x = 0.1 and 0.2 there.
