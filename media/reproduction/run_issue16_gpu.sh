@@ -4,8 +4,8 @@
 #                            (64 points, t = 10^4, energy balance, kappa, psi in every point file)
 #   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8, V0 = 20 first)
 # (Seed 2, diagram_pp_t10000, is stored: H200, 2026-12-17. The movies are made: on the CPU. The gas
-# sweep's V0 = 20 batch is stored (H100, 2026-12-17, 153.5 s a batch of 8); `post` of a whole gas sweep
-# replaces it with all 24 points, the V0 = 20 ones computed again from the same per-point seeds.)
+# sweep's V0 = 20 batch is stored (H100, 2026-12-17, 153.5 s a batch of 8): `start` copies its point files
+# into the new sweep directory, so that the sweep skips them, and `post` appends the new points to them.)
 #
 #   export PYTHONPATH=/tmp/site:$PWD
 #   bash media/reproduction/run_issue16_gpu.sh start   OUTDIR           # returns at once; runs in the background
@@ -32,6 +32,13 @@ case $mode in
 start)
   out=${1:?usage: run_issue16_gpu.sh start OUTDIR}
   mkdir -p "$out"
+  # the gas sweep goes on from its stored V0 = 20 batch (H100, 2026-12-17): those 8 points are skipped
+  g=media/reproduction/results/diagram_gas_t10000
+  if [ ! -e "$out/diagram_gas_t10000" ] && ls $g/points/*.json > /dev/null 2>&1; then
+    mkdir -p "$out/diagram_gas_t10000/points"
+    cp $g/diagram_gas_t10000.toml "$out/diagram_gas_t10000/sweep.toml"
+    cp $g/points/*.json "$out/diagram_gas_t10000/points/"
+  fi
   one() { t0=$(date +%s); python3 -m warplane.cli sweep "$sw/$1.toml" --out "$out/$1" --quiet > "$out/$1.log" 2>&1
           echo "rc $? wall $(( $(date +%s) - t0 )) s" >> "$out/$1.log"; }
   if [ -n "${SEQUENTIAL:-}" ]; then   # one after the other, in the order given (the first finishes soonest)
@@ -77,7 +84,14 @@ post)
     python3 $R/pack_sweep.py "$tmp/diagram_pp_t10000_seed3" --out $R/results/diagram_pp_t10000 --append
   fi
   if ls "$tmp"/diagram_gas_t10000/points/*.json > /dev/null 2>&1; then
-    python3 $R/pack_sweep.py "$tmp/diagram_gas_t10000" --out $R/results/diagram_gas_t10000
+    g=$R/results/diagram_gas_t10000
+    if ls $g/points/*.json > /dev/null 2>&1; then
+      # the stored points were copied in by `start` and skipped (no series of theirs here): the new ones join them
+      for f in $g/points/*.json; do rm -f "$tmp/diagram_gas_t10000/points/$(basename "$f")"; done
+      python3 $R/pack_sweep.py "$tmp/diagram_gas_t10000" --out $g --append
+    else
+      python3 $R/pack_sweep.py "$tmp/diagram_gas_t10000" --out $g
+    fi
   fi
   python3 $R/diagram_by_phase.py --json $R/results/diagram_by_phase.json --points-json $R/results/diagram_by_phase_runs.json
   python3 $R/make_fig4_paper_style.py
