@@ -32,9 +32,11 @@ case $mode in
 start)
   out=${1:?usage: run_issue16_gpu.sh start OUTDIR}
   mkdir -p "$out"
+  names=${SEQUENTIAL:-$names}
   # the gas sweep goes on from its stored V0 = 20 batch (H100, 2026-12-17): those 8 points are skipped
   g=media/reproduction/results/diagram_gas_t10000
-  if [ ! -e "$out/diagram_gas_t10000" ] && ls $g/points/*.json > /dev/null 2>&1; then
+  if [[ " $names " == *" diagram_gas_t10000 "* ]] && [ ! -e "$out/diagram_gas_t10000" ] \
+      && ls $g/points/*.json > /dev/null 2>&1; then
     mkdir -p "$out/diagram_gas_t10000/points"
     cp $g/diagram_gas_t10000.toml "$out/diagram_gas_t10000/sweep.toml"
     cp $g/points/*.json "$out/diagram_gas_t10000/points/"
@@ -42,7 +44,6 @@ start)
   one() { t0=$(date +%s); python3 -m warplane.cli sweep "$sw/$1.toml" --out "$out/$1" --quiet > "$out/$1.log" 2>&1
           echo "rc $? wall $(( $(date +%s) - t0 )) s" >> "$out/$1.log"; }
   if [ -n "${SEQUENTIAL:-}" ]; then   # one after the other, in the order given (the first finishes soonest)
-    names=$SEQUENTIAL
     ( for n in $names; do one "$n"; done ) < /dev/null > /dev/null 2>&1 &
     disown
   else
@@ -88,7 +89,11 @@ post)
     if ls $g/points/*.json > /dev/null 2>&1; then
       # the stored points were copied in by `start` and skipped (no series of theirs here): the new ones join them
       for f in $g/points/*.json; do rm -f "$tmp/diagram_gas_t10000/points/$(basename "$f")"; done
-      python3 $R/pack_sweep.py "$tmp/diagram_gas_t10000" --out $g --append
+      if ls "$tmp"/diagram_gas_t10000/points/*.json > /dev/null 2>&1; then
+        python3 $R/pack_sweep.py "$tmp/diagram_gas_t10000" --out $g --append
+      else
+        echo "diagram_gas_t10000: no point beyond the stored ones"
+      fi
     else
       python3 $R/pack_sweep.py "$tmp/diagram_gas_t10000" --out $g
     fi
