@@ -182,6 +182,23 @@ def test_species_demixing_per_point_in_an_ensemble_batch():
     assert "species_demixing" not in plain and "phase_demixing" not in plain
 
 
+def test_point_phase_prefers_the_stored_label_and_recomputes_it_from_older_point_files():
+    """sweep.point_phase: a point file's own phase_demixing wins (point_result split the label with the
+    Phi of the label's window, which may differ from the stored window mean); without it the label
+    is split by the stored psi; without psi it is the stored phase."""
+    from warplane.sweep import point_phase
+
+    gas = {"phase": "turbulence", "order_parameter": 0.10, "order_parameter_std": 0.01, "species_demixing": 0.065}
+    assert point_phase(gas) == "gas"                                          # recomputed from psi
+    assert point_phase({**gas, "phase_demixing": "turbulence"}) == "turbulence"  # the stored label wins
+    assert point_phase({**gas, "species_demixing": 0.2}) == "turbulence"      # psi above GAS_DEMIXING_MAX
+    older = {k: v for k, v in gas.items() if k != "species_demixing"}
+    assert point_phase(older) == "turbulence"                                 # no psi: the label as stored
+    assert point_phase({**gas, "phase": "lane", "order_parameter": 0.8}) == "lane"  # only disordered flow splits
+    # no std of Phi stored: its fluctuation cannot be checked, so the label stays
+    assert point_phase({k: v for k, v in gas.items() if k != "order_parameter_std"}) == "turbulence"
+
+
 def _same_results(a, b):
     assert [r["key"] for r in a] == [r["key"] for r in b]
     for ra, rb in zip(a, b):

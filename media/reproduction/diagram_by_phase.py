@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-from warplane.analysis import demixing_phase, stored_energy_balance  # noqa: E402
-from warplane.sweep import load_results  # noqa: E402
+from warplane.analysis import stored_energy_balance  # noqa: E402
+from warplane.sweep import load_results, point_phase  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_DIRS = [HERE / "results" / "diagram_t10000", HERE / "results" / "diagram_pp_t10000",
@@ -52,8 +52,7 @@ def collect(dirs) -> list[dict]:
         for r in load_results(d):
             r = dict(r)
             # the gas-like criterion (a disordered flow with psi < GAS_DEMIXING_MAX); runs without psi keep theirs
-            r["phase"] = demixing_phase(r["phase"], r["order_parameter"], r.get("order_parameter_std", float("nan")),
-                                        r.get("species_demixing"))
+            r["phase"] = point_phase(r)
             try:
                 balance, r["energy_derived"] = stored_energy_balance(r)
             except ValueError:

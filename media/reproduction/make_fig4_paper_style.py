@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-from warplane.analysis import PHASES, demixing_phase  # noqa: E402
+from warplane.analysis import PHASES  # noqa: E402
 from warplane.render.figures import _BIN_STYLE, PHASE_MARKERS, PHI_BINS  # noqa: E402
-from warplane.sweep import load_results  # noqa: E402
+from warplane.sweep import load_results, point_phase  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_DIRS = [d for d in [HERE / "results" / "diagram_t10000", HERE / "results" / "diagram_pp_t10000",
@@ -63,10 +63,8 @@ def collect(dirs, ax: float = 1.0, L: float = 80.0, t_end: float | None = 10000.
         groups[(r["V0"], r["friction_ratio"])].append(r)
     rows = []
     for (V0, ratio), rs in sorted(groups.items()):
-        # labels with the gas-like criterion (analysis.demixing_phase; runs without psi keep theirs)
-        labels = collections.Counter(demixing_phase(r["phase"], r["order_parameter"],
-                                                    r.get("order_parameter_std", float("nan")),
-                                                    r.get("species_demixing")) for r in rs)
+        # labels with the gas-like criterion (sweep.point_phase; runs without psi keep theirs)
+        labels = collections.Counter(point_phase(r) for r in rs)
         flowing = [r["order_parameter"] for r in rs if r["phase"] not in ("no-flow", "jammed")]
         rows.append({"V0": V0, "friction_ratio": ratio, "n": len(rs), "labels": dict(labels),
                      "phi_flowing": float(np.mean(flowing)) if flowing else None,

@@ -40,8 +40,8 @@ from __future__ import annotations
 from .config import (CHECKPOINT_DIR, CONFIG_FILE, CSV_FILE, EXECUTION_KEYS, FAILED_PHASE, FIGURE_FILE, POINT_FORMAT,
                      POINTS_DIR, SEED_MODES, SWEEP_KEYS, SWEEP_RUN_KEYS, TOP_KEYS, StatePoint, SweepConfig, SweepRun,
                      check_seed_mode, derive_seed)
-from .results import (CSV_COLUMNS, aggregate_seeds, failure_result, figure_phase, point_result, read_phase_csv,
-                      write_phase_diagram)
+from .results import (CSV_COLUMNS, aggregate_seeds, failure_result, figure_phase, point_phase, point_result,
+                      read_phase_csv, write_phase_diagram)
 from .runner import BatchSettings, _batches, _resume_batch, run_points, run_sweep
 from .store import (RESULT_FIELDS, finished_keys, load_failures, load_results, load_series, prepare_directory,
                     relabel_points, remove_leftovers)
@@ -49,4 +49,4 @@ from .store import (RESULT_FIELDS, finished_keys, load_failures, load_results, l
 __all__ = ["SweepConfig", "SweepRun", "StatePoint", "run_sweep", "run_points", "load_results", "load_series",
            "load_failures", "failure_result", "FAILED_PHASE",
            "aggregate_seeds", "SWEEP_KEYS", "SWEEP_RUN_KEYS", "POINTS_DIR", "CONFIG_FILE", "CSV_FILE",
-           "FIGURE_FILE", "BatchSettings", "SEED_MODES", "derive_seed", "point_result"]
+           "FIGURE_FILE", "BatchSettings", "SEED_MODES", "derive_seed", "point_result", "point_phase"]

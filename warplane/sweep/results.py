@@ -146,6 +146,31 @@ def aggregate_seeds(results: Iterable[dict]) -> list[dict]:
     return rows
 
 
+def point_phase(result: Mapping[str, Any]) -> str:
+    """The label of a stored point with the gas-like criterion (a disordered flow with psi <
+    :data:`~warplane.analysis.GAS_DEMIXING_MAX` is "gas"): the point file's ``phase_demixing`` where it
+    has one (:func:`point_result` split the label by psi with the Phi of the label's own window), else
+    :func:`warplane.analysis.demixing_phase` of its stored ``phase``, window Phi and psi; a point
+    without psi (older point files) keeps its ``phase``.
+
+    Parameters
+    ----------
+    result : Mapping
+        A point file's contents (:func:`~warplane.sweep.load_results`).
+
+    Returns
+    -------
+    str
+    """
+    from ..analysis import demixing_phase
+
+    stored = result.get("phase_demixing")
+    if stored is not None:
+        return str(stored)
+    return demixing_phase(result["phase"], result["order_parameter"], result.get("order_parameter_std", math.nan),
+                          result.get("species_demixing"))
+
+
 def figure_phase(phase: str) -> str:
     """The label of :func:`warplane.render.figure_phase_diagram`: 'no-flow', 'jammed' or 'flow'."""
     return phase if phase in ("no-flow", "jammed") else "flow"
