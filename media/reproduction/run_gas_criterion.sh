@@ -47,3 +47,10 @@ python $R --out ${S}_V20_L20 --L 20 --points 20,0 --t-end 3000 --average-from 10
 # the L = 80 runs stopped when the session's time ran out, written out from their last checkpoints (the
 # same two commands with --t-end 1), then analysed together:
 python media/reproduction/gas_criterion.py ${S}_V20 ${S}_V20_L40 ${S}_V20_L20 --long '' --out media/reproduction/results/gas_criterion/V20_psi --figure ''
+# psi of (20, 0) at L = 120 and 160 (2026-12-17, session 13; one core each, niced, checkpointed every 50; frames
+# every 10 from t = 1000; L = 120 seed 0 took 3891 s to t = 2000, seed 1 (3435 s) followed on the freed core,
+# L = 160 took 7858 s; scratch: ~21-38 MB a run, not stored):
+python $R --out ${S}_V20_L120 --L 120 --points 20,0 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}_V20_L120 --L 120 --points 20,0 --seed 1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}_V20_L160 --L 160 --points 20,0 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python media/reproduction/gas_criterion.py ${S}_V20_L120 ${S}_V20_L160 --long '' --out media/reproduction/results/gas_criterion/V20_psi_L120_160 --figure ''
