@@ -563,6 +563,23 @@ def test_relabel_recomputes_point_files_from_their_series_and_keeps_run_details(
     assert len(rows) == 4
 
 
+@pytest.mark.slow
+def test_relabel_splits_the_new_label_by_the_stored_psi(tmp_path, capsys):
+    """A relabel recomputes phase_demixing from the new label and the point file's stored psi (a stale
+    phase_demixing beside a corrected phase would be read by sweep.point_phase)."""
+    out = tmp_path / "s"
+    run_sweep(config(run={"demixing_every": 200}), out, progress=False)
+    before = {r["key"]: r for r in load_results(out)}
+    assert all("species_demixing" in r and "phase_demixing" in r for r in before.values())
+    key = next(iter(before))
+    path = out / "points" / f"{key}.json"
+    wrong = "gas" if before[key]["phase"] != "gas" else "lane"
+    path.write_text(json.dumps(dict(before[key], phase=wrong, phase_demixing=wrong)))
+    code, err = run_main(["phase-diagram", out, "--relabel"], capsys)
+    assert code == 0 and "1 point file(s) rewritten" in err
+    assert {r["key"]: r for r in load_results(out)} == before      # phase_demixing too, as first written
+
+
 def test_point_files_name_the_hardware(tmp_path):
     """Each point file records the device's hardware name (the card on CUDA), so results of several
     machines can be told apart; the CPU gives its architecture, as Warp names it."""

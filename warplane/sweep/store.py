@@ -183,9 +183,21 @@ class _StoredCorrelation:
         return self.first_zero_x, self.first_zero_y, self.dx
 
 
+@dataclass(frozen=True)
+class _StoredDemixing:
+    """The species-demixing fields a point file keeps (``species_demixing*``), in the shape
+    :func:`point_result` reads, so that a relabel splits the new label by the stored psi."""
+
+    fields: tuple
+
+    def as_fields(self) -> dict:
+        return dict(self.fields)
+
+
 def relabel_points(out_dir: str | Path) -> list[tuple[str, str, str]]:
     """Recompute every finished point's stored scalars (phase label, flow_stopped_at, averages) from its
-    series file and stored C_yy zeros with this version's :func:`point_result` (run details such as
+    series file, stored C_yy zeros and stored psi with this version's :func:`point_result` (so that
+    ``phase_demixing`` follows the new label; run details such as
     device and wall time are kept), rewriting (atomically) the .json files that change -- e.g. after
     a change of the classification criteria.  Returns (key, old phase, new phase) for each rewritten
     file."""
@@ -196,8 +208,11 @@ def relabel_points(out_dir: str | Path) -> list[tuple[str, str, str]]:
         if r.get("cyy_frames"):
             zero = [math.nan if r.get(k) is None else float(r[k]) for k in ("cyy_first_zero_x", "cyy_first_zero_y")]
             corr = _StoredCorrelation(zero[0], zero[1], float(r["cyy_cell"]), int(r["cyy_frames"]))
+        dmx = None
+        if "species_demixing" in r:
+            dmx = _StoredDemixing(tuple((k, v) for k, v in r.items() if k.startswith("species_demixing")))
         point = StatePoint(Params.from_dict(r["params"]), int(r["seed"]), r.get("seed_mode", "shared"))
-        new = {**r, **point_result(point, load_series(out, r["key"]), r["average_from"], corr)}
+        new = {**r, **point_result(point, load_series(out, r["key"]), r["average_from"], corr, demixing=dmx)}
         if new != r:
             _write_point_scalars(out / POINTS_DIR, new)
             changed.append((r["key"], r["phase"], new["phase"]))
