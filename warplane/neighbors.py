@@ -29,24 +29,7 @@ import warp as wp
 from .limits import cell_capacity, list_capacity
 from .kernels import ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_MAXCOUNT, ST_OVERFLOW
 
-__all__ = ["NeighborList", "grid_dims", "new_rows", "row_first"]
-
-#: On the CPU each particle's row of the list is contiguous in memory (see :func:`new_rows`);
-#: False gives the GPUs' layout there too (``benchmarks/probe/rows_probe.py`` times the two).
-ROWS_BY_PARTICLE_ON_CPU = True
-
-
-def new_rows(capacity: int, n: int, device) -> wp.array:
-    """A zeroed neighbour array ``nbr`` of shape (capacity, n): ``nbr[k, i]`` is particle i's k-th
-    neighbour, indexed alike on every device.  On CUDA the k-th entries of all particles are
-    contiguous (coalesced reads, thread i reading column i).  On the CPU, where one thread runs the
-    particles one after another (``kernels.step_serial``), it is the transposed view of an
-    (n, capacity) array, so that each particle's row lies in one or two cache lines instead of one
-    line per entry, ``N`` entries apart.  The kernels read both through the array's strides; the
-    rows, and so every trajectory, are the same bit for bit."""
-    if str(device) == "cpu" and ROWS_BY_PARTICLE_ON_CPU:
-        return wp.zeros((int(n), int(capacity)), dtype=int, device=device).transpose()
-    return wp.zeros((int(capacity), int(n)), dtype=int, device=device)
+__all__ = ["NeighborList", "grid_dims", "row_first"]
 
 
 def row_first(nbr, count) -> np.ndarray:
@@ -106,7 +89,7 @@ class NeighborList:
         if capacity is None:
             capacity = list_capacity(self.r_list, density)
         self.capacity = int(capacity)
-        self.nbr = new_rows(self.capacity, n_total, device)
+        self.nbr = wp.zeros((self.capacity, n_total), dtype=int, device=device)
         self.count = wp.zeros(n_total, dtype=int, device=device)
         self.first = wp.zeros(n_total, dtype=int, device=device)  # position of the first j > i in row i
         self.x_build = wp.zeros(n_total, dtype=kernels.vec3, device=device)
@@ -119,7 +102,7 @@ class NeighborList:
         """Enlarge whatever overflowed (per-particle list or per-cell capacity), with head-room."""
         if status_host[ST_OVERFLOW]:
             self.capacity = int(status_host[ST_MAXCOUNT] * 1.25) + 4
-            self.nbr = new_rows(self.capacity, self.n_total, self.device)
+            self.nbr = wp.zeros((self.capacity, self.n_total), dtype=int, device=self.device)
         if status_host[ST_CELL_OVERFLOW]:
             self.cell_capacity = int(status_host[ST_CELL_MAXCOUNT] * 1.25) + 4
             self.cell_members = wp.zeros((self.cell_count.shape[0], self.cell_capacity), dtype=int,

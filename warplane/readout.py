@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import THERMO_COLUMNS
-from .neighbors import new_rows, row_first
+from .neighbors import row_first
 from .state import Snapshot
 
 __all__ = ["Readouts", "STATE_FORMAT", "THERMO_SUMS"]
@@ -171,7 +171,7 @@ class Readouts:
         if "nbr" in state:       # checkpoints written before 2026-12-13 hold the list: use it as it was
             if state["nbr"].shape[0] != nl.capacity:
                 nl.capacity = int(state["nbr"].shape[0])
-                nl.nbr = new_rows(nl.capacity, self._N, self._device)
+                nl.nbr = wp.zeros((nl.capacity, self._N), dtype=int, device=self._device)
             nl.nbr.assign(np.asarray(state["nbr"], dtype=np.int32))
             nl.count.assign(np.asarray(state["nbr_count"], dtype=np.int32))
             nl.first.assign(row_first(state["nbr"], state["nbr_count"]))
