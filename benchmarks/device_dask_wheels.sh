@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The Dask stack for a GPU machine without a package registry: downloads into .device/wheels/ (git-ignored)
+# the wheels that the machine's image lacks (KINDS.md's package list: it has click, cloudpickle, cuda-core,
+# fsspec, jinja2, msgpack, nvidia-ml-py, pandas, psutil, pyyaml, sortedcontainers, toolz, urllib3) at the
+# versions dask-cuda pins (rapids-dask-dependency 26.10: dask, distributed 2026.7.1; the set that ran
+# `--scheduler local-cuda` on an H200 in session 2). Install there with `bash .device/warp/install.sh
+# finish` (every wheel under .device/wheels/, --no-deps), or on its own:
+#   python3 -m pip install -q --no-index --no-deps --no-compile --upgrade --target /tmp/site .device/wheels/*.whl
+# Usage (here, in the checkout): bash benchmarks/device_dask_wheels.sh    (~1 MB a wheel, ~4 MB in all)
+set -euo pipefail
+top=$(git rev-parse --show-toplevel)
+grep -qx '/.device/' "$top/.git/info/exclude" 2>/dev/null || echo '/.device/' >> "$top/.git/info/exclude"
+mkdir -p "$top/.device/wheels"
+python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
+  --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 \
+  -d "$top/.device/wheels" dask==2026.7.1 distributed==2026.7.1 "dask-cuda==26.10.*" "rapids-dask-dependency==26.10.*" \
+  tornado zict tblib partd locket importlib_metadata
+ls -la "$top/.device/wheels"
