@@ -54,3 +54,11 @@ python $R --out ${S}_V20_L120 --L 120 --points 20,0 --t-end 2000 --average-from 
 python $R --out ${S}_V20_L120 --L 120 --points 20,0 --seed 1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
 python $R --out ${S}_V20_L160 --L 160 --points 20,0 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
 python media/reproduction/gas_criterion.py ${S}_V20_L120 ${S}_V20_L160 --long '' --out media/reproduction/results/gas_criterion/V20_psi_L120_160 --figure ''
+# The V0 = 12.5 and 15 line of the L = 80 diagram at small a_y/a_x, and (20, 0.1) at L = 120 (2026-12-17,
+# session 14; float64 CPU runs to t = 2000, frames every 10 from t = 1000, one core each, niced, checkpointed
+# every 50; (15, 0) took 1456 s; no GPU machine could be had for the gas sweep's t = 10^4 rows):
+python $R --out ${S}_V15_L80 --L 80 --points 15,0 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}_V15_L80 --L 80 --points 12.5,0 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}_V15_L80 --L 80 --points 15,0.1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}_V15_L80_s1 --L 80 --points 15,0 --seed 1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}_V20_L120b --L 120 --points 20,0.1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
