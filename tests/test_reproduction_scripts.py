@@ -456,3 +456,43 @@ def test_stored_sweep_configs_load_and_the_diagram_seeds_differ_only_in_their_se
     gas = configs["diagram_gas_t10000"].differences(pp)
     assert {d.split(":")[0] for d in gas} == {"[sweep] V0", "[sweep] seeds"} and len(gas) == 2, gas
     assert pp.seed_mode == "per_point" and configs["diagram_gas_t10000"].seed_mode == "per_point"
+
+
+def test_gas_psi_line_selects_the_lines_and_fits_psi_against_L(tmp_path, capsys):
+    """gas_psi_line.py: the a_y/a_x = 0, 0.1 points at L = 80 and the V0 = 20 points of every L, from sweep
+    point files and gas_criterion.json runs; the line psi(L) fitted by hand here, jammed runs left out."""
+    from warplane.sweep import POINT_FORMAT, POINTS_DIR
+
+    res = tmp_path / "results"
+
+    def point(directory, V0, ar, L, seed, phase, psi):
+        d = res / directory / POINTS_DIR
+        d.mkdir(parents=True, exist_ok=True)
+        key = f"V0={V0!r}_ar={ar!r}_ax=1.0_L={L!r}_seed={seed}"
+        (d / f"{key}.json").write_text(json.dumps(dict(
+            format=POINT_FORMAT, key=key, V0=V0, friction_ratio=ar, L=L, seed=seed, phase=phase,
+            average_from=5000.0, t_end=10000.0, species_demixing=psi, species_demixing_error=0.01)))
+
+    point("diagram_pp_t10000", 10.0, 0.0, 80.0, 2, "turbulence", 0.2)
+    point("diagram_pp_t10000", 4.0, 0.1, 80.0, 2, "jammed", 0.6)
+    point("diagram_pp_t10000", 4.0, 0.5, 80.0, 2, "turbulence", 0.5)      # another ratio: not drawn
+    point("diagram_gas_t10000", 20.0, 0.0, 80.0, 0, "turbulence", 0.07)
+    runs = [dict(L=L, V0=20.0, friction_ratio=0.0, seed=0, phase=ph, average_from=1000.0, t_end=2000.0,
+                 demixing=dict(psi=psi, block_error=0.002))
+            for L, ph, psi in ((20.0, "turbulence", 0.05), (40.0, "turbulence", 0.06), (160.0, "jammed", 0.5))]
+    runs.append(dict(L=80.0, V0=15.0, friction_ratio=0.1, seed=0, phase="turbulence", average_from=1000.0,
+                     t_end=2000.0, demixing=dict(psi=0.13, block_error=0.004)))
+    (res / "gas_criterion" / "some_runs").mkdir(parents=True)
+    (res / "gas_criterion" / "some_runs" / "gas_criterion.json").write_text(json.dumps({"runs": runs}))
+    out = tmp_path / "psi.png"
+    load("gas_psi_line").main(["--results", str(res), "--output", str(out)])
+    data = json.loads((res / "gas_criterion" / "gas_psi_line.json").read_text())
+    assert sorted((p["V0"], p["ratio"]) for p in data["line_L80"]) == [(4.0, 0.1), (10.0, 0.0), (15.0, 0.1), (20.0, 0.0)]
+    assert sorted(p["L"] for p in data["box_V20"]) == [20.0, 40.0, 80.0, 160.0]
+    fit = data["fits_psi_against_L"]["0.0"]
+    slope, icpt = np.polyfit([20.0, 40.0, 80.0], [0.05, 0.06, 0.07], 1)   # the jammed L = 160 run left out
+    assert fit["runs"] == 3 and fit["slope"] == pytest.approx(slope) and fit["intercept"] == pytest.approx(icpt)
+    assert fit["L_at_threshold"] == pytest.approx((0.1 - icpt) / slope)
+    assert "0.1" not in data["fits_psi_against_L"]      # (20, 0.1): no runs
+    assert "CPU float64 (some_runs)" in capsys.readouterr().out
+    assert out.stat().st_size > 10_000

@@ -7,6 +7,7 @@
 (b) psi against the box side L at (V0, a_y/a_x) = (20, 0) and (20, 0.1) (CPU and GPU runs alike).
 
     python media/reproduction/gas_psi_line.py [--output media/reproduction/gas_psi_line.png] [--json FILE]
+        [--results media/reproduction/results]
 
 Prints the points it draws (and writes them to --json); runs that do not flow (jammed, no-flow) are
 drawn open and left out of the fit of (b).
@@ -28,10 +29,10 @@ RES = HERE / "results"
 FLOWING = ("lane", "turbulence", "gas")
 
 
-def sweep_points(directory, source):
+def sweep_points(res, directory, source):
     """Points of a stored sweep with psi: dicts of L, V0, ratio, seed, psi, error, phase, source."""
     out = []
-    for f in sorted((RES / directory / "points").glob("*.json")):
+    for f in sorted((res / directory / "points").glob("*.json")):
         d = json.loads(f.read_text())
         if d.get("species_demixing") is None:
             continue
@@ -41,10 +42,10 @@ def sweep_points(directory, source):
     return out
 
 
-def criterion_runs():
+def criterion_runs(res):
     """The float64 CPU runs of run_gas_criterion.py stored under results/gas_criterion/."""
     out = []
-    for f in sorted((RES / "gas_criterion").glob("*/gas_criterion.json")):
+    for f in sorted((res / "gas_criterion").glob("*/gas_criterion.json")):
         for r in json.loads(f.read_text()).get("runs", []):
             if "demixing" not in r:
                 continue
@@ -58,11 +59,13 @@ def criterion_runs():
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--output", default=str(HERE / "gas_psi_line.png"))
-    ap.add_argument("--json", default=str(RES / "gas_criterion" / "gas_psi_line.json"))
+    ap.add_argument("--json", default=None, help="default: RESULTS/gas_criterion/gas_psi_line.json")
+    ap.add_argument("--results", default=str(RES))
     a = ap.parse_args(argv)
-    gpu = (sweep_points("diagram_pp_t10000", "GPU float32 t=10^4 (diagram, seed 2)")
-           + sweep_points("diagram_gas_t10000", "GPU float32 t=10^4 (gas sweep)"))
-    cpu = criterion_runs()
+    res = Path(a.results)
+    gpu = (sweep_points(res, "diagram_pp_t10000", "GPU float32 t=10^4 (diagram, seed 2)")
+           + sweep_points(res, "diagram_gas_t10000", "GPU float32 t=10^4 (gas sweep)"))
+    cpu = criterion_runs(res)
     line = [p for p in gpu + cpu if p["L"] == 80.0 and p["ratio"] in (0.0, 0.1)]
     box = [p for p in gpu + cpu if p["V0"] == 20.0 and p["ratio"] in (0.0, 0.1)]
     for title, pts in (("psi along a_y/a_x = 0, 0.1 at L = 80", line), ("psi against L at V0 = 20", box)):
@@ -81,7 +84,8 @@ def main(argv=None):
                                runs=len(pts))
             print(f"fit at (20, {ratio:g}): psi = {icpt:.4f} + {slope:.5f} L over {len(pts)} runs; "
                   f"psi = {GAS_DEMIXING_MAX} at L = {fits[ratio]['L_at_threshold']:.0f}")
-    Path(a.json).write_text(json.dumps({"threshold": GAS_DEMIXING_MAX, "line_L80": line, "box_V20": box,
+    out_json = Path(a.json) if a.json else res / "gas_criterion" / "gas_psi_line.json"
+    out_json.write_text(json.dumps({"threshold": GAS_DEMIXING_MAX, "line_L80": line, "box_V20": box,
                                         "fits_psi_against_L": fits}, indent=1))
 
     import matplotlib
@@ -121,7 +125,7 @@ def main(argv=None):
     ax2.set_ylim(0, 0.16)
     ax2.set_title("V0 = 20: psi grows with the box", fontsize=9)
     fig.savefig(a.output, dpi=110)
-    print("wrote", a.output, "and", a.json)
+    print("wrote", a.output, "and", out_json)
 
 
 if __name__ == "__main__":
