@@ -64,3 +64,5 @@ python $R --out ${S}_V15_L80_s1 --L 80 --points 15,0 --seed 1 --t-end 2000 --ave
 python $R --out ${S}_V20_L120b --L 120 --points 20,0.1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
 python $R --out ${S}_V20_L80_s1 --L 80 --points 20,0.1 --seed 1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
 python $R --out ${S}_V20_L80_s1 --L 80 --points 20,0 --seed 1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}_V15_L80 --L 80 --points 17.5,0 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}_V20_L80_s2 --L 80 --points 20,0.1 --seed 2 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
