@@ -66,3 +66,6 @@ python $R --out ${S}_V20_L80_s1 --L 80 --points 20,0.1 --seed 1 --t-end 2000 --a
 python $R --out ${S}_V20_L80_s1 --L 80 --points 20,0 --seed 1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
 python $R --out ${S}_V15_L80 --L 80 --points 17.5,0 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
 python $R --out ${S}_V20_L80_s2 --L 80 --points 20,0.1 --seed 2 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+# then analysed together (the 9 finished runs; checkpoints are skipped), and the figure from the stored results:
+python media/reproduction/gas_criterion.py ${S}_V15_L80 ${S}_V15_L80_s1 ${S}_V20_L80_s1 ${S}_V20_L80_s2 ${S}_V20_L120b --long '' --out media/reproduction/results/gas_criterion/psi_edge --figure ''
+python media/reproduction/gas_psi_line.py
