@@ -82,7 +82,12 @@ def main(argv=None):
         peaks = T >= 0.5 * T.max()                            # the interfaces
         print(f"Fig. 3 seed {reps[i][2]}: T_A lowest {T.min():.3f}, median {np.median(T):.3f}, at interfaces max {T.max():.2f}; "
               f"rho_A inside {rho[inside].mean():.3f}, at interfaces {rho[peaks].mean():.3f}; "
-              f"<u> plateaus {u[inside & (u > 0)].mean():+.2f} / {u[inside & (u < 0)].mean():+.2f}")
+              f"<u> plateaus {_mean(u[inside & (u > 0)])} / {_mean(u[inside & (u < 0)])}")
+
+
+def _mean(a):
+    """The mean with a sign, or "none" for an empty selection (a tiny test run may have one plateau only)."""
+    return f"{a.mean():+.2f}" if a.size else "none"
 
 
 if __name__ == "__main__":
