@@ -22,18 +22,17 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-from warplane.analysis import GAS_DEMIXING_MAX  # noqa: E402
+from warplane.analysis import FLOWING_PHASES as FLOWING, GAS_DEMIXING_MAX  # noqa: E402
+from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 RES = HERE / "results"
-FLOWING = ("lane", "turbulence", "gas")
 
 
 def sweep_points(res, directory, source):
     """Points of a stored sweep with psi: dicts of L, V0, ratio, seed, psi, error, phase, source."""
     out = []
-    for f in sorted((res / directory / "points").glob("*.json")):
-        d = json.loads(f.read_text())
+    for d in load_results(res / directory):
         if d.get("species_demixing") is None:
             continue
         out.append(dict(L=d["L"], V0=d["V0"], ratio=d["friction_ratio"], seed=d["seed"],

@@ -19,10 +19,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+from warplane.analysis import FLOWING_PHASES as FLOWING  # noqa: E402
 from warplane.render import save_figure  # noqa: E402
 from warplane.sweep import load_results  # noqa: E402
-
-FLOWING = ("lane", "gas", "turbulence")
 
 
 def onset_table(results) -> dict:

@@ -10,7 +10,7 @@ from .order import (OrderParameter, order_parameter, order_parameter_series, ran
 from .profiles import Profiles, profiles, temperature_profile
 from .correlation import VelocityCorrelation, first_zero_crossing, velocity_correlation
 from .energy import EnergyBalance, energy_balance, energy_rates, pair_potential_energy
-from .phases import (PHASES, PhaseFeatures, classify_features, classify_phase, drift_velocity, flow_stop_time,
+from .phases import (FLOWING_PHASES, PHASES, PhaseFeatures, classify_features, classify_phase, drift_velocity, flow_stop_time,
                      particle_current, phase_features, species_mean_velocity,
                      steady_state_start)
 from .recorder import Recorder
@@ -25,7 +25,7 @@ __all__ = ["VelocityField", "velocity_field", "cell_sums",
            "Profiles", "profiles", "temperature_profile", "VelocityCorrelation", "velocity_correlation",
            "first_zero_crossing",
            "EnergyBalance", "energy_balance", "energy_rates", "pair_potential_energy",
-           "PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
+           "PHASES", "FLOWING_PHASES", "PhaseFeatures", "phase_features", "classify_features", "classify_phase",
            "flow_stop_time", "steady_state_start", "drift_velocity", "particle_current", "species_mean_velocity", "Recorder",
            "TransverseCoherence", "transverse_coherence", "coherence_phase", "GAS_COHERENCE_MAX",
            "SpeciesDemixing", "species_demixing", "demixing_phase", "GAS_DEMIXING_MAX",

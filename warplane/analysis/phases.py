@@ -20,10 +20,12 @@ from .order import order_parameter, random_mixture_order_parameter
 
 __all__ = ["drift_velocity", "particle_current", "species_mean_velocity", "PhaseFeatures", "phase_features",
            "classify_features", "classify_phase", "flow_stop_time", "steady_state_start",
-           "PHASES"]
+           "PHASES", "FLOWING_PHASES"]
 
 #: The phase labels of :func:`classify_phase`, in the order of the paper's Fig. 4 legend.
 PHASES = ("no-flow", "jammed", "lane", "gas", "turbulence")
+#: The labels of :data:`PHASES` whose runs flow at the end of their window ("no-flow" and "jammed" do not).
+FLOWING_PHASES = tuple(p for p in PHASES if p not in ("no-flow", "jammed"))
 
 #: |<u_d>| / V0 below this: no macroscopic current.  Static (no-flow, jammed) L = 80 runs measure
 #: |<u_d>| / V0 <= 4e-5, flowing ones >= 0.05, hot boxes at V0 = 8-10, a_y/a_x <= 0.1 0.09-0.13
