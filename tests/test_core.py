@@ -344,13 +344,31 @@ def test_state_holding_the_list_restores_row_starts():
     e = sim.engine
     nl = e._nlist
     state = sim.state_dict()
-    state.update(nbr=nl.nbr.numpy().copy(), nbr_count=nl.count.numpy().copy(), x_build=nl.x_build.numpy().copy(),
-                 rebuild=int(e._rebuild.numpy()[0]))
+    xb = nl.x_build.numpy()
+    assert xb.shape == (p.N, 2) and state["x"].shape == (p.N, 3) and not state["x"][:, 2].any()
+    # those checkpoints hold x_build, like x, as (N, 3) with z = 0
+    state.update(nbr=nl.nbr.numpy().copy(), nbr_count=nl.count.numpy().copy(),
+                 x_build=np.column_stack([xb, np.zeros(p.N)]), rebuild=int(e._rebuild.numpy()[0]))
     first = nl.first.numpy().copy()
     back = wl.Simulation.from_state_dict(state)
     assert np.array_equal(back.engine._nlist.first.numpy(), first)
     a, b = sim.run(200).snapshot(), back.run(200).snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
+def test_state_with_planar_positions_restores_the_same_run():
+    """The engine holds positions as vec2; state dicts keep the (N, 3) ``x`` with z = 0 of every
+    earlier checkpoint, and a state whose ``x`` is (N, 2) restores the same run bit for bit."""
+    p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=100)
+    sim = wl.Simulation(p, seed=5).run(120)
+    state = sim.state_dict()
+    assert state["x"].shape == (p.N, 3) and not state["x"][:, 2].any()
+    planar = dict(state, x=state["x"][:, :2].copy())
+    a = wl.Simulation.from_state_dict(state).run(150).snapshot()
+    b = wl.Simulation.from_state_dict(planar).run(150).snapshot()
+    c = sim.run(150).snapshot()
+    for s in (b, c):
+        assert np.array_equal(a.positions, s.positions) and np.array_equal(a.velocities, s.velocities)
 
 
 def test_cpu_run_reproduces_the_stored_reference_bit_for_bit():

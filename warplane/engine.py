@@ -153,7 +153,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         k = self._k = get_kernels(dtype, p0.potential)
         self._pair = pair_params(k, p0)  # the potential's parameters, one struct for every pair kernel
         dev = self._device
-        self._x = [wp.zeros(self._N, dtype=k.vec3, device=dev) for _ in range(2)]
+        self._x = [wp.zeros(self._N, dtype=k.pos, device=dev) for _ in range(2)]
         self._parity = 0
         self._vh = wp.zeros(self._N, dtype=k.vec2, device=dev)
         self._v = wp.zeros(self._N, dtype=k.vec2, device=dev)
@@ -237,7 +237,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
                 raise ValueError("snapshot 'species' must have exactly half the particles s=+1")
             x = np.mod(s.positions, p0.L)
             x[x >= p0.L] = 0.0
-            xs.append(np.column_stack([x, np.zeros(self._n)]))
+            xs.append(x)
             vs.append(s.velocities)
             ss.append(s.species)
             ims.append(s.images if s.images is not None else np.zeros((self._n, 2), np.int32))

@@ -6,7 +6,9 @@ float64) and pair potential by :func:`get_kernels`; every kernel works on a batc
 replicas of n particles each (particle i belongs to replica i // n), so a single system is the case
 R = 1.
 
-Positions are stored as vec3 with z = 0 so that ``wp.HashGrid`` builds directly on them.
+Positions are vec2 (x, y): a gather of a neighbour's position reads 8 (float32) or 16 (float64)
+bytes, not the 12 or 24 of a vec3 with z = 0.  The ``hashgrid`` builder lifts them into a vec3 copy
+for ``wp.HashGrid`` (:func:`lift_positions`); checkpoints keep their (N, 3) ``x`` with z = 0.
 
 Integrator (paper eq. cov, velocity Verlet with dt).  Per axis, with friction a (a_x for x, a_y for
 y), drive target w (s V0 for x, 0 for y), h = a dt / (2m) and the conservative force F:
@@ -164,11 +166,12 @@ def get_kernels(dtype, potential: str = "wca") -> _Kernels:
 def _get_kernels(dtype, energy_force) -> _Kernels:
     vec3, vec2, PairParams, min_image = _types(dtype)
     ns = _Kernels()
-    ns.dtype, ns.vec3, ns.vec2, ns.PairParams = dtype, vec3, vec2, PairParams
+    pos = vec2  # positions (x, y) in [0, L)
+    ns.dtype, ns.vec3, ns.vec2, ns.pos, ns.PairParams = dtype, vec3, vec2, pos, PairParams
     ns.thermo_columns = THERMO_COLUMNS
 
     @wp.func
-    def pair_terms(xi: vec3, xj: vec3, L: dtype, inv_L: dtype, pp: PairParams, valid: bool):
+    def pair_terms(xi: pos, xj: pos, L: dtype, inv_L: dtype, pp: PairParams, valid: bool):
         """(F_x, F_y, phi unshifted) of the pair, zero beyond the cut-off or if not ``valid``;
         branch-free so that the CPU loop does not mispredict on the cut-off test."""
         dx = min_image(xi[0] - xj[0], L, inv_L)
@@ -205,7 +208,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         sum is the plain sequential one over the row in index order, whatever the unroll, build time
         or builder: trajectories stay independent of the rebuild schedule, bit for bit."""
 
-        def row_sum(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+        def row_sum(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                     L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2), first: int):
             xi = x[i]
             inv_L = dtype(1.0) / L
@@ -287,13 +290,13 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     pair_force_serial_from = make_row_sum("pair_force_serial_from", serial=True, energy=False)
 
     @wp.func
-    def pair_force(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+    def pair_force(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
         """The force on i summed over its whole row (``f_acc`` unused)."""
         return full_rows(i, x, nbr, nbr_count, L, pp, f_acc, 0)
 
     @wp.func
-    def pair_force_energy(i: int, x: wp.array(dtype=vec3), nbr: wp.array2d(dtype=int),
+    def pair_force_energy(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int),
                           nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
         """The force on i over its whole row and half its pair energy (``f_acc`` unused)."""
         return full_rows_energy(i, x, nbr, nbr_count, L, pp, f_acc, 0)
@@ -314,7 +317,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             nbr[b + 1, i] = key
 
     @wp.func
-    def add_candidate(i: int, xi: vec3, j: int, x: wp.array(dtype=vec3), L: dtype, r2max: dtype,
+    def add_candidate(i: int, xi: pos, j: int, x: wp.array(dtype=pos), L: dtype, r2max: dtype,
                       nbr: wp.array2d(dtype=int), c: int):
         """Append j to i's row if j != i is within the list radius; returns the new count (which may
         exceed the row capacity: the excess is counted, not stored)."""
@@ -330,8 +333,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return c
 
     @wp.func
-    def finish_row(i: int, xi: vec3, c: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+    def finish_row(i: int, xi: pos, c: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
         """Sort the row, store its count, the position of its first j > i (:func:`row_first`) and
         the reference position, report an overflow."""
         sort_row(nbr, i, 0, c)
@@ -349,11 +352,11 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
 
     @wp.func
-    def integrate(i: int, fe: vec2, x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
+    def integrate(i: int, fe: vec2, x: wp.array(dtype=pos), vh: wp.array(dtype=vec2),
                   species: wp.array(dtype=wp.int8), V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype),
                   ay: wp.array(dtype=dtype), r: int, L: dtype, half_dt_m: dtype, dt: dtype,
-                  x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype, max_step2: dtype,
-                  x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+                  x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype, max_step2: dtype,
+                  x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
         """Given F(x_n) = fe: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1}, wrap, tests
         (particle i of replica r).
@@ -413,7 +416,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         if kx != 0 or ky != 0:
             img = image[i]
             image[i] = wp.vec2i(img[0] + kx, img[1] + ky)
-        x_out[i] = vec3(nx, ny, dtype(0.0))
+        x_out[i] = vec2(nx, ny)  # a position (pos is vec2)
         xb = x_build[i]
         h = dtype(0.5) * L
         dx = wp.abs(nx - xb[0])
@@ -428,13 +431,13 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return 0
 
     @wp.kernel(module="unique", enable_backward=False)
-    def step(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+    def step(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
              nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
              V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
              n_per_replica: int, L: dtype, pp: PairParams,
-             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
+             half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype,
              max_step2: dtype,
-             x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+             x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
              status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2)):
         """One velocity-Verlet step of particle i (module docstring), a thread per particle (CUDA;
         on the CPU where a test asks for full rows): the force at x_n summed over i's full row
@@ -448,13 +451,13 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                   max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def step_serial(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+    def step_serial(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                     nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                     V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
                     n_per_replica: int, L: dtype, pp: PairParams,
-                    half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3), trigger2: dtype, max_move2: dtype,
+                    half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype,
                     max_step2: dtype,
-                    x_out: wp.array(dtype=vec3), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+                    x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                     status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), nbr_first: wp.array(dtype=int)):
         """The CPU step: each pair evaluated once (:func:`pair_force_serial_from`), launched as ONE
         Warp thread (dim = 1) that runs the particles in index order itself.  Warp's CPU backend runs a
@@ -472,7 +475,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                       max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def finish(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+    def finish(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
                n_per_replica: int, L: dtype, pp: PairParams,
@@ -490,7 +493,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         e_out[i] = fe[2]
 
     @wp.kernel(module="unique", enable_backward=False)
-    def half_step_velocity(x: wp.array(dtype=vec3), v: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+    def half_step_velocity(x: wp.array(dtype=pos), v: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                            nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                            V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
                            n_per_replica: int, L: dtype, pp: PairParams,
@@ -507,9 +510,16 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                          vi[1] * (dtype(1.0) + a_y * half_dt_m) - half_dt_m * fe[1])
 
     @wp.kernel(module="unique", enable_backward=False)
-    def build_list(grid: wp.uint64, x: wp.array(dtype=vec3), group: wp.array(dtype=int), L: dtype,
+    def lift_positions(x: wp.array(dtype=pos), x3: wp.array(dtype=vec3)):
+        """x3[i] = (x, y, 0): the points ``wp.HashGrid.build`` takes."""
+        i = wp.tid()
+        xi = x[i]
+        x3[i] = vec3(xi[0], xi[1], dtype(0.0))
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def build_list(grid: wp.uint64, x: wp.array(dtype=pos), group: wp.array(dtype=int), L: dtype,
                    r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
         """Verlet list nbr[k, i]: every j != i of the same replica within r_list (minimum image)."""
         tid = wp.tid()
         i = wp.hash_grid_point_id(grid, tid)
@@ -517,7 +527,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         g = group[i]
         c = int(0)
         r2max = r_list * r_list
-        q = wp.hash_grid_query(grid, xi, r_list, g)
+        q = wp.hash_grid_query(grid, vec3(xi[0], xi[1], dtype(0.0)), r_list, g)
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
@@ -526,7 +536,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     # ---- cell-list builder: kernels only, so that it can run inside a conditional CUDA-graph node
     # (HashGrid.build allocates memory, which a conditional graph body may not do).
     @wp.func
-    def bin_one(i: int, x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+    def bin_one(i: int, x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                 cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), status: wp.array(dtype=int)):
         """Append particle i to its cell (cell_count must be zero before).  Cell indices are clamped:
         inside a captured CUDA block that blew up (the block is then redone or reported) positions run
@@ -544,10 +554,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return 0
 
     @wp.func
-    def row_from_cells(i: int, x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+    def row_from_cells(i: int, x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                        cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                        r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                       nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+                       nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
         """Particle i's row of the Verlet list from the 3 x 3 surrounding cells (periodic)."""
         xi = x[i]
         cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
@@ -568,26 +578,26 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return 0
 
     @wp.kernel(module="unique", enable_backward=False)
-    def bin_particles(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+    def bin_particles(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                       cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
                       status: wp.array(dtype=int)):
         """Append each particle to its cell (:func:`bin_one`)."""
         bin_one(wp.tid(), x, group, dims, cell_width, cell_count, cell_members, status)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def build_list_cells(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+    def build_list_cells(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                          cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                          r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                         nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3), status: wp.array(dtype=int)):
+                         nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
         """Verlet list nbr[k, i] from the 3 x 3 surrounding cells (periodic), same result set as build_list."""
         row_from_cells(wp.tid(), x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
                        nbr_first, x_build, status)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def build_cells_serial(x: wp.array(dtype=vec3), group: wp.array(dtype=int), dims: int, cell_width: dtype,
+    def build_cells_serial(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                            cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                            r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                           nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3),
+                           nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos),
                            status: wp.array(dtype=int)):
         """The CPU cell-list build in one launch of ONE thread (dim = 1), each pair tested once.
 
@@ -663,7 +673,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         wp.atomic_add(out, r, TH_PAIR_ENERGY, wp.float64(e_pair[i]))
 
     @wp.kernel(module="unique", enable_backward=False)
-    def strip_counts(x: wp.array(dtype=vec3), species: wp.array(dtype=wp.int8), n_per_replica: int,
+    def strip_counts(x: wp.array(dtype=pos), species: wp.array(dtype=wp.int8), n_per_replica: int,
                      strip_width: dtype, n_strips: int, counts: wp.array3d(dtype=int)):
         """counts[r, axis, strip*2 + (s<0)]: particles per strip of width sigma, strips parallel to x
         (axis 0, binned in y) and parallel to y (axis 1, binned in x) -- paper eq. def-phi."""
@@ -751,17 +761,17 @@ def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1):
 def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
     k = _get_kernels(dtype, energy_force)
     sync = cluster_sync if cluster > 1 else block_sync
-    vec3, vec2, PairParams = k.vec3, k.vec2, k.PairParams
+    vec2, pos, PairParams = k.vec2, k.pos, k.PairParams
     pair_force = k.funcs["pair_force"]
     integrate = k.funcs["integrate"]
     bin_one = k.funcs["bin_one"]
     row_from_cells = k.funcs["row_from_cells"]
 
     @wp.func
-    def block_rebuild(r: int, lane: int, bd: int, n: int, x: wp.array(dtype=vec3), group: wp.array(dtype=int),
+    def block_rebuild(r: int, lane: int, bd: int, n: int, x: wp.array(dtype=pos), group: wp.array(dtype=int),
                       dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),
                       cell_members: wp.array2d(dtype=int), L: dtype, r_list: dtype, nbr: wp.array2d(dtype=int),
-                      nbr_count: wp.array(dtype=int), nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=vec3),
+                      nbr_count: wp.array(dtype=int), nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos),
                       status: wp.array(dtype=int)):
         """Replica r's Verlet list by its own block: clear its cells, bin its particles, build their
         rows (:func:`bin_one`, :func:`row_from_cells`: the same rows as the ``cells`` builder)."""
@@ -779,11 +789,11 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
         return 0
 
     @wp.func
-    def block_step(r: int, lane: int, bd: int, x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
+    def block_step(r: int, lane: int, bd: int, x: wp.array(dtype=pos), vh: wp.array(dtype=vec2),
                    species: wp.array(dtype=wp.int8), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype), n: int,
-                   L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3),
-                   trigger2: dtype, max_move2: dtype, max_step2: dtype, x_out: wp.array(dtype=vec3),
+                   L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos),
+                   trigger2: dtype, max_move2: dtype, max_step2: dtype, x_out: wp.array(dtype=pos),
                    image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int), status: wp.array(dtype=int),
                    f_acc: wp.array(dtype=vec2)):
         """One step of replica r's particles: exactly the ``step`` kernel's arithmetic per particle
@@ -797,10 +807,10 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
     options = dict(cluster_dim=cluster) if cluster > 1 else {}
 
     @wp.kernel(module="unique", enable_backward=False, launch_bounds=block_dim, grid_stride=False, **options)
-    def run_blocks(x0: wp.array(dtype=vec3), x1: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
+    def run_blocks(x0: wp.array(dtype=pos), x1: wp.array(dtype=pos), vh: wp.array(dtype=vec2),
                    species: wp.array(dtype=wp.int8), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype), n: int,
-                   L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=vec3),
+                   L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos),
                    trigger2: dtype, max_step2: dtype, image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int),
                    status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), group: wp.array(dtype=int),
                    dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),

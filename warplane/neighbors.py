@@ -81,6 +81,7 @@ class NeighborList:
         if builder == "hashgrid":
             self.grid = wp.HashGrid(self.dims, self.dims, 1, device=device, dtype=kernels.dtype)
             self.grid.reserve(n_total)
+            self.x3 = wp.zeros(n_total, dtype=kernels.vec3, device=device)  # the grid's points, z = 0
         else:
             self.cell_capacity = cell_capacity(self.cell_width, density)
             self.cell_count = wp.zeros(self.n_groups * self.dims ** 2, dtype=int, device=device)
@@ -92,7 +93,7 @@ class NeighborList:
         self.nbr = wp.zeros((self.capacity, n_total), dtype=int, device=device)
         self.count = wp.zeros(n_total, dtype=int, device=device)
         self.first = wp.zeros(n_total, dtype=int, device=device)  # position of the first j > i in row i
-        self.x_build = wp.zeros(n_total, dtype=kernels.vec3, device=device)
+        self.x_build = wp.zeros(n_total, dtype=kernels.pos, device=device)
         self.builds = 0
         # the cells build as one thread looping over the particles (CPU); False: a thread per particle,
         # the CUDA kernels (the same rows; tests run them on the CPU this way)
@@ -112,7 +113,8 @@ class NeighborList:
         """Build the list at positions ``x`` and clear the rebuild request (no host synchronisation)."""
         d = self.k.dtype
         if self.builder == "hashgrid":
-            self.grid.build(x, self.cell_width, groups=self.groups)
+            wp.launch(self.k.lift_positions, dim=self.n_total, inputs=[x, self.x3], device=self.device)
+            self.grid.build(self.x3, self.cell_width, groups=self.groups)
             wp.launch(self.k.build_list, dim=self.n_total,
                       inputs=[self.grid.id, x, self.groups, d(self.L), d(self.r_list),
                               self.nbr, self.count, self.first, self.x_build, status], device=self.device)

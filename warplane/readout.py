@@ -28,6 +28,11 @@ def _np_dtype(dtype):
     return np.float64 if dtype == wp.float64 else np.float32
 
 
+def _with_z(x: np.ndarray) -> np.ndarray:
+    """(n, 2) positions as the (n, 3) array with z = 0 that state dicts and checkpoints hold."""
+    return np.column_stack([x, np.zeros(x.shape[0], dtype=x.dtype)])
+
+
 class Readouts:
     """The read-outs and exact state of :class:`warplane.engine.Engine`."""
 
@@ -150,7 +155,8 @@ class Readouts:
             "skin": nl.skin,
             "graph_block": self._graph_block,
             "step": self._step,
-            "x": un(self._x[self._parity].numpy())[sl].copy(),
+            # (n, 3) with z = 0, the layout of every checkpoint since the first (the engine holds vec2)
+            "x": _with_z(un(self._x[self._parity].numpy())[sl]),
             "vh": un(self._vh.numpy())[sl].copy(),
             "image": un(self._image.numpy())[sl].copy(),
             "species": un(self._species.numpy())[sl].copy(),
@@ -164,7 +170,7 @@ class Readouts:
             raise ValueError("state arrays do not match the parameters' particle number")
         self._parity = 0
         a = self._order.load(state, {k: state[k] for k in ("x", "vh", "image", "species")})  # into slot order
-        self._x[0].assign(np.asarray(a["x"], dtype=npd))
+        self._x[0].assign(np.ascontiguousarray(np.asarray(a["x"])[:, :2], dtype=npd))  # (N, 3) or (N, 2)
         self._vh.assign(np.asarray(a["vh"], dtype=npd))
         self._image.assign(np.asarray(a["image"], dtype=np.int32))
         self._species.assign(np.asarray(a["species"], dtype=np.int8))
@@ -175,7 +181,7 @@ class Readouts:
             nl.nbr.assign(np.asarray(state["nbr"], dtype=np.int32))
             nl.count.assign(np.asarray(state["nbr_count"], dtype=np.int32))
             nl.first.assign(row_first(state["nbr"], state["nbr_count"]))
-            nl.x_build.assign(np.asarray(state["x_build"], dtype=npd))
+            nl.x_build.assign(np.ascontiguousarray(np.asarray(state["x_build"])[:, :2], dtype=npd))  # stored (N, 3)
             self._rebuild.assign(np.array([state["rebuild"]], dtype=np.int32))
         else:
             self._rebuild.fill_(1)

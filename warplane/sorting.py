@@ -80,11 +80,11 @@ def hilbert_index_host(cx: int, cy: int, bits: int) -> int:
 @functools.cache
 def get_sort_kernels(dtype):
     """The key and gather kernels of one precision."""
-    vec3 = wp.vec3d if dtype == wp.float64 else wp.vec3f
     vec2 = wp.vec2d if dtype == wp.float64 else wp.vec2f
+    pos = vec2  # positions, as in warplane.kernels
 
     @wp.kernel(module="unique", enable_backward=False)
-    def sort_keys(x: wp.array(dtype=vec3), n_per_replica: int, inv_w: dtype, nc: int, bits: int,
+    def sort_keys(x: wp.array(dtype=pos), n_per_replica: int, inv_w: dtype, nc: int, bits: int,
                   keys: wp.array(dtype=wp.int64), values: wp.array(dtype=int)):
         """keys[i] = replica << 2 bits | Hilbert index of i's cell; values[i] = i."""
         i = wp.tid()
@@ -115,9 +115,9 @@ def get_sort_kernels(dtype):
         values[i] = i
 
     @wp.kernel(module="unique", enable_backward=False)
-    def gather(perm: wp.array(dtype=int), x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2),
+    def gather(perm: wp.array(dtype=int), x: wp.array(dtype=pos), vh: wp.array(dtype=vec2),
                image: wp.array(dtype=wp.vec2i), species: wp.array(dtype=wp.int8), tag: wp.array(dtype=int),
-               x_out: wp.array(dtype=vec3), vh_out: wp.array(dtype=vec2), image_out: wp.array(dtype=wp.vec2i),
+               x_out: wp.array(dtype=pos), vh_out: wp.array(dtype=vec2), image_out: wp.array(dtype=wp.vec2i),
                species_out: wp.array(dtype=wp.int8), tag_out: wp.array(dtype=int)):
         """Slot i of the new order takes the particle of old slot perm[i]."""
         i = wp.tid()
@@ -180,7 +180,7 @@ class ParticleOrder:
             self._scratch = dict(
                 keys=wp.zeros(2 * N, dtype=wp.int64, device=dev),
                 values=wp.zeros(2 * N, dtype=int, device=dev),
-                x=wp.zeros(N, dtype=k.vec3, device=dev), vh=wp.zeros(N, dtype=k.vec2, device=dev),
+                x=wp.zeros(N, dtype=k.pos, device=dev), vh=wp.zeros(N, dtype=k.vec2, device=dev),
                 image=wp.zeros(N, dtype=wp.vec2i, device=dev), species=wp.zeros(N, dtype=wp.int8, device=dev),
                 tag=wp.zeros(N, dtype=int, device=dev))
         if self.tag is None:

@@ -10,7 +10,7 @@ base = wl.Params(L=80.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
 sim = wl.Simulation(base, seed=0); sim.run(200)
 e = sim.engine; nl = e._nlist
 F = wp.float64
-V3 = wp.vec3d
+V3 = wp.vec2d  # positions (warplane.kernels: pos = vec2)
 
 def make(build_test, wrap, tests, params, plain=False):
     @wp.kernel
@@ -62,7 +62,7 @@ def make(build_test, wrap, tests, params, plain=False):
             if kx != 0:
                 img = image[i]
                 image[i] = wp.vec2i(img[0] + kx, img[1])
-        x_out[i] = V3(nx, ny, F(0.0))
+        x_out[i] = V3(nx, ny)
         if wp.static(build_test):
             xb = x_build[i]
             dx = wp.abs(nx - xb[0])

@@ -28,15 +28,15 @@ def baseline_kernel(k):
     row for the j > i part, over ``chunk`` particles a Warp thread: launched with dim = n and chunk 1
     it is the old engine's thread per particle, with dim = 1 and chunk n one thread looping over all.
     It calls the engine's ``wp.func``s."""
-    vec3, vec2, PP, d = k.vec3, k.vec2, k.PairParams, k.dtype
+    pos, vec2, PP, d = k.pos, k.vec2, k.PairParams, k.dtype
     pfs, first, integ = k.funcs["pair_force_serial_from"], k.funcs["row_first"], k.funcs["integrate"]
 
     @wp.kernel(module="unique", enable_backward=False)
-    def step_scan(x: wp.array(dtype=vec3), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+    def step_scan(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
                   nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                   V0: wp.array(dtype=d), ax: wp.array(dtype=d), ay: wp.array(dtype=d),
-                  n_per_replica: int, L: d, pp: PP, half_dt_m: d, dt: d, x_build: wp.array(dtype=vec3),
-                  trigger2: d, max_move2: d, max_step2: d, x_out: wp.array(dtype=vec3),
+                  n_per_replica: int, L: d, pp: PP, half_dt_m: d, dt: d, x_build: wp.array(dtype=pos),
+                  trigger2: d, max_move2: d, max_step2: d, x_out: wp.array(dtype=pos),
                   image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int), status: wp.array(dtype=int),
                   f_acc: wp.array(dtype=vec2), chunk: int):
         lo = wp.tid() * chunk

@@ -52,7 +52,7 @@ for _v in (wp.vec3d, wp.vec2d):
 
 
 @wp.kernel
-def rows_half(x: wp.array(dtype=wp.vec3d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64,
+def rows_half(x: wp.array(dtype=wp.vec2d), nbr: wp.array2d(dtype=int), cnt: wp.array(dtype=int), L: wp.float64,
               out: wp.array(dtype=wp.vec2d)):
     """Each pair once (j > i), the reaction scattered to j (valid on the CPU's in-order threads)."""
     i = wp.tid()
@@ -78,13 +78,14 @@ def t(f, reps=200):
         best = min(best, (time.process_time() - t0) / reps)
     return best * 1e6
 L = wp.float64(80.0)
-x2 = wp.array(x.numpy()[:, :2].copy(), dtype=wp.vec2d)
+x2 = x  # the engine's positions are vec2d (since 2026-12-17); the vec3d copy with z = 0 is the old layout
+x = wp.array(np.column_stack([x2.numpy(), np.zeros(N)]), dtype=wp.vec3d)
 out2 = wp.zeros(N, dtype=wp.vec2d)
 for _ in range(3):  # alternated: this VM's speed drifts between phases
     a = t(lambda: wp.launch(rows_only, dim=N, inputs=[x, nl.nbr, nl.count, L, out]))
     b = t(lambda: wp.launch(rows_only, dim=N, inputs=[x2, nl.nbr, nl.count, L, out2]))
     print(f"rows_only (full row, plain loop) us: vec3 {a:.0f}, vec2 {b:.0f} (vec2/vec3 {b / a:.3f})")
 print("vec2 forces bitwise equal to vec3:", np.array_equal(out.numpy(), out2.numpy()))
-print("rows_half (pair once) us", t(lambda: wp.launch(rows_half, dim=N, inputs=[x, nl.nbr, nl.count, L, out])))
+print("rows_half (pair once) us", t(lambda: wp.launch(rows_half, dim=N, inputs=[x2, nl.nbr, nl.count, L, out])))
 import copy
 print("warplane step kernel us (state advances)", t(lambda: (cmd_step.launch())))
