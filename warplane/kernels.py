@@ -79,6 +79,33 @@ class _Kernels:
     """Namespace of kernels for one precision (and one pair potential)."""
 
 
+# A neighbour's position as ONE vector load on CUDA (ld.global.v2.f32 / .v2.f64): Warp's vector
+# types are aligned to their element, so ``x[j]`` of a vec2 array compiles to two scalar loads.  An
+# array element sits at j * stride from Warp's (256-byte aligned) allocation, a multiple of 8 (16
+# for float64), so the vector load is aligned.  The same value as ``x[j]``, bit for bit; on the CPU it
+# is ``x[j]`` (wp::index).  Used for the scattered gathers only (row sums, list builds).
+_GATHER_POS = """
+#if defined(__CUDA_ARCH__)
+const {c}2 p = *reinterpret_cast<const {c}2*>(reinterpret_cast<const char*>(x.data) + size_t(j) * size_t(x.strides[0]));
+return wp::vec_t<2, {c}>(p.x, p.y);
+#else
+return wp::index(x, j);
+#endif
+"""
+
+
+@wp.func_native(_GATHER_POS.format(c="float"))
+def gather_pos_f32(x: wp.array(dtype=wp.vec2f), j: int) -> wp.vec2f:
+    """x[j] of float32 positions, one 8-byte load on CUDA."""
+    ...
+
+
+@wp.func_native(_GATHER_POS.format(c="double"))
+def gather_pos_f64(x: wp.array(dtype=wp.vec2d), j: int) -> wp.vec2d:
+    """x[j] of float64 positions, one 16-byte load on CUDA."""
+    ...
+
+
 @functools.cache
 def _types(dtype):
     """Vector types, the pair-potential parameter struct and the helpers of one precision."""
@@ -104,7 +131,8 @@ def _types(dtype):
         h = dtype(0.5) * L
         return wp.where(d > h, d - L, wp.where(d < -h, d + L, d))
 
-    return vec3, vec2, PairParams, min_image
+    gather_pos = gather_pos_f64 if dtype == wp.float64 else gather_pos_f32
+    return vec3, vec2, PairParams, min_image, gather_pos
 
 
 def pair_params(k, p):
@@ -126,7 +154,7 @@ def _pair_funcs(dtype):
     """One ``wp.func`` per pair potential: (r^2, PairParams) -> (-dphi/dr / r, phi(r) unshifted).
     The host-side twin of each (numpy phi and -dphi/dr, default cut-off) is in
     :mod:`warplane.potentials`; tests/test_potentials.py checks that the two agree."""
-    _, _, PairParams, _ = _types(dtype)
+    _, _, PairParams, _, _ = _types(dtype)
 
     @wp.func
     def lj_pair(r2: dtype, pp: PairParams):
@@ -164,7 +192,7 @@ def get_kernels(dtype, potential: str = "wca") -> _Kernels:
 
 @functools.cache
 def _get_kernels(dtype, energy_force) -> _Kernels:
-    vec3, vec2, PairParams, min_image = _types(dtype)
+    vec3, vec2, PairParams, min_image, gather_pos = _types(dtype)
     ns = _Kernels()
     pos = vec2  # positions (x, y) in [0, L)
     ns.dtype, ns.vec3, ns.vec2, ns.pos, ns.PairParams = dtype, vec3, vec2, pos, PairParams
@@ -228,8 +256,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     k1 = wp.min(kb + 1, cap - 1)
                     j0 = nbr[kb, i]
                     j1 = nbr[k1, i]
-                    t0, in0 = pair_terms(xi, x[j0], L, inv_L, pp, True)
-                    t1, in1 = pair_terms(xi, x[j1], L, inv_L, pp, kb + 1 < m)
+                    t0, in0 = pair_terms(xi, gather_pos(x, j0), L, inv_L, pp, True)
+                    t1, in1 = pair_terms(xi, gather_pos(x, j1), L, inv_L, pp, kb + 1 < m)
                     fx += t0[0]
                     fy += t0[1]
                     fx += t1[0]
@@ -246,10 +274,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     j1 = nbr[k1, i]
                     j2 = nbr[k2, i]
                     j3 = nbr[k3, i]
-                    x0 = x[j0]
-                    x1 = x[j1]
-                    x2 = x[j2]
-                    x3 = x[j3]
+                    x0 = gather_pos(x, j0)
+                    x1 = gather_pos(x, j1)
+                    x2 = gather_pos(x, j2)
+                    x3 = gather_pos(x, j3)
                     t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
                     t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
                     t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
@@ -322,7 +350,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         """Append j to i's row if j != i is within the list radius; returns the new count (which may
         exceed the row capacity: the excess is counted, not stored)."""
         if j != i:
-            xj = x[j]
+            xj = gather_pos(x, j)
             inv_L = dtype(1.0) / L
             dx = min_image(xi[0] - xj[0], L, inv_L)
             dy = min_image(xi[1] - xj[1], L, inv_L)

@@ -1,0 +1,51 @@
+"""The CUDA kernels compile without a GPU: Warp's NVRTC turns them into PTX for sm_90 on any machine
+(``wp.compile_aot_module``), so a CUDA-only code path that does not compile fails here, on the CPU
+suite, not on the first GPU call.  The PTX also shows what the hardware is asked to do: the scattered
+gathers of a neighbour's position are single vector loads (``kernels.gather_pos_f32`` /
+``gather_pos_f64``), where ``x[j]`` of an element-aligned Warp vec2 compiles to two scalar loads."""
+
+import re
+
+import pytest
+import warp as wp
+
+from warplane import kernels as K
+
+
+def ptx_loads(module, tmp_path):
+    """{instruction: count} of the global loads in ``module``'s sm_90 PTX."""
+    try:
+        paths = wp.compile_aot_module(module, arch=90, module_dir=str(tmp_path), use_ptx=True)
+    except RuntimeError as e:  # a Warp built without CUDA (the PyPI wheel has NVRTC)
+        if "nvrtc" in str(e).lower() or "without cuda" in str(e).lower():
+            pytest.skip(f"this Warp cannot compile CUDA here: {e}")
+        raise
+    ptx = [p for p in paths if str(p).endswith(".ptx")]
+    assert ptx, paths
+    text = ptx[0].read_bytes().decode("latin-1")
+    loads = {}
+    for op in re.findall(r"ld\.global(?:\.nc)?\.[a-z0-9.]+", text):
+        loads[op] = loads.get(op, 0) + 1
+    return loads
+
+
+@pytest.mark.parametrize("dtype, v2, scalar", [(wp.float32, "ld.global.v2.f32", "ld.global.f32"),
+                                               (wp.float64, "ld.global.v2.f64", "ld.global.f64")])
+def test_cuda_step_build_and_blocks_compile_with_vector_gathers(dtype, v2, scalar, tmp_path):
+    k = K.get_kernels(dtype, "wca")
+    step = ptx_loads(k.step.module, tmp_path / "step")
+    build = ptx_loads(k.build_list_cells.module, tmp_path / "build")
+    blocks = ptx_loads(K.get_block_kernel(k, 256).module, tmp_path / "blocks")
+    # the step's full-row loop gathers 4 neighbours an iteration: 4 vector loads (+ none for x_i,
+    # which is x[i], coalesced); its scalar loads are the per-particle fields (v, V0, a_x, ...)
+    assert step.get(v2, 0) >= 4, step
+    assert build.get(v2, 0) >= 1, build
+    assert blocks.get(v2, 0) >= 4, blocks
+    # without gather_pos each gather is two scalar loads: the row loop alone would add >= 8
+    assert step.get(scalar, 0) < 16, step
+
+
+def test_cuda_kernels_of_every_potential_compile(tmp_path):
+    for pot in ("lj", "yukawa"):
+        k = K.get_kernels(wp.float32, pot)
+        assert ptx_loads(k.step.module, tmp_path / pot).get("ld.global.v2.f32", 0) >= 4
