@@ -38,6 +38,8 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=10)
     ap.add_argument("--precision", default="float64")
     ap.add_argument("--builder", default=None, help="warplane neighbour builder (default: the engine's)")
+    ap.add_argument("--sort-every", type=int, default=0,
+                    help="warplane's sort_every (0 = off, the default; LAMMPS sorts its atoms every 1000 steps)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     ok, note = lammps_baseline.available()
@@ -46,7 +48,8 @@ def main(argv=None):
         return
     _warp.init()
     base = wl.Params(L=float(a.L), V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
-    sim = wl.Simulation(base, device="cpu", seed=0, precision=a.precision, neighbor_builder=a.builder)
+    sim = wl.Simulation(base, device="cpu", seed=0, precision=a.precision, neighbor_builder=a.builder,
+                        sort_every=a.sort_every)
     sim.run(200)  # warm-up, as the LAMMPS system's 200 steps
     lmp = lammps_baseline.LammpsSystem(a.L)
     wl_t, lmp_t = [], []
@@ -62,11 +65,12 @@ def main(argv=None):
     ratio = wl_t / lmp_t
     res = dict(date=datetime.date.today().isoformat(), cpu=platform.processor() or platform.machine(),
                N=a.L ** 2, block=a.block, rounds=a.rounds, precision=sim.precision,
-               builder=sim.engine._nlist.builder, lammps=note, warp=wp.__version__,
+               builder=sim.engine._nlist.builder, sort_every=a.sort_every, lammps=note, warp=wp.__version__,
                warplane_us=(wl_t * 1e6).round(1).tolist(), lammps_us=(lmp_t * 1e6).round(1).tolist(),
                ratio_median=float(np.median(ratio)), ratio_min=float(ratio.min()), ratio_max=float(ratio.max()),
                ratio_best_blocks=float(wl_t.min() / lmp_t.min()), load_average=os.getloadavg()[0])
-    line = (f"N = {a.L ** 2}, {a.rounds} rounds of {a.block} steps ({sim.precision}, builder {res['builder']}): "
+    line = (f"N = {a.L ** 2}, {a.rounds} rounds of {a.block} steps ({sim.precision}, builder {res['builder']}, "
+            f"sort_every {a.sort_every}): "
             f"warplane median {np.median(wl_t) * 1e6:.0f} us/step (best {wl_t.min() * 1e6:.0f}), LAMMPS "
             f"median {np.median(lmp_t) * 1e6:.0f} (best {lmp_t.min() * 1e6:.0f}); warplane / LAMMPS per round: "
             f"median {res['ratio_median']:.2f} [{res['ratio_min']:.2f}-{res['ratio_max']:.2f}], best blocks "
@@ -74,7 +78,7 @@ def main(argv=None):
     if a.out:
         os.makedirs(a.out, exist_ok=True)
         stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H%M")
-        with open(os.path.join(a.out, f"{stamp}_cpu_vs_lammps_{res['builder']}_{sim.precision}.json"), "w") as fh:
+        with open(os.path.join(a.out, f"{stamp}_cpu_vs_lammps_{res['builder']}_{sim.precision}_sort{a.sort_every}.json"), "w") as fh:
             json.dump(res, fh, indent=1)
     print(line)
 
