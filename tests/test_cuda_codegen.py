@@ -49,3 +49,17 @@ def test_cuda_kernels_of_every_potential_compile(tmp_path):
     for pot in ("lj", "yukawa"):
         k = K.get_kernels(wp.float32, pot)
         assert ptx_loads(k.step.module, tmp_path / pot).get("ld.global.v2.f32", 0) >= 4
+
+
+def test_every_cuda_kernel_compiles(tmp_path):
+    """Every kernel the engine launches on CUDA (float32, WCA), the spatial sort's and the replica
+    blocks in clusters (sm_90 ``barrier.cluster``) compile to PTX."""
+    from warplane.sorting import get_sort_kernels
+
+    k = K.get_kernels(wp.float32, "wca")
+    modules = {v.module for v in vars(k).values() if isinstance(v, wp.Kernel)}
+    modules |= {kern.module for kern in get_sort_kernels(wp.float32)}
+    modules.add(K.get_block_kernel(k, 128, cluster=2).module)
+    assert len(modules) >= 15
+    for i, m in enumerate(sorted(modules, key=lambda m: m.name)):
+        ptx_loads(m, tmp_path / str(i))

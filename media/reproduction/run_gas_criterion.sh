@@ -69,3 +69,11 @@ python $R --out ${S}_V20_L80_s2 --L 80 --points 20,0.1 --seed 2 --t-end 2000 --a
 # then analysed together (the 9 finished runs; checkpoints are skipped), and the figure from the stored results:
 python media/reproduction/gas_criterion.py ${S}_V15_L80 ${S}_V15_L80_s1 ${S}_V20_L80_s1 ${S}_V20_L80_s2 ${S}_V20_L120b --long '' --out media/reproduction/results/gas_criterion/psi_edge --figure ''
 python media/reproduction/gas_psi_line.py
+# (20, 0.1) in larger boxes (2026-12-17, session 15; float64 CPU runs to t = 2000, frames every 10 from
+# t = 1000, one core each, niced, checkpointed every 50; L = 120 seeds 1 and 2 one after the other on one
+# core, L = 160 on the other):
+python $R --out ${S}/V20_L120b_s1 --L 120 --points 20,0.1 --seed 1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}/V20_L120b_s2 --L 120 --points 20,0.1 --seed 2 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python $R --out ${S}/V20_L160b --L 160 --points 20,0.1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
+python media/reproduction/gas_criterion.py ${S}/V20_L120b_s1 ${S}/V20_L120b_s2 ${S}/V20_L160b --long '' --out media/reproduction/results/gas_criterion/psi_box_V20_0.1 --figure ''
+python media/reproduction/gas_psi_line.py
