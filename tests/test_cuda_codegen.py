@@ -11,6 +11,8 @@ import warp as wp
 
 from warplane import kernels as K
 
+pytestmark = pytest.mark.slow  # NVRTC compiles for seconds a module
+
 
 def ptx_loads(module, tmp_path):
     """{instruction: count} of the global loads in ``module``'s sm_90 PTX."""
