@@ -6,8 +6,9 @@ float64) and pair potential by :func:`get_kernels`; every kernel works on a batc
 replicas of n particles each (particle i belongs to replica i // n), so a single system is the case
 R = 1.
 
-Positions are vec2 (x, y): a gather of a neighbour's position reads 8 (float32) or 16 (float64)
-bytes, not the 12 or 24 of a vec3 with z = 0.  The ``hashgrid`` builder lifts them into a vec3 copy
+Positions are vec2 (x, y): 8 (float32) or 16 (float64) bytes a particle instead of the 12 or 24 of
+a vec3 with z = 0, so a cache line holds more neighbours; the scattered gathers read them with one
+vector load on CUDA (:func:`gather_pos_f32`).  The ``hashgrid`` builder lifts them into a vec3 copy
 for ``wp.HashGrid`` (:func:`lift_positions`); checkpoints keep their (N, 3) ``x`` with z = 0.
 
 Integrator (paper eq. cov, velocity Verlet with dt).  Per axis, with friction a (a_x for x, a_y for
