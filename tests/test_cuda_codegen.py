@@ -1,8 +1,9 @@
 """The CUDA kernels compile without a GPU: Warp's NVRTC turns them into PTX for sm_90 on any machine
 (``wp.compile_aot_module``), so a CUDA-only code path that does not compile fails here, on the CPU
 suite, not on the first GPU call.  The PTX also shows what the hardware is asked to do: the scattered
-gathers of a neighbour's position are single vector loads (``kernels.gather_pos_f32`` /
-``gather_pos_f64``), where ``x[j]`` of an element-aligned Warp vec2 compiles to two scalar loads."""
+gathers of a neighbour's position and the step's per-particle position and velocity accesses are
+single vector loads and stores (``kernels.load2_f32`` / ``store2_f32`` and their float64 twins),
+where ``a[i]`` of an element-aligned Warp vec2 compiles to two scalar accesses."""
 
 import re
 
@@ -15,7 +16,7 @@ pytestmark = pytest.mark.slow  # NVRTC compiles for seconds a module
 
 
 def ptx_loads(module, tmp_path):
-    """{instruction: count} of the global loads in ``module``'s sm_90 PTX."""
+    """{instruction: count} of the global loads and stores in ``module``'s sm_90 PTX."""
     try:
         paths = wp.compile_aot_module(module, arch=90, module_dir=str(tmp_path), use_ptx=True)
     except RuntimeError as e:  # a Warp built without CUDA (the PyPI wheel has NVRTC)
@@ -26,7 +27,7 @@ def ptx_loads(module, tmp_path):
     assert ptx, paths
     text = ptx[0].read_bytes().decode("latin-1")
     loads = {}
-    for op in re.findall(r"ld\.global(?:\.nc)?\.[a-z0-9.]+", text):
+    for op in re.findall(r"(?:ld|st)\.global(?:\.nc)?\.[a-z0-9.]+", text):
         loads[op] = loads.get(op, 0) + 1
     return loads
 
@@ -38,13 +39,14 @@ def test_cuda_step_build_and_blocks_compile_with_vector_gathers(dtype, v2, scala
     step = ptx_loads(k.step.module, tmp_path / "step")
     build = ptx_loads(k.build_list_cells.module, tmp_path / "build")
     blocks = ptx_loads(K.get_block_kernel(k, 256).module, tmp_path / "blocks")
-    # the step's full-row loop gathers 4 neighbours an iteration: 4 vector loads (+ none for x_i,
-    # which is x[i], coalesced); its scalar loads are the per-particle fields (v, V0, a_x, ...)
-    assert step.get(v2, 0) >= 4, step
+    # the step's full-row loop gathers 4 neighbours an iteration (4 vector loads), and x_i, v, x_build
+    # are one vector load each; its scalar loads are V0, a_x, a_y (and x_i in the rare NaN branch)
+    assert step.get(v2, 0) >= 8, step
+    assert step.get(v2.replace("ld.", "st."), 0) >= 2, step  # v_{n+1/2} and x_{n+1}
     assert build.get(v2, 0) >= 1, build
-    assert blocks.get(v2, 0) >= 4, blocks
-    # without gather_pos each gather is two scalar loads: the row loop alone would add >= 8
-    assert step.get(scalar, 0) < 16, step
+    assert blocks.get(v2, 0) >= 8, blocks
+    # with a[i] each vec2 access is two scalar loads: the row loop alone would add >= 8
+    assert step.get(scalar, 0) < 8, step
 
 
 def test_cuda_kernels_of_every_potential_compile(tmp_path):

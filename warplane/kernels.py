@@ -8,7 +8,7 @@ R = 1.
 
 Positions are vec2 (x, y): 8 (float32) or 16 (float64) bytes a particle instead of the 12 or 24 of
 a vec3 with z = 0, so a cache line holds more neighbours; the scattered gathers read them with one
-vector load on CUDA (:func:`gather_pos_f32`).  The ``hashgrid`` builder lifts them into a vec3 copy
+vector load on CUDA (:func:`load2_f32`).  The ``hashgrid`` builder lifts them into a vec3 copy
 for ``wp.HashGrid`` (:func:`lift_positions`); checkpoints keep their (N, 3) ``x`` with z = 0.
 
 Integrator (paper eq. cov, velocity Verlet with dt).  Per axis, with friction a (a_x for x, a_y for
@@ -80,30 +80,51 @@ class _Kernels:
     """Namespace of kernels for one precision (and one pair potential)."""
 
 
-# A neighbour's position as ONE vector load on CUDA (ld.global.v2.f32 / .v2.f64): Warp's vector
-# types are aligned to their element, so ``x[j]`` of a vec2 array compiles to two scalar loads.  An
-# array element sits at j * stride from Warp's (256-byte aligned) allocation, a multiple of 8 (16
-# for float64), so the vector load is aligned.  The same value as ``x[j]``, bit for bit; on the CPU it
-# is ``x[j]`` (wp::index).  Used for the scattered gathers only (row sums, list builds).
-_GATHER_POS = """
+# vec2 elements (positions, velocities) as ONE vector load or store on CUDA (ld/st.global.v2.f32,
+# .v2.f64): Warp's vector types are aligned to their element, so ``a[i]`` of a vec2 array compiles to
+# two scalar accesses.  An element of a Warp allocation sits at i * stride from its 256-byte aligned
+# start, a multiple of 8 (16 for float64), so the vector access is aligned (the engine's arrays are
+# whole allocations, never offset views).  The same values as ``a[i]``, bit for bit; on the CPU it is
+# ``a[i]`` (wp::index).  Used in the step's hot path: the scattered gathers of the row sums and list
+# builds, and the per-particle position and velocity reads and writes of :func:`integrate`.
+_LOAD2 = """
 #if defined(__CUDA_ARCH__)
-const {c}2 p = *reinterpret_cast<const {c}2*>(reinterpret_cast<const char*>(x.data) + size_t(j) * size_t(x.strides[0]));
+const {c}2 p = *reinterpret_cast<const {c}2*>(reinterpret_cast<const char*>(a.data) + size_t(i) * size_t(a.strides[0]));
 return wp::vec_t<2, {c}>(p.x, p.y);
 #else
-return wp::index(x, j);
+return wp::index(a, i);
+#endif
+"""
+_STORE2 = """
+#if defined(__CUDA_ARCH__)
+*reinterpret_cast<{c}2*>(reinterpret_cast<char*>(a.data) + size_t(i) * size_t(a.strides[0])) = make_{c}2(v[0], v[1]);
+#else
+wp::index(a, i) = v;
 #endif
 """
 
 
-@wp.func_native(_GATHER_POS.format(c="float"))
-def gather_pos_f32(x: wp.array(dtype=wp.vec2f), j: int) -> wp.vec2f:
-    """x[j] of float32 positions, one 8-byte load on CUDA."""
+@wp.func_native(_LOAD2.format(c="float"))
+def load2_f32(a: wp.array(dtype=wp.vec2f), i: int) -> wp.vec2f:
+    """a[i] of a float32 vec2 array, one 8-byte load on CUDA."""
     ...
 
 
-@wp.func_native(_GATHER_POS.format(c="double"))
-def gather_pos_f64(x: wp.array(dtype=wp.vec2d), j: int) -> wp.vec2d:
-    """x[j] of float64 positions, one 16-byte load on CUDA."""
+@wp.func_native(_LOAD2.format(c="double"))
+def load2_f64(a: wp.array(dtype=wp.vec2d), i: int) -> wp.vec2d:
+    """a[i] of a float64 vec2 array, one 16-byte load on CUDA."""
+    ...
+
+
+@wp.func_native(_STORE2.format(c="float"))
+def store2_f32(a: wp.array(dtype=wp.vec2f), i: int, v: wp.vec2f):
+    """a[i] = v for a float32 vec2 array, one 8-byte store on CUDA."""
+    ...
+
+
+@wp.func_native(_STORE2.format(c="double"))
+def store2_f64(a: wp.array(dtype=wp.vec2d), i: int, v: wp.vec2d):
+    """a[i] = v for a float64 vec2 array, one 16-byte store on CUDA."""
     ...
 
 
@@ -132,8 +153,8 @@ def _types(dtype):
         h = dtype(0.5) * L
         return wp.where(d > h, d - L, wp.where(d < -h, d + L, d))
 
-    gather_pos = gather_pos_f64 if dtype == wp.float64 else gather_pos_f32
-    return vec3, vec2, PairParams, min_image, gather_pos
+    load2, store2 = (load2_f64, store2_f64) if dtype == wp.float64 else (load2_f32, store2_f32)
+    return vec3, vec2, PairParams, min_image, load2, store2
 
 
 def pair_params(k, p):
@@ -155,7 +176,7 @@ def _pair_funcs(dtype):
     """One ``wp.func`` per pair potential: (r^2, PairParams) -> (-dphi/dr / r, phi(r) unshifted).
     The host-side twin of each (numpy phi and -dphi/dr, default cut-off) is in
     :mod:`warplane.potentials`; tests/test_potentials.py checks that the two agree."""
-    _, _, PairParams, _, _ = _types(dtype)
+    _, _, PairParams, _, _, _ = _types(dtype)
 
     @wp.func
     def lj_pair(r2: dtype, pp: PairParams):
@@ -193,7 +214,7 @@ def get_kernels(dtype, potential: str = "wca") -> _Kernels:
 
 @functools.cache
 def _get_kernels(dtype, energy_force) -> _Kernels:
-    vec3, vec2, PairParams, min_image, gather_pos = _types(dtype)
+    vec3, vec2, PairParams, min_image, load2, store2 = _types(dtype)
     ns = _Kernels()
     pos = vec2  # positions (x, y) in [0, L)
     ns.dtype, ns.vec3, ns.vec2, ns.pos, ns.PairParams = dtype, vec3, vec2, pos, PairParams
@@ -239,7 +260,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
 
         def row_sum(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                     L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2), first: int):
-            xi = x[i]
+            xi = load2(x, i)
             inv_L = dtype(1.0) / L
             fx = dtype(0.0)
             fy = dtype(0.0)
@@ -257,8 +278,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     k1 = wp.min(kb + 1, cap - 1)
                     j0 = nbr[kb, i]
                     j1 = nbr[k1, i]
-                    t0, in0 = pair_terms(xi, gather_pos(x, j0), L, inv_L, pp, True)
-                    t1, in1 = pair_terms(xi, gather_pos(x, j1), L, inv_L, pp, kb + 1 < m)
+                    t0, in0 = pair_terms(xi, load2(x, j0), L, inv_L, pp, True)
+                    t1, in1 = pair_terms(xi, load2(x, j1), L, inv_L, pp, kb + 1 < m)
                     fx += t0[0]
                     fy += t0[1]
                     fx += t1[0]
@@ -275,10 +296,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     j1 = nbr[k1, i]
                     j2 = nbr[k2, i]
                     j3 = nbr[k3, i]
-                    x0 = gather_pos(x, j0)
-                    x1 = gather_pos(x, j1)
-                    x2 = gather_pos(x, j2)
-                    x3 = gather_pos(x, j3)
+                    x0 = load2(x, j0)
+                    x1 = load2(x, j1)
+                    x2 = load2(x, j2)
+                    x3 = load2(x, j3)
                     t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
                     t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
                     t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
@@ -351,7 +372,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         """Append j to i's row if j != i is within the list radius; returns the new count (which may
         exceed the row capacity: the excess is counted, not stored)."""
         if j != i:
-            xj = gather_pos(x, j)
+            xj = load2(x, j)
             inv_L = dtype(1.0) / L
             dx = min_image(xi[0] - xj[0], L, inv_L)
             dy = min_image(xi[1] - xj[1], L, inv_L)
@@ -399,14 +420,14 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         a_x = ax[r]
         a_y = ay[r]
         w = dtype(species[i]) * V0[r]
-        v = vh[i]
+        v = load2(vh, i)
         # complete v_n (implicit half-kick), then the explicit half-kick to v_{n+1/2}
         u = implicit_kick(v[0], fe[0], a_x, w, half_dt_m)
         vv = implicit_kick(v[1], fe[1], a_y, dtype(0.0), half_dt_m)
         u = u + half_dt_m * (fe[0] - a_x * (u - w))
         vv = vv + half_dt_m * (fe[1] - a_y * vv)
-        vh[i] = vec2(u, vv)
-        xi = x[i]
+        store2(vh, i, vec2(u, vv))
+        xi = load2(x, i)
         nx = xi[0] + dt * u
         ny = xi[1] + dt * vv
         # NaN/inf test without wp.isfinite (a library call on CPU, 10 ns per particle): a NaN fails
@@ -445,8 +466,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         if kx != 0 or ky != 0:
             img = image[i]
             image[i] = wp.vec2i(img[0] + kx, img[1] + ky)
-        x_out[i] = vec2(nx, ny)  # a position (pos is vec2)
-        xb = x_build[i]
+        store2(x_out, i, vec2(nx, ny))
+        xb = load2(x_build, i)
         h = dtype(0.5) * L
         dx = wp.abs(nx - xb[0])
         dy = wp.abs(ny - xb[1])
