@@ -5,6 +5,7 @@ gathers of a neighbour's position and the step's per-particle position and veloc
 single vector loads and stores (``kernels.load2_f32`` / ``store2_f32`` and their float64 twins),
 where ``a[i]`` of an element-aligned Warp vec2 compiles to two scalar accesses."""
 
+import collections
 import re
 
 import pytest
@@ -15,30 +16,37 @@ from warplane import kernels as K
 pytestmark = pytest.mark.slow  # NVRTC compiles for seconds a module
 
 
-def ptx_loads(module, tmp_path):
-    """{instruction: count} of the global loads and stores in ``module``'s sm_90 PTX."""
-    try:
-        paths = wp.compile_aot_module(module, arch=90, module_dir=str(tmp_path), use_ptx=True)
-    except RuntimeError as e:  # a Warp built without CUDA (the PyPI wheel has NVRTC)
-        if "nvrtc" in str(e).lower() or "without cuda" in str(e).lower():
-            pytest.skip(f"this Warp cannot compile CUDA here: {e}")
-        raise
-    ptx = [p for p in paths if str(p).endswith(".ptx")]
-    assert ptx, paths
-    text = ptx[0].read_bytes().decode("latin-1")
-    loads = {}
-    for op in re.findall(r"(?:ld|st)\.global(?:\.nc)?\.[a-z0-9.]+", text):
-        loads[op] = loads.get(op, 0) + 1
-    return loads
+@pytest.fixture(scope="module")
+def ptx_accesses(tmp_path_factory):
+    """module -> {instruction: count} of the global loads and stores in its sm_90 PTX, each module
+    compiled once for all the tests of this file."""
+    out = tmp_path_factory.mktemp("ptx")
+    cache = {}
+
+    def accesses(module):
+        if module.name not in cache:
+            try:
+                paths = wp.compile_aot_module(module, arch=90, module_dir=str(out / str(len(cache))), use_ptx=True)
+            except RuntimeError as e:  # a Warp built without CUDA (the PyPI wheel has NVRTC)
+                if "nvrtc" in str(e).lower() or "without cuda" in str(e).lower():
+                    pytest.skip(f"this Warp cannot compile CUDA here: {e}")
+                raise
+            ptx = [p for p in paths if str(p).endswith(".ptx")]
+            assert ptx, paths
+            text = ptx[0].read_bytes().decode("latin-1")
+            cache[module.name] = collections.Counter(re.findall(r"(?:ld|st)\.global(?:\.nc)?\.[a-z0-9.]+", text))
+        return cache[module.name]
+
+    return accesses
 
 
 @pytest.mark.parametrize("dtype, v2, scalar", [(wp.float32, "ld.global.v2.f32", "ld.global.f32"),
                                                (wp.float64, "ld.global.v2.f64", "ld.global.f64")])
-def test_cuda_step_build_and_blocks_compile_with_vector_gathers(dtype, v2, scalar, tmp_path):
+def test_cuda_step_build_and_blocks_compile_with_vector_gathers(dtype, v2, scalar, ptx_accesses):
     k = K.get_kernels(dtype, "wca")
-    step = ptx_loads(k.step.module, tmp_path / "step")
-    build = ptx_loads(k.build_list_cells.module, tmp_path / "build")
-    blocks = ptx_loads(K.get_block_kernel(k, 256).module, tmp_path / "blocks")
+    step = ptx_accesses(k.step.module)
+    build = ptx_accesses(k.build_list_cells.module)
+    blocks = ptx_accesses(K.get_block_kernel(k, 256).module)
     # the step's full-row loop gathers 4 neighbours an iteration (4 vector loads), and x_i, v, x_build
     # are one vector load each; its scalar loads are V0, a_x, a_y (and x_i in the rare NaN branch)
     assert step.get(v2, 0) >= 8, step
@@ -49,13 +57,13 @@ def test_cuda_step_build_and_blocks_compile_with_vector_gathers(dtype, v2, scala
     assert step.get(scalar, 0) < 8, step
 
 
-def test_cuda_kernels_of_every_potential_compile(tmp_path):
+def test_cuda_kernels_of_every_potential_compile(ptx_accesses):
     for pot in ("lj", "yukawa"):
         k = K.get_kernels(wp.float32, pot)
-        assert ptx_loads(k.step.module, tmp_path / pot).get("ld.global.v2.f32", 0) >= 4
+        assert ptx_accesses(k.step.module)["ld.global.v2.f32"] >= 4
 
 
-def test_every_cuda_kernel_compiles(tmp_path):
+def test_every_cuda_kernel_compiles(ptx_accesses):
     """Every kernel the engine launches on CUDA (float32, WCA), the spatial sort's and the replica
     blocks in clusters (sm_90 ``barrier.cluster``) compile to PTX."""
     from warplane.sorting import get_sort_kernels
@@ -65,5 +73,5 @@ def test_every_cuda_kernel_compiles(tmp_path):
     modules |= {kern.module for kern in get_sort_kernels(wp.float32)}
     modules.add(K.get_block_kernel(k, 128, cluster=2).module)
     assert len(modules) >= 15
-    for i, m in enumerate(sorted(modules, key=lambda m: m.name)):
-        ptx_loads(m, tmp_path / str(i))
+    for m in sorted(modules, key=lambda m: m.name):
+        ptx_accesses(m)

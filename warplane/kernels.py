@@ -128,6 +128,10 @@ def store2_f64(a: wp.array(dtype=wp.vec2d), i: int, v: wp.vec2d):
     ...
 
 
+#: The vector load and store of each precision.
+_VEC2_ACCESS = {wp.float32: (load2_f32, store2_f32), wp.float64: (load2_f64, store2_f64)}
+
+
 @functools.cache
 def _types(dtype):
     """Vector types, the pair-potential parameter struct and the helpers of one precision."""
@@ -153,8 +157,7 @@ def _types(dtype):
         h = dtype(0.5) * L
         return wp.where(d > h, d - L, wp.where(d < -h, d + L, d))
 
-    load2, store2 = (load2_f64, store2_f64) if dtype == wp.float64 else (load2_f32, store2_f32)
-    return vec3, vec2, PairParams, min_image, load2, store2
+    return vec3, vec2, PairParams, min_image
 
 
 def pair_params(k, p):
@@ -176,7 +179,7 @@ def _pair_funcs(dtype):
     """One ``wp.func`` per pair potential: (r^2, PairParams) -> (-dphi/dr / r, phi(r) unshifted).
     The host-side twin of each (numpy phi and -dphi/dr, default cut-off) is in
     :mod:`warplane.potentials`; tests/test_potentials.py checks that the two agree."""
-    _, _, PairParams, _, _, _ = _types(dtype)
+    _, _, PairParams, _ = _types(dtype)
 
     @wp.func
     def lj_pair(r2: dtype, pp: PairParams):
@@ -214,7 +217,8 @@ def get_kernels(dtype, potential: str = "wca") -> _Kernels:
 
 @functools.cache
 def _get_kernels(dtype, energy_force) -> _Kernels:
-    vec3, vec2, PairParams, min_image, load2, store2 = _types(dtype)
+    vec3, vec2, PairParams, min_image = _types(dtype)
+    load2, store2 = _VEC2_ACCESS[dtype]
     ns = _Kernels()
     pos = vec2  # positions (x, y) in [0, L)
     ns.dtype, ns.vec3, ns.vec2, ns.pos, ns.PairParams = dtype, vec3, vec2, pos, PairParams

@@ -33,6 +33,11 @@ def _with_z(x: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.zeros(x.shape[0], dtype=x.dtype)])
 
 
+def _xy(x, npd) -> np.ndarray:
+    """The (n, 2) positions of a state dict's (n, 3) array with z = 0 (or of an (n, 2) one), as ``npd``."""
+    return np.ascontiguousarray(np.asarray(x)[:, :2], dtype=npd)
+
+
 class Readouts:
     """The read-outs and exact state of :class:`warplane.engine.Engine`."""
 
@@ -170,7 +175,7 @@ class Readouts:
             raise ValueError("state arrays do not match the parameters' particle number")
         self._parity = 0
         a = self._order.load(state, {k: state[k] for k in ("x", "vh", "image", "species")})  # into slot order
-        self._x[0].assign(np.ascontiguousarray(np.asarray(a["x"])[:, :2], dtype=npd))  # (N, 3) or (N, 2)
+        self._x[0].assign(_xy(a["x"], npd))
         self._vh.assign(np.asarray(a["vh"], dtype=npd))
         self._image.assign(np.asarray(a["image"], dtype=np.int32))
         self._species.assign(np.asarray(a["species"], dtype=np.int8))
@@ -181,7 +186,7 @@ class Readouts:
             nl.nbr.assign(np.asarray(state["nbr"], dtype=np.int32))
             nl.count.assign(np.asarray(state["nbr_count"], dtype=np.int32))
             nl.first.assign(row_first(state["nbr"], state["nbr_count"]))
-            nl.x_build.assign(np.ascontiguousarray(np.asarray(state["x_build"])[:, :2], dtype=npd))  # stored (N, 3)
+            nl.x_build.assign(_xy(state["x_build"], npd))
             self._rebuild.assign(np.array([state["rebuild"]], dtype=np.int32))
         else:
             self._rebuild.fill_(1)
