@@ -655,8 +655,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                            status: wp.array(dtype=int)):
         """The CPU cell-list build in one launch of ONE thread (dim = 1), each pair tested once.
 
-        Bins the particles (:func:`bin_one`, in index order), then visits them in index order: i
-        tests only the candidates j > i of its 3 x 3 cells, appends the close ones to its own row and
+        Bins the particles (:func:`bin_one`, in index order, so each cell lists its members in
+        increasing order), then visits them in index order: i tests only the candidates j > i of its
+        3 x 3 cells (each cell's tail, scanned from its end down to the first j <= i, so the j < i
+        members cost one comparison a cell, not one each), appends the close ones to its own row and
         then itself to each of their rows.  Row j thus receives its entries i < j in increasing order
         before j's own turn, which appends (and sorts) the j' > j part behind them: every row comes
         out sorted, with the same entries as :func:`build_list_cells` and ``build_list`` (the distance
@@ -683,11 +685,15 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                 for ox in range(-1, 2):
                     xx = (cx + ox + dims) % dims
                     cell = base + yy * dims + xx
-                    m = wp.min(cell_count[cell], ccap)
-                    for s in range(m):
+                    # the cell's members are in index order (binned in index order above): its j > i
+                    # are its tail, scanned from the end down to the first j <= i
+                    s = wp.min(cell_count[cell], ccap) - 1
+                    while s >= 0:
                         j = cell_members[cell, s]
-                        if j > i:
-                            c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
+                        if j <= i:
+                            break
+                        c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
+                        s -= 1
             sort_row(nbr, i, c0, c)
             nbr_count[i] = c
             nbr_first[i] = wp.min(c0, cap)
