@@ -77,3 +77,9 @@ python $R --out ${S}/V20_L120b_s2 --L 120 --points 20,0.1 --seed 2 --t-end 2000 
 python $R --out ${S}/V20_L160b --L 160 --points 20,0.1 --t-end 2000 --average-from 1000 --frame-every 10 --checkpoint-every 50
 python media/reproduction/gas_criterion.py ${S}/V20_L120b_s1 ${S}/V20_L120b_s2 ${S}/V20_L160b --long '' --out media/reproduction/results/gas_criterion/psi_box_V20_0.1 --figure ''
 python media/reproduction/gas_psi_line.py
+# (12.5, 0) and (15, 0) continued to t = 10^4 (2026-12-17, session 16; copies of their t = 2000 checkpoints
+# from ${S}_V15_L80 in ${S}_V15_t10000, one core each, niced, frames every 10 from t = 5000; 4534 and 4598 s):
+python $R --out ${S}_V15_t10000 --L 80 --points 15,0 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}_V15_t10000 --L 80 --points 12.5,0 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python media/reproduction/gas_criterion.py ${S}_V15_t10000 --long '' --out media/reproduction/results/gas_criterion/psi_edge_t10000 --figure ''
+python media/reproduction/gas_psi_line.py
