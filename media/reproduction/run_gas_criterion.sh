@@ -83,3 +83,9 @@ python $R --out ${S}_V15_t10000 --L 80 --points 15,0 --t-end 10000 --average-fro
 python $R --out ${S}_V15_t10000 --L 80 --points 12.5,0 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
 python media/reproduction/gas_criterion.py ${S}_V15_t10000 --long '' --out media/reproduction/results/gas_criterion/psi_edge_t10000 --figure ''
 python media/reproduction/gas_psi_line.py
+# then (15, 0.1) seed 0 and (15, 0) seed 1 the same way (copies of their t = 2000 checkpoints from ${S}_V15_L80
+# and ${S}_V15_L80_s1 in ${S}_V15_t10000b; 4136 and 4141 s), analysed with the first two:
+python $R --out ${S}_V15_t10000b --L 80 --points 15,0.1 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}_V15_t10000b --L 80 --points 15,0 --seed 1 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python media/reproduction/gas_criterion.py ${S}_V15_t10000 ${S}_V15_t10000b --long '' --out media/reproduction/results/gas_criterion/psi_edge_t10000 --figure ''
+python media/reproduction/gas_psi_line.py
