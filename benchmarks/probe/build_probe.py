@@ -3,16 +3,15 @@
 
     python benchmarks/probe/build_probe.py [--reps 100] [--blocks 5]
 
-The state is the bench state of ``cpu_profile.py`` (L = 80, V0 = 4, a_x = 5, a_y/a_x = 0.5, float64)
-after 1000 steps from seed 0, so two trees built from the same seed time the same positions.  Prints
-process CPU time per build (min and median over the blocks; robust to other load on a shared
-machine) and the list's totals (entries, and the j < i entries: ``first``), which two trees must
-share.  To compare trees, run it in each with ``PYTHONPATH`` set to the tree, alternated.
+The state is the bench state of ``cpu_profile.py`` (its ``bench_params``: L = 80, float64) after 1000
+steps from seed 0, so two trees built from the same seed time the same positions.  Prints process
+CPU time per build (best and median over the blocks, ``cpu_profile.timed``; robust to other load on
+a shared machine) and the list's totals (entries, and the j < i entries: ``first``), which two trees
+must share.  To compare trees, run it in each with ``PYTHONPATH`` set to the tree, alternated.
 """
 import argparse
-import time
 
-import numpy as np
+from cpu_profile import bench_params, timed  # this folder is on sys.path when run as a script
 
 import warplane as wl
 from warplane import _warp
@@ -24,18 +23,11 @@ def main():
     ap.add_argument("--blocks", type=int, default=5)
     a = ap.parse_args()
     _warp.init()
-    p = wl.Params(L=80.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
-    sim = wl.Simulation(p, seed=0).run(1000)
-    e = sim.engine
+    e = wl.Simulation(bench_params(), seed=0).run(1000).engine
     nl = e._nlist
     x = e._x[e._parity]
-    res = []
-    for _ in range(a.blocks):
-        t = time.process_time()
-        for _ in range(a.reps):
-            nl.launch_build(x, e._rebuild, e._status)
-        res.append((time.process_time() - t) / a.reps * 1e6)
-    print(f"build us: min {min(res):.0f} median {float(np.median(res)):.0f}; entries {int(nl.count.numpy().sum())}, "
+    _, _, cpu_best, cpu_median = timed(lambda: nl.launch_build(x, e._rebuild, e._status), a.reps, a.blocks)
+    print(f"build us: min {cpu_best * 1e6:.0f} median {cpu_median * 1e6:.0f}; entries {int(nl.count.numpy().sum())}, "
           f"j < i entries {int(nl.first.numpy().sum())}")
 
 

@@ -49,6 +49,11 @@ def shuffled_sim(p, sort_every, seed=0):
                                                       s.time, s.step, s.images[q]), sort_every=sort_every)
 
 
+def bench_params(L=80.0):
+    """The flowing bench state's parameters (V0 = 4, a_x = 5, a_y/a_x = 0.5, as bench_engine.py)."""
+    return wl.Params(L=L, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--L", type=float, default=80.0)
@@ -56,7 +61,7 @@ def main():
     args = ap.parse_args()
     _warp.init()
     R = args.reps
-    p = wl.Params(L=args.L, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+    p = bench_params(args.L)
     a = wp.zeros(1, dtype=float, device="cpu")
     wp.launch(empty, dim=1, inputs=[a], device="cpu")
     line("empty kernel, wp.launch (dim 1)", timed(lambda: wp.launch(empty, dim=1, inputs=[a], device="cpu"), 2000))
