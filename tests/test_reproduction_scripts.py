@@ -459,8 +459,9 @@ def test_stored_sweep_configs_load_and_the_diagram_seeds_differ_only_in_their_se
 
 
 def test_gas_psi_line_selects_the_lines_and_fits_psi_against_L(tmp_path, capsys):
-    """gas_psi_line.py: the a_y/a_x = 0, 0.1 points at L = 80 and the V0 = 20 points of every L, from sweep
-    point files and gas_criterion.json runs; the line psi(L) fitted by hand here, jammed runs left out."""
+    """gas_psi_line.py: the a_y/a_x = 0, 0.1 points at L = 80, the V0 = 20 points of every L and the gas
+    sweep's rows at t = 10^4, from sweep point files and gas_criterion.json runs; the line psi(L) fitted by
+    hand here, jammed runs left out."""
     from warplane.sweep import POINT_FORMAT, POINTS_DIR
 
     res = tmp_path / "results"
@@ -482,6 +483,8 @@ def test_gas_psi_line_selects_the_lines_and_fits_psi_against_L(tmp_path, capsys)
             for L, ph, psi in ((20.0, "turbulence", 0.05), (40.0, "turbulence", 0.06), (160.0, "jammed", 0.5))]
     runs.append(dict(L=80.0, V0=15.0, friction_ratio=0.1, seed=0, phase="turbulence", average_from=1000.0,
                      t_end=2000.0, demixing=dict(psi=0.13, block_error=0.004)))
+    runs.append(dict(L=80.0, V0=15.0, friction_ratio=0.5, seed=19, phase="turbulence", average_from=5000.0,
+                     t_end=10000.0, demixing=dict(psi=0.3, block_error=0.004)))    # a row point at t = 10^4
     (res / "gas_criterion" / "some_runs").mkdir(parents=True)
     (res / "gas_criterion" / "some_runs" / "gas_criterion.json").write_text(json.dumps({"runs": runs}))
     out = tmp_path / "psi.png"
@@ -494,5 +497,8 @@ def test_gas_psi_line_selects_the_lines_and_fits_psi_against_L(tmp_path, capsys)
     assert fit["runs"] == 3 and fit["slope"] == pytest.approx(slope) and fit["intercept"] == pytest.approx(icpt)
     assert fit["L_at_threshold"] == pytest.approx((0.1 - icpt) / slope)
     assert "0.1" not in data["fits_psi_against_L"]      # (20, 0.1): no runs
+    # the rows V0 = 12.5, 15, 20 take the 5000-10^4 windows only: not (15, 0.1) over 1000-2000, not V0 = 10
+    assert sorted((p["V0"], p["ratio"], p["source"][:3]) for p in data["rows_L80_t10000"]) == [
+        (15.0, 0.5, "CPU"), (20.0, 0.0, "GPU")]
     assert "CPU float64 (some_runs)" in capsys.readouterr().out
     assert out.stat().st_size > 10_000

@@ -4,7 +4,9 @@
     (``results/diagram_pp_t10000``, V0 <= 10, float32 GPU), the gas sweep's V0 = 20 batch
     (``results/diagram_gas_t10000``, float32 GPU) and the float64 CPU runs to t = 2000
     (``results/gas_criterion/*/gas_criterion.json``);
-(b) psi against the box side L at (V0, a_y/a_x) = (20, 0) and (20, 0.1) (CPU and GPU runs alike).
+(b) psi against the box side L at (V0, a_y/a_x) = (20, 0) and (20, 0.1) (CPU and GPU runs alike);
+(c) the gas sweep's rows V0 = 12.5, 15 and 20 at L = 80 against a_y/a_x, from the runs averaged over
+    5000 <= t <= 10^4 only (GPU float32 sweep points and float64 CPU runs continued to t = 10^4).
 
     python media/reproduction/gas_psi_line.py [--output media/reproduction/gas_psi_line.png] [--json FILE]
         [--results media/reproduction/results]
@@ -26,6 +28,7 @@ from warplane.analysis import FLOWING_PHASES as FLOWING, GAS_DEMIXING_MAX  # noq
 from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
+ROWS = (12.5, 15.0, 20.0)   # the V0 rows of sweeps/diagram_gas_t10000.toml
 RES = HERE / "results"
 
 
@@ -67,7 +70,9 @@ def main(argv=None):
     cpu = criterion_runs(res)
     line = [p for p in gpu + cpu if p["L"] == 80.0 and p["ratio"] in (0.0, 0.1)]
     box = [p for p in gpu + cpu if p["V0"] == 20.0 and p["ratio"] in (0.0, 0.1)]
-    for title, pts in (("psi along a_y/a_x = 0, 0.1 at L = 80", line), ("psi against L at V0 = 20", box)):
+    rows = [p for p in gpu + cpu if p["L"] == 80.0 and p["V0"] in ROWS and p["window"] == "5000-10000"]
+    for title, pts in (("psi along a_y/a_x = 0, 0.1 at L = 80", line), ("psi against L at V0 = 20", box),
+                       ("the rows V0 = 12.5, 15, 20 at L = 80, window 5000-10^4", rows)):
         print(title)
         for p in sorted(pts, key=lambda p: (p["ratio"], p["V0"], p["L"], p["seed"])):
             err = f" +- {p['error']:.3f}" if p["error"] is not None else ""
@@ -85,13 +90,13 @@ def main(argv=None):
                   f"psi = {GAS_DEMIXING_MAX} at L = {fits[ratio]['L_at_threshold']:.0f}")
     out_json = Path(a.json) if a.json else res / "gas_criterion" / "gas_psi_line.json"
     out_json.write_text(json.dumps({"threshold": GAS_DEMIXING_MAX, "line_L80": line, "box_V20": box,
-                                        "fits_psi_against_L": fits}, indent=1))
+                                        "fits_psi_against_L": fits, "rows_L80_t10000": rows}, indent=1))
 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.6, 3.8), constrained_layout=True)
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(14.4, 3.8), constrained_layout=True)
     style = {0.0: dict(color="C0"), 0.1: dict(color="C3")}
     for ratio in (0.0, 0.1):
         for which, marker in (("GPU", "o"), ("CPU", "s")):
@@ -113,7 +118,17 @@ def main(argv=None):
         if ratio in fits:
             Ls = np.linspace(0, 260, 2)
             ax2.plot(Ls, fits[ratio]["intercept"] + fits[ratio]["slope"] * Ls, "--", color=style[ratio]["color"], lw=0.8)
-    for ax in (ax1, ax2):
+    for k, V0 in enumerate(ROWS):
+        color = f"C{k + 1}" if V0 != 20.0 else "C0"
+        for which, marker in (("GPU", "o"), ("CPU", "s")):
+            for flowing in (True, False):
+                q = sorted((p for p in rows if p["V0"] == V0 and p["source"].startswith(which)
+                            and (p["phase"] in FLOWING) == flowing), key=lambda p: p["ratio"])
+                if q:
+                    ax3.errorbar([p["ratio"] for p in q], [p["psi"] for p in q], yerr=[p["error"] or 0 for p in q],
+                                 fmt=marker, mfc=color if flowing else "none", mec=color, ecolor=color, ms=5,
+                                 capsize=2, label=f"V0 = {V0:g}, {which}" + ("" if flowing else " (not flowing)"))
+    for ax in (ax1, ax2, ax3):
         ax.axhline(GAS_DEMIXING_MAX, color="k", lw=0.8, ls=":")
         ax.set_ylabel("species demixing psi")
         ax.legend(fontsize=7)
@@ -123,6 +138,8 @@ def main(argv=None):
     ax2.set_xlim(0, 260)
     ax2.set_ylim(0, 0.16)
     ax2.set_title("V0 = 20: psi grows with the box", fontsize=9)
+    ax3.set_xlabel("a_y/a_x (L = 80)")
+    ax3.set_title("rows at t = 10^4 (window 5000-10^4)", fontsize=9)
     fig.savefig(a.output, dpi=110)
     print("wrote", a.output, "and", out_json)
 
