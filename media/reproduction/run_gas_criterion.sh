@@ -89,3 +89,11 @@ python $R --out ${S}_V15_t10000b --L 80 --points 15,0.1 --t-end 10000 --average-
 python $R --out ${S}_V15_t10000b --L 80 --points 15,0 --seed 1 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
 python media/reproduction/gas_criterion.py ${S}_V15_t10000 ${S}_V15_t10000b --long '' --out media/reproduction/results/gas_criterion/psi_edge_t10000 --figure ''
 python media/reproduction/gas_psi_line.py
+# The rows' points without a t = 10^4 run, from t = 0 (2026-12-18, session 17 on). One seed, i.e. one
+# initial condition, per point, 10-22 in the order V0 = 12.5 at a_y/a_x = 0.1, 0.2, 0.3, 0.5, 0.7, 0.85, 1
+# (10-16), V0 = 15 at 0.2, 0.3, 0.5, 0.7, 0.85, 1 (17-22). (15, 0.2) and (15, 1) took 5286 and 5601 s, one
+# core each, niced:
+python $R --out ${S}/rows_t10000 --L 80 --points 15,0.2 --seed 17 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}/rows_t10000 --L 80 --points 15,1.0 --seed 22 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python media/reproduction/gas_criterion.py ${S}/rows_t10000 --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000 --figure ''
+python media/reproduction/gas_psi_line.py
