@@ -28,7 +28,7 @@ from warplane.analysis import FLOWING_PHASES as FLOWING, GAS_DEMIXING_MAX  # noq
 from warplane.sweep import load_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-ROWS = (12.5, 15.0, 20.0)   # the V0 rows of sweeps/diagram_gas_t10000.toml
+ROWS = {12.5: "C1", 15.0: "C2", 20.0: "C0"}   # the V0 rows of sweeps/diagram_gas_t10000.toml: colours
 RES = HERE / "results"
 
 
@@ -56,6 +56,18 @@ def criterion_runs(res):
                             phase=r["phase"], source=f"CPU float64 ({f.parent.name})",
                             window=f"{r['average_from']:g}-{r['t_end']:g}"))
     return out
+
+
+def draw_by_source(ax, pts, x, color, label):
+    """psi of ``pts`` against ``p[x]`` on ``ax``: GPU runs as circles, CPU runs as squares, filled where the
+    run flows and open where it does not (jammed, no flow)."""
+    for which, marker in (("GPU", "o"), ("CPU", "s")):
+        for flowing in (True, False):
+            q = [p for p in pts if p["source"].startswith(which) and (p["phase"] in FLOWING) == flowing]
+            if q:
+                ax.errorbar([p[x] for p in q], [p["psi"] for p in q], yerr=[p["error"] or 0 for p in q],
+                            fmt=marker, mfc=color if flowing else "none", mec=color, ecolor=color, ms=5, capsize=2,
+                            label=f"{label}, {which}" + ("" if flowing else " (not flowing)"))
 
 
 def main(argv=None):
@@ -99,16 +111,8 @@ def main(argv=None):
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(14.4, 3.8), constrained_layout=True)
     style = {0.0: dict(color="C0"), 0.1: dict(color="C3")}
     for ratio in (0.0, 0.1):
-        for which, marker in (("GPU", "o"), ("CPU", "s")):
-            pts = [p for p in line if p["ratio"] == ratio and p["source"].startswith(which)]
-            for flowing in (True, False):
-                q = [p for p in pts if (p["phase"] in FLOWING) == flowing]
-                if not q:
-                    continue
-                ax1.errorbar([p["V0"] for p in q], [p["psi"] for p in q], yerr=[p["error"] or 0 for p in q],
-                             fmt=marker, mfc=style[ratio]["color"] if flowing else "none", mec=style[ratio]["color"],
-                             ecolor=style[ratio]["color"], ms=5, capsize=2,
-                             label=f"a_y/a_x = {ratio:g}, {which}" + ("" if flowing else " (not flowing)"))
+        draw_by_source(ax1, [p for p in line if p["ratio"] == ratio], "V0", style[ratio]["color"],
+                       f"a_y/a_x = {ratio:g}")
         for which, marker in (("GPU", "o"), ("CPU", "s")):
             q = [p for p in box if p["ratio"] == ratio and p["source"].startswith(which)]
             if q:
@@ -118,16 +122,8 @@ def main(argv=None):
         if ratio in fits:
             Ls = np.linspace(0, 260, 2)
             ax2.plot(Ls, fits[ratio]["intercept"] + fits[ratio]["slope"] * Ls, "--", color=style[ratio]["color"], lw=0.8)
-    for k, V0 in enumerate(ROWS):
-        color = f"C{k + 1}" if V0 != 20.0 else "C0"
-        for which, marker in (("GPU", "o"), ("CPU", "s")):
-            for flowing in (True, False):
-                q = sorted((p for p in rows if p["V0"] == V0 and p["source"].startswith(which)
-                            and (p["phase"] in FLOWING) == flowing), key=lambda p: p["ratio"])
-                if q:
-                    ax3.errorbar([p["ratio"] for p in q], [p["psi"] for p in q], yerr=[p["error"] or 0 for p in q],
-                                 fmt=marker, mfc=color if flowing else "none", mec=color, ecolor=color, ms=5,
-                                 capsize=2, label=f"V0 = {V0:g}, {which}" + ("" if flowing else " (not flowing)"))
+    for V0, color in ROWS.items():
+        draw_by_source(ax3, [p for p in rows if p["V0"] == V0], "ratio", color, f"V0 = {V0:g}")
     for ax in (ax1, ax2, ax3):
         ax.axhline(GAS_DEMIXING_MAX, color="k", lw=0.8, ls=":")
         ax.set_ylabel("species demixing psi")
