@@ -95,5 +95,9 @@ python media/reproduction/gas_psi_line.py
 # core each, niced:
 python $R --out ${S}/rows_t10000 --L 80 --points 15,0.2 --seed 17 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
 python $R --out ${S}/rows_t10000 --L 80 --points 15,1.0 --seed 22 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+# (15, 0.3) and (15, 0.5) (session 17-18), one core each, niced, ~6300 and ~6400 s in two legs (the first cut by
+# a session's end, the second resumed from the checkpoints at t = 5900 and 6400 by the same command):
+python $R --out ${S}/rows_t10000 --L 80 --points 15,0.3 --seed 18 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}/rows_t10000 --L 80 --points 15,0.5 --seed 19 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
 python media/reproduction/gas_criterion.py ${S}/rows_t10000 --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000 --figure ''
 python media/reproduction/gas_psi_line.py
