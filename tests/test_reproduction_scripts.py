@@ -149,11 +149,23 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
                                   load_series(out2, r7["key"])["order_parameter"][::2].astype(np.float32))
     with pytest.raises(ValueError, match="already in"):
         pack.pack([out2], packed, every=0.1, append=True)
+    # a later seed of the same sweep (same run name, another config): both configs stay
+    first_config = (packed / "tiny_onset.toml").read_bytes()
+    cfg3 = SweepConfig.from_dict({"params": {"L": 8.0, "init_steps": 100},
+                                  "sweep": {"V0": [3.0], "friction_ratio": [1.0], "ax": [1.0], "seeds": [8]},
+                                  "run": {"name": "tiny_onset", "steps": 400, "thermo_every": 50}})
+    out3 = tmp_path / "sweep8"
+    run_sweep(cfg3, out3, progress=False)
+    pack.pack([out3], packed, every=0.1, append=True)
+    assert (packed / "tiny_onset.toml").read_bytes() == first_config
+    assert (packed / "sweep8.toml").read_bytes() == (out3 / "sweep.toml").read_bytes()
+    assert SweepConfig.load(packed / "sweep8.toml").seeds == (8,)
     with pytest.raises(ValueError, match="not a packed folder"):
         pack.pack([out2], tmp_path / "nothing", every=0.1, append=True)
     pack.pack([out], packed, every=0.1)                        # as before, for what follows
+    (r8,) = load_results(out3)
     for f in (packed / "points").glob("*.json"):
-        if f.stem == r7["key"]:
+        if f.stem in (r7["key"], r8["key"]):
             f.unlink()
     assert cli.main(["phase-diagram", str(packed), "-q"]) == 0  # Fig. 4 from the packed folder
 
@@ -502,3 +514,32 @@ def test_gas_psi_line_selects_the_lines_and_fits_psi_against_L(tmp_path, capsys)
         (15.0, 0.5, "CPU"), (20.0, 0.0, "GPU")]
     assert "CPU float64 (some_runs)" in capsys.readouterr().out
     assert out.stat().st_size > 10_000
+
+
+def test_seed_agreement_counts_labels_pairs_and_jams():
+    """seed_agreement.summarise on hand-made labels: counts by hand, Fisher p from the hypergeometric sum."""
+    import math
+    sa = load("seed_agreement")
+    pts = [(1.0, 0.0), (2.0, 0.0), (3.0, 0.0), (4.0, 0.0)]
+    lab = {0: ["no-flow", "lane", "jammed", "turbulence"],
+           1: ["no-flow", "lane", "jammed", "jammed"],
+           2: ["no-flow", "jammed", "turbulence", "lane"]}
+    by_seed = {s: {p: (l, 10.0 if l == "jammed" else None) for p, l in zip(pts, ls)} for s, ls in lab.items()}
+    by_seed[2][(5.0, 0.0)] = ("lane", None)                  # a point only one seed has is left out
+    out = sa.summarise(by_seed)
+    assert out["points"] == 4 and out["all_seeds_agree"] == 1
+    assert {k: v["same"] for k, v in out["pairs"].items()} == {"0-1": 3, "0-2": 1, "1-2": 1}
+    assert out["pairs"]["0-2"]["differ_at"] == [[2.0, 0.0], [3.0, 0.0], [4.0, 0.0]]
+    assert out["seeds"][1]["labels"] == {"no-flow": 1, "lane": 1, "jammed": 2}
+    assert [j["V0"] for j in out["seeds"][1]["jammed"]] == [3.0, 4.0]
+    # [[1, 3], [3, 1]]: tables with a = 0..4 have probabilities 1, 16, 36, 16, 1 (/ 70); as likely or less
+    # than a = 1: a = 0, 1, 3, 4 -> 34/70
+    assert out["pairs"]["0-2"]["fisher_p_vs_reference"] == pytest.approx(34 / 70)
+    assert math.isclose(out["pairs"]["1-2"]["fisher_p_vs_reference"], 34 / 70)
+    # seed 2: 1 jam in 4 against seeds 0, 1's 3 in 8; both others together = seed 2 alone here
+    p = sum(math.comb(4, x) * math.comb(8, 4 - x) for x in range(5)
+            if math.comb(4, x) * math.comb(8, 4 - x) <= math.comb(4, 1) * math.comb(8, 3)) / math.comb(12, 4)
+    assert out["seeds"][2]["fisher_p_jams_vs_reference"] == pytest.approx(p)
+    assert out["jams_others_vs_reference"]["jammed"] == 1 and out["jams_others_vs_reference"]["reference_jammed"] == 3
+    assert "fisher_p_jams_vs_reference" not in out["seeds"][0]
+    assert "all seeds give the same label at 1 of 4 points" in sa.table(out)

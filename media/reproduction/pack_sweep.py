@@ -4,7 +4,8 @@
         [--every 10] [--append]
 
 Copies each sweep's point files (``points/*.json``: averages, phase, C_yy zeros, flow_stopped_at) into
-``OUT/points/`` and its ``sweep.toml`` as ``OUT/<sweep name>.toml``, and writes ``OUT/series.npz``:
+``OUT/points/`` and its ``sweep.toml`` as ``OUT/<sweep name>.toml`` (as ``OUT/<sweep directory's
+name>.toml`` where another config of the sweep's name is there already), and writes ``OUT/series.npz``:
 Phi(t), Phi_y(t), u_d(t) of every point, float32, one sample every ``--every`` time units, under the
 keys ``<point key>__time``, ``<point key>__order_parameter``, ... .  The full series (``points/*.npz``)
 stay in the sweep directory.  ``warplane phase-diagram OUT`` draws Fig. 4 from the packed folder (seeds
@@ -30,6 +31,20 @@ from warplane.sweep import CONFIG_FILE, POINTS_DIR, SweepConfig, load_results, l
 SERIES = ("order_parameter", "order_parameter_y", "drift_velocity")
 
 
+def config_target(sweep_dir: Path, out: Path) -> Path:
+    """Where the sweep's ``sweep.toml`` goes in ``out``: ``<run name>.toml``, unless a different config
+    of that name is stored there already (a later seed of the same sweep, appended): then
+    ``<sweep directory's name>.toml``, so that the configs of every packed sweep stay."""
+    src = (sweep_dir / CONFIG_FILE).read_bytes()
+    names = (SweepConfig.load(sweep_dir / CONFIG_FILE).run.name, sweep_dir.name)
+    for name in names:
+        target = out / f"{name}.toml"
+        if not target.is_file() or target.read_bytes() == src:
+            return target
+    raise ValueError(f"{str(out)!r} holds other configs named {names[0]}.toml and {names[1]}.toml: "
+                     f"rename the sweep directory {str(sweep_dir)!r}")
+
+
 def pack(sweep_dirs, out, every: float, append: bool = False) -> dict:
     """Copy the point files and thin the series of ``sweep_dirs`` into ``out``; returns counts.
     ``append``: keep what ``out`` holds and add to it (a key present in both is an error)."""
@@ -53,7 +68,7 @@ def pack(sweep_dirs, out, every: float, append: bool = False) -> dict:
     (out / POINTS_DIR).mkdir(parents=True, exist_ok=True)
     for d, results in sweeps:
         if (d / CONFIG_FILE).is_file():
-            shutil.copyfile(d / CONFIG_FILE, out / f"{SweepConfig.load(d / CONFIG_FILE).run.name}.toml")
+            shutil.copyfile(d / CONFIG_FILE, config_target(d, out))
         for r in results:
             key = r["key"]
             shutil.copyfile(d / POINTS_DIR / f"{key}.json", out / POINTS_DIR / f"{key}.json")
