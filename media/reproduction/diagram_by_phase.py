@@ -107,6 +107,33 @@ def table(stats: dict) -> str:
     return "\n".join(lines)
 
 
+_SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _num(x: float, digits: int) -> str:
+    """``x`` to ``digits`` significant figures, small or large ones as a·10ⁿ (docs/reproduction.md's style)."""
+    if x == 0 or 1e-3 <= abs(x) < 1e4:
+        return f"{x:.{digits}g}".replace("-", "−")
+    e = int(np.floor(np.log10(abs(x))))
+    return f"{x / 10 ** e:.{digits}g}".replace("-", "−") + "·10" + str(e).translate(_SUP)
+
+
+def doc_table(stats: dict) -> str:
+    """The by-phase table as docs/reproduction.md shows it (mean ± standard deviation over runs)."""
+    head = ("| phase | runs (points) | W'/N | Q'_hk/N | Q'_ex/N | Q'_ex,x/N | Q'_ex,y/N | Q'_hk/W' | Q'_ex/W' "
+            "| Q'_ex,y/Q'_ex | κ | ψ | Φ | u_d/V0 | T_x | T_y |")
+    lines = [head, "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"]
+    for ph, row in stats.items():
+        cells = [ph, f"{row['runs']} ({row['points']})"]
+        for f in FIELDS:
+            if f == "energy_drift":
+                continue
+            m = row[f]
+            cells.append("–" if m is None else f"{_num(m[0], 3)} ± {_num(m[1], 2)}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def plot(runs: list[dict], stats: dict, path) -> None:
     import matplotlib
 
@@ -162,11 +189,13 @@ def main(argv=None):
     ap.add_argument("--points-json", default=None,
                     help="every run's energy balance (key, phase, the fields, energy_derived) as JSON")
     ap.add_argument("--output", default=str(HERE / "diagram_by_phase.png"))
+    ap.add_argument("--doc-table", action="store_true",
+                    help="print the table as docs/reproduction.md shows it instead of the full one")
     a = ap.parse_args(argv)
     dirs = [Path(d) for d in a.dirs] or [d for d in DEFAULT_DIRS if d.exists()]
     runs = collect(dirs)
     stats = by_phase(runs)
-    print(table(stats))
+    print(doc_table(stats) if a.doc_table else table(stats))
     if a.json:
         Path(a.json).write_text(json.dumps(stats, indent=1))
     if a.points_json:

@@ -1,22 +1,29 @@
 #!/usr/bin/env bash
-# The GPU runs that issue 16's items 3 and 5 still wait for, both at once on one card (they share it):
-#   diagram_pp_t10000_seed3  the L = 80 diagram's fourth seed, each point its own initial condition
-#                            (64 points, t = 10^4, energy balance, kappa, psi in every point file)
-#   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8, V0 = 20 first)
+# The GPU runs of issue 16 (items 3 and 5); what is left of them is the gas sweep:
+#   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8, V0 = 20 first; the V0 = 15
+#                            and 12.5 batches, 16 points, are left)
+#   diagram_pp_t10000_seed3  the L = 80 diagram's fourth seed (64 points, t = 10^4): stored
+#                            (H200, 2026-12-24, 402 s alone); give NAMES to run it again elsewhere
 # (Seed 2, diagram_pp_t10000, is stored: H200, 2026-12-17. The movies are made: on the CPU. The gas
 # sweep's V0 = 20 batch is stored (H100, 2026-12-17, 153.5 s a batch of 8): `start` copies its point files
 # into the new sweep directory, so that the sweep skips them, and `post` appends the new points to them.)
 #
 #   export PYTHONPATH=/tmp/site:$PWD
-#   bash media/reproduction/run_issue16_gpu.sh start   OUTDIR           # returns at once; runs in the background
-#   SEQUENTIAL="diagram_gas_t10000 diagram_pp_t10000_seed3" bash ... start OUTDIR   # one after the other
+#   bash media/reproduction/run_issue16_gpu.sh start OUTDIR && \
+#     bash media/reproduction/run_issue16_gpu.sh collect OUTDIR 540     # IN THE SAME device call (below)
+#   NAMES="diagram_gas_t10000 diagram_pp_t10000_seed3" SEQUENTIAL=1 bash ... start OUTDIR   # one after the other
 #   bash media/reproduction/run_issue16_gpu.sh collect OUTDIR SECONDS   # waits <= SECONDS or until a sweep
 #                                                                     # ends, packs what exists
 #   bash media/reproduction/run_issue16_gpu.sh post    TGZ...           # any machine: results/, figures, tables
 #
-# Times on an H200 (2026-12-17, both sweeps and a third at once): a 64-point diagram 561 s; the gas sweep's
-# one batch of 24 had not finished after 19 minutes (hence batches of 8). A device call lasts at most
-# 10 minutes and a machine may be taken back between calls, so `collect` packs every finished batch each
+# `start` returns at once and runs the sweeps in the background, but **a background job does not outlive
+# its device call** (2026-12-24: the gas sweep queued behind the diagram was gone at the next call, its
+# V0 = 15 batch at t = 8000 of 10^4), so `collect` must follow in the same call, and what a call cannot
+# finish resumes only from the checkpoints `collect` packed.
+# Times on an H200: the 64-point diagram alone 402 s (2026-12-24), 561 s beside two other sweeps
+# (2026-12-17); the gas sweep's one batch of 24 had not finished after 19 minutes (hence batches of 8,
+# 153.5 s each on an H100). A device call lasts at most 10 minutes and a machine may be taken back
+# between calls, so `collect` packs every finished batch each
 # time, one tarball per sweep under $OUT (a device call returns files up to ~10 MB each; one 17 MB
 # tarball did not come back), with the batch checkpoints (both sweeps write one every t = 1000) in a
 # tarball of their own: after a lost
@@ -26,13 +33,12 @@ export PYTHONUNBUFFERED=1
 mode=${1:?usage: run_issue16_gpu.sh start|collect|post ...}
 shift
 sw=media/reproduction/sweeps
-names="diagram_pp_t10000_seed3 diagram_gas_t10000"
+names=${NAMES:-diagram_gas_t10000}
 
 case $mode in
 start)
   out=${1:?usage: run_issue16_gpu.sh start OUTDIR}
   mkdir -p "$out"
-  names=${SEQUENTIAL:-$names}
   # the gas sweep goes on from its stored V0 = 20 batch (H100, 2026-12-17): those 8 points are skipped
   g=media/reproduction/results/diagram_gas_t10000
   if [[ " $names " == *" diagram_gas_t10000 "* ]] && [ ! -e "$out/diagram_gas_t10000" ] \
