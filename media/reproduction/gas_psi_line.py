@@ -1,7 +1,7 @@
 """Where the gas-like criterion psi < 0.1 holds (issue 16, item 3), from stored results only:
 
-(a) psi along a_y/a_x = 0 and 0.1 against V0 at L = 80 -- the t = 10^4 diagram's per-point seed 2
-    (``results/diagram_pp_t10000``, V0 <= 10, float32 GPU), the gas sweep's V0 = 20 batch
+(a) psi along a_y/a_x = 0 and 0.1 against V0 at L = 80 -- the t = 10^4 diagram's per-point seeds 2
+    and 3 (``results/diagram_pp_t10000``, V0 <= 10, float32 GPU), the gas sweep's V0 = 20 batch
     (``results/diagram_gas_t10000``, float32 GPU) and the float64 CPU runs to t = 2000
     (``results/gas_criterion/*/gas_criterion.json``);
 (b) psi against the box side L at (V0, a_y/a_x) = (20, 0) and (20, 0.1) (CPU and GPU runs alike);
@@ -77,7 +77,7 @@ def main(argv=None):
     ap.add_argument("--results", default=str(RES))
     a = ap.parse_args(argv)
     res = Path(a.results)
-    gpu = (sweep_points(res, "diagram_pp_t10000", "GPU float32 t=10^4 (diagram, seed 2)")
+    gpu = (sweep_points(res, "diagram_pp_t10000", "GPU float32 t=10^4 (diagram, per-point seeds)")
            + sweep_points(res, "diagram_gas_t10000", "GPU float32 t=10^4 (gas sweep)"))
     cpu = criterion_runs(res)
     line = [p for p in gpu + cpu if p["L"] == 80.0 and p["ratio"] in (0.0, 0.1)]
