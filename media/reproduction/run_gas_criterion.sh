@@ -101,3 +101,9 @@ python $R --out ${S}/rows_t10000 --L 80 --points 15,0.3 --seed 18 --t-end 10000 
 python $R --out ${S}/rows_t10000 --L 80 --points 15,0.5 --seed 19 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
 python media/reproduction/gas_criterion.py ${S}/rows_t10000 --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000 --figure ''
 python media/reproduction/gas_psi_line.py
+# (15, 0.7) and (15, 0.85) (session 19, 2026-12-24), one core each, niced, 4154 and 4130 s (a fast phase of the VM),
+# analysed into a folder of their own (the earlier rows' run files are not kept):
+python $R --out ${S}/rows_t10000b --L 80 --points 15,0.7 --seed 20 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}/rows_t10000b --L 80 --points 15,0.85 --seed 21 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python media/reproduction/gas_criterion.py ${S}/rows_t10000b --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000b --figure ''
+python media/reproduction/gas_psi_line.py
