@@ -288,7 +288,8 @@ def test_interrupted_dask_sweep_resumes_skipping_finished_points(client, tmp_pat
     tasks are told to stop and checkpoint; the resumed sweep skips the stored points, continues the
     checkpointed ones and gives the uninterrupted sweep's files bit for bit."""
     monkeypatch.setattr(sweep_dask, "STOP_POLL_SECONDS", 0.02)
-    cfg = config(run={"steps": 2000, "checkpoint_every": 200})
+    monkeypatch.setattr(sweep_dask, "WAIT_POLL_SECONDS", 0.01)   # the client sees the stop condition at once
+    cfg = config(run={"steps": 4000, "checkpoint_every": 200})    # and the half-way points have time to stop
     out = tmp_path / "d"
 
     def stop():

@@ -262,6 +262,8 @@ def run_batch(points: Sequence, settings: dict) -> dict:
 
 #: How often a running task asks whether the sweep was stopped (a round trip to the scheduler).
 STOP_POLL_SECONDS = 1.0
+#: How often the client checks for finished tasks and asks ``should_stop`` while none has finished.
+WAIT_POLL_SECONDS = 0.2
 #: The function each task runs (tests wrap it to count attempts or to kill a worker).
 _task = run_batch
 
@@ -281,7 +283,7 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     """Run the points ``todo`` of a sweep (run settings ``rc``, a SweepRun) as tasks on ``client``:
     a point a task on the CPU, Ensemble batches of ``rc.replicas_per_batch`` points of equal L on
     CUDA.  ``on_done(result, series)`` and ``on_failed(record)`` are called here as each task ends;
-    ``should_stop()`` (polled every 0.2 s) stops the sweep: the tasks not started are cancelled, the
+    ``should_stop()`` (polled every ``WAIT_POLL_SECONDS``, 0.2 s) stops the sweep: the tasks not started are cancelled, the
     running ones are told (a Dask Event) to checkpoint their batch and return, and are waited for up to
     ``grace`` seconds.  Returns {"lost": {key: why} (tasks that raised, e.g. KilledWorker), "stopped": bool}."""
     from distributed import Event, as_completed
@@ -323,7 +325,7 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
                 Event(settings["stop_event"], client=client).set()
             got = ac.next_batch(block=False)
             if not got:
-                time.sleep(0.2)
+                time.sleep(WAIT_POLL_SECONDS)
                 continue
             for f in got:
                 batch = futures[f]
