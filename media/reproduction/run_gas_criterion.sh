@@ -107,3 +107,8 @@ python $R --out ${S}/rows_t10000b --L 80 --points 15,0.7 --seed 20 --t-end 10000
 python $R --out ${S}/rows_t10000b --L 80 --points 15,0.85 --seed 21 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
 python media/reproduction/gas_criterion.py ${S}/rows_t10000b --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000b --figure ''
 python media/reproduction/gas_psi_line.py
+# (12.5, 0.1) and (12.5, 1) (session 19), one core each, niced, 3196 and 3351 s:
+python $R --out ${S}/rows_t10000c --L 80 --points 12.5,0.1 --seed 10 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}/rows_t10000c --L 80 --points 12.5,1.0 --seed 16 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python media/reproduction/gas_criterion.py ${S}/rows_t10000c --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000c --figure ''
+python media/reproduction/gas_psi_line.py
