@@ -546,7 +546,7 @@ def test_seed_agreement_counts_labels_pairs_and_jams():
 
 
 def test_the_by_phase_table_in_the_docs_is_the_stored_one():
-    """docs/reproduction.md's energy table is diagram_by_phase.doc_table of the stored JSON, number for number."""
+    """docs/reproduction.md's energy table is diagram_by_phase.table(doc=True) of the stored JSON, number for number."""
     dbp = load("diagram_by_phase")
     assert dbp._num(2.1e-10, 2) == "2.1·10⁻¹⁰" and dbp._num(-3.76e-7, 3) == "−3.76·10⁻⁷"
     assert dbp._num(0.772, 3) == "0.772" and dbp._num(28.299, 3) == "28.3" and dbp._num(0.0, 2) == "0"
@@ -554,4 +554,4 @@ def test_the_by_phase_table_in_the_docs_is_the_stored_one():
     stats = json.loads((root / "media/reproduction/results/diagram_by_phase.json").read_text())
     doc = (root / "docs/reproduction.md").read_text()
     table = doc.split("<!-- by-phase table -->\n", 1)[1].split("<!-- /by-phase table -->", 1)[0].strip()
-    assert table == dbp.doc_table(stats)
+    assert table == dbp.table(stats, doc=True)

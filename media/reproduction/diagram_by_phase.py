@@ -39,9 +39,15 @@ DEFAULT_DIRS = [HERE / "results" / "diagram_t10000", HERE / "results" / "diagram
 WORK_MIN = 1e-3
 PHASE_ORDER = ("no-flow", "lane", "turbulence", "gas", "jammed")
 COLOURS = {"no-flow": "#969696", "jammed": "#d62728", "lane": "#08306b", "gas": "#fd8d3c", "turbulence": "#31a354"}
-FIELDS = ("work_rate", "housekeeping_rate", "excess_rate", "excess_rate_x", "excess_rate_y", "housekeeping_share",
-          "excess_share", "excess_share_y",
-          "energy_drift", "transverse_coherence", "species_demixing", "order_parameter", "u_over_V0", "temperature_x", "temperature_y")
+#: The fields per run and phase, with their column labels in the printed table and as docs/reproduction.md
+#: shows it (None: left out there).
+LABELS = {"work_rate": ("W'/N",) * 2, "housekeeping_rate": ("Q'_hk/N",) * 2, "excess_rate": ("Q'_ex/N",) * 2,
+          "excess_rate_x": ("Q'_ex,x/N",) * 2, "excess_rate_y": ("Q'_ex,y/N",) * 2,
+          "housekeeping_share": ("Q'_hk/W'",) * 2, "excess_share": ("Q'_ex/W'",) * 2,
+          "excess_share_y": ("Q'_ex,y/Q'_ex",) * 2, "energy_drift": ("drift/N", None),
+          "transverse_coherence": ("kappa", "κ"), "species_demixing": ("psi", "ψ"), "order_parameter": ("Phi", "Φ"),
+          "u_over_V0": ("u_d/V0",) * 2, "temperature_x": ("T_x",) * 2, "temperature_y": ("T_y",) * 2}
+FIELDS = tuple(LABELS)
 
 
 def collect(dirs) -> list[dict]:
@@ -93,20 +99,6 @@ def by_phase(runs: list[dict]) -> dict:
     return out
 
 
-def table(stats: dict) -> str:
-    head = ("| phase | runs (points) | W'/N | Q'_hk/N | Q'_ex/N | Q'_ex,x/N | Q'_ex,y/N | Q'_hk/W' | Q'_ex/W' "
-            "| Q'_ex,y/Q'_ex | drift/N "
-            "| kappa | psi | Phi | u_d/V0 | T_x | T_y |")
-    lines = [head, "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"]
-    for ph, row in stats.items():
-        cells = [ph, f"{row['runs']} ({row['points']})"]
-        for f in FIELDS:
-            m = row[f]
-            cells.append("–" if m is None else f"{m[0]:.3g} ± {m[1]:.2g}")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
 _SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
@@ -118,18 +110,18 @@ def _num(x: float, digits: int) -> str:
     return f"{x / 10 ** e:.{digits}g}".replace("-", "−") + "·10" + str(e).translate(_SUP)
 
 
-def doc_table(stats: dict) -> str:
-    """The by-phase table as docs/reproduction.md shows it (mean ± standard deviation over runs)."""
-    head = ("| phase | runs (points) | W'/N | Q'_hk/N | Q'_ex/N | Q'_ex,x/N | Q'_ex,y/N | Q'_hk/W' | Q'_ex/W' "
-            "| Q'_ex,y/Q'_ex | κ | ψ | Φ | u_d/V0 | T_x | T_y |")
-    lines = [head, "|" + "|".join(["---"] * (head.count("|") - 1)) + "|"]
+def table(stats: dict, doc: bool = False) -> str:
+    """The per-phase table (mean ± standard deviation over runs); ``doc``: as docs/reproduction.md shows it
+    (its labels and number style, no energy drift)."""
+    fields = [f for f in FIELDS if LABELS[f][doc] is not None]
+    head = "| phase | runs (points) | " + " | ".join(LABELS[f][doc] for f in fields) + " |"
+    lines = [head, "|" + "|".join(["---"] * (len(fields) + 2)) + "|"]
     for ph, row in stats.items():
         cells = [ph, f"{row['runs']} ({row['points']})"]
-        for f in FIELDS:
-            if f == "energy_drift":
-                continue
+        for f in fields:
             m = row[f]
-            cells.append("–" if m is None else f"{_num(m[0], 3)} ± {_num(m[1], 2)}")
+            cells.append("–" if m is None else
+                         f"{_num(m[0], 3)} ± {_num(m[1], 2)}" if doc else f"{m[0]:.3g} ± {m[1]:.2g}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -195,7 +187,7 @@ def main(argv=None):
     dirs = [Path(d) for d in a.dirs] or [d for d in DEFAULT_DIRS if d.exists()]
     runs = collect(dirs)
     stats = by_phase(runs)
-    print(doc_table(stats) if a.doc_table else table(stats))
+    print(table(stats, doc=a.doc_table))
     if a.json:
         Path(a.json).write_text(json.dumps(stats, indent=1))
     if a.points_json:

@@ -60,10 +60,11 @@ def summarise(by_seed: dict) -> dict:
         same = sum(by_seed[a][p][0] == by_seed[b][p][0] for p in points)
         pairs[f"{a}-{b}"] = {"same": same, "points": n,
                              "differ_at": [list(p) for p in points if by_seed[a][p][0] != by_seed[b][p][0]]}
-    ref = pairs.get("%d-%d" % REFERENCE_PAIR)
+    ref_key = "%d-%d" % REFERENCE_PAIR
+    ref = pairs.get(ref_key)
     if ref is not None:
         for key, v in pairs.items():
-            if key != "%d-%d" % REFERENCE_PAIR:
+            if key != ref_key:
                 v["fisher_p_vs_reference"] = fisher_exact(v["same"], n - v["same"], ref["same"], n - ref["same"])
     ref_seeds = [r for r in REFERENCE_PAIR if r in per_seed]
     ref_jams = sum(len(per_seed[r]["jammed"]) for r in ref_seeds)

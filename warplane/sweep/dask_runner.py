@@ -283,8 +283,8 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     """Run the points ``todo`` of a sweep (run settings ``rc``, a SweepRun) as tasks on ``client``:
     a point a task on the CPU, Ensemble batches of ``rc.replicas_per_batch`` points of equal L on
     CUDA.  ``on_done(result, series)`` and ``on_failed(record)`` are called here as each task ends;
-    ``should_stop()`` (polled every ``WAIT_POLL_SECONDS``, 0.2 s) stops the sweep: the tasks not started are cancelled, the
-    running ones are told (a Dask Event) to checkpoint their batch and return, and are waited for up to
+    ``should_stop()`` (polled every ``WAIT_POLL_SECONDS``, 0.2 s) stops the sweep: the tasks not started
+    are cancelled, the running ones are told (a Dask Event) to checkpoint their batch and return, and are waited for up to
     ``grace`` seconds.  Returns {"lost": {key: why} (tasks that raised, e.g. KilledWorker), "stopped": bool}."""
     from distributed import Event, as_completed
     from tqdm import tqdm
