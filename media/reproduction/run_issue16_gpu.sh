@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# The GPU runs of issue 16 (items 3 and 5); what is left of them is the gas sweep:
-#   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8, V0 = 20 first; the V0 = 15
-#                            and 12.5 batches, 16 points, are left)
+# The GPU runs of issue 16 (items 3 and 5), all stored; kept to run them again elsewhere:
+#   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8): stored (V0 = 20: H100,
+#                            2026-12-17, 153.5 s; V0 = 15 and 12.5: H200, 2026-12-24, 160 + 142 s in one call)
 #   diagram_pp_t10000_seed3  the L = 80 diagram's fourth seed (64 points, t = 10^4): stored
 #                            (H200, 2026-12-24, 402 s alone); give NAMES to run it again elsewhere
 # (Seed 2, diagram_pp_t10000, is stored: H200, 2026-12-17. The movies are made: on the CPU. The gas
-# sweep's V0 = 20 batch is stored (H100, 2026-12-17, 153.5 s a batch of 8): `start` copies its point files
-# into the new sweep directory, so that the sweep skips them, and `post` appends the new points to them.)
+# sweep is stored: `start` copies its point files into the new sweep directory, so that the sweep skips
+# them (run again, it finds nothing left to do), and `post` appends new points to them.)
 #
 #   export PYTHONPATH=/tmp/site:$PWD
 #   bash media/reproduction/run_issue16_gpu.sh start OUTDIR && \
