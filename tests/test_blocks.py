@@ -93,8 +93,13 @@ def test_blocks_report_a_nan_with_the_chunk_and_stop():
 def test_step_path_choice_and_bad_values(monkeypatch):
     import warplane.blocks
 
-    if MIN_REPLICAS is None:  # the path has not run on a GPU yet: "auto" never takes it
-        assert choose_step_path("auto", "cuda:0", 1024, "cells") == "graph"
+    monkeypatch.delenv("WARPLANE_STEP_PATH", raising=False)
+    assert MIN_REPLICAS == 8  # the measured crossover (docs/performance.md, 2026-12-24)
+    assert choose_step_path("auto", "cuda:0", 8, "cells") == "blocks"
+    assert choose_step_path("auto", "cuda:0", 7, "cells") == "graph"
+    assert choose_step_path("auto", "cuda:0", 1, "cells") == "graph"
+    monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", None)  # None: "auto" never takes the blocks
+    assert choose_step_path("auto", "cuda:0", 1024, "cells") == "graph"
     monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", 16)
     MIN = 16
     assert choose_step_path("auto", "cuda:0", MIN, "cells") == "blocks"

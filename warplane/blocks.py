@@ -15,9 +15,9 @@ block, with the ``cells`` builder's functions, before its next step.
 Per particle the step is the ``step`` kernel's arithmetic (the same ``wp.func`` functions), and
 trajectories do not depend on when lists are rebuilt (rows are sorted), so this path and the graph
 path of :mod:`warplane.graphs` give the same trajectory (tests/test_cuda.py checks it bit for bit);
-only speed differs.  ``step_path = "auto"`` takes it from :data:`MIN_REPLICAS` replicas on, once that
-number is measured (docs/performance.md); until the path has run on a GPU, MIN_REPLICAS is None and
-"auto" keeps the graph path.  A chunk is redone from its saved start after a list or cell overflow
+only speed differs.  ``step_path = "auto"`` takes it from :data:`MIN_REPLICAS` replicas on (8: where
+it overtakes the graph path on an H200, docs/performance.md, 2026-12-24); one system and small
+ensembles keep the graph path, which is faster there.  A chunk is redone from its saved start after a list or cell overflow
 (with grown arrays), as a graph block is.
 
 :class:`ReplicaBlocks` is a part of :class:`warplane.engine.Engine` (one of its bases); it works on
@@ -43,10 +43,11 @@ MAX_CLUSTER = 8
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
 #: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_CLUSTER; 1 turns clusters off).
 CLUSTER = None
-#: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on; None: never
-#: (the block path has passed its tests on the CPU, where a block is one thread, but not yet run on a
-#: GPU -- tests/test_cuda.py has its CUDA tests -- so "auto" keeps the graph path until it has).
-MIN_REPLICAS = None
+#: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
+#: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks):
+#: 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
+#: 64: 29.4-29.7 / 26.5-27.3, 256: 188 / 99; one system 6.9-8.8 / 9.1-9.7.
+MIN_REPLICAS = 8
 #: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas when that is
 #: set, else as "graph"), ``"graph"`` (captured graph blocks on CUDA, the host loop on the CPU),
 #: ``"blocks"``.

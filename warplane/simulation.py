@@ -61,8 +61,8 @@ class Simulation(Face):
     step_path : str, optional
         How CUDA steps are launched: "auto" (default), "graph" or "blocks" (see
         :mod:`warplane.blocks`): "blocks" runs each replica in one thread block, many steps a
-        launch (not yet run on a GPU: "auto" keeps "graph" until ``warplane.blocks.MIN_REPLICAS``
-        is set).  Same trajectory either way.
+        launch; "auto" takes "blocks" on CUDA from ``warplane.blocks.MIN_REPLICAS`` (8) replicas
+        on, where it is faster.  Same trajectory either way.
     should_stop : callable, optional
         ``should_stop() -> bool``, polled between chunks of ``PROTOCOL_CHUNK`` (200) steps of the
         initial protocol; when it returns True the constructor raises
