@@ -36,17 +36,21 @@ from .validation import require_choice
 __all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "STEP_PATHS", "choose_step_path",
            "cluster_size"]
 
-#: Threads per block on CUDA.
-BLOCK_DIM = 512
+#: Threads per block on CUDA: 1024 (H200, 2026-12-24, benchmarks/block_shape_scan.sh: 64 x 6400 replicas
+#: 21.8-24.0 µs/step against 27.3-28.3 at 512 and 44.2 at 256; 256 replicas 74.3-81.1 against 99.3-100.0;
+#: one system 7.2-8.1 against 8.3-9.7).
+BLOCK_DIM = 1024
 #: Largest thread-block cluster a replica runs on (8: the portable cluster size of sm_90).
 MAX_CLUSTER = 8
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
 #: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_CLUSTER; 1 turns clusters off).
 CLUSTER = None
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
-#: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks):
-#: 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
-#: 64: 29.4-29.7 / 26.5-27.3, 256: 188 / 99; one system 6.9-8.8 / 9.1-9.7.
+#: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks of 512
+#: threads): 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
+#: 64: 29.4-29.7 / 26.5-27.3; with 1024 threads, 8: 11.6-12.1 / 8.2-8.4, 16: 14.1-16.1 / 12.9-13.4,
+#: 64: 29.1-32.2 / 21.9-24.0, one system 7.8-8.7 / 7.2-8.1 (2 and 4 replicas not yet timed at 1024,
+#: so they keep the graphs).
 MIN_REPLICAS = 8
 #: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas when that is
 #: set, else as "graph"), ``"graph"`` (captured graph blocks on CUDA, the host loop on the CPU),
