@@ -36,7 +36,7 @@ from .validation import require_choice
 __all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "STEP_PATHS", "choose_step_path",
            "cluster_size"]
 
-#: Threads per block on CUDA: 1024 (H200, 2026-12-24, benchmarks/block_shape_scan.sh: 64 x 6400 replicas
+#: Threads per block on CUDA: 1024 (H200, 2026-12-24, SCAN=1 benchmarks/blocks_check.sh: 64 x 6400 replicas
 #: 21.8-24.0 µs/step against 27.3-28.3 at 512 and 44.2 at 256; 256 replicas 74.3-81.1 against 99.3-100.0;
 #: one system 7.2-8.1 against 8.3-9.7).
 BLOCK_DIM = 1024
