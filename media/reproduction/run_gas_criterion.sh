@@ -112,3 +112,9 @@ python $R --out ${S}/rows_t10000c --L 80 --points 12.5,0.1 --seed 10 --t-end 100
 python $R --out ${S}/rows_t10000c --L 80 --points 12.5,1.0 --seed 16 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
 python media/reproduction/gas_criterion.py ${S}/rows_t10000c --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000c --figure ''
 python media/reproduction/gas_psi_line.py
+# (12.5, 0.7) and (12.5, 0.85) (sessions 19 and 20, 2026-12-24), one core each, niced, in two legs: the
+# same command resumed each from its checkpoint at t = 3100 and 3400 (second legs 2390 and 2279 s):
+python $R --out ${S}/rows_t10000d --L 80 --points 12.5,0.7 --seed 14 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}/rows_t10000d --L 80 --points 12.5,0.85 --seed 15 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python media/reproduction/gas_criterion.py ${S}/rows_t10000d --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000d --figure ''
+python media/reproduction/gas_psi_line.py
