@@ -123,3 +123,8 @@ python $R --out ${S}/edge_t10000b --L 80 --points 17.5,0.0 --seed 23 --t-end 100
 python $R --out ${S}/edge_t10000b --L 80 --points 17.5,0.1 --seed 24 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
 python media/reproduction/gas_criterion.py ${S}/edge_t10000b --long '' --out media/reproduction/results/gas_criterion/psi_edge_t10000b --figure ''
 python media/reproduction/gas_psi_line.py
+# (12.5, 0.2) and (12.5, 0.3) from t = 0 (session 20, 2026-12-24), one core each, niced, 3377 and 3410 s:
+python $R --out ${S}/rows_t10000e --L 80 --points 12.5,0.2 --seed 11 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python $R --out ${S}/rows_t10000e --L 80 --points 12.5,0.3 --seed 12 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+python media/reproduction/gas_criterion.py ${S}/rows_t10000e --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000e --figure ''
+python media/reproduction/gas_psi_line.py
