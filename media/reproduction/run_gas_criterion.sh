@@ -91,40 +91,33 @@ python media/reproduction/gas_criterion.py ${S}_V15_t10000 ${S}_V15_t10000b --lo
 python media/reproduction/gas_psi_line.py
 # The rows' points without a t = 10^4 run, from t = 0 (2026-12-18, session 17 on). One seed, i.e. one
 # initial condition, per point, 10-22 in the order V0 = 12.5 at a_y/a_x = 0.1, 0.2, 0.3, 0.5, 0.7, 0.85, 1
-# (10-16), V0 = 15 at 0.2, 0.3, 0.5, 0.7, 0.85, 1 (17-22). (15, 0.2) and (15, 1) took 5286 and 5601 s, one
-# core each, niced:
-python $R --out ${S}/rows_t10000 --L 80 --points 15,0.2 --seed 17 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python $R --out ${S}/rows_t10000 --L 80 --points 15,1.0 --seed 22 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-# (15, 0.3) and (15, 0.5) (session 17-18), one core each, niced, ~6300 and ~6400 s in two legs (the first cut by
-# a session's end, the second resumed from the checkpoints at t = 5900 and 6400 by the same command):
-python $R --out ${S}/rows_t10000 --L 80 --points 15,0.3 --seed 18 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python $R --out ${S}/rows_t10000 --L 80 --points 15,0.5 --seed 19 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python media/reproduction/gas_criterion.py ${S}/rows_t10000 --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000 --figure ''
-python media/reproduction/gas_psi_line.py
+# (10-16), V0 = 15 at 0.2, 0.3, 0.5, 0.7, 0.85, 1 (17-22); 23, 24 for V0 = 17.5 at 0, 0.1. Each set below:
+# t10000_set DIR RESULTS POINT SEED [POINT SEED ...] runs its points (L = 80, t = 10^4, frames every 10 from
+# t = 5000, checkpoints every 100: the same command resumes a run), then analyses DIR into
+# results/gas_criterion/RESULTS and redraws gas_psi_line.png.
+t10000_set() {
+  local dir=$1 res=$2
+  shift 2
+  while [ $# -gt 0 ]; do
+    python $R --out $dir --L 80 --points $1 --seed $2 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
+    shift 2
+  done
+  python media/reproduction/gas_criterion.py $dir --long '' --out media/reproduction/results/gas_criterion/$res --figure ''
+  python media/reproduction/gas_psi_line.py
+}
+# (15, 0.2) and (15, 1) took 5286 and 5601 s, one core each, niced; (15, 0.3) and (15, 0.5) (sessions 17-18)
+# ~6300 and ~6400 s in two legs (the first cut by a session's end, the second resumed from the checkpoints
+# at t = 5900 and 6400 by the same command):
+t10000_set ${S}/rows_t10000 psi_rows_t10000 15,0.2 17 15,1.0 22 15,0.3 18 15,0.5 19
 # (15, 0.7) and (15, 0.85) (session 19, 2026-12-24), one core each, niced, 4154 and 4130 s (a fast phase of the VM),
 # analysed into a folder of their own (the earlier rows' run files are not kept):
-python $R --out ${S}/rows_t10000b --L 80 --points 15,0.7 --seed 20 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python $R --out ${S}/rows_t10000b --L 80 --points 15,0.85 --seed 21 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python media/reproduction/gas_criterion.py ${S}/rows_t10000b --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000b --figure ''
-python media/reproduction/gas_psi_line.py
+t10000_set ${S}/rows_t10000b psi_rows_t10000b 15,0.7 20 15,0.85 21
 # (12.5, 0.1) and (12.5, 1) (session 19), one core each, niced, 3196 and 3351 s:
-python $R --out ${S}/rows_t10000c --L 80 --points 12.5,0.1 --seed 10 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python $R --out ${S}/rows_t10000c --L 80 --points 12.5,1.0 --seed 16 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python media/reproduction/gas_criterion.py ${S}/rows_t10000c --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000c --figure ''
-python media/reproduction/gas_psi_line.py
+t10000_set ${S}/rows_t10000c psi_rows_t10000c 12.5,0.1 10 12.5,1.0 16
 # (12.5, 0.7) and (12.5, 0.85) (sessions 19 and 20, 2026-12-24), one core each, niced, in two legs: the
 # same command resumed each from its checkpoint at t = 3100 and 3400 (second legs 2390 and 2279 s):
-python $R --out ${S}/rows_t10000d --L 80 --points 12.5,0.7 --seed 14 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python $R --out ${S}/rows_t10000d --L 80 --points 12.5,0.85 --seed 15 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python media/reproduction/gas_criterion.py ${S}/rows_t10000d --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000d --figure ''
-python media/reproduction/gas_psi_line.py
+t10000_set ${S}/rows_t10000d psi_rows_t10000d 12.5,0.7 14 12.5,0.85 15
 # (17.5, 0) and (17.5, 0.1) to t = 10^4 from t = 0 (session 20, 2026-12-24), one core each, niced, 3106 and 2908 s:
-python $R --out ${S}/edge_t10000b --L 80 --points 17.5,0.0 --seed 23 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python $R --out ${S}/edge_t10000b --L 80 --points 17.5,0.1 --seed 24 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python media/reproduction/gas_criterion.py ${S}/edge_t10000b --long '' --out media/reproduction/results/gas_criterion/psi_edge_t10000b --figure ''
-python media/reproduction/gas_psi_line.py
+t10000_set ${S}/edge_t10000b psi_edge_t10000b 17.5,0.0 23 17.5,0.1 24
 # (12.5, 0.2) and (12.5, 0.3) from t = 0 (session 20, 2026-12-24), one core each, niced, 3377 and 3410 s:
-python $R --out ${S}/rows_t10000e --L 80 --points 12.5,0.2 --seed 11 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python $R --out ${S}/rows_t10000e --L 80 --points 12.5,0.3 --seed 12 --t-end 10000 --average-from 5000 --frame-every 10 --checkpoint-every 100
-python media/reproduction/gas_criterion.py ${S}/rows_t10000e --long '' --out media/reproduction/results/gas_criterion/psi_rows_t10000e --figure ''
-python media/reproduction/gas_psi_line.py
+t10000_set ${S}/rows_t10000e psi_rows_t10000e 12.5,0.2 11 12.5,0.3 12
