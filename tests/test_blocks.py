@@ -135,6 +135,25 @@ def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(mo
         _env_cluster()
 
 
+def test_smem_slots_take_a_replica_where_it_fits_and_the_switches_turn_them_off(monkeypatch):
+    import warplane.blocks as B
+
+    H200 = 232448  # opt-in shared memory a block of an H100 / H200 (227 KiB)
+    assert B.smem_slots(6400, 8, 1024, H200) == 6400           # float32, N = 6400: 51.2 kB
+    assert B.smem_slots(6400, 16, 1024, H200) == 6400          # float64: 102.4 kB
+    assert B.smem_slots(28000, 8, 1024, H200) == 28000
+    assert B.smem_slots(29000, 8, 1024, H200) == 0             # 232 kB + the allocator's 4 kB: no room
+    assert B.smem_slots(6400, 8, 1024, 48 * 1024) == 0         # a card without the opt-in
+    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "0")
+    assert B.smem_slots(6400, 8, 1024, H200) == 0
+    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "yes")
+    with pytest.raises(ValueError, match="WARPLANE_BLOCK_SMEM must be 0 or 1"):
+        B.smem_slots(6400, 8, 1024, H200)
+    monkeypatch.delenv("WARPLANE_BLOCK_SMEM")
+    monkeypatch.setattr(B, "SMEM", False)
+    assert B.smem_slots(6400, 8, 1024, H200) == 0
+
+
 def test_blocks_with_spatial_sorting_equal_the_step_loop_with_it():
     """Sorting every 50 steps permutes the particles and forces a rebuild, which the block path takes
     as every replica's request: the same trajectory as the step loop sorting at the same steps."""

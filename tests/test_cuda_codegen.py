@@ -72,6 +72,34 @@ def test_every_cuda_kernel_compiles(ptx_accesses):
     modules = {v.module for v in vars(k).values() if isinstance(v, wp.Kernel)}
     modules |= {kern.module for kern in get_sort_kernels(wp.float32)}
     modules.add(K.get_block_kernel(k, 128, cluster=2).module)
+    modules.add(K.get_block_kernel(k, 1024, cluster=2, smem=6400).module)
     assert len(modules) >= 15
     for m in sorted(modules, key=lambda m: m.name):
         ptx_accesses(m)
+
+
+@pytest.mark.parametrize("dtype, c", [(wp.float32, "f32"), (wp.float64, "f64")])
+def test_block_kernel_gathers_from_shared_memory_it_reserves(dtype, c, tmp_path):
+    """With ``smem`` the replica blocks' force loop reads the neighbours from shared memory (vector
+    loads), the copy is refilled by vector stores, and the kernel's metadata asks Warp for the dynamic
+    shared memory of ``smem`` positions (which Warp opts in at load), compiled for 1024 threads a block."""
+    import json
+
+    k = K.get_kernels(dtype, "wca")
+    m = K.get_block_kernel(k, 1024, cluster=2, smem=6400).module
+    try:
+        paths = wp.compile_aot_module(m, arch=90, module_dir=str(tmp_path), use_ptx=True)
+    except RuntimeError as e:
+        if "nvrtc" in str(e).lower() or "without cuda" in str(e).lower():
+            pytest.skip(f"this Warp cannot compile CUDA here: {e}")
+        raise
+    ptx = next(p for p in paths if str(p).endswith(".ptx")).read_bytes().decode("latin-1")
+    assert len(re.findall(rf"ld\.shared\.v2\.{c}", ptx)) >= 4       # the four gathers of the row loop
+    assert len(re.findall(rf"st\.shared\.v2\.{c}", ptx)) >= 1
+    meta = json.loads(next(tmp_path.glob("*.meta")).read_text())
+    assert list(meta.values()) == [6400 * 2 * wp.types.type_size_in_bytes(dtype)]
+    assert "#define WP_TILE_BLOCK_DIM 1024" in next(tmp_path.glob("*.cu")).read_text()
+    plain = K.get_block_kernel(k, 1024, cluster=2).module   # smem = 0: no shared gathers, no reservation
+    paths = wp.compile_aot_module(plain, arch=90, module_dir=str(tmp_path / "plain"), use_ptx=True)
+    ptx = next(p for p in paths if str(p).endswith(".ptx")).read_bytes().decode("latin-1")
+    assert not re.findall(rf"ld\.shared\.v2\.{c}", ptx)

@@ -33,8 +33,8 @@ import warp as wp
 from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
 from .validation import require_choice
 
-__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "STEP_PATHS", "choose_step_path",
-           "cluster_size"]
+__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "SMEM", "STEP_PATHS", "choose_step_path",
+           "cluster_size", "smem_slots"]
 
 #: Threads per block on CUDA: 1024 (H200, 2026-12-24, SCAN=1 benchmarks/blocks_check.sh: 64 x 6400 replicas
 #: 21.8-24.0 µs/step against 27.3-28.3 at 512 and 44.2 at 256; 256 replicas 74.3-81.1 against 99.3-100.0;
@@ -45,6 +45,10 @@ MAX_CLUSTER = 8
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
 #: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_CLUSTER; 1 turns clusters off).
 CLUSTER = None
+#: Whether a block gathers its neighbours' positions from a copy of its replica's positions in shared
+#: memory (CUDA, where a replica's positions fit in a block's shared memory beside the rest); None: yes
+#: where they fit, False: never (to compare; or the environment variable WARPLANE_BLOCK_SMEM=0).
+SMEM = None
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
 #: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks of 512
 #: threads): 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
@@ -87,6 +91,18 @@ def cluster_size(replicas: int, sm_count: int, arch: int) -> int:
     return c
 
 
+def smem_slots(n: int, item_bytes: int, block_dim: int, max_bytes: int) -> int:
+    """Shared-memory position slots of a block (0: the gathers read global memory): n, the particles of a
+    replica, when their positions (``item_bytes`` each) fit in ``max_bytes`` beside the tile allocator's
+    own 4 bytes a thread and 1 KiB of margin, and neither :data:`SMEM` nor WARPLANE_BLOCK_SMEM is off."""
+    env = os.environ.get("WARPLANE_BLOCK_SMEM", "")
+    if env not in ("", "0", "1"):
+        raise ValueError(f"environment variable WARPLANE_BLOCK_SMEM must be 0 or 1, got {env!r}")
+    if SMEM is False or env == "0":
+        return 0
+    return n if n * item_bytes + 4 * block_dim + 1024 <= max_bytes else 0
+
+
 def _env_cluster() -> int:
     text = os.environ.get("WARPLANE_BLOCK_CLUSTER", "")
     if not text:
@@ -119,15 +135,17 @@ class ReplicaBlocks:
         if self._rflag is None:
             self._rflag = wp.zeros(self._R, dtype=int, device=dev)
             if dev == "cpu":
-                self._block_dim, self._cluster = 1, 1
+                self._block_dim, self._cluster, self._smem = 1, 1, 0
             else:
                 d = wp.get_device(dev)
                 self._block_dim = BLOCK_DIM
                 self._cluster = CLUSTER or _env_cluster() or cluster_size(self._R, d.sm_count, d.arch)
+                self._smem = smem_slots(self._n, 2 * wp.types.type_size_in_bytes(k.dtype), BLOCK_DIM,
+                                        d.max_shared_memory_per_block)
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
-        kernel = get_block_kernel(k, bd, c)
+        kernel = get_block_kernel(k, bd, c, self._smem)
         launch = {} if dev == "cpu" else {"block_dim": bd}
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)

@@ -131,6 +131,54 @@ def store2_f64(a: wp.array(dtype=wp.vec2d), i: int, v: wp.vec2d):
 #: The vector load and store of each precision.
 _VEC2_ACCESS = {wp.float32: (load2_f32, store2_f32), wp.float64: (load2_f64, store2_f64)}
 
+# Slot k of the block's dynamic shared memory as a vec2 (the replica blocks' copy of their replica's
+# positions, :func:`get_block_kernel` with ``smem``).  Warp sizes and opts in the dynamic shared memory
+# of a kernel from the tiles it allocates: the block kernel allocates one shared tile of its positions'
+# size and nothing else, so the tile starts at the base of the dynamic shared memory, where these
+# accesses read and write.  On the CPU (where the block kernel never takes this path) they are no-ops.
+_SMEM_LOAD2 = """
+#if defined(__CUDA_ARCH__)
+extern __shared__ __align__(16) char warplane_smem[];
+const {c}2 p = reinterpret_cast<const {c}2*>(warplane_smem)[k];
+return wp::vec_t<2, {c}>(p.x, p.y);
+#else
+return wp::vec_t<2, {c}>();
+#endif
+"""
+_SMEM_STORE2 = """
+#if defined(__CUDA_ARCH__)
+extern __shared__ __align__(16) char warplane_smem[];
+reinterpret_cast<{c}2*>(warplane_smem)[k] = make_{c}2(v[0], v[1]);
+#endif
+"""
+
+
+@wp.func_native(_SMEM_LOAD2.format(c="float"))
+def smem_load2_f32(k: int) -> wp.vec2f:
+    """Slot k of the block's shared positions (float32)."""
+    ...
+
+
+@wp.func_native(_SMEM_LOAD2.format(c="double"))
+def smem_load2_f64(k: int) -> wp.vec2d:
+    """Slot k of the block's shared positions (float64)."""
+    ...
+
+
+@wp.func_native(_SMEM_STORE2.format(c="float"))
+def smem_store2_f32(k: int, v: wp.vec2f):
+    """Slot k of the block's shared positions = v (float32)."""
+    ...
+
+
+@wp.func_native(_SMEM_STORE2.format(c="double"))
+def smem_store2_f64(k: int, v: wp.vec2d):
+    """Slot k of the block's shared positions = v (float64)."""
+    ...
+
+
+_SMEM_ACCESS = {wp.float32: (smem_load2_f32, smem_store2_f32), wp.float64: (smem_load2_f64, smem_store2_f64)}
+
 
 @functools.cache
 def _types(dtype):
@@ -238,7 +286,9 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         e = wp.where(inside, e, dtype(0.0))
         return vec3(ff * dx, ff * dy, e), inside
 
-    def make_row_sum(name: str, serial: bool, energy: bool):
+    smem_load2 = _SMEM_ACCESS[dtype][0]
+
+    def make_row_sum(name: str, serial: bool, energy: bool, smem: bool = False):
         """The one neighbour-row loop, generated in three variants (``serial`` and ``energy`` are
         compile-time constants: ``wp.static`` drops the code of the other variants):
 
@@ -254,6 +304,9 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
           complete; f_acc is zero before and after the launch.  Rows are sorted (sort_row), so the
           j > i entries are the row's tail, from position ``first`` on (:func:`row_first`; the
           builders store it per particle in ``nbr_first``).  The other variants ignore ``first``.
+        * ``full_row_sum_smem`` (smem = True, through ``pair_force_smem``): ``full_row_sum`` with the
+          neighbours' positions read from the replica block's shared copy (slot j - first, ``first``
+          being the replica's first index; :func:`get_block_kernel`): the same values, the same sum.
 
         Returns (F_x, F_y, energy or 0).  ``f_acc`` is read and written by the serial variant only
         (the others may be passed any vec2 array).  The full-row loop is unrolled by 4: four
@@ -300,10 +353,16 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     j1 = nbr[k1, i]
                     j2 = nbr[k2, i]
                     j3 = nbr[k3, i]
-                    x0 = load2(x, j0)
-                    x1 = load2(x, j1)
-                    x2 = load2(x, j2)
-                    x3 = load2(x, j3)
+                    if wp.static(smem):
+                        x0 = smem_load2(j0 - first)
+                        x1 = smem_load2(j1 - first)
+                        x2 = smem_load2(j2 - first)
+                        x3 = smem_load2(j3 - first)
+                    else:
+                        x0 = load2(x, j0)
+                        x1 = load2(x, j1)
+                        x2 = load2(x, j2)
+                        x3 = load2(x, j3)
                     t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
                     t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
                     t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
@@ -342,12 +401,20 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     full_rows = make_row_sum("full_row_sum", serial=False, energy=False)
     full_rows_energy = make_row_sum("full_row_sum_energy", serial=False, energy=True)
     pair_force_serial_from = make_row_sum("pair_force_serial_from", serial=True, energy=False)
+    full_rows_smem = make_row_sum("full_row_sum_smem", serial=False, energy=False, smem=True)
 
     @wp.func
     def pair_force(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
         """The force on i summed over its whole row (``f_acc`` unused)."""
         return full_rows(i, x, nbr, nbr_count, L, pp, f_acc, 0)
+
+    @wp.func
+    def pair_force_smem(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                        L: dtype, pp: PairParams, base: int):
+        """:func:`pair_force` with the neighbours read from the block's shared positions, slot j - base
+        (CUDA replica blocks only)."""
+        return full_rows_smem(i, x, nbr, nbr_count, L, pp, x, base)
 
     @wp.func
     def pair_force_energy(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int),
@@ -778,7 +845,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             setattr(ns, name, obj)
     # the functions that :func:`get_block_kernel` composes into its kernel (and the probes in benchmarks/probe)
     ns.energy_force = energy_force
-    ns.funcs = dict(pair_force=pair_force, pair_force_serial_from=pair_force_serial_from, row_first=row_first,
+    ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from, row_first=row_first,
                     integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
     return ns
 
@@ -810,19 +877,26 @@ def cluster_sync():
     ...
 
 
-def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1):
+def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 0):
     """The replica-block kernel ``run_blocks`` of kernels ``k``, compiled for CUDA thread blocks of
     ``block_dim`` threads (``__launch_bounds__``) and, for ``cluster`` > 1, clusters of that many
-    blocks (one replica a cluster, synchronised with :func:`cluster_sync`); cached."""
-    return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster))
+    blocks (one replica a cluster, synchronised with :func:`cluster_sync`); with ``smem`` > 0 (CUDA,
+    at least the particles of a replica) every block keeps a copy of its replica's positions in
+    ``smem`` slots of shared memory, from which the force loop gathers; cached."""
+    return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster), int(smem))
 
 
 @functools.cache
-def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
+def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int = 0):
     k = _get_kernels(dtype, energy_force)
     sync = cluster_sync if cluster > 1 else block_sync
     vec2, pos, PairParams = k.vec2, k.pos, k.PairParams
     pair_force = k.funcs["pair_force"]
+    pair_force_smem = k.funcs["pair_force_smem"]
+    load2, _ = _VEC2_ACCESS[dtype]
+    smem_store2 = _SMEM_ACCESS[dtype][1]
+    use_smem = smem > 0
+    smem_slots = max(smem, 1)
     integrate = k.funcs["integrate"]
     bin_one = k.funcs["bin_one"]
     row_from_cells = k.funcs["row_from_cells"]
@@ -859,9 +933,21 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
         """One step of replica r's particles: exactly the ``step`` kernel's arithmetic per particle
         (full-row :func:`pair_force`, :func:`integrate`), the rebuild request in rflag[r]."""
         for i in range(r * n + lane, (r + 1) * n, bd):
-            fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
+            if wp.static(use_smem):
+                fe = pair_force_smem(i, x, nbr, nbr_count, L, pp, r * n)
+            else:
+                fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
             integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
                       max_move2, max_step2, x_out, image, rflag, r, status)
+        return 0
+
+    @wp.func
+    def fill_smem(r: int, lane: int, n: int, x: wp.array(dtype=pos)):
+        """The block's shared copy of replica r's positions from x (every block of a cluster keeps
+        the whole replica: its threads read it block-wide), then the block's barrier."""
+        for k_ in range(lane % block_dim, n, block_dim):
+            smem_store2(k_, load2(x, r * n + k_))
+        block_sync()
         return 0
 
     options = dict(cluster_dim=cluster) if cluster > 1 else {}
@@ -892,6 +978,14 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
         r = tid // bd
         lane = tid - r * bd
         big = dtype(1.0e30)
+        if wp.static(use_smem):
+            # reserves (and opts in) the dynamic shared memory that fill_smem / smem_load2 use; never
+            # read as a tile
+            shared_x = wp.tile_empty(shape=(smem_slots,), dtype=pos, storage="shared")
+            if parity == 0:
+                fill_smem(r, lane, n, x0)
+            else:
+                fill_smem(r, lane, n, x1)
         for s in range(steps):
             par = (parity + s) % 2
             if rflag[r] != 0:
@@ -911,5 +1005,13 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int):
                 block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
                            x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc)
             sync()
+            if wp.static(use_smem):  # the positions just written, for the next step's gathers
+                if par == 0:
+                    fill_smem(r, lane, n, x1)
+                else:
+                    fill_smem(r, lane, n, x0)
 
+    # the tile allocator's per-thread table has WP_TILE_BLOCK_DIM entries: the module's default block_dim
+    # (256) would be too few for a launch of more threads per block compiled ahead of time
+    run_blocks.module.options["block_dim"] = block_dim
     return run_blocks

@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# The replica blocks' shared-memory gathers (warplane.blocks.SMEM) against their global-memory gathers
+# (WARPLANE_BLOCK_SMEM=0) and the graph path, one call on the GPU machine:
+#   PART=test   tests/test_cuda.py whole (bitwise equality of the block and graph paths, smem on);
+#   PART=bench  bench_engine.py: graph, blocks smem off / on alternated twice, 64 and 256 replicas of
+#               N = 6400 and one system, the lattice order and a shuffled order (--shuffle: what a long
+#               run's mixing does to the particles' order in memory);
+#   PART=diagram benchmarks/diagram_gap.py --t-end ${T_END:-1000} with smem off and on.
+# Usage (Warp under /tmp/site):  export PYTHONPATH=/tmp/site:$PWD; PART=bench bash benchmarks/smem_check.sh
+# Everything in $OUT/smem_check_$PART.tgz, a table last.
+set -uo pipefail
+export PYTHONUNBUFFERED=1
+OUT=${OUT:-/tmp/smem_check_out}
+PART=${PART:-bench}
+R=$OUT/$PART; mkdir -p $R
+nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader > $R/card.txt
+date -u +%FT%TZ >> $R/card.txt
+case $PART in
+test)
+  timeout ${TEST_LIMIT:-240} python3 -m pytest tests/test_cuda.py -q -rs -p no:cacheprovider > $R/test_cuda.log 2>&1
+  echo "rc $?" >> $R/test_cuda.log
+  tail -n 15 $R/test_cuda.log > $R/table.txt ;;
+bench)
+  S="--device cuda:0 --steps ${STEPS:-20000} --repeats 3"
+  run() {
+    local name=$1 smem=$2; shift 2
+    WARPLANE_BLOCK_SMEM=$smem timeout 90 python3 benchmarks/bench_engine.py $S "$@" --out $R/$name > $R/$name.log 2>&1 \
+      || echo "$name: rc $?" >> $R/failed.txt
+    grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
+  }
+  run graph_a 1 --sizes 80 --ensembles 64,256 --step-path graph
+  for rep in a b; do
+    for smem in 0 1; do
+      run "blocks_smem${smem}_$rep" $smem --sizes 80 --ensembles 8,64,256 --step-path blocks
+      run "blocks_smem${smem}_shuf_$rep" $smem --sizes '' --ensembles 64 --step-path blocks --shuffle
+    done
+  done
+  run graph_b 1 --sizes 80 --ensembles 64,256 --step-path graph ;;
+diagram)
+  for smem in 1 0; do
+    WARPLANE_BLOCK_SMEM=$smem timeout 280 python3 benchmarks/diagram_gap.py --t-end ${T_END:-1000} --out $R/smem$smem \
+      > $R/diagram_smem$smem.log 2>&1 || echo "diagram smem$smem: rc $?" >> $R/failed.txt
+    tail -n 6 $R/diagram_smem$smem.log | sed "s/^/smem$smem  /" >> $R/table.txt
+  done
+  rm -rf $R/smem*/*/checkpoints ;;
+esac
+(cd $OUT && tar czf smem_check_$PART.tgz $PART)
+cat $R/failed.txt 2>/dev/null
+cat $R/table.txt
