@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # The replica blocks' shared-memory gathers (warplane.blocks.SMEM) against their global-memory gathers
-# (WARPLANE_BLOCK_SMEM=0) and the graph path, one call on the GPU machine:
+# (WARPLANE_BLOCK_SMEM=0 | copy | push) and the graph path, one call on the GPU machine:
 #   PART=test   tests/test_cuda.py whole (bitwise equality of the block and graph paths, smem on);
-#   PART=bench  bench_engine.py: graph, blocks smem off / on alternated twice, 64 and 256 replicas of
-#               N = 6400 and one system, the lattice order and a shuffled order (--shuffle: what a long
-#               run's mixing does to the particles' order in memory);
-#   PART=diagram benchmarks/diagram_gap.py --t-end ${T_END:-1000} with smem off and on.
+#   PART=bench  bench_engine.py: graph, blocks with smem 0 / copy / push alternated twice, 8, 64 and 256
+#               replicas of N = 6400 and one system, then 64 replicas in a shuffled order (--shuffle: what
+#               a long run's mixing does to the particles' order in memory), the graph path again;
+#   PART=diagram benchmarks/diagram_gap.py --t-end ${T_END:-1000} with smem ${MODES:-push 0}.
 # Usage (Warp under /tmp/site):  export PYTHONPATH=/tmp/site:$PWD; PART=bench bash benchmarks/smem_check.sh
 # Everything in $OUT/smem_check_$PART.tgz, a table last.
 set -uo pipefail
@@ -28,16 +28,18 @@ bench)
       || echo "$name: rc $?" >> $R/failed.txt
     grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
   }
-  run graph_a 1 --sizes 80 --ensembles 64,256 --step-path graph
+  run graph_a "" --sizes 80 --ensembles 64,256 --step-path graph
   for rep in a b; do
-    for smem in 0 1; do
-      run "blocks_smem${smem}_$rep" $smem --sizes 80 --ensembles 8,64,256 --step-path blocks
-      run "blocks_smem${smem}_shuf_$rep" $smem --sizes '' --ensembles 64 --step-path blocks --shuffle
+    for smem in 0 copy push; do
+      run "blocks_${smem}_$rep" $smem --sizes 80 --ensembles 8,64,256 --step-path blocks
     done
   done
-  run graph_b 1 --sizes 80 --ensembles 64,256 --step-path graph ;;
+  for smem in 0 copy push; do
+    run "blocks_${smem}_shuf" $smem --sizes '' --ensembles 64 --step-path blocks --shuffle
+  done
+  run graph_b "" --sizes 80 --ensembles 64,256 --step-path graph ;;
 diagram)
-  for smem in 1 0; do
+  for smem in ${MODES:-push 0}; do
     WARPLANE_BLOCK_SMEM=$smem timeout 280 python3 benchmarks/diagram_gap.py --t-end ${T_END:-1000} --out $R/smem$smem \
       > $R/diagram_smem$smem.log 2>&1 || echo "diagram smem$smem: rc $?" >> $R/failed.txt
     tail -n 6 $R/diagram_smem$smem.log | sed "s/^/smem$smem  /" >> $R/table.txt

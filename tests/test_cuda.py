@@ -360,11 +360,17 @@ def test_cuda_yukawa_forces_and_energy_match_all_pairs_reference(builder):
 
 
 # ------------------------------------------------------------------ the replica-block path (warplane.blocks)
-@pytest.mark.parametrize("precision", ["float64", "float32"])
-def test_blocks_equal_graph_bitwise(precision):
-    """One thread block a replica, 200 steps a launch, the rebuild test after every step: the same
-    trajectory as the captured graph blocks (launch per step, test every 4 steps), bit for bit, for
-    replicas of different drive and friction (whose lists are rebuilt at different steps)."""
+@pytest.mark.parametrize("precision, smem, cluster", [("float64", "push", ""), ("float32", "push", ""),
+                                                     ("float64", "copy", ""), ("float32", "0", ""),
+                                                     ("float32", "push", "1"), ("float64", "push", "2")])
+def test_blocks_equal_graph_bitwise(precision, smem, cluster, monkeypatch):
+    """One thread block (or cluster) a replica, 200 steps a launch, the rebuild test after every step: the
+    same trajectory as the captured graph blocks (launch per step, test every 4 steps), bit for bit, for
+    replicas of different drive and friction (whose lists are rebuilt at different steps) -- with the
+    neighbours gathered from shared copies kept by pushes (into every block of a cluster of 8, 2 or
+    1) or by refills, or from global memory (WARPLANE_BLOCK_SMEM)."""
+    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", smem)
+    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", cluster)
     base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=200)
     params = [base.replace(V0=v, friction_ratio=fr) for v, fr in ((2.0, 1.0), (5.0, 0.2), (8.0, 0.5), (12.0, 1.0))]
     graph = wl.Ensemble(params, seeds=[0, 1, 2, 3], device=DEV, precision=precision, step_path="graph")
@@ -375,6 +381,8 @@ def test_blocks_equal_graph_bitwise(precision):
     x0 = graph.snapshot(3).positions
     graph.run(1001)   # an odd count: the blocks' parity, the graph's host-stepped rest
     blocks.run(1001)
+    assert blocks.engine._smem == ((400, smem) if smem != "0" else (0, ""))
+    assert blocks.engine._cluster == int(cluster or 8)
     for a, b in zip(graph.snapshots(), blocks.snapshots()):
         assert same_state(a, b)
         assert np.array_equal(a.images, b.images)

@@ -73,33 +73,46 @@ def test_every_cuda_kernel_compiles(ptx_accesses):
     modules |= {kern.module for kern in get_sort_kernels(wp.float32)}
     modules.add(K.get_block_kernel(k, 128, cluster=2).module)
     modules.add(K.get_block_kernel(k, 1024, cluster=2, smem=6400).module)
+    modules.add(K.get_block_kernel(k, 1024, cluster=8, smem=6400, smem_mode="push").module)
     assert len(modules) >= 15
     for m in sorted(modules, key=lambda m: m.name):
         ptx_accesses(m)
 
 
-@pytest.mark.parametrize("dtype, c", [(wp.float32, "f32"), (wp.float64, "f64")])
-def test_block_kernel_gathers_from_shared_memory_it_reserves(dtype, c, tmp_path):
-    """With ``smem`` the replica blocks' force loop reads the neighbours from shared memory (vector
-    loads), the copy is refilled by vector stores, and the kernel's metadata asks Warp for the dynamic
-    shared memory of ``smem`` positions (which Warp opts in at load), compiled for 1024 threads a block."""
+def _ptx_and_meta(module, out):
     import json
 
-    k = K.get_kernels(dtype, "wca")
-    m = K.get_block_kernel(k, 1024, cluster=2, smem=6400).module
     try:
-        paths = wp.compile_aot_module(m, arch=90, module_dir=str(tmp_path), use_ptx=True)
+        paths = wp.compile_aot_module(module, arch=90, module_dir=str(out), use_ptx=True)
     except RuntimeError as e:
         if "nvrtc" in str(e).lower() or "without cuda" in str(e).lower():
             pytest.skip(f"this Warp cannot compile CUDA here: {e}")
         raise
     ptx = next(p for p in paths if str(p).endswith(".ptx")).read_bytes().decode("latin-1")
+    meta = json.loads(next(out.glob("*.meta")).read_text())
+    return ptx, list(meta.values()), next(out.glob("*.cu")).read_text()
+
+
+@pytest.mark.parametrize("dtype, c", [(wp.float32, "f32"), (wp.float64, "f64")])
+def test_block_kernel_gathers_from_shared_memory_it_reserves(dtype, c, tmp_path):
+    """With ``smem`` the replica blocks' force loop reads the neighbours from shared memory (vector
+    loads); "copy" refills its copy by vector stores, "push" stores each new position into the shared
+    memory of every block of the cluster (``mapa`` + ``st.shared::cluster``, one a block); the kernel's
+    metadata asks Warp for the dynamic shared memory of its copies (which Warp opts in at load),
+    compiled for 1024 threads a block."""
+    k = K.get_kernels(dtype, "wca")
+    item = 2 * wp.types.type_size_in_bytes(dtype)
+    ptx, smem, cu = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2, smem=6400).module, tmp_path / "copy")
     assert len(re.findall(rf"ld\.shared\.v2\.{c}", ptx)) >= 4       # the four gathers of the row loop
     assert len(re.findall(rf"st\.shared\.v2\.{c}", ptx)) >= 1
-    meta = json.loads(next(tmp_path.glob("*.meta")).read_text())
-    assert list(meta.values()) == [6400 * 2 * wp.types.type_size_in_bytes(dtype)]
-    assert "#define WP_TILE_BLOCK_DIM 1024" in next(tmp_path.glob("*.cu")).read_text()
-    plain = K.get_block_kernel(k, 1024, cluster=2).module   # smem = 0: no shared gathers, no reservation
-    paths = wp.compile_aot_module(plain, arch=90, module_dir=str(tmp_path / "plain"), use_ptx=True)
-    ptx = next(p for p in paths if str(p).endswith(".ptx")).read_bytes().decode("latin-1")
-    assert not re.findall(rf"ld\.shared\.v2\.{c}", ptx)
+    assert "st.shared::cluster" not in ptx
+    assert smem == [6400 * item] and "#define WP_TILE_BLOCK_DIM 1024" in cu
+    ptx, smem, cu = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=8, smem=6400, smem_mode="push").module,
+                                  tmp_path / "push")
+    assert len(re.findall(rf"ld\.shared\.v2\.{c}", ptx)) >= 4
+    assert len(re.findall(rf"st\.shared::cluster\.v2\.{c}", ptx)) >= 2 and "mapa.shared::cluster" in ptx
+    assert smem == [2 * 6400 * item]
+    ptx, smem, _ = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2).module, tmp_path / "plain")
+    assert not re.findall(rf"ld\.shared\.v2\.{c}", ptx) and smem == [0]   # smem = 0: global gathers
+    with pytest.raises(ValueError, match="smem_mode must be one of"):
+        K.get_block_kernel(k, 1024, smem=6400, smem_mode="pull")

@@ -34,7 +34,7 @@ from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
 from .validation import require_choice
 
 __all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "SMEM", "STEP_PATHS", "choose_step_path",
-           "cluster_size", "smem_slots"]
+           "cluster_size", "smem_plan"]
 
 #: Threads per block on CUDA: 1024 (H200, 2026-12-24, SCAN=1 benchmarks/blocks_check.sh: 64 x 6400 replicas
 #: 21.8-24.0 µs/step against 27.3-28.3 at 512 and 44.2 at 256; 256 replicas 74.3-81.1 against 99.3-100.0;
@@ -45,9 +45,11 @@ MAX_CLUSTER = 8
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
 #: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_CLUSTER; 1 turns clusters off).
 CLUSTER = None
-#: Whether a block gathers its neighbours' positions from a copy of its replica's positions in shared
-#: memory (CUDA, where a replica's positions fit in a block's shared memory beside the rest); None: yes
-#: where they fit, False: never (to compare; or the environment variable WARPLANE_BLOCK_SMEM=0).
+#: How a block keeps its replica's positions in shared memory for the force loop's gathers (CUDA):
+#: "push" (two copies, x_{n+1} stored into every block of the cluster as it is computed), "copy" (one
+#: copy, refilled from global memory after each step), False (none: the gathers read global memory), or
+#: None: the first of "push", "copy" whose copies fit in a block's shared memory.  The environment
+#: variable WARPLANE_BLOCK_SMEM (0, copy or push) overrides it (to compare).
 SMEM = None
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
 #: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks of 512
@@ -91,16 +93,26 @@ def cluster_size(replicas: int, sm_count: int, arch: int) -> int:
     return c
 
 
-def smem_slots(n: int, item_bytes: int, block_dim: int, max_bytes: int) -> int:
-    """Shared-memory position slots of a block (0: the gathers read global memory): n, the particles of a
-    replica, when their positions (``item_bytes`` each) fit in ``max_bytes`` beside the tile allocator's
-    own 4 bytes a thread and 1 KiB of margin, and neither :data:`SMEM` nor WARPLANE_BLOCK_SMEM is off."""
+def smem_plan(n: int, item_bytes: int, block_dim: int, max_bytes: int) -> tuple[int, str]:
+    """(shared-memory slots a copy, mode) of a block: (n, "push") when two copies of a replica's n
+    positions (``item_bytes`` each) fit in ``max_bytes`` beside the tile allocator's own 4 bytes a thread
+    and 1 KiB of margin, else (n, "copy") when one does, else (0, "") -- as :data:`SMEM` or
+    WARPLANE_BLOCK_SMEM ask."""
     env = os.environ.get("WARPLANE_BLOCK_SMEM", "")
-    if env not in ("", "0", "1"):
-        raise ValueError(f"environment variable WARPLANE_BLOCK_SMEM must be 0 or 1, got {env!r}")
-    if SMEM is False or env == "0":
-        return 0
-    return n if n * item_bytes + 4 * block_dim + 1024 <= max_bytes else 0
+    if env not in ("", "0", "copy", "push"):
+        raise ValueError(f"environment variable WARPLANE_BLOCK_SMEM must be 0, copy or push, got {env!r}")
+    want = {"": SMEM, "0": False}.get(env, env)
+    if want not in (None, False, "copy", "push"):
+        raise ValueError(f"warplane.blocks.SMEM must be None, False, 'copy' or 'push', got {want!r}")
+    if want is False:
+        return 0, ""
+    fits = {m: copies * n * item_bytes + 4 * block_dim + 1024 <= max_bytes for m, copies in (("push", 2), ("copy", 1))}
+    for mode in ("push", "copy"):
+        if want in (None, mode) and fits[mode]:
+            return n, mode
+    if want == "push" and fits["copy"]:
+        return n, "copy"
+    return 0, ""
 
 
 def _env_cluster() -> int:
@@ -135,17 +147,17 @@ class ReplicaBlocks:
         if self._rflag is None:
             self._rflag = wp.zeros(self._R, dtype=int, device=dev)
             if dev == "cpu":
-                self._block_dim, self._cluster, self._smem = 1, 1, 0
+                self._block_dim, self._cluster, self._smem = 1, 1, (0, "copy")
             else:
                 d = wp.get_device(dev)
                 self._block_dim = BLOCK_DIM
                 self._cluster = CLUSTER or _env_cluster() or cluster_size(self._R, d.sm_count, d.arch)
-                self._smem = smem_slots(self._n, 2 * wp.types.type_size_in_bytes(k.dtype), BLOCK_DIM,
-                                        d.max_shared_memory_per_block)
+                self._smem = smem_plan(self._n, 2 * wp.types.type_size_in_bytes(k.dtype), BLOCK_DIM,
+                                       d.max_shared_memory_per_block)
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
-        kernel = get_block_kernel(k, bd, c, self._smem)
+        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy")
         launch = {} if dev == "cpu" else {"block_dim": bd}
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)

@@ -177,7 +177,43 @@ def smem_store2_f64(k: int, v: wp.vec2d):
     ...
 
 
-_SMEM_ACCESS = {wp.float32: (smem_load2_f32, smem_store2_f32), wp.float64: (smem_load2_f64, smem_store2_f64)}
+# Slot k of the shared positions of every block of the thread's cluster (its c blocks) = v: sm_90
+# distributed shared memory (``mapa`` + ``st.shared::cluster``), made visible to the cluster by the next
+# cluster barrier (:func:`cluster_sync`, release / acquire); a plain shared store for c = 1.
+_SMEM_PUSH2 = """
+#if defined(__CUDA_ARCH__)
+extern __shared__ __align__(16) char warplane_smem[];
+{c}2* p = reinterpret_cast<{c}2*>(warplane_smem) + k;
+#if (__CUDA_ARCH__ >= 900)
+if (c > 1) {{
+    const unsigned int a = static_cast<unsigned int>(__cvta_generic_to_shared(p));
+    for (int rank = 0; rank < c; ++rank) {{
+        unsigned int ra;
+        asm volatile("mapa.shared::cluster.u32 %0, %1, %2;" : "=r"(ra) : "r"(a), "r"(rank));
+        asm volatile("st.shared::cluster.v2.{t} [%0], {{%1, %2}};" :: "r"(ra), "{r}"(v[0]), "{r}"(v[1]) : "memory");
+    }}
+    return;
+}}
+#endif
+*p = make_{c}2(v[0], v[1]);
+#endif
+"""
+
+
+@wp.func_native(_SMEM_PUSH2.format(c="float", t="f32", r="f"))
+def smem_push2_f32(k: int, v: wp.vec2f, c: int):
+    """Slot k of the shared positions of all c blocks of the cluster = v (float32)."""
+    ...
+
+
+@wp.func_native(_SMEM_PUSH2.format(c="double", t="f64", r="d"))
+def smem_push2_f64(k: int, v: wp.vec2d, c: int):
+    """Slot k of the shared positions of all c blocks of the cluster = v (float64)."""
+    ...
+
+
+_SMEM_ACCESS = {wp.float32: (smem_load2_f32, smem_store2_f32, smem_push2_f32),
+                wp.float64: (smem_load2_f64, smem_store2_f64, smem_push2_f64)}
 
 
 @functools.cache
@@ -480,7 +516,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                   x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
         """Given F(x_n) = fe: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1}, wrap, tests
-        (particle i of replica r).
+        (particle i of replica r); returns the position stored in x_out[i].
         The rebuild request is raised in ``rebuild[rslot]`` (0 for the launch-per-step kernels; the
         replica's own flag in :func:`run_blocks`).
 
@@ -506,7 +542,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         if not (wp.abs(nx) + wp.abs(ny) < dtype(1.0e30)):
             wp.atomic_or(status, ST_ERROR, ERR_NONFINITE)
             x_out[i] = xi
-            return 0
+            return xi
         move2 = dt * dt * (u * u + vv * vv)
         if move2 > max_step2:
             wp.atomic_or(status, ST_ERROR, ERR_FAST)
@@ -549,7 +585,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         if dx * dx + dy * dy > trigger2:
             rebuild[rslot] = 1
 
-        return 0
+        return vec2(nx, ny)
 
     @wp.kernel(module="unique", enable_backward=False)
     def step(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -877,26 +913,39 @@ def cluster_sync():
     ...
 
 
-def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 0):
+#: How the replica blocks' shared copy of the positions is kept (:func:`get_block_kernel`).
+SMEM_MODES = ("copy", "push")
+
+
+def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 0, smem_mode: str = "copy"):
     """The replica-block kernel ``run_blocks`` of kernels ``k``, compiled for CUDA thread blocks of
     ``block_dim`` threads (``__launch_bounds__``) and, for ``cluster`` > 1, clusters of that many
-    blocks (one replica a cluster, synchronised with :func:`cluster_sync`); with ``smem`` > 0 (CUDA,
-    at least the particles of a replica) every block keeps a copy of its replica's positions in
-    ``smem`` slots of shared memory, from which the force loop gathers; cached."""
-    return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster), int(smem))
+    blocks (one replica a cluster, synchronised with :func:`cluster_sync`); cached.
+
+    With ``smem`` > 0 (CUDA; ``smem`` >= the particles of a replica) every block keeps its replica's
+    positions in shared memory, ``smem`` slots a copy, and the force loop gathers from there
+    (:func:`pair_force_smem`: the same values, the same sums).  ``smem_mode`` "copy": one copy, refilled
+    from the positions in global memory after each step's barrier; "push": two copies (x_n read, x_{n+1}
+    written), each particle's new position stored into every block of the cluster (sm_90 distributed
+    shared memory) as it is computed, so that no refill is needed."""
+    if smem_mode not in SMEM_MODES:
+        raise ValueError(f"smem_mode must be one of {SMEM_MODES}, got {smem_mode!r}")
+    return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster), int(smem), smem_mode)
 
 
 @functools.cache
-def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int = 0):
+def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int = 0, smem_mode: str = "copy"):
     k = _get_kernels(dtype, energy_force)
     sync = cluster_sync if cluster > 1 else block_sync
     vec2, pos, PairParams = k.vec2, k.pos, k.PairParams
     pair_force = k.funcs["pair_force"]
     pair_force_smem = k.funcs["pair_force_smem"]
     load2, _ = _VEC2_ACCESS[dtype]
-    smem_store2 = _SMEM_ACCESS[dtype][1]
+    _, smem_store2, smem_push2 = _SMEM_ACCESS[dtype]
     use_smem = smem > 0
-    smem_slots = max(smem, 1)
+    push = use_smem and smem_mode == "push"
+    copy = use_smem and not push
+    smem_slots = max(smem, 1) * (2 if push else 1)
     integrate = k.funcs["integrate"]
     bin_one = k.funcs["bin_one"]
     row_from_cells = k.funcs["row_from_cells"]
@@ -929,24 +978,28 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                    L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos),
                    trigger2: dtype, max_move2: dtype, max_step2: dtype, x_out: wp.array(dtype=pos),
                    image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int), status: wp.array(dtype=int),
-                   f_acc: wp.array(dtype=vec2)):
+                   f_acc: wp.array(dtype=vec2), rd: int):
         """One step of replica r's particles: exactly the ``step`` kernel's arithmetic per particle
-        (full-row :func:`pair_force`, :func:`integrate`), the rebuild request in rflag[r]."""
+        (full-row :func:`pair_force`, :func:`integrate`), the rebuild request in rflag[r].  With shared
+        positions the neighbours come from shared copy ``rd`` (0 but for "push", which also stores
+        x_{n+1} into copy 1 - rd of every block of the cluster)."""
         for i in range(r * n + lane, (r + 1) * n, bd):
             if wp.static(use_smem):
-                fe = pair_force_smem(i, x, nbr, nbr_count, L, pp, r * n)
+                fe = pair_force_smem(i, x, nbr, nbr_count, L, pp, r * n - rd * smem)
             else:
                 fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
-            integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
-                      max_move2, max_step2, x_out, image, rflag, r, status)
+            xn = integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build,
+                           trigger2, max_move2, max_step2, x_out, image, rflag, r, status)
+            if wp.static(push):
+                smem_push2(i - r * n + (1 - rd) * smem, xn, cluster)
         return 0
 
     @wp.func
-    def fill_smem(r: int, lane: int, n: int, x: wp.array(dtype=pos)):
-        """The block's shared copy of replica r's positions from x (every block of a cluster keeps
-        the whole replica: its threads read it block-wide), then the block's barrier."""
+    def fill_smem(r: int, lane: int, n: int, x: wp.array(dtype=pos), cp: int):
+        """Shared copy ``cp`` of the block's replica r's positions from x (every block of a cluster
+        keeps the whole replica: its threads read it block-wide), then the block's barrier."""
         for k_ in range(lane % block_dim, n, block_dim):
-            smem_store2(k_, load2(x, r * n + k_))
+            smem_store2(cp * smem + k_, load2(x, r * n + k_))
         block_sync()
         return 0
 
@@ -979,13 +1032,15 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
         lane = tid - r * bd
         big = dtype(1.0e30)
         if wp.static(use_smem):
-            # reserves (and opts in) the dynamic shared memory that fill_smem / smem_load2 use; never
-            # read as a tile
+            # reserves (and opts in) the dynamic shared memory that fill_smem / smem_load2 / smem_push2
+            # use; never read as a tile
             shared_x = wp.tile_empty(shape=(smem_slots,), dtype=pos, storage="shared")
             if parity == 0:
-                fill_smem(r, lane, n, x0)
+                fill_smem(r, lane, n, x0, 0)
             else:
-                fill_smem(r, lane, n, x1)
+                fill_smem(r, lane, n, x1, wp.static(int(push)))
+            if wp.static(push):
+                sync()  # every block of the cluster runs before any stores into its shared memory
         for s in range(steps):
             par = (parity + s) % 2
             if rflag[r] != 0:
@@ -1000,16 +1055,16 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                                   nbr, nbr_count, nbr_first, x_build, status)
             if par == 0:
                 block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
-                           x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc)
+                           x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc, par * wp.static(int(push)))
             else:
                 block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
-                           x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc)
+                           x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc, par * wp.static(int(push)))
             sync()
-            if wp.static(use_smem):  # the positions just written, for the next step's gathers
+            if wp.static(copy):  # the positions just written, for the next step's gathers
                 if par == 0:
-                    fill_smem(r, lane, n, x1)
+                    fill_smem(r, lane, n, x1, 0)
                 else:
-                    fill_smem(r, lane, n, x0)
+                    fill_smem(r, lane, n, x0, 0)
 
     # the tile allocator's per-thread table has WP_TILE_BLOCK_DIM entries: the module's default block_dim
     # (256) would be too few for a launch of more threads per block compiled ahead of time
