@@ -12,7 +12,7 @@ On CUDA every block also keeps its replica's positions in shared memory where th
 :func:`smem_plan`; 51 kB a copy at N = 6400 in float32), and the force loop gathers the neighbours'
 positions from there instead of from global memory, whose scattered reads bound the step otherwise
 (and grow slower as a long run mixes the particles' order in memory).  In "push" mode each new
-position is stored into both copies' next one in every block of the cluster as it is computed (sm_90
+position is stored into the other of two copies in every block of the cluster as it is computed (sm_90
 distributed shared memory); in "copy" mode one copy is refilled from global memory after each step's
 barrier.  The positions in global memory are written as before (rebuilds and the host read them).
 The neighbour list is tested after every step with the exact criterion of the CPU path (trigger =
