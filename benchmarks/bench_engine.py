@@ -212,6 +212,7 @@ def main(argv=None):
                          shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine._step_path,
                          block_dim=getattr(sim.engine, "_block_dim", None),
                          cluster=getattr(sim.engine, "_cluster", None),
+                         smem=(getattr(sim.engine, "_smem", None) or (0, ""))[1] or "-",
                          naive_cpu_us=getattr(naive_run, "cpu_seconds_per_step", float("nan")) * 1e6,
                          warplane_cpu_us=sim.cpu_seconds_per_step * 1e6,
                          naive_median_us=getattr(naive_run, "median", float("nan")) * 1e6,
@@ -229,7 +230,9 @@ def main(argv=None):
                          list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
                          shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine._step_path,
                          block_dim=getattr(sim.engine, "_block_dim", None),
-                         cluster=getattr(sim.engine, "_cluster", None), warplane_median_us=sim.median_seconds_per_step * 1e6))
+                         cluster=getattr(sim.engine, "_cluster", None),
+                         smem=(getattr(sim.engine, "_smem", None) or (0, ""))[1] or "-",
+                         warplane_median_us=sim.median_seconds_per_step * 1e6))
         print(rows[-1], flush=True)
     stamp = datetime.date.today().isoformat()
     lines = [f"device: {device} ({name}), warp {wp.__version__}, date {stamp}, timed steps {steps} "
@@ -238,12 +241,12 @@ def main(argv=None):
              f"{', from a shuffled particle order' if args.shuffle else ''}; step path {args.step_path}"
              f"{f', block_dim {args.block_dim}' if args.block_dim else ''}",
              f"{'case':<22} {'naive us/step':>14} {'warplane us/step':>17} {'steps/s':>10} {'particle-steps/s':>17} {'speed-up':>9}"]
-    lines[-1] += f" {'path':>7} {'block x cluster':>15}"
+    lines[-1] += f" {'path':>7} {'block x cluster':>15} {'smem':>5}"
     for r in rows:
         sp = r["naive_us"] / r["warplane_us"] if np.isfinite(r["naive_us"]) else float("nan")
         lines.append(f"{r['case']:<22} {r['naive_us']:>14.1f} {r['warplane_us']:>17.2f} {r['steps_per_s']:>10.0f} "
                      f"{r['particle_steps_per_s']:>17.3e} {sp:>9.2f} {r['step_path']:>7} "
-                     f"{str(r.get('block_dim')) + ' x ' + str(r.get('cluster')):>15}")
+                     f"{str(r.get('block_dim')) + ' x ' + str(r.get('cluster')):>15} {r.get('smem', '-'):>5}")
     lines.append("median block, us/step: " + ", ".join(
         f"{r['case']}: naive {r.get('naive_median_us', float('nan')):.1f} / warplane {r['warplane_median_us']:.2f}"
         for r in rows))

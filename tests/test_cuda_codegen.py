@@ -47,9 +47,10 @@ def test_cuda_step_build_and_blocks_compile_with_vector_gathers(dtype, v2, scala
     step = ptx_accesses(k.step.module)
     build = ptx_accesses(k.build_list_cells.module)
     blocks = ptx_accesses(K.get_block_kernel(k, 256).module)
-    # the step's full-row loop gathers 4 neighbours an iteration (4 vector loads), and x_i, v, x_build
-    # are one vector load each; its scalar loads are V0, a_x, a_y (and x_i in the rare NaN branch)
-    assert step.get(v2, 0) >= 8, step
+    # the step's full-row loop gathers 4 neighbours an iteration (4 vector loads), and x_i (read once
+    # for the row sum and the drift), v, x_build are one vector load each; its scalar loads are V0,
+    # a_x, a_y
+    assert step.get(v2, 0) >= 7, step
     assert step.get(v2.replace("ld.", "st."), 0) >= 2, step  # v_{n+1/2} and x_{n+1}
     assert build.get(v2, 0) >= 1, build
     assert blocks.get(v2, 0) >= 8, blocks

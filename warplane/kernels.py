@@ -353,7 +353,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
 
         def row_sum(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                     L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2), first: int):
-            xi = load2(x, i)
+            if wp.static(smem):
+                xi = smem_load2(i - first)
+            else:
+                xi = load2(x, i)
             inv_L = dtype(1.0) / L
             fx = dtype(0.0)
             fy = dtype(0.0)
@@ -509,14 +512,14 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
 
     @wp.func
-    def integrate(i: int, fe: vec2, x: wp.array(dtype=pos), vh: wp.array(dtype=vec2),
+    def integrate(i: int, fe: vec2, xi: pos, vh: wp.array(dtype=vec2),
                   species: wp.array(dtype=wp.int8), V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype),
                   ay: wp.array(dtype=dtype), r: int, L: dtype, half_dt_m: dtype, dt: dtype,
                   x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
-        """Given F(x_n) = fe: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1}, wrap, tests
-        (particle i of replica r); returns the position stored in x_out[i].
+        """Given F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
+        wrap, tests (particle i of replica r); returns the position stored in x_out[i].
         The rebuild request is raised in ``rebuild[rslot]`` (0 for the launch-per-step kernels; the
         replica's own flag in :func:`run_blocks`).
 
@@ -534,7 +537,6 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         u = u + half_dt_m * (fe[0] - a_x * (u - w))
         vv = vv + half_dt_m * (fe[1] - a_y * vv)
         store2(vh, i, vec2(u, vv))
-        xi = load2(x, i)
         nx = xi[0] + dt * u
         ny = xi[1] + dt * vv
         # NaN/inf test without wp.isfinite (a library call on CPU, 10 ns per particle): a NaN fails
@@ -604,7 +606,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         r = int(0)
         if V0.shape[0] > 1:  # the replica; no integer division for a single system (CPU: ~10 ns a particle)
             r = i // n_per_replica
-        integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
+        integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
                   max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -628,8 +630,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             r = int(0)
             if V0.shape[0] > 1:
                 r = i // n_per_replica
-            integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
-                      max_move2, max_step2, x_out, image, rebuild, 0, status)
+            integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build,
+                      trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def finish(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -881,7 +883,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             setattr(ns, name, obj)
     # the functions that :func:`get_block_kernel` composes into its kernel (and the probes in benchmarks/probe)
     ns.energy_force = energy_force
-    ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from, row_first=row_first,
+    ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from,
+                    row_first=row_first,
                     integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
     return ns
 
@@ -941,7 +944,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
     pair_force = k.funcs["pair_force"]
     pair_force_smem = k.funcs["pair_force_smem"]
     load2, _ = _VEC2_ACCESS[dtype]
-    _, smem_store2, smem_push2 = _SMEM_ACCESS[dtype]
+    smem_load2, smem_store2, smem_push2 = _SMEM_ACCESS[dtype]
     use_smem = smem > 0
     push = use_smem and smem_mode == "push"
     copy = use_smem and not push
@@ -986,9 +989,11 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
         for i in range(r * n + lane, (r + 1) * n, bd):
             if wp.static(use_smem):
                 fe = pair_force_smem(i, x, nbr, nbr_count, L, pp, r * n - rd * smem)
+                xi = smem_load2(i - r * n + rd * smem)
             else:
                 fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
-            xn = integrate(i, vec2(fe[0], fe[1]), x, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build,
+                xi = load2(x, i)
+            xn = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build,
                            trigger2, max_move2, max_step2, x_out, image, rflag, r, status)
             if wp.static(push):
                 smem_push2(i - r * n + (1 - rd) * smem, xn, cluster)
@@ -1043,6 +1048,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                 sync()  # every block of the cluster runs before any stores into its shared memory
         for s in range(steps):
             par = (parity + s) % 2
+            rd = par * wp.static(int(push))  # the shared copy the step reads (push: x_n's)
             if rflag[r] != 0:
                 sync()  # every thread has read the flag before it is cleared
                 if lane == 0:
@@ -1055,10 +1061,10 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                                   nbr, nbr_count, nbr_first, x_build, status)
             if par == 0:
                 block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
-                           x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc, par * wp.static(int(push)))
+                           x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc, rd)
             else:
                 block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
-                           x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc, par * wp.static(int(push)))
+                           x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc, rd)
             sync()
             if wp.static(copy):  # the positions just written, for the next step's gathers
                 if par == 0:
