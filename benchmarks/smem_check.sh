@@ -4,7 +4,8 @@
 #   PART=test   tests/test_cuda.py whole (bitwise equality of the block and graph paths, smem on);
 #   PART=bench  bench_engine.py: graph, blocks with smem 0 / copy / push alternated twice, 8, 64 and 256
 #               replicas of N = 6400 and one system, then 64 replicas in a shuffled order (--shuffle: what
-#               a long run's mixing does to the particles' order in memory), 2, 4, 8 replicas on both
+#               a long run's mixing does to the particles' order in memory), one system in push mode on
+#               clusters of 2 and 4 blocks (8 is the default), 2, 4, 8 replicas on both
 #               paths (MIN_REPLICAS), the graph path again;
 #   PART=diagram benchmarks/diagram_gap.py --t-end ${T_END:-1000} with smem ${MODES:-push 0}.
 # Usage (Warp under /tmp/site):  export PYTHONPATH=/tmp/site:$PWD; PART=bench bash benchmarks/smem_check.sh
@@ -38,6 +39,7 @@ bench)
   for smem in 0 copy push; do
     run "blocks_${smem}_shuf" $smem --sizes '' --ensembles 64 --step-path blocks --shuffle
   done
+  for c in 2 4; do run "single_push_c$c" push --sizes 80 --ensembles '' --step-path blocks --cluster $c; done
   run graph_small "" --sizes '' --ensembles 2,4,8 --step-path graph          # MIN_REPLICAS: 2-8 replicas
   run blocks_small "" --sizes '' --ensembles 2,4,8 --step-path blocks
   run graph_b "" --sizes 80 --ensembles 64,256 --step-path graph ;;
