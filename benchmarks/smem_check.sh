@@ -19,27 +19,29 @@ nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader >
 date -u +%FT%TZ >> $R/card.txt
 case $PART in
 test)
-  timeout ${TEST_LIMIT:-240} python3 -m pytest tests/test_cuda.py -q -rs -p no:cacheprovider > $R/test_cuda.log 2>&1
+  timeout ${TEST_LIMIT:-240} python3 -m pytest tests/test_cuda.py -q -rs -p no:cacheprovider ${TEST_K:+-k "$TEST_K"} \
+    > $R/test_cuda.log 2>&1
   echo "rc $?" >> $R/test_cuda.log
   tail -n 15 $R/test_cuda.log > $R/table.txt ;;
 bench)
   S="--device cuda:0 --steps ${STEPS:-20000} --repeats 3"
   run() {
     local name=$1 smem=$2; shift 2
-    WARPLANE_BLOCK_SMEM=$smem timeout 90 python3 benchmarks/bench_engine.py $S "$@" --out $R/$name > $R/$name.log 2>&1 \
+    WARPLANE_BLOCK_SMEM=${smem:-${WARPLANE_BLOCK_SMEM:-}} timeout 90 python3 benchmarks/bench_engine.py $S "$@" --out $R/$name > $R/$name.log 2>&1 \
       || echo "$name: rc $?" >> $R/failed.txt
     grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
   }
   run graph_a "" --sizes 80 --ensembles 64,256 --step-path graph
   for rep in a b; do
-    for smem in 0 copy push; do
+    for smem in ${MODES:-0 copy push}; do
       run "blocks_${smem}_$rep" $smem --sizes 80 --ensembles 8,64,256 --step-path blocks
     done
   done
-  for smem in 0 copy push; do
+  for smem in ${MODES:-0 copy push}; do
     run "blocks_${smem}_shuf" $smem --sizes '' --ensembles 64 --step-path blocks --shuffle
   done
-  for c in 2 4; do run "single_push_c$c" push --sizes 80 --ensembles '' --step-path blocks --cluster $c; done
+  case " ${MODES:-push} " in *" push "*) ;; *) C_SCAN="" ;; esac
+  for c in ${C_SCAN-2 4}; do run "single_push_c$c" push --sizes 80 --ensembles '' --step-path blocks --cluster $c; done
   run graph_small "" --sizes '' --ensembles 2,4,8 --step-path graph          # MIN_REPLICAS: 2-8 replicas
   run blocks_small "" --sizes '' --ensembles 2,4,8 --step-path blocks
   run graph_b "" --sizes 80 --ensembles 64,256 --step-path graph ;;

@@ -393,10 +393,14 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     j2 = nbr[k2, i]
                     j3 = nbr[k3, i]
                     if wp.static(smem):
+                        # a slot past the row's end holds a stale or never-written index (0: another
+                        # replica's particle, outside this block's copy): read i's own slot there
+                        # instead (the term is masked to zero either way)
+                        own = i - first
                         x0 = smem_load2(j0 - first)
-                        x1 = smem_load2(j1 - first)
-                        x2 = smem_load2(j2 - first)
-                        x3 = smem_load2(j3 - first)
+                        x1 = smem_load2(wp.where(kb + 1 < m, j1 - first, own))
+                        x2 = smem_load2(wp.where(kb + 2 < m, j2 - first, own))
+                        x3 = smem_load2(wp.where(kb + 3 < m, j3 - first, own))
                     else:
                         x0 = load2(x, j0)
                         x1 = load2(x, j1)
