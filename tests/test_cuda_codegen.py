@@ -115,5 +115,7 @@ def test_block_kernel_gathers_from_shared_memory_it_reserves(dtype, c, tmp_path)
     assert smem == [2 * 6400 * item]
     ptx, smem, _ = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2).module, tmp_path / "plain")
     assert not re.findall(rf"ld\.shared\.v2\.{c}", ptx) and smem == [0]   # smem = 0: global gathers
+    ptx, _, _ = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2, max_registers=64).module, tmp_path / "regs")
+    assert ".maxnreg 64" in ptx and ".maxntid" not in ptx     # __maxnreg__ instead of __launch_bounds__
     with pytest.raises(ValueError, match="smem_mode must be one of"):
         K.get_block_kernel(k, 1024, smem=6400, smem_mode="pull")

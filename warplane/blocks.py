@@ -8,10 +8,9 @@ cluster of up to MAX_CLUSTER blocks when there are fewer replicas than multiproc
 (``__syncthreads`` or the sm_90 cluster barrier) and never wait for another replica.  A replica's
 positions, rows and velocities stay in the caches of the multiprocessors that run it, and there is no
 launch, graph node or conditional node per step.
-On CUDA every block also keeps its replica's positions in shared memory where they fit (:data:`SMEM`,
-:func:`smem_plan`; 51 kB a copy at N = 6400 in float32), and the force loop gathers the neighbours'
-positions from there instead of from global memory, whose scattered reads bound the step otherwise
-(and grow slower as a long run mixes the particles' order in memory).  In "push" mode each new
+On CUDA a block can also keep its replica's positions in shared memory (:data:`SMEM`, off by default:
+measured slower, :func:`smem_plan`; 51 kB a copy at N = 6400 in float32), and the force loop then
+gathers the neighbours' positions from there instead of from global memory.  In "push" mode each new
 position is stored into the other of two copies in every block of the cluster as it is computed (sm_90
 distributed shared memory); in "copy" mode one copy is refilled from global memory after each step's
 barrier.  The positions in global memory are written as before (rebuilds and the host read them).
@@ -56,8 +55,13 @@ CLUSTER = None
 #: "push" (two copies, x_{n+1} stored into every block of the cluster as it is computed), "copy" (one
 #: copy, refilled from global memory after each step), False (none: the gathers read global memory), or
 #: None: the first of "push", "copy" whose copies fit in a block's shared memory.  The environment
-#: variable WARPLANE_BLOCK_SMEM (0, copy or push) overrides it (to compare).
-SMEM = None
+#: variable WARPLANE_BLOCK_SMEM (0, copy or push) overrides it (to compare).  False: both modes are
+#: slower than the global gathers on an H100 (2026-12-24, benchmarks/smem_campaign.sh: 64 x 6400
+#: replicas 27.3-28.9 µs/step against 21.9-22.1, one system 8.7-9.2 against 7.0-7.1).
+SMEM = False
+#: Registers a thread of the block kernel may use (``__maxnreg__``); 0: the compiler's choice under
+#: ``__launch_bounds__(BLOCK_DIM)``.  The environment variable WARPLANE_BLOCK_REGS overrides it (to compare).
+REGS = 0
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
 #: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks of 512
 #: threads): 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
@@ -122,6 +126,16 @@ def smem_plan(n: int, item_bytes: int, block_dim: int, max_bytes: int) -> tuple[
     return 0, ""
 
 
+def block_registers() -> int:
+    """:data:`REGS`, or the environment variable WARPLANE_BLOCK_REGS (a number) where it is set."""
+    text = os.environ.get("WARPLANE_BLOCK_REGS", "")
+    if not text:
+        return REGS
+    if not text.isdigit():
+        raise ValueError(f"environment variable WARPLANE_BLOCK_REGS must be a number of registers, got {text!r}")
+    return int(text)
+
+
 def _env_cluster() -> int:
     text = os.environ.get("WARPLANE_BLOCK_CLUSTER", "")
     if not text:
@@ -164,7 +178,8 @@ class ReplicaBlocks:
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
-        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy")
+        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy",
+                                  block_registers() if dev != "cpu" else 0)
         launch = {} if dev == "cpu" else {"block_dim": bd}
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)

@@ -924,7 +924,8 @@ def cluster_sync():
 SMEM_MODES = ("copy", "push")
 
 
-def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 0, smem_mode: str = "copy"):
+def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 0, smem_mode: str = "copy",
+                     max_registers: int = 0):
     """The replica-block kernel ``run_blocks`` of kernels ``k``, compiled for CUDA thread blocks of
     ``block_dim`` threads (``__launch_bounds__``) and, for ``cluster`` > 1, clusters of that many
     blocks (one replica a cluster, synchronised with :func:`cluster_sync`); cached.
@@ -934,14 +935,22 @@ def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 
     (:func:`pair_force_smem`: the same values, the same sums).  ``smem_mode`` "copy": one copy, refilled
     from the positions in global memory after each step's barrier; "push": two copies (x_n read, x_{n+1}
     written), each particle's new position stored into every block of the cluster (sm_90 distributed
-    shared memory) as it is computed, so that no refill is needed."""
+    shared memory) as it is computed, so that no refill is needed.
+
+    ``max_registers`` > 0 compiles the kernel with ``__maxnreg__(max_registers)`` (registers a thread,
+    at most 65536 / block_dim) instead of ``__launch_bounds__(block_dim)``."""
     if smem_mode not in SMEM_MODES:
         raise ValueError(f"smem_mode must be one of {SMEM_MODES}, got {smem_mode!r}")
-    return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster), int(smem), smem_mode)
+    if max_registers and not 0 < max_registers <= 65536 // block_dim:
+        raise ValueError(f"max_registers must be in 1..{65536 // block_dim} for {block_dim} threads a block, "
+                         f"got {max_registers}")
+    return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster), int(smem), smem_mode,
+                         int(max_registers))
 
 
 @functools.cache
-def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int = 0, smem_mode: str = "copy"):
+def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int = 0, smem_mode: str = "copy",
+                  max_registers: int = 0):
     k = _get_kernels(dtype, energy_force)
     sync = cluster_sync if cluster > 1 else block_sync
     vec2, pos, PairParams = k.vec2, k.pos, k.PairParams
@@ -1013,8 +1022,12 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
         return 0
 
     options = dict(cluster_dim=cluster) if cluster > 1 else {}
+    if max_registers:
+        options["cuda_max_registers"] = max_registers
+    else:
+        options["launch_bounds"] = block_dim
 
-    @wp.kernel(module="unique", enable_backward=False, launch_bounds=block_dim, grid_stride=False, **options)
+    @wp.kernel(module="unique", enable_backward=False, grid_stride=False, **options)
     def run_blocks(x0: wp.array(dtype=pos), x1: wp.array(dtype=pos), vh: wp.array(dtype=vec2),
                    species: wp.array(dtype=wp.int8), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype), n: int,

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# The replica-block kernel's register budget on a GPU, one call: bench_engine.py on the block path with
+# WARPLANE_BLOCK_REGS = ${REGS_LIST:-0 64 48} (0: __launch_bounds__(1024), the compiler's choice; N:
+# __maxnreg__(N)) alternated twice, 8, 64 and 256 replicas of N = 6400 and one system, the graph path
+# before and after; then Nsight Compute (if installed) on one 200-step launch of 64 replicas per budget:
+# registers, local-memory (spill) requests, issue slots.  Usage (Warp under /tmp/site):
+#   export PYTHONPATH=/tmp/site:$PWD; bash benchmarks/regs_check.sh        # results under $OUT/regs, a table last
+set -uo pipefail
+export PYTHONUNBUFFERED=1 WARPLANE_BLOCK_SMEM=0
+OUT=${OUT:-/tmp/regs_check_out}; R=$OUT/regs; mkdir -p $R
+nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader > $R/card.txt
+S="--device cuda:0 --steps ${STEPS:-20000} --repeats 3"
+run() {
+  local name=$1 regs=$2; shift 2
+  WARPLANE_BLOCK_REGS=$regs timeout 90 python3 benchmarks/bench_engine.py $S "$@" --out $R/$name > $R/$name.log 2>&1 \
+    || echo "$name: rc $?" >> $R/failed.txt
+  grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
+}
+run graph_a 0 --sizes 80 --ensembles 64 --step-path graph
+for rep in a b; do
+  for regs in ${REGS_LIST:-0 64 48}; do run "regs${regs}_$rep" $regs --sizes 80 --ensembles 8,64,256 --step-path blocks; done
+done
+run graph_b 0 --sizes 80 --ensembles 64 --step-path graph
+if command -v ncu > /dev/null; then
+  cat > $R/p.py <<'PY'
+import warplane as wl
+p = wl.Params(L=80.0, V0=10.0, init_steps=0)
+e = wl.Ensemble([p] * 64, seeds=list(range(64)), device="cuda:0", precision="float32", step_path="blocks")
+e.run(2200)
+PY
+  for regs in ${REGS_LIST:-0 64 48}; do
+    WARPLANE_BLOCK_REGS=$regs timeout 120 ncu --kernel-name regex:run_blocks --launch-skip 10 --launch-count 1 \
+      --section SpeedOfLight --section LaunchStats --section MemoryWorkloadAnalysis --section ComputeWorkloadAnalysis \
+      python3 $R/p.py > $R/ncu_regs$regs.txt 2>&1
+    echo "ncu regs$regs: $(grep -hE 'Registers Per Thread|Local Memory Spilling Requests  |Duration|Issue Slots Busy' \
+      $R/ncu_regs$regs.txt | awk '{print $(NF)}' | tr '\n' ' ')(registers, spill requests, ms, issue %)" >> $R/table.txt
+  done
+fi
+(cd $OUT && tar czf regs_check.tgz regs)
+cat $R/failed.txt 2>/dev/null
+cat $R/table.txt
