@@ -153,6 +153,74 @@ def test_a_failing_replica_of_a_batch_is_found_and_the_others_kept(monkeypatch):
     assert record["format"] == sweep.POINT_FORMAT and record["steps"] == rc.steps
 
 
+class _FakeFuture:
+    """A Dask future seen by run_on_dask: its status, then (as the scheduler recomputes it) the next."""
+
+    def __init__(self, key, statuses, result):
+        self.key, self.statuses, self._result = key, list(statuses), result
+
+    @property
+    def status(self):
+        return self.statuses[0]
+
+    def done(self):
+        return self.status in ("finished", "error", "cancelled")
+
+    def result(self):
+        return self._result
+
+    def exception(self):
+        return None
+
+    def release(self):
+        pass
+
+
+class _FakeAsCompleted:
+    """distributed.as_completed over _FakeFutures: a re-added future comes back with its next status."""
+
+    def __init__(self, futures):
+        self.queue = list(futures)
+
+    def is_empty(self):
+        return not self.queue
+
+    def next_batch(self, block=False):
+        got, self.queue = self.queue, []
+        return got
+
+    def add(self, f):
+        f.statuses.pop(0)
+        self.queue.append(f)
+
+
+def _fake_dask_run(monkeypatch, statuses):
+    """run_on_dask over one point whose task's future goes through ``statuses``; (its return, the
+    results stored)."""
+    import distributed
+
+    pt = config().points()[0]
+    fut = _FakeFuture("k", statuses, {"done": [({"key": pt.key}, {})], "failed": []})
+    client = types.SimpleNamespace(submit=lambda *a, **k: fut, cancel=lambda fs: None, cluster=None)
+    monkeypatch.setattr(distributed, "as_completed", _FakeAsCompleted)
+    done = []
+    res = sweep_dask.run_on_dask(client, [pt], config().run, Path("."), lambda r, s: done.append(r["key"]),
+                                 lambda rec: None, progress=False)
+    return res, done, pt.key
+
+
+def test_a_result_lost_with_its_worker_is_waited_for_until_computed_again(monkeypatch):
+    """A task whose result died with its worker (future status "lost": it had finished, the scheduler
+    recomputes it for the client that holds it) is waited for again, not reported as a task that
+    raised (the flaky 'its task raised NoneType: None' of a worker killed at the end of a task); after
+    MAX_RESULT_LOSSES losses its points are lost, with that reason."""
+    res, done, key = _fake_dask_run(monkeypatch, ["lost", "lost", "finished"])
+    assert res == {"lost": {}, "stopped": False} and done == [key]
+    n = sweep_dask.MAX_RESULT_LOSSES
+    res, done, key = _fake_dask_run(monkeypatch, ["lost"] * (n + 1))
+    assert done == [] and "lost with its worker" in res["lost"][key] and f"{n + 1} times" in res["lost"][key]
+
+
 def test_sweep_dask_is_a_deprecated_alias_of_the_dask_runner(monkeypatch):
     import importlib
 

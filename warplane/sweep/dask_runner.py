@@ -266,6 +266,9 @@ STOP_POLL_SECONDS = 1.0
 WAIT_POLL_SECONDS = 0.2
 #: The function each task runs (tests wrap it to count attempts or to kill a worker).
 _task = run_batch
+#: Times a task's result may be lost with its worker (and computed again by the scheduler) before its
+#: points are given up as lost.
+MAX_RESULT_LOSSES = 3
 
 
 def _describe_error(exc: BaseException) -> str:
@@ -310,6 +313,7 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
         f = client.submit(_task, batch, settings, key=f"warplane-{token}-{batch[0].key}+{len(batch)}", pure=False)
         futures[f] = batch
     lost: dict[str, str] = {}
+    losses: dict[str, int] = {}
     stopped = False
     bar = tqdm(total=len(todo), unit="point", disable=not progress or not todo, dynamic_ncols=True,
                desc=label or f"{rc.name} ({len(todo)} points on Dask)", mininterval=0.5, smoothing=0.1)
@@ -329,6 +333,12 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
                 continue
             for f in got:
                 batch = futures[f]
+                if f.status == "lost" and not stopped and losses.get(f.key, 0) < MAX_RESULT_LOSSES:
+                    # the task ended, but its result was in the memory of a worker that died before it
+                    # reached here: the scheduler computes it again (this client still holds it)
+                    losses[f.key] = losses.get(f.key, 0) + 1
+                    ac.add(f)
+                    continue
                 if f.status == "finished":
                     res = f.result()
                     for result, series in res["done"]:
@@ -337,6 +347,11 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
                         on_failed(record)
                     if not res.get("stopped"):
                         bar.update(len(batch))
+                elif f.status == "lost" and not stopped:
+                    for pt in batch:
+                        lost[pt.key] = (f"its result was lost with its worker {MAX_RESULT_LOSSES + 1} times "
+                                        "(computed again by the scheduler each time)")
+                    bar.update(len(batch))
                 elif f.status != "cancelled" and not stopped:
                     why = _describe_error(f.exception())
                     for pt in batch:
