@@ -121,3 +121,5 @@ t10000_set ${S}/rows_t10000d psi_rows_t10000d 12.5,0.7 14 12.5,0.85 15
 t10000_set ${S}/edge_t10000b psi_edge_t10000b 17.5,0.0 23 17.5,0.1 24
 # (12.5, 0.2) and (12.5, 0.3) from t = 0 (session 20, 2026-12-24), one core each, niced, 3377 and 3410 s:
 t10000_set ${S}/rows_t10000e psi_rows_t10000e 12.5,0.2 11 12.5,0.3 12
+# (12.5, 0.5) from t = 0 (session 21, 2026-12-24), one core, niced, 3021 s:
+t10000_set ${S}/rows_t10000f psi_rows_t10000f 12.5,0.5 13
