@@ -31,6 +31,7 @@ PY
   for regs in ${REGS_LIST:-0 64 48}; do
     WARPLANE_BLOCK_REGS=$regs timeout 120 ncu --kernel-name regex:run_blocks --launch-skip 10 --launch-count 1 \
       --section SpeedOfLight --section LaunchStats --section MemoryWorkloadAnalysis --section ComputeWorkloadAnalysis \
+      --section WarpStateStats --section SourceCounters --section InstructionStats \
       python3 $R/p.py > $R/ncu_regs$regs.txt 2>&1
     echo "ncu regs$regs: $(grep -hE 'Registers Per Thread|Local Memory Spilling Requests  |Duration|Issue Slots Busy' \
       $R/ncu_regs$regs.txt | awk '{print $(NF)}' | tr '\n' ' ')(registers, spill requests, ms, issue %)" >> $R/table.txt
