@@ -5,6 +5,7 @@
 # before and after; then Nsight Compute (if installed) on one 200-step launch of 64 replicas per budget:
 # registers, local-memory (spill) requests, issue slots.  Usage (Warp under /tmp/site):
 #   export PYTHONPATH=/tmp/site:$PWD; bash benchmarks/regs_check.sh        # results under $OUT/regs, a table last
+# LEAN=1: 64 replicas and one system only, one round (~1 min plus the profiles).
 set -uo pipefail
 export PYTHONUNBUFFERED=1 WARPLANE_BLOCK_SMEM=0
 OUT=${OUT:-/tmp/regs_check_out}; R=$OUT/regs; mkdir -p $R
@@ -16,11 +17,16 @@ run() {
     || echo "$name: rc $?" >> $R/failed.txt
   grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
 }
-run graph_a 0 --sizes 80 --ensembles 64 --step-path graph
-for rep in a b; do
-  for regs in ${REGS_LIST:-0 64 48}; do run "regs${regs}_$rep" $regs --sizes 80 --ensembles 8,64,256 --step-path blocks; done
-done
-run graph_b 0 --sizes 80 --ensembles 64 --step-path graph
+if [ "${LEAN:-0}" = 1 ]; then   # a short window: 64 replicas and one system, one round, then the profile
+  for regs in ${REGS_LIST:-0 64 48}; do run "regs${regs}_a" $regs --sizes 80 --ensembles 64 --step-path blocks; done
+  run regs0_b 0 --sizes 80 --ensembles 64 --step-path blocks
+else
+  run graph_a 0 --sizes 80 --ensembles 64 --step-path graph
+  for rep in a b; do
+    for regs in ${REGS_LIST:-0 64 48}; do run "regs${regs}_$rep" $regs --sizes 80 --ensembles 8,64,256 --step-path blocks; done
+  done
+  run graph_b 0 --sizes 80 --ensembles 64 --step-path graph
+fi
 if command -v ncu > /dev/null; then
   cat > $R/p.py <<'PY'
 import warplane as wl
@@ -28,7 +34,7 @@ p = wl.Params(L=80.0, V0=10.0, init_steps=0)
 e = wl.Ensemble([p] * 64, seeds=list(range(64)), device="cuda:0", precision="float32", step_path="blocks")
 e.run(2200)
 PY
-  for regs in ${REGS_LIST:-0 64 48}; do
+  for regs in ${NCU_REGS:-${REGS_LIST:-0 64 48}}; do
     WARPLANE_BLOCK_REGS=$regs timeout 120 ncu --kernel-name regex:run_blocks --launch-skip 10 --launch-count 1 \
       --section SpeedOfLight --section LaunchStats --section MemoryWorkloadAnalysis --section ComputeWorkloadAnalysis \
       --section WarpStateStats --section SourceCounters --section InstructionStats \
