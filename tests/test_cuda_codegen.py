@@ -119,3 +119,26 @@ def test_block_kernel_gathers_from_shared_memory_it_reserves(dtype, c, tmp_path)
     assert ".maxnreg 64" in ptx and ".maxntid" not in ptx     # __maxnreg__ instead of __launch_bounds__
     with pytest.raises(ValueError, match="smem_mode must be one of"):
         K.get_block_kernel(k, 1024, smem=6400, smem_mode="pull")
+
+
+def test_block_kernel_register_budget_reaches_the_cubin():
+    """``max_registers`` is what the compiled block kernel gets: with 64 registers a thread (all a block
+    of 1024 threads may have) the float32 kernel needs no stack frame, i.e. no spills
+    (benchmarks/probe/cubin_regs.py prints the table, with the default's 32 registers and 128-byte frame)."""
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks/probe/cubin_regs.py"
+    spec = importlib.util.spec_from_file_location("cubin_regs", path)
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    k = K.get_kernels(wp.float32, "wca")
+    try:
+        r64 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, max_registers=64).module)
+    except RuntimeError as e:
+        if "nvrtc" in str(e).lower() or "without cuda" in str(e).lower():
+            pytest.skip(f"this Warp cannot compile CUDA here: {e}")
+        raise
+    assert r64["registers"] == 64 and r64.get("frame_bytes", 0) == 0
+    r48 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, max_registers=48).module)
+    assert r48["registers"] == 48
