@@ -196,7 +196,15 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, dmxs, sho
     """Run a batch to ``steps`` through the simulation's run loop, its periodic work attached in this
     order: the thermo row, the C_yy frame, the demixing frame, progress, the checkpoint (``save()``),
     the last three at steps that are multiples of thermo_every as well.  ``should_stop()`` is polled at the start and
-    after every event; returns True if it stopped the batch before ``steps``."""
+    after every event; returns True if it stopped the batch before ``steps``.
+
+    The frames' analysis (C_yy, coherence, demixing accumulations) runs in one worker thread, in the
+    order the frames were taken, on host copies of the snapshots, while the run goes on (numpy
+    releases the interpreter lock in its array work); it is waited for before each checkpoint and
+    before returning, so the accumulators hold every frame whenever anything reads them, the same
+    values as frame by frame in the run loop."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from ..triggers import Periodic
 
     steps, thermo_every, correlation_every = settings.steps, settings.thermo_every, settings.correlation_every
@@ -215,22 +223,37 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, dmxs, sho
             taken.update(step=s.step, snaps=s.snapshots() if len(batch) > 1 else [s.snapshot()])
         return taken["snaps"]
 
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="warplane-frames")
+    pending: list = []
+
+    def drain() -> None:
+        """Wait for the frames' analysis submitted so far (its first error is raised here)."""
+        while pending:
+            pending.pop(0).result()
+
+    def accumulate_frames(snaps) -> None:
+        for c, k, snap in zip(corrs, cohs, snaps):
+            c.accumulate(snap)
+            k.accumulate(snap)
+
+    def accumulate_demixing(snaps) -> None:
+        for d, snap in zip(dmxs, snaps):
+            d.accumulate(snap)
+
     def frame(s) -> None:
         if s.time >= settings.average_from - 1e-12:
-            for c, k, snap in zip(corrs, cohs, snapshots(s)):
-                c.accumulate(snap)
-                k.accumulate(snap)
+            pending.append(pool.submit(accumulate_frames, snapshots(s)))
 
     def demix(s) -> None:
         if s.time >= settings.average_from - 1e-12:
-            for d, snap in zip(dmxs, snapshots(s)):
-                d.accumulate(snap)
+            pending.append(pool.submit(accumulate_demixing, snapshots(s)))
 
     def advance(s) -> None:
         progress.update(len(batch) * thermo_every)
 
     def checkpoint(s) -> None:
         if s.step < steps:
+            drain()
             save()
 
     ops = [(record, thermo_every)]
@@ -243,14 +266,17 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, dmxs, sho
     if checkpoint_every:
         ops.append((checkpoint, math.lcm(thermo_every, checkpoint_every)))
     if should_stop is not None and should_stop():
+        pool.shutdown()
         return True
     for op, k in ops:
         sim.attach(op, Periodic(k))
     try:
         sim.run(steps - sim.step, until=should_stop)
+        drain()
     finally:
         for op, _ in ops:
             sim.detach(op)
+        pool.shutdown(wait=True, cancel_futures=False)
     return sim.step < steps
 
 
