@@ -135,6 +135,25 @@ def test_ensemble_batches_equal_points_run_one_by_one(straight):
         assert r["phase"] == ref["phase"]
 
 
+def test_an_error_in_the_frames_analysis_thread_is_raised_not_lost(monkeypatch):
+    """The frames' accumulations run in a worker thread (runner._run_batch); an error there stops the
+    batch with that error (here from the 2nd frame on), as it did in the run loop."""
+    from warplane.analysis import VelocityCorrelation
+
+    real, calls = VelocityCorrelation.accumulate, []
+
+    def accumulate(self, snap):
+        calls.append(snap.step)
+        if len(calls) > 1:
+            raise RuntimeError("frame analysis failed")
+        return real(self, snap)
+
+    monkeypatch.setattr(VelocityCorrelation, "accumulate", accumulate)
+    with pytest.raises(RuntimeError, match="frame analysis failed"):
+        run_points(config().points()[:1], "cpu", 1000, 100, 0.5, correlation_every=200)
+    assert calls[:2] == [600, 800]
+
+
 def test_velocity_correlation_per_point_enters_the_classification():
     """With correlation_every, each point's C_yy (eq. correlation) over the averaging window is stored
     and its first zero along x is what tells turbulence-like from gas-like disordered flow."""
