@@ -168,7 +168,7 @@ class ReplicaBlocks:
         if self._rflag is None:
             self._rflag = wp.zeros(self._R, dtype=int, device=dev)
             if dev == "cpu":
-                self._block_dim, self._cluster, self._smem = 1, 1, (0, "copy")
+                self._block_dim, self._cluster, self._smem = 1, 1, (0, "")
             else:
                 d = wp.get_device(dev)
                 self._block_dim = BLOCK_DIM
