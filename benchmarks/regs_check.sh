@@ -5,7 +5,8 @@
 # before and after; then Nsight Compute (if installed) on one 200-step launch of 64 replicas per budget:
 # registers, local-memory (spill) requests, issue slots.  Usage (Warp under /tmp/site):
 #   export PYTHONPATH=/tmp/site:$PWD; bash benchmarks/regs_check.sh        # results under $OUT/regs, a table last
-# LEAN=1: 64 replicas and one system only, one round (~1 min plus the profiles).
+# LEAN=1: 64 replicas and one system only, one round (~1 min plus the profiles).  Without it, float64 at
+# 1024 and 512 threads a block as well.
 set -uo pipefail
 export PYTHONUNBUFFERED=1 WARPLANE_BLOCK_SMEM=0
 OUT=${OUT:-/tmp/regs_check_out}; R=$OUT/regs; mkdir -p $R
@@ -26,6 +27,8 @@ else
     for regs in ${REGS_LIST:-0 64 48}; do run "regs${regs}_$rep" $regs --sizes 80 --ensembles 8,64,256 --step-path blocks; done
   done
   run graph_b 0 --sizes 80 --ensembles 64 --step-path graph
+  # float64 spills at 64 registers with 1024 threads (cubin_regs.py): 512 threads allow 128
+  for bd in 1024 512; do run "f64_bd$bd" 0 --sizes 80 --ensembles 64 --step-path blocks --precision float64 --block-dim $bd; done
 fi
 if command -v ncu > /dev/null; then
   cat > $R/p.py <<'PY'
