@@ -27,8 +27,11 @@ else
     for regs in ${REGS_LIST:-0 64 48}; do run "regs${regs}_$rep" $regs --sizes 80 --ensembles 8,64,256 --step-path blocks; done
   done
   run graph_b 0 --sizes 80 --ensembles 64 --step-path graph
-  # float64 spills at 64 registers with 1024 threads (cubin_regs.py): 512 threads allow 128
-  for bd in 1024 512; do run "f64_bd$bd" 0 --sizes 80 --ensembles 64 --step-path blocks --precision float64 --block-dim $bd; done
+  # float64 (cubin_regs.py): 1024 threads, 64 registers and a 112-byte frame either way; 512 threads under
+  # launch bounds 64 and a 160-byte frame, at __maxnreg__(128) 120 and none
+  run f64_bd1024 0 --sizes 80 --ensembles 64 --step-path blocks --precision float64 --block-dim 1024
+  run f64_bd512 0 --sizes 80 --ensembles 64 --step-path blocks --precision float64 --block-dim 512
+  run f64_bd512_r128 128 --sizes 80 --ensembles 64 --step-path blocks --precision float64 --block-dim 512
 fi
 if command -v ncu > /dev/null; then
   cat > $R/p.py <<'PY'
