@@ -27,6 +27,9 @@ else
     for regs in ${REGS_LIST:-0 64 48}; do run "regs${regs}_$rep" $regs --sizes 80 --ensembles 8,64,256 --step-path blocks; done
   done
   run graph_b 0 --sizes 80 --ensembles 64 --step-path graph
+  # 800 threads x 2 blocks = 1600 a replica: 4 full rounds of the particle loop at N = 6400, where 2048
+  # threads run 3 and a fourth for 1 thread in 8 (27 of 32 lanes active in the profile)
+  run bd800_r64 64 --sizes '' --ensembles 64 --step-path blocks --block-dim 800 --cluster 2
   # float64 (cubin_regs.py): 1024 threads, 64 registers and a 112-byte frame either way; 512 threads under
   # launch bounds 64 and a 160-byte frame, at __maxnreg__(128) 120 and none
   run f64_bd1024 0 --sizes 80 --ensembles 64 --step-path blocks --precision float64 --block-dim 1024
