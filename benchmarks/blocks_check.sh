@@ -17,11 +17,8 @@ nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader >
 date -u +%FT%TZ >> $R/card.txt
 if [ "${SCAN:-0}" = 1 ]; then
   S="--device cuda:0 --steps 20000 --repeats 3"
-  run() {
-    local name=$1; shift
-    timeout 90 python3 benchmarks/bench_engine.py $S "$@" --out $R/$name > $R/$name.log 2>&1 || echo "$name: rc $?" >> $R/failed.txt
-    grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
-  }
+  . benchmarks/bench_run.sh
+  run() { bench_run "$@"; }
   run graph_a --sizes 80 --ensembles 64,256 --step-path graph
   for bd in 512 1024; do
     for c in 1 2 4; do run "e64_bd${bd}_c$c" --sizes '' --ensembles 64 --step-path blocks --block-dim $bd --cluster $c; done

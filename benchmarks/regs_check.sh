@@ -12,12 +12,8 @@ export PYTHONUNBUFFERED=1 WARPLANE_BLOCK_SMEM=0
 OUT=${OUT:-/tmp/regs_check_out}; R=$OUT/regs; mkdir -p $R
 nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader > $R/card.txt
 S="--device cuda:0 --steps ${STEPS:-20000} --repeats 3"
-run() {
-  local name=$1 regs=$2; shift 2
-  WARPLANE_BLOCK_REGS=$regs timeout 90 python3 benchmarks/bench_engine.py $S "$@" --out $R/$name > $R/$name.log 2>&1 \
-    || echo "$name: rc $?" >> $R/failed.txt
-  grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
-}
+. benchmarks/bench_run.sh
+run() { local name=$1 regs=$2; shift 2; WARPLANE_BLOCK_REGS=$regs bench_run $name "$@"; }
 if [ "${LEAN:-0}" = 1 ]; then   # a short window: 64 replicas and one system, one round, then the profile
   for regs in ${REGS_LIST:-0 64 48}; do run "regs${regs}_a" $regs --sizes 80 --ensembles 64 --step-path blocks; done
   run regs0_b 0 --sizes 80 --ensembles 64 --step-path blocks

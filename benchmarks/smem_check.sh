@@ -25,11 +25,10 @@ test)
   tail -n 15 $R/test_cuda.log > $R/table.txt ;;
 bench)
   S="--device cuda:0 --steps ${STEPS:-20000} --repeats 3"
-  run() {
+  . benchmarks/bench_run.sh
+  run() {   # run NAME MODE ARGS...: MODE "" keeps the caller's WARPLANE_BLOCK_SMEM
     local name=$1 smem=$2; shift 2
-    WARPLANE_BLOCK_SMEM=${smem:-${WARPLANE_BLOCK_SMEM:-}} timeout 90 python3 benchmarks/bench_engine.py $S "$@" --out $R/$name > $R/$name.log 2>&1 \
-      || echo "$name: rc $?" >> $R/failed.txt
-    grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
+    WARPLANE_BLOCK_SMEM=${smem:-${WARPLANE_BLOCK_SMEM:-}} bench_run $name "$@"
   }
   run graph_a "" --sizes 80 --ensembles 64,256 --step-path graph
   for rep in a b; do

@@ -333,13 +333,18 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
                 continue
             for f in got:
                 batch = futures[f]
-                if f.status == "lost" and not stopped and losses.get(f.key, 0) < MAX_RESULT_LOSSES:
+                if f.status == "lost" and not stopped:
                     # the task ended, but its result was in the memory of a worker that died before it
                     # reached here: the scheduler computes it again (this client still holds it)
                     losses[f.key] = losses.get(f.key, 0) + 1
-                    ac.add(f)
-                    continue
-                if f.status == "finished":
+                    if losses[f.key] <= MAX_RESULT_LOSSES:
+                        ac.add(f)
+                        continue
+                    for pt in batch:
+                        lost[pt.key] = (f"its result was lost with its worker {losses[f.key]} times "
+                                        "(computed again by the scheduler each time)")
+                    bar.update(len(batch))
+                elif f.status == "finished":
                     res = f.result()
                     for result, series in res["done"]:
                         on_done(result, series)
@@ -347,11 +352,6 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
                         on_failed(record)
                     if not res.get("stopped"):
                         bar.update(len(batch))
-                elif f.status == "lost" and not stopped:
-                    for pt in batch:
-                        lost[pt.key] = (f"its result was lost with its worker {MAX_RESULT_LOSSES + 1} times "
-                                        "(computed again by the scheduler each time)")
-                    bar.update(len(batch))
                 elif f.status != "cancelled" and not stopped:
                     why = _describe_error(f.exception())
                     for pt in batch:

@@ -223,8 +223,7 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, dmxs, sho
             taken.update(step=s.step, snaps=s.snapshots() if len(batch) > 1 else [s.snapshot()])
         return taken["snaps"]
 
-    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="warplane-frames")
-    pending: list = []
+    pending: list = []   # the frames' analysis submitted to ``pool`` (made below) and not yet waited for
 
     def drain() -> None:
         """Wait for the frames' analysis submitted so far (its first error is raised here)."""
@@ -266,8 +265,8 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, dmxs, sho
     if checkpoint_every:
         ops.append((checkpoint, math.lcm(thermo_every, checkpoint_every)))
     if should_stop is not None and should_stop():
-        pool.shutdown()
         return True
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="warplane-frames")
     for op, k in ops:
         sim.attach(op, Periodic(k))
     try:
@@ -276,7 +275,7 @@ def _run_batch(sim, batch, settings: BatchSettings, rows, corrs, cohs, dmxs, sho
     finally:
         for op, _ in ops:
             sim.detach(op)
-        pool.shutdown(wait=True, cancel_futures=False)
+        pool.shutdown()   # waits for what is still running (after an error in the run)
     return sim.step < steps
 
 

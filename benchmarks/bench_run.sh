@@ -1,0 +1,10 @@
+# Sourced by the GPU check scripts (blocks_check.sh, smem_check.sh, regs_check.sh):
+#   [VAR=VALUE ...] bench_run NAME ARGS...
+# runs benchmarks/bench_engine.py $S ARGS --out $R/NAME (90 s at most; VAR=VALUE reach it as the
+# environment), its log in $R/NAME.log, a failure in $R/failed.txt, its table rows prefixed by NAME in
+# $R/table.txt.
+bench_run() {
+  local name=$1; shift
+  timeout 90 python3 benchmarks/bench_engine.py $S "$@" --out $R/$name > $R/$name.log 2>&1 || echo "$name: rc $?" >> $R/failed.txt
+  grep -hE "^(single|ensemble)" $R/$name.log | sed "s/^/$name  /" >> $R/table.txt
+}
