@@ -49,5 +49,6 @@ PY
   done
 fi
 (cd $OUT && tar czf regs_check.tgz regs)
+cp $R/table.txt /tmp/regs_check_table.txt 2>/dev/null   # for regs_followup.sh on the same machine
 cat $R/failed.txt 2>/dev/null
 cat $R/table.txt
