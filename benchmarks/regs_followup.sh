@@ -22,5 +22,9 @@ for regs in $REGS 0; do
     > $R/diagram_gap_regs$regs.log 2>&1 || echo "diagram_gap regs$regs: rc $?" >> $R/table.txt
   tail -4 $R/diagram_gap_regs$regs.log | sed "s/^/regs$regs  /" >> $R/table.txt
 done
+# the drive's cost on the block path (rebuild-heavy and unbalanced launches) and larger skins, at REGS
+WARPLANE_BLOCK_REGS=$REGS timeout 200 python3 benchmarks/probe/drive_probe.py --out $R/drive_probe.json \
+  > $R/drive_probe.log 2>&1 || echo "drive_probe: rc $?" >> $R/table.txt
+sed "s/^/drive  /" $R/drive_probe.log >> $R/table.txt
 (cd $OUT && tar czf regs_followup.tgz regs_followup)
 cat $R/table.txt
