@@ -26,5 +26,14 @@ done
 WARPLANE_BLOCK_REGS=$REGS timeout 200 python3 benchmarks/probe/drive_probe.py --out $R/drive_probe.json \
   > $R/drive_probe.log 2>&1 || echo "drive_probe: rc $?" >> $R/table.txt
 sed "s/^/drive  /" $R/drive_probe.log >> $R/table.txt
+# A/B against an older tree where one is carried (.device/base_warplane.tgz: `git archive COMMIT warplane`)
+if [ -f .device/base_warplane.tgz ]; then
+  rm -rf /tmp/base && mkdir -p /tmp/base && tar xzf .device/base_warplane.tgz -C /tmp/base
+  for tree in /tmp/base $PWD /tmp/base $PWD; do
+    WARPLANE_BLOCK_REGS=$REGS PYTHONPATH=/tmp/site:$tree timeout 120 python3 benchmarks/probe/drive_probe.py \
+      --cases ${AB_CASES:-bench,v10,diagram} --skins 0.4 >> $R/ab_$(basename $tree).log 2>&1 || echo "ab $tree: rc $?" >> $R/table.txt
+  done
+  for f in $R/ab_*.log; do sed "s/^/$(basename $f .log)  /" $f >> $R/table.txt; done
+fi
 (cd $OUT && tar czf regs_followup.tgz regs_followup)
 cat $R/table.txt

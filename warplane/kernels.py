@@ -505,9 +505,9 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         nbr_count[i] = c
         nbr_first[i] = row_first(i, nbr, nbr_count)
         x_build[i] = xi
-        if c > nbr.shape[0]:
+        if c > nbr.shape[0]:   # the max count is read only after an overflow (NeighborList.grow)
             status[ST_OVERFLOW] = 1
-        wp.atomic_max(status, ST_MAXCOUNT, c)
+            wp.atomic_max(status, ST_MAXCOUNT, c)
         return 0
 
     @wp.func
@@ -711,9 +711,9 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         slot = wp.atomic_add(cell_count, c, 1)
         if slot < cell_members.shape[1]:
             cell_members[c, slot] = i
-        else:
+        else:   # the max is read only after an overflow (NeighborList.grow)
             status[ST_CELL_OVERFLOW] = 1
-        wp.atomic_max(status, ST_CELL_MAXCOUNT, slot + 1)
+            wp.atomic_max(status, ST_CELL_MAXCOUNT, slot + 1)
         return 0
 
     @wp.func
@@ -817,7 +817,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             x_build[i] = x[i]
             if c > cap:
                 status[ST_OVERFLOW] = 1
-            wp.atomic_max(status, ST_MAXCOUNT, c)
+                wp.atomic_max(status, ST_MAXCOUNT, c)
 
     @wp.kernel(module="unique", enable_backward=False)
     def clear_rebuild(rebuild: wp.array(dtype=int)):
