@@ -62,6 +62,10 @@ SMEM = False
 #: Registers a thread of the block kernel may use (``__maxnreg__``); 0: the compiler's choice under
 #: ``__launch_bounds__(BLOCK_DIM)``.  The environment variable WARPLANE_BLOCK_REGS overrides it (to compare).
 REGS = 0
+#: Slots of a neighbour row the block kernel's force loop reads at once (``get_block_kernel(unroll=)``;
+#: 1..16, 4 as the ``step`` kernel; the same bits at any).  The environment variable
+#: WARPLANE_BLOCK_UNROLL overrides it (to compare).
+UNROLL = 4
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
 #: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks of 512
 #: threads): 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
@@ -136,6 +140,16 @@ def block_registers() -> int:
     return int(text)
 
 
+def block_unroll() -> int:
+    """:data:`UNROLL`, or the environment variable WARPLANE_BLOCK_UNROLL (1..16) where it is set."""
+    text = os.environ.get("WARPLANE_BLOCK_UNROLL", "")
+    if not text:
+        return UNROLL
+    if not (text.isdigit() and 1 <= int(text) <= 16):
+        raise ValueError(f"environment variable WARPLANE_BLOCK_UNROLL must be an integer in 1..16, got {text!r}")
+    return int(text)
+
+
 def _env_cluster() -> int:
     text = os.environ.get("WARPLANE_BLOCK_CLUSTER", "")
     if not text:
@@ -179,7 +193,7 @@ class ReplicaBlocks:
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
         kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy",
-                                  block_registers() if dev != "cpu" else 0)
+                                  block_registers() if dev != "cpu" else 0, block_unroll())
         launch = {} if dev == "cpu" else {"block_dim": bd}
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)
