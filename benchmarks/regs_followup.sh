@@ -1,38 +1,36 @@
 #!/usr/bin/env bash
-# After regs_check.sh, on the same warm GPU machine: the register budget REGS and force-loop unroll
-# UNROLL (default: the fastest r<REGS>u<UNROLL> of regs_check's 64-replica rows, read from
-# /tmp/regs_check_table.txt) through tests/test_cuda.py, benchmarks/diagram_gap.py --t-end ${T_END:-1000}
-# (at REGS/UNROLL and at 0/4, the defaults) and benchmarks/probe/drive_probe.py; then, where an older
+# After regs_check.sh, on the same warm GPU machine: the register budget REGS (default: the fastest
+# r<REGS> of regs_check's 64-replica rows, read from /tmp/regs_check_table.txt) through tests/test_cuda.py,
+# benchmarks/diagram_gap.py --t-end ${T_END:-1000} (at REGS and at 0, the compiler's choice) and benchmarks/probe/drive_probe.py; then, where an older
 # tree is carried (.device/base_warplane.tgz: `git archive COMMIT warplane | gzip`), that tree against
-# this one at the defaults: the same bits (benchmarks/probe/bits_ab.py), drive_probe.py and one system on
+# this one at REGS: the same bits (benchmarks/probe/bits_ab.py), drive_probe.py and one system on
 # the graph path (bench_engine.py), alternated.  Usage (Warp under /tmp/site):
-#   export PYTHONPATH=/tmp/site:$PWD; [REGS=64 UNROLL=8] bash benchmarks/regs_followup.sh   # $OUT/regs_followup
+#   export PYTHONPATH=/tmp/site:$PWD; [REGS=64] bash benchmarks/regs_followup.sh   # $OUT/regs_followup
 # PARTS (default "test diagram drive ab") picks the parts.  A table last.
 set -uo pipefail
 export PYTHONUNBUFFERED=1 WARPLANE_BLOCK_SMEM=0
 OUT=${OUT:-/tmp/regs_followup_out}; R=$OUT/regs_followup; mkdir -p $R
 T=${TABLE:-/tmp/regs_check_table.txt}
 PARTS=${PARTS:-test diagram drive ab}
-if [ -z "${REGS:-}" ] || [ -z "${UNROLL:-}" ]; then   # rows "r64u8_a  ensemble 64x6400 nan 18.2 ...": the lowest µs/step
-  best=$(awk '$1 ~ /^r[0-9]+u[0-9]+_/ && $2 == "ensemble" && $3 == "64x6400" {split($1, a, "_")
+if [ -z "${REGS:-}" ]; then   # rows "r64_a  ensemble 64x6400 nan 18.2 ...": the lowest µs/step
+  best=$(awk '$1 ~ /^r[0-9]+_/ && $2 == "ensemble" && $3 == "64x6400" {split($1, a, "_")
               if (b == "" || $5 < b) {b = $5; c = a[1]}} END {print c}' "$T" 2>/dev/null)
-  [ -n "$best" ] || { echo "no 64-replica rows in $T: pass REGS and UNROLL" >&2; exit 2; }
-  REGS=${best#r}; REGS=${REGS%u*}; UNROLL=${best#*u}
+  [ -n "$best" ] || { echo "no 64-replica rows in $T: pass REGS" >&2; exit 2; }
+  REGS=${best#r}
 fi
-export WARPLANE_BLOCK_REGS=$REGS WARPLANE_BLOCK_UNROLL=$UNROLL
-echo "REGS=$REGS UNROLL=$UNROLL" | tee $R/table.txt
+export WARPLANE_BLOCK_REGS=$REGS
+echo "REGS=$REGS" | tee $R/table.txt
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $R/card.txt
 has() { case " $PARTS " in *" $1 "*) return 0;; esac; return 1; }
 if has test; then
   timeout 200 python3 -m pytest -q -x tests/test_cuda.py > $R/test_cuda.log 2>&1
-  echo "test_cuda.py at REGS=$REGS UNROLL=$UNROLL: rc $? $(tail -1 $R/test_cuda.log)" >> $R/table.txt
+  echo "test_cuda.py at REGS=$REGS: rc $? $(tail -1 $R/test_cuda.log)" >> $R/table.txt
 fi
 if has diagram; then
-  for ru in "$REGS $UNROLL" "0 4"; do
-    set -- $ru
-    WARPLANE_BLOCK_REGS=$1 WARPLANE_BLOCK_UNROLL=$2 timeout 150 python3 benchmarks/diagram_gap.py --t-end ${T_END:-1000} \
-      --out /tmp/dg_r$1u$2 > $R/diagram_gap_r$1u$2.log 2>&1 || echo "diagram_gap r$1u$2: rc $?" >> $R/table.txt
-    tail -4 $R/diagram_gap_r$1u$2.log | sed "s/^/r$1u$2  /" >> $R/table.txt
+  for regs in $REGS 0; do
+    WARPLANE_BLOCK_REGS=$regs timeout 150 python3 benchmarks/diagram_gap.py --t-end ${T_END:-1000} \
+      --out /tmp/dg_r$regs > $R/diagram_gap_r$regs.log 2>&1 || echo "diagram_gap r$regs: rc $?" >> $R/table.txt
+    tail -4 $R/diagram_gap_r$regs.log | sed "s/^/r$regs  /" >> $R/table.txt
   done
 fi
 if has drive; then   # the drive's cost on the block path (rebuild-heavy, unbalanced launches) and larger skins
@@ -42,7 +40,6 @@ if has drive; then   # the drive's cost on the block path (rebuild-heavy, unbala
 fi
 if has ab && [ -f .device/base_warplane.tgz ]; then
   rm -rf /tmp/base && mkdir -p /tmp/base && tar xzf .device/base_warplane.tgz -C /tmp/base
-  export WARPLANE_BLOCK_REGS=0 WARPLANE_BLOCK_UNROLL=4
   PYTHONPATH=/tmp/site:/tmp/base timeout 120 python3 benchmarks/probe/bits_ab.py --save /tmp/bits_base.npz > $R/bits.log 2>&1
   PYTHONPATH=/tmp/site:$PWD timeout 120 python3 benchmarks/probe/bits_ab.py --save /tmp/bits_new.npz \
     --compare /tmp/bits_base.npz >> $R/bits.log 2>&1

@@ -37,13 +37,10 @@ def same(a, b):
                and np.array_equal(x.images, y.images) for x, y in zip(a.snapshots(), b.snapshots()))
 
 
-@pytest.mark.parametrize("unroll", ["", "1", "3", "8"])
-def test_blocks_equal_the_step_loop_bitwise(unroll, monkeypatch):
+def test_blocks_equal_the_step_loop_bitwise():
     """Protocol and 301 steps (chunks of 64 and an odd rest): every replica's state equals the
     launch-per-step loop's, bit for bit, though the block path rebuilds each replica's list on its
-    own schedule inside the kernel -- at the default unroll of its force loop and at others
-    (WARPLANE_BLOCK_UNROLL; the step loop keeps its 4)."""
-    monkeypatch.setenv("WARPLANE_BLOCK_UNROLL", unroll)
+    own schedule inside the kernel."""
     host, blocks = engines()
     # the initial protocol ran with each engine's own CPU step (pair-once on the host loop), so
     # compare from one state: restart both from the host engine's snapshots
@@ -182,31 +179,24 @@ def test_block_registers_default_and_environment(monkeypatch):
     import warp as wp
 
     monkeypatch.delenv("WARPLANE_BLOCK_REGS", raising=False)
-    assert B.block_registers() == B.REGS == 0
+    assert B.REGS is None
+    # 64 registers where each multiprocessor gets at most one block of the launch, else the compiler's
+    assert B.block_registers(128, 132) == 64 and B.block_registers(132, 132, 1024) == 64
+    assert B.block_registers(256, 132) == 0 and B.block_registers(133, 132) == 0
+    assert B.block_registers(64, 132, 512) == 64 and B.block_registers(64, 132, 2048) == 32
+    assert B.block_registers() == 0   # nothing known of the launch
+    monkeypatch.setattr(B, "REGS", 48)
+    assert B.block_registers(128, 132) == 48
+    monkeypatch.setattr(B, "REGS", None)
     monkeypatch.setenv("WARPLANE_BLOCK_REGS", "64")
-    assert B.block_registers() == 64
+    assert B.block_registers() == 64 and B.block_registers(256, 132) == 64
+    monkeypatch.setenv("WARPLANE_BLOCK_REGS", "0")
+    assert B.block_registers(128, 132) == 0
     monkeypatch.setenv("WARPLANE_BLOCK_REGS", "many")
     with pytest.raises(ValueError, match="WARPLANE_BLOCK_REGS must be a number of registers"):
         B.block_registers()
     with pytest.raises(ValueError, match=r"max_registers must be in 1\.\.64 for 1024 threads a block"):
         K.get_block_kernel(K.get_kernels(wp.float32, "wca"), 1024, max_registers=80)
-
-
-def test_block_unroll_default_environment_and_range(monkeypatch):
-    import warplane.blocks as B
-    from warplane import kernels as K
-
-    monkeypatch.delenv("WARPLANE_BLOCK_UNROLL", raising=False)
-    assert B.block_unroll() == B.UNROLL == 4
-    monkeypatch.setenv("WARPLANE_BLOCK_UNROLL", "8")
-    assert B.block_unroll() == 8
-    for bad in ("0", "17", "eight"):
-        monkeypatch.setenv("WARPLANE_BLOCK_UNROLL", bad)
-        with pytest.raises(ValueError, match="WARPLANE_BLOCK_UNROLL must be an integer in 1..16"):
-            B.block_unroll()
-    for bad in (0, 17, 2.0):
-        with pytest.raises(ValueError, match="unroll must be an integer in 1..16"):
-            K.get_block_kernel(K.get_kernels(wp.float32, "wca"), 1024, unroll=bad)
 
 
 def test_blocks_with_spatial_sorting_equal_the_step_loop_with_it():

@@ -60,12 +60,14 @@ CLUSTER = None
 #: replicas 27.3-28.9 µs/step against 21.9-22.1, one system 8.7-9.2 against 7.0-7.1).
 SMEM = False
 #: Registers a thread of the block kernel may use (``__maxnreg__``); 0: the compiler's choice under
-#: ``__launch_bounds__(BLOCK_DIM)``.  The environment variable WARPLANE_BLOCK_REGS overrides it (to compare).
-REGS = 0
-#: Slots of a neighbour row the block kernel's force loop reads at once (``get_block_kernel(unroll=)``;
-#: 1..16, 4 as the ``step`` kernel; the same bits at any).  The environment variable
-#: WARPLANE_BLOCK_UNROLL overrides it (to compare).
-UNROLL = 4
+#: ``__launch_bounds__(BLOCK_DIM)`` (32 registers and a 128-byte spill frame in float32, so that two
+#: blocks of 1024 threads share a multiprocessor); None: :func:`block_registers` chooses, 64 where the
+#: launch puts at most one block on each multiprocessor anyway, else 0.  Measured on an H100
+#: (2026-12-24, benchmarks/regs_check.sh, µs/step 0 / 64): 64 x 6400 replicas (128 blocks) 26.0-26.4 /
+#: 22.9-23.0, 8 replicas 8.4 / 7.9, one system 7.95-7.99 / 7.45-7.48, but 256 replicas (256 blocks:
+#: two a multiprocessor at 32 registers, two waves at 64) 88.3-88.5 / 101.8-102.2.  The environment
+#: variable WARPLANE_BLOCK_REGS overrides it (to compare).
+REGS = None
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
 #: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks of 512
 #: threads): 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
@@ -130,23 +132,19 @@ def smem_plan(n: int, item_bytes: int, block_dim: int, max_bytes: int) -> tuple[
     return 0, ""
 
 
-def block_registers() -> int:
-    """:data:`REGS`, or the environment variable WARPLANE_BLOCK_REGS (a number) where it is set."""
+def block_registers(blocks: int = 0, sm_count: int = 0, block_dim: int = BLOCK_DIM) -> int:
+    """The block kernel's register budget for a launch of ``blocks`` thread blocks of ``block_dim``
+    threads on ``sm_count`` multiprocessors: the environment variable WARPLANE_BLOCK_REGS (a number)
+    where it is set, else :data:`REGS`, which None makes min(64, 65536 / block_dim) if blocks <=
+    sm_count (at most one block a multiprocessor: the registers that the compiler's choice leaves for
+    a second block would idle) and 0 (the compiler's choice) otherwise."""
     text = os.environ.get("WARPLANE_BLOCK_REGS", "")
     if not text:
+        if REGS is None:
+            return min(64, 65536 // block_dim) if 0 < blocks <= sm_count else 0
         return REGS
     if not text.isdigit():
         raise ValueError(f"environment variable WARPLANE_BLOCK_REGS must be a number of registers, got {text!r}")
-    return int(text)
-
-
-def block_unroll() -> int:
-    """:data:`UNROLL`, or the environment variable WARPLANE_BLOCK_UNROLL (1..16) where it is set."""
-    text = os.environ.get("WARPLANE_BLOCK_UNROLL", "")
-    if not text:
-        return UNROLL
-    if not (text.isdigit() and 1 <= int(text) <= 16):
-        raise ValueError(f"environment variable WARPLANE_BLOCK_UNROLL must be an integer in 1..16, got {text!r}")
     return int(text)
 
 
@@ -192,8 +190,8 @@ class ReplicaBlocks:
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
-        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy",
-                                  block_registers() if dev != "cpu" else 0, block_unroll())
+        regs = 0 if dev == "cpu" else block_registers(self._R * c, wp.get_device(dev).sm_count, bd)
+        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy", regs)
         launch = {} if dev == "cpu" else {"block_dim": bd}
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)

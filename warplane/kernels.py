@@ -324,7 +324,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
 
     smem_load2 = _SMEM_ACCESS[dtype][0]
 
-    def make_row_sum(name: str, serial: bool, energy: bool, smem: bool = False, unroll: int = 4):
+    def make_row_sum(name: str, serial: bool, energy: bool, smem: bool = False):
         """The one neighbour-row loop, generated in three variants (``serial`` and ``energy`` are
         compile-time constants: ``wp.static`` drops the code of the other variants):
 
@@ -345,9 +345,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
           being the replica's first index; :func:`get_block_kernel`): the same values, the same sum.
 
         Returns (F_x, F_y, energy or 0).  ``f_acc`` is read and written by the serial variant only
-        (the others may be passed any vec2 array).  The full-row loop is unrolled by ``unroll`` (4 but in
-        the replica blocks' variants, :func:`get_block_kernel`): that many independent gathers in flight
-        (latency-bound on GPUs); the serial one by 2 (the CPU).
+        (the others may be passed any vec2 array).  The full-row loop is unrolled by 4: four
+        independent gathers in flight (latency-bound on GPUs); the serial one by 2 (the CPU).
         Entries past the row's end are masked to exact zeros (their scatter subtracts zero), so every
         sum is the plain sequential one over the row in index order, whatever the unroll, build time
         or builder: trajectories stay independent of the rebuild schedule, bit for bit."""
@@ -385,24 +384,49 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     f_acc[j1] = f_acc[j1] - vec2(t1[0], t1[1])
                 f_acc[i] = vec2(dtype(0.0), dtype(0.0))
             else:
-                for kb in range(0, m, wp.static(unroll)):
-                    # unrolled (wp.static): the slots' row reads and gathers are independent, so they
-                    # are all in flight at once; the sums run slot by slot, the row's order
-                    for u in range(wp.static(unroll)):
-                        j = nbr[wp.min(kb + u, cap - 1), i]
-                        if wp.static(smem):
-                            # a slot past the row's end holds a stale or never-written index (0: another
-                            # replica's particle, outside this block's copy): read i's own slot there
-                            # instead (the term is masked to zero either way)
-                            xj = smem_load2(wp.where(kb + u < m, j - first, i - first))
-                        else:
-                            xj = load2(x, j)
-                        t, inside = pair_terms(xi, xj, L, inv_L, pp, kb + u < m)
-                        fx += t[0]
-                        fy += t[1]
-                        if wp.static(energy):
-                            if inside:
-                                e += dtype(0.5) * (t[2] + pp.shift)
+                for kb in range(0, m, 4):
+                    k1 = wp.min(kb + 1, cap - 1)
+                    k2 = wp.min(kb + 2, cap - 1)
+                    k3 = wp.min(kb + 3, cap - 1)
+                    j0 = nbr[kb, i]
+                    j1 = nbr[k1, i]
+                    j2 = nbr[k2, i]
+                    j3 = nbr[k3, i]
+                    if wp.static(smem):
+                        # a slot past the row's end holds a stale or never-written index (0: another
+                        # replica's particle, outside this block's copy): read i's own slot there
+                        # instead (the term is masked to zero either way)
+                        own = i - first
+                        x0 = smem_load2(j0 - first)
+                        x1 = smem_load2(wp.where(kb + 1 < m, j1 - first, own))
+                        x2 = smem_load2(wp.where(kb + 2 < m, j2 - first, own))
+                        x3 = smem_load2(wp.where(kb + 3 < m, j3 - first, own))
+                    else:
+                        x0 = load2(x, j0)
+                        x1 = load2(x, j1)
+                        x2 = load2(x, j2)
+                        x3 = load2(x, j3)
+                    t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
+                    t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
+                    t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
+                    t3, in3 = pair_terms(xi, x3, L, inv_L, pp, kb + 3 < m)
+                    fx += t0[0]
+                    fy += t0[1]
+                    fx += t1[0]
+                    fy += t1[1]
+                    fx += t2[0]
+                    fy += t2[1]
+                    fx += t3[0]
+                    fy += t3[1]
+                    if wp.static(energy):
+                        if in0:
+                            e += dtype(0.5) * (t0[2] + pp.shift)
+                        if in1:
+                            e += dtype(0.5) * (t1[2] + pp.shift)
+                        if in2:
+                            e += dtype(0.5) * (t2[2] + pp.shift)
+                        if in3:
+                            e += dtype(0.5) * (t3[2] + pp.shift)
             return vec3(fx, fy, e)
 
         row_sum.__name__ = row_sum.__qualname__ = name  # one Warp function per variant
@@ -863,9 +887,6 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             setattr(ns, name, obj)
     # the functions that :func:`get_block_kernel` composes into its kernel (and the probes in benchmarks/probe)
     ns.energy_force = energy_force
-    # the full-row sums of other unrolls (the replica blocks': get_block_kernel), one Warp function each
-    ns.row_sum = functools.cache(lambda unroll, smem: make_row_sum(
-        f"full_row_sum{'_smem' if smem else ''}_u{unroll}", serial=False, energy=False, smem=smem, unroll=unroll))
     ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from,
                     row_first=row_first,
                     integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
@@ -904,7 +925,7 @@ SMEM_MODES = ("copy", "push")
 
 
 def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 0, smem_mode: str = "copy",
-                     max_registers: int = 0, unroll: int = 4):
+                     max_registers: int = 0):
     """The replica-block kernel ``run_blocks`` of kernels ``k``, compiled for CUDA thread blocks of
     ``block_dim`` threads (``__launch_bounds__``) and, for ``cluster`` > 1, clusters of that many
     blocks (one replica a cluster, synchronised with :func:`cluster_sync`); cached.
@@ -917,29 +938,24 @@ def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 
     shared memory) as it is computed, so that no refill is needed.
 
     ``max_registers`` > 0 compiles the kernel with ``__maxnreg__(max_registers)`` (registers a thread,
-    at most 65536 / block_dim) instead of ``__launch_bounds__(block_dim)``.
-
-    ``unroll``: the slots of a neighbour row the force loop reads at once (1..16; 4 as in the ``step``
-    kernel).  The sum runs over the row's slots in order whatever the unroll, and the masked slots past
-    the row's end add +0.0 to sums that start at +0.0 and so are never -0.0: the same bits."""
+    at most 65536 / block_dim) instead of ``__launch_bounds__(block_dim)``."""
     if smem_mode not in SMEM_MODES:
         raise ValueError(f"smem_mode must be one of {SMEM_MODES}, got {smem_mode!r}")
     if max_registers and not 0 < max_registers <= 65536 // block_dim:
         raise ValueError(f"max_registers must be in 1..{65536 // block_dim} for {block_dim} threads a block, "
                          f"got {max_registers}")
-    if not (isinstance(unroll, int) and 1 <= unroll <= 16):
-        raise ValueError(f"unroll must be an integer in 1..16, got {unroll!r}")
     return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster), int(smem), smem_mode,
-                         int(max_registers), unroll)
+                         int(max_registers))
 
 
 @functools.cache
 def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int = 0, smem_mode: str = "copy",
-                  max_registers: int = 0, unroll: int = 4):
+                  max_registers: int = 0):
     k = _get_kernels(dtype, energy_force)
     sync = cluster_sync if cluster > 1 else block_sync
     vec2, pos, PairParams = k.vec2, k.pos, k.PairParams
-    row_sum = k.row_sum(unroll, smem > 0)   # pair_force's (pair_force_smem's) sum, at this unroll
+    pair_force = k.funcs["pair_force"]
+    pair_force_smem = k.funcs["pair_force_smem"]
     load2, _ = _VEC2_ACCESS[dtype]
     smem_load2, smem_store2, smem_push2 = _SMEM_ACCESS[dtype]
     use_smem = smem > 0
@@ -985,10 +1001,10 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
         x_{n+1} into copy 1 - rd of every block of the cluster)."""
         for i in range(r * n + lane, (r + 1) * n, bd):
             if wp.static(use_smem):
-                fe = row_sum(i, x, nbr, nbr_count, L, pp, x, r * n - rd * smem)
+                fe = pair_force_smem(i, x, nbr, nbr_count, L, pp, r * n - rd * smem)
                 xi = smem_load2(i - r * n + rd * smem)
             else:
-                fe = row_sum(i, x, nbr, nbr_count, L, pp, f_acc, 0)
+                fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
                 xi = load2(x, i)
             xn = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build,
                            trigger2, max_move2, max_step2, x_out, image, rflag, r, status)

@@ -3,7 +3,7 @@ each module to an sm_90 cubin here, and the cubin's .nv.info section holds each 
 (EIATTR_REGCOUNT) and frame size (EIATTR_FRAME_SIZE: bytes of local memory a thread, > 0 when registers
 spill).  The replica-block kernel is compiled for 1024 threads a block with each register budget asked.
 
-    python benchmarks/probe/cubin_regs.py [--regs 0,64,48] [--precision float32] [--unroll 4,8] [--clusters 1,2,8]
+    python benchmarks/probe/cubin_regs.py [--regs 0,64,48] [--precision float32]
 """
 import argparse
 import os
@@ -50,21 +50,17 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--regs", default="0,64,48", help="register budgets of the block kernel (0: launch bounds)")
     ap.add_argument("--precision", default="float32")
-    ap.add_argument("--unroll", default="4", help="force-loop unrolls of the block kernel (get_block_kernel(unroll=))")
-    ap.add_argument("--clusters", default="1,2,8")
     a = ap.parse_args()
     k = K.get_kernels(wp.float32 if a.precision == "float32" else wp.float64, "wca")
     print(f"{'kernel':<40} {'registers':>9} {'frame bytes':>11}")
     for name in ("step", "build_list_cells"):
         r = kernel_resources(getattr(k, name).module)
         print(f"{name:<40} {r.get('registers', '?'):>9} {r.get('frame_bytes', 0):>11}")
-    for unroll in [int(x) for x in a.unroll.split(",")]:
-        for regs in [int(x) for x in a.regs.split(",")]:
-            for c in [int(x) for x in a.clusters.split(",")]:
-                r = kernel_resources(K.get_block_kernel(k, 1024, cluster=c, max_registers=regs, unroll=unroll).module)
-                label = (f"run_blocks 1024 x {c}, u{unroll}, "
-                         + (f"__maxnreg__({regs})" if regs else "__launch_bounds__(1024)"))
-                print(f"{label:<44} {r.get('registers', '?'):>9} {r.get('frame_bytes', 0):>11}")
+    for regs in [int(x) for x in a.regs.split(",")]:
+        for c in (1, 2, 8):
+            r = kernel_resources(K.get_block_kernel(k, 1024, cluster=c, max_registers=regs).module)
+            label = f"run_blocks 1024 x {c}, " + (f"__maxnreg__({regs})" if regs else "__launch_bounds__(1024)")
+            print(f"{label:<40} {r.get('registers', '?'):>9} {r.get('frame_bytes', 0):>11}")
 
 
 if __name__ == "__main__":
