@@ -497,6 +497,20 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return c
 
     @wp.func
+    def append_near(i: int, xi: pos, j: int, xj: pos, valid: bool, L: dtype, r2max: dtype,
+                    nbr: wp.array2d(dtype=int), c: int):
+        """:func:`add_candidate` of a j whose position ``xj`` is already gathered, only if ``valid``."""
+        if valid and j != i:
+            inv_L = dtype(1.0) / L
+            dx = min_image(xi[0] - xj[0], L, inv_L)
+            dy = min_image(xi[1] - xj[1], L, inv_L)
+            if dx * dx + dy * dy < r2max:
+                if c < nbr.shape[0]:
+                    nbr[c, i] = j
+                return c + 1
+        return c
+
+    @wp.func
     def finish_row(i: int, xi: pos, c: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
         """Sort the row, store its count, the position of its first j > i (:func:`row_first`) and
@@ -735,8 +749,24 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                 xx = (cx + ox + dims) % dims
                 cell = base + yy * dims + xx
                 m = wp.min(cell_count[cell], ccap)
-                for s in range(m):
-                    c = add_candidate(i, xi, cell_members[cell, s], x, L, r2max, nbr, c)
+                # four members at a time, all four gathered before any is appended: a store into the
+                # row between two gathers would keep the compiler from issuing the next gather early
+                # (latency-bound on GPUs).  Slots past the cell's count (clamped into the array: a
+                # stale index or 0, never out of range) are gathered but not appended, so the row
+                # gets the same candidates in the same order as one member at a time.
+                for s in range(0, m, 4):
+                    j0 = cell_members[cell, s]
+                    j1 = cell_members[cell, wp.min(s + 1, ccap - 1)]
+                    j2 = cell_members[cell, wp.min(s + 2, ccap - 1)]
+                    j3 = cell_members[cell, wp.min(s + 3, ccap - 1)]
+                    x0 = load2(x, j0)
+                    x1 = load2(x, j1)
+                    x2 = load2(x, j2)
+                    x3 = load2(x, j3)
+                    c = append_near(i, xi, j0, x0, True, L, r2max, nbr, c)
+                    c = append_near(i, xi, j1, x1, s + 1 < m, L, r2max, nbr, c)
+                    c = append_near(i, xi, j2, x2, s + 2 < m, L, r2max, nbr, c)
+                    c = append_near(i, xi, j3, x3, s + 3 < m, L, r2max, nbr, c)
         finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status)
         return 0
 
