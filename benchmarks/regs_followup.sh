@@ -6,12 +6,12 @@
 # this one at REGS: the same bits (benchmarks/probe/bits_ab.py), drive_probe.py and one system on
 # the graph path (bench_engine.py), alternated.  Usage (Warp under /tmp/site):
 #   export PYTHONPATH=/tmp/site:$PWD; [REGS=64] bash benchmarks/regs_followup.sh   # $OUT/regs_followup
-# PARTS (default "test diagram drive ab") picks the parts.  A table last.
+# PARTS (default "test diagram drive bits ab") picks the parts.  A table last.
 set -uo pipefail
 export PYTHONUNBUFFERED=1 WARPLANE_BLOCK_SMEM=0
 OUT=${OUT:-/tmp/regs_followup_out}; R=$OUT/regs_followup; mkdir -p $R
 T=${TABLE:-/tmp/regs_check_table.txt}
-PARTS=${PARTS:-test diagram drive ab}
+PARTS=${PARTS:-test diagram drive bits ab}
 if [ -z "${REGS:-}" ]; then   # rows "r64_a  ensemble 64x6400 nan 18.2 ...": the lowest µs/step
   best=$(awk '$1 ~ /^r[0-9]+_/ && $2 == "ensemble" && $3 == "64x6400" {split($1, a, "_")
               if (b == "" || $5 < b) {b = $5; c = a[1]}} END {print c}' "$T" 2>/dev/null)
@@ -38,12 +38,16 @@ if has drive; then   # the drive's cost on the block path (rebuild-heavy, unbala
     || echo "drive_probe: rc $?" >> $R/table.txt
   sed "s/^/drive  /" $R/drive_probe.log >> $R/table.txt
 fi
-if has ab && [ -f .device/base_warplane.tgz ]; then
+if [ -f .device/base_warplane.tgz ] && { has bits || has ab; }; then
   rm -rf /tmp/base && mkdir -p /tmp/base && tar xzf .device/base_warplane.tgz -C /tmp/base
+fi
+if has bits && [ -f .device/base_warplane.tgz ]; then
   PYTHONPATH=/tmp/site:/tmp/base timeout 120 python3 benchmarks/probe/bits_ab.py --save /tmp/bits_base.npz > $R/bits.log 2>&1
   PYTHONPATH=/tmp/site:$PWD timeout 120 python3 benchmarks/probe/bits_ab.py --save /tmp/bits_new.npz \
     --compare /tmp/bits_base.npz >> $R/bits.log 2>&1
   echo "bits_ab base vs this tree: rc $? $(tail -1 $R/bits.log)" >> $R/table.txt
+fi
+if has ab && [ -f .device/base_warplane.tgz ]; then
   for tree in /tmp/base $PWD /tmp/base $PWD; do
     tag=$([ $tree = /tmp/base ] && echo base || echo new)
     PYTHONPATH=/tmp/site:$tree timeout 120 python3 benchmarks/probe/drive_probe.py \

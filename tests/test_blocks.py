@@ -182,8 +182,10 @@ def test_block_registers_default_and_environment(monkeypatch):
     assert B.REGS is None
     # 64 registers where each multiprocessor gets at most one block of the launch, else the compiler's
     assert B.block_registers(128, 132) == 64 and B.block_registers(132, 132, 1024) == 64
-    assert B.block_registers(256, 132) == 0 and B.block_registers(133, 132) == 0
-    assert B.block_registers(64, 132, 512) == 64 and B.block_registers(64, 132, 2048) == 32
+    # two blocks a multiprocessor where there are more blocks
+    assert B.block_registers(256, 132) == 32 and B.block_registers(133, 132) == 32
+    assert B.block_registers(64, 132, 512) == 64 and B.block_registers(256, 132, 512) == 64
+    assert B.block_registers(64, 132, 2048) == 32
     assert B.block_registers() == 0   # nothing known of the launch
     monkeypatch.setattr(B, "REGS", 48)
     assert B.block_registers(128, 132) == 48

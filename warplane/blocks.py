@@ -62,7 +62,7 @@ SMEM = False
 #: Registers a thread of the block kernel may use (``__maxnreg__``); 0: the compiler's choice under
 #: ``__launch_bounds__(BLOCK_DIM)`` (32 registers and a 128-byte spill frame in float32, so that two
 #: blocks of 1024 threads share a multiprocessor); None: :func:`block_registers` chooses, 64 where the
-#: launch puts at most one block on each multiprocessor anyway, else 0.  Measured on an H100
+#: launch puts at most one block on each multiprocessor anyway, else 32 (two).  Measured on an H100
 #: (2026-12-24, benchmarks/regs_check.sh, µs/step 0 / 64): 64 x 6400 replicas (128 blocks) 26.0-26.4 /
 #: 22.9-23.0, 8 replicas 8.4 / 7.9, one system 7.95-7.99 / 7.45-7.48, but 256 replicas (256 blocks:
 #: two a multiprocessor at 32 registers, two waves at 64) 88.3-88.5 / 101.8-102.2.  The environment
@@ -136,12 +136,16 @@ def block_registers(blocks: int = 0, sm_count: int = 0, block_dim: int = BLOCK_D
     """The block kernel's register budget for a launch of ``blocks`` thread blocks of ``block_dim``
     threads on ``sm_count`` multiprocessors: the environment variable WARPLANE_BLOCK_REGS (a number)
     where it is set, else :data:`REGS`, which None makes min(64, 65536 / block_dim) if blocks <=
-    sm_count (at most one block a multiprocessor: the registers that the compiler's choice leaves for
-    a second block would idle) and 0 (the compiler's choice) otherwise."""
+    sm_count (at most one block a multiprocessor: no registers need be left for a second one),
+    min(64, 65536 / (2 block_dim)) if there are more (two blocks a multiprocessor: the compiler's
+    own choice under ``__launch_bounds__`` depends on the kernel's code, 32 or 64 at 1024 threads),
+    and 0 (that choice) if the launch is not known."""
     text = os.environ.get("WARPLANE_BLOCK_REGS", "")
     if not text:
         if REGS is None:
-            return min(64, 65536 // block_dim) if 0 < blocks <= sm_count else 0
+            if blocks <= 0 or sm_count <= 0:
+                return 0
+            return min(64, 65536 // (block_dim if blocks <= sm_count else 2 * block_dim))
         return REGS
     if not text.isdigit():
         raise ValueError(f"environment variable WARPLANE_BLOCK_REGS must be a number of registers, got {text!r}")
