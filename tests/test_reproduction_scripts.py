@@ -555,3 +555,27 @@ def test_the_by_phase_table_in_the_docs_is_the_stored_one():
     doc = (root / "docs/reproduction.md").read_text()
     table = doc.split("<!-- by-phase table -->\n", 1)[1].split("<!-- /by-phase table -->", 1)[0].strip()
     assert table == dbp.table(stats, doc=True)
+
+
+def test_gpu_runner_collect_waits_for_and_packs_the_sweeps_start_ran(tmp_path):
+    """run_issue16_gpu.sh: `collect` without NAMES takes the sweeps `start` ran in OUTDIR (it once
+    waited out its time for the default sweep while the started one had finished).  The sweep itself
+    is a stand-in python3 that fails at once, so nothing runs on any device."""
+    import os
+    import subprocess
+
+    fake = tmp_path / "bin" / "python3"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/sh\necho 'stand-in sweep' >&2\nexit 3\n")
+    fake.chmod(0o755)
+    out = tmp_path / "o"
+    env = dict(os.environ, PATH=f"{fake.parent}:{os.environ['PATH']}", NAMES="diagram_pp_t10000_seed3")
+    script = str(ROOT / "run_issue16_gpu.sh")
+    subprocess.run(["bash", script, "start", str(out)], env=env, cwd=ROOT.parents[1], check=True,
+                   capture_output=True, timeout=60)
+    del env["NAMES"]
+    env["OUT"] = str(tmp_path)
+    r = subprocess.run(["bash", script, "collect", str(out), "30"], env=env, cwd=ROOT.parents[1],
+                       capture_output=True, text=True, timeout=90)
+    assert "diagram_pp_t10000_seed3: 0 point files; rc 3" in r.stdout, r.stdout + r.stderr
+    assert "diagram_gas_t10000" not in r.stdout

@@ -13,7 +13,8 @@
 #     bash media/reproduction/run_issue16_gpu.sh collect OUTDIR 540     # IN THE SAME device call (below)
 #   NAMES="diagram_gas_t10000 diagram_pp_t10000_seed3" SEQUENTIAL=1 bash ... start OUTDIR   # one after the other
 #   bash media/reproduction/run_issue16_gpu.sh collect OUTDIR SECONDS   # waits <= SECONDS or until a sweep
-#                                                                     # ends, packs what exists
+#                                                                     # ends, packs what exists (the sweeps
+#                                                                     # `start` ran there, or NAMES)
 #   bash media/reproduction/run_issue16_gpu.sh post    TGZ...           # any machine: results/, figures, tables
 #
 # `start` returns at once and runs the sweeps in the background, but **a background job does not outlive
@@ -59,10 +60,14 @@ start)
       sleep 2
     done
   fi
+  echo "$names" > "$out/names"   # what `collect` waits for and packs unless NAMES says otherwise
   echo "started: $names in $out"
   ;;
 collect)
   out=${1:?usage: run_issue16_gpu.sh collect OUTDIR SECONDS}
+  # the sweeps `start` ran in OUTDIR (2026-12-24: a collect without NAMES waited out its time for the
+  # default sweep while the started one had finished), NAMES where given
+  [ -z "${NAMES:-}" ] && [ -s "$out/names" ] && names=$(cat "$out/names")
   end=$(( $(date +%s) + ${2:-300} ))
   dest=${OUT:-.}
   n_done() { local k=0; for n in $names; do grep -q "^rc " "$out/$n.log" 2>/dev/null && k=$((k + 1)); done; echo $k; }
