@@ -60,13 +60,15 @@ CLUSTER = None
 #: replicas 27.3-28.9 µs/step against 21.9-22.1, one system 8.7-9.2 against 7.0-7.1).
 SMEM = False
 #: Registers a thread of the block kernel may use (``__maxnreg__``); 0: the compiler's choice under
-#: ``__launch_bounds__(BLOCK_DIM)`` (32 registers and a 128-byte spill frame in float32, so that two
-#: blocks of 1024 threads share a multiprocessor); None: :func:`block_registers` chooses, 64 where the
-#: launch puts at most one block on each multiprocessor anyway, else 32 (two).  Measured on an H100
-#: (2026-12-24, benchmarks/regs_check.sh, µs/step 0 / 64): 64 x 6400 replicas (128 blocks) 26.0-26.4 /
-#: 22.9-23.0, 8 replicas 8.4 / 7.9, one system 7.95-7.99 / 7.45-7.48, but 256 replicas (256 blocks:
-#: two a multiprocessor at 32 registers, two waves at 64) 88.3-88.5 / 101.8-102.2.  The environment
-#: variable WARPLANE_BLOCK_REGS overrides it (to compare).
+#: ``__launch_bounds__(BLOCK_DIM)``, which depends on the kernel's code (at 1024 threads 32 registers
+#: and a spill frame before session 22's grouped row build, 64 after it: benchmarks/probe/cubin_regs.py);
+#: None: :func:`block_registers` chooses, 64 where the launch puts at most one block on each
+#: multiprocessor anyway, 32 where it has more blocks (two a multiprocessor).  Measured on H100s
+#: (2026-12-24, docs/performance.md session 22): the shipped kernel runs 64 x 6400 replicas in the same
+#: time at 32 and 64 registers (18.6-18.8 µs/step), 256 replicas at 32 as before (77.9-78.6 against
+#: 78.4); 64 registers paid 1.13 x only on a variant of the force loop that spilled more (since
+#: reverted), and cost 15 % at 256 replicas there (two waves of blocks).  The environment variable
+#: WARPLANE_BLOCK_REGS overrides it (to compare).
 REGS = None
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
 #: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks of 512
