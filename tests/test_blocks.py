@@ -37,13 +37,10 @@ def same(a, b):
                and np.array_equal(x.images, y.images) for x, y in zip(a.snapshots(), b.snapshots()))
 
 
-@pytest.mark.parametrize("local_rows", ["0", "1"])
-def test_blocks_equal_the_step_loop_bitwise(local_rows, monkeypatch):
+def test_blocks_equal_the_step_loop_bitwise():
     """Protocol and 301 steps (chunks of 64 and an odd rest): every replica's state equals the
     launch-per-step loop's, bit for bit, though the block path rebuilds each replica's list on its
-    own schedule inside the kernel -- with its rows sorted in global memory or in a thread-local
-    vector (WARPLANE_BLOCK_LOCAL_ROWS)."""
-    monkeypatch.setenv("WARPLANE_BLOCK_LOCAL_ROWS", local_rows)
+    own schedule inside the kernel."""
     host, blocks = engines()
     # the initial protocol ran with each engine's own CPU step (pair-once on the host loop), so
     # compare from one state: restart both from the host engine's snapshots
@@ -64,9 +61,7 @@ def test_blocks_equal_the_step_loop_bitwise(local_rows, monkeypatch):
     assert np.array_equal(host.potential_energies(), blocks.potential_energies())
 
 
-@pytest.mark.parametrize("local_rows", ["0", "1"])
-def test_blocks_grow_overflowing_rows_and_cells_and_redo_the_chunk(local_rows, monkeypatch):
-    monkeypatch.setenv("WARPLANE_BLOCK_LOCAL_ROWS", local_rows)
+def test_blocks_grow_overflowing_rows_and_cells_and_redo_the_chunk():
     host, blocks = engines()
     snaps = host.snapshots()
     ref = full_rows(Engine.from_snapshots(host.params, snaps, [0, 1, 2], device="cpu", neighbor_builder="cells",
@@ -84,39 +79,6 @@ def test_blocks_grow_overflowing_rows_and_cells_and_redo_the_chunk(local_rows, m
     assert nl.capacity > 2 and nl.cell_capacity > 1
     assert nl.nbr.shape[0] == nl.capacity and nl.cell_members.shape[1] == nl.cell_capacity
     assert same(ref, eng)
-
-
-def test_blocks_local_rows_past_their_length_build_in_global_memory(monkeypatch):
-    """With local rows on and a list longer than LOCAL_ROW, the blocks build the rows as before (a
-    local row would be cut at LOCAL_ROW entries without an overflow): the same trajectory."""
-    from warplane.kernels import LOCAL_ROW
-
-    monkeypatch.setenv("WARPLANE_BLOCK_LOCAL_ROWS", "1")
-    host, _ = engines()
-    snaps = host.snapshots()
-    ref = full_rows(Engine.from_snapshots(host.params, snaps, [0, 1, 2], device="cpu", neighbor_builder="cells",
-                                          step_path="graph"))
-    eng = Engine.from_snapshots(host.params, snaps, [0, 1, 2], device="cpu", neighbor_builder="cells",
-                                step_path="blocks", graph_block=64)
-    nl = eng._nlist
-    nl.capacity = LOCAL_ROW + 8
-    nl.nbr = wp.zeros((nl.capacity, eng._N), dtype=int, device="cpu")
-    eng._rebuild.fill_(1)
-    ref.run(130)
-    eng.run(130)
-    assert nl.capacity == LOCAL_ROW + 8 and same(ref, eng)
-
-
-def test_block_local_rows_default_and_environment(monkeypatch):
-    import warplane.blocks as B
-
-    monkeypatch.delenv("WARPLANE_BLOCK_LOCAL_ROWS", raising=False)
-    assert B.block_local_rows() is False and B.LOCAL_ROWS is False
-    monkeypatch.setenv("WARPLANE_BLOCK_LOCAL_ROWS", "1")
-    assert B.block_local_rows() is True
-    monkeypatch.setenv("WARPLANE_BLOCK_LOCAL_ROWS", "yes")
-    with pytest.raises(ValueError, match="WARPLANE_BLOCK_LOCAL_ROWS must be 0 or 1"):
-        B.block_local_rows()
 
 
 def test_blocks_report_a_nan_with_the_chunk_and_stop():

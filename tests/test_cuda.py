@@ -360,20 +360,17 @@ def test_cuda_yukawa_forces_and_energy_match_all_pairs_reference(builder):
 
 
 # ------------------------------------------------------------------ the replica-block path (warplane.blocks)
-@pytest.mark.parametrize("precision, smem, cluster, local_rows",
-                         [("float64", "push", "", "0"), ("float32", "push", "", "0"), ("float64", "copy", "", "0"),
-                          ("float32", "0", "", "0"), ("float32", "push", "1", "0"), ("float64", "push", "2", "0"),
-                          ("float32", "0", "", "1"), ("float64", "0", "2", "1")])
-def test_blocks_equal_graph_bitwise(precision, smem, cluster, local_rows, monkeypatch):
+@pytest.mark.parametrize("precision, smem, cluster", [("float64", "push", ""), ("float32", "push", ""),
+                                                     ("float64", "copy", ""), ("float32", "0", ""),
+                                                     ("float32", "push", "1"), ("float64", "push", "2")])
+def test_blocks_equal_graph_bitwise(precision, smem, cluster, monkeypatch):
     """One thread block (or cluster) a replica, 200 steps a launch, the rebuild test after every step: the
     same trajectory as the captured graph blocks (launch per step, test every 4 steps), bit for bit, for
     replicas of different drive and friction (whose lists are rebuilt at different steps) -- with the
     neighbours gathered from shared copies kept by pushes (into every block of a cluster of 8, 2 or
-    1) or by refills, or from global memory (WARPLANE_BLOCK_SMEM), and the rows built in global memory
-    or in thread-local vectors (WARPLANE_BLOCK_LOCAL_ROWS)."""
+    1) or by refills, or from global memory (WARPLANE_BLOCK_SMEM)."""
     monkeypatch.setenv("WARPLANE_BLOCK_SMEM", smem)
     monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", cluster)
-    monkeypatch.setenv("WARPLANE_BLOCK_LOCAL_ROWS", local_rows)
     base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=200)
     params = [base.replace(V0=v, friction_ratio=fr) for v, fr in ((2.0, 1.0), (5.0, 0.2), (8.0, 0.5), (12.0, 1.0))]
     graph = wl.Ensemble(params, seeds=[0, 1, 2, 3], device=DEV, precision=precision, step_path="graph")

@@ -70,10 +70,6 @@ SMEM = False
 #: reverted), and cost 15 % at 256 replicas there (two waves of blocks).  The environment variable
 #: WARPLANE_BLOCK_REGS overrides it (to compare).
 REGS = None
-#: The blocks' list builds keep each row sorted in a thread-local vector (``get_block_kernel(local_rows=)``)
-#: instead of sorting it in global memory: the same rows.  Not yet timed on a GPU (session 22), so off;
-#: the environment variable WARPLANE_BLOCK_LOCAL_ROWS (0 or 1) overrides it (to compare).
-LOCAL_ROWS = False
 #: ``step_path = "auto"`` takes the replica blocks on CUDA from this many replicas on (None: never).
 #: Measured on an H200 (2026-12-24, bench_engine.py, N = 6400 a replica, µs/step graph / blocks of 512
 #: threads): 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
@@ -158,16 +154,6 @@ def block_registers(blocks: int = 0, sm_count: int = 0, block_dim: int = BLOCK_D
     return int(text)
 
 
-def block_local_rows() -> bool:
-    """:data:`LOCAL_ROWS`, or the environment variable WARPLANE_BLOCK_LOCAL_ROWS (0 or 1) where it is set."""
-    text = os.environ.get("WARPLANE_BLOCK_LOCAL_ROWS", "")
-    if not text:
-        return bool(LOCAL_ROWS)
-    if text not in ("0", "1"):
-        raise ValueError(f"environment variable WARPLANE_BLOCK_LOCAL_ROWS must be 0 or 1, got {text!r}")
-    return text == "1"
-
-
 def _env_cluster() -> int:
     text = os.environ.get("WARPLANE_BLOCK_CLUSTER", "")
     if not text:
@@ -211,7 +197,7 @@ class ReplicaBlocks:
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
         regs = 0 if dev == "cpu" else block_registers(self._R * c, wp.get_device(dev).sm_count, bd)
-        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy", regs, block_local_rows())
+        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy", regs)
         launch = {} if dev == "cpu" else {"block_dim": bd}
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)

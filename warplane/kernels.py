@@ -64,10 +64,6 @@ ST_CELL_OVERFLOW = wp.constant(3)
 ST_CELL_MAXCOUNT = wp.constant(4)
 ST_UNSAFE = wp.constant(5)  # a step longer than max_move: a list checked only every k steps may be stale
 ST_SIZE = 6
-#: Longest neighbour row the replica blocks may build in a thread-local vector (get_block_kernel's
-#: local_rows); a list grown past it is built in global memory as before.
-LOCAL_ROW = 32
-RowVec = wp.types.vector(length=LOCAL_ROW, dtype=int)
 
 #: Columns of the per-replica thermo sums of :func:`sum_kinetic` (float64, one row per replica):
 #: sum u^2, sum v^2, sum s u, sum u, sum v, total pair energy.
@@ -774,76 +770,6 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status)
         return 0
 
-    @wp.func
-    def is_near(i: int, xi: pos, j: int, xj: pos, valid: bool, L: dtype, r2max: dtype):
-        """1 if :func:`append_near` would append j (``valid``, j != i, within the list radius), else 0."""
-        if valid and j != i:
-            inv_L = dtype(1.0) / L
-            dx = min_image(xi[0] - xj[0], L, inv_L)
-            dy = min_image(xi[1] - xj[1], L, inv_L)
-            if dx * dx + dy * dy < r2max:
-                return 1
-        return 0
-
-    @wp.func
-    def row_from_cells_local(i: int, x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int,
-                             cell_width: dtype, cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
-                             L: dtype, r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                             nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos),
-                             status: wp.array(dtype=int)):
-        """:func:`row_from_cells` with the row kept sorted in a thread-local vector (LOCAL_ROW entries,
-        >= the list's capacity) as it grows, then stored once: the same row, count and first j > i,
-        without the sort's reads and writes of global memory."""
-        xi = x[i]
-        cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
-        cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
-        base = group[i] * dims * dims
-        ccap = cell_members.shape[1]
-        cap = wp.min(nbr.shape[0], LOCAL_ROW)
-        r2max = r_list * r_list
-        row = RowVec()
-        c = int(0)
-        for oy in range(-1, 2):
-            yy = (cy + oy + dims) % dims
-            for ox in range(-1, 2):
-                xx = (cx + ox + dims) % dims
-                cell = base + yy * dims + xx
-                m = wp.min(cell_count[cell], ccap)
-                for s in range(0, m, 4):   # gathered four at a time, as in row_from_cells
-                    j0 = cell_members[cell, s]
-                    j1 = cell_members[cell, wp.min(s + 1, ccap - 1)]
-                    j2 = cell_members[cell, wp.min(s + 2, ccap - 1)]
-                    j3 = cell_members[cell, wp.min(s + 3, ccap - 1)]
-                    x0 = load2(x, j0)
-                    x1 = load2(x, j1)
-                    x2 = load2(x, j2)
-                    x3 = load2(x, j3)
-                    js = wp.vec4i(j0, j1, j2, j3)
-                    near = wp.vec4i(is_near(i, xi, j0, x0, True, L, r2max), is_near(i, xi, j1, x1, s + 1 < m, L, r2max),
-                                    is_near(i, xi, j2, x2, s + 2 < m, L, r2max), is_near(i, xi, j3, x3, s + 3 < m, L, r2max))
-                    for u in range(wp.static(4)):
-                        if near[u] != 0:
-                            if c < cap:   # insertion into the sorted first c entries (append_near stores while c < cap)
-                                key = js[u]
-                                b = c - 1
-                                while b >= 0 and row[b] > key:
-                                    row[b + 1] = row[b]
-                                    b -= 1
-                                row[b + 1] = key
-                            c += 1
-        first = int(0)
-        for k in range(wp.min(c, cap)):
-            nbr[k, i] = row[k]
-            if row[k] < i:
-                first += 1
-        nbr_count[i] = c
-        nbr_first[i] = first
-        x_build[i] = xi
-        if c > nbr.shape[0]:   # the max count is read only after an overflow (NeighborList.grow)
-            status[ST_OVERFLOW] = 1
-            wp.atomic_max(status, ST_MAXCOUNT, c)
-        return 0
-
     @wp.kernel(module="unique", enable_backward=False)
     def bin_particles(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                       cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
@@ -993,8 +919,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     ns.energy_force = energy_force
     ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from,
                     row_first=row_first,
-                    integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells,
-                    row_from_cells_local=row_from_cells_local)
+                    integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
     return ns
 
 
@@ -1030,7 +955,7 @@ SMEM_MODES = ("copy", "push")
 
 
 def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 0, smem_mode: str = "copy",
-                     max_registers: int = 0, local_rows: bool = False):
+                     max_registers: int = 0):
     """The replica-block kernel ``run_blocks`` of kernels ``k``, compiled for CUDA thread blocks of
     ``block_dim`` threads (``__launch_bounds__``) and, for ``cluster`` > 1, clusters of that many
     blocks (one replica a cluster, synchronised with :func:`cluster_sync`); cached.
@@ -1043,23 +968,19 @@ def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 
     shared memory) as it is computed, so that no refill is needed.
 
     ``max_registers`` > 0 compiles the kernel with ``__maxnreg__(max_registers)`` (registers a thread,
-    at most 65536 / block_dim) instead of ``__launch_bounds__(block_dim)``.
-
-    ``local_rows``: the blocks' list builds keep each row sorted in a thread-local vector
-    (:func:`row_from_cells_local`) while the list's capacity is at most :data:`LOCAL_ROW`, instead of
-    sorting it in global memory: the same rows."""
+    at most 65536 / block_dim) instead of ``__launch_bounds__(block_dim)``."""
     if smem_mode not in SMEM_MODES:
         raise ValueError(f"smem_mode must be one of {SMEM_MODES}, got {smem_mode!r}")
     if max_registers and not 0 < max_registers <= 65536 // block_dim:
         raise ValueError(f"max_registers must be in 1..{65536 // block_dim} for {block_dim} threads a block, "
                          f"got {max_registers}")
     return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster), int(smem), smem_mode,
-                         int(max_registers), bool(local_rows))
+                         int(max_registers))
 
 
 @functools.cache
 def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int = 0, smem_mode: str = "copy",
-                  max_registers: int = 0, local_rows: bool = False):
+                  max_registers: int = 0):
     k = _get_kernels(dtype, energy_force)
     sync = cluster_sync if cluster > 1 else block_sync
     vec2, pos, PairParams = k.vec2, k.pos, k.PairParams
@@ -1074,7 +995,6 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
     integrate = k.funcs["integrate"]
     bin_one = k.funcs["bin_one"]
     row_from_cells = k.funcs["row_from_cells"]
-    row_from_cells_local = k.funcs["row_from_cells_local"]
 
     @wp.func
     def block_rebuild(r: int, lane: int, bd: int, n: int, x: wp.array(dtype=pos), group: wp.array(dtype=int),
@@ -1092,12 +1012,8 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
             bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
         sync()
         for i in range(r * n + lane, (r + 1) * n, bd):
-            if wp.static(local_rows) and nbr.shape[0] <= LOCAL_ROW:
-                row_from_cells_local(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr,
-                                     nbr_count, nbr_first, x_build, status)
-            else:
-                row_from_cells(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
-                               nbr_first, x_build, status)
+            row_from_cells(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
+                           nbr_first, x_build, status)
         sync()
         return 0
 
