@@ -481,12 +481,12 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             nbr[b + 1, i] = key
 
     @wp.func
-    def add_candidate(i: int, xi: pos, j: int, x: wp.array(dtype=pos), L: dtype, r2max: dtype,
-                      nbr: wp.array2d(dtype=int), c: int):
-        """Append j to i's row if j != i is within the list radius; returns the new count (which may
-        exceed the row capacity: the excess is counted, not stored)."""
-        if j != i:
-            xj = load2(x, j)
+    def append_near(i: int, xi: pos, j: int, xj: pos, valid: bool, L: dtype, r2max: dtype,
+                    nbr: wp.array2d(dtype=int), c: int):
+        """Append j (its position ``xj`` already gathered) to i's row if ``valid`` and j != i is within
+        the list radius; returns the new count (which may exceed the row capacity: the excess is
+        counted, not stored)."""
+        if valid and j != i:
             inv_L = dtype(1.0) / L
             dx = min_image(xi[0] - xj[0], L, inv_L)
             dy = min_image(xi[1] - xj[1], L, inv_L)
@@ -497,18 +497,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         return c
 
     @wp.func
-    def append_near(i: int, xi: pos, j: int, xj: pos, valid: bool, L: dtype, r2max: dtype,
-                    nbr: wp.array2d(dtype=int), c: int):
-        """:func:`add_candidate` of a j whose position ``xj`` is already gathered, only if ``valid``."""
-        if valid and j != i:
-            inv_L = dtype(1.0) / L
-            dx = min_image(xi[0] - xj[0], L, inv_L)
-            dy = min_image(xi[1] - xj[1], L, inv_L)
-            if dx * dx + dy * dy < r2max:
-                if c < nbr.shape[0]:
-                    nbr[c, i] = j
-                return c + 1
-        return c
+    def add_candidate(i: int, xi: pos, j: int, x: wp.array(dtype=pos), L: dtype, r2max: dtype,
+                      nbr: wp.array2d(dtype=int), c: int):
+        """:func:`append_near` of particle j, gathered here."""
+        return append_near(i, xi, j, load2(x, j), True, L, r2max, nbr, c)
 
     @wp.func
     def finish_row(i: int, xi: pos, c: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
