@@ -50,3 +50,18 @@ def test_diagram_gap_dry_run_reports_both_variants(tmp_path, capsys):
     assert [r["variant"] for r in rows] == ["production", "no recorders"]
     assert all(r["points"] == 64 and r["steps"] == 20 and r["batch_wall_seconds"] > 0 for r in rows)
     assert "no recorders" in capsys.readouterr().out
+
+
+def test_the_gpu_shell_scripts_parse(tmp_path):
+    """Every shell script under benchmarks/ and media/ parses (bash -n): a syntax error found on a GPU
+    machine costs a call; and the check itself rejects a broken script."""
+    import subprocess
+
+    scripts = sorted(BENCH.glob("*.sh")) + sorted((BENCH.parent / "media").rglob("*.sh"))
+    assert len(scripts) > 5
+    for s in scripts:
+        r = subprocess.run(["bash", "-n", str(s)], capture_output=True, text=True)
+        assert r.returncode == 0, f"{s}: {r.stderr}"
+    broken = tmp_path / "broken.sh"
+    broken.write_text("if true; then\n  echo unfinished\n")
+    assert subprocess.run(["bash", "-n", str(broken)], capture_output=True).returncode != 0
