@@ -2,7 +2,7 @@
 # GPU checks of this tree against the carried older one (.device/base_warplane.tgz: `git archive COMMIT
 # warplane | gzip`), Warp under /tmp/site; results in $OUT/s22_$PART, a table last.
 #   PART=a: tests/test_cuda.py at this tree's defaults (automatic registers, blocks.REGS = None); the
-#           same bits as the older tree (bits_ab.py, both at 64 registers); bench_engine.py at each tree's
+#           same bits as the older tree (regs_followup.sh PARTS=bits: bits_ab.py, both at 64 registers); bench_engine.py at each tree's
 #           defaults, one system and 8, 64, 256 replicas, the trees alternated twice.
 #   PART=b: drive_probe.py and the graph path, the trees alternated at 64 registers (regs_followup.sh
 #           PARTS=ab), then diagram_gap.py --t-end 1000 at the defaults.
@@ -12,15 +12,12 @@ export PYTHONUNBUFFERED=1
 PART=${PART:-a}
 OUT=${OUT:-/tmp/s22_out}; R=$OUT/s22_$PART; mkdir -p $R
 nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader | tee $R/card.txt
-rm -rf /tmp/base && mkdir -p /tmp/base && tar xzf .device/base_warplane.tgz -C /tmp/base
 if [ $PART = a ]; then
   timeout 200 python3 -m pytest -q -x tests/test_cuda.py > $R/test_cuda.log 2>&1
   echo "test_cuda.py (automatic registers): rc $? $(tail -1 $R/test_cuda.log)" >> $R/table.txt
-  WARPLANE_BLOCK_REGS=64 PYTHONPATH=/tmp/site:/tmp/base timeout 120 python3 benchmarks/probe/bits_ab.py \
-    --save /tmp/bits_base.npz > $R/bits.log 2>&1
-  WARPLANE_BLOCK_REGS=64 PYTHONPATH=/tmp/site:$PWD timeout 120 python3 benchmarks/probe/bits_ab.py \
-    --save /tmp/bits_new.npz --compare /tmp/bits_base.npz >> $R/bits.log 2>&1
-  echo "bits_ab base vs this tree: rc $? $(tail -1 $R/bits.log)" >> $R/table.txt
+  # the bits check (it also unpacks the older tree into /tmp/base for the timings below)
+  OUT=$R REGS=64 PARTS=bits bash benchmarks/regs_followup.sh > $R/bits.log 2>&1
+  grep "^bits_ab" $R/regs_followup/table.txt >> $R/table.txt
   for tree in /tmp/base $PWD /tmp/base $PWD; do
     tag=$([ $tree = /tmp/base ] && echo base || echo new)
     PYTHONPATH=/tmp/site:$tree timeout 100 python3 benchmarks/bench_engine.py --device cuda:0 --sizes 80 \
@@ -33,7 +30,7 @@ else
   timeout 150 python3 benchmarks/diagram_gap.py --t-end ${T_END:-1000} --out /tmp/dg_auto > $R/diagram_gap.log 2>&1 \
     || echo "diagram_gap: rc $?" >> $R/table.txt
   tail -4 $R/diagram_gap.log | sed "s/^/auto  /" >> $R/table.txt
-  rm -f $R/*.tgz
 fi
+rm -f $R/*.tgz
 (cd $OUT && tar czf s22_$PART.tgz s22_$PART)
 cat $R/table.txt

@@ -186,18 +186,18 @@ class ReplicaBlocks:
         if self._rflag is None:
             self._rflag = wp.zeros(self._R, dtype=int, device=dev)
             if dev == "cpu":
-                self._block_dim, self._cluster, self._smem = 1, 1, (0, "")
+                self._block_dim, self._cluster, self._smem, self._regs = 1, 1, (0, ""), 0
             else:
                 d = wp.get_device(dev)
                 self._block_dim = BLOCK_DIM
                 self._cluster = CLUSTER or _env_cluster() or cluster_size(self._R, d.sm_count, d.arch)
                 self._smem = smem_plan(self._n, 2 * wp.types.type_size_in_bytes(k.dtype), BLOCK_DIM,
                                        d.max_shared_memory_per_block)
+                self._regs = block_registers(self._R * self._cluster, d.sm_count, BLOCK_DIM)
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
-        regs = 0 if dev == "cpu" else block_registers(self._R * c, wp.get_device(dev).sm_count, bd)
-        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy", regs)
+        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy", self._regs)
         launch = {} if dev == "cpu" else {"block_dim": bd}
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)
