@@ -425,6 +425,37 @@ def test_list_capacity_grows_when_crowded():
     assert np.array_equal(out.positions, ref.positions) and np.array_equal(out.velocities, ref.velocities)
 
 
+def test_list_growth_past_the_array_limit_stops_with_a_message():
+    """The CUDA kernels address the list and cell arrays with 32-bit byte offsets, so a list that would
+    have to grow past warplane.limits.MAX_ARRAY_BYTES stops the run with a message naming the list and
+    the limit, before anything is allocated; a growth within it still goes through."""
+    from warplane.kernels import ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_MAXCOUNT, ST_OVERFLOW, ST_SIZE
+    from warplane.limits import MAX_ARRAY_BYTES
+    from warplane.neighbors import check_int_array
+
+    sim = wl.Simulation(wl.Params(L=12.0, V0=4.0, init_steps=0), seed=1)
+    nl = sim.engine._nlist
+    n = nl.n_total
+    status = np.zeros(ST_SIZE, dtype=np.int32)
+    status[ST_OVERFLOW] = 1
+    status[ST_MAXCOUNT] = MAX_ARRAY_BYTES // (4 * n)  # grown by 1.25 + 4: past the limit
+    cap, nbr = nl.capacity, nl.nbr
+    with pytest.raises(RuntimeError, match=r"neighbour list must grow to .* beyond the 2147483647-byte limit"):
+        nl.grow(status)
+    assert nl.capacity == cap and nl.nbr is nbr  # nothing changed
+    status[ST_OVERFLOW] = 0
+    status[ST_CELL_OVERFLOW] = 1
+    status[ST_CELL_MAXCOUNT] = MAX_ARRAY_BYTES // (4 * nl.cell_count.shape[0])
+    with pytest.raises(RuntimeError, match="cell list must grow"):
+        nl.grow(status)
+    status[ST_CELL_MAXCOUNT] = nl.cell_capacity + 10
+    nl.grow(status)
+    assert nl.cell_members.shape == (nl.cell_count.shape[0], nl.cell_capacity)
+    check_int_array("x", (MAX_ARRAY_BYTES // 4, 1))  # exactly at the limit: allowed
+    with pytest.raises(RuntimeError):
+        check_int_array("x", (MAX_ARRAY_BYTES // 4 + 1, 1))
+
+
 def test_cell_builder_stays_inside_its_arrays_for_positions_outside_the_box():
     """On CUDA a captured block that blew up keeps stepping to its end (it is then redone or reported),
     so the in-graph cell-list build meets positions far outside [0, L): the cell indices must stay

@@ -84,12 +84,13 @@ class _Kernels:
 # .v2.f64): Warp's vector types are aligned to their element, so ``a[i]`` of a vec2 array compiles to
 # two scalar accesses.  An element of a Warp allocation sits at i * stride from its 256-byte aligned
 # start, a multiple of 8 (16 for float64), so the vector access is aligned (the engine's arrays are
-# whole allocations, never offset views).  The same values as ``a[i]``, bit for bit; on the CPU it is
-# ``a[i]`` (wp::index).  Used in the step's hot path: the scattered gathers of the row sums and list
+# whole allocations, never offset views).  The byte offset is an unsigned 32-bit product (see
+# ``_LDI32`` below: every array of a run is smaller than 2^31 bytes).  The same values as ``a[i]``, bit
+# for bit; on the CPU it is ``a[i]`` (wp::index).  Used in the step's hot path: the scattered gathers of the row sums and list
 # builds, and the per-particle position and velocity reads and writes of :func:`integrate`.
 _LOAD2 = """
 #if defined(__CUDA_ARCH__)
-const {c}2 p = *reinterpret_cast<const {c}2*>(reinterpret_cast<const char*>(a.data) + size_t(i) * size_t(a.strides[0]));
+const {c}2 p = *reinterpret_cast<const {c}2*>(reinterpret_cast<const char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0]));
 return wp::vec_t<2, {c}>(p.x, p.y);
 #else
 return wp::index(a, i);
@@ -97,7 +98,7 @@ return wp::index(a, i);
 """
 _STORE2 = """
 #if defined(__CUDA_ARCH__)
-*reinterpret_cast<{c}2*>(reinterpret_cast<char*>(a.data) + size_t(i) * size_t(a.strides[0])) = make_{c}2(v[0], v[1]);
+*reinterpret_cast<{c}2*>(reinterpret_cast<char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0])) = make_{c}2(v[0], v[1]);
 #else
 wp::index(a, i) = v;
 #endif
@@ -125,6 +126,60 @@ def store2_f32(a: wp.array(dtype=wp.vec2f), i: int, v: wp.vec2f):
 @wp.func_native(_STORE2.format(c="double"))
 def store2_f64(a: wp.array(dtype=wp.vec2d), i: int, v: wp.vec2d):
     """a[i] = v for a float64 vec2 array, one 16-byte store on CUDA."""
+    ...
+
+
+# int32 elements (neighbour rows, cell lists, counts) at an unsigned 32-bit byte offset on CUDA.  Warp's
+# ``a[i]`` wraps negative indices and forms the offset in 64 bits: ~8 instructions a 1-d access and ~14 a
+# 2-d one, on every row entry, cell member and count of the step's and the build's hot loops (sm_90 SASS,
+# benchmarks/probe/sass_count.py).  Every array of a run is smaller than 2^31 bytes (warplane.limits
+# before a run; NeighborList when its arrays grow), so the product k * stride0 + i * stride1 of valid
+# indices fits 32 bits: the same element with two integer multiply-adds.  Indices must be in range
+# (no wrap of negative ones).  On the CPU: ``a[i]`` (wp::index).
+_LDI32 = """
+#if defined(__CUDA_ARCH__)
+return *reinterpret_cast<const int*>(reinterpret_cast<const char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0]));
+#else
+return wp::index(a, i);
+#endif
+"""
+_LDI32_2D = """
+#if defined(__CUDA_ARCH__)
+return *reinterpret_cast<const int*>(reinterpret_cast<const char*>(a.data) + (static_cast<unsigned int>(k) * static_cast<unsigned int>(a.strides[0]) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[1])));
+#else
+return wp::index(a, k, i);
+#endif
+"""
+_STI32_2D = """
+#if defined(__CUDA_ARCH__)
+*reinterpret_cast<int*>(reinterpret_cast<char*>(a.data) + (static_cast<unsigned int>(k) * static_cast<unsigned int>(a.strides[0]) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[1]))) = v;
+#else
+wp::index(a, k, i) = v;
+#endif
+"""
+
+
+@wp.func_native(_LDI32)
+def ldi(a: wp.array(dtype=int), i: int) -> int:
+    """a[i] of an int32 array (0 <= i < a.shape[0]), a 32-bit offset on CUDA."""
+    ...
+
+
+@wp.func_native(_LDI32.replace("const int*", "const signed char*"))
+def ldi8(a: wp.array(dtype=wp.int8), i: int) -> wp.int8:
+    """a[i] of an int8 array (the species; 0 <= i < a.shape[0]), a 32-bit offset on CUDA."""
+    ...
+
+
+@wp.func_native(_LDI32_2D)
+def ldi2(a: wp.array2d(dtype=int), k: int, i: int) -> int:
+    """a[k, i] of a 2-d int32 array (indices in range), a 32-bit offset on CUDA."""
+    ...
+
+
+@wp.func_native(_STI32_2D)
+def sti2(a: wp.array2d(dtype=int), k: int, i: int, v: int):
+    """a[k, i] = v for a 2-d int32 array (indices in range), a 32-bit offset on CUDA."""
     ...
 
 
@@ -362,7 +417,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             fy = dtype(0.0)
             e = dtype(0.0)
             cap = nbr.shape[0]
-            m = wp.min(nbr_count[i], cap)
+            m = wp.min(ldi(nbr_count, i), cap)
             if wp.static(serial):
                 # the CPU's pair-once sum: two entries an iteration (the compiler pairs them in one SIMD
                 # register; 7 % faster than four here, whose masked slots are mostly idle in a j > i tail
@@ -372,8 +427,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                 fy = acc[1]
                 for kb in range(first, m, 2):
                     k1 = wp.min(kb + 1, cap - 1)
-                    j0 = nbr[kb, i]
-                    j1 = nbr[k1, i]
+                    j0 = ldi2(nbr, kb, i)
+                    j1 = ldi2(nbr, k1, i)
                     t0, in0 = pair_terms(xi, load2(x, j0), L, inv_L, pp, True)
                     t1, in1 = pair_terms(xi, load2(x, j1), L, inv_L, pp, kb + 1 < m)
                     fx += t0[0]
@@ -388,10 +443,10 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     k1 = wp.min(kb + 1, cap - 1)
                     k2 = wp.min(kb + 2, cap - 1)
                     k3 = wp.min(kb + 3, cap - 1)
-                    j0 = nbr[kb, i]
-                    j1 = nbr[k1, i]
-                    j2 = nbr[k2, i]
-                    j3 = nbr[k3, i]
+                    j0 = ldi2(nbr, kb, i)
+                    j1 = ldi2(nbr, k1, i)
+                    j2 = ldi2(nbr, k2, i)
+                    j3 = ldi2(nbr, k3, i)
                     if wp.static(smem):
                         # a slot past the row's end holds a stale or never-written index (0: another
                         # replica's particle, outside this block's copy): read i's own slot there
@@ -435,9 +490,9 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     @wp.func
     def row_first(i: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int)):
         """The position in i's sorted row of its first neighbour j > i (the row's length if none)."""
-        m = wp.min(nbr_count[i], nbr.shape[0])
+        m = wp.min(ldi(nbr_count, i), nbr.shape[0])
         first = int(0)
-        while first < m and nbr[first, i] < i:
+        while first < m and ldi2(nbr, first, i) < i:
             first += 1
         return first
 
@@ -473,12 +528,15 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         replica batch."""
         m = wp.min(count, nbr.shape[0])
         for a in range(start + 1, m):
-            key = nbr[a, i]
+            key = ldi2(nbr, a, i)
             b = a - 1
-            while b >= start and nbr[b, i] > key:
-                nbr[b + 1, i] = nbr[b, i]
+            while b >= start:
+                nb = ldi2(nbr, b, i)
+                if nb <= key:
+                    break
+                sti2(nbr, b + 1, i, nb)
                 b -= 1
-            nbr[b + 1, i] = key
+            sti2(nbr, b + 1, i, key)
 
     @wp.func
     def append_near(i: int, xi: pos, j: int, xj: pos, valid: bool, L: dtype, r2max: dtype,
@@ -492,7 +550,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             dy = min_image(xi[1] - xj[1], L, inv_L)
             if dx * dx + dy * dy < r2max:
                 if c < nbr.shape[0]:
-                    nbr[c, i] = j
+                    sti2(nbr, c, i, j)
                 return c + 1
         return c
 
@@ -523,13 +581,14 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
 
     @wp.func
     def integrate(i: int, fe: vec2, xi: pos, vh: wp.array(dtype=vec2),
-                  species: wp.array(dtype=wp.int8), V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype),
-                  ay: wp.array(dtype=dtype), r: int, L: dtype, half_dt_m: dtype, dt: dtype,
+                  species: wp.array(dtype=wp.int8), V0r: dtype, a_x: dtype, a_y: dtype, L: dtype,
+                  half_dt_m: dtype, dt: dtype,
                   x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
         """Given F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
-        wrap, tests (particle i of replica r); returns the position stored in x_out[i].
+        wrap, tests (particle i, of a replica whose V0, a_x, a_y are ``V0r``, ``a_x``, ``a_y``: read once
+        by the caller); returns the position stored in x_out[i].
         The rebuild request is raised in ``rebuild[rslot]`` (0 for the launch-per-step kernels; the
         replica's own flag in :func:`run_blocks`).
 
@@ -537,9 +596,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
         checked every k steps and trigger = skin/2 - (k - 1) max_move, with steps longer than
         max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step)."""
-        a_x = ax[r]
-        a_y = ay[r]
-        w = dtype(species[i]) * V0[r]
+        w = dtype(ldi8(species, i)) * V0r
         v = load2(vh, i)
         # complete v_n (implicit half-kick), then the explicit half-kick to v_{n+1/2}
         u = implicit_kick(v[0], fe[0], a_x, w, half_dt_m)
@@ -616,7 +673,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         r = int(0)
         if V0.shape[0] > 1:  # the replica; no integer division for a single system (CPU: ~10 ns a particle)
             r = i // n_per_replica
-        integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build, trigger2,
+        integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m, dt, x_build, trigger2,
                   max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -640,7 +697,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             r = int(0)
             if V0.shape[0] > 1:
                 r = i // n_per_replica
-            integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build,
+            integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m, dt, x_build,
                       trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -705,18 +762,24 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
     # ---- cell-list builder: kernels only, so that it can run inside a conditional CUDA-graph node
     # (HashGrid.build allocates memory, which a conditional graph body may not do).
     @wp.func
+    def wrap_cell(c: int, dims: int):
+        """A cell coordinate c in [-1, dims] wrapped into [0, dims) (periodic): (c + dims) % dims with
+        two selects instead of an integer division."""
+        return wp.where(c < 0, c + dims, wp.where(c >= dims, c - dims, c))
+
+    @wp.func
     def bin_one(i: int, x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                 cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), status: wp.array(dtype=int)):
         """Append particle i to its cell (cell_count must be zero before).  Cell indices are clamped:
         inside a captured CUDA block that blew up (the block is then redone or reported) positions run
         far outside [0, L), and an unclamped index would write outside the cell arrays."""
-        xi = x[i]
+        xi = load2(x, i)
         cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
         cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
-        c = (group[i] * dims + cy) * dims + cx
+        c = (ldi(group, i) * dims + cy) * dims + cx
         slot = wp.atomic_add(cell_count, c, 1)
         if slot < cell_members.shape[1]:
-            cell_members[c, slot] = i
+            sti2(cell_members, c, slot, i)
         else:   # the max is read only after an overflow (NeighborList.grow)
             status[ST_CELL_OVERFLOW] = 1
             wp.atomic_max(status, ST_CELL_MAXCOUNT, slot + 1)
@@ -728,29 +791,29 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                        r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                        nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
         """Particle i's row of the Verlet list from the 3 x 3 surrounding cells (periodic)."""
-        xi = x[i]
+        xi = load2(x, i)
         cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
         cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
-        base = group[i] * dims * dims
+        base = ldi(group, i) * dims * dims
         ccap = cell_members.shape[1]
         r2max = r_list * r_list
         c = int(0)
         for oy in range(-1, 2):
-            yy = (cy + oy + dims) % dims
+            yy = wrap_cell(cy + oy, dims)
             for ox in range(-1, 2):
-                xx = (cx + ox + dims) % dims
+                xx = wrap_cell(cx + ox, dims)
                 cell = base + yy * dims + xx
-                m = wp.min(cell_count[cell], ccap)
+                m = wp.min(ldi(cell_count, cell), ccap)
                 # four members at a time, all four gathered before any is appended: a store into the
                 # row between two gathers would keep the compiler from issuing the next gather early
                 # (latency-bound on GPUs).  Slots past the cell's count (clamped into the array: a
                 # stale index or 0, never out of range) are gathered but not appended, so the row
                 # gets the same candidates in the same order as one member at a time.
                 for s in range(0, m, 4):
-                    j0 = cell_members[cell, s]
-                    j1 = cell_members[cell, wp.min(s + 1, ccap - 1)]
-                    j2 = cell_members[cell, wp.min(s + 2, ccap - 1)]
-                    j3 = cell_members[cell, wp.min(s + 3, ccap - 1)]
+                    j0 = ldi2(cell_members, cell, s)
+                    j1 = ldi2(cell_members, cell, wp.min(s + 1, ccap - 1))
+                    j2 = ldi2(cell_members, cell, wp.min(s + 2, ccap - 1))
+                    j3 = ldi2(cell_members, cell, wp.min(s + 3, ccap - 1))
                     x0 = load2(x, j0)
                     x1 = load2(x, j1)
                     x2 = load2(x, j2)
@@ -812,9 +875,9 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
             base = group[i] * dims * dims
             for oy in range(-1, 2):
-                yy = (cy + oy + dims) % dims
+                yy = wrap_cell(cy + oy, dims)
                 for ox in range(-1, 2):
-                    xx = (cx + ox + dims) % dims
+                    xx = wrap_cell(cx + ox, dims)
                     cell = base + yy * dims + xx
                     # the cell's members are in index order (binned in index order above): its j > i
                     # are its tail, scanned from the end down to the first j <= i
@@ -1012,13 +1075,14 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
     @wp.func
     def block_step(r: int, lane: int, bd: int, x: wp.array(dtype=pos), vh: wp.array(dtype=vec2),
                    species: wp.array(dtype=wp.int8), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype), n: int,
+                   V0r: dtype, a_x: dtype, a_y: dtype, n: int,
                    L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos),
                    trigger2: dtype, max_move2: dtype, max_step2: dtype, x_out: wp.array(dtype=pos),
                    image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int), status: wp.array(dtype=int),
                    f_acc: wp.array(dtype=vec2), rd: int):
-        """One step of replica r's particles: exactly the ``step`` kernel's arithmetic per particle
-        (full-row :func:`pair_force`, :func:`integrate`), the rebuild request in rflag[r].  With shared
+        """One step of replica r's particles (its V0, a_x, a_y read once a launch): exactly the ``step``
+        kernel's arithmetic per particle (full-row :func:`pair_force`, :func:`integrate`), the rebuild
+        request in rflag[r].  With shared
         positions the neighbours come from shared copy ``rd`` (0 but for "push", which also stores
         x_{n+1} into copy 1 - rd of every block of the cluster)."""
         for i in range(r * n + lane, (r + 1) * n, bd):
@@ -1028,7 +1092,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
             else:
                 fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
                 xi = load2(x, i)
-            xn = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0, ax, ay, r, L, half_dt_m, dt, x_build,
+            xn = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0r, a_x, a_y, L, half_dt_m, dt, x_build,
                            trigger2, max_move2, max_step2, x_out, image, rflag, r, status)
             if wp.static(push):
                 smem_push2(i - r * n + (1 - rd) * smem, xn, cluster)
@@ -1075,6 +1139,9 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
         r = tid // bd
         lane = tid - r * bd
         big = dtype(1.0e30)
+        V0r = V0[r]
+        a_x = ax[r]
+        a_y = ay[r]
         if wp.static(use_smem):
             # reserves (and opts in) the dynamic shared memory that fill_smem / smem_load2 / smem_push2
             # use; never read as a tile
@@ -1099,10 +1166,10 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                     block_rebuild(r, lane, bd, n, x1, group, dims, cell_width, cell_count, cell_members, L, r_list,
                                   nbr, nbr_count, nbr_first, x_build, status)
             if par == 0:
-                block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
+                block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m, dt,
                            x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc, rd)
             else:
-                block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0, ax, ay, n, L, pp, half_dt_m, dt,
+                block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m, dt,
                            x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc, rd)
             sync()
             if wp.static(copy):  # the positions just written, for the next step's gathers

@@ -26,10 +26,10 @@ import math
 import numpy as np
 import warp as wp
 
-from .limits import cell_capacity, list_capacity
+from .limits import MAX_ARRAY_BYTES, cell_capacity, list_capacity
 from .kernels import ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_MAXCOUNT, ST_OVERFLOW
 
-__all__ = ["NeighborList", "grid_dims", "row_first"]
+__all__ = ["NeighborList", "check_int_array", "grid_dims", "row_first"]
 
 
 def row_first(nbr, count) -> np.ndarray:
@@ -41,6 +41,18 @@ def row_first(nbr, count) -> np.ndarray:
     cap, n = nbr.shape
     lead = (nbr < np.arange(n)[None, :]) & (np.arange(cap)[:, None] < np.minimum(count, cap)[None, :])
     return np.cumprod(lead, axis=0).sum(axis=0).astype(np.int32)
+
+
+def check_int_array(name: str, shape: tuple[int, int]) -> None:
+    """RuntimeError if an int32 array of ``shape`` would exceed :data:`warplane.limits.MAX_ARRAY_BYTES`:
+    the CUDA kernels address the list and cell arrays with 32-bit byte offsets (``kernels.ldi2``), and
+    warplane.limits sizes a run so that they fit with one growth step; a list that must grow beyond it
+    stops the run here, before anything is allocated, instead of addressing memory it does not own."""
+    nbytes = 4 * int(shape[0]) * int(shape[1])
+    if nbytes > MAX_ARRAY_BYTES:
+        raise RuntimeError(f"the {name} must grow to {shape[0]} x {shape[1]} int32 entries ({nbytes} bytes), beyond "
+                           f"the {MAX_ARRAY_BYTES}-byte limit of an array: the state is far denser than the run "
+                           "was sized for (see warplane.limits); use fewer replicas a batch or a smaller box")
 
 
 def grid_dims(L: float, r_list: float) -> tuple[int, float]:
@@ -84,12 +96,14 @@ class NeighborList:
             self.x3 = wp.zeros(n_total, dtype=kernels.vec3, device=device)  # the grid's points, z = 0
         else:
             self.cell_capacity = cell_capacity(self.cell_width, density)
+            check_int_array("cell list", (self.n_groups * self.dims ** 2, self.cell_capacity))
             self.cell_count = wp.zeros(self.n_groups * self.dims ** 2, dtype=int, device=device)
             self.cell_members = wp.zeros((self.n_groups * self.dims ** 2, self.cell_capacity), dtype=int,
                                          device=device)
         if capacity is None:
             capacity = list_capacity(self.r_list, density)
         self.capacity = int(capacity)
+        check_int_array("neighbour list", (self.capacity, n_total))
         self.nbr = wp.zeros((self.capacity, n_total), dtype=int, device=device)
         self.count = wp.zeros(n_total, dtype=int, device=device)
         self.first = wp.zeros(n_total, dtype=int, device=device)  # position of the first j > i in row i
@@ -102,10 +116,14 @@ class NeighborList:
     def grow(self, status_host: np.ndarray) -> None:
         """Enlarge whatever overflowed (per-particle list or per-cell capacity), with head-room."""
         if status_host[ST_OVERFLOW]:
-            self.capacity = int(status_host[ST_MAXCOUNT] * 1.25) + 4
+            capacity = int(status_host[ST_MAXCOUNT] * 1.25) + 4
+            check_int_array("neighbour list", (capacity, self.n_total))
+            self.capacity = capacity
             self.nbr = wp.zeros((self.capacity, self.n_total), dtype=int, device=self.device)
         if status_host[ST_CELL_OVERFLOW]:
-            self.cell_capacity = int(status_host[ST_CELL_MAXCOUNT] * 1.25) + 4
+            cell_cap = int(status_host[ST_CELL_MAXCOUNT] * 1.25) + 4
+            check_int_array("cell list", (self.cell_count.shape[0], cell_cap))
+            self.cell_capacity = cell_cap
             self.cell_members = wp.zeros((self.cell_count.shape[0], self.cell_capacity), dtype=int,
                                          device=self.device)
 

@@ -42,7 +42,7 @@ def baseline_kernel(k):
         lo = wp.tid() * chunk
         for i in range(lo, wp.min(lo + chunk, x.shape[0])):
             fe = pfs(i, x, nbr, nbr_count, L, pp, f_acc, first(i, nbr, nbr_count))
-            integ(i, vec2(fe[0], fe[1]), x[i], vh, species, V0, ax, ay, 0, L, half_dt_m, dt, x_build, trigger2,
+            integ(i, vec2(fe[0], fe[1]), x[i], vh, species, V0[0], ax[0], ay[0], L, half_dt_m, dt, x_build, trigger2,
                   max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     return step_scan
