@@ -35,7 +35,10 @@ import time
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+# this checkout's warplane, unless PYTHONPATH names a tree that has one (an A/B of two trees: without
+# this test the checkout shadowed the tree asked for, and both sides of an A/B timed the same code)
+if not any(os.path.isdir(os.path.join(p, "warplane")) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p):
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import warplane as wl  # noqa: E402
 from warplane import _warp  # noqa: E402
 

@@ -19,7 +19,10 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+# this checkout's warplane, unless PYTHONPATH names a tree that has one (an A/B of two trees: without
+# this test the checkout shadowed the tree asked for, and both sides of an A/B timed the same code)
+if not any(os.path.isdir(os.path.join(p, "warplane")) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p):
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from warplane.sweep import SweepConfig, load_results, run_sweep  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[1] / "media/reproduction/sweeps/diagram_pp_t10000_seed3.toml"
