@@ -111,3 +111,25 @@ def test_compare_points_finds_equal_runs_equal_and_flags_a_changed_phase_or_numb
     assert cp.main([str(new), str(old)]) == 1
     (old / "a.json").unlink()
     assert cp.main([str(new), str(old)]) == 1
+
+
+def test_sass_count_counts_instructions_and_loop_bodies():
+    """sass_count.py's parser on a hand-written nvdisasm listing: instructions (predicated ones too),
+    one loop per backward branch with its body's size and MUFU.RCP count; forward branches are no loops."""
+    sc = load_script(BENCH / "probe", "sass_count")
+    listing = """
+        /*0000*/                   MOV R1, c[0x0][0x28] ;
+.L_x_1:
+        /*0010*/                   MUFU.RCP R2, R3 ;
+        /*0020*/              @!P0 FADD R4, R4, R2 ;
+.L_x_2:
+        /*0030*/                   IADD3 R5, R5, 0x1, RZ ;
+        /*0040*/               @P1 BRA `(.L_x_2) ;
+        /*0050*/              @!P2 BRA `(.L_x_1) ;
+        /*0060*/                   BRA `(.L_x_3) ;
+.L_x_3:
+        /*0070*/                   EXIT ;
+""".splitlines()
+    c = sc.count(listing)
+    assert c["instructions"] == 8
+    assert [(n, rcp) for _, n, rcp in c["loops"]] == [(2, 0), (5, 1)]
