@@ -201,6 +201,29 @@ def test_block_registers_default_and_environment(monkeypatch):
         K.get_block_kernel(K.get_kernels(wp.float32, "wca"), 1024, max_registers=80)
 
 
+def test_block_size_spreads_the_particles_over_full_rounds():
+    """The threads of a replica's block: as few rounds of particles a thread as MAX_BLOCK_DIM allows, the
+    block just large enough for them (a multiple of the warp), so no round is left to a few warps."""
+    import math
+    import warplane.blocks as B
+
+    assert B.BLOCK_DIM is None and B.MAX_BLOCK_DIM == 1024
+    assert B.block_size(6400, 2) == 800    # 4 full rounds (1024 threads: 3 rounds and 256 particles)
+    assert B.block_size(6400, 8) == 800    # one system on 8 blocks: one round, 6400 threads
+    assert B.block_size(6400, 1) == 928    # 7 rounds of 928 (6496 slots) against 7 of 1024 (7168)
+    assert B.block_size(100, 1) == 128 and B.block_size(2048, 2) == 1024 and B.block_size(2049, 2) == 544
+    for n in (1, 31, 500, 1000, 4097, 6400, 14400, 25600):
+        for c in (1, 2, 4, 8):
+            bd = B.block_size(n, c)
+            rounds = math.ceil(n / (c * B.MAX_BLOCK_DIM))
+            assert bd % 32 == 0 and 32 <= bd <= B.MAX_BLOCK_DIM
+            assert math.ceil(n / (c * bd)) == rounds      # no more rounds than with the largest blocks
+            assert c * (bd - 32) * rounds < n              # and no block a warp larger than those need
+    # register budgets come in steps of 8 (800 threads: 64; two blocks of 928 a multiprocessor: 32)
+    assert B.block_registers(128, 132, 800) == 64 and B.block_registers(256, 132, 928) == 32
+    assert B.block_registers(256, 132, 800) == 40
+
+
 def test_blocks_with_spatial_sorting_equal_the_step_loop_with_it():
     """Sorting every 50 steps permutes the particles and forces a rebuild, which the block path takes
     as every replica's request: the same trajectory as the step loop sorting at the same steps."""

@@ -400,46 +400,6 @@ def test_row_first_host_twin_counts_leading_lower_entries():
     assert list(row_first(nbr, count)) == [0, 1, 2, 1]
 
 
-def test_sort_net_sorts_short_rows_and_leaves_longer_ones():
-    """kernels.sort_net (the CUDA list build's register sort of a row; run here on the CPU): rows of
-    0..SORT_NET distinct entries from any start come out sorted like numpy's, the entries before ``start``
-    and past the count untouched, and the position of the first entry > i (the column) returned;
-    longer rows are left as they are and reported (-1) for the insertion sort; a count past the
-    capacity sorts the stored entries only."""
-    import warp as wp
-    from warplane import kernels as K
-
-    @wp.kernel
-    def sort_rows(nbr: wp.array2d(dtype=int), start: wp.array(dtype=int), count: wp.array(dtype=int),
-                  done: wp.array(dtype=int)):
-        i = wp.tid()
-        done[i] = K.sort_net(nbr, i, start[i], count[i])
-
-    rng = np.random.default_rng(5)
-    cap, n = 24, 200
-    rows = np.stack([rng.permutation(10000)[:cap] for _ in range(n)], axis=1).astype(np.int32)
-    start = rng.integers(0, 4, n).astype(np.int32)
-    count = (start + rng.integers(0, 2 * K.SORT_NET - 2, n)).astype(np.int32)
-    count[:3] = [cap + 5, 0, 1]  # a count past the capacity (an overflowing build), an empty row, one entry
-    start[:3] = [10, 0, 0]
-    nbr = wp.array(rows, dtype=int, device="cpu")
-    done = wp.zeros(n, dtype=int, device="cpu")
-    wp.launch(sort_rows, dim=n, inputs=[nbr, wp.array(start, dtype=int), wp.array(count, dtype=int), done],
-              device="cpu")
-    out, done = nbr.numpy(), done.numpy()
-    for i in range(n):
-        a, m = start[i], min(count[i], cap)
-        expect = rows[:, i].copy()
-        if m - a <= K.SORT_NET:
-            expect[a:m] = np.sort(expect[a:m])
-        if m - a <= K.SORT_NET:
-            assert done[i] == a + np.count_nonzero(expect[a:m] < i), i  # the position of the first entry > i
-        else:
-            assert done[i] == -1, i
-        assert np.array_equal(out[:, i], expect), i
-    assert (done >= 0).sum() > n // 2 and (done < 0).sum() > 10  # both kinds of rows were met
-
-
 def test_list_capacity_grows_when_crowded():
     """A list too small for the real neighbour counts overflows on its build; the build grows it to
     hold the largest count and redoes itself, so the run equals one that never overflowed."""

@@ -39,13 +39,16 @@ import warp as wp
 from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
 from .validation import require_choice
 
-__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "SMEM", "STEP_PATHS", "choose_step_path",
-           "cluster_size", "smem_plan"]
+__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "SMEM", "STEP_PATHS", "choose_step_path",
+           "block_size", "cluster_size", "smem_plan"]
 
-#: Threads per block on CUDA: 1024 (H200, 2026-12-24, SCAN=1 benchmarks/blocks_check.sh: 64 x 6400 replicas
+#: Most threads a block on CUDA: 1024 (H200, 2026-12-24, SCAN=1 benchmarks/blocks_check.sh: 64 x 6400 replicas
 #: 21.8-24.0 µs/step against 27.3-28.3 at 512 and 44.2 at 256; 256 replicas 74.3-81.1 against 99.3-100.0;
 #: one system 7.2-8.1 against 8.3-9.7).
-BLOCK_DIM = 1024
+MAX_BLOCK_DIM = 1024
+#: Threads per block on CUDA; None: :func:`block_size` (the fewest rounds of particles a thread, with the
+#: particles spread evenly over them); a number fixes it (benchmarks compare).
+BLOCK_DIM = None
 #: Largest thread-block cluster a replica runs on (8: the portable cluster size of sm_90).
 MAX_CLUSTER = 8
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
@@ -101,6 +104,18 @@ def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str
     return path
 
 
+def block_size(n: int, cluster: int, max_dim: int = MAX_BLOCK_DIM) -> int:
+    """Threads a block for replicas of ``n`` particles on ``cluster`` blocks: each thread steps particles
+    lane, lane + bd, ... (bd = threads a replica), so a replica takes rounds = ceil(n / (cluster max_dim))
+    rounds; the block is then made just large enough for that many rounds (a multiple of 32, the
+    warp), so that no round runs on a few warps while the rest of the replica waits at the step's
+    barrier.  6400 particles on 2 blocks: 800 threads, 4 full rounds, where 1024 threads ran 3 full rounds
+    and a fourth of 256 particles (8 warps of one block; the other block idle at the barrier)."""
+    rounds = -(-n // (cluster * max_dim))
+    per_block = -(-n // (cluster * rounds))
+    return min(max_dim, 32 * -(-per_block // 32))
+
+
 def cluster_size(replicas: int, sm_count: int, arch: int) -> int:
     """Blocks a replica: the largest power of two <= MAX_CLUSTER with replicas x blocks <= the
     multiprocessors (so that few replicas still fill the GPU), 1 below sm_90 (no clusters)."""
@@ -134,7 +149,7 @@ def smem_plan(n: int, item_bytes: int, block_dim: int, max_bytes: int) -> tuple[
     return 0, ""
 
 
-def block_registers(blocks: int = 0, sm_count: int = 0, block_dim: int = BLOCK_DIM) -> int:
+def block_registers(blocks: int = 0, sm_count: int = 0, block_dim: int = MAX_BLOCK_DIM) -> int:
     """The block kernel's register budget for a launch of ``blocks`` thread blocks of ``block_dim``
     threads on ``sm_count`` multiprocessors: the environment variable WARPLANE_BLOCK_REGS (a number)
     where it is set, else :data:`REGS`, which None makes min(64, 65536 / block_dim) if blocks <=
@@ -147,7 +162,7 @@ def block_registers(blocks: int = 0, sm_count: int = 0, block_dim: int = BLOCK_D
         if REGS is None:
             if blocks <= 0 or sm_count <= 0:
                 return 0
-            return min(64, 65536 // (block_dim if blocks <= sm_count else 2 * block_dim))
+            return min(64, 8 * (65536 // (block_dim if blocks <= sm_count else 2 * block_dim) // 8))
         return REGS
     if not text.isdigit():
         raise ValueError(f"environment variable WARPLANE_BLOCK_REGS must be a number of registers, got {text!r}")
@@ -189,11 +204,11 @@ class ReplicaBlocks:
                 self._block_dim, self._cluster, self._smem, self._regs = 1, 1, (0, ""), 0
             else:
                 d = wp.get_device(dev)
-                self._block_dim = BLOCK_DIM
                 self._cluster = CLUSTER or _env_cluster() or cluster_size(self._R, d.sm_count, d.arch)
-                self._smem = smem_plan(self._n, 2 * wp.types.type_size_in_bytes(k.dtype), BLOCK_DIM,
+                self._block_dim = BLOCK_DIM or block_size(self._n, self._cluster)
+                self._smem = smem_plan(self._n, 2 * wp.types.type_size_in_bytes(k.dtype), self._block_dim,
                                        d.max_shared_memory_per_block)
-                self._regs = block_registers(self._R * self._cluster, d.sm_count, BLOCK_DIM)
+                self._regs = block_registers(self._R * self._cluster, d.sm_count, self._block_dim)
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)

@@ -183,82 +183,6 @@ def sti2(a: wp.array2d(dtype=int), k: int, i: int, v: int):
     ...
 
 
-def _batcher_pairs(n: int) -> list[tuple[int, int]]:
-    """The compare-exchange pairs of Batcher's odd-even merge sort of n (a power of two) keys: 63 for 16."""
-    pairs = []
-    p = 1
-    while p < n:
-        k = p
-        while k >= 1:
-            for j in range(k % p, n - k, 2 * k):
-                for i in range(min(k, n - j - k)):
-                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
-                        pairs.append((i + j, i + j + k))
-            k //= 2
-        p *= 2
-    return pairs
-
-
-#: Rows up to this long are sorted by the network of :func:`sort_net` (registers) on CUDA.  8: a row
-#: (the neighbours within r_list = 2^(1/6) + 0.4 at density 1) holds 6 on average and at most 8 in runs
-#: at V0 = 2 and 10 (L = 40, t = 2); 16 would cover more but made the block kernel spill in its step
-#: loop (sm_90 cubin: a 144-byte frame against 8 bytes).
-SORT_NET = 8
-# Entries [start, min(count, capacity)) of row i of nbr sorted by a sorting network in registers when
-# there are at most SORT_NET of them, returning the position of the first entry > i (start + the
-# number of entries < i: :func:`row_first` for start 0, counted in registers), else left as they are
-# (returns -1: the caller sorts).
-# The insertion sort of sort_row works in global memory, where each shift is a dependent load and store
-# (a round trip to L2 on a GPU); the network loads the row once (independent loads), sorts it with
-# Batcher's odd-even merge (19 compare-exchanges for 8, of constant indices: registers, min/max, no
-# branches) and stores it once.  Row
-# entries are distinct, so every sort gives the same row.  {guard} decides where it runs.
-_SORT_NET = """
-{guard}
-const int cap = nbr.shape[0];
-const int m = count < cap ? count : cap;
-const int len = m - start;
-if (len > {n}) return -1;
-if (len <= 0) return start;
-#if defined(__CUDA_ARCH__)
-#define WPL_ROW(k) (*reinterpret_cast<int*>(reinterpret_cast<char*>(nbr.data) + (static_cast<unsigned int>(k) * static_cast<unsigned int>(nbr.strides[0]) + static_cast<unsigned int>(i) * static_cast<unsigned int>(nbr.strides[1]))))
-#else
-#define WPL_ROW(k) wp::index(nbr, k, i)
-#endif
-int r[{n}];
-#pragma unroll
-for (int k = 0; k < {n}; ++k) r[k] = k < len ? WPL_ROW(start + k) : 0x7fffffff;
-#define WPL_CE(a, b) {{ const int lo = r[a] < r[b] ? r[a] : r[b]; const int hi = r[a] < r[b] ? r[b] : r[a]; r[a] = lo; r[b] = hi; }}
-{pairs}
-#undef WPL_CE
-#pragma unroll
-for (int k = 0; k < {n}; ++k) if (k < len) WPL_ROW(start + k) = r[k];
-#undef WPL_ROW
-int first = start;
-#pragma unroll
-for (int k = 0; k < {n}; ++k) first += (k < len && r[k] < i) ? 1 : 0;
-return first;
-{end}
-"""
-_SORT_NET_PAIRS = " ".join(f"WPL_CE({a}, {b})" for a, b in _batcher_pairs(1 << (SORT_NET - 1).bit_length())
-                           if b < SORT_NET)  # wires past SORT_NET would hold +inf: their comparators are no-ops
-
-
-@wp.func_native(_SORT_NET.format(guard="", end="", n=SORT_NET, pairs=_SORT_NET_PAIRS))
-def sort_net(nbr: wp.array2d(dtype=int), i: int, start: int, count: int) -> int:
-    """Row i's entries [start, count) sorted in registers if at most SORT_NET, returning the position of
-    its first entry > i; else untouched, -1.  Any device (tests run it on the CPU)."""
-    ...
-
-
-@wp.func_native(_SORT_NET.format(guard="#if !defined(__CUDA_ARCH__)\nreturn -1;\n#else", end="#endif",
-                                 n=SORT_NET, pairs=_SORT_NET_PAIRS))
-def sort_net_cuda(nbr: wp.array2d(dtype=int), i: int, start: int, count: int) -> int:
-    """:func:`sort_net` on CUDA; on the CPU it returns -1 (the CPU's rows, a j > i tail of ~4 entries,
-    are sorted faster by insertion)."""
-    ...
-
-
 #: The vector load and store of each precision.
 _VEC2_ACCESS = {wp.float32: (load2_f32, store2_f32), wp.float64: (load2_f64, store2_f64)}
 
@@ -601,13 +525,8 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         """Insertion sort of particle i's neighbours at row positions [start, count) by index (start
         0: the whole row).  The force sum then runs over j in increasing order whatever the build time
         or builder, so trajectories do not depend on the rebuild schedule (bitwise), nor on the
-        replica batch.  On CUDA rows of at most SORT_NET entries are sorted in registers instead
-        (:func:`sort_net_cuda`: the same rows), which also gives the position of the row's first j > i
-        (returned; -1 where the insertion sort ran)."""
+        replica batch."""
         m = wp.min(count, nbr.shape[0])
-        first = sort_net_cuda(nbr, i, start, count)
-        if first >= 0:
-            m = start  # sorted: no insertion pass
         for a in range(start + 1, m):
             key = ldi2(nbr, a, i)
             b = a - 1
@@ -618,7 +537,6 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                 sti2(nbr, b + 1, i, nb)
                 b -= 1
             sti2(nbr, b + 1, i, key)
-        return first
 
     @wp.func
     def append_near(i: int, xi: pos, j: int, xj: pos, valid: bool, L: dtype, r2max: dtype,
@@ -647,11 +565,9 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                    nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
         """Sort the row, store its count, the position of its first j > i (:func:`row_first`) and
         the reference position, report an overflow."""
-        first = sort_row(nbr, i, 0, c)
+        sort_row(nbr, i, 0, c)
         nbr_count[i] = c
-        if first < 0:
-            first = row_first(i, nbr, nbr_count)
-        nbr_first[i] = first
+        nbr_first[i] = row_first(i, nbr, nbr_count)
         x_build[i] = xi
         if c > nbr.shape[0]:   # the max count is read only after an overflow (NeighborList.grow)
             status[ST_OVERFLOW] = 1
