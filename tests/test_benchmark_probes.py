@@ -133,3 +133,30 @@ def test_sass_count_counts_instructions_and_loop_bodies():
     c = sc.count(listing)
     assert c["instructions"] == 8
     assert [(n, rcp) for _, n, rcp in c["loops"]] == [(2, 0), (5, 1)]
+
+
+def test_ncu_regions_sums_the_samples_of_each_loop_and_the_barriers(tmp_path):
+    """ncu_regions.py on a hand-written Nsight Compute source page: a loop is a backward branch, its
+    samples and executed instructions are those of its body; barrier instructions are summed apart."""
+    nr = load_script(BENCH / "probe", "ncu_regions")
+    hdr = ["Address", "Source", "Warp Stall Sampling (All Samples)", "Instructions Executed", "stall_long_sb",
+           "stall_barrier"]
+    body = [("0x100", "MOV R1, c[0x0][0x28]", 1, 10, 0, 0),
+            ("0x110", "MUFU.RCP R2, R3", 20, 100, 15, 0),
+            ("0x120", "@!P0  BRA 0x110", 4, 100, 1, 0),
+            ("0x130", "UCGABAR_WAIT", 25, 10, 0, 25),
+            ("0x140", "BRA 0x150", 0, 10, 0, 0),
+            ("0x150", "EXIT", 0, 10, 0, 0)]
+    path = tmp_path / "p.csv"
+    with open(path, "w", newline="") as fh:
+        import csv
+        w = csv.writer(fh)
+        w.writerow(["Kernel Name", "k"])
+        w.writerow(hdr)
+        w.writerows(body)
+    _, rows = nr.load(str(path))
+    r = nr.regions(rows)
+    assert r["samples"] == 50 and r["executed"] == 240 and r["barrier_samples"] == 25
+    assert [(a, b, n, rcp, s, e) for a, b, n, rcp, s, e in r["loops"]] == [(1, 2, 2, 1, 24.0, 200.0)]
+    assert nr.stalls(rows, 1, 2).startswith("long_sb 100%") and nr.stalls(rows, 0, 5).startswith("barrier 61%")
+    assert nr.main([str(path)]) == 0
