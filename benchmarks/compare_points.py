@@ -22,7 +22,7 @@ import math
 import os
 import sys
 
-SKIP = ("batch_wall_seconds", "wall_seconds", "unsafe_blocks", "step_path", "device", "created", "host")
+SKIP = ("batch_wall_seconds", "wall_seconds", "unsafe_blocks", "step_path", "device", "device_name", "created", "host")
 
 
 def leaves(obj, path=""):

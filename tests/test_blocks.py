@@ -236,3 +236,17 @@ def test_blocks_with_spatial_sorting_equal_the_step_loop_with_it():
     b.run(170)
     assert a._order.sorts == b._order.sorts > 0
     assert same(a, b)
+
+
+def test_simulation_from_snapshot_takes_a_step_path():
+    """Simulation.from_snapshot passes step_path on like the constructor (the CUDA tests pin the graph
+    path with it); a bad value names the parameter and the choices."""
+    p = wl.Params(L=12.0, init_steps=0)
+    snap = wl.Simulation(p, seed=1).snapshot()
+    sim = wl.Simulation.from_snapshot(p, snap, step_path="blocks")
+    assert sim.engine._step_path == "blocks"
+    sim.run(20)
+    assert sim.step == 20 and np.isfinite(sim.snapshot().positions).all()
+    assert wl.Simulation.from_snapshot(p, snap).engine._step_path == "graph"   # the CPU's own loop
+    with pytest.raises(ValueError, match="step_path"):
+        wl.Simulation.from_snapshot(p, snap, step_path="fastest")

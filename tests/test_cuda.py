@@ -107,8 +107,8 @@ def test_cuda_float64_trajectory_matches_stored_cpu_reference():
 def test_graph_loop_equals_host_loop_bitwise():
     p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
     snap = start(p)
-    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
+    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     graph.run(1000)  # ten captured blocks
     host.engine._advance_host(1000)  # step by step, rebuild decided on the host
     assert same_state(graph.snapshot(), host.snapshot())
@@ -130,7 +130,7 @@ def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
     equals one that never overflowed, bit for bit."""
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
-    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     most = largest_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
     assert most > 2
     _shrink_list(sim, 2)
@@ -150,7 +150,7 @@ def test_list_overflow_at_a_later_graph_rebuild_grows_and_redoes_the_block():
     start's by step ~200), and the block is redone with a larger list."""
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(1200)
-    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     most = largest_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
     _shrink_list(sim, most)
     host_builds = sim.engine._nlist.builds
@@ -165,7 +165,7 @@ def test_cell_overflow_in_a_graph_rebuild_grows_and_redoes_the_block():
     first conditional rebuild (rows then miss neighbours); the block is redone after the cells grew."""
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
-    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     nl = sim.engine._nlist
     assert nl.builder == "cells"
     cell = np.minimum((snap.positions / nl.cell_width).astype(int), nl.dims - 1)
@@ -192,8 +192,8 @@ def test_fast_particles_make_blocks_redo_with_a_test_every_step():
 def graph_against_host_loop(p, snap, steps) -> int:
     """Run ``snap`` ``steps`` steps in graph blocks of 100 and with the host loop (a list test every
     step), float64; assert the same state; return the graph run's unsafe blocks."""
-    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100)
+    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
+    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     graph.run(steps)
     host.engine._advance_host(steps)
     assert same_state(graph.snapshot(), host.snapshot())
@@ -211,8 +211,10 @@ def test_small_skin_falls_back_to_a_test_every_step():
     """A skin too small for the margin of the unchecked steps must not use them."""
     p = wl.Params(L=20.0, V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
     snap = start(p)
-    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100)
-    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100)
+    graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100,
+                                        step_path="graph")
+    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100,
+                                       step_path="graph")
     assert graph.engine._graph_check_every() == 1
     graph.run(300)
     host.engine._advance_host(300)
@@ -424,7 +426,7 @@ def test_blocks_nan_stops_with_the_chunk_range():
 def test_auto_path_takes_blocks_for_many_replicas_on_cuda(monkeypatch):
     import warplane.blocks
     monkeypatch.delenv("WARPLANE_STEP_PATH", raising=False)   # "auto" itself, not a forced path
-    monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", warplane.blocks.MIN_REPLICAS or 16)
+    monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", 8)   # the rule, whatever the default's threshold
     MIN_REPLICAS = warplane.blocks.MIN_REPLICAS
     base = wl.Params(L=12.0, init_steps=0)
     many = wl.Ensemble([base] * MIN_REPLICAS, device=DEV)

@@ -79,7 +79,8 @@ class Simulation(Face):
     @classmethod
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",
                       precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
-                      seed: int = 0, neighbor_builder: str | None = None, sort_every: int = 0) -> "Simulation":
+                      seed: int = 0, neighbor_builder: str | None = None, sort_every: int = 0,
+                      step_path: str = "auto") -> "Simulation":
         """Start from a given state (no initial protocol); time and step are taken from the snapshot.
 
         Parameters
@@ -106,6 +107,8 @@ class Simulation(Face):
             "hashgrid" or "cells"; default None: "cells" (the faster on every device; same trajectory).
         sort_every : int, optional
             Steps between spatial sorts of the particles (integer >= 0); default 0: never.
+        step_path : str, optional
+            "auto" (default), "graph" or "blocks": as for :class:`Simulation`.
 
         Returns
         -------
@@ -113,7 +116,8 @@ class Simulation(Face):
         """
         return cls._wrap(Engine.from_snapshots([params], [snapshot], [seed], device=device, precision=precision,
                                                skin=skin, graph_block=graph_block,
-                                               neighbor_builder=neighbor_builder, sort_every=sort_every))
+                                               neighbor_builder=neighbor_builder, sort_every=sort_every,
+                                               step_path=step_path))
 
     @classmethod
     def _check_engine(cls, engine: Engine) -> Engine:
