@@ -78,7 +78,10 @@ REGS = None
 #: threads): 2 replicas 8.6 / 9.6, 4: 9.4 / 10.0, 8: 11.4-13.4 / 8.7-10.2, 16: 14.9-16.4 / 13.7-13.8,
 #: 64: 29.4-29.7 / 26.5-27.3; with 1024 threads, 8: 11.6-12.1 / 8.2-8.4, 16: 14.1-16.1 / 12.9-13.4,
 #: 64: 29.1-32.2 / 21.9-24.0, one system 7.8-8.7 / 7.2-8.1 (2 and 4 replicas not yet timed at 1024,
-#: so they keep the graphs).
+#: so they keep the graphs).  With blocks of :func:`block_size` (an H100, 2026-12-24 session 23, one
+#: call): one system 7.01 / 5.29, 2 replicas 7.17 / 5.31, 4: 7.65 / 5.54 -- the blocks win from one
+#: replica on, but "auto" keeps 8 until tests/test_cuda.py has run with 1 (its single-system tests of
+#: everything else -- the CLI's resume, energy, sweeps -- ran on the graph path so far).
 MIN_REPLICAS = 8
 #: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas when that is
 #: set, else as "graph"), ``"graph"`` (captured graph blocks on CUDA, the host loop on the CPU),
