@@ -440,13 +440,13 @@ def test_list_growth_past_the_array_limit_stops_with_a_message():
     status[ST_OVERFLOW] = 1
     status[ST_MAXCOUNT] = MAX_ARRAY_BYTES // (4 * n)  # grown by 1.25 + 4: past the limit
     cap, nbr = nl.capacity, nl.nbr
-    with pytest.raises(RuntimeError, match=r"neighbour list must grow to .* beyond the 2147483647-byte limit"):
+    with pytest.raises(RuntimeError, match=r"neighbour list needs .* beyond the 2147483647-byte limit"):
         nl.grow(status)
     assert nl.capacity == cap and nl.nbr is nbr  # nothing changed
     status[ST_OVERFLOW] = 0
     status[ST_CELL_OVERFLOW] = 1
     status[ST_CELL_MAXCOUNT] = MAX_ARRAY_BYTES // (4 * nl.cell_count.shape[0])
-    with pytest.raises(RuntimeError, match="cell list must grow"):
+    with pytest.raises(RuntimeError, match="cell list needs"):
         nl.grow(status)
     status[ST_CELL_MAXCOUNT] = nl.cell_capacity + 10
     nl.grow(status)
@@ -454,6 +454,23 @@ def test_list_growth_past_the_array_limit_stops_with_a_message():
     check_int_array("x", (MAX_ARRAY_BYTES // 4, 1))  # exactly at the limit: allowed
     with pytest.raises(RuntimeError):
         check_int_array("x", (MAX_ARRAY_BYTES // 4 + 1, 1))
+    # in a run: the step at which the list had to grow, as for any run that goes bad
+    import warp as wp
+
+    sim.run(5)
+    nl.capacity = 2  # the next build overflows and asks for a list past the limit (faked below)
+    nl.nbr = wp.zeros((2, n), dtype=int, device=sim.device)
+    real_grow = nl.grow
+
+    def grow_past_the_limit(st):
+        st = np.array(st)
+        st[ST_MAXCOUNT] = MAX_ARRAY_BYTES // (4 * n)
+        real_grow(st)
+
+    nl.grow = grow_past_the_limit
+    sim.engine._rebuild.fill_(1)
+    with pytest.raises(wl.SimulationError, match=r"went bad at step 5 .*neighbour list needs"):
+        sim.run(5)
 
 
 def test_cell_builder_stays_inside_its_arrays_for_positions_outside_the_box():

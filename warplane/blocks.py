@@ -39,8 +39,8 @@ import warp as wp
 from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
 from .validation import require_choice
 
-__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "SMEM", "STEP_PATHS", "choose_step_path",
-           "block_size", "cluster_size", "smem_plan"]
+__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "SMEM", "STEP_PATHS",
+           "block_registers", "block_size", "choose_step_path", "cluster_size", "smem_plan"]
 
 #: Most threads a block on CUDA: 1024 (H200, 2026-12-24, SCAN=1 benchmarks/blocks_check.sh: 64 x 6400 replicas
 #: 21.8-24.0 µs/step against 27.3-28.3 at 512 and 44.2 at 256; 256 replicas 74.3-81.1 against 99.3-100.0;
@@ -155,7 +155,8 @@ def smem_plan(n: int, item_bytes: int, block_dim: int, max_bytes: int) -> tuple[
 def block_registers(blocks: int = 0, sm_count: int = 0, block_dim: int = MAX_BLOCK_DIM) -> int:
     """The block kernel's register budget for a launch of ``blocks`` thread blocks of ``block_dim``
     threads on ``sm_count`` multiprocessors: the environment variable WARPLANE_BLOCK_REGS (a number)
-    where it is set, else :data:`REGS`, which None makes min(64, 65536 / block_dim) if blocks <=
+    where it is set, else :data:`REGS`, which None makes min(64, 65536 / block_dim) (rounded down to a
+    multiple of 8) if blocks <=
     sm_count (at most one block a multiprocessor: no registers need be left for a second one),
     min(64, 65536 / (2 block_dim)) if there are more (two blocks a multiprocessor: the compiler's
     own choice under ``__launch_bounds__`` depends on the kernel's code, 32 or 64 at 1024 threads),
@@ -235,7 +236,7 @@ class ReplicaBlocks:
                 self._parity ^= n % 2  # the state left is the chunk's end, as after a graph block
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step + n)
             if overflow:
-                self._nlist.grow(status)
+                self._grow_list(status, self._step, self._step + n)
                 self._redo_chunk(live, status)
                 continue
             self._parity ^= n % 2

@@ -353,7 +353,8 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         status = self._status.numpy()
         for _ in range(steps):
             if rebuild[0]:
-                self._nlist.build(self._x[self._parity], self._rebuild, self._status)
+                self._grow_list(None, self._step, self._step,
+                                lambda: self._nlist.build(self._x[self._parity], self._rebuild, self._status))
                 cmds = self._cmds()  # capacity may have grown
             cmds[self._parity].launch()
             self._parity ^= 1
@@ -400,6 +401,17 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
             why = f"a particle moved more than {MAX_STEP} sigma in one step (the integration blew up)"
         raise SimulationError(f"simulation went bad {when} (t = {t:g}): {why}. Hint: reduce dt "
                               f"(now {self._params[0].dt:g}) or check the initial state and parameters.", last)
+
+    def _grow_list(self, status, first: int, last: int, build=None) -> None:
+        """Grow the list and cell arrays after an overflow between steps ``first`` and ``last`` (or, with
+        ``build``, call it: a host-side build that grows them itself); an array that would pass the
+        2^31-byte limit stops the run with a SimulationError that says when."""
+        try:
+            self._nlist.grow(status) if build is None else build()
+        except RuntimeError as err:
+            when = f"at step {last}" if first == last else f"between steps {first} and {last}"
+            raise SimulationError(f"simulation went bad {when} (t = {last * self._params[0].dt:g}): {err}",
+                                  last) from err
 
     # ------------------------------------------------------------------ the run loop
     def run(self, steps: int, subject=None, until: Callable[[], bool] | None = None) -> None:

@@ -89,7 +89,7 @@ class GraphBlocks:
             if status[ST_ERROR] and not (overflow or unsafe):
                 self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
             if overflow:
-                self._nlist.grow(status)
+                self._grow_list(status, self._step, self._step + B)
             if overflow or unsafe:
                 self._redo_chunk(live, status)
                 if unsafe:  # only a block with unchecked steps can be (max_move is infinite at k = 1)

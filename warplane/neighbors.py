@@ -50,7 +50,7 @@ def check_int_array(name: str, shape: tuple[int, int]) -> None:
     stops the run here, before anything is allocated, instead of addressing memory it does not own."""
     nbytes = 4 * int(shape[0]) * int(shape[1])
     if nbytes > MAX_ARRAY_BYTES:
-        raise RuntimeError(f"the {name} must grow to {shape[0]} x {shape[1]} int32 entries ({nbytes} bytes), beyond "
+        raise RuntimeError(f"the {name} needs {shape[0]} x {shape[1]} int32 entries ({nbytes} bytes), beyond "
                            f"the {MAX_ARRAY_BYTES}-byte limit of an array: the state is far denser than the run "
                            "was sized for (see warplane.limits); use fewer replicas a batch or a smaller box")
 
