@@ -47,3 +47,29 @@ def test_replicas_must_share_box_and_potential():
     ens = wl.Ensemble([wl.Params(L=10.0, init_steps=0)] * 2)
     with pytest.raises(ValueError, match="replica"):
         ens.snapshot(2)
+
+
+def test_snapshots_copy_each_device_array_once(monkeypatch):
+    """Ensemble.snapshots() reads each state array from the device once, however many replicas (it read
+    the species and image counts once a replica: on CUDA 2 R full-array copies a frame, the bulk of a
+    64-replica sweep's recorder time), with the same snapshots as one replica at a time."""
+    import warp as wp
+
+    p = wl.Params(L=12.0, init_steps=0)
+    ens = wl.Ensemble([p.replace(V0=v) for v in (1.0, 2.0, 3.0, 4.0, 5.0)], seeds=[0, 1, 2, 3, 4]).run(30)
+    one = [ens.snapshot(r) for r in range(5)]
+    calls = []
+    real = wp.array.numpy
+
+    def counting(self):
+        calls.append(self.shape)
+        return real(self)
+
+    monkeypatch.setattr(wp.array, "numpy", counting)
+    snaps = ens.snapshots()
+    assert len(calls) <= 5, calls   # positions, velocities, species, images (and at most one more)
+    for a, b in zip(snaps, one):
+        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+        assert np.array_equal(a.species, b.species) and np.array_equal(a.images, b.images)
+    snaps[0].species[0] = 7   # each snapshot owns its arrays
+    assert ens.snapshot(0).species[0] != 7 and snaps[1].species[0] != 7

@@ -42,27 +42,29 @@ class Readouts:
     """The read-outs and exact state of :class:`warplane.engine.Engine`."""
 
     def _host_arrays(self):
+        """Positions, velocities, species and image counts of all replicas, in the original particle
+        order: one device-to-host copy of each array."""
         self._finish()
-        x = self._order.to_original(self._x[self._parity].numpy()[:, :2].astype(np.float64))
-        v = self._order.to_original(self._v.numpy().astype(np.float64))
-        return x, v
-
-    def _replica_snapshot(self, r: int, x, v) -> Snapshot:
-        sl = slice(r * self._n, (r + 1) * self._n)
         un = self._order.to_original
-        return Snapshot(x[sl], v[sl], un(self._species.numpy())[sl].copy(), self._params[r].L, self.time,
-                        self._step, un(self._image.numpy())[sl].copy())
+        x = un(self._x[self._parity].numpy()[:, :2].astype(np.float64))
+        v = un(self._v.numpy().astype(np.float64))
+        return x, v, un(self._species.numpy()), un(self._image.numpy())
+
+    def _replica_snapshot(self, r: int, x, v, species, images) -> Snapshot:
+        sl = slice(r * self._n, (r + 1) * self._n)
+        return Snapshot(x[sl], v[sl], species[sl].copy(), self._params[r].L, self.time, self._step,
+                        images[sl].copy())
 
     def snapshot(self, replica: int) -> Snapshot:
         """Host copy of one replica's state (positions in [0, L), v_n at the current step)."""
         r = self.check_replica(replica)
-        x, v = self._host_arrays()
-        return self._replica_snapshot(r, x, v)
+        return self._replica_snapshot(r, *self._host_arrays())
 
     def snapshots(self) -> list[Snapshot]:
-        """Host copies of all replicas (one device-to-host copy)."""
-        x, v = self._host_arrays()
-        return [self._replica_snapshot(r, x, v) for r in range(self._R)]
+        """Host copies of all replicas (one device-to-host copy of each array; the species and image
+        counts were copied once a replica, 2 R full-array copies a call, before 2026-12-24)."""
+        arrays = self._host_arrays()
+        return [self._replica_snapshot(r, *arrays) for r in range(self._R)]
 
     def forces(self, replica: int) -> np.ndarray:
         """Conservative pair forces -sum_j dphi/dx_i of one replica at the current positions, (n, 2) float64."""
