@@ -10,6 +10,9 @@
 #   bench    benchmarks/bench_engine.py (one system, 8, 64, 256 replicas), alternated likewise
 #   diagram  benchmarks/diagram_gap.py --t-end $T_END on this tree
 # The scripts import the tree that PYTHONPATH names (bench_engine.py and diagram_gap.py check for it).
+# `test` and `diagram` need gsd on the machine: carry .device/w2 (its wheel) in the `finish` call and
+# install it as in performance.md (session 23's first run of this script lacked it: one test and the
+# diagram part failed on the import).
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/trees_ab_out}; R=$OUT/trees_ab; mkdir -p $R
