@@ -5,6 +5,8 @@
 # TREES: name=tarball pairs, each `git archive COMMIT warplane | gzip`; this tree is "new".  Parts (PARTS,
 # default "test bits drive bench diagram"):
 #   test     tests/test_cuda.py on this tree
+#   blocks   tests/test_cuda.py on this tree with WARPLANE_MIN_REPLICAS=1 ("auto" takes the blocks from
+#            one replica on: the check before blocks.MIN_REPLICAS may become 1)
 #   bits     benchmarks/probe/bits_ab.py: every tree against the first of TREES (the same bits, or not)
 #   drive    benchmarks/probe/drive_probe.py --cases $AB_CASES --skins 0.4, the trees alternated $ROUNDS times
 #   bench    benchmarks/bench_engine.py (one system, 8, 64, 256 replicas), alternated likewise
@@ -32,6 +34,10 @@ dir() { [ "$1" = new ] && echo "$PWD" || echo "/tmp/tree_$1"; }
 if has test; then
   timeout 240 python3 -m pytest -q -x tests/test_cuda.py > $R/test_cuda.log 2>&1
   echo "test_cuda.py (this tree): rc $? $(tail -1 $R/test_cuda.log)" >> $R/table.txt
+fi
+if has blocks; then
+  WARPLANE_MIN_REPLICAS=1 timeout 300 python3 -m pytest -q tests/test_cuda.py > $R/test_cuda_blocks.log 2>&1
+  echo "test_cuda.py, WARPLANE_MIN_REPLICAS=1: rc $? $(tail -1 $R/test_cuda_blocks.log)" >> $R/table.txt
 fi
 if has bits; then
   first=$(echo $names | cut -d' ' -f1)

@@ -118,6 +118,16 @@ def test_step_path_choice_and_bad_values(monkeypatch):
         wl.Simulation(BASE.replace(init_steps=0), step_path="fast")
     with pytest.raises(ValueError, match="needs neighbor_builder = 'cells'"):
         wl.Simulation(BASE.replace(init_steps=0), step_path="blocks", neighbor_builder="hashgrid")
+    # WARPLANE_MIN_REPLICAS: another threshold for "auto", without editing the code
+    monkeypatch.setenv("WARPLANE_MIN_REPLICAS", "1")
+    assert choose_step_path("auto", "cuda:0", 1, "cells") == "blocks"
+    assert choose_step_path("auto", "cuda:0", 1, "hashgrid") == "graph"   # the blocks need the cells
+    assert choose_step_path("auto", "cpu", 4, "cells") == "graph"
+    assert choose_step_path("graph", "cuda:0", 4, "cells") == "graph"      # an explicit path wins
+    for bad in ("0", "-2", "many", "1.5"):
+        monkeypatch.setenv("WARPLANE_MIN_REPLICAS", bad)
+        with pytest.raises(ValueError, match="WARPLANE_MIN_REPLICAS must be a whole number >= 1"):
+            choose_step_path("auto", "cuda:0", 1, "cells")
 
 
 def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(monkeypatch):

@@ -426,6 +426,7 @@ def test_blocks_nan_stops_with_the_chunk_range():
 def test_auto_path_takes_blocks_for_many_replicas_on_cuda(monkeypatch):
     import warplane.blocks
     monkeypatch.delenv("WARPLANE_STEP_PATH", raising=False)   # "auto" itself, not a forced path
+    monkeypatch.delenv("WARPLANE_MIN_REPLICAS", raising=False)
     monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", 8)   # the rule, whatever the default's threshold
     MIN_REPLICAS = warplane.blocks.MIN_REPLICAS
     base = wl.Params(L=12.0, init_steps=0)

@@ -91,7 +91,9 @@ STEP_PATHS = ("auto", "graph", "blocks")
 
 def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str:
     """The step path an engine takes: ``"blocks"`` or ``"graph"`` (which is the host loop on the
-    CPU).  ``"auto"`` defers to the environment variable ``WARPLANE_STEP_PATH`` when it is set.
+    CPU).  ``"auto"`` defers to the environment variable ``WARPLANE_STEP_PATH`` when it is set, and
+    takes its threshold from ``WARPLANE_MIN_REPLICAS`` (a whole number >= 1) where that is set, else
+    :data:`MIN_REPLICAS` (to try another threshold on a GPU without editing the code).
     ``"blocks"`` needs the ``cells`` neighbour builder (its arrays are what a block rebuilds from); on
     the CPU it runs one thread a replica (for tests: slower than the CPU's own loop)."""
     require_choice("step_path", path, STEP_PATHS)
@@ -99,7 +101,13 @@ def choose_step_path(path: str, device: str, replicas: int, builder: str) -> str
         path = require_choice("environment variable WARPLANE_STEP_PATH", os.environ.get("WARPLANE_STEP_PATH", "auto"),
                               STEP_PATHS)
     if path == "auto":
-        return ("blocks" if device != "cpu" and MIN_REPLICAS is not None and replicas >= MIN_REPLICAS
+        least = MIN_REPLICAS
+        text = os.environ.get("WARPLANE_MIN_REPLICAS", "")
+        if text:
+            if not (text.isdigit() and int(text) >= 1):
+                raise ValueError(f"environment variable WARPLANE_MIN_REPLICAS must be a whole number >= 1, got {text!r}")
+            least = int(text)
+        return ("blocks" if device != "cpu" and least is not None and replicas >= least
                 and builder == "cells" else "graph")
     if path == "blocks" and builder != "cells":
         raise ValueError("step_path = 'blocks' needs neighbor_builder = 'cells' (the default), "
