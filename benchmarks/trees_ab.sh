@@ -3,13 +3,14 @@
 #   export PYTHONPATH=/tmp/site:$PWD
 #   TREES="base=.device/base_warplane.tgz" bash benchmarks/trees_ab.sh        # $OUT/trees_ab, a table last
 # TREES: name=tarball pairs, each `git archive COMMIT warplane | gzip`; this tree is "new".  Parts (PARTS,
-# default "test bits drive bench diagram"):
+# default "test bits drive bench single diagram"):
 #   test     tests/test_cuda.py on this tree
 #   blocks   tests/test_cuda.py on this tree with WARPLANE_MIN_REPLICAS=1 ("auto" takes the blocks from
 #            one replica on: the check before blocks.MIN_REPLICAS may become 1)
 #   bits     benchmarks/probe/bits_ab.py: every tree against the first of TREES (the same bits, or not)
 #   drive    benchmarks/probe/drive_probe.py --cases $AB_CASES --skins 0.4, the trees alternated $ROUNDS times
 #   bench    benchmarks/bench_engine.py (one system, 8, 64, 256 replicas), alternated likewise
+#   single   benchmarks/bench_engine.py --step-path blocks (one system and 2 replicas on the blocks), likewise
 #   diagram  benchmarks/diagram_gap.py --t-end $T_END on this tree
 # The scripts import the tree that PYTHONPATH names (bench_engine.py and diagram_gap.py check for it).
 # `test` and `diagram` need gsd on the machine: carry .device/w2 (its wheel) in the `finish` call and
@@ -18,7 +19,7 @@
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/trees_ab_out}; R=$OUT/trees_ab; mkdir -p $R
-PARTS=${PARTS:-test bits drive bench diagram}
+PARTS=${PARTS:-test bits drive bench single diagram}
 ROUNDS=${ROUNDS:-2}
 AB_CASES=${AB_CASES:-bench,v2,v10,diagram}
 has() { case " $PARTS " in *" $1 "*) return 0;; esac; return 1; }
@@ -59,11 +60,16 @@ for k in $(seq $ROUNDS); do
       PYTHONPATH=/tmp/site:$(dir $t) timeout 120 python3 benchmarks/bench_engine.py --device cuda:0 --sizes 80 \
         --ensembles 8,64,256 --steps 20000 --repeats 3 >> $R/bench_$t.log 2>&1 || echo "bench $t: rc $?" >> $R/table.txt
     fi
+    if has single; then
+      PYTHONPATH=/tmp/site:$(dir $t) timeout 120 python3 benchmarks/bench_engine.py --device cuda:0 --sizes 80 \
+        --ensembles 2 --steps 20000 --repeats 3 --step-path blocks >> $R/single_$t.log 2>&1 || echo "single $t: rc $?" >> $R/table.txt
+    fi
   done
 done
 for t in $names; do
   [ -f $R/drive_$t.log ] && grep -h "us/step" $R/drive_$t.log | sed "s/^/drive_$t  /" >> $R/table.txt
   [ -f $R/bench_$t.log ] && grep -hE "^(single|ensemble)" $R/bench_$t.log | sed "s/^/bench_$t  /" >> $R/table.txt
+  [ -f $R/single_$t.log ] && grep -hE "^(single|ensemble)" $R/single_$t.log | sed "s/^/blocks_$t  /" >> $R/table.txt
 done
 if has diagram; then
   timeout 200 python3 benchmarks/diagram_gap.py --t-end ${T_END:-1000} --out /tmp/dg_new > $R/diagram_gap.log 2>&1 \
