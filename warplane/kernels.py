@@ -183,6 +183,42 @@ def sti2(a: wp.array2d(dtype=int), k: int, i: int, v: int):
     ...
 
 
+# 1/x of a float32 on CUDA without the division's slow-path test.  nvcc's IEEE reciprocal (``1.0f / x``,
+# __frcp_rn) is MUFU.RCP and one Newton step, r + r (1 - x r), taken when x's exponent lies in
+# [2^-126, 2^126); outside that range (zero, subnormals, huge values) it branches to a library call.  The
+# branch costs four instructions and a convergence barrier a pair in the force loop, and keeps nvcc from
+# interleaving the pairs of a round (sm_90 SASS, benchmarks/probe/sass_count.py).  This is the fast path
+# alone, the same instructions, so for every x in that range the same correctly rounded bits as
+# ``1.0f / x`` (and as the CPU's division).  The pair kernels call it with r^2, which lies in the range
+# for every pair the force counts (sigma^2 / 4 < r^2 < L^2 / 2); r^2 = 0 (a masked slot reading i's own
+# position) gives NaN instead of inf here, and both are masked to zero by the cut-off test.
+_RCP32 = """
+#if defined(__CUDA_ARCH__)
+float r;
+asm("rcp.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
+const float e = fmaf(x, r, -1.0f);
+return fmaf(r, -e, r);
+#else
+return 1.0f / x;
+#endif
+"""
+
+
+@wp.func_native(_RCP32)
+def rcp_f32(x: wp.float32) -> wp.float32:
+    """1 / x of a float32 for x with its exponent in [-126, 126) (the fast path of CUDA's IEEE division)."""
+    ...
+
+
+@wp.func
+def rcp_f64(x: wp.float64) -> wp.float64:
+    """1 / x of a float64 (the division)."""
+    return wp.float64(1.0) / x
+
+
+#: The reciprocal of each precision (the pair potentials' 1/r^2 and 1/r).
+_RCP = {wp.float32: rcp_f32, wp.float64: rcp_f64}
+
 #: The vector load and store of each precision.
 _VEC2_ACCESS = {wp.float32: (load2_f32, store2_f32), wp.float64: (load2_f64, store2_f64)}
 
@@ -319,11 +355,12 @@ def _pair_funcs(dtype):
     The host-side twin of each (numpy phi and -dphi/dr, default cut-off) is in
     :mod:`warplane.potentials`; tests/test_potentials.py checks that the two agree."""
     _, _, PairParams, _ = _types(dtype)
+    rcp = _RCP[dtype]
 
     @wp.func
     def lj_pair(r2: dtype, pp: PairParams):
         """phi = 4 eps [(s/r)^12 - (s/r)^6] (WCA and LJ)."""
-        inv_r2 = dtype(1.0) / r2
+        inv_r2 = rcp(r2)
         s2 = pp.sigma2 * inv_r2
         s6 = s2 * s2 * s2
         ff = dtype(24.0) * pp.epsilon * s6 * (dtype(2.0) * s6 - dtype(1.0)) * inv_r2
@@ -334,7 +371,7 @@ def _pair_funcs(dtype):
     def yukawa_pair(r2: dtype, pp: PairParams):
         """phi = eps (s/r) exp(-kappa (r - s)); -dphi/dr = phi (1/r + kappa)."""
         r = wp.sqrt(r2)
-        inv_r = dtype(1.0) / r
+        inv_r = rcp(r)
         e = pp.epsilon * pp.sigma * wp.exp(-pp.kappa * (r - pp.sigma)) * inv_r
         ff = e * (inv_r + pp.kappa) * inv_r
         return ff, e
