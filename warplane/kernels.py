@@ -327,10 +327,11 @@ def _types(dtype):
 
     @wp.func
     def min_image(d: dtype, L: dtype, inv_L: dtype):
-        """Minimum image of a difference of two coordinates in [0, L) (|d| < L), branch-free with
-        selects (wp.round is a library call on CPU)."""
+        """Minimum image of a difference of two coordinates in [0, L) (|d| < L), branch-free: d - L
+        where d > L/2, d + L (as d - (-L), the same IEEE operation) where d < -L/2, else d -- one test
+        of |d| and the sign of d copied onto L (a bit operation) instead of two tests and two sums."""
         h = dtype(0.5) * L
-        return wp.where(d > h, d - L, wp.where(d < -h, d + L, d))
+        return wp.where(wp.abs(d) > h, d - wp.copysign(L, d), d)
 
     return vec3, vec2, PairParams, min_image
 
