@@ -6,7 +6,7 @@ of the list build none.  A change that only moves addresses (kernels.ldi2 and fr
 before any GPU time is spent; whether it pays is for the GPU (docs/performance.md, session 23).
 
     pip install nvidia-cuda-nvdisasm        # or NVDISASM=/path/to/nvdisasm
-    python benchmarks/probe/sass_count.py [--precision float32] [--loops]
+    python benchmarks/probe/sass_count.py [--precision float32] [--loops] [--shapes]
 """
 import argparse
 import glob
@@ -66,6 +66,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--precision", default="float32")
     ap.add_argument("--loops", action="store_true", help="list every loop body, not only the force loop's")
+    ap.add_argument("--shapes", action="store_true",
+                    help="also the block kernel at the shapes runs take (blocks.block_size: 1024 and 800 threads, "
+                         "clusters of 1, 2 and 8, the default register budget), with their local-memory stores")
     a = ap.parse_args()
     tool = nvdisasm()
     if tool is None:
@@ -74,11 +77,16 @@ def main():
     k = K.get_kernels(wp.float32 if a.precision == "float32" else wp.float64, "wca")
     kernels = [("step", k.step.module), ("build_list_cells", k.build_list_cells.module),
                ("run_blocks 1024 x 2, 64 registers", K.get_block_kernel(k, 1024, cluster=2, max_registers=64).module)]
-    print(f"{'kernel':<36} {'instructions':>12}  force-loop round (4 x MUFU.RCP)")
+    if a.shapes:
+        kernels += [(f"run_blocks {bd} x {cl}", K.get_block_kernel(k, bd, cluster=cl).module)
+                    for bd, cl in ((1024, 1), (1024, 2), (800, 8), (800, 1))]
+    print(f"{'kernel':<36} {'instructions':>12}  force-loop round (4 x MUFU.RCP)  local stores (STL)")
     for name, module in kernels:
-        c = count(sass(module, tool))
+        lines = sass(module, tool)
+        c = count(lines)
         force = [n for _, n, rcp in c["loops"] if rcp == 4]
-        print(f"{name:<36} {c['instructions']:>12}  {min(force) if force else '-'}")
+        spills = sum(bool(re.search(r"\bSTL", x)) for x in lines)
+        print(f"{name:<36} {c['instructions']:>12}  {min(force) if force else '-':>31}  {spills:>18}")
         if a.loops:
             for start, n, rcp in c["loops"]:
                 print(f"    loop at line {start:>6}: {n:>5} instructions, {rcp} MUFU.RCP")
