@@ -86,21 +86,27 @@ class _Kernels:
 # start, a multiple of 8 (16 for float64), so the vector access is aligned (the engine's arrays are
 # whole allocations, never offset views).  The byte offset is an unsigned 32-bit product (see
 # ``_LDI32`` below: every array of a run is smaller than 2^31 bytes).  The same values as ``a[i]``, bit
-# for bit; on the CPU it is ``a[i]`` (wp::index).  Used in the step's hot path: the scattered gathers of the row sums and list
-# builds, and the per-particle position and velocity reads and writes of :func:`integrate`.
+# for bit; on the CPU the same unsigned 32-bit offset and two scalar accesses (``a[i]``, wp::index, also
+# wraps negative indices: ~15 % of the CPU step at N = 6400 with the int32 accessors below,
+# docs/performance.md, session 24).  Used in the step's hot path: the scattered gathers of the row sums
+# and list builds, the CPU's pair-once scatter into f_acc, and the per-particle position and velocity
+# reads and writes of :func:`integrate`.
 _LOAD2 = """
 #if defined(__CUDA_ARCH__)
 const {c}2 p = *reinterpret_cast<const {c}2*>(reinterpret_cast<const char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0]));
 return wp::vec_t<2, {c}>(p.x, p.y);
 #else
-return wp::index(a, i);
+const {c}* p = reinterpret_cast<const {c}*>(reinterpret_cast<const char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0]));
+return wp::vec_t<2, {c}>(p[0], p[1]);
 #endif
 """
 _STORE2 = """
 #if defined(__CUDA_ARCH__)
 *reinterpret_cast<{c}2*>(reinterpret_cast<char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0])) = make_{c}2(v[0], v[1]);
 #else
-wp::index(a, i) = v;
+{c}* p = reinterpret_cast<{c}*>(reinterpret_cast<char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0]));
+p[0] = v[0];
+p[1] = v[1];
 #endif
 """
 
@@ -129,57 +135,57 @@ def store2_f64(a: wp.array(dtype=wp.vec2d), i: int, v: wp.vec2d):
     ...
 
 
-# int32 elements (neighbour rows, cell lists, counts) at an unsigned 32-bit byte offset on CUDA.  Warp's
+# int32 elements (neighbour rows, cell lists, counts) at an unsigned 32-bit byte offset, on every device.  Warp's
 # ``a[i]`` wraps negative indices and forms the offset in 64 bits: ~8 instructions a 1-d access and ~14 a
 # 2-d one, on every row entry, cell member and count of the step's and the build's hot loops (sm_90 SASS,
 # benchmarks/probe/sass_count.py).  Every array of a run is smaller than 2^31 bytes (warplane.limits
 # before a run; NeighborList when its arrays grow), so the product k * stride0 + i * stride1 of valid
 # indices fits 32 bits: the same element with two integer multiply-adds.  Indices must be in range
-# (no wrap of negative ones).  On the CPU: ``a[i]`` (wp::index).
+# (no wrap of negative ones).  The CPU's loops (:func:`step_serial`, :func:`build_cells_serial`) use them
+# too: the same element, fewer instructions than wp::index.
 _LDI32 = """
-#if defined(__CUDA_ARCH__)
 return *reinterpret_cast<const int*>(reinterpret_cast<const char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0]));
-#else
-return wp::index(a, i);
-#endif
 """
 _LDI32_2D = """
-#if defined(__CUDA_ARCH__)
 return *reinterpret_cast<const int*>(reinterpret_cast<const char*>(a.data) + (static_cast<unsigned int>(k) * static_cast<unsigned int>(a.strides[0]) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[1])));
-#else
-return wp::index(a, k, i);
-#endif
 """
 _STI32_2D = """
-#if defined(__CUDA_ARCH__)
 *reinterpret_cast<int*>(reinterpret_cast<char*>(a.data) + (static_cast<unsigned int>(k) * static_cast<unsigned int>(a.strides[0]) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[1]))) = v;
-#else
-wp::index(a, k, i) = v;
-#endif
 """
+
+
+_STI32 = """
+*reinterpret_cast<int*>(reinterpret_cast<char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0])) = v;
+"""
+
+
+@wp.func_native(_STI32)
+def sti(a: wp.array(dtype=int), i: int, v: int):
+    """a[i] = v for an int32 array (0 <= i < a.shape[0]), a 32-bit offset."""
+    ...
 
 
 @wp.func_native(_LDI32)
 def ldi(a: wp.array(dtype=int), i: int) -> int:
-    """a[i] of an int32 array (0 <= i < a.shape[0]), a 32-bit offset on CUDA."""
+    """a[i] of an int32 array (0 <= i < a.shape[0]), a 32-bit offset."""
     ...
 
 
 @wp.func_native(_LDI32.replace("const int*", "const signed char*"))
 def ldi8(a: wp.array(dtype=wp.int8), i: int) -> wp.int8:
-    """a[i] of an int8 array (the species; 0 <= i < a.shape[0]), a 32-bit offset on CUDA."""
+    """a[i] of an int8 array (the species; 0 <= i < a.shape[0]), a 32-bit offset."""
     ...
 
 
 @wp.func_native(_LDI32_2D)
 def ldi2(a: wp.array2d(dtype=int), k: int, i: int) -> int:
-    """a[k, i] of a 2-d int32 array (indices in range), a 32-bit offset on CUDA."""
+    """a[k, i] of a 2-d int32 array (indices in range), a 32-bit offset."""
     ...
 
 
 @wp.func_native(_STI32_2D)
 def sti2(a: wp.array2d(dtype=int), k: int, i: int, v: int):
-    """a[k, i] = v for a 2-d int32 array (indices in range), a 32-bit offset on CUDA."""
+    """a[k, i] = v for a 2-d int32 array (indices in range), a 32-bit offset."""
     ...
 
 
@@ -460,7 +466,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                 # the CPU's pair-once sum: two entries an iteration (the compiler pairs them in one SIMD
                 # register; 7 % faster than four here, whose masked slots are mostly idle in a j > i tail
                 # of ~4 entries)
-                acc = f_acc[i]
+                acc = load2(f_acc, i)
                 fx = acc[0]
                 fy = acc[1]
                 for kb in range(first, m, 2):
@@ -473,9 +479,9 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     fy += t0[1]
                     fx += t1[0]
                     fy += t1[1]
-                    f_acc[j0] = f_acc[j0] - vec2(t0[0], t0[1])
-                    f_acc[j1] = f_acc[j1] - vec2(t1[0], t1[1])
-                f_acc[i] = vec2(dtype(0.0), dtype(0.0))
+                    store2(f_acc, j0, load2(f_acc, j0) - vec2(t0[0], t0[1]))
+                    store2(f_acc, j1, load2(f_acc, j1) - vec2(t1[0], t1[1]))
+                store2(f_acc, i, vec2(dtype(0.0), dtype(0.0)))
             else:
                 for kb in range(0, m, 4):
                     k1 = wp.min(kb + 1, cap - 1)
@@ -904,14 +910,14 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
         r2max = r_list * r_list
         for i in range(n):
             bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
-            nbr_count[i] = 0
+            sti(nbr_count, i, 0)
         for i in range(n):
-            xi = x[i]
-            c0 = nbr_count[i]  # the entries j < i, appended in increasing order by the particles before i
+            xi = load2(x, i)
+            c0 = ldi(nbr_count, i)  # the entries j < i, appended in increasing order by the particles before i
             c = c0
             cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
             cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
-            base = group[i] * dims * dims
+            base = ldi(group, i) * dims * dims
             for oy in range(-1, 2):
                 yy = wrap_cell(cy + oy, dims)
                 for ox in range(-1, 2):
@@ -919,25 +925,25 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
                     cell = base + yy * dims + xx
                     # the cell's members are in index order (binned in index order above): its j > i
                     # are its tail, scanned from the end down to the first j <= i
-                    s = wp.min(cell_count[cell], ccap) - 1
+                    s = wp.min(ldi(cell_count, cell), ccap) - 1
                     while s >= 0:
-                        j = cell_members[cell, s]
+                        j = ldi2(cell_members, cell, s)
                         if j <= i:
                             break
                         c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
                         s -= 1
             sort_row(nbr, i, c0, c)
-            nbr_count[i] = c
-            nbr_first[i] = wp.min(c0, cap)
+            sti(nbr_count, i, c)
+            sti(nbr_first, i, wp.min(c0, cap))
             for k in range(c0, wp.min(c, cap)):
-                j = nbr[k, i]
-                cj = nbr_count[j]
+                j = ldi2(nbr, k, i)
+                cj = ldi(nbr_count, j)
                 if cj < cap:
-                    nbr[cj, j] = i
-                nbr_count[j] = cj + 1
+                    sti2(nbr, cj, j, i)
+                sti(nbr_count, j, cj + 1)
         for i in range(n):
-            c = nbr_count[i]
-            x_build[i] = x[i]
+            c = ldi(nbr_count, i)
+            store2(x_build, i, load2(x, i))
             if c > cap:
                 status[ST_OVERFLOW] = 1
                 wp.atomic_max(status, ST_MAXCOUNT, c)
