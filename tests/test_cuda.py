@@ -17,6 +17,7 @@ import warp as wp
 import warplane as wl
 from warplane.engine import Engine
 
+from device_checks import reciprocal_mismatches
 from reference import cutoff_of, fast_lanes, largest_neighbour_count, random_gas, reference_forces, snapshot_of
 
 pytestmark = pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
@@ -242,6 +243,13 @@ def test_cuda_ensemble_state_continues_bitwise():
     resumed = wl.Ensemble.from_state_dict(half.state_dict(), device=DEV).run(600)
     for a, b in zip(straight.snapshots(), resumed.snapshots()):
         assert same_state(a, b)
+
+
+def test_float32_pair_reciprocal_is_the_division_bitwise_on_cuda():
+    """kernels.rcp_f32 on CUDA -- MUFU.RCP and one Newton step, CUDA's IEEE division without its
+    slow-path test -- gives the bits of ``1.0f / x`` and numpy's division over its whole range
+    (2^-126 <= |x| < 2^126, 2 M values): the pair force's reciprocal changes no bit of a trajectory."""
+    assert reciprocal_mismatches("cuda:0") == ""
 
 
 def test_cuda_float32_energy_conservation():

@@ -13,6 +13,7 @@ from warplane import kernels
 from warplane.analysis import energy_balance, pair_potential_energy
 from warplane.potentials import POTENTIAL_TABLE, POTENTIALS, get_potential
 
+from device_checks import reciprocal_mismatches
 from reference import PAIR_FORMS, reference_pairs
 
 YUKAWA = dict(potential="yukawa", kappa=4.0, cutoff=3.0)
@@ -280,34 +281,8 @@ def test_toml_round_trip(tmp_path):
 # ---------------------------------------------------------------------------------- reciprocal
 
 
-@wp.kernel
-def _reciprocals(x: wp.array(dtype=wp.float32), fast: wp.array(dtype=wp.float32), div: wp.array(dtype=wp.float32)):
-    i = wp.tid()
-    fast[i] = kernels.rcp_f32(x[i])
-    div[i] = wp.float32(1.0) / x[i]
-
-
-@pytest.mark.parametrize("device", ["cpu", pytest.param("cuda:0", marks=pytest.mark.skipif(
-    not wp.is_cuda_available(), reason="needs CUDA"))])
-def test_float32_pair_reciprocal_is_the_division_bitwise(device):
-    """kernels.rcp_f32 (the pair potentials' 1/r^2 and 1/r; on CUDA the fast path of the IEEE division
-    without its range test) gives the bits of 1.0f / x and of numpy's IEEE division for every x whose
-    exponent lies in [-126, 126): 4096 random mantissas of each of the 252 exponents, both signs, and
-    the range's ends."""
-    rng = np.random.default_rng(7)
-    exponents = np.arange(1, 253, dtype=np.uint32)                # biased: 2^-126 <= |x| < 2^126
-    mantissas = rng.integers(0, 1 << 23, size=(exponents.size, 4096), dtype=np.uint32)
-    ends = np.array([0, (1 << 23) - 1], dtype=np.uint32)
-    bits = np.concatenate([((exponents[:, None] << 23) | mantissas).ravel(),
-                           (1 << 23) | ends, (252 << 23) | ends])
-    bits = np.concatenate([bits, bits | np.uint32(1 << 31)])
-    x = bits.view(np.float32)
-    xs = wp.array(x, dtype=wp.float32, device=device)
-    fast = wp.empty_like(xs)
-    div = wp.empty_like(xs)
-    wp.launch(_reciprocals, dim=x.size, inputs=[xs, fast, div], device=device)
-    expected = (np.float32(1.0) / x).view(np.uint32)
-    got = fast.numpy().view(np.uint32)
-    assert np.array_equal(div.numpy().view(np.uint32), expected), "the device's division is not IEEE's"
-    bad = np.flatnonzero(got != expected)
-    assert bad.size == 0, f"{bad.size} of {x.size} differ, e.g. 1/{x[bad[0]]!r}: {got[bad[0]]:#x} vs {expected[bad[0]]:#x}"
+def test_float32_pair_reciprocal_is_the_division_bitwise_on_the_cpu():
+    """kernels.rcp_f32 (the pair potentials' 1/r^2 and 1/r) gives the bits of 1.0f / x and of numpy's
+    IEEE division over its whole range (device_checks.reciprocal_mismatches; the CUDA case, where it is
+    CUDA's division without the slow-path test, is in test_cuda.py)."""
+    assert reciprocal_mismatches("cpu") == ""
