@@ -3,6 +3,7 @@ benchmarks/diagram_gap.py) run end to end on the CPU at toy sizes, so that a bro
 cost a scarce GPU call; their own checks (the same bits across skins, across trees) can fail."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -160,3 +161,15 @@ def test_ncu_regions_sums_the_samples_of_each_loop_and_the_barriers(tmp_path):
     assert [(a, b, n, rcp, s, e) for a, b, n, rcp, s, e in r["loops"]] == [(1, 2, 2, 1, 24.0, 200.0)]
     assert nr.stalls(rows, 1, 2).startswith("long_sb 100%") and nr.stalls(rows, 0, 5).startswith("barrier 61%")
     assert nr.main([str(path)]) == 0
+
+
+def test_cpu_perf_map_names_the_loaded_cpu_kernels():
+    """cpu_perf_map.py writes perf's JIT map for this process: the step and the list build at nonzero
+    addresses, each with a size, in the format perf reads (hex address, hex size, name)."""
+    probe = load_script(BENCH / "probe", "cpu_perf_map")
+    path = f"/tmp/perf-{os.getpid()}.map"
+    assert probe.main(["--L", "8", "--steps", "5"]) == 0
+    rows = [line.split() for line in open(path).read().splitlines()]
+    os.remove(path)
+    assert [r[2] for r in rows] == ["step_serial", "build_cells_serial"]
+    assert all(int(r[0], 16) > 0 and int(r[1], 16) > 0 for r in rows)
