@@ -81,13 +81,35 @@ def test_blocks_grow_overflowing_rows_and_cells_and_redo_the_chunk():
     assert same(ref, eng)
 
 
-def test_blocks_report_a_nan_with_the_chunk_and_stop():
+def test_blocks_report_a_nan_at_its_exact_step_and_stop():
+    """A chunk that goes bad is run again a step at a time from its start: the error names the exact
+    step, and the engine is left at that step (its step count and state agree, as the host loop's)."""
     _, eng = engines()
     x = eng._x[eng._parity].numpy()
     x[5, 1] = np.nan
     eng._x[eng._parity].assign(x)
-    with pytest.raises(wl.SimulationError, match=r"between steps 0 and 64 .*NaN"):
+    with pytest.raises(wl.SimulationError, match=r"went bad at step 1 .*NaN") as err:
         eng.run(200)
+    assert err.value.step == 1 and eng.step == 1
+
+
+def test_blocks_report_a_blow_up_mid_chunk_at_the_host_loops_step():
+    """Two particles pushed 0.3 sigma apart in the middle of a run blow apart: the block path reports
+    the exact step, the same as the CPU's host loop on the same state, with the same state left."""
+    p = wl.Params(L=12.0, V0=2.0, ax=1.0, init_steps=0)
+    runs = {}
+    for path in ("graph", "blocks"):
+        eng = Engine.initial([p], [3], device="cpu", step_path=path, graph_block=64)
+        eng.run(10)
+        x = eng._x[eng._parity].numpy()
+        x[1] = (x[0] + np.array([0.3, 0.0])) % p.L
+        eng._x[eng._parity].assign(x)
+        eng._rebuild.fill_(1)
+        with pytest.raises(wl.SimulationError, match="blew up") as err:
+            eng.run(100)
+        runs[path] = (err.value.step, eng.step, str(err.value).split(":")[0])
+    assert runs["graph"] == runs["blocks"]
+    assert 10 < runs["blocks"][0] < 74 and "at step" in runs["blocks"][2]
 
 
 def test_step_path_choice_and_bad_values(monkeypatch):

@@ -605,7 +605,8 @@ def test_unsafe_graph_blocks_are_redone_as_graphs_tested_every_step(monkeypatch)
 def test_a_blow_up_in_an_unsafe_graph_block_is_redone_then_reported(monkeypatch):
     """Two particles 0.4 sigma apart blow apart in the first step (a step > MAX_STEP and so also
     > max_move): the block flagged unsafe may have run on a stale list, so it is redone tested every
-    step, and the error, which recurs there, is reported with the block's step range."""
+    step, and the error, which recurs there, is located a step at a time by the host loop: reported at
+    its exact step, the first, with that step's state left."""
     from warplane.graphs import CHECK_EVERY
 
     p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=0.1, init_steps=0)
@@ -615,9 +616,10 @@ def test_a_blow_up_in_an_unsafe_graph_block_is_redone_then_reported(monkeypatch)
     sim = wl.Simulation.from_snapshot(p, wl.Snapshot(pos % p.L, snap.velocities, snap.species, p.L),
                                       graph_block=100)
     log = _logged_graph_loop(sim, monkeypatch)
-    with pytest.raises(wl.SimulationError, match="between steps 0 and 100.*blew up"):
+    with pytest.raises(wl.SimulationError, match="at step 1 .*blew up") as err:
         sim.engine._advance_cuda(100)
     assert log == [CHECK_EVERY, 1] and sim.unsafe_blocks == 1
+    assert err.value.step == 1 and sim.step == 1
 
 
 def test_max_move_of_the_unchecked_steps_grows_with_the_drive():

@@ -420,15 +420,16 @@ def test_blocks_list_and_cell_overflow_grow_and_redo_the_chunk():
     assert same_state(eng.snapshots()[0], ref.snapshot())
 
 
-def test_blocks_nan_stops_with_the_chunk_range():
+def test_blocks_nan_stops_at_its_exact_step():
     base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=0)
     eng = Engine.initial([base, base.replace(V0=6.0)], [0, 1], device=DEV, step_path="blocks",
                                    graph_block=100)
     x = eng._x[eng._parity].numpy()
     x[7, 0] = np.nan
     eng._x[eng._parity].assign(x)
-    with pytest.raises(wl.SimulationError, match="between steps 0 and 100"):
+    with pytest.raises(wl.SimulationError, match="at step 1 ") as err:
         eng.run(300)
+    assert err.value.step == 1 and eng.step == 1
 
 
 def test_auto_path_takes_blocks_for_many_replicas_on_cuda(monkeypatch):

@@ -229,11 +229,13 @@ class ReplicaBlocks:
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)
 
-    def _advance_blocks(self, steps: int) -> None:
-        """Chunks of at most graph_block steps, one launch each; the status is read after each
-        chunk (an error is reported with the chunk's step range, as a graph block's is).  A chunk
-        whose rebuild overflowed a row or a cell is redone from its saved start with grown arrays."""
-        B = self._graph_block
+    def _advance_blocks(self, steps: int, chunk: int | None = None) -> None:
+        """Chunks of at most ``chunk`` (default graph_block) steps, one launch each; the status is read
+        after each chunk.  A chunk that went bad is run again a step at a time from its saved start
+        (:meth:`_locate_error`), so the error is reported at its exact step, with that step's state
+        left.  A chunk whose rebuild overflowed a row or a cell is redone from its saved start with
+        grown arrays."""
+        B = chunk or self._graph_block
         while steps > 0:
             n = min(steps, B)
             live = self._save_chunk_start()
@@ -241,10 +243,13 @@ class ReplicaBlocks:
             status = self._status.numpy()
             overflow = bool(status[ST_OVERFLOW] or status[ST_CELL_OVERFLOW])
             if status[ST_ERROR] and not overflow:
-                self._parity ^= n % 2  # the state left is the chunk's end, as after a graph block
-                self._raise_error(int(status[ST_ERROR]), self._step, self._step + n)
+                if n > 1:
+                    self._locate_error(live, status, n, lambda k: self._advance_blocks(k, chunk=1))
+                self._parity ^= 1  # the one step that went bad: its state is left, as the host loop's
+                self._step += 1
+                self._raise_error(int(status[ST_ERROR]), self._step, self._step)
             if overflow:
-                self._grow_list(status, self._step, self._step + n)
+                self._grow_or_locate(live, status, n, lambda k: self._advance_blocks(k, chunk=1))
                 self._redo_chunk(live, status)
                 continue
             self._parity ^= n % 2

@@ -63,8 +63,9 @@ class SimulationError(RuntimeError):
     message : str
         What went wrong, with a hint (e.g. reduce dt); ``str(err)``.
     step : int
-        The step at which it was detected (on CUDA: the end of the captured graph block, so the
-        trouble began at most ``graph_block`` steps earlier); kept as the attribute ``step``.
+        The step that went bad; kept as the attribute ``step``.  On CUDA a graph block or a replica
+        block that went bad is run again a step at a time from its start (the same trajectory), so
+        this is the exact step there too, and the state left is that step's (since 2026-12-24).
     """
 
     def __init__(self, message: str, step: int):
@@ -392,6 +393,32 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
             wp.copy(dst, src)
         self._rebuild.fill_(1)
 
+    def _locate_error(self, live: tuple, status, n: int, replay) -> None:
+        """A chunk of ``n`` steps from the current step went bad (``status``: its host copy): back to
+        the chunk's saved start (``live``, :meth:`_save_chunk_start`) and through it again one step at
+        a time with ``replay(n)`` (the same kernels, so the same trajectory bit for bit: it depends on
+        neither the chunking nor the rebuild schedule), which stops at the exact step that goes bad and
+        leaves that step's state, as the CPU's host loop does.  An error that does not recur is
+        reported with the chunk's step range."""
+        first, bits = self._step, int(status[ST_ERROR])
+        self._redo_chunk(live, status)
+        replay(n)
+        self._raise_error(bits, first, first + n)
+
+    def _grow_or_locate(self, live: tuple, status, n: int, replay) -> None:
+        """Grow the arrays after an overflow in a chunk of ``n`` steps from the current step.  If the
+        growth is refused (an array past the 2^31-byte limit), the chunk is run again a step at a time
+        from its saved start (``replay(n)``, as in :meth:`_locate_error`), so that the error names the
+        build that overflowed, at its exact step; the chunk's range otherwise."""
+        try:
+            self._grow_list(status, self._step, self._step + n if n > 1 else self._step)
+        except SimulationError:
+            if n == 1:
+                raise
+            self._redo_chunk(live, status)
+            replay(n)
+            raise
+
     def _raise_error(self, bits: int, first: int, last: int) -> None:
         when = f"at step {last}" if first == last else f"between steps {first} and {last}"
         t = last * self._params[0].dt
@@ -511,7 +538,8 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
 
     @property
     def neighbor_list_builds(self) -> int:
-        """Number of Verlet-list builds so far (host-triggered ones; CUDA graph rebuilds not counted)."""
+        """Number of Verlet-list builds so far: the host-triggered ones (the rebuilds inside a CUDA graph
+        block or a replica block, warplane.blocks, are not counted)."""
         return self._nlist.builds
 
     @property

@@ -140,7 +140,8 @@ class Face:
 
     @property
     def neighbor_list_builds(self) -> int:
-        """Number of Verlet-list builds so far (host-triggered ones; CUDA graph rebuilds not counted)."""
+        """Number of Verlet-list builds so far: the host-triggered ones (the rebuilds inside a CUDA graph
+        block or a replica block, warplane.blocks, are not counted)."""
         return self._engine.neighbor_list_builds
 
     @property

@@ -87,9 +87,9 @@ class GraphBlocks:
             # blow-up follows an overflow within ~50 steps), so the block is redone (tested every
             # step after an unsafe one), and an error that recurs is reported from the redo
             if status[ST_ERROR] and not (overflow or unsafe):
-                self._raise_error(int(status[ST_ERROR]), self._step, self._step + B)
+                self._locate_error(live, status, B, self._advance_host)  # raises at the exact step
             if overflow:
-                self._grow_list(status, self._step, self._step + B)
+                self._grow_or_locate(live, status, B, self._advance_host)
             if overflow or unsafe:
                 self._redo_chunk(live, status)
                 if unsafe:  # only a block with unchecked steps can be (max_move is infinite at k = 1)
