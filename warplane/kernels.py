@@ -86,11 +86,11 @@ class _Kernels:
 # start, a multiple of 8 (16 for float64), so the vector access is aligned (the engine's arrays are
 # whole allocations, never offset views).  The byte offset is an unsigned 32-bit product (see
 # ``_LDI32`` below: every array of a run is smaller than 2^31 bytes).  The same values as ``a[i]``, bit
-# for bit; on the CPU the same unsigned 32-bit offset and two scalar accesses (``a[i]``, wp::index, also
-# wraps negative indices: ~15 % of the CPU step at N = 6400 with the int32 accessors below,
-# docs/performance.md, session 24).  Used in the step's hot path: the scattered gathers of the row sums
-# and list builds, the CPU's pair-once scatter into f_acc, and the per-particle position and velocity
-# reads and writes of :func:`integrate`.
+# for bit; on the CPU the same offset and two scalar accesses (instead of ``a[i]``, whose wp::index also
+# wraps negative indices: dropping it, with the int32 accessors below, took 10-15 % off the CPU step at
+# N = 6400, docs/performance.md, session 24).  Used in the step's hot path: the scattered gathers of the
+# row sums and list builds, the CPU's pair-once scatter into f_acc, and the per-particle position and
+# velocity reads and writes of :func:`integrate`.
 _LOAD2 = """
 #if defined(__CUDA_ARCH__)
 const {c}2 p = *reinterpret_cast<const {c}2*>(reinterpret_cast<const char*>(a.data) + static_cast<unsigned int>(i) * static_cast<unsigned int>(a.strides[0]));
@@ -190,14 +190,16 @@ def sti2(a: wp.array2d(dtype=int), k: int, i: int, v: int):
 
 
 # 1/x of a float32 on CUDA without the division's slow-path test.  nvcc's IEEE reciprocal (``1.0f / x``,
-# __frcp_rn) is MUFU.RCP and one Newton step, r + r (1 - x r), taken when x's exponent lies in
-# [2^-126, 2^126); outside that range (zero, subnormals, huge values) it branches to a library call.  The
-# branch costs four instructions and a convergence barrier a pair in the force loop, and keeps nvcc from
-# interleaving the pairs of a round (sm_90 SASS, benchmarks/probe/sass_count.py).  This is the fast path
-# alone, the same instructions, so for every x in that range the same correctly rounded bits as
-# ``1.0f / x`` (and as the CPU's division).  The pair kernels call it with r^2, which lies in the range
-# for every pair the force counts (sigma^2 / 4 < r^2 < L^2 / 2); r^2 = 0 (a masked slot reading i's own
-# position) gives NaN instead of inf here, and both are masked to zero by the cut-off test.
+# __frcp_rn) is MUFU.RCP and one Newton step, r + r (1 - x r), taken when 2^-126 <= |x| < 2^126; outside
+# that range (zero, subnormals, huge values) it branches to a library call.  The branch costs four
+# instructions and a convergence barrier a pair in the force loop, and keeps nvcc from interleaving the
+# pairs of a round (sm_90 SASS, benchmarks/probe/sass_count.py).  This is the fast path alone, the same
+# instructions, so for every x in that range the same correctly rounded bits as ``1.0f / x`` (and as the
+# CPU's division; tests/device_checks.py).  The pair potentials call it with r^2 (WCA, LJ) or r (Yukawa),
+# in the range for every pair the force counts: below it two particles would be 10^-19 sigma apart, in a
+# core whose force stops the run on the step-length test long before, and r^2 <= L^2 / 2 above.  r^2 = 0
+# (a masked slot reading i's own position) gives NaN instead of inf here; both are masked to an exact zero
+# by the cut-off select.
 _RCP32 = """
 #if defined(__CUDA_ARCH__)
 float r;
