@@ -419,8 +419,13 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
             replay(n)
             raise
 
+    @staticmethod
+    def _when(first: int, last: int) -> str:
+        """'at step N', or 'between steps A and B' for a chunk whose exact step is not known."""
+        return f"at step {last}" if first == last else f"between steps {first} and {last}"
+
     def _raise_error(self, bits: int, first: int, last: int) -> None:
-        when = f"at step {last}" if first == last else f"between steps {first} and {last}"
+        when = self._when(first, last)
         t = last * self._params[0].dt
         if bits & ERR_NONFINITE:
             why = "a position or velocity became NaN/inf"
@@ -436,9 +441,8 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         try:
             self._nlist.grow(status) if build is None else build()
         except RuntimeError as err:
-            when = f"at step {last}" if first == last else f"between steps {first} and {last}"
-            raise SimulationError(f"simulation went bad {when} (t = {last * self._params[0].dt:g}): {err}",
-                                  last) from err
+            raise SimulationError(f"simulation went bad {self._when(first, last)} (t = {last * self._params[0].dt:g}): "
+                                  f"{err}", last) from err
 
     # ------------------------------------------------------------------ the run loop
     def run(self, steps: int, subject=None, until: Callable[[], bool] | None = None) -> None:
