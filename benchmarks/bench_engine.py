@@ -136,14 +136,16 @@ def shuffled(sim, seed=0):
     return type(sim)._wrap(eng)
 
 
-def warplane_run(L, device, steps, replicas=1, precision=None, sort_every=0, shuffle=False, step_path="auto"):
+def warplane_run(L, device, steps, replicas=1, precision=None, sort_every=0, shuffle=False, step_path="auto",
+                 graph_block=None):
     base = wl.Params(L=float(L), V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+    chunk = {} if graph_block is None else dict(graph_block=graph_block)
     if replicas == 1:
         sim = wl.Simulation(base, device=device, seed=0, precision=precision, sort_every=sort_every,
-                            step_path=step_path)
+                            step_path=step_path, **chunk)
     else:
         sim = wl.Ensemble([base.replace(V0=2.0 + 4.0 * r / replicas) for r in range(replicas)],
-                          device=device, precision=precision, sort_every=sort_every, step_path=step_path)
+                          device=device, precision=precision, sort_every=sort_every, step_path=step_path, **chunk)
     if shuffle:
         sim = shuffled(sim)
     sim.run(2000 if device != "cpu" else 200)  # warm-up: flow starts, graphs captured
@@ -182,6 +184,8 @@ def main(argv=None):
     ap.add_argument("--block-dim", type=int, default=0, help="threads per replica block (default: warplane.blocks.BLOCK_DIM)")
     ap.add_argument("--cluster", type=int, default=0,
                     help="blocks a replica on the block path (default: warplane.blocks.cluster_size)")
+    ap.add_argument("--graph-block", type=int, default=0,
+                    help="steps a CUDA graph block or replica-block launch (default: the engine's graph_block)")
     args = ap.parse_args(argv)
     import warplane.blocks  # noqa: PLC0415
 
@@ -197,7 +201,8 @@ def main(argv=None):
     name = dev.name if dev.is_cuda else (platform.processor() or platform.machine())
     steps = args.steps or (2000 if device == "cpu" else 20000)
     rows = []
-    order = dict(sort_every=args.sort_every, shuffle=args.shuffle, step_path=args.step_path)
+    order = dict(sort_every=args.sort_every, shuffle=args.shuffle, step_path=args.step_path,
+                 graph_block=args.graph_block or None)
     lammps_note = ""
     if args.lammps:
         import lammps_baseline  # noqa: PLC0415 (beside this file)

@@ -116,10 +116,10 @@ def test_step_path_choice_and_bad_values(monkeypatch):
     import warplane.blocks
 
     monkeypatch.delenv("WARPLANE_STEP_PATH", raising=False)
-    assert MIN_REPLICAS == 8  # the measured crossover (docs/performance.md, 2026-12-24)
+    assert MIN_REPLICAS == 1  # the blocks win from one replica on (docs/performance.md, 2026-12-24)
     assert choose_step_path("auto", "cuda:0", 8, "cells") == "blocks"
-    assert choose_step_path("auto", "cuda:0", 7, "cells") == "graph"
-    assert choose_step_path("auto", "cuda:0", 1, "cells") == "graph"
+    assert choose_step_path("auto", "cuda:0", 1, "cells") == "blocks"
+    assert choose_step_path("auto", "cuda:0", 1, "hashgrid") == "graph"
     monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", None)  # None: "auto" never takes the blocks
     assert choose_step_path("auto", "cuda:0", 1024, "cells") == "graph"
     monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", 16)
@@ -162,9 +162,12 @@ def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(mo
     assert _env_cluster() == 0
     monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "2")
     assert _env_cluster() == 2
-    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "3")
-    with pytest.raises(ValueError, match="WARPLANE_BLOCK_CLUSTER must be a power of two <= 8"):
-        _env_cluster()
+    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "16")  # a non-portable size of sm_90
+    assert _env_cluster() == 16
+    for bad in ("3", "32"):
+        monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", bad)
+        with pytest.raises(ValueError, match="WARPLANE_BLOCK_CLUSTER must be a power of two <= 16"):
+            _env_cluster()
 
 
 def test_smem_plan_takes_two_copies_or_one_where_they_fit_and_the_switches_choose(monkeypatch):

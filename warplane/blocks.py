@@ -21,9 +21,8 @@ block, with the ``cells`` builder's functions, before its next step.
 Per particle the step is the ``step`` kernel's arithmetic (the same ``wp.func`` functions), and
 trajectories do not depend on when lists are rebuilt (rows are sorted), so this path and the graph
 path of :mod:`warplane.graphs` give the same trajectory (tests/test_cuda.py checks it bit for bit);
-only speed differs.  ``step_path = "auto"`` takes it from :data:`MIN_REPLICAS` replicas on (8: where
-it overtakes the graph path on an H200, docs/performance.md, 2026-12-24); one system and small
-ensembles keep the graph path, which is faster there.  A chunk is redone from its saved start after a list or cell overflow
+only speed differs.  ``step_path = "auto"`` takes it on CUDA from :data:`MIN_REPLICAS` replicas on
+(1: it is faster than the graph path from one system on, docs/performance.md, 2026-12-24 and 25).  A chunk is redone from its saved start after a list or cell overflow
 (with grown arrays), as a graph block is.
 
 :class:`ReplicaBlocks` is a part of :class:`warplane.engine.Engine` (one of its bases); it works on
@@ -51,8 +50,11 @@ MAX_BLOCK_DIM = 1024
 BLOCK_DIM = None
 #: Largest thread-block cluster a replica runs on (8: the portable cluster size of sm_90).
 MAX_CLUSTER = 8
+#: Largest cluster the environment variable WARPLANE_BLOCK_CLUSTER may ask for: 16, a non-portable
+#: cluster size of sm_90 (H100, H200: Warp opts the kernel in; a device that cannot run it fails the launch).
+MAX_NONPORTABLE_CLUSTER = 16
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
-#: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_CLUSTER; 1 turns clusters off).
+#: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_NONPORTABLE_CLUSTER; 1 turns clusters off).
 CLUSTER = None
 #: How a block keeps its replica's positions in shared memory for the force loop's gathers (CUDA):
 #: "push" (two copies, x_{n+1} stored into every block of the cluster as it is computed), "copy" (one
@@ -80,9 +82,9 @@ REGS = None
 #: 64: 29.1-32.2 / 21.9-24.0, one system 7.8-8.7 / 7.2-8.1 (2 and 4 replicas not yet timed at 1024,
 #: so they keep the graphs).  With blocks of :func:`block_size` (an H100, 2026-12-24 session 23, one
 #: call): one system 7.01 / 5.29, 2 replicas 7.17 / 5.31, 4: 7.65 / 5.54 -- the blocks win from one
-#: replica on, but "auto" keeps 8 until tests/test_cuda.py has run with 1 (its single-system tests of
-#: everything else -- the CLI's resume, energy, sweeps -- ran on the graph path so far).
-MIN_REPLICAS = 8
+#: replica on, so "auto" takes them for every run on CUDA (since 2026-12-25, when tests/test_cuda.py
+#: passed with WARPLANE_MIN_REPLICAS=1 on an H100, 33 tests; one system 5.12 µs/step there).
+MIN_REPLICAS = 1
 #: The engine's step paths: ``"auto"`` (blocks on CUDA for >= MIN_REPLICAS replicas when that is
 #: set, else as "graph"), ``"graph"`` (captured graph blocks on CUDA, the host loop on the CPU),
 #: ``"blocks"``.
@@ -185,9 +187,9 @@ def _env_cluster() -> int:
     text = os.environ.get("WARPLANE_BLOCK_CLUSTER", "")
     if not text:
         return 0
-    if text not in {str(2 ** k) for k in range(MAX_CLUSTER.bit_length())}:
-        raise ValueError(f"environment variable WARPLANE_BLOCK_CLUSTER must be a power of two <= {MAX_CLUSTER}, "
-                         f"got {text!r}")
+    if text not in {str(2 ** k) for k in range(MAX_NONPORTABLE_CLUSTER.bit_length())}:
+        raise ValueError("environment variable WARPLANE_BLOCK_CLUSTER must be a power of two "
+                         f"<= {MAX_NONPORTABLE_CLUSTER}, got {text!r}")
     return int(text)
 
 

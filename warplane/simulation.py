@@ -61,10 +61,9 @@ class Simulation(Face):
     step_path : str, optional
         How CUDA steps are launched: "auto" (default), "graph" or "blocks" (see
         :mod:`warplane.blocks`): "blocks" runs each replica in one thread block, many steps a
-        launch; "auto" takes "blocks" on CUDA from ``warplane.blocks.MIN_REPLICAS`` (8) replicas
-        on, where it is faster.  Same trajectory either way.  For one system and small ensembles
-        "blocks" is faster too on an H100 (N = 6400: 5.3 against 7.0 µs/step, docs/performance.md,
-        2026-12-24), but not yet the default there.
+        launch; "auto" takes "blocks" on CUDA from ``warplane.blocks.MIN_REPLICAS`` (1) replica
+        on, where it is faster (one system of N = 6400 on an H100: 5.3 against 7.0 µs/step,
+        docs/performance.md, 2026-12-24).  Same trajectory either way.
     should_stop : callable, optional
         ``should_stop() -> bool``, polled between chunks of ``PROTOCOL_CHUNK`` (200) steps of the
         initial protocol; when it returns True the constructor raises
