@@ -153,9 +153,11 @@ def test_step_path_choice_and_bad_values(monkeypatch):
 
 
 def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(monkeypatch):
-    from warplane.blocks import MAX_CLUSTER, _env_cluster, cluster_size
+    from warplane.blocks import MAX_CLUSTER, MAX_NONPORTABLE_CLUSTER, _env_cluster, cluster_size
 
-    assert cluster_size(1, 132, 90) == MAX_CLUSTER == 8
+    assert cluster_size(1, 132, 90) == cluster_size(2, 132, 90) == MAX_NONPORTABLE_CLUSTER == 16
+    assert cluster_size(1, 132, 90, nonportable=False) == MAX_CLUSTER == 8   # a device without them
+    assert cluster_size(3, 132, 90) == 8 and cluster_size(2, 16, 90) == 8     # more replicas; fewer SMs
     assert cluster_size(16, 132, 90) == 8 and cluster_size(32, 132, 90) == 4 and cluster_size(64, 132, 90) == 2
     assert cluster_size(66, 132, 90) == 2 and cluster_size(67, 132, 90) == 1 and cluster_size(256, 132, 90) == 1
     assert cluster_size(1, 132, 80) == 1          # no clusters before sm_90
@@ -285,3 +287,32 @@ def test_simulation_from_snapshot_takes_a_step_path():
     assert wl.Simulation.from_snapshot(p, snap).engine._step_path == "graph"   # the CPU's own loop
     with pytest.raises(ValueError, match="step_path"):
         wl.Simulation.from_snapshot(p, snap, step_path="fastest")
+
+
+def test_a_launch_runs_launch_steps_unless_graph_block_is_given_and_a_state_keeps_the_choice(monkeypatch):
+    import warplane.blocks as B
+
+    p = BASE.replace(init_steps=0)
+    seen = []
+    real = Engine._launch_blocks
+    monkeypatch.setattr(Engine, "_launch_blocks", lambda self, n: (seen.append(n), real(self, n)))
+    e = Engine.initial([p], [0], device="cpu", step_path="blocks")
+    e.run(2 * B.LAUNCH_STEPS + 36)
+    assert seen == [B.LAUNCH_STEPS, B.LAUNCH_STEPS, 36]
+    seen.clear()
+    monkeypatch.setenv("WARPLANE_BLOCK_STEPS", "300")
+    e.run(700)
+    assert seen == [300, 300, 100]
+    for bad in ("1", "x"):
+        monkeypatch.setenv("WARPLANE_BLOCK_STEPS", bad)
+        with pytest.raises(ValueError, match="WARPLANE_BLOCK_STEPS must be a whole number >= 2"):
+            B.launch_steps()
+    monkeypatch.delenv("WARPLANE_BLOCK_STEPS")
+    # a given graph_block is the launch's length too; a state written with the default resumes with it
+    seen.clear()
+    g = Engine.initial([p], [0], device="cpu", step_path="blocks", graph_block=64)
+    g.run(150)
+    assert seen == [64, 64, 22]
+    assert Engine.from_state_dict(e.state_dict())._launch_steps is None
+    assert Engine.from_state_dict(g.state_dict())._launch_steps == 64
+    assert e.state_dict()["graph_block"] == 200 and g.state_dict()["graph_block"] == 64  # the stored format

@@ -2,9 +2,9 @@
 a replica, many steps a launch.
 
 A launch of :func:`warplane.kernels.get_block_kernel` advances every replica by a whole chunk of
-steps (``graph_block`` steps, 200 by default): each replica runs in one thread block, or in a
-cluster of up to MAX_CLUSTER blocks when there are fewer replicas than multiprocessors
-(:func:`cluster_size`), whose threads share its particles; between steps they synchronise
+steps (:func:`launch_steps`, 1000 by default, or ``graph_block`` where it is given): each replica
+runs in one thread block, or in a cluster of up to MAX_CLUSTER blocks (16 for one or two replicas)
+when there are fewer replicas than multiprocessors (:func:`cluster_size`), whose threads share its particles; between steps they synchronise
 (``__syncthreads`` or the sm_90 cluster barrier) and never wait for another replica.  A replica's
 positions, rows and velocities stay in the caches of the multiprocessors that run it, and there is no
 launch, graph node or conditional node per step.
@@ -38,8 +38,9 @@ import warp as wp
 from .kernels import ST_CELL_OVERFLOW, ST_ERROR, ST_OVERFLOW, get_block_kernel
 from .validation import require_choice
 
-__all__ = ["ReplicaBlocks", "BLOCK_DIM", "MAX_BLOCK_DIM", "MAX_CLUSTER", "MIN_REPLICAS", "SMEM", "STEP_PATHS",
-           "block_registers", "block_size", "choose_step_path", "cluster_size", "smem_plan"]
+__all__ = ["ReplicaBlocks", "BLOCK_DIM", "LAUNCH_STEPS", "MAX_BLOCK_DIM", "MAX_CLUSTER", "MAX_NONPORTABLE_CLUSTER",
+           "MIN_REPLICAS", "NONPORTABLE_REPLICAS", "SMEM", "STEP_PATHS", "block_registers", "block_size",
+           "choose_step_path", "cluster_size", "launch_steps", "smem_plan"]
 
 #: Most threads a block on CUDA: 1024 (H200, 2026-12-24, SCAN=1 benchmarks/blocks_check.sh: 64 x 6400 replicas
 #: 21.8-24.0 µs/step against 27.3-28.3 at 512 and 44.2 at 256; 256 replicas 74.3-81.1 against 99.3-100.0;
@@ -48,11 +49,24 @@ MAX_BLOCK_DIM = 1024
 #: Threads per block on CUDA; None: :func:`block_size` (the fewest rounds of particles a thread, with the
 #: particles spread evenly over them); a number fixes it (benchmarks compare).
 BLOCK_DIM = None
-#: Largest thread-block cluster a replica runs on (8: the portable cluster size of sm_90).
+#: Largest portable thread-block cluster a replica runs on (8: the portable cluster size of sm_90).
 MAX_CLUSTER = 8
-#: Largest cluster the environment variable WARPLANE_BLOCK_CLUSTER may ask for: 16, a non-portable
-#: cluster size of sm_90 (H100, H200: Warp opts the kernel in; a device that cannot run it fails the launch).
+#: Largest cluster at all: 16, a non-portable cluster size of sm_90 (H100 and H200 run it; Warp opts
+#: the kernel in).  :func:`cluster_size` takes it for a few replicas (:data:`NONPORTABLE_REPLICAS`)
+#: where the device can launch it (checked before the first launch; else 8), and the environment
+#: variable WARPLANE_BLOCK_CLUSTER may ask for it.  Measured on an H100 (2026-12-25, 1000 steps a
+#: launch, benchmarks/probe/cluster_chunk_ab.sh): one system of 6400 on 16 blocks of 416 threads
+#: 3.75 µs/step against 4.31-4.32 on 8 of 800, 2 replicas 3.72-3.73 against 4.30-4.32, but 8 replicas
+#: 4.61-4.63 against 4.56-4.58.
 MAX_NONPORTABLE_CLUSTER = 16
+#: The most replicas :func:`cluster_size` gives clusters of MAX_NONPORTABLE_CLUSTER blocks.
+NONPORTABLE_REPLICAS = 2
+#: Steps a replica-block launch when ``graph_block`` is not given (the status is read, and a chunk
+#: that went bad is replayed or redone, a launch at a time); the environment variable
+#: WARPLANE_BLOCK_STEPS (a whole number >= 2) overrides it, to compare.  Each launch costs ~180 µs of
+#: host work while the GPU waits (an H100, 2026-12-25: one system 5.03-5.07 µs/step at 200 steps a
+#: launch, 4.31-4.32 at 1000; 64 x 6400 replicas 14.9-15.0 against 13.7-13.8).
+LAUNCH_STEPS = 1000
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
 #: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_NONPORTABLE_CLUSTER; 1 turns clusters off).
 CLUSTER = None
@@ -129,15 +143,28 @@ def block_size(n: int, cluster: int, max_dim: int = MAX_BLOCK_DIM) -> int:
     return min(max_dim, 32 * -(-per_block // 32))
 
 
-def cluster_size(replicas: int, sm_count: int, arch: int) -> int:
+def cluster_size(replicas: int, sm_count: int, arch: int, nonportable: bool = True) -> int:
     """Blocks a replica: the largest power of two <= MAX_CLUSTER with replicas x blocks <= the
-    multiprocessors (so that few replicas still fill the GPU), 1 below sm_90 (no clusters)."""
+    multiprocessors (so that few replicas still fill the GPU), 1 below sm_90 (no clusters); for at most
+    NONPORTABLE_REPLICAS replicas MAX_NONPORTABLE_CLUSTER where they fit and ``nonportable`` (the
+    device can launch such clusters)."""
     if arch < 90:
         return 1
+    top = MAX_NONPORTABLE_CLUSTER if nonportable and replicas <= NONPORTABLE_REPLICAS else MAX_CLUSTER
     c = 1
-    while 2 * c <= MAX_CLUSTER and replicas * 2 * c <= sm_count:
+    while 2 * c <= top and replicas * 2 * c <= sm_count:
         c *= 2
     return c
+
+
+def launch_steps() -> int:
+    """Steps a replica-block launch by default: WARPLANE_BLOCK_STEPS where set, else LAUNCH_STEPS."""
+    text = os.environ.get("WARPLANE_BLOCK_STEPS", "")
+    if not text:
+        return LAUNCH_STEPS
+    if not (text.isdigit() and int(text) >= 2):
+        raise ValueError(f"environment variable WARPLANE_BLOCK_STEPS must be a whole number >= 2, got {text!r}")
+    return int(text)
 
 
 def smem_plan(n: int, item_bytes: int, block_dim: int, max_bytes: int) -> tuple[int, str]:
@@ -207,6 +234,14 @@ class ReplicaBlocks:
                 self._f_acc, self._groups, nl.dims, d(nl.cell_width), nl.cell_count, nl.cell_members,
                 d(nl.r_list), nl.first, int(steps), self._parity, self._block_dim * self._cluster]
 
+    def _plan_blocks(self, d, cluster: int) -> None:
+        """Blocks a replica, threads a block, shared-memory plan and register budget on CUDA device ``d``."""
+        self._cluster = cluster
+        self._block_dim = BLOCK_DIM or block_size(self._n, cluster)
+        self._smem = smem_plan(self._n, 2 * wp.types.type_size_in_bytes(self._k.dtype), self._block_dim,
+                               d.max_shared_memory_per_block)
+        self._regs = block_registers(self._R * cluster, d.sm_count, self._block_dim)
+
     def _launch_blocks(self, steps: int) -> None:
         """One launch: ``steps`` steps of every replica (pending requests spread to the replicas
         before, their flags folded back into the request after)."""
@@ -218,11 +253,12 @@ class ReplicaBlocks:
                 self._block_dim, self._cluster, self._smem, self._regs = 1, 1, (0, ""), 0
             else:
                 d = wp.get_device(dev)
-                self._cluster = CLUSTER or _env_cluster() or cluster_size(self._R, d.sm_count, d.arch)
-                self._block_dim = BLOCK_DIM or block_size(self._n, self._cluster)
-                self._smem = smem_plan(self._n, 2 * wp.types.type_size_in_bytes(k.dtype), self._block_dim,
-                                       d.max_shared_memory_per_block)
-                self._regs = block_registers(self._R * self._cluster, d.sm_count, self._block_dim)
+                self._plan_blocks(d, CLUSTER or _env_cluster() or cluster_size(self._R, d.sm_count, d.arch))
+                if self._cluster > MAX_CLUSTER and not (CLUSTER or _env_cluster()):
+                    kernel = get_block_kernel(k, self._block_dim, self._cluster, self._smem[0],
+                                              self._smem[1] or "copy", self._regs)
+                    if wp.get_cuda_max_cluster_dim(kernel, dev, block_dim=self._block_dim) < self._cluster:
+                        self._plan_blocks(d, cluster_size(self._R, d.sm_count, d.arch, nonportable=False))
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
@@ -232,12 +268,13 @@ class ReplicaBlocks:
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)
 
     def _advance_blocks(self, steps: int, chunk: int | None = None) -> None:
-        """Chunks of at most ``chunk`` (default graph_block) steps, one launch each; the status is read
+        """Chunks of at most ``chunk`` steps (default: graph_block where it was given, else
+        :func:`launch_steps`), one launch each; the status is read
         after each chunk.  A chunk that went bad is run again a step at a time from its saved start
         (:meth:`_locate_error`), so the error is reported at its exact step, with that step's state
         left.  A chunk whose rebuild overflowed a row or a cell is redone from its saved start with
         grown arrays."""
-        B = chunk or self._graph_block
+        B = chunk or self._launch_steps or launch_steps()
         while steps > 0:
             n = min(steps, B)
             live = self._save_chunk_start()

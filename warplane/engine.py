@@ -45,8 +45,17 @@ __all__ = ["Engine", "Face", "SimulationError", "ProtocolInterrupted", "one_repl
 
 #: A particle that moves farther than MAX_STEP * sigma in one step stops the run (blow-up).
 MAX_STEP = 0.25
-#: Steps per captured CUDA graph by default (``graph_block`` of Engine, Simulation and Ensemble).
+#: Steps per captured CUDA graph by default (``graph_block`` of Engine, Simulation and Ensemble; the
+#: replica-block path launches :func:`warplane.blocks.launch_steps` steps at a time unless graph_block is given).
 GRAPH_BLOCK = 200
+
+
+def _stored_graph_block(state: dict) -> int | None:
+    """The ``graph_block`` of a state dict: None (the defaults) where it is GRAPH_BLOCK, which every
+    state written with the default holds (the trajectory does not depend on it: whole graph blocks
+    and replica-block launches of any length give the same steps, bit for bit)."""
+    gb = int(state["graph_block"])
+    return None if gb == GRAPH_BLOCK else gb
 # CHECK_EVERY, MAX_MOVE (the CUDA graph blocks' rebuild test): warplane.graphs; STATE_FORMAT and
 # THERMO_SUMS (the exact state, the thermo sums' record type): warplane.readout.
 
@@ -117,7 +126,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
     """
 
     def __init__(self, params_list: Sequence[Params], seeds: Sequence[int], device: str = "cpu",
-                 precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
+                 precision: str | None = None, skin: float = 0.4, graph_block: int | None = None,
                  neighbor_builder: str | None = None, sort_every: int = 0, step_path: str = "auto"):
         if not params_list:
             raise ValueError("at least one parameter set is needed")
@@ -134,7 +143,8 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
             raise ValueError(f"seeds must have one entry per replica ({len(params_list)}), got {len(seeds)}")
         for s in seeds:
             require_int("seed", s, low=0)
-        require_int("graph_block", graph_block, low=2)
+        if graph_block is not None:
+            require_int("graph_block", graph_block, low=2)
         # arrays of N = R * n particles: refuse a box too large for Warp's 32-bit indexing before allocating
         check_particle_arrays(p0.L, p0.density, p0.cutoff, skin if isinstance(skin, (int, float)) else 0.4,
                               len(params_list))
@@ -146,7 +156,9 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         self._n = p0.N
         self._N = self._R * self._n
         # a whole number of rebuild-test periods (CHECK_EVERY is even: the ping-pong parity returns)
-        self._graph_block = -(-graph_block // CHECK_EVERY) * CHECK_EVERY
+        # (None: GRAPH_BLOCK steps a graph, and blocks.launch_steps() a replica-block launch)
+        self._graph_block = -(-(graph_block or GRAPH_BLOCK) // CHECK_EVERY) * CHECK_EVERY
+        self._launch_steps = None if graph_block is None else self._graph_block
         self.unsafe_blocks = 0  # CUDA blocks redone with a check every step (a step > max_move)
         self._unsafe_hold = 0   # graph blocks left to run with a test every step after an unsafe one
         self._step = 0
@@ -213,7 +225,7 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
             raise ValueError(f"not a warplane state (format {state.get('format')!r}, expected {STATE_FORMAT!r})")
         params = [Params.from_dict(d) for d in state["params"]]
         self = cls(params, state["seeds"], device, state["precision"], float(state["skin"]),
-                   int(state["graph_block"]), sort_every=int(state.get("sort_every", 0)))
+                   _stored_graph_block(state), sort_every=int(state.get("sort_every", 0)))
         self._restore_arrays(state)
         return self
 

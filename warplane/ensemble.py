@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .engine import GRAPH_BLOCK, Engine
+from .engine import Engine
 from .face import Face
 from .params import Params
 from .state import Snapshot
@@ -45,8 +45,9 @@ class Ensemble(Face):
     skin : float, optional
         Verlet-list skin in sigma (list radius = cut-off + skin), in [0, 2 * cutoff]; default 0.4.
     graph_block : int, optional
-        Steps per captured CUDA graph, an integer >= 2 (rounded up to a multiple of 4); default
-        200.  CUDA only.
+        Steps per captured CUDA graph and per replica-block launch, an integer >= 2 (rounded up to
+        a multiple of 4); default None: 200 a graph, ``warplane.blocks.LAUNCH_STEPS`` a launch of
+        the replica blocks.  CUDA only; the trajectory does not depend on it.
     neighbor_builder : str, optional
         "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default None: "cells" (the
         faster on every device; same trajectory).
@@ -67,7 +68,7 @@ class Ensemble(Face):
     """
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
-                 precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
+                 precision: str | None = None, skin: float = 0.4, graph_block: int | None = None,
                  neighbor_builder: str | None = None, should_stop=None, sort_every: int = 0, step_path: str = "auto"):
         params = list(params)
         seeds = list(range(len(params))) if seeds is None else list(seeds)

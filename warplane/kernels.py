@@ -224,8 +224,16 @@ def rcp_f64(x: wp.float64) -> wp.float64:
     return wp.float64(1.0) / x
 
 
-#: The reciprocal of each precision (the pair potentials' 1/r^2 and 1/r).
+@wp.func
+def div_f32(x: wp.float32) -> wp.float32:
+    """1 / x of a float32 (the division)."""
+    return wp.float32(1.0) / x
+
+
+#: The reciprocal of each precision (the pair potentials' 1/r^2 and 1/r): the replica blocks' (fast
+#: path of the division) and the other kernels' (the division).
 _RCP = {wp.float32: rcp_f32, wp.float64: rcp_f64}
+_DIV = {wp.float32: div_f32, wp.float64: rcp_f64}
 
 #: The vector load and store of each precision.
 _VEC2_ACCESS = {wp.float32: (load2_f32, store2_f32), wp.float64: (load2_f64, store2_f64)}
@@ -359,14 +367,19 @@ def pair_params(k, p):
 
 
 @functools.cache
-def _pair_funcs(dtype):
+def _pair_funcs(dtype, fast_rcp: bool = False):
     """One ``wp.func`` per pair potential: (r^2, PairParams) -> (-dphi/dr / r, phi(r) unshifted).
     The host-side twin of each (numpy phi and -dphi/dr, default cut-off) is in
-    :mod:`warplane.potentials`; tests/test_potentials.py checks that the two agree."""
-    _, _, PairParams, _ = _types(dtype)
-    rcp = _RCP[dtype]
+    :mod:`warplane.potentials`; tests/test_potentials.py checks that the two agree.
 
-    @wp.func
+    ``fast_rcp``: the reciprocals through :func:`rcp_f32` (float32; the same bits as the division in
+    its range) instead of the division -- for the replica-block kernel, where it pays; the graph path's
+    ``step`` kernel keeps the division, which is faster there (an H100, 2026-12-25: one system 7.2-7.3
+    against 8.5-8.7 µs/step, benchmarks/probe/cluster_chunk_ab.sh)."""
+    _, _, PairParams, _ = _types(dtype)
+    rcp = _RCP[dtype] if fast_rcp else _DIV[dtype]
+    tag = "_rcp" if fast_rcp else ""
+
     def lj_pair(r2: dtype, pp: PairParams):
         """phi = 4 eps [(s/r)^12 - (s/r)^6] (WCA and LJ)."""
         inv_r2 = rcp(r2)
@@ -376,7 +389,6 @@ def _pair_funcs(dtype):
         e = dtype(4.0) * pp.epsilon * s6 * (s6 - dtype(1.0))
         return ff, e
 
-    @wp.func
     def yukawa_pair(r2: dtype, pp: PairParams):
         """phi = eps (s/r) exp(-kappa (r - s)); -dphi/dr = phi (1/r + kappa)."""
         r = wp.sqrt(r2)
@@ -385,6 +397,9 @@ def _pair_funcs(dtype):
         ff = e * (inv_r + pp.kappa) * inv_r
         return ff, e
 
+    for f in (lj_pair, yukawa_pair):  # one Warp function a variant (the same signature: distinct names)
+        f.__name__ = f.__qualname__ = f.__name__ + tag
+    lj_pair, yukawa_pair = wp.func(lj_pair), wp.func(yukawa_pair)
     funcs = {"wca": lj_pair, "lj": lj_pair, "yukawa": yukawa_pair}
     assert set(funcs) == set(POTENTIALS), "kernels._pair_funcs and potentials.POTENTIAL_TABLE must list the same potentials"
     return funcs
@@ -397,11 +412,13 @@ def get_kernels(dtype, potential: str = "wca") -> _Kernels:
     funcs = _pair_funcs(dtype)
     if potential not in funcs:
         raise ValueError(f"unknown potential {potential!r}; one of {tuple(funcs)}")
-    return _get_kernels(dtype, funcs[potential])
+    return _get_kernels(dtype, funcs[potential], _pair_funcs(dtype, fast_rcp=True)[potential])
 
 
 @functools.cache
-def _get_kernels(dtype, energy_force) -> _Kernels:
+def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
+    """The kernels of one precision and pair function ``energy_force``; ``block_energy_force`` (default:
+    the same) is the one :func:`get_block_kernel` builds the replica-block kernel with."""
     vec3, vec2, PairParams, min_image = _types(dtype)
     load2, store2 = _VEC2_ACCESS[dtype]
     ns = _Kernels()
@@ -1018,6 +1035,7 @@ def _get_kernels(dtype, energy_force) -> _Kernels:
             setattr(ns, name, obj)
     # the functions that :func:`get_block_kernel` composes into its kernel (and the probes in benchmarks/probe)
     ns.energy_force = energy_force
+    ns.block_energy_force = block_energy_force or energy_force
     ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from,
                     row_first=row_first,
                     integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
@@ -1075,7 +1093,7 @@ def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 
     if max_registers and not 0 < max_registers <= 65536 // block_dim:
         raise ValueError(f"max_registers must be in 1..{65536 // block_dim} for {block_dim} threads a block, "
                          f"got {max_registers}")
-    return _block_kernel(k.dtype, k.energy_force, int(block_dim), int(cluster), int(smem), smem_mode,
+    return _block_kernel(k.dtype, k.block_energy_force, int(block_dim), int(cluster), int(smem), smem_mode,
                          int(max_registers))
 
 

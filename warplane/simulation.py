@@ -48,8 +48,9 @@ class Simulation(Face):
     skin : float, optional
         Verlet-list skin in sigma (list radius = cut-off + skin), in [0, 2 * cutoff]; default 0.4.
     graph_block : int, optional
-        Steps per captured CUDA graph, an integer >= 2 (rounded up to a multiple of
-        ``CHECK_EVERY`` = 4); default 200.  Used on CUDA only.
+        Steps per captured CUDA graph and per replica-block launch, an integer >= 2 (rounded up
+        to a multiple of ``CHECK_EVERY`` = 4); default None: 200 a graph, ``warplane.blocks.LAUNCH_STEPS``
+        a launch of the replica blocks.  Used on CUDA only; the trajectory does not depend on it.
     neighbor_builder : str, optional
         Neighbour-list builder, "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default
         None: "cells" (the faster on every device; same trajectory).
@@ -71,7 +72,7 @@ class Simulation(Face):
     """
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
-                 skin: float = 0.4, graph_block: int = GRAPH_BLOCK, neighbor_builder: str | None = None,
+                 skin: float = 0.4, graph_block: int | None = None, neighbor_builder: str | None = None,
                  should_stop: Callable[[], bool] | None = None, sort_every: int = 0, step_path: str = "auto"):
         self._engine = Engine.initial([params], [seed], device=device, precision=precision, skin=skin,
                                       graph_block=graph_block, neighbor_builder=neighbor_builder,
@@ -79,7 +80,7 @@ class Simulation(Face):
 
     @classmethod
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",
-                      precision: str | None = None, skin: float = 0.4, graph_block: int = GRAPH_BLOCK,
+                      precision: str | None = None, skin: float = 0.4, graph_block: int | None = None,
                       seed: int = 0, neighbor_builder: str | None = None, sort_every: int = 0,
                       step_path: str = "auto") -> "Simulation":
         """Start from a given state (no initial protocol); time and step are taken from the snapshot.
@@ -99,8 +100,8 @@ class Simulation(Face):
         skin : float, optional
             Verlet-list skin in sigma, in [0, 2 * cutoff]; default 0.4.
         graph_block : int, optional
-            Steps per captured CUDA graph, an integer >= 2 (rounded up to a multiple of 4);
-            default 200.  CUDA only.
+            As in the constructor (default None: 200 a graph, ``warplane.blocks.LAUNCH_STEPS`` a
+            replica-block launch).  CUDA only.
         seed : int, optional
             Seed recorded with the state (:attr:`seed`); a non-negative integer, default 0.  No
             random numbers are drawn from it here.
