@@ -153,11 +153,13 @@ def test_step_path_choice_and_bad_values(monkeypatch):
 
 
 def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(monkeypatch):
-    from warplane.blocks import MAX_CLUSTER, MAX_NONPORTABLE_CLUSTER, _env_cluster, cluster_size
+    from warplane.blocks import MAX_CLUSTER, MAX_NONPORTABLE_CLUSTER, NONPORTABLE_REPLICAS, _env_cluster, cluster_size
 
     assert cluster_size(1, 132, 90) == cluster_size(2, 132, 90) == MAX_NONPORTABLE_CLUSTER == 16
+    assert NONPORTABLE_REPLICAS == 4
     assert cluster_size(1, 132, 90, nonportable=False) == MAX_CLUSTER == 8   # a device without them
-    assert cluster_size(3, 132, 90) == 8 and cluster_size(2, 16, 90) == 8     # more replicas; fewer SMs
+    assert cluster_size(4, 132, 90) == 16 and cluster_size(5, 132, 90) == 8  # up to NONPORTABLE_REPLICAS
+    assert cluster_size(2, 16, 90) == 8                                      # fewer multiprocessors
     assert cluster_size(16, 132, 90) == 8 and cluster_size(32, 132, 90) == 4 and cluster_size(64, 132, 90) == 2
     assert cluster_size(66, 132, 90) == 2 and cluster_size(67, 132, 90) == 1 and cluster_size(256, 132, 90) == 1
     assert cluster_size(1, 132, 80) == 1          # no clusters before sm_90
@@ -296,6 +298,7 @@ def test_a_launch_runs_launch_steps_unless_graph_block_is_given_and_a_state_keep
     seen = []
     real = Engine._launch_blocks
     monkeypatch.setattr(Engine, "_launch_blocks", lambda self, n: (seen.append(n), real(self, n)))
+    monkeypatch.setattr(B, "LAUNCH_STEPS", 400)  # (5000 by default: a shorter run here)
     e = Engine.initial([p], [0], device="cpu", step_path="blocks")
     e.run(2 * B.LAUNCH_STEPS + 36)
     assert seen == [B.LAUNCH_STEPS, B.LAUNCH_STEPS, 36]

@@ -2,8 +2,8 @@
 a replica, many steps a launch.
 
 A launch of :func:`warplane.kernels.get_block_kernel` advances every replica by a whole chunk of
-steps (:func:`launch_steps`, 1000 by default, or ``graph_block`` where it is given): each replica
-runs in one thread block, or in a cluster of up to MAX_CLUSTER blocks (16 for one or two replicas)
+steps (:func:`launch_steps`, 5000 by default, or ``graph_block`` where it is given): each replica
+runs in one thread block, or in a cluster of up to MAX_CLUSTER blocks (16 for up to four replicas)
 when there are fewer replicas than multiprocessors (:func:`cluster_size`), whose threads share its particles; between steps they synchronise
 (``__syncthreads`` or the sm_90 cluster barrier) and never wait for another replica.  A replica's
 positions, rows and velocities stay in the caches of the multiprocessors that run it, and there is no
@@ -57,16 +57,21 @@ MAX_CLUSTER = 8
 #: variable WARPLANE_BLOCK_CLUSTER may ask for it.  Measured on an H100 (2026-12-25, 1000 steps a
 #: launch, benchmarks/probe/cluster_chunk_ab.sh): one system of 6400 on 16 blocks of 416 threads
 #: 3.75 µs/step against 4.31-4.32 on 8 of 800, 2 replicas 3.72-3.73 against 4.30-4.32, but 8 replicas
-#: 4.61-4.63 against 4.56-4.58.
+#: 4.61-4.63 against 4.56-4.58; 4 replicas (another call) 4.66 against 5.43.
 MAX_NONPORTABLE_CLUSTER = 16
-#: The most replicas :func:`cluster_size` gives clusters of MAX_NONPORTABLE_CLUSTER blocks.
-NONPORTABLE_REPLICAS = 2
+#: The most replicas :func:`cluster_size` gives clusters of MAX_NONPORTABLE_CLUSTER blocks (where they
+#: fit: 4 x 16 of 132 multiprocessors).
+NONPORTABLE_REPLICAS = 4
 #: Steps a replica-block launch when ``graph_block`` is not given (the status is read, and a chunk
 #: that went bad is replayed or redone, a launch at a time); the environment variable
 #: WARPLANE_BLOCK_STEPS (a whole number >= 2) overrides it, to compare.  Each launch costs ~180 µs of
-#: host work while the GPU waits (an H100, 2026-12-25: one system 5.03-5.07 µs/step at 200 steps a
-#: launch, 4.31-4.32 at 1000; 64 x 6400 replicas 14.9-15.0 against 13.7-13.8).
-LAUNCH_STEPS = 1000
+#: host work while the GPU waits (an H100, 2026-12-25, benchmarks/probe/cluster_chunk_ab.sh: one system
+#: 5.03-5.07 µs/step at 200 steps a launch, 4.31-4.32 at 1000; 64 x 6400 replicas, runs of ~400
+#: steps, 14.9-15.0 against 13.7-13.8; benchmarks/probe/launch_scan.sh, longer runs: one system 3.96 /
+#: 3.87 / 3.78 µs/step at 1000 / 2000 / 5000 steps a launch on 16 blocks, 64 replicas 13.87 / 13.78 /
+#: 13.67).  A launch's length bounds only the replay of a chunk that went bad (a step at a time) and the
+#: redo after a row overflow (rare: the rows grow once); runs stop at their recorders' steps anyway.
+LAUNCH_STEPS = 5000
 #: Blocks a replica on CUDA; None: :func:`cluster_size` (set by benchmarks to compare, or through the
 #: environment variable WARPLANE_BLOCK_CLUSTER, a power of two <= MAX_NONPORTABLE_CLUSTER; 1 turns clusters off).
 CLUSTER = None
