@@ -649,18 +649,30 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                   x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
-        """Given F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
+        """:func:`integrate_loaded` with particle i's v_{n-1/2}, species and reference position read here."""
+        return integrate_loaded(i, fe, xi, load2(vh, i), ldi8(species, i), load2(x_build, i), vh, V0r, a_x, a_y, L,
+                                half_dt_m, dt, trigger2, max_move2, max_step2, x_out, image, rebuild, rslot, status)
+
+    @wp.func
+    def integrate_loaded(i: int, fe: vec2, xi: pos, v: vec2, sp: wp.int8, xb: pos, vh: wp.array(dtype=vec2),
+                         V0r: dtype, a_x: dtype, a_y: dtype, L: dtype, half_dt_m: dtype, dt: dtype,
+                         trigger2: dtype, max_move2: dtype, max_step2: dtype,
+                         x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+                         rslot: int, status: wp.array(dtype=int)):
+        """Given particle i's v = v_{n-1/2}, species ``sp`` and position at the last build ``xb`` (read by
+        the caller: the replica blocks read them before the force loop, so that their latency overlaps
+        the gathers), F(x_n) = fe and x_n = xi: complete F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
         wrap, tests (particle i, of a replica whose V0, a_x, a_y are ``V0r``, ``a_x``, ``a_y``: read once
-        by the caller); returns the position stored in x_out[i].
-        The rebuild request is raised in ``rebuild[rslot]`` (0 for the launch-per-step kernels; the
-        replica's own flag in :func:`run_blocks`).
+        by the caller); returns the position stored in x_out[i] and whether the particle crossed the
+        list's trigger.  The rebuild request is raised in ``rebuild[rslot]`` for rslot >= 0 (0 for the
+        launch-per-step kernels); :func:`run_blocks` passes -1 and folds the returned flags of its
+        replica's threads into the step's barrier instead.
 
         Requests a list rebuild when x_{n+1} is farther than sqrt(trigger2) from its position at
         the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
         checked every k steps and trigger = skin/2 - (k - 1) max_move, with steps longer than
         max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step)."""
-        w = dtype(ldi8(species, i)) * V0r
-        v = load2(vh, i)
+        w = dtype(sp) * V0r
         # complete v_n (implicit half-kick), then the explicit half-kick to v_{n+1/2}
         u = implicit_kick(v[0], fe[0], a_x, w, half_dt_m)
         vv = implicit_kick(v[1], fe[1], a_y, dtype(0.0), half_dt_m)
@@ -674,7 +686,7 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
         if not (wp.abs(nx) + wp.abs(ny) < dtype(1.0e30)):
             wp.atomic_or(status, ST_ERROR, ERR_NONFINITE)
             x_out[i] = xi
-            return xi
+            return xi, False
         move2 = dt * dt * (u * u + vv * vv)
         if move2 > max_step2:
             wp.atomic_or(status, ST_ERROR, ERR_FAST)
@@ -706,7 +718,6 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
             img = image[i]
             image[i] = wp.vec2i(img[0] + kx, img[1] + ky)
         store2(x_out, i, vec2(nx, ny))
-        xb = load2(x_build, i)
         h = dtype(0.5) * L
         dx = wp.abs(nx - xb[0])
         dy = wp.abs(ny - xb[1])
@@ -714,10 +725,11 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
             dx = L - dx
         if dy > h:
             dy = L - dy
-        if dx * dx + dy * dy > trigger2:
+        crossed = dx * dx + dy * dy > trigger2
+        if crossed and rslot >= 0:
             rebuild[rslot] = 1
 
-        return vec2(nx, ny)
+        return vec2(nx, ny), crossed
 
     @wp.kernel(module="unique", enable_backward=False)
     def step(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -736,8 +748,8 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
         r = int(0)
         if V0.shape[0] > 1:  # the replica; no integer division for a single system (CPU: ~10 ns a particle)
             r = i // n_per_replica
-        integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m, dt, x_build, trigger2,
-                  max_move2, max_step2, x_out, image, rebuild, 0, status)
+        xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m, dt,
+                                x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_serial(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -760,8 +772,8 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
             r = int(0)
             if V0.shape[0] > 1:
                 r = i // n_per_replica
-            integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m, dt, x_build,
-                      trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
+            xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m,
+                                    dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def finish(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -1038,7 +1050,7 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
     ns.block_energy_force = block_energy_force or energy_force
     ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from,
                     row_first=row_first,
-                    integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
+                    integrate=integrate, integrate_loaded=integrate_loaded, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
     return ns
 
 
@@ -1066,6 +1078,55 @@ def cluster_sync():
     """Barrier of a CUDA thread-block cluster (sm_90: ``barrier.cluster`` arrive with release, wait
     with acquire semantics, so that the writes of every block of the cluster before it are visible to
     all of the cluster's threads after it).  A no-op on the CPU."""
+    ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return __syncthreads_or(pred);
+#else
+return pred;
+#endif
+""")
+def block_sync_or(pred: int) -> int:
+    """Barrier of the CUDA thread block that also returns 1 if ``pred`` is non-zero for any of its
+    threads, else 0 (``__syncthreads_or``: no memory round trip).  On the CPU, where a replica of
+    :func:`get_block_kernel` is one thread: ``pred`` != 0."""
+    ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+__shared__ int warplane_flags[3];
+if (op == 0)
+    return warplane_flags[slot];
+if (op == 1) {
+    warplane_flags[slot] = 0;
+    return 0;
+}
+#if (__CUDA_ARCH__ >= 900)
+if (c > 1) {
+    const unsigned int a = static_cast<unsigned int>(__cvta_generic_to_shared(&warplane_flags[slot]));
+    for (int rank = 0; rank < c; ++rank) {
+        unsigned int ra;
+        asm volatile("mapa.shared::cluster.u32 %0, %1, %2;" : "=r"(ra) : "r"(a), "r"(rank));
+        asm volatile("st.shared::cluster.u32 [%0], %1;" :: "r"(ra), "r"(1) : "memory");
+    }
+    return 0;
+}
+#endif
+warplane_flags[slot] = 1;
+return 0;
+#else
+return 0;
+#endif
+""")
+def cluster_flag(op: int, slot: int, c: int) -> int:
+    """The replica blocks' rebuild flags in shared memory, three slots a block (CUDA; on the CPU, where
+    a replica is one thread and no cluster is used, 0): ``op`` 0 reads this block's ``slot``, 1 clears
+    it, 2 raises it in every block of the thread's cluster of ``c`` blocks (sm_90 distributed shared
+    memory, ``mapa`` + ``st.shared::cluster``, visible after the next cluster barrier:
+    :func:`cluster_sync`'s release / acquire)."""
     ...
 
 
@@ -1111,7 +1172,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
     push = use_smem and smem_mode == "push"
     copy = use_smem and not push
     smem_slots = max(smem, 1) * (2 if push else 1)
-    integrate = k.funcs["integrate"]
+    integrate_loaded = k.funcs["integrate_loaded"]
     bin_one = k.funcs["bin_one"]
     row_from_cells = k.funcs["row_from_cells"]
 
@@ -1145,22 +1206,29 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                    image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int), status: wp.array(dtype=int),
                    f_acc: wp.array(dtype=vec2), rd: int):
         """One step of replica r's particles (its V0, a_x, a_y read once a launch): exactly the ``step``
-        kernel's arithmetic per particle (full-row :func:`pair_force`, :func:`integrate`), the rebuild
-        request in rflag[r].  With shared
+        kernel's arithmetic per particle (full-row :func:`pair_force`, :func:`integrate`); returns 1 if
+        one of this thread's particles crossed the list's trigger (the caller ORs it over the replica at
+        the step's barrier), else 0.  With shared
         positions the neighbours come from shared copy ``rd`` (0 but for "push", which also stores
         x_{n+1} into copy 1 - rd of every block of the cluster)."""
+        crossed_any = int(0)
         for i in range(r * n + lane, (r + 1) * n, bd):
+            v = load2(vh, i)  # the particle's own reads first: in flight during the force loop's gathers
+            sp = ldi8(species, i)
+            xb = load2(x_build, i)
             if wp.static(use_smem):
                 fe = pair_force_smem(i, x, nbr, nbr_count, L, pp, r * n - rd * smem)
                 xi = smem_load2(i - r * n + rd * smem)
             else:
                 fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
                 xi = load2(x, i)
-            xn = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0r, a_x, a_y, L, half_dt_m, dt, x_build,
-                           trigger2, max_move2, max_step2, x_out, image, rflag, r, status)
+            xn, crossed = integrate_loaded(i, vec2(fe[0], fe[1]), xi, v, sp, xb, vh, V0r, a_x, a_y, L, half_dt_m, dt,
+                                           trigger2, max_move2, max_step2, x_out, image, rflag, -1, status)
+            if crossed:
+                crossed_any = 1
             if wp.static(push):
                 smem_push2(i - r * n + (1 - rd) * smem, xn, cluster)
-        return 0
+        return crossed_any
 
     @wp.func
     def fill_smem(r: int, lane: int, n: int, x: wp.array(dtype=pos), cp: int):
@@ -1216,31 +1284,54 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                 fill_smem(r, lane, n, x1, wp.static(int(push)))
             if wp.static(push):
                 sync()  # every block of the cluster runs before any stores into its shared memory
+        # the replica's pending rebuild: from the host's request (spread_rebuild) at the start, then from
+        # the OR of its threads' crossings at each step's barrier -- __syncthreads_or for one block; on a
+        # cluster each block's OR raised in slot s % 3 of every block's shared flags (distributed shared
+        # memory, ordered by the cluster barrier) and read from its own (module docstring of
+        # warplane.blocks); written back to rflag[r] at the end for gather_rebuild
+        pend = rflag[r]
+        lead = lane % wp.static(block_dim) == 0
+        if wp.static(cluster > 1):
+            if lead:
+                cluster_flag(1, 0, 0)
+                cluster_flag(1, 1, 0)
+                cluster_flag(1, 2, 0)
+            sync()  # every block started, its flags clear, before any block raises one
         for s in range(steps):
             par = (parity + s) % 2
             rd = par * wp.static(int(push))  # the shared copy the step reads (push: x_n's)
-            if rflag[r] != 0:
-                sync()  # every thread has read the flag before it is cleared
-                if lane == 0:
-                    rflag[r] = 0
+            if pend != 0:
                 if par == 0:
                     block_rebuild(r, lane, bd, n, x0, group, dims, cell_width, cell_count, cell_members, L, r_list,
                                   nbr, nbr_count, nbr_first, x_build, status)
                 else:
                     block_rebuild(r, lane, bd, n, x1, group, dims, cell_width, cell_count, cell_members, L, r_list,
                                   nbr, nbr_count, nbr_first, x_build, status)
+            crossed = int(0)
             if par == 0:
-                block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m, dt,
-                           x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc, rd)
+                crossed = block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m,
+                                     dt, x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc, rd)
             else:
-                block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m, dt,
-                           x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc, rd)
-            sync()
+                crossed = block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m,
+                                     dt, x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc, rd)
+            if wp.static(cluster > 1):
+                slot = s % 3
+                b = block_sync_or(crossed)  # every thread of the block calls it (a barrier)
+                if b != 0 and lead:
+                    cluster_flag(2, slot, wp.static(cluster))  # into every block of the cluster
+                if lead:
+                    cluster_flag(1, (s + 1) % 3, 0)  # the next step's slot: last read two barriers ago
+                sync()
+                pend = cluster_flag(0, slot, 0)
+            else:
+                pend = block_sync_or(crossed)
             if wp.static(copy):  # the positions just written, for the next step's gathers
                 if par == 0:
                     fill_smem(r, lane, n, x1, 0)
                 else:
                     fill_smem(r, lane, n, x0, 0)
+        if lane == 0:
+            rflag[r] = pend
 
     # the tile allocator's per-thread table has WP_TILE_BLOCK_DIM entries: the module's default block_dim
     # (256) would be too few for a launch of more threads per block compiled ahead of time

@@ -79,7 +79,7 @@ def main():
                ("run_blocks 1024 x 2, 64 registers", K.get_block_kernel(k, 1024, cluster=2, max_registers=64).module)]
     if a.shapes:
         kernels += [(f"run_blocks {bd} x {cl}", K.get_block_kernel(k, bd, cluster=cl).module)
-                    for bd, cl in ((1024, 1), (1024, 2), (800, 8), (800, 1))]
+                    for bd, cl in ((1024, 1), (1024, 2), (800, 8), (800, 1), (416, 16), (928, 1), (800, 2))]
     print(f"{'kernel':<36} {'instructions':>12}  force-loop round (4 x MUFU.RCP)  local stores (STL)")
     for name, module in kernels:
         lines = sass(module, tool)
