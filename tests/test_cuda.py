@@ -392,7 +392,7 @@ def test_blocks_equal_graph_bitwise(precision, smem, cluster, monkeypatch):
     graph.run(1001)   # an odd count: the blocks' parity, the graph's host-stepped rest
     blocks.run(1001)
     assert blocks.engine._smem == ((400, smem) if smem != "0" else (0, ""))
-    assert blocks.engine._cluster == int(cluster or 8)
+    assert blocks.engine._cluster == int(cluster or 16)  # 4 replicas: non-portable clusters of 16 (blocks.cluster_size)
     for a, b in zip(graph.snapshots(), blocks.snapshots()):
         assert same_state(a, b)
         assert np.array_equal(a.images, b.images)

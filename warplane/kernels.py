@@ -649,7 +649,10 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                   x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
-        """:func:`integrate_loaded` with particle i's v_{n-1/2}, species and reference position read here."""
+        """:func:`integrate_loaded` with particle i's v_{n-1/2}, species and reference position read here,
+        after the force.  (Read before the force loop in the replica blocks, so that their latency would
+        overlap the gathers, they made the block kernel 25-33 % slower on an H100: 2026-12-25,
+        benchmarks/results/2026-12-25_h100_session25/flag_ab.)"""
         return integrate_loaded(i, fe, xi, load2(vh, i), ldi8(species, i), load2(x_build, i), vh, V0r, a_x, a_y, L,
                                 half_dt_m, dt, trigger2, max_move2, max_step2, x_out, image, rebuild, rslot, status)
 
@@ -660,8 +663,7 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                          x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                          rslot: int, status: wp.array(dtype=int)):
         """Given particle i's v = v_{n-1/2}, species ``sp`` and position at the last build ``xb`` (read by
-        the caller: the replica blocks read them before the force loop, so that their latency overlaps
-        the gathers), F(x_n) = fe and x_n = xi: complete F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
+        the caller, :func:`integrate`), F(x_n) = fe and x_n = xi: complete F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
         wrap, tests (particle i, of a replica whose V0, a_x, a_y are ``V0r``, ``a_x``, ``a_y``: read once
         by the caller); returns the position stored in x_out[i] and whether the particle crossed the
         list's trigger.  The rebuild request is raised in ``rebuild[rslot]`` for rslot >= 0 (0 for the
@@ -1173,6 +1175,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
     copy = use_smem and not push
     smem_slots = max(smem, 1) * (2 if push else 1)
     integrate_loaded = k.funcs["integrate_loaded"]
+    integrate = k.funcs["integrate"]
     bin_one = k.funcs["bin_one"]
     row_from_cells = k.funcs["row_from_cells"]
 
@@ -1207,23 +1210,24 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                    f_acc: wp.array(dtype=vec2), rd: int):
         """One step of replica r's particles (its V0, a_x, a_y read once a launch): exactly the ``step``
         kernel's arithmetic per particle (full-row :func:`pair_force`, :func:`integrate`); returns 1 if
-        one of this thread's particles crossed the list's trigger (the caller ORs it over the replica at
-        the step's barrier), else 0.  With shared
+        one of this thread's particles crossed the list's trigger, else 0: on a cluster the caller ORs
+        it over the replica at the step's barriers, in one block the crossing raises rflag[r] itself
+        (:func:`run_blocks`).  With shared
         positions the neighbours come from shared copy ``rd`` (0 but for "push", which also stores
         x_{n+1} into copy 1 - rd of every block of the cluster)."""
         crossed_any = int(0)
+        rslot = r  # one block: the crossing raises rflag[r] itself; a cluster: the caller ORs the returns
+        if wp.static(cluster > 1):
+            rslot = -1
         for i in range(r * n + lane, (r + 1) * n, bd):
-            v = load2(vh, i)  # the particle's own reads first: in flight during the force loop's gathers
-            sp = ldi8(species, i)
-            xb = load2(x_build, i)
             if wp.static(use_smem):
                 fe = pair_force_smem(i, x, nbr, nbr_count, L, pp, r * n - rd * smem)
                 xi = smem_load2(i - r * n + rd * smem)
             else:
                 fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
                 xi = load2(x, i)
-            xn, crossed = integrate_loaded(i, vec2(fe[0], fe[1]), xi, v, sp, xb, vh, V0r, a_x, a_y, L, half_dt_m, dt,
-                                           trigger2, max_move2, max_step2, x_out, image, rflag, -1, status)
+            xn, crossed = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0r, a_x, a_y, L, half_dt_m, dt,
+                                    x_build, trigger2, max_move2, max_step2, x_out, image, rflag, rslot, status)
             if crossed:
                 crossed_any = 1
             if wp.static(push):
@@ -1284,11 +1288,14 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                 fill_smem(r, lane, n, x1, wp.static(int(push)))
             if wp.static(push):
                 sync()  # every block of the cluster runs before any stores into its shared memory
-        # the replica's pending rebuild: from the host's request (spread_rebuild) at the start, then from
-        # the OR of its threads' crossings at each step's barrier -- __syncthreads_or for one block; on a
-        # cluster each block's OR raised in slot s % 3 of every block's shared flags (distributed shared
-        # memory, ordered by the cluster barrier) and read from its own (module docstring of
-        # warplane.blocks); written back to rflag[r] at the end for gather_rebuild
+        # the replica's pending rebuild.  One block: rflag[r], raised by its crossing particles
+        # (integrate), read after each step's barrier and cleared when taken.  A cluster: from rflag[r] at
+        # the start, then each block's OR of its threads' crossings (__syncthreads_or) raised in slot
+        # s % 3 of every block's shared flags (distributed shared memory, ordered by the cluster barrier)
+        # and read from its own -- no global round trip a step on the cluster barrier's critical path
+        # (for one block the global read's latency is hidden by the multiprocessor's other block: the
+        # shared flags measured 4 % slower at 256 replicas, docs/performance.md, 2026-12-25); written
+        # back to rflag[r] at the end for gather_rebuild
         pend = rflag[r]
         lead = lane % wp.static(block_dim) == 0
         if wp.static(cluster > 1):
@@ -1300,6 +1307,12 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
         for s in range(steps):
             par = (parity + s) % 2
             rd = par * wp.static(int(push))  # the shared copy the step reads (push: x_n's)
+            if wp.static(cluster == 1):
+                pend = rflag[r]
+                if pend != 0:
+                    sync()  # every thread has read the flag before it is cleared
+                    if lane == 0:
+                        rflag[r] = 0
             if pend != 0:
                 if par == 0:
                     block_rebuild(r, lane, bd, n, x0, group, dims, cell_width, cell_count, cell_members, L, r_list,
@@ -1324,14 +1337,15 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                 sync()
                 pend = cluster_flag(0, slot, 0)
             else:
-                pend = block_sync_or(crossed)
+                sync()
             if wp.static(copy):  # the positions just written, for the next step's gathers
                 if par == 0:
                     fill_smem(r, lane, n, x1, 0)
                 else:
                     fill_smem(r, lane, n, x0, 0)
-        if lane == 0:
-            rflag[r] = pend
+        if wp.static(cluster > 1):
+            if lane == 0:
+                rflag[r] = pend
 
     # the tile allocator's per-thread table has WP_TILE_BLOCK_DIM entries: the module's default block_dim
     # (256) would be too few for a launch of more threads per block compiled ahead of time
