@@ -106,7 +106,7 @@ def test_block_kernel_gathers_from_shared_memory_it_reserves(dtype, c, tmp_path)
     ptx, smem, cu = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2, smem=6400).module, tmp_path / "copy")
     assert len(re.findall(rf"ld\.shared\.v2\.{c}", ptx)) >= 4       # the four gathers of the row loop
     assert len(re.findall(rf"st\.shared\.v2\.{c}", ptx)) >= 1
-    assert "st.shared::cluster" not in ptx
+    assert not re.findall(r"st\.shared::cluster\.v2", ptx)      # no pushes (the rebuild flags' u32 only)
     assert smem == [6400 * item] and "#define WP_TILE_BLOCK_DIM 1024" in cu
     ptx, smem, cu = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=8, smem=6400, smem_mode="push").module,
                                   tmp_path / "push")
@@ -119,6 +119,19 @@ def test_block_kernel_gathers_from_shared_memory_it_reserves(dtype, c, tmp_path)
     assert ".maxnreg 64" in ptx and ".maxntid" not in ptx     # __maxnreg__ instead of __launch_bounds__
     with pytest.raises(ValueError, match="smem_mode must be one of"):
         K.get_block_kernel(k, 1024, smem=6400, smem_mode="pull")
+
+
+def test_a_cluster_raises_its_rebuild_flag_through_the_barrier_and_one_block_through_global_memory(tmp_path):
+    """On a cluster the replica's rebuild flag is each block's ``__syncthreads_or`` (``bar.red.or``),
+    raised into every block's shared flags (``mapa`` + ``st.shared::cluster.u32``) and read from its own
+    after the cluster barrier; one block a replica keeps the global flag, read after ``bar.sync``
+    (kernels.cluster_flag, docs/performance.md 2026-12-25)."""
+    k = K.get_kernels(wp.float32, "wca")
+    ptx, _, _ = _ptx_and_meta(K.get_block_kernel(k, 416, cluster=16).module, tmp_path / "c16")
+    assert "bar.red.or" in ptx and re.findall(r"st\.shared::cluster\.u32", ptx) and "mapa.shared::cluster" in ptx
+    assert "barrier.cluster.arrive.release" in ptx and "barrier.cluster.wait.acquire" in ptx
+    ptx, _, _ = _ptx_and_meta(K.get_block_kernel(k, 928, cluster=1).module, tmp_path / "c1")
+    assert "bar.red.or" not in ptx and "shared::cluster" not in ptx and "barrier.cluster" not in ptx
 
 
 def test_block_kernel_register_budget_reaches_the_cubin():

@@ -27,6 +27,7 @@ from .rundir import (ANALYSIS_DIR, ANALYSIS_FILES, CHECKPOINT_FILE, CONFIG_FILE,
                      _execute, _finish_outputs, _Frames, _graph_block, _prepare_resume, _remove_leftovers, _Run,
                      _run_directory_check, _say, _signal_name, _simulation_error_message, _thermo_rows,
                      _ThermoCSV, _truncate_thermo, _warn, analyze_run, make_movie, plot_order_parameter)
+from .blocks import choose_step_path
 from .validation import require_int_text
 
 
@@ -327,7 +328,8 @@ def cmd_sweep(args) -> int:
     rc = config.run
     n = len(config.points())
     per_batch = 1 if rc.device == "cpu" else rc.replicas_per_batch
-    if rc.device != "cpu" and rc.thermo_every % _graph_block():
+    if (rc.device != "cpu" and rc.thermo_every % _graph_block()
+            and choose_step_path("auto", rc.device, per_batch, "cells") == "graph"):  # blocks: any step count
         _warn(f"thermo_every = {rc.thermo_every} not a multiple of {_graph_block()}: steps between samples run "
               "outside captured CUDA graphs (slower)")
     how = ("one Simulation per point" if per_batch == 1
