@@ -446,3 +446,22 @@ def test_auto_path_takes_blocks_for_many_replicas_on_cuda(monkeypatch):
     assert few.engine._step_path == "graph" and one.engine._step_path == "graph"
     hashgrid = wl.Ensemble([base] * MIN_REPLICAS, device=DEV, neighbor_builder="hashgrid")
     assert hashgrid.engine._step_path == "graph"
+
+
+def test_one_system_takes_a_cluster_of_16_or_8_where_the_device_cannot_launch_16(monkeypatch):
+    """A few replicas run on non-portable clusters of 16 blocks where the device launches them
+    (blocks.cluster_size, checked with wp.get_cuda_max_cluster_dim before the first launch); where it
+    cannot (stood in for here), on clusters of 8 -- the same trajectory either way, bit for bit."""
+    for name in ("WARPLANE_STEP_PATH", "WARPLANE_MIN_REPLICAS", "WARPLANE_BLOCK_CLUSTER", "WARPLANE_BLOCK_SMEM"):
+        monkeypatch.delenv(name, raising=False)
+    p = wl.Params(L=40.0, V0=4.0, ax=5.0, init_steps=200)
+    wide = wl.Simulation(p, device=DEV, precision="float64")
+    wide.run(600)
+    monkeypatch.setattr(wp, "get_cuda_max_cluster_dim", lambda *a, **kw: 1)
+    narrow = wl.Simulation(p, device=DEV, precision="float64")
+    narrow.run(600)
+    assert wide.engine._step_path == narrow.engine._step_path == "blocks"
+    if wp.get_device(DEV).arch >= 90:
+        assert wide.engine._cluster == 16 and narrow.engine._cluster == 8
+    a, b = wide.snapshot(), narrow.snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
