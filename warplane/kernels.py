@@ -342,7 +342,7 @@ def _types(dtype):
         kappa: dtype     # Yukawa inverse screening length (0 for the others)
 
     @wp.func
-    def min_image(d: dtype, L: dtype, inv_L: dtype):
+    def min_image(d: dtype, L: dtype):
         """Minimum image of a difference of two coordinates in [0, L) (|d| < L), branch-free: d - L
         where d > L/2, d + L (as d - (-L), the same IEEE operation) where d < -L/2, else d -- one test
         of |d| and the sign of d copied onto L (a bit operation) instead of two tests and two sums."""
@@ -427,11 +427,11 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
     ns.thermo_columns = THERMO_COLUMNS
 
     @wp.func
-    def pair_terms(xi: pos, xj: pos, L: dtype, inv_L: dtype, pp: PairParams, valid: bool):
+    def pair_terms(xi: pos, xj: pos, L: dtype, pp: PairParams, valid: bool):
         """(F_x, F_y, phi unshifted) of the pair, zero beyond the cut-off or if not ``valid``;
         branch-free so that the CPU loop does not mispredict on the cut-off test."""
-        dx = min_image(xi[0] - xj[0], L, inv_L)
-        dy = min_image(xi[1] - xj[1], L, inv_L)
+        dx = min_image(xi[0] - xj[0], L)
+        dy = min_image(xi[1] - xj[1], L)
         r2 = dx * dx + dy * dy
         # -dphi/dr / r and phi of the potential these kernels are generated for
         ff, e = energy_force(r2, pp)
@@ -475,7 +475,6 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                 xi = smem_load2(i - first)
             else:
                 xi = load2(x, i)
-            inv_L = dtype(1.0) / L
             fx = dtype(0.0)
             fy = dtype(0.0)
             e = dtype(0.0)
@@ -492,8 +491,8 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                     k1 = wp.min(kb + 1, cap - 1)
                     j0 = ldi2(nbr, kb, i)
                     j1 = ldi2(nbr, k1, i)
-                    t0, in0 = pair_terms(xi, load2(x, j0), L, inv_L, pp, True)
-                    t1, in1 = pair_terms(xi, load2(x, j1), L, inv_L, pp, kb + 1 < m)
+                    t0, in0 = pair_terms(xi, load2(x, j0), L, pp, True)
+                    t1, in1 = pair_terms(xi, load2(x, j1), L, pp, kb + 1 < m)
                     fx += t0[0]
                     fy += t0[1]
                     fx += t1[0]
@@ -524,10 +523,10 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                         x1 = load2(x, j1)
                         x2 = load2(x, j2)
                         x3 = load2(x, j3)
-                    t0, in0 = pair_terms(xi, x0, L, inv_L, pp, True)
-                    t1, in1 = pair_terms(xi, x1, L, inv_L, pp, kb + 1 < m)
-                    t2, in2 = pair_terms(xi, x2, L, inv_L, pp, kb + 2 < m)
-                    t3, in3 = pair_terms(xi, x3, L, inv_L, pp, kb + 3 < m)
+                    t0, in0 = pair_terms(xi, x0, L, pp, True)
+                    t1, in1 = pair_terms(xi, x1, L, pp, kb + 1 < m)
+                    t2, in2 = pair_terms(xi, x2, L, pp, kb + 2 < m)
+                    t3, in3 = pair_terms(xi, x3, L, pp, kb + 3 < m)
                     fx += t0[0]
                     fy += t0[1]
                     fx += t1[0]
@@ -608,9 +607,8 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
         the list radius; returns the new count (which may exceed the row capacity: the excess is
         counted, not stored)."""
         if valid and j != i:
-            inv_L = dtype(1.0) / L
-            dx = min_image(xi[0] - xj[0], L, inv_L)
-            dy = min_image(xi[1] - xj[1], L, inv_L)
+            dx = min_image(xi[0] - xj[0], L)
+            dy = min_image(xi[1] - xj[1], L)
             if dx * dx + dy * dy < r2max:
                 if c < nbr.shape[0]:
                     sti2(nbr, c, i, j)
