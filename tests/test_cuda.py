@@ -465,3 +465,7 @@ def test_one_system_takes_a_cluster_of_16_or_8_where_the_device_cannot_launch_16
         assert wide.engine._cluster == 16 and narrow.engine._cluster == 8
     a, b = wide.snapshot(), narrow.snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+    # asked for through the environment, a size the device cannot launch is a clear error
+    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "16")
+    with pytest.raises(ValueError, match="WARPLANE_BLOCK_CLUSTER / warplane.blocks.CLUSTER = 16: .* cannot launch"):
+        wl.Simulation(p, device=DEV, precision="float64")

@@ -258,11 +258,16 @@ class ReplicaBlocks:
                 self._block_dim, self._cluster, self._smem, self._regs = 1, 1, (0, ""), 0
             else:
                 d = wp.get_device(dev)
-                self._plan_blocks(d, CLUSTER or _env_cluster() or cluster_size(self._R, d.sm_count, d.arch))
-                if self._cluster > MAX_CLUSTER and not (CLUSTER or _env_cluster()):
+                asked = CLUSTER or _env_cluster()
+                self._plan_blocks(d, asked or cluster_size(self._R, d.sm_count, d.arch))
+                if self._cluster > MAX_CLUSTER:  # a non-portable size: can this device launch it?
                     kernel = get_block_kernel(k, self._block_dim, self._cluster, self._smem[0],
                                               self._smem[1] or "copy", self._regs)
                     if wp.get_cuda_max_cluster_dim(kernel, dev, block_dim=self._block_dim) < self._cluster:
+                        if asked:
+                            raise ValueError(f"WARPLANE_BLOCK_CLUSTER / warplane.blocks.CLUSTER = {asked}: {d.name} "
+                                             f"cannot launch clusters of {asked} blocks of {self._block_dim} "
+                                             f"threads; ask for at most {MAX_CLUSTER}")
                         self._plan_blocks(d, cluster_size(self._R, d.sm_count, d.arch, nonportable=False))
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
