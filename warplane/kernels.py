@@ -647,21 +647,7 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                   x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
-        """:func:`integrate_loaded` with particle i's v_{n-1/2}, species and reference position read here,
-        after the force.  (Read before the force loop in the replica blocks, so that their latency would
-        overlap the gathers, they made the block kernel 25-33 % slower on an H100: 2026-12-25,
-        benchmarks/results/2026-12-25_h100_session25/flag_ab.)"""
-        return integrate_loaded(i, fe, xi, load2(vh, i), ldi8(species, i), load2(x_build, i), vh, V0r, a_x, a_y, L,
-                                half_dt_m, dt, trigger2, max_move2, max_step2, x_out, image, rebuild, rslot, status)
-
-    @wp.func
-    def integrate_loaded(i: int, fe: vec2, xi: pos, v: vec2, sp: wp.int8, xb: pos, vh: wp.array(dtype=vec2),
-                         V0r: dtype, a_x: dtype, a_y: dtype, L: dtype, half_dt_m: dtype, dt: dtype,
-                         trigger2: dtype, max_move2: dtype, max_step2: dtype,
-                         x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
-                         rslot: int, status: wp.array(dtype=int)):
-        """Given particle i's v = v_{n-1/2}, species ``sp`` and position at the last build ``xb`` (read by
-        the caller, :func:`integrate`), F(x_n) = fe and x_n = xi: complete F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
+        """Given F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
         wrap, tests (particle i, of a replica whose V0, a_x, a_y are ``V0r``, ``a_x``, ``a_y``: read once
         by the caller); returns the position stored in x_out[i] and whether the particle crossed the
         list's trigger.  The rebuild request is raised in ``rebuild[rslot]`` for rslot >= 0 (0 for the
@@ -671,7 +657,14 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
         Requests a list rebuild when x_{n+1} is farther than sqrt(trigger2) from its position at
         the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
         checked every k steps and trigger = skin/2 - (k - 1) max_move, with steps longer than
-        max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step)."""
+        max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step).
+        Particle i's v_{n-1/2}, species and position at the last build are read here, after the force
+        (read before the force loop in the replica blocks, so that their latency would overlap the
+        gathers, they made the block kernel 25-33 % slower on an H100: 2026-12-25,
+        benchmarks/results/2026-12-25_h100_session25/flag_ab)."""
+        v = load2(vh, i)
+        sp = ldi8(species, i)
+        xb = load2(x_build, i)
         w = dtype(sp) * V0r
         # complete v_n (implicit half-kick), then the explicit half-kick to v_{n+1/2}
         u = implicit_kick(v[0], fe[0], a_x, w, half_dt_m)
@@ -1050,7 +1043,7 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
     ns.block_energy_force = block_energy_force or energy_force
     ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from,
                     row_first=row_first,
-                    integrate=integrate, integrate_loaded=integrate_loaded, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
+                    integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
     return ns
 
 
@@ -1172,7 +1165,6 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
     push = use_smem and smem_mode == "push"
     copy = use_smem and not push
     smem_slots = max(smem, 1) * (2 if push else 1)
-    integrate_loaded = k.funcs["integrate_loaded"]
     integrate = k.funcs["integrate"]
     bin_one = k.funcs["bin_one"]
     row_from_cells = k.funcs["row_from_cells"]
