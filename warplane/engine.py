@@ -287,6 +287,24 @@ class Engine(GraphBlocks, ReplicaBlocks, Readouts):
         self._image.zero_()
         self._step = 0
 
+    def switch_params(self, params_list: Sequence[Params]) -> None:
+        """Change V0, a_x and a_y/a_x of the running replicas in place, at the current step (x_n and
+        v_n are kept; v_{n-1/2} is derived again with the new friction and drive, as after the
+        initial protocol).  Every other parameter must stay as it is (``ValueError`` naming it)."""
+        params_list = list(params_list)
+        if len(params_list) != self._R:
+            raise ValueError(f"params must have one entry per replica ({self._R}), got {len(params_list)}")
+        for old, new in zip(self._params, params_list):
+            if not isinstance(new, Params):
+                raise ValueError(f"params must be a warplane.Params, got {type(new).__name__}")
+            for key in _COMMON + ("init_steps",):
+                if getattr(new, key) != getattr(old, key):
+                    raise ValueError(f"only V0, ax and friction_ratio can change in a running system, not "
+                                     f"'{key}' ({getattr(old, key)!r} -> {getattr(new, key)!r})")
+        self._switch_params(params_list)
+        self._params = params_list
+        self._graphs.clear()  # captured graphs froze the old drive's move bound
+
     def _switch_params(self, params_list: Sequence[Params]) -> None:
         """Change the friction / drive keeping (x_n, v_n) fixed."""
         self._finish()
