@@ -21,13 +21,13 @@ from pathlib import Path
 from typing import Sequence
 
 from .io.thermo import read_thermo  # noqa: F401  (warplane.cli.read_thermo)
+from .plan import plan_for
 from .rundir import (ANALYSIS_DIR, ANALYSIS_FILES, CHECKPOINT_FILE, CONFIG_FILE, EXIT_INTERRUPTED,  # noqa: F401
                      EXIT_IO, EXIT_OK, EXIT_RUN, EXIT_USAGE, MOVIE_FILE, PHI_PLOT_FILE, RUN_FILES, THERMO_FILE,
                      TRAJECTORY_FILE, NotAvailableError, UsageError, _check_resumable, _clear_run_directory,
                      _execute, _finish_outputs, _Frames, _graph_block, _prepare_resume, _remove_leftovers, _Run,
                      _run_directory_check, _say, _signal_name, _simulation_error_message, _thermo_rows,
                      _ThermoCSV, _truncate_thermo, _warn, analyze_run, make_movie, plot_order_parameter)
-from .blocks import choose_step_path
 from .validation import require_int_text
 
 
@@ -328,8 +328,9 @@ def cmd_sweep(args) -> int:
     rc = config.run
     n = len(config.points())
     per_batch = 1 if rc.device == "cpu" else rc.replicas_per_batch
-    if (rc.device != "cpu" and rc.thermo_every % _graph_block()
-            and choose_step_path("auto", rc.device, per_batch, "cells") == "graph"):  # blocks: any step count
+    if (rc.device != "cpu" and rc.thermo_every % _graph_block()   # the replica blocks run any step count
+            and any(plan_for(config.params.replace(L=L).N, per_batch, rc.device).path == "graph"
+                    for L in config.L)):
         _warn(f"thermo_every = {rc.thermo_every} not a multiple of {_graph_block()}: steps between samples run "
               "outside captured CUDA graphs (slower)")
     how = ("one Simulation per point" if per_batch == 1

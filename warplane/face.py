@@ -3,18 +3,15 @@
 view of one :class:`warplane.engine.Engine` with its run loop, bookkeeping and exact state -- and
 :func:`one_replica`, which turns what a writer of one system was given into (engine, replica).
 
-Both stay importable from :mod:`warplane.engine`.  This module does not import the engine at
-import time (the engine imports it).
+The faces stand above the engine: this module imports it, and the engine knows no face.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
+from .engine import Engine
 from .triggers import Trigger
-
-if TYPE_CHECKING:
-    from .engine import Engine
 
 __all__ = ["Face", "one_replica"]
 
@@ -25,6 +22,8 @@ class Face:
     (scalars for a Simulation, arrays for an Ensemble) are the faces' own, computed by the engine."""
 
     _engine: Engine
+    #: True for a face of one system (Simulation), False for R systems (Ensemble)
+    _one_system: bool = False
 
     @classmethod
     def _wrap(cls, engine: Engine):
@@ -174,8 +173,6 @@ class Face:
         Simulation or Ensemble
             The restored object, at the saved step, with no operations attached.
         """
-        from .engine import Engine
-
         return cls._wrap(cls._check_engine(Engine.from_state_dict(state, device=device)))
 
     @classmethod
@@ -187,14 +184,11 @@ def one_replica(source, replica, who: str) -> tuple[Engine, int]:
     """``(engine, replica index)`` of what a writer of one system was given: a
     :class:`~warplane.Simulation` (replica None or 0), or an :class:`~warplane.Ensemble` with an
     explicit ``replica``.  An Ensemble without one is refused (a ValueError naming ``replica``)."""
-    from .ensemble import Ensemble
-    from .simulation import Simulation
-
-    if isinstance(source, Simulation):
+    if isinstance(source, Face) and source._one_system:
         if replica not in (None, 0):
             raise ValueError(f"{who}: replica = {replica!r} given with a Simulation (one system: replica 0)")
         return source.engine, 0
-    if isinstance(source, Ensemble):
+    if isinstance(source, Face):
         if replica is None:
             raise ValueError(f"{who} was given an Ensemble of {source.R} replicas without a replica: pass "
                              f"replica=<index in [0, {source.R - 1}]> to choose the system it writes")

@@ -126,7 +126,7 @@ def _simulation_error_message(err, out: Path, checkpoint_step: int | None) -> st
 
 def _graph_block() -> int:
     """Steps per captured CUDA graph of a Simulation made with the default arguments."""
-    from .engine import GRAPH_BLOCK
+    from .plan import GRAPH_BLOCK
 
     return GRAPH_BLOCK
 
@@ -142,7 +142,7 @@ class _Run:
         self.every = {"thermo": rc.thermo_every, "trajectory": rc.trajectory_every,
                       "checkpoint": rc.checkpoint_every}
         self.chunk = 200 if sim.device == "cpu" else 1000
-        if sim.device != "cpu" and sim.engine._step_path == "graph":  # the replica blocks run any step count
+        if sim.device != "cpu" and sim.engine.plan.path == "graph":  # the replica blocks run any step count
             block = _graph_block()
             odd = [f"{k}_every = {v}" for k, v in self.every.items() if v % block]
             if odd:

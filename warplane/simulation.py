@@ -15,8 +15,10 @@ import numpy as np
 
 from typing import Callable
 
-from .engine import (CHECK_EVERY, GRAPH_BLOCK, MAX_MOVE, MAX_STEP, PROTOCOL_CHUNK, STATE_FORMAT, THERMO_SUMS, Engine,  # noqa: F401
-                     ProtocolInterrupted, SimulationError)
+from .engine import PROTOCOL_CHUNK, STATE_FORMAT, THERMO_SUMS, Engine  # noqa: F401 (re-exported)
+from .errors import MAX_STEP, ProtocolInterrupted, SimulationError  # noqa: F401 (re-exported)
+from .plan import GRAPH_BLOCK  # noqa: F401 (re-exported)
+from .steppers.graphs import CHECK_EVERY, MAX_MOVE  # noqa: F401 (re-exported)
 from .face import Face
 from .params import Params
 from .state import Snapshot
@@ -70,6 +72,8 @@ class Simulation(Face):
         initial protocol; when it returns True the constructor raises
         :class:`~warplane.ProtocolInterrupted` (e.g. on Ctrl-C).  Default None: never polled.
     """
+
+    _one_system = True
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
                  skin: float = 0.4, graph_block: int | None = None, neighbor_builder: str | None = None,

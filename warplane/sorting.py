@@ -134,13 +134,15 @@ def get_sort_kernels(dtype):
 class ParticleOrder:
     """The slot order of an engine's particles: the tag map and the sorter.
 
-    ``engine`` is the :class:`~warplane.engine.Engine` whose arrays are reordered; the engine
-    holds one ParticleOrder, created after its arrays.  ``tag`` is None while the order is the
-    original one (nothing is permuted on read-out then: the unsorted path is unchanged bit for bit).
+    ``state`` is the :class:`~warplane.device_state.DeviceState` whose arrays are reordered (an
+    engine holds one ParticleOrder); on CUDA sorts fall on whole graph blocks of ``graph_block``
+    steps.  ``tag`` is None while the order is the original one (nothing is permuted on read-out
+    then: the unsorted path is unchanged bit for bit).
     """
 
-    def __init__(self, engine, sort_every: int = 0):
-        self._e = engine
+    def __init__(self, state, sort_every: int = 0, graph_block: int | None = None):
+        self._e = state
+        self._block = graph_block
         self.sort_every = check_sort_every(sort_every)
         self.tag: wp.array | None = None   # device, int32; None = identity
         self._tag_host: np.ndarray | None = None
@@ -152,7 +154,7 @@ class ParticleOrder:
     def period(self) -> int:
         """Steps between sorts (``sort_every``, rounded up to whole graph blocks on CUDA)."""
         e = self._e
-        return sort_period(self.sort_every, None if e.device == "cpu" else e._graph_block)
+        return sort_period(self.sort_every, None if e.device == "cpu" else self._block)
 
     def advance(self, steps: int, run) -> None:
         """Run ``steps`` steps through ``run(k)`` in chunks that end at multiples of :attr:`period`
@@ -164,9 +166,9 @@ class ParticleOrder:
             if K == 0:
                 run(steps)
                 return
-            if e._step % K == 0:
+            if e.step % K == 0:
                 self.sort()
-            k = min(steps, K - e._step % K)
+            k = min(steps, K - e.step % K)
             run(k)
             steps -= k
 
@@ -174,9 +176,9 @@ class ParticleOrder:
     def _buffers(self):
         e = self._e
         if self._scratch is None:
-            N = e._N
+            N = e.N
             dev = e.device
-            k = e._k
+            k = e.k
             self._scratch = dict(
                 keys=wp.zeros(2 * N, dtype=wp.int64, device=dev),
                 values=wp.zeros(2 * N, dtype=int, device=dev),
@@ -184,33 +186,33 @@ class ParticleOrder:
                 image=wp.zeros(N, dtype=wp.vec2i, device=dev), species=wp.zeros(N, dtype=wp.int8, device=dev),
                 tag=wp.zeros(N, dtype=int, device=dev))
         if self.tag is None:
-            self.tag = wp.array(np.arange(e._N, dtype=np.int32), dtype=int, device=e.device)
+            self.tag = wp.array(np.arange(e.N, dtype=np.int32), dtype=int, device=e.device)
         return self._scratch
 
     def sort(self) -> None:
         """Reorder the particles along the Hilbert curve now (per replica) and request a list rebuild."""
         e = self._e
-        p = e._params[0]
+        p = e.params[0]
         dev = e.device
         s = self._buffers()
-        sort_keys, gather = get_sort_kernels(e._k.dtype)
+        sort_keys, gather = get_sort_kernels(e.k.dtype)
         nc = max(1, int(p.L // p.sigma))
         bits = _curve_bits(nc)
-        x = e._x[e._parity]
-        wp.launch(sort_keys, dim=e._N, inputs=[x, e._n, e._k.dtype(nc / p.L), nc, bits, s["keys"], s["values"]],
+        x = e.x[e.parity]
+        wp.launch(sort_keys, dim=e.N, inputs=[x, e.n, e.k.dtype(nc / p.L), nc, bits, s["keys"], s["values"]],
                   device=dev)
-        end_bit = 2 * bits + max(1, int(e._R - 1).bit_length())
-        wp.utils.radix_sort_pairs(s["keys"], s["values"], e._N, 0, min(63, end_bit))
-        wp.launch(gather, dim=e._N, inputs=[s["values"], x, e._vh, e._image, e._species, self.tag,
+        end_bit = 2 * bits + max(1, int(e.R - 1).bit_length())
+        wp.utils.radix_sort_pairs(s["keys"], s["values"], e.N, 0, min(63, end_bit))
+        wp.launch(gather, dim=e.N, inputs=[s["values"], x, e.vh, e.image, e.species, self.tag,
                                             s["x"], s["vh"], s["image"], s["species"], s["tag"]], device=dev)
         # copy back into the same arrays: recorded launches and captured graphs keep their pointers
         wp.copy(x, s["x"])
-        wp.copy(e._vh, s["vh"])
-        wp.copy(e._image, s["image"])
-        wp.copy(e._species, s["species"])
+        wp.copy(e.vh, s["vh"])
+        wp.copy(e.image, s["image"])
+        wp.copy(e.species, s["species"])
         wp.copy(self.tag, s["tag"])
         self._tag_host = None
-        e._rebuild.fill_(1)       # rows hold old slot indices: rebuild before the next force
+        e.rebuild.fill_(1)       # rows hold old slot indices: rebuild before the next force
         self.sorts += 1
 
     # ---------------------------------------------------------------- read-out and state
@@ -253,10 +255,10 @@ class ParticleOrder:
         if "tag" not in state:
             return arrays
         tag = np.asarray(state["tag"], dtype=np.int32)
-        N = self._e._N
+        N = self._e.N
         if tag.shape != (N,) or not np.array_equal(np.sort(tag), np.arange(N)):
             raise ValueError("state 'tag' must be a permutation of 0 .. N-1")
-        n = self._e._n
+        n = self._e.n
         if np.any(tag // n != np.arange(N) // n):
             raise ValueError("state 'tag' moves particles between replicas")
         self.tag = wp.array(tag, dtype=int, device=self._e.device)

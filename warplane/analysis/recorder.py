@@ -47,7 +47,7 @@ class Recorder:
         self.every = _every("every", every)
         self._engine, self.replica = None, replica
         if hasattr(sim, "engine"):     # a Simulation or Ensemble (Warp is loaded then)
-            from ..engine import one_replica
+            from ..face import one_replica
             from ..ensemble import Ensemble
 
             if replica is not None or (isinstance(sim, Ensemble) and accumulators):

@@ -85,7 +85,7 @@ def save_checkpoint(sim, path: str | os.PathLike, extra: Mapping[str, Any] | Non
     if replica is None:
         state = sim.state_dict()
     else:
-        from ..engine import one_replica
+        from ..face import one_replica
 
         engine, r = one_replica(sim, replica, "save_checkpoint")
         state = engine.state_dict(replica=r)

@@ -43,7 +43,7 @@ LOG_PREFIX = "warplane/"
 
 
 def _is_face(obj) -> bool:
-    from ..engine import Face
+    from ..face import Face
 
     return isinstance(obj, Face)
 
@@ -161,7 +161,7 @@ class GSDWriter:
             raise ValueError(f"flush_every must be a positive integer, got {flush_every!r}")
         self._replica = None
         if _is_face(sim_or_params):
-            from ..engine import one_replica
+            from ..face import one_replica
 
             engine, self._replica = one_replica(sim_or_params, replica, "GSDWriter")
             self._sim = sim_or_params
@@ -218,7 +218,7 @@ class GSDWriter:
         if source is None or (source is self._sim and replica is None):
             source, replica = self._sim, self._replica
         if _is_face(source):
-            from ..engine import one_replica
+            from ..face import one_replica
 
             engine, r = one_replica(source, replica, "GSDWriter.write")
             snap = engine.snapshot(r)

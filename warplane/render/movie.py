@@ -131,7 +131,7 @@ class MovieWriter:
             Replica of an Ensemble, in [0, R - 1]; default None: the constructor's ``replica``.
             With a Simulation only None or 0.
         """
-        from ..engine import one_replica
+        from ..face import one_replica
 
         engine, r = one_replica(sim, self.replica if replica is None else replica, "MovieWriter.capture")
         if self.renderer is None:

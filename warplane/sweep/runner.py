@@ -407,7 +407,7 @@ def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_
                            dmxs[i] if settings.demixing_every else None)
         res.update(device=sim.device, device_name=card, precision=sim.precision,
                    replicas_in_batch=len(batch), batch_wall_seconds=wall,
-                   step_path=sim.engine._step_path,  # how it was stepped (same trajectory either way)
+                   step_path=sim.engine.plan.path,  # how it was stepped (same trajectory either way)
                    unsafe_blocks=sim.unsafe_blocks)   # CUDA graph blocks redone (since a resume)
         if sim.sort_every:          # as the simulation ran it
             res["sort_every"] = sim.sort_every
