@@ -1,4 +1,4 @@
-"""The replica-block step path (warplane.blocks) on the CPU, where a block is one thread: the same
+"""The replica-block step path (warplane.steppers.blocks) on the CPU, where a block is one thread: the same
 trajectory as the launch-per-step loop with full rows, bit for bit; overflow, error and the choice
 of the path.  Its CUDA counterparts (many threads a block, against the captured graphs) are in
 tests/test_cuda.py."""
@@ -8,7 +8,6 @@ import pytest
 import warp as wp
 
 import warplane as wl
-from warplane.blocks import MIN_REPLICAS, choose_step_path
 from warplane.engine import Engine
 
 BASE = wl.Params(L=16.0, V0=4.0, ax=5.0, init_steps=100)
@@ -27,8 +26,8 @@ def engines(**kw):
 
 def full_rows(e):
     """The CPU loop with full rows (the CUDA step's sum), not the CPU's pair-once evaluation."""
-    e._serial_step = False
-    e._graphs.clear()
+    e.state.serial_step = False
+    e.stepper.invalidate()
     return e
 
 
@@ -68,12 +67,12 @@ def test_blocks_grow_overflowing_rows_and_cells_and_redo_the_chunk():
                                           step_path="graph"))
     eng = Engine.from_snapshots(host.params, snaps, [0, 1, 2], device="cpu", neighbor_builder="cells",
                                 step_path="blocks", graph_block=64)
-    nl = eng._nlist
+    nl = eng.state.nlist
     nl.capacity = 2
-    nl.nbr = wp.zeros((2, eng._N), dtype=int, device="cpu")
+    nl.nbr = wp.zeros((2, eng.state.N), dtype=int, device="cpu")
     nl.cell_capacity = 1
     nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device="cpu")
-    eng._rebuild.fill_(1)
+    eng.state.rebuild.fill_(1)
     ref.run(130)
     eng.run(130)
     assert nl.capacity > 2 and nl.cell_capacity > 1
@@ -85,9 +84,9 @@ def test_blocks_report_a_nan_at_its_exact_step_and_stop():
     """A chunk that goes bad is run again a step at a time from its start: the error names the exact
     step, and the engine is left at that step (its step count and state agree, as the host loop's)."""
     _, eng = engines()
-    x = eng._x[eng._parity].numpy()
+    x = eng.state.x[eng.state.parity].numpy()
     x[5, 1] = np.nan
-    eng._x[eng._parity].assign(x)
+    eng.state.x[eng.state.parity].assign(x)
     with pytest.raises(wl.SimulationError, match=r"went bad at step 1 .*NaN") as err:
         eng.run(200)
     assert err.value.step == 1 and eng.step == 1
@@ -101,10 +100,10 @@ def test_blocks_report_a_blow_up_mid_chunk_at_the_host_loops_step():
     for path in ("graph", "blocks"):
         eng = Engine.initial([p], [3], device="cpu", step_path=path, graph_block=64)
         eng.run(10)
-        x = eng._x[eng._parity].numpy()
+        x = eng.state.x[eng.state.parity].numpy()
         x[1] = (x[0] + np.array([0.3, 0.0])) % p.L
-        eng._x[eng._parity].assign(x)
-        eng._rebuild.fill_(1)
+        eng.state.x[eng.state.parity].assign(x)
+        eng.state.rebuild.fill_(1)
         with pytest.raises(wl.SimulationError, match="blew up") as err:
             eng.run(100)
         runs[path] = (err.value.step, eng.step, str(err.value).split(":")[0])
@@ -112,48 +111,79 @@ def test_blocks_report_a_blow_up_mid_chunk_at_the_host_loops_step():
     assert 10 < runs["blocks"][0] < 74 and "at step" in runs["blocks"][2]
 
 
-def test_step_path_choice_and_bad_values(monkeypatch):
-    import warplane.blocks
+def test_the_plan_takes_the_blocks_for_small_replicas_and_the_graphs_for_large_ones():
+    """plan_for on an H100's figures (132 multiprocessors, sm_90), no GPU needed: the replica blocks
+    while a replica is at most BLOCKS_UP_TO[its cluster] particles, the graphs beyond; the CPU's host
+    loop; an explicit path wins; the blocks need the cells builder."""
+    from warplane.plan import BLOCKS_UP_TO, Plan, plan_for
 
-    monkeypatch.delenv("WARPLANE_STEP_PATH", raising=False)
-    assert MIN_REPLICAS == 1  # the blocks win from one replica on (docs/performance.md, 2026-12-24)
-    assert choose_step_path("auto", "cuda:0", 8, "cells") == "blocks"
-    assert choose_step_path("auto", "cuda:0", 1, "cells") == "blocks"
-    assert choose_step_path("auto", "cuda:0", 1, "hashgrid") == "graph"
-    monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", None)  # None: "auto" never takes the blocks
-    assert choose_step_path("auto", "cuda:0", 1024, "cells") == "graph"
-    monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", 16)
-    MIN = 16
-    assert choose_step_path("auto", "cuda:0", MIN, "cells") == "blocks"
-    assert choose_step_path("auto", "cuda:0", MIN - 1, "cells") == "graph"
-    assert choose_step_path("auto", "cuda:0", MIN, "hashgrid") == "graph"
-    assert choose_step_path("auto", "cpu", 10 * MIN, "cells") == "graph"
-    assert choose_step_path("blocks", "cpu", 1, "cells") == "blocks"
-    monkeypatch.setenv("WARPLANE_STEP_PATH", "graph")
-    assert choose_step_path("auto", "cuda:0", MIN, "cells") == "graph"
-    assert choose_step_path("blocks", "cuda:0", MIN, "cells") == "blocks"  # an explicit path wins
-    monkeypatch.setenv("WARPLANE_STEP_PATH", "fastest")
-    with pytest.raises(ValueError, match="WARPLANE_STEP_PATH must be one of"):
-        choose_step_path("auto", "cuda:0", 1, "cells")
-    monkeypatch.delenv("WARPLANE_STEP_PATH")
+    h100 = dict(device="cuda:0", sm_count=132, arch=90)
+    one = plan_for(6400, 1, **h100)
+    assert one == Plan("blocks", block_dim=416, cluster=16, registers=64)
+    assert plan_for(6400, 64, **h100).cluster == 2 and plan_for(6400, 64, **h100).block_dim == 800
+    assert plan_for(BLOCKS_UP_TO[16], 1, **h100).path == "blocks"
+    assert plan_for(BLOCKS_UP_TO[16] + 1, 1, **h100).path == "graph"
+    assert plan_for(25600, 8, **h100).path == "blocks" and plan_for(102400, 8, **h100).path == "graph"
+    assert plan_for(102400, 64, **h100).path == "blocks" and plan_for(409600, 32, **h100).path == "graph"
+    assert plan_for(1638400, 1, **h100) == Plan("graph")
+    assert plan_for(6400, 1, **h100, builder="hashgrid").path == "graph"
+    assert plan_for(6400, 1, **h100, step_path="graph").path == "graph"
+    assert plan_for(1638400, 1, **h100, step_path="blocks").path == "blocks"
+    assert plan_for(6400, 1, "cpu") == Plan("host") and plan_for(6400, 64, "cpu").path == "host"
+    assert plan_for(6400, 1, "cpu", step_path="blocks").path == "blocks"
+    # graph_block: steps a graph, and a launch where given (whole rebuild-test periods)
+    assert plan_for(6400, 1, **h100).launch_steps == 5000
+    assert plan_for(6400, 1, **h100, graph_block=98) == one.replace(graph_block=100, launch_steps=100)
+    assert plan_for(6400, 1, arch=80, sm_count=108, device="cuda:0").cluster == 1  # no clusters before sm_90
     with pytest.raises(ValueError, match="step_path must be one of"):
-        wl.Simulation(BASE.replace(init_steps=0), step_path="fast")
+        plan_for(6400, 1, **h100, step_path="fastest")
     with pytest.raises(ValueError, match="needs neighbor_builder = 'cells'"):
-        wl.Simulation(BASE.replace(init_steps=0), step_path="blocks", neighbor_builder="hashgrid")
-    # WARPLANE_MIN_REPLICAS: another threshold for "auto", without editing the code
-    monkeypatch.setenv("WARPLANE_MIN_REPLICAS", "1")
-    assert choose_step_path("auto", "cuda:0", 1, "cells") == "blocks"
-    assert choose_step_path("auto", "cuda:0", 1, "hashgrid") == "graph"   # the blocks need the cells
-    assert choose_step_path("auto", "cpu", 4, "cells") == "graph"
-    assert choose_step_path("graph", "cuda:0", 4, "cells") == "graph"      # an explicit path wins
-    for bad in ("0", "-2", "many", "1.5"):
-        monkeypatch.setenv("WARPLANE_MIN_REPLICAS", bad)
-        with pytest.raises(ValueError, match="WARPLANE_MIN_REPLICAS must be a whole number >= 1"):
-            choose_step_path("auto", "cuda:0", 1, "cells")
+        plan_for(6400, 1, **h100, step_path="blocks", builder="hashgrid")
 
 
-def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(monkeypatch):
-    from warplane.blocks import MAX_CLUSTER, MAX_NONPORTABLE_CLUSTER, NONPORTABLE_REPLICAS, _env_cluster, cluster_size
+def test_the_plan_picks_the_measured_fastest_path_at_each_size_of_the_stored_measurements():
+    """Checks plan_for against the stored H100 timings (benchmarks/plan_measurements.json, from a flowing
+    state): at every tabulated (N, replicas) the path "auto" plans is within 5 % of the fastest path
+    measured there (the spatial sort, which changes the sums' order, is not a path)."""
+    import json
+    from pathlib import Path
+
+    from warplane.plan import plan_for
+
+    data = json.loads((Path(__file__).parents[1] / "benchmarks" / "plan_measurements.json").read_text())
+    times: dict = {}
+    for r in data["rows"]:
+        if "us_per_step" in r and r["path"] in ("graph", "blocks") and not r["sort_every"]:
+            times.setdefault((r["N"], r["replicas"]), {})[r["path"]] = r["us_per_step"]
+    assert len(times) >= 12
+    for (n, R), t in times.items():
+        path = plan_for(n, R, "cuda:0", sm_count=132, arch=90).path
+        assert t[path] <= 1.05 * min(t.values()), (n, R, path, t)
+
+
+def test_a_plan_is_validated_and_an_explicit_one_is_kept():
+    from warplane.plan import Plan
+
+    for bad, match in ((dict(path="gpu"), "Plan.path must be one of"),
+                       (dict(path="blocks", block_dim=100), "multiple of 32"),
+                       (dict(path="blocks", cluster=3), "power of two"),
+                       (dict(path="graph", graph_block=1), "graph_block must be a whole number >= 2"),
+                       (dict(path="blocks", launch_steps=0), "launch_steps must be a whole number >= 1")):
+        with pytest.raises(ValueError, match=match):
+            Plan(**bad)
+    p = BASE.replace(init_steps=0)
+    e = Engine.initial([p], [0], device="cpu", step_path=Plan("blocks", launch_steps=300))
+    assert e.plan == Plan("blocks", launch_steps=300) and e.stepper.path == "blocks"
+    with pytest.raises(ValueError, match="path 'graph' needs a CUDA device"):
+        Engine.initial([p], [0], device="cpu", step_path=Plan("graph"))
+    with pytest.raises(ValueError, match="step_path must be one of"):
+        wl.Simulation(p, step_path="fast")
+    with pytest.raises(ValueError, match="needs neighbor_builder = 'cells'"):
+        wl.Simulation(p, step_path="blocks", neighbor_builder="hashgrid")
+
+
+def test_cluster_size_fills_the_multiprocessors():
+    from warplane.plan import MAX_CLUSTER, MAX_NONPORTABLE_CLUSTER, NONPORTABLE_REPLICAS, cluster_size
 
     assert cluster_size(1, 132, 90) == cluster_size(2, 132, 90) == MAX_NONPORTABLE_CLUSTER == 16
     assert NONPORTABLE_REPLICAS == 4
@@ -163,90 +193,27 @@ def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(mo
     assert cluster_size(16, 132, 90) == 8 and cluster_size(32, 132, 90) == 4 and cluster_size(64, 132, 90) == 2
     assert cluster_size(66, 132, 90) == 2 and cluster_size(67, 132, 90) == 1 and cluster_size(256, 132, 90) == 1
     assert cluster_size(1, 132, 80) == 1          # no clusters before sm_90
-    assert _env_cluster() == 0
-    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "2")
-    assert _env_cluster() == 2
-    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "16")  # a non-portable size of sm_90
-    assert _env_cluster() == 16
-    for bad in ("3", "32"):
-        monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", bad)
-        with pytest.raises(ValueError, match="WARPLANE_BLOCK_CLUSTER must be a power of two <= 16"):
-            _env_cluster()
 
 
-def test_smem_plan_takes_two_copies_or_one_where_they_fit_and_the_switches_choose(monkeypatch):
-    import warplane.blocks as B
+def test_block_registers_by_blocks_a_multiprocessor():
+    from warplane.plan import block_registers
 
-    monkeypatch.delenv("WARPLANE_BLOCK_SMEM", raising=False)
-
-    H200 = 232448  # opt-in shared memory a block of an H100 / H200 (227 KiB)
-    assert B.SMEM is False and B.smem_plan(6400, 8, 1024, H200) == (0, "")   # the default: global gathers
-    monkeypatch.setattr(B, "SMEM", None)                                      # None: what fits
-    assert B.smem_plan(6400, 8, 1024, H200) == (6400, "push")     # float32, N = 6400: 2 x 51.2 kB
-    assert B.smem_plan(6400, 16, 1024, H200) == (6400, "push")    # float64: 2 x 102.4 kB
-    assert B.smem_plan(14000, 8, 1024, H200) == (14000, "push")
-    assert B.smem_plan(14500, 8, 1024, H200) == (14500, "copy")   # 2 x 116 kB + 5 kB: one copy only
-    assert B.smem_plan(28000, 8, 1024, H200) == (28000, "copy")
-    assert B.smem_plan(29000, 8, 1024, H200) == (0, "")           # 232 kB + the allocator's 4 kB: none
-    assert B.smem_plan(6400, 8, 1024, 48 * 1024) == (0, "")       # a card without the opt-in
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "0")
-    assert B.smem_plan(6400, 8, 1024, H200) == (0, "")
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "copy")
-    assert B.smem_plan(6400, 8, 1024, H200) == (6400, "copy")
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "push")
-    assert B.smem_plan(20000, 8, 1024, H200) == (20000, "copy")   # push asked, one copy fits
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "yes")
-    with pytest.raises(ValueError, match="WARPLANE_BLOCK_SMEM must be 0, copy or push"):
-        B.smem_plan(6400, 8, 1024, H200)
-    monkeypatch.delenv("WARPLANE_BLOCK_SMEM")
-    monkeypatch.setattr(B, "SMEM", False)
-    assert B.smem_plan(6400, 8, 1024, H200) == (0, "")
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "push")             # the environment overrides SMEM
-    assert B.smem_plan(6400, 8, 1024, H200) == (6400, "push")
-    monkeypatch.delenv("WARPLANE_BLOCK_SMEM")
-    assert B.smem_plan(6400, 8, 1024, H200) == (0, "")
-    monkeypatch.setattr(B, "SMEM", "copy")
-    assert B.smem_plan(6400, 8, 1024, H200) == (6400, "copy")
-    monkeypatch.setattr(B, "SMEM", "fast")
-    with pytest.raises(ValueError, match="SMEM must be None, False, 'copy' or 'push'"):
-        B.smem_plan(6400, 8, 1024, H200)
-
-
-def test_block_registers_default_and_environment(monkeypatch):
-    import warplane.blocks as B
-    from warplane import kernels as K
-    import warp as wp
-
-    monkeypatch.delenv("WARPLANE_BLOCK_REGS", raising=False)
-    assert B.REGS is None
-    # 64 registers where each multiprocessor gets at most one block of the launch, else the compiler's
-    assert B.block_registers(128, 132) == 64 and B.block_registers(132, 132, 1024) == 64
+    # 64 registers where each multiprocessor gets at most one block of the launch
+    assert block_registers(128, 132, 1024) == 64 and block_registers(132, 132, 1024) == 64
     # two blocks a multiprocessor where there are more blocks
-    assert B.block_registers(256, 132) == 32 and B.block_registers(133, 132) == 32
-    assert B.block_registers(64, 132, 512) == 64 and B.block_registers(256, 132, 512) == 64
-    assert B.block_registers(64, 132, 2048) == 32
-    assert B.block_registers() == 0   # nothing known of the launch
-    monkeypatch.setattr(B, "REGS", 48)
-    assert B.block_registers(128, 132) == 48
-    monkeypatch.setattr(B, "REGS", None)
-    monkeypatch.setenv("WARPLANE_BLOCK_REGS", "64")
-    assert B.block_registers() == 64 and B.block_registers(256, 132) == 64
-    monkeypatch.setenv("WARPLANE_BLOCK_REGS", "0")
-    assert B.block_registers(128, 132) == 0
-    monkeypatch.setenv("WARPLANE_BLOCK_REGS", "many")
-    with pytest.raises(ValueError, match="WARPLANE_BLOCK_REGS must be a number of registers"):
-        B.block_registers()
-    with pytest.raises(ValueError, match=r"max_registers must be in 1\.\.64 for 1024 threads a block"):
-        K.get_block_kernel(K.get_kernels(wp.float32, "wca"), 1024, max_registers=80)
+    assert block_registers(256, 132, 1024) == 32 and block_registers(133, 132, 1024) == 32
+    assert block_registers(64, 132, 512) == 64 and block_registers(256, 132, 512) == 64
+    assert block_registers(64, 132, 2048) == 32
+    assert block_registers(0, 0, 1024) == 0   # nothing known of the launch
 
 
 def test_block_size_spreads_the_particles_over_full_rounds():
     """The threads of a replica's block: as few rounds of particles a thread as MAX_BLOCK_DIM allows, the
     block just large enough for them (a multiple of the warp), so no round is left to a few warps."""
     import math
-    import warplane.blocks as B
+    import warplane.plan as B
 
-    assert B.BLOCK_DIM is None and B.MAX_BLOCK_DIM == 1024
+    assert B.MAX_BLOCK_DIM == 1024
     assert B.block_size(6400, 2) == 800    # 4 full rounds (1024 threads: 3 rounds and 256 particles)
     assert B.block_size(6400, 8) == 800    # one system on 8 blocks: one round, 6400 threads
     assert B.block_size(6400, 1) == 928    # 7 rounds of 928 (6496 slots) against 7 of 1024 (7168)
@@ -283,39 +250,32 @@ def test_simulation_from_snapshot_takes_a_step_path():
     p = wl.Params(L=12.0, init_steps=0)
     snap = wl.Simulation(p, seed=1).snapshot()
     sim = wl.Simulation.from_snapshot(p, snap, step_path="blocks")
-    assert sim.engine._step_path == "blocks"
+    assert sim.engine.plan.path == "blocks"
     sim.run(20)
     assert sim.step == 20 and np.isfinite(sim.snapshot().positions).all()
-    assert wl.Simulation.from_snapshot(p, snap).engine._step_path == "graph"   # the CPU's own loop
+    assert wl.Simulation.from_snapshot(p, snap).engine.plan.path == "host"   # the CPU's own loop
     with pytest.raises(ValueError, match="step_path"):
         wl.Simulation.from_snapshot(p, snap, step_path="fastest")
 
 
 def test_a_launch_runs_launch_steps_unless_graph_block_is_given_and_a_state_keeps_the_choice(monkeypatch):
-    import warplane.blocks as B
+    from warplane.plan import LAUNCH_STEPS, Plan
+    from warplane.steppers.blocks import ReplicaBlocks
 
     p = BASE.replace(init_steps=0)
     seen = []
-    real = Engine._launch_blocks
-    monkeypatch.setattr(Engine, "_launch_blocks", lambda self, n: (seen.append(n), real(self, n)))
-    monkeypatch.setattr(B, "LAUNCH_STEPS", 400)  # (5000 by default: a shorter run here)
-    e = Engine.initial([p], [0], device="cpu", step_path="blocks")
-    e.run(2 * B.LAUNCH_STEPS + 36)
-    assert seen == [B.LAUNCH_STEPS, B.LAUNCH_STEPS, 36]
-    seen.clear()
-    monkeypatch.setenv("WARPLANE_BLOCK_STEPS", "300")
-    e.run(700)
-    assert seen == [300, 300, 100]
-    for bad in ("1", "x"):
-        monkeypatch.setenv("WARPLANE_BLOCK_STEPS", bad)
-        with pytest.raises(ValueError, match="WARPLANE_BLOCK_STEPS must be a whole number >= 2"):
-            B.launch_steps()
-    monkeypatch.delenv("WARPLANE_BLOCK_STEPS")
+    real = ReplicaBlocks._launch
+    monkeypatch.setattr(ReplicaBlocks, "_launch", lambda self, n: (seen.append(n), real(self, n)))
+    e = Engine.initial([p], [0], device="cpu", step_path=Plan("blocks", launch_steps=400))
+    e.run(2 * 400 + 36)
+    assert seen == [400, 400, 36]
     # a given graph_block is the launch's length too; a state written with the default resumes with it
     seen.clear()
     g = Engine.initial([p], [0], device="cpu", step_path="blocks", graph_block=64)
     g.run(150)
     assert seen == [64, 64, 22]
-    assert Engine.from_state_dict(e.state_dict())._launch_steps is None
-    assert Engine.from_state_dict(g.state_dict())._launch_steps == 64
-    assert e.state_dict()["graph_block"] == 200 and g.state_dict()["graph_block"] == 64  # the stored format
+    d = Engine.initial([p], [0], device="cpu", step_path="blocks")
+    assert d.plan.launch_steps == LAUNCH_STEPS == 5000
+    assert Engine.from_state_dict(d.state_dict(), step_path="blocks").plan.launch_steps == LAUNCH_STEPS
+    assert Engine.from_state_dict(g.state_dict(), step_path="blocks").plan.launch_steps == 64
+    assert d.state_dict()["graph_block"] == 200 and g.state_dict()["graph_block"] == 64  # the stored format

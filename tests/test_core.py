@@ -265,15 +265,15 @@ def test_serial_half_row_step_matches_full_row_step():
     snap = wl.Simulation(p, seed=9).snapshot()
     half = wl.Simulation.from_snapshot(p, snap)
     full = wl.Simulation.from_snapshot(p, snap)
-    full.engine._serial_step = False
-    assert half.engine._serial_step
+    full.engine.state.serial_step = False
+    assert half.engine.state.serial_step
     half.run(1)
     full.run(1)
     np.testing.assert_allclose(half.snapshot().velocities, full.snapshot().velocities, rtol=0, atol=1e-12)
     half.run(300)
     full.run(300)
     np.testing.assert_allclose(half.snapshot().positions, full.snapshot().positions, rtol=0, atol=1e-8)
-    assert np.abs(half.engine._f_acc.numpy()).max() == 0.0  # the scatter buffer is left clean
+    assert np.abs(half.engine.state.f_acc.numpy()).max() == 0.0  # the scatter buffer is left clean
 
 
 def test_cell_builder_matches_hashgrid_builder():
@@ -286,7 +286,7 @@ def test_cell_builder_matches_hashgrid_builder():
 
 def _list_arrays(sim):
     """(rows with the slots past each count set to -1, counts, row starts) of the Verlet list."""
-    nl = sim.engine._nlist
+    nl = sim.engine.state.nlist
     nbr, count = nl.nbr.numpy().copy(), nl.count.numpy().copy()
     nbr[np.arange(nbr.shape[0])[:, None] >= count[None, :]] = -1
     return nbr, count, nl.first.numpy().copy()
@@ -305,13 +305,13 @@ def test_one_thread_cpu_build_matches_the_per_particle_kernels_and_stores_row_st
     one = wl.Simulation.from_snapshot(p, snap)
     per = wl.Simulation.from_snapshot(p, snap)
     hg = wl.Simulation.from_snapshot(p, snap, neighbor_builder="hashgrid")
-    assert one.engine._nlist.serial_build
-    per.engine._nlist.serial_build = False
+    assert one.engine.state.nlist.serial_build
+    per.engine.state.nlist.serial_build = False
     for sim in (one, per, hg):
         sim.run(300)
         assert sim.engine.neighbor_list_builds >= 3
-        sim.engine._rebuild.fill_(1)
-        sim.engine._ensure_list()
+        sim.engine.state.rebuild.fill_(1)
+        sim.engine.state.ensure_list()
     a, b, c = _list_arrays(one), _list_arrays(per), _list_arrays(hg)
     for u, v, w in zip(a, b, c):
         assert np.array_equal(u, v) and np.array_equal(u, w)
@@ -324,10 +324,10 @@ def test_one_thread_cpu_build_matches_the_per_particle_kernels_and_stores_row_st
     assert 0 < first.mean() < count.mean()
     assert np.array_equal(row_first(nbr, count), first)
     # each row against an O(N^2) search at the build positions
-    xb = one.engine._nlist.x_build.numpy()[:, :2]
+    xb = one.engine.state.nlist.x_build.numpy()[:, :2]
     d = xb[:, None, :] - xb[None, :, :]
     d -= p.L * np.round(d / p.L)
-    close = (d ** 2).sum(-1) < one.engine._nlist.r_list ** 2
+    close = (d ** 2).sum(-1) < one.engine.state.nlist.r_list ** 2
     np.fill_diagonal(close, False)
     for i in range(n):
         assert list(nbr[:count[i], i]) == list(np.flatnonzero(close[i]))
@@ -342,16 +342,16 @@ def test_state_holding_the_list_restores_row_starts():
     p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=100)
     sim = wl.Simulation(p, seed=4).run(150)
     e = sim.engine
-    nl = e._nlist
+    nl = e.state.nlist
     state = sim.state_dict()
     xb = nl.x_build.numpy()
     assert xb.shape == (p.N, 2) and state["x"].shape == (p.N, 3) and not state["x"][:, 2].any()
     # those checkpoints hold x_build, like x, as (N, 3) with z = 0
     state.update(nbr=nl.nbr.numpy().copy(), nbr_count=nl.count.numpy().copy(),
-                 x_build=np.column_stack([xb, np.zeros(p.N)]), rebuild=int(e._rebuild.numpy()[0]))
+                 x_build=np.column_stack([xb, np.zeros(p.N)]), rebuild=int(e.state.rebuild.numpy()[0]))
     first = nl.first.numpy().copy()
     back = wl.Simulation.from_state_dict(state)
-    assert np.array_equal(back.engine._nlist.first.numpy(), first)
+    assert np.array_equal(back.engine.state.nlist.first.numpy(), first)
     a, b = sim.run(200).snapshot(), back.run(200).snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
 
@@ -408,14 +408,14 @@ def test_list_capacity_grows_when_crowded():
     p = wl.Params(L=12.0, density=1.0, V0=4.0, init_steps=0)
     snap = wl.Simulation(p, seed=1).snapshot()
     sim = wl.Simulation.from_snapshot(p, snap)
-    nl = sim.engine._nlist
+    nl = sim.engine.state.nlist
     # the largest neighbour count within r_list at the build positions, counted independently
     most = largest_neighbour_count(snap.positions, p.L, nl.r_list)
     assert most > 2
     nl.capacity = 2  # too small: the next build must overflow
-    nl.nbr = wp.zeros((2, sim.engine._N), dtype=int, device=sim.device)
+    nl.nbr = wp.zeros((2, sim.engine.state.N), dtype=int, device=sim.device)
     builds0 = nl.builds
-    sim.engine._rebuild.fill_(1)
+    sim.engine.state.rebuild.fill_(1)
     sim.run(10)
     assert nl.capacity >= most, (nl.capacity, most)
     assert nl.nbr.shape[0] == nl.capacity
@@ -434,7 +434,7 @@ def test_list_growth_past_the_array_limit_stops_with_a_message():
     from warplane.neighbors import check_int_array
 
     sim = wl.Simulation(wl.Params(L=12.0, V0=4.0, init_steps=0), seed=1)
-    nl = sim.engine._nlist
+    nl = sim.engine.state.nlist
     n = nl.n_total
     status = np.zeros(ST_SIZE, dtype=np.int32)
     status[ST_OVERFLOW] = 1
@@ -468,7 +468,7 @@ def test_list_growth_past_the_array_limit_stops_with_a_message():
         real_grow(st)
 
     nl.grow = grow_past_the_limit
-    sim.engine._rebuild.fill_(1)
+    sim.engine.state.rebuild.fill_(1)
     with pytest.raises(wl.SimulationError, match=r"went bad at step 5 .*neighbour list needs"):
         sim.run(5)
 
@@ -481,38 +481,49 @@ def test_cell_builder_stays_inside_its_arrays_for_positions_outside_the_box():
 
     p = wl.Params(L=12.0, V0=4.0, init_steps=0)
     sim = wl.Simulation(p, seed=1, neighbor_builder="cells")
-    nl = sim.engine._nlist
-    x = sim.engine._x[0].numpy()
+    nl = sim.engine.state.nlist
+    x = sim.engine.state.x[0].numpy()
     x[:10, :2] = [[-1.0e5, 3.0], [2.0, -7.0e4], [-1e22, -1e22], [5e18, -5e18], [-0.5, -0.5],
                   [3.0, 1e5], [-3e3, 2.0], [7.0, -12.5], [-1e9, 1e9], [1.0, -1.0]]
-    bad = wp.array(x, dtype=sim.engine._x[0].dtype, device="cpu")
-    status = wp.zeros_like(sim.engine._status)
-    nl.launch_build(bad, sim.engine._rebuild, status)
+    bad = wp.array(x, dtype=sim.engine.state.x[0].dtype, device="cpu")
+    status = wp.zeros_like(sim.engine.state.status)
+    nl.launch_build(bad, sim.engine.state.rebuild, status)
     nbr, count = nl.nbr.numpy(), nl.count.numpy()
     rows = [nbr[: min(c, nl.capacity), i] for i, c in enumerate(count)]
-    assert all(np.all((r >= 0) & (r < sim.engine._N)) for r in rows)
-    assert np.all(nl.cell_count.numpy() >= 0) and nl.cell_count.numpy().sum() == sim.engine._N
+    assert all(np.all((r >= 0) & (r < sim.engine.state.N)) for r in rows)
+    assert np.all(nl.cell_count.numpy() >= 0) and nl.cell_count.numpy().sum() == sim.engine.state.N
+
+
+def _graph_stepper(sim):
+    """Give ``sim`` the CUDA graph path's stepper (warplane.steppers.graphs), on the CPU."""
+    from warplane.plan import Plan
+    from warplane.steppers import make_stepper
+
+    sim.engine._stepper = make_stepper(Plan("graph", graph_block=sim.engine.plan.graph_block), sim.engine.state)
+    return sim.engine.stepper
 
 
 def _emulated_graph_loop(sim, monkeypatch):
-    """Run Simulation._advance_cuda on the CPU: each captured block replaced by the same launches run
+    """Run the graph stepper's advance on the CPU: each captured block replaced by the same launches run
     from the host (the conditional rebuild every check_every steps, nothing grown inside the block)."""
     import warp as wp
 
-    sim.engine._serial_step = False  # the full-row step kernel of the CUDA path
+    s = sim.engine.state
+    s.serial_step = False  # the full-row step kernel of the CUDA path
+    g = _graph_stepper(sim)
 
     def graph(check_every):
         def block():
-            cmds = sim.engine._cmds(check_every)
-            for s in range(sim.engine._graph_block):
-                par = (sim.engine._parity + s) % 2
-                if s % check_every == 0 and sim.engine._rebuild.numpy()[0]:
-                    sim.engine._nlist.launch_build(sim.engine._x[par], sim.engine._rebuild, sim.engine._status)
+            cmds = g.commands(check_every, g.max_move())
+            for k in range(g.graph_block):
+                par = (s.parity + k) % 2
+                if k % check_every == 0 and s.rebuild.numpy()[0]:
+                    s.nlist.launch_build(s.x[par], s.rebuild, s.status)
                 cmds[par].launch()
         return block
 
-    monkeypatch.setattr(sim.engine, "_graph", graph)
-    monkeypatch.setattr(wp, "capture_launch", lambda g: g())
+    monkeypatch.setattr(g, "graph", graph)
+    monkeypatch.setattr(wp, "capture_launch", lambda graph: graph())
 
 
 @pytest.mark.parametrize("case", ["list-first-build", "list-later-build", "cells-first-build"])
@@ -531,10 +542,10 @@ def test_graph_loop_redoes_a_block_whose_list_overflowed(case, monkeypatch):
     steps = 1200 if case == "list-later-build" else 400
     ref = wl.Simulation.from_snapshot(p, snap, neighbor_builder="cells", graph_block=100)
     _emulated_graph_loop(ref, monkeypatch)
-    ref.engine._advance_cuda(steps)
+    ref.engine.stepper.advance(steps)
     sim = wl.Simulation.from_snapshot(p, snap, neighbor_builder="cells", graph_block=100)
     _emulated_graph_loop(sim, monkeypatch)
-    nl = sim.engine._nlist
+    nl = sim.engine.state.nlist
     most = largest_neighbour_count(snap.positions, p.L, nl.r_list)
     if case == "cells-first-build":
         nl.cell_capacity = 1
@@ -542,10 +553,10 @@ def test_graph_loop_redoes_a_block_whose_list_overflowed(case, monkeypatch):
     else:
         cap = 2 if case == "list-first-build" else most  # most: the start fits, a later build does not
         nl.capacity = cap
-        nl.nbr = wp.zeros((cap, sim.engine._N), dtype=int, device="cpu")
-    sim.engine._graphs.clear()
-    sim.engine._rebuild.fill_(1)
-    sim.engine._advance_cuda(steps)
+        nl.nbr = wp.zeros((cap, sim.engine.state.N), dtype=int, device="cpu")
+    sim.engine.stepper.invalidate()
+    sim.engine.state.rebuild.fill_(1)
+    sim.engine.stepper.advance(steps)
     assert sim.step == steps
     if case == "cells-first-build":
         assert nl.cell_capacity > 1
@@ -559,13 +570,13 @@ def test_graph_loop_redoes_a_block_whose_list_overflowed(case, monkeypatch):
 def _logged_graph_loop(sim, monkeypatch) -> list:
     """_emulated_graph_loop, and the check_every of every block it runs, in order."""
     _emulated_graph_loop(sim, monkeypatch)
-    emulated, log = sim.engine._graph, []
+    emulated, log = sim.engine.stepper.graph, []
 
     def graph(check_every):
         log.append(check_every)
         return emulated(check_every)
 
-    monkeypatch.setattr(sim.engine, "_graph", graph)
+    monkeypatch.setattr(sim.engine.stepper, "graph", graph)
     return log
 
 
@@ -575,10 +586,10 @@ def _emulated_against_host_loop(p, snap, steps, monkeypatch):
     bit; return (graph run, host run, the check_every of every emulated block)."""
     sim = wl.Simulation.from_snapshot(p, snap, graph_block=100)
     host = wl.Simulation.from_snapshot(p, snap, graph_block=100)
-    host.engine._serial_step = False  # the full-row step kernel, as the emulated graph loop runs
+    host.engine.state.serial_step = False  # the full-row step kernel, as the emulated graph loop runs
     log = _logged_graph_loop(sim, monkeypatch)
-    sim.engine._advance_cuda(steps)
-    host.engine._advance_host(steps)
+    sim.engine.stepper.advance(steps)
+    host.engine.stepper.advance(steps)
     assert sim.step == host.step == steps
     a, b = sim.snapshot(), host.snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
@@ -590,13 +601,13 @@ def test_unsafe_graph_blocks_are_redone_as_graphs_tested_every_step(monkeypatch)
     CHECK_EVERY steps) is flagged unsafe, redone from its start as a graph tested every step, and the
     UNSAFE_HOLD blocks after the redo keep that test before CHECK_EVERY is tried again; the run must
     equal the host loop (a test every step) bit for bit."""
-    from warplane.graphs import CHECK_EVERY, UNSAFE_HOLD
+    from warplane.steppers.graphs import CHECK_EVERY, UNSAFE_HOLD
 
     p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=25.0, init_steps=0)
     snap = wl.Simulation(p, seed=0).snapshot()
     blocks = UNSAFE_HOLD + 3
     sim, _, log = _emulated_against_host_loop(p, snap, blocks * 100, monkeypatch)
-    assert sim.engine._max_move() == pytest.approx(0.02)
+    assert sim.engine.stepper.max_move() == pytest.approx(0.02)
     # block 1 unsafe -> redo + UNSAFE_HOLD held blocks at k = 1 -> CHECK_EVERY again (unsafe again) -> k = 1
     assert log == [CHECK_EVERY] + [1] * (UNSAFE_HOLD + 1) + [CHECK_EVERY] + [1] * 2
     assert sim.unsafe_blocks == 2
@@ -607,7 +618,7 @@ def test_a_blow_up_in_an_unsafe_graph_block_is_redone_then_reported(monkeypatch)
     > max_move): the block flagged unsafe may have run on a stale list, so it is redone tested every
     step, and the error, which recurs there, is located a step at a time by the host loop: reported at
     its exact step, the first, with that step's state left."""
-    from warplane.graphs import CHECK_EVERY
+    from warplane.steppers.graphs import CHECK_EVERY
 
     p = wl.Params(L=20.0, density=0.5, V0=0.0, ax=0.0, friction_ratio=0.0, v_init=0.1, init_steps=0)
     snap = wl.Simulation(p, seed=0).snapshot()
@@ -617,7 +628,7 @@ def test_a_blow_up_in_an_unsafe_graph_block_is_redone_then_reported(monkeypatch)
                                       graph_block=100)
     log = _logged_graph_loop(sim, monkeypatch)
     with pytest.raises(wl.SimulationError, match="at step 1 .*blew up") as err:
-        sim.engine._advance_cuda(100)
+        sim.engine.stepper.advance(100)
     assert log == [CHECK_EVERY, 1] and sim.unsafe_blocks == 1
     assert err.value.step == 1 and sim.step == 1
 
@@ -625,19 +636,19 @@ def test_a_blow_up_in_an_unsafe_graph_block_is_redone_then_reported(monkeypatch)
 def test_max_move_of_the_unchecked_steps_grows_with_the_drive():
     """max_move = max(MAX_MOVE sigma, MOVE_PER_V0 V0 dt) at the ensemble's largest V0, and the
     rebuild trigger of a block tested every CHECK_EVERY steps is skin/2 - (CHECK_EVERY - 1) max_move."""
-    from warplane.graphs import CHECK_EVERY, MAX_MOVE, MOVE_PER_V0
+    from warplane.steppers.graphs import CHECK_EVERY, MAX_MOVE, MOVE_PER_V0
 
     base = wl.Params(L=20.0, V0=4.0, ax=1.0, friction_ratio=1.0, init_steps=0)
     slow = wl.Simulation(base, seed=0)
-    assert slow.engine._max_move() == pytest.approx(MAX_MOVE)
+    assert _graph_stepper(slow).max_move() == pytest.approx(MAX_MOVE)
     fast = wl.Ensemble([base, base.replace(V0=20.0), base.replace(V0=12.0)], seeds=[0, 1, 2])
-    assert fast.engine._max_move() == pytest.approx(MOVE_PER_V0 * 20.0 * base.dt)  # 0.03
-    assert fast.engine._graph_check_every() == CHECK_EVERY
+    assert _graph_stepper(fast).max_move() == pytest.approx(MOVE_PER_V0 * 20.0 * base.dt)  # 0.03
+    assert fast.engine.stepper.check_every() == CHECK_EVERY
     trigger = 0.5 * fast.engine.skin - (CHECK_EVERY - 1) * MOVE_PER_V0 * 20.0 * base.dt
     assert trigger > 0.1
     # a skin without room for three unchecked steps of 0.03 tests every step
     tight = wl.Simulation(base.replace(V0=20.0), seed=0, skin=0.15)
-    assert tight.engine._graph_check_every() == 1
+    assert _graph_stepper(tight).check_every() == 1
 
 
 def test_driven_lanes_at_v0_20_keep_their_graph_blocks_and_their_trajectory(monkeypatch):
@@ -646,7 +657,7 @@ def test_driven_lanes_at_v0_20_keep_their_graph_blocks_and_their_trajectory(monk
     0.02 sigma flagged such blocks unsafe; grown to 0.03 it lets the emulated graph blocks (a test
     every CHECK_EVERY steps) run unflagged, and the run equals the host loop (a test every step)
     bit for bit."""
-    from warplane.graphs import CHECK_EVERY, MAX_MOVE
+    from warplane.steppers.graphs import CHECK_EVERY, MAX_MOVE
 
     p = wl.Params(L=20.0, V0=20.0, ax=1.0, friction_ratio=1.0, init_steps=0)
     snap = fast_lanes(p)
@@ -739,9 +750,9 @@ def test_attach_fires_on_multiples():
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_nonfinite_velocity_stops_the_run(bad):
     sim = wl.Simulation(wl.Params(L=10.0, init_steps=0))
-    vh = sim.engine._vh.numpy()
+    vh = sim.engine.state.vh.numpy()
     vh[7, 0] = bad  # white-box: corrupt one half-step velocity
-    sim.engine._vh.assign(vh)
+    sim.engine.state.vh.assign(vh)
     with pytest.raises(wl.SimulationError, match="NaN/inf") as err:
         sim.run(10)
     assert err.value.step == 1

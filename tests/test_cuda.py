@@ -117,11 +117,11 @@ def test_graph_loop_equals_host_loop_bitwise():
 
 # ------------------------------------------------------------------ overflow -> grow -> redo in a captured graph
 def _shrink_list(sim, capacity):
-    nl = sim.engine._nlist
+    nl = sim.engine.state.nlist
     nl.capacity = capacity
-    nl.nbr = wp.zeros((capacity, sim.engine._N), dtype=int, device=sim.device)
+    nl.nbr = wp.zeros((capacity, sim.engine.state.N), dtype=int, device=sim.device)
     sim.engine._graphs.clear()
-    sim.engine._rebuild.fill_(1)  # the first conditional node of the next block rebuilds (and overflows)
+    sim.engine.state.rebuild.fill_(1)  # the first conditional node of the next block rebuilds (and overflows)
 
 
 def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
@@ -132,15 +132,15 @@ def test_list_overflow_at_the_first_graph_rebuild_grows_and_redoes_the_block():
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
-    most = largest_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
+    most = largest_neighbour_count(snap.positions, p.L, sim.engine.state.nlist.r_list)
     assert most > 2
     _shrink_list(sim, 2)
     sim.run(400)  # four captured blocks
     # the blown-up block also moved particles farther than MAX_MOVE per step, so after the list grew it
     # is redone as a graph with a test every step; the blocks after it run as graphs too
     assert sim.unsafe_blocks <= 1
-    assert sim.engine._nlist.capacity >= most
-    assert sim.engine._nlist.nbr.shape[0] == sim.engine._nlist.capacity
+    assert sim.engine.state.nlist.capacity >= most
+    assert sim.engine.state.nlist.nbr.shape[0] == sim.engine.state.nlist.capacity
     assert sim.step == 400
     assert same_state(sim.snapshot(), ref.snapshot())
 
@@ -152,12 +152,12 @@ def test_list_overflow_at_a_later_graph_rebuild_grows_and_redoes_the_block():
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(1200)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
-    most = largest_neighbour_count(snap.positions, p.L, sim.engine._nlist.r_list)
+    most = largest_neighbour_count(snap.positions, p.L, sim.engine.state.nlist.r_list)
     _shrink_list(sim, most)
-    host_builds = sim.engine._nlist.builds
+    host_builds = sim.engine.state.nlist.builds
     sim.run(1200)
-    assert sim.engine._nlist.builds == host_builds and sim.unsafe_blocks == 0  # grown and redone as graphs only
-    assert sim.engine._nlist.capacity > most               # it did overflow, later than the first build
+    assert sim.engine.state.nlist.builds == host_builds and sim.unsafe_blocks == 0  # grown and redone as graphs only
+    assert sim.engine.state.nlist.capacity > most               # it did overflow, later than the first build
     assert same_state(sim.snapshot(), ref.snapshot())
 
 
@@ -167,7 +167,7 @@ def test_cell_overflow_in_a_graph_rebuild_grows_and_redoes_the_block():
     p, snap, _ = stored_reference()
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
     sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
-    nl = sim.engine._nlist
+    nl = sim.engine.state.nlist
     assert nl.builder == "cells"
     cell = np.minimum((snap.positions / nl.cell_width).astype(int), nl.dims - 1)
     fullest = int(np.bincount(cell[:, 1] * nl.dims + cell[:, 0]).max())   # 4 at the start
@@ -175,7 +175,7 @@ def test_cell_overflow_in_a_graph_rebuild_grows_and_redoes_the_block():
     nl.cell_capacity = 1
     nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device=sim.device)
     sim.engine._graphs.clear()
-    sim.engine._rebuild.fill_(1)
+    sim.engine.state.rebuild.fill_(1)
     sim.run(400)
     assert sim.unsafe_blocks <= 1      # the blown-up block, redone with a test every step (see above)
     assert nl.cell_capacity >= fullest and nl.cell_members.shape[1] == nl.cell_capacity
@@ -409,12 +409,12 @@ def test_blocks_list_and_cell_overflow_grow_and_redo_the_chunk():
     ref = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100).run(400)
     eng = Engine.from_snapshots([p], [snap], [0], device=DEV, precision="float64", graph_block=100,
                                           step_path="blocks")
-    nl = eng._nlist
+    nl = eng.state.nlist
     nl.capacity = 2
-    nl.nbr = wp.zeros((2, eng._N), dtype=int, device=DEV)
+    nl.nbr = wp.zeros((2, eng.state.N), dtype=int, device=DEV)
     nl.cell_capacity = 1
     nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device=DEV)
-    eng._rebuild.fill_(1)
+    eng.state.rebuild.fill_(1)
     eng.run(400)
     assert nl.capacity > 2 and nl.cell_capacity > 1
     assert same_state(eng.snapshots()[0], ref.snapshot())
@@ -424,9 +424,9 @@ def test_blocks_nan_stops_at_its_exact_step():
     base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=0)
     eng = Engine.initial([base, base.replace(V0=6.0)], [0, 1], device=DEV, step_path="blocks",
                                    graph_block=100)
-    x = eng._x[eng._parity].numpy()
+    x = eng.state.x[eng.state.parity].numpy()
     x[7, 0] = np.nan
-    eng._x[eng._parity].assign(x)
+    eng.state.x[eng.state.parity].assign(x)
     with pytest.raises(wl.SimulationError, match="at step 1 ") as err:
         eng.run(300)
     assert err.value.step == 1 and eng.step == 1

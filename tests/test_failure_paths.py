@@ -291,7 +291,7 @@ def test_box_too_large_for_warp_names_L(tmp_path, capsys):
     L = max_box_side(1.0, WCA_CUTOFF, 0.4)
     assert array_bytes(L, 1.0, WCA_CUTOFF, 0.4) <= MAX_ARRAY_BYTES < array_bytes(L + 1, 1.0, WCA_CUTOFF, 0.4)
     sim = wl.Simulation(wl.Params(L=10.0, init_steps=0))
-    assert sim.engine._nlist.capacity == list_capacity(WCA_CUTOFF + 0.4, 1.0)
+    assert sim.engine.state.nlist.capacity == list_capacity(WCA_CUTOFF + 0.4, 1.0)
 
 
 def test_skin_range_is_checked_and_documented(tmp_path, capsys):

@@ -241,9 +241,9 @@ def test_state_holds_no_neighbour_list_and_older_states_with_one_still_continue(
     half = wl.Simulation(params, seed=5).run(400)
     state = half.state_dict()
     assert {k for k, v in state.items() if isinstance(v, np.ndarray)} == {"x", "vh", "image", "species"}
-    nl = half.engine._nlist
+    nl = half.engine.state.nlist
     old = dict(state, nbr=nl.nbr.numpy().copy(), nbr_count=nl.count.numpy().copy(),
-               x_build=nl.x_build.numpy().copy(), rebuild=int(half.engine._rebuild.numpy()[0]))
+               x_build=nl.x_build.numpy().copy(), rebuild=int(half.engine.state.rebuild.numpy()[0]))
     for s in (state, old):
         resumed = wl.Simulation.from_state_dict(s).run(400)
         a, b = straight.snapshot(), resumed.snapshot()

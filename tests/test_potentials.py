@@ -122,8 +122,8 @@ def test_yukawa_forces_and_energies_match_all_pairs_reference(builder, crowded):
     f_ref, e_ref, total = reference_forces(pos, L, p)
     scale = np.abs(f_ref).max()
     np.testing.assert_allclose(sim.forces(), f_ref, rtol=1e-11, atol=1e-12 * scale)
-    sim.engine._finish()
-    np.testing.assert_allclose(sim.engine._e.numpy(), e_ref, rtol=1e-11, atol=1e-12 * np.abs(e_ref).max())
+    sim.engine.state.finish()
+    np.testing.assert_allclose(sim.engine.state.e.numpy(), e_ref, rtol=1e-11, atol=1e-12 * np.abs(e_ref).max())
     assert sim.potential_energy() == pytest.approx(total, rel=1e-12)
     assert pair_potential_energy(snapshot_of(pos, L), p) == pytest.approx(total, rel=1e-12)
     assert np.abs(sim.forces().sum(axis=0)).max() < 1e-10 * scale * n  # third law
@@ -138,7 +138,7 @@ def test_yukawa_serial_step_matches_full_row_step():
     snap = wl.Simulation(p, seed=3).snapshot()
     half = wl.Simulation.from_snapshot(p, snap)
     full = wl.Simulation.from_snapshot(p, snap)
-    full.engine._serial_step = False
+    full.engine.state.serial_step = False
     half.run(200)
     full.run(200)
     np.testing.assert_allclose(half.snapshot().positions, full.snapshot().positions, rtol=0, atol=1e-8)
@@ -162,7 +162,7 @@ def test_yukawa_initial_protocol_starts_and_stays_finite(yukawa_start):
     snap = sim.snapshot()
     assert np.all(np.isfinite(snap.positions)) and np.all(np.isfinite(snap.velocities))
     assert th["potential_energy"] == pytest.approx(pair_potential_energy(snap, p), rel=1e-12)
-    assert sim.neighbor_list_builds >= 1 and sim.engine._nlist.r_list == pytest.approx(3.0 + 0.4)
+    assert sim.neighbor_list_builds >= 1 and sim.engine.state.nlist.r_list == pytest.approx(3.0 + 0.4)
 
 
 def test_yukawa_run_keeps_the_energy_balance(yukawa_start):

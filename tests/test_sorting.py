@@ -43,7 +43,7 @@ def slot_keys(engine):
     p = engine.params[0]
     nc = int(p.L // p.sigma)
     bits = max(1, (nc - 1).bit_length())
-    x = engine._x[engine._parity].numpy()
+    x = engine.state.x[engine.state.parity].numpy()
     cells = np.clip((x[:, :2] * (nc / p.L)).astype(int), 0, nc - 1)
     return np.array([hilbert_index_host(int(cx), int(cy), bits) for cx, cy in cells]).reshape(engine.R, -1)
 
