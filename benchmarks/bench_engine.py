@@ -15,7 +15,7 @@ inside a conditional node of a captured graph).
 default 0 = off, as the engine's default); ``--shuffle`` starts warplane from a randomly permuted
 particle order (the lattice start is already spatially ordered), the worst case that sorting repairs.
 
-``--step-path graph|blocks|auto`` picks the engine's CUDA step path (warplane.blocks: one thread
+``--step-path graph|blocks|auto`` picks the engine's CUDA step path (warplane.plan; blocks: one thread
 block a replica, many steps a launch; default auto); ``--block-dim B`` its threads per block.
 
 ``--lammps`` (CPU) adds LAMMPS, serial, as a second baseline of each single system
@@ -132,13 +132,19 @@ def shuffled(sim, seed=0):
         snaps.append(wl.Snapshot(s.positions[q], s.velocities[q], s.species[q], s.L, s.time, s.step, s.images[q]))
     e = sim.engine
     eng = type(e).from_snapshots(e.params, snaps, e.seeds, device=e.device, precision=e.precision,
-                                 sort_every=e.sort_every, step_path=e._step_path)
+                                 sort_every=e.sort_every, step_path=e.plan)
     return type(sim)._wrap(eng)
 
 
 def warplane_run(L, device, steps, replicas=1, precision=None, sort_every=0, shuffle=False, step_path="auto",
-                 graph_block=None):
+                 graph_block=None, block_dim=0, cluster=0):
     base = wl.Params(L=float(L), V0=4.0, ax=5.0, friction_ratio=0.5, init_steps=0)
+    if block_dim or cluster:  # an explicit replica-block plan (warplane.plan)
+        from warplane.plan import block_size, plan_for  # noqa: PLC0415
+
+        plan = plan_for(base.N, replicas, device, precision, step_path="blocks", graph_block=graph_block)
+        c = cluster or plan.cluster
+        step_path = plan.replace(cluster=c, block_dim=block_dim or block_size(base.N, c))
     chunk = {} if graph_block is None else dict(graph_block=graph_block)
     if replicas == 1:
         sim = wl.Simulation(base, device=device, seed=0, precision=precision, sort_every=sort_every,
@@ -180,19 +186,14 @@ def main(argv=None):
     ap.add_argument("--lammps", action="store_true",
                     help="CPU: time LAMMPS (serial, pip install \"lammps[mpi]\") on each single system too")
     ap.add_argument("--step-path", default="auto", choices=("auto", "graph", "blocks"),
-                    help="the engine's step path (warplane.blocks); default auto")
-    ap.add_argument("--block-dim", type=int, default=0, help="threads per replica block (default: warplane.blocks.BLOCK_DIM)")
+                    help="the engine's step path (warplane.plan); default auto")
+    ap.add_argument("--block-dim", type=int, default=0,
+                    help="threads per replica block: an explicit block plan (default: the plan's, warplane.plan)")
     ap.add_argument("--cluster", type=int, default=0,
-                    help="blocks a replica on the block path (default: warplane.blocks.cluster_size)")
+                    help="blocks a replica: an explicit block plan (default: the plan's, warplane.plan.cluster_size)")
     ap.add_argument("--graph-block", type=int, default=0,
                     help="steps a CUDA graph block or replica-block launch (default: the engine's graph_block)")
     args = ap.parse_args(argv)
-    import warplane.blocks  # noqa: PLC0415
-
-    if args.block_dim:
-        warplane.blocks.BLOCK_DIM = args.block_dim
-    if args.cluster:
-        warplane.blocks.CLUSTER = args.cluster
     global REPEATS
     REPEATS = max(1, args.repeats)
     _warp.init()
@@ -202,7 +203,7 @@ def main(argv=None):
     steps = args.steps or (2000 if device == "cpu" else 20000)
     rows = []
     order = dict(sort_every=args.sort_every, shuffle=args.shuffle, step_path=args.step_path,
-                 graph_block=args.graph_block or None)
+                 graph_block=args.graph_block or None, block_dim=args.block_dim, cluster=args.cluster)
     lammps_note = ""
     if args.lammps:
         import lammps_baseline  # noqa: PLC0415 (beside this file)
@@ -217,10 +218,9 @@ def main(argv=None):
         rows.append(dict(case=f"single N={n}", N=n, replicas=1, naive_us=t_naive * 1e6, warplane_us=t_wl * 1e6,
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
                          list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
-                         shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine._step_path,
-                         block_dim=getattr(sim.engine, "_block_dim", None),
-                         cluster=getattr(sim.engine, "_cluster", None),
-                         smem=(getattr(sim.engine, "_smem", None) or (0, ""))[1] or "-",
+                         shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine.plan.path,
+                         block_dim=getattr(sim.engine.stepper, "block_dim", None),
+                         cluster=getattr(sim.engine.stepper, "cluster", None),
                          naive_cpu_us=getattr(naive_run, "cpu_seconds_per_step", float("nan")) * 1e6,
                          warplane_cpu_us=sim.cpu_seconds_per_step * 1e6,
                          naive_median_us=getattr(naive_run, "median", float("nan")) * 1e6,
@@ -236,10 +236,9 @@ def main(argv=None):
         rows.append(dict(case=f"ensemble {R}x6400", N=n, replicas=R, naive_us=float("nan"), warplane_us=t_wl * 1e6,
                          steps_per_s=1 / t_wl, particle_steps_per_s=n / t_wl, precision=sim.precision,
                          list_builds=sim.neighbor_list_builds, sort_every=args.sort_every,
-                         shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine._step_path,
-                         block_dim=getattr(sim.engine, "_block_dim", None),
-                         cluster=getattr(sim.engine, "_cluster", None),
-                         smem=(getattr(sim.engine, "_smem", None) or (0, ""))[1] or "-",
+                         shuffle=args.shuffle, sorts=sim.engine._order.sorts, step_path=sim.engine.plan.path,
+                         block_dim=getattr(sim.engine.stepper, "block_dim", None),
+                         cluster=getattr(sim.engine.stepper, "cluster", None),
                          warplane_median_us=sim.median_seconds_per_step * 1e6))
         print(rows[-1], flush=True)
     stamp = datetime.date.today().isoformat()
@@ -249,12 +248,12 @@ def main(argv=None):
              f"{', from a shuffled particle order' if args.shuffle else ''}; step path {args.step_path}"
              f"{f', block_dim {args.block_dim}' if args.block_dim else ''}",
              f"{'case':<22} {'naive us/step':>14} {'warplane us/step':>17} {'steps/s':>10} {'particle-steps/s':>17} {'speed-up':>9}"]
-    lines[-1] += f" {'path':>7} {'block x cluster':>15} {'smem':>5}"
+    lines[-1] += f" {'path':>7} {'block x cluster':>15}"
     for r in rows:
         sp = r["naive_us"] / r["warplane_us"] if np.isfinite(r["naive_us"]) else float("nan")
         lines.append(f"{r['case']:<22} {r['naive_us']:>14.1f} {r['warplane_us']:>17.2f} {r['steps_per_s']:>10.0f} "
                      f"{r['particle_steps_per_s']:>17.3e} {sp:>9.2f} {r['step_path']:>7} "
-                     f"{str(r.get('block_dim')) + ' x ' + str(r.get('cluster')):>15} {r.get('smem', '-'):>5}")
+                     f"{str(r.get('block_dim')) + ' x ' + str(r.get('cluster')):>15}")
     lines.append("median block, us/step: " + ", ".join(
         f"{r['case']}: naive {r.get('naive_median_us', float('nan')):.1f} / warplane {r['warplane_median_us']:.2f}"
         for r in rows))

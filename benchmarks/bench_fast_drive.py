@@ -2,7 +2,7 @@
 
 At V0 = 20 (a_x = 1, a_y/a_x = 1, the gas-like corner of the paper's diagram) the fastest particles
 move 0.025-0.028 sigma a step.  A captured graph block tests the list every CHECK_EVERY steps and
-flags a step longer than its bound (``warplane.graphs``); a flagged ("unsafe") block is redone.  This
+flags a step longer than its bound (``warplane.steppers.graphs``); a flagged ("unsafe") block is redone.  This
 benchmark times a batch as the production sweeps run it (``replicas`` systems of L^2 particles,
 V0 spread over ``--V0`` values, the paper's initial protocol, then ``--warm`` steps untimed) and
 reports the step time, particle-steps/s, the unsafe blocks of the timed steps, and the fastest

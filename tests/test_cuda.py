@@ -111,7 +111,7 @@ def test_graph_loop_equals_host_loop_bitwise():
     graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     graph.run(1000)  # ten captured blocks
-    host.engine._advance_host(1000)  # step by step, rebuild decided on the host
+    host.engine.stepper.host.advance(1000)  # step by step, rebuild decided on the host
     assert same_state(graph.snapshot(), host.snapshot())
 
 
@@ -120,7 +120,7 @@ def _shrink_list(sim, capacity):
     nl = sim.engine.state.nlist
     nl.capacity = capacity
     nl.nbr = wp.zeros((capacity, sim.engine.state.N), dtype=int, device=sim.device)
-    sim.engine._graphs.clear()
+    sim.engine.stepper.invalidate()
     sim.engine.state.rebuild.fill_(1)  # the first conditional node of the next block rebuilds (and overflows)
 
 
@@ -174,7 +174,7 @@ def test_cell_overflow_in_a_graph_rebuild_grows_and_redoes_the_block():
     assert fullest >= 2
     nl.cell_capacity = 1
     nl.cell_members = wp.zeros((nl.cell_count.shape[0], 1), dtype=int, device=sim.device)
-    sim.engine._graphs.clear()
+    sim.engine.stepper.invalidate()
     sim.engine.state.rebuild.fill_(1)
     sim.run(400)
     assert sim.unsafe_blocks <= 1      # the blown-up block, redone with a test every step (see above)
@@ -196,7 +196,7 @@ def graph_against_host_loop(p, snap, steps) -> int:
     graph = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
     graph.run(steps)
-    host.engine._advance_host(steps)
+    host.engine.stepper.host.advance(steps)
     assert same_state(graph.snapshot(), host.snapshot())
     return graph.unsafe_blocks
 
@@ -216,9 +216,9 @@ def test_small_skin_falls_back_to_a_test_every_step():
                                         step_path="graph")
     host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", skin=0.1, graph_block=100,
                                        step_path="graph")
-    assert graph.engine._graph_check_every() == 1
+    assert graph.engine.stepper.check_every() == 1
     graph.run(300)
-    host.engine._advance_host(300)
+    host.engine.stepper.host.advance(300)
     assert np.array_equal(graph.snapshot().positions, host.snapshot().positions)
 
 
@@ -369,36 +369,67 @@ def test_cuda_yukawa_forces_and_energy_match_all_pairs_reference(builder):
     assert sim.potential_energy() == pytest.approx(e_ref, rel=1e-11, abs=1e-11)
 
 
-# ------------------------------------------------------------------ the replica-block path (warplane.blocks)
-@pytest.mark.parametrize("precision, smem, cluster", [("float64", "push", ""), ("float32", "push", ""),
-                                                     ("float64", "copy", ""), ("float32", "0", ""),
-                                                     ("float32", "push", "1"), ("float64", "push", "2")])
-def test_blocks_equal_graph_bitwise(precision, smem, cluster, monkeypatch):
+# ------------------------------------------------------------------ the replica-block path (warplane.steppers.blocks)
+@pytest.mark.parametrize("precision, cluster", [("float64", 0), ("float32", 0), ("float32", 1), ("float64", 2)])
+def test_blocks_equal_graph_bitwise(precision, cluster):
     """One thread block (or cluster) a replica, 200 steps a launch, the rebuild test after every step: the
     same trajectory as the captured graph blocks (launch per step, test every 4 steps), bit for bit, for
-    replicas of different drive and friction (whose lists are rebuilt at different steps) -- with the
-    neighbours gathered from shared copies kept by pushes (into every block of a cluster of 8, 2 or
-    1) or by refills, or from global memory (WARPLANE_BLOCK_SMEM)."""
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", smem)
-    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", cluster)
+    replicas of different drive and friction (whose lists are rebuilt at different steps); on the
+    plan's clusters of 16 blocks (0) and on explicit plans of 1 and 2 blocks a replica."""
+    from warplane.plan import block_size, plan_for
+
     base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=200)
     params = [base.replace(V0=v, friction_ratio=fr) for v, fr in ((2.0, 1.0), (5.0, 0.2), (8.0, 0.5), (12.0, 1.0))]
+    plan = plan_for(base.N, 4, DEV, precision, step_path="blocks")
+    if cluster:
+        plan = plan.replace(cluster=cluster, block_dim=block_size(base.N, cluster))
     graph = wl.Ensemble(params, seeds=[0, 1, 2, 3], device=DEV, precision=precision, step_path="graph")
-    blocks = wl.Ensemble(params, seeds=[0, 1, 2, 3], device=DEV, precision=precision, step_path="blocks")
-    assert graph.engine._step_path == "graph" and blocks.engine._step_path == "blocks"
+    blocks = wl.Ensemble(params, seeds=[0, 1, 2, 3], device=DEV, precision=precision, step_path=plan)
+    assert graph.engine.stepper.path == "graph" and blocks.engine.stepper.path == "blocks"
     for a, b in zip(graph.snapshots(), blocks.snapshots()):  # the initial protocol ran on each path
         assert same_state(a, b)
     x0 = graph.snapshot(3).positions
     graph.run(1001)   # an odd count: the blocks' parity, the graph's host-stepped rest
     blocks.run(1001)
-    assert blocks.engine._smem == ((400, smem) if smem != "0" else (0, ""))
-    assert blocks.engine._cluster == int(cluster or 16)  # 4 replicas: non-portable clusters of 16 (blocks.cluster_size)
+    want = cluster or (16 if wp.get_device(DEV).arch >= 90 else 1)  # 4 replicas: non-portable clusters of 16
+    assert blocks.engine.stepper.cluster == want and blocks.engine.stepper.block_dim > 32
     for a, b in zip(graph.snapshots(), blocks.snapshots()):
         assert same_state(a, b)
         assert np.array_equal(a.images, b.images)
     moved = blocks.snapshot(3).positions - x0
     moved -= 20.0 * np.round(moved / 20.0)
     assert np.abs(moved).max() > 1.0  # far beyond the skin: lists were rebuilt inside the blocks
+
+
+def test_real_graph_capture_with_the_conditional_rebuild_node(monkeypatch):
+    """The graph path really captures: wp.ScopedCapture records graph_block steps with a
+    wp.capture_if rebuild node every CHECK_EVERY steps, the graph is replayed from its cache (one
+    capture for a whole run), a grown list is a new cache key (a new capture), and the run equals the
+    host loop bit for bit.  Fails if the path silently falls back to host stepping."""
+    from warplane.steppers.graphs import CHECK_EVERY
+
+    p, snap, _ = stored_reference()
+    sim = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
+    host = wl.Simulation.from_snapshot(p, snap, device=DEV, precision="float64", graph_block=100, step_path="graph")
+    g = sim.engine.stepper
+    assert g.path == "graph" and g.graph_block == 100
+    ifs, launches = [], []
+    real_if, real_launch = wp.capture_if, wp.capture_launch
+    monkeypatch.setattr(wp, "capture_if", lambda *a, **kw: (ifs.append(1), real_if(*a, **kw))[1])
+    monkeypatch.setattr(wp, "capture_launch", lambda graph: (launches.append(type(graph).__name__), real_launch(graph))[1])
+    sim.run(1000)
+    # a capture a kind of block (25 conditional nodes at CHECK_EVERY = 4), replayed from the cache
+    assert len(g._graphs) >= 1 and len(ifs) == sum(100 // key[0] for key in g._graphs)
+    assert any(key[0] == CHECK_EVERY for key in g._graphs)
+    assert launches == ["Graph"] * (10 + g.unsafe_blocks)              # replays of a real wp.Graph
+    host.engine.stepper.host.advance(1000)
+    assert same_state(sim.snapshot(), host.snapshot())
+    nl = sim.engine.state.nlist                                        # a grown list: a new capture
+    nl.capacity = 2
+    nl.nbr = wp.zeros((2, sim.engine.state.N), dtype=int, device=DEV)
+    sim.engine.state.rebuild.fill_(1)
+    sim.run(200)
+    assert nl.capacity > 2 and len(g._graphs) >= 2
 
 
 def test_blocks_list_and_cell_overflow_grow_and_redo_the_chunk():
@@ -432,40 +463,52 @@ def test_blocks_nan_stops_at_its_exact_step():
     assert err.value.step == 1 and eng.step == 1
 
 
-def test_auto_path_takes_blocks_for_many_replicas_on_cuda(monkeypatch):
-    import warplane.blocks
-    monkeypatch.delenv("WARPLANE_STEP_PATH", raising=False)   # "auto" itself, not a forced path
-    monkeypatch.delenv("WARPLANE_MIN_REPLICAS", raising=False)
-    monkeypatch.setattr(warplane.blocks, "MIN_REPLICAS", 8)   # the rule, whatever the default's threshold
-    MIN_REPLICAS = warplane.blocks.MIN_REPLICAS
-    base = wl.Params(L=12.0, init_steps=0)
-    many = wl.Ensemble([base] * MIN_REPLICAS, device=DEV)
-    few = wl.Ensemble([base] * (MIN_REPLICAS - 1), device=DEV)
-    one = wl.Simulation(base, device=DEV)
-    assert many.engine._step_path == "blocks"
-    assert few.engine._step_path == "graph" and one.engine._step_path == "graph"
-    hashgrid = wl.Ensemble([base] * MIN_REPLICAS, device=DEV, neighbor_builder="hashgrid")
-    assert hashgrid.engine._step_path == "graph"
+def test_auto_takes_the_plan_for_each_size_on_cuda():
+    """"auto" is plan_for's choice for the device: small replicas on the replica blocks (several
+    threads a block, clusters and their barriers on sm_90), large ones on the captured graphs, the
+    hashgrid builder on the graphs; the stepper is the plan's (no silent fallback)."""
+    from warplane.plan import BLOCKS_UP_TO, plan_for
+
+    small = wl.Params(L=12.0, init_steps=0)
+    one = wl.Simulation(small, device=DEV)
+    many = wl.Ensemble([small] * 8, device=DEV)
+    assert one.engine.plan == plan_for(small.N, 1, DEV) and one.engine.stepper.path == "blocks"
+    assert many.engine.plan == plan_for(small.N, 8, DEV) and many.engine.stepper.path == "blocks"
+    assert one.engine.stepper.block_dim >= 32
+    if wp.get_device(DEV).arch >= 90:
+        assert one.engine.stepper.cluster == 16 and many.engine.stepper.cluster == 8
+    big = wl.Params(L=float(int(BLOCKS_UP_TO[16] ** 0.5) + 2), init_steps=0)
+    large = wl.Simulation(big, device=DEV)
+    assert large.engine.plan.path == "graph" and large.engine.stepper.path == "graph"
+    hashgrid = wl.Ensemble([small] * 8, device=DEV, neighbor_builder="hashgrid")
+    assert hashgrid.engine.stepper.path == "graph"
+    for sim in (one, many, large):
+        sim.run(300)
+        assert sim.step == 300
 
 
 def test_one_system_takes_a_cluster_of_16_or_8_where_the_device_cannot_launch_16(monkeypatch):
     """A few replicas run on non-portable clusters of 16 blocks where the device launches them
-    (blocks.cluster_size, checked with wp.get_cuda_max_cluster_dim before the first launch); where it
+    (plan.cluster_size, checked with wp.get_cuda_max_cluster_dim before the first launch); where it
     cannot (stood in for here), on clusters of 8 -- the same trajectory either way, bit for bit."""
-    for name in ("WARPLANE_STEP_PATH", "WARPLANE_MIN_REPLICAS", "WARPLANE_BLOCK_CLUSTER", "WARPLANE_BLOCK_SMEM"):
-        monkeypatch.delenv(name, raising=False)
+    from warplane.plan import plan_for
+
     p = wl.Params(L=40.0, V0=4.0, ax=5.0, init_steps=200)
     wide = wl.Simulation(p, device=DEV, precision="float64")
     wide.run(600)
+    real = wp.get_cuda_max_cluster_dim
     monkeypatch.setattr(wp, "get_cuda_max_cluster_dim", lambda *a, **kw: 1)
     narrow = wl.Simulation(p, device=DEV, precision="float64")
     narrow.run(600)
-    assert wide.engine._step_path == narrow.engine._step_path == "blocks"
+    assert wide.engine.stepper.path == narrow.engine.stepper.path == "blocks"
     if wp.get_device(DEV).arch >= 90:
-        assert wide.engine._cluster == 16 and narrow.engine._cluster == 8
+        assert wide.engine.stepper.cluster == 16 and narrow.engine.stepper.cluster == 8
     a, b = wide.snapshot(), narrow.snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
-    # asked for through the environment, a size the device cannot launch is a clear error
-    monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", "16")
-    with pytest.raises(ValueError, match="WARPLANE_BLOCK_CLUSTER / warplane.blocks.CLUSTER = 16: .* cannot launch"):
-        wl.Simulation(p, device=DEV, precision="float64")
+    # asked for in a plan, a size the device cannot launch is a clear error
+    if wp.get_device(DEV).arch >= 90:
+        plan = plan_for(p.N, 1, DEV, step_path="blocks")
+        assert plan.cluster == 16
+        with pytest.raises(ValueError, match="Plan.cluster = 16: .* cannot launch"):
+            wl.Simulation(p, device=DEV, precision="float64", step_path=plan)
+    monkeypatch.setattr(wp, "get_cuda_max_cluster_dim", real)

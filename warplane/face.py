@@ -140,13 +140,13 @@ class Face:
     @property
     def neighbor_list_builds(self) -> int:
         """Number of Verlet-list builds so far: the host-triggered ones (the rebuilds inside a CUDA graph
-        block or a replica block, warplane.blocks, are not counted)."""
+        block or a replica block, warplane.steppers, are not counted)."""
         return self._engine.neighbor_list_builds
 
     @property
     def unsafe_blocks(self) -> int:
         """CUDA graph blocks redone with a rebuild test every step (a step longer than the unchecked
-        steps allow: ``warplane.graphs``, max(MAX_MOVE sigma, MOVE_PER_V0 V0 dt))."""
+        steps allow: ``warplane.steppers.graphs``, max(MAX_MOVE sigma, MOVE_PER_V0 V0 dt))."""
         return self._engine.unsafe_blocks
 
     # ---- exact state

@@ -14,7 +14,7 @@ Two builders fill the same list (same neighbour sets, possibly in another order)
 ``"hashgrid"`` queries a ``wp.HashGrid``, ``"cells"`` bins particles into the same dims x dims cells
 with atomics and scans the 3 x 3 surrounding cells.  ``"cells"`` uses kernels only, so it can run
 inside a conditional node of a CUDA graph (``HashGrid.build`` allocates memory, which a conditional
-graph body may not do) and inside the replica blocks (:mod:`warplane.blocks`); it is the default on
+graph body may not do) and inside the replica blocks (:mod:`warplane.steppers.blocks`); it is the default on
 every device (on the CPU its build takes about half the hashgrid builder's time, docs/performance.md).
 Rows are sorted, so both give the same trajectory, bit for bit.
 """

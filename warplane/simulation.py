@@ -51,7 +51,7 @@ class Simulation(Face):
         Verlet-list skin in sigma (list radius = cut-off + skin), in [0, 2 * cutoff]; default 0.4.
     graph_block : int, optional
         Steps per captured CUDA graph and per replica-block launch, an integer >= 2 (rounded up
-        to a multiple of ``CHECK_EVERY`` = 4); default None: 200 a graph, ``warplane.blocks.LAUNCH_STEPS``
+        to a multiple of ``CHECK_EVERY`` = 4); default None: 200 a graph, ``warplane.plan.LAUNCH_STEPS`` (5000)
         a launch of the replica blocks.  Used on CUDA only; the trajectory does not depend on it.
     neighbor_builder : str, optional
         Neighbour-list builder, "hashgrid" or "cells" (see :mod:`warplane.neighbors`); default
@@ -61,12 +61,12 @@ class Simulation(Face):
         locality; on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.
         Read-outs keep the original particle order; the force sums then run in another order, so
         a sorted run differs from an unsorted one by round-off (see :mod:`warplane.sorting`).
-    step_path : str, optional
-        How CUDA steps are launched: "auto" (default), "graph" or "blocks" (see
-        :mod:`warplane.blocks`): "blocks" runs each replica in one thread block, many steps a
-        launch; "auto" takes "blocks" on CUDA from ``warplane.blocks.MIN_REPLICAS`` (1) replica
-        on, where it is faster (one system of N = 6400 on an H100: 5.3 against 7.0 µs/step,
-        docs/performance.md, 2026-12-24).  Same trajectory either way.
+    step_path : str or warplane.plan.Plan, optional
+        How the steps are launched (see :mod:`warplane.plan`): "auto" (default: the plan measured
+        fastest for the size, the replicas and the device, :func:`warplane.plan.plan_for`), "graph"
+        (captured CUDA graphs), "blocks" (a thread block or cluster a replica, many steps a launch),
+        or an explicit :class:`~warplane.plan.Plan`.  Same trajectory on every path, bit for bit;
+        the plan taken is ``sim.engine.plan``.
     should_stop : callable, optional
         ``should_stop() -> bool``, polled between chunks of ``PROTOCOL_CHUNK`` (200) steps of the
         initial protocol; when it returns True the constructor raises
@@ -104,7 +104,7 @@ class Simulation(Face):
         skin : float, optional
             Verlet-list skin in sigma, in [0, 2 * cutoff]; default 0.4.
         graph_block : int, optional
-            As in the constructor (default None: 200 a graph, ``warplane.blocks.LAUNCH_STEPS`` a
+            As in the constructor (default None: 200 a graph, ``warplane.plan.LAUNCH_STEPS`` (5000) a
             replica-block launch).  CUDA only.
         seed : int, optional
             Seed recorded with the state (:attr:`seed`); a non-negative integer, default 0.  No

@@ -136,7 +136,7 @@ def main(argv=None):
                         for n, p in zip(names, params)},
                 device=a.device, card=device_name(ens.device),
                 precision=ens.precision, t_end=a.t_end, frame_every=a.frame_every, phi_every=a.phi_every,
-                frames=len(frame_t), wall_seconds=wall, resumed_at=resumed_at, step_path=ens.engine._step_path)
+                frames=len(frame_t), wall_seconds=wall, resumed_at=resumed_at, step_path=ens.engine.plan.path)
     with atomic_write(out / "movie_frames.json", "w") as fh:
         fh.write(json.dumps(meta, indent=1))
     print(json.dumps(meta))
