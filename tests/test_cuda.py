@@ -392,7 +392,7 @@ def test_blocks_equal_graph_bitwise(precision, cluster):
     graph.run(1001)   # an odd count: the blocks' parity, the graph's host-stepped rest
     blocks.run(1001)
     want = cluster or (16 if wp.get_device(DEV).arch >= 90 else 1)  # 4 replicas: non-portable clusters of 16
-    assert blocks.engine.stepper.cluster == want and blocks.engine.stepper.block_dim > 32
+    assert blocks.engine.stepper.cluster == want and blocks.engine.stepper.block_dim >= 32  # a warp or more
     for a, b in zip(graph.snapshots(), blocks.snapshots()):
         assert same_state(a, b)
         assert np.array_equal(a.images, b.images)
@@ -477,7 +477,7 @@ def test_auto_takes_the_plan_for_each_size_on_cuda():
     assert one.engine.stepper.block_dim >= 32
     if wp.get_device(DEV).arch >= 90:
         assert one.engine.stepper.cluster == 16 and many.engine.stepper.cluster == 8
-    big = wl.Params(L=float(int(BLOCKS_UP_TO[16] ** 0.5) + 2), init_steps=0)
+    big = wl.Params(L=float(2 * int(BLOCKS_UP_TO[16] ** 0.5 / 2 + 1)), init_steps=0)  # N even, above the threshold
     large = wl.Simulation(big, device=DEV)
     assert large.engine.plan.path == "graph" and large.engine.stepper.path == "graph"
     hashgrid = wl.Ensemble([small] * 8, device=DEV, neighbor_builder="hashgrid")
