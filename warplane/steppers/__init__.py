@@ -1,11 +1,13 @@
 """The engine's steppers: one interface, ``advance(steps)``, three ways to run the steps.
 
-* :class:`HostLoop` (:mod:`.host`): a recorded launch a step (the CPU);
-* :class:`CapturedGraphs` (:mod:`.graphs`): CUDA graphs of ``graph_block`` steps;
-* :class:`ReplicaBlocks` (:mod:`.blocks`): a thread block or cluster a replica, many steps a launch.
+* :class:`~warplane.steppers.host.HostLoop`: a recorded launch a step (the CPU);
+* :class:`~warplane.steppers.graphs.CapturedGraphs`: CUDA graphs of ``graph_block`` steps;
+* :class:`~warplane.steppers.blocks.ReplicaBlocks`: a thread block or cluster a replica, many steps a
+  launch.
 
-Each works on a :class:`warplane.device_state.DeviceState` and shares :class:`Chunks`
-(:mod:`.chunks`: save a chunk's start, redo it, locate the exact step that went bad, grow the list).
+Each works on a :class:`warplane.device_state.DeviceState` and shares
+:class:`~warplane.steppers.chunks.Chunks` (save a chunk's start, redo it, locate the exact step that
+went bad, grow the list).
 :func:`make_stepper` builds the one a :class:`warplane.plan.Plan` names.  A stepper also has
 ``invalidate()`` (drop what it captured or recorded, after a restore or a parameter change) and
 ``unsafe_blocks`` (graph blocks redone with a test every step; 0 elsewhere).
