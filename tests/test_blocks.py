@@ -174,44 +174,6 @@ def test_cluster_size_fills_the_multiprocessors_and_the_environment_overrides(mo
             _env_cluster()
 
 
-def test_smem_plan_takes_two_copies_or_one_where_they_fit_and_the_switches_choose(monkeypatch):
-    import warplane.blocks as B
-
-    monkeypatch.delenv("WARPLANE_BLOCK_SMEM", raising=False)
-
-    H200 = 232448  # opt-in shared memory a block of an H100 / H200 (227 KiB)
-    assert B.SMEM is False and B.smem_plan(6400, 8, 1024, H200) == (0, "")   # the default: global gathers
-    monkeypatch.setattr(B, "SMEM", None)                                      # None: what fits
-    assert B.smem_plan(6400, 8, 1024, H200) == (6400, "push")     # float32, N = 6400: 2 x 51.2 kB
-    assert B.smem_plan(6400, 16, 1024, H200) == (6400, "push")    # float64: 2 x 102.4 kB
-    assert B.smem_plan(14000, 8, 1024, H200) == (14000, "push")
-    assert B.smem_plan(14500, 8, 1024, H200) == (14500, "copy")   # 2 x 116 kB + 5 kB: one copy only
-    assert B.smem_plan(28000, 8, 1024, H200) == (28000, "copy")
-    assert B.smem_plan(29000, 8, 1024, H200) == (0, "")           # 232 kB + the allocator's 4 kB: none
-    assert B.smem_plan(6400, 8, 1024, 48 * 1024) == (0, "")       # a card without the opt-in
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "0")
-    assert B.smem_plan(6400, 8, 1024, H200) == (0, "")
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "copy")
-    assert B.smem_plan(6400, 8, 1024, H200) == (6400, "copy")
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "push")
-    assert B.smem_plan(20000, 8, 1024, H200) == (20000, "copy")   # push asked, one copy fits
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "yes")
-    with pytest.raises(ValueError, match="WARPLANE_BLOCK_SMEM must be 0, copy or push"):
-        B.smem_plan(6400, 8, 1024, H200)
-    monkeypatch.delenv("WARPLANE_BLOCK_SMEM")
-    monkeypatch.setattr(B, "SMEM", False)
-    assert B.smem_plan(6400, 8, 1024, H200) == (0, "")
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", "push")             # the environment overrides SMEM
-    assert B.smem_plan(6400, 8, 1024, H200) == (6400, "push")
-    monkeypatch.delenv("WARPLANE_BLOCK_SMEM")
-    assert B.smem_plan(6400, 8, 1024, H200) == (0, "")
-    monkeypatch.setattr(B, "SMEM", "copy")
-    assert B.smem_plan(6400, 8, 1024, H200) == (6400, "copy")
-    monkeypatch.setattr(B, "SMEM", "fast")
-    with pytest.raises(ValueError, match="SMEM must be None, False, 'copy' or 'push'"):
-        B.smem_plan(6400, 8, 1024, H200)
-
-
 def test_block_registers_default_and_environment(monkeypatch):
     import warplane.blocks as B
     from warplane import kernels as K
@@ -236,8 +198,8 @@ def test_block_registers_default_and_environment(monkeypatch):
     monkeypatch.setenv("WARPLANE_BLOCK_REGS", "many")
     with pytest.raises(ValueError, match="WARPLANE_BLOCK_REGS must be a number of registers"):
         B.block_registers()
-    with pytest.raises(ValueError, match=r"max_registers must be in 1\.\.64 for 1024 threads a block"):
-        K.get_block_kernel(K.get_kernels(wp.float32, "wca"), 1024, max_registers=80)
+    with pytest.raises(ValueError, match=r"regs must be in 1\.\.64 for 1024 threads a block"):
+        K.get_block_kernel(K.get_kernels(wp.float32, "wca"), 1024, regs=80)
 
 
 def test_block_size_spreads_the_particles_over_full_rounds():

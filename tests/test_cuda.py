@@ -370,16 +370,12 @@ def test_cuda_yukawa_forces_and_energy_match_all_pairs_reference(builder):
 
 
 # ------------------------------------------------------------------ the replica-block path (warplane.blocks)
-@pytest.mark.parametrize("precision, smem, cluster", [("float64", "push", ""), ("float32", "push", ""),
-                                                     ("float64", "copy", ""), ("float32", "0", ""),
-                                                     ("float32", "push", "1"), ("float64", "push", "2")])
-def test_blocks_equal_graph_bitwise(precision, smem, cluster, monkeypatch):
+@pytest.mark.parametrize("precision, cluster", [("float64", ""), ("float32", ""), ("float32", "1"), ("float64", "2")])
+def test_blocks_equal_graph_bitwise(precision, cluster, monkeypatch):
     """One thread block (or cluster) a replica, 200 steps a launch, the rebuild test after every step: the
     same trajectory as the captured graph blocks (launch per step, test every 4 steps), bit for bit, for
-    replicas of different drive and friction (whose lists are rebuilt at different steps) -- with the
-    neighbours gathered from shared copies kept by pushes (into every block of a cluster of 8, 2 or
-    1) or by refills, or from global memory (WARPLANE_BLOCK_SMEM)."""
-    monkeypatch.setenv("WARPLANE_BLOCK_SMEM", smem)
+    replicas of different drive and friction (whose lists are rebuilt at different steps), on clusters
+    of 16 blocks, of 2 or on one block a replica (WARPLANE_BLOCK_CLUSTER)."""
     monkeypatch.setenv("WARPLANE_BLOCK_CLUSTER", cluster)
     base = wl.Params(L=20.0, V0=4.0, ax=5.0, init_steps=200)
     params = [base.replace(V0=v, friction_ratio=fr) for v, fr in ((2.0, 1.0), (5.0, 0.2), (8.0, 0.5), (12.0, 1.0))]
@@ -391,7 +387,6 @@ def test_blocks_equal_graph_bitwise(precision, smem, cluster, monkeypatch):
     x0 = graph.snapshot(3).positions
     graph.run(1001)   # an odd count: the blocks' parity, the graph's host-stepped rest
     blocks.run(1001)
-    assert blocks.engine._smem == ((400, smem) if smem != "0" else (0, ""))
     assert blocks.engine._cluster == int(cluster or 16)  # 4 replicas: non-portable clusters of 16 (blocks.cluster_size)
     for a, b in zip(graph.snapshots(), blocks.snapshots()):
         assert same_state(a, b)
@@ -452,7 +447,7 @@ def test_one_system_takes_a_cluster_of_16_or_8_where_the_device_cannot_launch_16
     """A few replicas run on non-portable clusters of 16 blocks where the device launches them
     (blocks.cluster_size, checked with wp.get_cuda_max_cluster_dim before the first launch); where it
     cannot (stood in for here), on clusters of 8 -- the same trajectory either way, bit for bit."""
-    for name in ("WARPLANE_STEP_PATH", "WARPLANE_MIN_REPLICAS", "WARPLANE_BLOCK_CLUSTER", "WARPLANE_BLOCK_SMEM"):
+    for name in ("WARPLANE_STEP_PATH", "WARPLANE_MIN_REPLICAS", "WARPLANE_BLOCK_CLUSTER"):
         monkeypatch.delenv(name, raising=False)
     p = wl.Params(L=40.0, V0=4.0, ax=5.0, init_steps=200)
     wide = wl.Simulation(p, device=DEV, precision="float64")

@@ -73,8 +73,6 @@ def test_every_cuda_kernel_compiles(ptx_accesses):
     modules = {v.module for v in vars(k).values() if isinstance(v, wp.Kernel)}
     modules |= {kern.module for kern in get_sort_kernels(wp.float32)}
     modules.add(K.get_block_kernel(k, 128, cluster=2).module)
-    modules.add(K.get_block_kernel(k, 1024, cluster=2, smem=6400).module)
-    modules.add(K.get_block_kernel(k, 1024, cluster=8, smem=6400, smem_mode="push").module)
     assert len(modules) >= 15
     for m in sorted(modules, key=lambda m: m.name):
         ptx_accesses(m)
@@ -94,31 +92,15 @@ def _ptx_and_meta(module, out):
     return ptx, list(meta.values()), next(out.glob("*.cu")).read_text()
 
 
-@pytest.mark.parametrize("dtype, c", [(wp.float32, "f32"), (wp.float64, "f64")])
-def test_block_kernel_gathers_from_shared_memory_it_reserves(dtype, c, tmp_path):
-    """With ``smem`` the replica blocks' force loop reads the neighbours from shared memory (vector
-    loads); "copy" refills its copy by vector stores, "push" stores each new position into the shared
-    memory of every block of the cluster (``mapa`` + ``st.shared::cluster``, one a block); the kernel's
-    metadata asks Warp for the dynamic shared memory of its copies (which Warp opts in at load),
-    compiled for 1024 threads a block."""
-    k = K.get_kernels(dtype, "wca")
-    item = 2 * wp.types.type_size_in_bytes(dtype)
-    ptx, smem, cu = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2, smem=6400).module, tmp_path / "copy")
-    assert len(re.findall(rf"ld\.shared\.v2\.{c}", ptx)) >= 4       # the four gathers of the row loop
-    assert len(re.findall(rf"st\.shared\.v2\.{c}", ptx)) >= 1
-    assert not re.findall(r"st\.shared::cluster\.v2", ptx)      # no pushes (the rebuild flags' u32 only)
-    assert smem == [6400 * item] and "#define WP_TILE_BLOCK_DIM 1024" in cu
-    ptx, smem, cu = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=8, smem=6400, smem_mode="push").module,
-                                  tmp_path / "push")
-    assert len(re.findall(rf"ld\.shared\.v2\.{c}", ptx)) >= 4
-    assert len(re.findall(rf"st\.shared::cluster\.v2\.{c}", ptx)) >= 2 and "mapa.shared::cluster" in ptx
-    assert smem == [2 * 6400 * item]
+def test_block_kernel_gathers_from_global_memory_and_takes_its_register_budget(tmp_path):
+    """The replica blocks' force loop gathers the neighbours from global memory (no shared-memory
+    vector loads, no dynamic shared memory asked for); ``regs`` compiles the kernel with
+    ``__maxnreg__`` instead of ``__launch_bounds__``."""
+    k = K.get_kernels(wp.float32, "wca")
     ptx, smem, _ = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2).module, tmp_path / "plain")
-    assert not re.findall(rf"ld\.shared\.v2\.{c}", ptx) and smem == [0]   # smem = 0: global gathers
-    ptx, _, _ = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2, max_registers=64).module, tmp_path / "regs")
+    assert not re.findall(r"ld\.shared\.v2\.f32", ptx) and smem == [0]
+    ptx, _, _ = _ptx_and_meta(K.get_block_kernel(k, 1024, cluster=2, regs=64).module, tmp_path / "regs")
     assert ".maxnreg 64" in ptx and ".maxntid" not in ptx     # __maxnreg__ instead of __launch_bounds__
-    with pytest.raises(ValueError, match="smem_mode must be one of"):
-        K.get_block_kernel(k, 1024, smem=6400, smem_mode="pull")
 
 
 def test_a_cluster_raises_its_rebuild_flag_through_the_barrier_and_one_block_through_global_memory(tmp_path):
@@ -135,7 +117,7 @@ def test_a_cluster_raises_its_rebuild_flag_through_the_barrier_and_one_block_thr
 
 
 def test_block_kernel_register_budget_reaches_the_cubin():
-    """``max_registers`` is what the compiled block kernel gets, and more registers spill less: with 64 a
+    """``regs`` is what the compiled block kernel gets, and more registers spill less: with 64 a
     thread (all a block of 1024 threads may have) the float32 kernel's stack frame is a few words (24
     bytes since the grouped row build of session 22; none before), with 32 well over a hundred bytes
     (benchmarks/probe/cubin_regs.py prints the table)."""
@@ -148,13 +130,13 @@ def test_block_kernel_register_budget_reaches_the_cubin():
     spec.loader.exec_module(probe)
     k = K.get_kernels(wp.float32, "wca")
     try:
-        r64 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, max_registers=64).module)
+        r64 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, regs=64).module)
     except RuntimeError as e:
         if "nvrtc" in str(e).lower() or "without cuda" in str(e).lower():
             pytest.skip(f"this Warp cannot compile CUDA here: {e}")
         raise
-    r32 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, max_registers=32).module)
+    r32 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, regs=32).module)
     assert r64["registers"] == 64 and r32["registers"] == 32
     assert r64.get("frame_bytes", 0) <= 32 < 100 <= r32.get("frame_bytes", 0)
-    r48 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, max_registers=48).module)
+    r48 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, regs=48).module)
     assert r48["registers"] == 48

@@ -243,8 +243,7 @@ class ReplicaBlocks:
         """Blocks a replica, threads a block, shared-memory plan and register budget on CUDA device ``d``."""
         self._cluster = cluster
         self._block_dim = BLOCK_DIM or block_size(self._n, cluster)
-        self._smem = smem_plan(self._n, 2 * wp.types.type_size_in_bytes(self._k.dtype), self._block_dim,
-                               d.max_shared_memory_per_block)
+        self._smem = (0, "")  # the kernel's shared-memory modes are deleted: global gathers only
         self._regs = block_registers(self._R * cluster, d.sm_count, self._block_dim)
 
     def _launch_blocks(self, steps: int) -> None:
@@ -261,8 +260,7 @@ class ReplicaBlocks:
                 asked = CLUSTER or _env_cluster()
                 self._plan_blocks(d, asked or cluster_size(self._R, d.sm_count, d.arch))
                 if self._cluster > MAX_CLUSTER:  # a non-portable size: can this device launch it?
-                    kernel = get_block_kernel(k, self._block_dim, self._cluster, self._smem[0],
-                                              self._smem[1] or "copy", self._regs)
+                    kernel = get_block_kernel(k, self._block_dim, self._cluster, self._regs)
                     if wp.get_cuda_max_cluster_dim(kernel, dev, block_dim=self._block_dim) < self._cluster:
                         if asked:
                             raise ValueError(f"WARPLANE_BLOCK_CLUSTER / warplane.blocks.CLUSTER = {asked}: {d.name} "
@@ -272,7 +270,7 @@ class ReplicaBlocks:
         bd, c = self._block_dim, self._cluster
         wp.launch(k.spread_rebuild, dim=self._R, inputs=[self._rebuild, self._rflag], device=dev)
         wp.launch(k.clear_rebuild, dim=1, inputs=[self._rebuild], device=dev)
-        kernel = get_block_kernel(k, bd, c, self._smem[0], self._smem[1] or "copy", self._regs)
+        kernel = get_block_kernel(k, bd, c, self._regs)
         launch = {} if dev == "cpu" else {"block_dim": bd}
         wp.launch(kernel, dim=self._R * bd * c, inputs=self._block_inputs(steps), device=dev, **launch)
         wp.launch(k.gather_rebuild, dim=self._R, inputs=[self._rflag, self._rebuild], device=dev)

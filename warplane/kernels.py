@@ -238,91 +238,6 @@ _DIV = {wp.float32: div_f32, wp.float64: rcp_f64}
 #: The vector load and store of each precision.
 _VEC2_ACCESS = {wp.float32: (load2_f32, store2_f32), wp.float64: (load2_f64, store2_f64)}
 
-# Slot k of the block's dynamic shared memory as a vec2 (the replica blocks' copy of their replica's
-# positions, :func:`get_block_kernel` with ``smem``).  Warp sizes and opts in the dynamic shared memory
-# of a kernel from the tiles it allocates: the block kernel allocates one shared tile of its positions'
-# size and nothing else, so the tile starts at the base of the dynamic shared memory, where these
-# accesses read and write.  On the CPU (where the block kernel never takes this path) they are no-ops.
-_SMEM_LOAD2 = """
-#if defined(__CUDA_ARCH__)
-extern __shared__ __align__(16) char warplane_smem[];
-const {c}2 p = reinterpret_cast<const {c}2*>(warplane_smem)[k];
-return wp::vec_t<2, {c}>(p.x, p.y);
-#else
-return wp::vec_t<2, {c}>();
-#endif
-"""
-_SMEM_STORE2 = """
-#if defined(__CUDA_ARCH__)
-extern __shared__ __align__(16) char warplane_smem[];
-reinterpret_cast<{c}2*>(warplane_smem)[k] = make_{c}2(v[0], v[1]);
-#endif
-"""
-
-
-@wp.func_native(_SMEM_LOAD2.format(c="float"))
-def smem_load2_f32(k: int) -> wp.vec2f:
-    """Slot k of the block's shared positions (float32)."""
-    ...
-
-
-@wp.func_native(_SMEM_LOAD2.format(c="double"))
-def smem_load2_f64(k: int) -> wp.vec2d:
-    """Slot k of the block's shared positions (float64)."""
-    ...
-
-
-@wp.func_native(_SMEM_STORE2.format(c="float"))
-def smem_store2_f32(k: int, v: wp.vec2f):
-    """Slot k of the block's shared positions = v (float32)."""
-    ...
-
-
-@wp.func_native(_SMEM_STORE2.format(c="double"))
-def smem_store2_f64(k: int, v: wp.vec2d):
-    """Slot k of the block's shared positions = v (float64)."""
-    ...
-
-
-# Slot k of the shared positions of every block of the thread's cluster (its c blocks) = v: sm_90
-# distributed shared memory (``mapa`` + ``st.shared::cluster``), made visible to the cluster by the next
-# cluster barrier (:func:`cluster_sync`, release / acquire); a plain shared store for c = 1.
-_SMEM_PUSH2 = """
-#if defined(__CUDA_ARCH__)
-extern __shared__ __align__(16) char warplane_smem[];
-{c}2* p = reinterpret_cast<{c}2*>(warplane_smem) + k;
-#if (__CUDA_ARCH__ >= 900)
-if (c > 1) {{
-    const unsigned int a = static_cast<unsigned int>(__cvta_generic_to_shared(p));
-    for (int rank = 0; rank < c; ++rank) {{
-        unsigned int ra;
-        asm volatile("mapa.shared::cluster.u32 %0, %1, %2;" : "=r"(ra) : "r"(a), "r"(rank));
-        asm volatile("st.shared::cluster.v2.{t} [%0], {{%1, %2}};" :: "r"(ra), "{r}"(v[0]), "{r}"(v[1]) : "memory");
-    }}
-    return;
-}}
-#endif
-*p = make_{c}2(v[0], v[1]);
-#endif
-"""
-
-
-@wp.func_native(_SMEM_PUSH2.format(c="float", t="f32", r="f"))
-def smem_push2_f32(k: int, v: wp.vec2f, c: int):
-    """Slot k of the shared positions of all c blocks of the cluster = v (float32)."""
-    ...
-
-
-@wp.func_native(_SMEM_PUSH2.format(c="double", t="f64", r="d"))
-def smem_push2_f64(k: int, v: wp.vec2d, c: int):
-    """Slot k of the shared positions of all c blocks of the cluster = v (float64)."""
-    ...
-
-
-_SMEM_ACCESS = {wp.float32: (smem_load2_f32, smem_store2_f32, smem_push2_f32),
-                wp.float64: (smem_load2_f64, smem_store2_f64, smem_push2_f64)}
-
-
 @functools.cache
 def _types(dtype):
     """Vector types, the pair-potential parameter struct and the helpers of one precision."""
@@ -440,9 +355,7 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
         e = wp.where(inside, e, dtype(0.0))
         return vec3(ff * dx, ff * dy, e), inside
 
-    smem_load2 = _SMEM_ACCESS[dtype][0]
-
-    def make_row_sum(name: str, serial: bool, energy: bool, smem: bool = False):
+    def make_row_sum(name: str, serial: bool, energy: bool):
         """The one neighbour-row loop, generated in three variants (``serial`` and ``energy`` are
         compile-time constants: ``wp.static`` drops the code of the other variants):
 
@@ -458,9 +371,6 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
           complete; f_acc is zero before and after the launch.  Rows are sorted (sort_row), so the
           j > i entries are the row's tail, from position ``first`` on (:func:`row_first`; the
           builders store it per particle in ``nbr_first``).  The other variants ignore ``first``.
-        * ``full_row_sum_smem`` (smem = True, through ``pair_force_smem``): ``full_row_sum`` with the
-          neighbours' positions read from the replica block's shared copy (slot j - first, ``first``
-          being the replica's first index; :func:`get_block_kernel`): the same values, the same sum.
 
         Returns (F_x, F_y, energy or 0).  ``f_acc`` is read and written by the serial variant only
         (the others may be passed any vec2 array).  The full-row loop is unrolled by 4: four
@@ -471,10 +381,7 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
 
         def row_sum(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                     L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2), first: int):
-            if wp.static(smem):
-                xi = smem_load2(i - first)
-            else:
-                xi = load2(x, i)
+            xi = load2(x, i)
             fx = dtype(0.0)
             fy = dtype(0.0)
             e = dtype(0.0)
@@ -509,20 +416,10 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                     j1 = ldi2(nbr, k1, i)
                     j2 = ldi2(nbr, k2, i)
                     j3 = ldi2(nbr, k3, i)
-                    if wp.static(smem):
-                        # a slot past the row's end holds a stale or never-written index (0: another
-                        # replica's particle, outside this block's copy): read i's own slot there
-                        # instead (the term is masked to zero either way)
-                        own = i - first
-                        x0 = smem_load2(j0 - first)
-                        x1 = smem_load2(wp.where(kb + 1 < m, j1 - first, own))
-                        x2 = smem_load2(wp.where(kb + 2 < m, j2 - first, own))
-                        x3 = smem_load2(wp.where(kb + 3 < m, j3 - first, own))
-                    else:
-                        x0 = load2(x, j0)
-                        x1 = load2(x, j1)
-                        x2 = load2(x, j2)
-                        x3 = load2(x, j3)
+                    x0 = load2(x, j0)
+                    x1 = load2(x, j1)
+                    x2 = load2(x, j2)
+                    x3 = load2(x, j3)
                     t0, in0 = pair_terms(xi, x0, L, pp, True)
                     t1, in1 = pair_terms(xi, x1, L, pp, kb + 1 < m)
                     t2, in2 = pair_terms(xi, x2, L, pp, kb + 2 < m)
@@ -561,20 +458,12 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
     full_rows = make_row_sum("full_row_sum", serial=False, energy=False)
     full_rows_energy = make_row_sum("full_row_sum_energy", serial=False, energy=True)
     pair_force_serial_from = make_row_sum("pair_force_serial_from", serial=True, energy=False)
-    full_rows_smem = make_row_sum("full_row_sum_smem", serial=False, energy=False, smem=True)
 
     @wp.func
     def pair_force(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
         """The force on i summed over its whole row (``f_acc`` unused)."""
         return full_rows(i, x, nbr, nbr_count, L, pp, f_acc, 0)
-
-    @wp.func
-    def pair_force_smem(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                        L: dtype, pp: PairParams, base: int):
-        """:func:`pair_force` with the neighbours read from the block's shared positions, slot j - base
-        (CUDA replica blocks only)."""
-        return full_rows_smem(i, x, nbr, nbr_count, L, pp, x, base)
 
     @wp.func
     def pair_force_energy(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int),
@@ -1041,7 +930,7 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
     # the functions that :func:`get_block_kernel` composes into its kernel (and the probes in benchmarks/probe)
     ns.energy_force = energy_force
     ns.block_energy_force = block_energy_force or energy_force
-    ns.funcs = dict(pair_force=pair_force, pair_force_smem=pair_force_smem, pair_force_serial_from=pair_force_serial_from,
+    ns.funcs = dict(pair_force=pair_force, pair_force_serial_from=pair_force_serial_from,
                     row_first=row_first,
                     integrate=integrate, bin_one=bin_one, pair_terms=pair_terms, row_from_cells=row_from_cells)
     return ns
@@ -1123,48 +1012,25 @@ def cluster_flag(op: int, slot: int, c: int) -> int:
     ...
 
 
-#: How the replica blocks' shared copy of the positions is kept (:func:`get_block_kernel`).
-SMEM_MODES = ("copy", "push")
-
-
-def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, smem: int = 0, smem_mode: str = "copy",
-                     max_registers: int = 0):
+def get_block_kernel(k: _Kernels, block_dim: int, cluster: int = 1, regs: int = 0):
     """The replica-block kernel ``run_blocks`` of kernels ``k``, compiled for CUDA thread blocks of
     ``block_dim`` threads (``__launch_bounds__``) and, for ``cluster`` > 1, clusters of that many
     blocks (one replica a cluster, synchronised with :func:`cluster_sync`); cached.
 
-    With ``smem`` > 0 (CUDA; ``smem`` >= the particles of a replica) every block keeps its replica's
-    positions in shared memory, ``smem`` slots a copy, and the force loop gathers from there
-    (:func:`pair_force_smem`: the same values, the same sums).  ``smem_mode`` "copy": one copy, refilled
-    from the positions in global memory after each step's barrier; "push": two copies (x_n read, x_{n+1}
-    written), each particle's new position stored into every block of the cluster (sm_90 distributed
-    shared memory) as it is computed, so that no refill is needed.
-
-    ``max_registers`` > 0 compiles the kernel with ``__maxnreg__(max_registers)`` (registers a thread,
+    ``regs`` > 0 compiles the kernel with ``__maxnreg__(regs)`` (registers a thread,
     at most 65536 / block_dim) instead of ``__launch_bounds__(block_dim)``."""
-    if smem_mode not in SMEM_MODES:
-        raise ValueError(f"smem_mode must be one of {SMEM_MODES}, got {smem_mode!r}")
-    if max_registers and not 0 < max_registers <= 65536 // block_dim:
-        raise ValueError(f"max_registers must be in 1..{65536 // block_dim} for {block_dim} threads a block, "
-                         f"got {max_registers}")
-    return _block_kernel(k.dtype, k.block_energy_force, int(block_dim), int(cluster), int(smem), smem_mode,
-                         int(max_registers))
+    if regs and not 0 < regs <= 65536 // block_dim:
+        raise ValueError(f"regs must be in 1..{65536 // block_dim} for {block_dim} threads a block, got {regs}")
+    return _block_kernel(k.dtype, k.block_energy_force, int(block_dim), int(cluster), int(regs))
 
 
 @functools.cache
-def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int = 0, smem_mode: str = "copy",
-                  max_registers: int = 0):
+def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int = 0):
     k = _get_kernels(dtype, energy_force)
     sync = cluster_sync if cluster > 1 else block_sync
     vec2, pos, PairParams = k.vec2, k.pos, k.PairParams
     pair_force = k.funcs["pair_force"]
-    pair_force_smem = k.funcs["pair_force_smem"]
     load2, _ = _VEC2_ACCESS[dtype]
-    smem_load2, smem_store2, smem_push2 = _SMEM_ACCESS[dtype]
-    use_smem = smem > 0
-    push = use_smem and smem_mode == "push"
-    copy = use_smem and not push
-    smem_slots = max(smem, 1) * (2 if push else 1)
     integrate = k.funcs["integrate"]
     bin_one = k.funcs["bin_one"]
     row_from_cells = k.funcs["row_from_cells"]
@@ -1197,45 +1063,28 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                    L: dtype, pp: PairParams, half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos),
                    trigger2: dtype, max_move2: dtype, max_step2: dtype, x_out: wp.array(dtype=pos),
                    image: wp.array(dtype=wp.vec2i), rflag: wp.array(dtype=int), status: wp.array(dtype=int),
-                   f_acc: wp.array(dtype=vec2), rd: int):
+                   f_acc: wp.array(dtype=vec2)):
         """One step of replica r's particles (its V0, a_x, a_y read once a launch): exactly the ``step``
         kernel's arithmetic per particle (full-row :func:`pair_force`, :func:`integrate`); returns 1 if
         one of this thread's particles crossed the list's trigger, else 0: on a cluster the caller ORs
         it over the replica at the step's barriers, in one block the crossing raises rflag[r] itself
-        (:func:`run_blocks`).  With shared
-        positions the neighbours come from shared copy ``rd`` (0 but for "push", which also stores
-        x_{n+1} into copy 1 - rd of every block of the cluster)."""
+        (:func:`run_blocks`)."""
         crossed_any = int(0)
         rslot = r  # one block: the crossing raises rflag[r] itself; a cluster: the caller ORs the returns
         if wp.static(cluster > 1):
             rslot = -1
         for i in range(r * n + lane, (r + 1) * n, bd):
-            if wp.static(use_smem):
-                fe = pair_force_smem(i, x, nbr, nbr_count, L, pp, r * n - rd * smem)
-                xi = smem_load2(i - r * n + rd * smem)
-            else:
-                fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
-                xi = load2(x, i)
+            fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
+            xi = load2(x, i)
             xn, crossed = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0r, a_x, a_y, L, half_dt_m, dt,
                                     x_build, trigger2, max_move2, max_step2, x_out, image, rflag, rslot, status)
             if crossed:
                 crossed_any = 1
-            if wp.static(push):
-                smem_push2(i - r * n + (1 - rd) * smem, xn, cluster)
         return crossed_any
 
-    @wp.func
-    def fill_smem(r: int, lane: int, n: int, x: wp.array(dtype=pos), cp: int):
-        """Shared copy ``cp`` of the block's replica r's positions from x (every block of a cluster
-        keeps the whole replica: its threads read it block-wide), then the block's barrier."""
-        for k_ in range(lane % block_dim, n, block_dim):
-            smem_store2(cp * smem + k_, load2(x, r * n + k_))
-        block_sync()
-        return 0
-
     options = dict(cluster_dim=cluster) if cluster > 1 else {}
-    if max_registers:
-        options["cuda_max_registers"] = max_registers
+    if regs:
+        options["cuda_max_registers"] = regs
     else:
         options["launch_bounds"] = block_dim
 
@@ -1268,16 +1117,6 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
         V0r = V0[r]
         a_x = ax[r]
         a_y = ay[r]
-        if wp.static(use_smem):
-            # reserves (and opts in) the dynamic shared memory that fill_smem / smem_load2 / smem_push2
-            # use; never read as a tile
-            shared_x = wp.tile_empty(shape=(smem_slots,), dtype=pos, storage="shared")
-            if parity == 0:
-                fill_smem(r, lane, n, x0, 0)
-            else:
-                fill_smem(r, lane, n, x1, wp.static(int(push)))
-            if wp.static(push):
-                sync()  # every block of the cluster runs before any stores into its shared memory
         # the replica's pending rebuild.  One block: rflag[r], raised by its crossing particles
         # (integrate), read after each step's barrier and cleared when taken.  A cluster: from rflag[r] at
         # the start, then each block's OR of its threads' crossings (__syncthreads_or) raised in slot
@@ -1296,7 +1135,6 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
             sync()  # every block started, its flags clear, before any block raises one
         for s in range(steps):
             par = (parity + s) % 2
-            rd = par * wp.static(int(push))  # the shared copy the step reads (push: x_n's)
             if wp.static(cluster == 1):
                 pend = rflag[r]
                 if pend != 0:
@@ -1313,10 +1151,10 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
             crossed = int(0)
             if par == 0:
                 crossed = block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m,
-                                     dt, x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc, rd)
+                                     dt, x_build, trigger2, big, max_step2, x1, image, rflag, status, f_acc)
             else:
                 crossed = block_step(r, lane, bd, x1, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m,
-                                     dt, x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc, rd)
+                                     dt, x_build, trigger2, big, max_step2, x0, image, rflag, status, f_acc)
             if wp.static(cluster > 1):
                 slot = s % 3
                 b = block_sync_or(crossed)  # every thread of the block calls it (a barrier)
@@ -1328,11 +1166,6 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, smem: int =
                 pend = cluster_flag(0, slot, 0)
             else:
                 sync()
-            if wp.static(copy):  # the positions just written, for the next step's gathers
-                if par == 0:
-                    fill_smem(r, lane, n, x1, 0)
-                else:
-                    fill_smem(r, lane, n, x0, 0)
         if wp.static(cluster > 1):
             if lane == 0:
                 rflag[r] = pend

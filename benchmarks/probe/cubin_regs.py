@@ -58,7 +58,7 @@ def main():
         print(f"{name:<40} {r.get('registers', '?'):>9} {r.get('frame_bytes', 0):>11}")
     for regs in [int(x) for x in a.regs.split(",")]:
         for c in (1, 2, 8):
-            r = kernel_resources(K.get_block_kernel(k, 1024, cluster=c, max_registers=regs).module)
+            r = kernel_resources(K.get_block_kernel(k, 1024, cluster=c, regs=regs).module)
             label = f"run_blocks 1024 x {c}, " + (f"__maxnreg__({regs})" if regs else "__launch_bounds__(1024)")
             print(f"{label:<40} {r.get('registers', '?'):>9} {r.get('frame_bytes', 0):>11}")
 

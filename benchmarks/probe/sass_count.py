@@ -76,7 +76,7 @@ def main():
         return 2
     k = K.get_kernels(wp.float32 if a.precision == "float32" else wp.float64, "wca")
     kernels = [("step", k.step.module), ("build_list_cells", k.build_list_cells.module),
-               ("run_blocks 1024 x 2, 64 registers", K.get_block_kernel(k, 1024, cluster=2, max_registers=64).module)]
+               ("run_blocks 1024 x 2, 64 registers", K.get_block_kernel(k, 1024, cluster=2, regs=64).module)]
     if a.shapes:
         kernels += [(f"run_blocks {bd} x {cl}", K.get_block_kernel(k, bd, cluster=cl).module)
                     for bd, cl in ((1024, 1), (1024, 2), (800, 8), (800, 1), (416, 16), (928, 1), (800, 2))]
