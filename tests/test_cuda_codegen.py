@@ -119,7 +119,7 @@ def test_a_cluster_raises_its_rebuild_flag_through_the_barrier_and_one_block_thr
 def test_block_kernel_register_budget_reaches_the_cubin():
     """``regs`` is what the compiled block kernel gets, and more registers spill less: with 64 a
     thread (all a block of 1024 threads may have) the float32 kernel's stack frame is a few words (24
-    bytes since the grouped row build of session 22; none before), with 32 well over a hundred bytes
+    bytes since the grouped row build; none before), with 32 well over a hundred bytes
     (benchmarks/probe/cubin_regs.py prints the table)."""
     import importlib.util
     import pathlib

@@ -57,6 +57,20 @@ def test_kernel_and_host_tables_name_the_same_potentials():
         kernels.get_kernels(wp.float64, "morse")
 
 
+def test_pair_params_fields_come_from_the_potential_table():
+    """A potential's own parameter is a PairParams field because its table entry names it, filled from
+    the Params field of that name (0 for the potentials that do not read it)."""
+    own = {name for pot in POTENTIAL_TABLE.values() for name in pot.parameters}
+    assert set(kernels.PAIR_PARAMETERS) == own == {"kappa"}
+    for dtype in (wp.float32, wp.float64):
+        k = kernels.get_kernels(dtype, "yukawa")
+        assert set(k.PairParams.vars) == {"rc2", "shift", "epsilon", "sigma", "sigma2"} | own
+        p = wl.Params(**YUKAWA)
+        pp = kernels.pair_params(k, p)
+        assert pp.kappa == pytest.approx(p.kappa) and pp.sigma2 == pytest.approx(p.sigma ** 2)
+        assert kernels.pair_params(k, wl.Params(L=10.0)).kappa == 0.0
+
+
 @pytest.mark.parametrize("name", POTENTIALS)
 def test_table_force_is_minus_the_derivative_of_the_energy(name):
     p = params_for(name, sigma=1.2, epsilon=0.7, L=40.0, density=0.5)

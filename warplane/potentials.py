@@ -9,12 +9,14 @@ functions of r and the run's :class:`warplane.Params`, the default cut-off in un
 Params fields it reads besides ``sigma``, ``epsilon`` and ``cutoff``.  The same entry serves
 ``Params`` (default cut-off, energy shift, validation), :func:`warplane.analysis.pair_potential_energy`
 and the tests' O(N^2) references.  The device side is one ``wp.func`` per potential in
-:mod:`warplane.kernels` (``_pair_funcs``), returning (-dphi/dr / r, phi) of r^2; the kernels are
-generated per potential, so the hot loop has no branch on the potential.
+:mod:`warplane.kernels.forces` (``_pair_funcs``), returning (-dphi/dr / r, phi) of r^2; the kernels
+are generated per potential, so the hot loop has no branch on the potential.
 
-Adding a potential: an entry here, a ``wp.func`` in ``kernels._pair_funcs`` (a test checks that both
-tables name the same potentials, and compares the two against each other), and, if it needs a
-parameter of its own, a ``Params`` field and a field of ``kernels.PairParams``.
+Adding a potential: an entry here and a ``wp.func`` in ``kernels.forces._pair_funcs`` (a test checks
+that both tables name the same potentials, and compares the two against each other).  A parameter of
+its own is named in the entry's ``parameters``: the kernels' ``PairParams`` takes its fields from
+there (and ``pair_params`` fills them from the Params field of that name, which warplane/params.py
+validates).
 """
 
 from __future__ import annotations
