@@ -1,4 +1,4 @@
-# Sourced by the GPU check scripts (blocks_check.sh, smem_check.sh, regs_check.sh):
+# Sourced by the GPU check scripts (blocks_check.sh, regs_check.sh):
 #   [VAR=VALUE ...] bench_run NAME ARGS...
 # runs benchmarks/bench_engine.py $S ARGS --out $R/NAME (90 s at most; VAR=VALUE reach it as the
 # environment), its log in $R/NAME.log, a failure in $R/failed.txt, its table rows prefixed by NAME in
