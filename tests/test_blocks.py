@@ -207,6 +207,10 @@ def test_block_registers_by_blocks_a_multiprocessor():
     assert block_registers(64, 132, 512) == 64 and block_registers(256, 132, 512) == 64
     assert block_registers(64, 132, 2048) == 32
     assert block_registers(0, 0, 1024) == 0   # nothing known of the launch
+    from warplane import kernels as K
+
+    with pytest.raises(ValueError, match=r"regs must be in 1\.\.64 for 1024 threads a block"):
+        K.get_block_kernel(K.get_kernels(wp.float32, "wca"), 1024, regs=80)
 
 
 def test_block_size_spreads_the_particles_over_full_rounds():

@@ -57,7 +57,7 @@ class ReplicaBlocks:
         s = self.s
         if s.device == "cpu":
             return get_block_kernel(s.k, 1, 1)
-        return get_block_kernel(s.k, self.plan.block_dim, self.plan.cluster, max_registers=self.plan.registers)
+        return get_block_kernel(s.k, self.plan.block_dim, self.plan.cluster, self.plan.registers)
 
     def _check_cluster(self) -> None:
         """A non-portable cluster size: can this device launch it?  (Else 8, or an error for a plan
