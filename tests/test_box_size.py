@@ -47,12 +47,11 @@ def test_stored_summary_is_the_one_the_point_files_give():
 
 def test_a_mislabelled_box_is_refused(tmp_path):
     src = ROOT / "media/reproduction/results/box_L120_t10000"
-    dst = tmp_path / "box_L120_t10000" / "box_L120_V5_t10000" / "points"
+    dst = tmp_path / "box_L120_t10000" / "box_L120_V5_t10000"
     dst.mkdir(parents=True)
-    f = sorted((src / "box_L120_V5_t10000" / "points").glob("*.json"))[0]
-    p = json.loads(f.read_text())
+    p = json.loads((src / "box_L120_V5_t10000" / "points.json").read_text())[0]
     p["L"] = 100.0
-    (dst / f.name).write_text(json.dumps(p))
+    (dst / "points.json").write_text(json.dumps([p]))
     with pytest.raises(SystemExit, match="expected 120"):
         box_size.load({120.0: "box_L120_t10000"}, results=str(tmp_path))
 

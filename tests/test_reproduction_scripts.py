@@ -124,7 +124,10 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
     packed = tmp_path / "packed"
     info = pack.pack([out], packed, every=0.1)                 # samples every 0.05: every second one kept
     assert info["points"] == 8 and (packed / "tiny_onset.toml").is_file()
-    assert load_results(packed) == load_results(out)
+    stored = load("stored")
+    by_key = lambda rows: sorted(rows, key=lambda r: r["key"])     # noqa: E731
+    assert stored.load_points(packed) == by_key(load_results(out))      # one points.json, the point files' records
+    assert not (packed / "points").exists() and (packed / "points.json").is_file()
     data = np.load(packed / "series.npz")
     for r in load_results(out):
         s = load_series(out, r["key"])
@@ -140,7 +143,7 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
     run_sweep(cfg2, out2, progress=False)
     before = dict(np.load(packed / "series.npz"))
     info = pack.pack([out2], packed, every=0.1, append=True)
-    assert info["points"] == 9 and len(load_results(packed)) == 9
+    assert info["points"] == 9 and len(stored.load_points(packed)) == 9
     after = np.load(packed / "series.npz")
     for k, v in before.items():
         np.testing.assert_array_equal(after[k], v)              # the stored series untouched
@@ -163,14 +166,14 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
     with pytest.raises(ValueError, match="not a packed folder"):
         pack.pack([out2], tmp_path / "nothing", every=0.1, append=True)
     pack.pack([out], packed, every=0.1)                        # as before, for what follows
-    (r8,) = load_results(out3)
-    for f in (packed / "points").glob("*.json"):
-        if f.stem in (r7["key"], r8["key"]):
-            f.unlink()
-    assert cli.main(["phase-diagram", str(packed), "-q"]) == 0  # Fig. 4 from the packed folder
+    assert len(stored.load_points(packed)) == 8
+    unpacked = tmp_path / "unpacked"
+    assert stored.unpack(packed, unpacked) == 8
+    assert load_results(unpacked) == by_key(load_results(out))
+    assert cli.main(["phase-diagram", str(unpacked), "-q"]) == 0  # Fig. 4 from the unpacked stored folder
 
     figs = load("make_sweep_figures")
-    table = figs.onset_table(load_results(packed))
+    table = figs.onset_table(stored.load_points(packed))
     assert sorted(table) == [1.0, 2.0]
     for ax, row in table.items():
         rs = [r for r in load_results(out) if r["ax"] == ax]

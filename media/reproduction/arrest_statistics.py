@@ -3,7 +3,7 @@
     python media/reproduction/arrest_statistics.py [RESULTS_DIR] [--figure PNG] [--summary JSON]
 
 RESULTS_DIR (default media/reproduction/results/arrest_t10000) holds packed sweeps (pack_sweep.py):
-``*/points/*.json`` with each run's ``flow_stopped_at`` (analysis.flow_stop_time on the full series:
+``*/points.json`` (or a sweep directory's ``*/points/*.json``) with each run's ``flow_stopped_at`` (analysis.flow_stop_time on the full series:
 the first time after which u_d / V0, averaged over the preceding 50 time units, stays below
 FLOW_MIN = 0.01 to the end of the run; NaN/null when it flows to the end) and ``*/series.npz``
 (Phi, Phi_y, u_d, thinned).  Per state point and precision it computes
@@ -26,11 +26,15 @@ import glob
 import json
 import math
 import os
+import sys
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from stored import is_sweep_folder, load_points  # noqa: E402
 DEFAULT = os.path.join(HERE, "results", "arrest_t10000")
 AVERAGES = ("order_parameter", "drift_velocity", "temperature_x", "temperature_y", "cyy_first_zero_x",
             "cyy_first_zero_y")
@@ -99,13 +103,14 @@ def fisher_exact(a: int, b: int, c: int, d: int) -> float:
 def load(results_dir: str) -> dict:
     """{(V0, friction_ratio, precision): [point dicts]} of every packed sweep under results_dir."""
     groups = defaultdict(list)
-    for f in sorted(glob.glob(os.path.join(results_dir, "*", "points", "*.json"))):
-        with open(f) as fh:
-            p = json.load(fh)
-        p["sweep"] = os.path.basename(os.path.dirname(os.path.dirname(f)))   # float32 and float64 share keys
-        groups[(p["V0"], p["friction_ratio"], p["precision"])].append(p)
+    for d in sorted(Path(results_dir).iterdir()) if os.path.isdir(results_dir) else []:
+        if not is_sweep_folder(d):
+            continue
+        for p in load_points(d):
+            p["sweep"] = d.name          # float32 and float64 share keys
+            groups[(p["V0"], p["friction_ratio"], p["precision"])].append(p)
     if not groups:
-        raise SystemExit(f"arrest_statistics: no point files under {results_dir}/*/points/")
+        raise SystemExit(f"arrest_statistics: no stored points under {results_dir}/*/ (points.json or points/)")
     return groups
 
 

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane.analysis import flow_stop_time  # noqa: E402
 from warplane.analysis.phases import FLOW_MIN  # noqa: E402
-from warplane.sweep import load_results  # noqa: E402
+from stored import load_points  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 
@@ -76,7 +77,7 @@ def spike_bursts(res: Path, threshold: float = 0.3) -> dict:
 
 def yc_over_L(res: Path) -> dict:
     """C_yy(0, y)'s first zero y_c / L of the disordered flows at L = 80 (t = 10^4 diagram) and L = 40."""
-    rows = load_results(res / "diagram_t10000")
+    rows = load_points(res / "diagram_t10000")
     by_ratio = collections.defaultdict(list)
     for r in rows:
         if r["phase"] in ("turbulence", "gas") and r["order_parameter"] < 0.55 and r["cyy_first_zero_y"]:
@@ -84,7 +85,7 @@ def yc_over_L(res: Path) -> dict:
     for ratio, v in sorted(by_ratio.items()):
         print(f"[y_c] L = 80, a_y/a_x = {ratio}: y_c / L = {min(v):.3f}-{max(v):.3f} ({len(v)} runs)")
     for name in ("fig6_point", "gas_probe"):
-        for r in load_results(res / "cpu_L40" / name):
+        for r in load_points(res / "cpu_L40" / name):
             if r.get("cyy_first_zero_y"):
                 print(f"[y_c] L = 40 ({name}) ({r['V0']}, {r['friction_ratio']}) seed {r['seed']}: "
                       f"y_c / L = {r['cyy_first_zero_y'] / r['L']:.3f}, x_c / L = {r['cyy_first_zero_x'] / r['L']:.3f}")
@@ -93,7 +94,7 @@ def yc_over_L(res: Path) -> dict:
 
 def lane_phi(res: Path) -> dict:
     """Phi at a_y/a_x = 1 against V0 in the t = 10^4 diagram (two seeds)."""
-    rows = load_results(res / "diagram_t10000")
+    rows = load_points(res / "diagram_t10000")
     out = {}
     for V0 in sorted({r["V0"] for r in rows}):
         v = [r["order_parameter"] for r in rows if r["V0"] == V0 and r["friction_ratio"] == 1.0]
@@ -110,7 +111,7 @@ def fig6_L40(res: Path) -> dict:
     d = res / "cpu_L40" / "fig6_point"
     z = np.load(d / "series.npz")
     out = {}
-    for r in load_results(d):
+    for r in load_points(d):
         k = r["key"]
         stop = flow_stop_time(z[f"{k}__time"], z[f"{k}__drift_velocity"], r["V0"])
         out[r["seed"]] = (r["flow_stopped_at"], stop)

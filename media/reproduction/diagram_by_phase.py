@@ -28,9 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane.analysis import stored_energy_balance  # noqa: E402
-from warplane.sweep import load_results, point_phase  # noqa: E402
+from warplane.sweep import point_phase  # noqa: E402
+from stored import load_points  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_DIRS = [HERE / "results" / "diagram_t10000", HERE / "results" / "diagram_pp_t10000",
@@ -55,7 +57,7 @@ def collect(dirs) -> list[dict]:
     skipped and counted); ``energy_derived`` marks the derived ones."""
     runs, skipped = [], 0
     for d in dirs:
-        for r in load_results(d):
+        for r in load_points(d):
             r = dict(r)
             # the gas-like criterion (a disordered flow with psi < GAS_DEMIXING_MAX); runs without psi keep theirs
             r["phase"] = point_phase(r)

@@ -24,9 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane.analysis import stored_energy_balance  # noqa: E402
-from warplane.sweep import load_results  # noqa: E402
+from stored import load_points  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 FLOWING = ("lane", "turbulence", "gas")
@@ -37,7 +38,7 @@ def by_state(dirs) -> dict:
     """{"V0,ratio precision": {phase: {"runs": n, field: [mean, sd]}, "difference": {...}}}."""
     groups = collections.defaultdict(lambda: collections.defaultdict(list))
     for d in dirs:
-        for r in load_results(d):
+        for r in load_points(d):
             key = f"({r['V0']:g}, {r['friction_ratio']:g}) {r.get('precision', '?')}"
             groups[key][r["phase"]].append(stored_energy_balance(r)[0])
     out = {}

@@ -23,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane.analysis import FLOWING_PHASES as FLOWING, GAS_DEMIXING_MAX  # noqa: E402
-from warplane.sweep import load_results  # noqa: E402
+from stored import load_points  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROWS = {12.5: "C1", 15.0: "C2", 20.0: "C0"}   # the V0 rows of sweeps/diagram_gas_t10000.toml: colours
@@ -35,7 +36,7 @@ RES = HERE / "results"
 def sweep_points(res, directory, source):
     """Points of a stored sweep with psi: dicts of L, V0, ratio, seed, psi, error, phase, source."""
     out = []
-    for d in load_results(res / directory):
+    for d in load_points(res / directory):
         if d.get("species_demixing") is None:
             continue
         out.append(dict(L=d["L"], V0=d["V0"], ratio=d["friction_ratio"], seed=d["seed"],

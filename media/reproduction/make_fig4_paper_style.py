@@ -3,8 +3,8 @@
     python media/reproduction/make_fig4_paper_style.py [RESULT_DIR ...] [--ax 1] [--L 80]
         [--output media/reproduction/fig4_paper_style.png]
 
-RESULT_DIR: sweep directories or packed folders (``points/*.json``, read by
-``warplane.sweep.load_results``); default: the t = 10^4 results at L = 80 (``diagram_t10000``,
+RESULT_DIR: sweep directories or stored folders (``points/*.json`` or ``points.json``, read by
+``stored.load_points``); default: the t = 10^4 results at L = 80 (``diagram_t10000``,
 ``arrest_t10000/*``, ``fig2_point_ax_t10000``).  Only points with the given a_x and L and t_end =
 10^4 are used; a trajectory stored twice (same V0, a_y/a_x, initial seed and precision: the arrest
 sweeps repeat seeds 0-3 of the diagram and of the a_x sweep) counts once; a per_point sweep's points
@@ -27,10 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane.analysis import PHASES  # noqa: E402
 from warplane.render.figures import _BIN_STYLE, PHASE_MARKERS, PHI_BINS  # noqa: E402
-from warplane.sweep import load_results, point_phase  # noqa: E402
+from warplane.sweep import point_phase  # noqa: E402
+from stored import load_points  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_DIRS = [d for d in [HERE / "results" / "diagram_t10000", HERE / "results" / "diagram_pp_t10000",
@@ -45,7 +47,7 @@ def collect(dirs, ax: float = 1.0, L: float = 80.0, t_end: float | None = 10000.
     """One row per (V0, a_y/a_x): seeds, labels, Phi of the flowing seeds."""
     seen, runs = set(), []
     for d in dirs:
-        for r in load_results(d):
+        for r in load_points(d):
             if abs(r["ax"] - ax) > 1e-12 or abs(r["L"] - L) > 1e-9:
                 continue
             if t_end is not None and abs(r.get("t_end", t_end) - t_end) > 1e-6:

@@ -26,10 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 import warplane as wl  # noqa: E402
 from warplane.render import FrameRenderer, MovieWriter  # noqa: E402
-from warplane.sweep import load_results  # noqa: E402
+from stored import load_points  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 STORED = {"fig2": HERE / "results" / "fig2_point_ax_t10000", "fig5": HERE / "results" / "diagram_t10000"}
@@ -133,7 +134,7 @@ def make(frames_dir: Path, name: str, width: int, crf: int, out: Path, max_mb: f
                phi_window_movie=float(phi[window].mean()) if window.any() else None)
     stored = STORED.get(name)
     if stored is not None and stored.exists():
-        for r in load_results(stored):
+        for r in load_points(stored):
             if (r["V0"], r["friction_ratio"], r["ax"], r["seed"]) == (pt["V0"], pt["friction_ratio"], pt["ax"], pt["seed"]) \
                     and r.get("precision") == meta["precision"]:
                 res["phi_window_stored"] = r["order_parameter"]
@@ -149,7 +150,7 @@ def seed_spread(pt: dict) -> dict:
     for d in SEEDS:
         if not d.exists():
             continue
-        for r in load_results(d):
+        for r in load_points(d):
             if (r["V0"], r["friction_ratio"], r["ax"], r["L"]) != (pt["V0"], pt["friction_ratio"], pt["ax"], pt["L"]):
                 continue
             o = out.setdefault(r.get("precision", "?"), {"phi": [], "phases": {}})

@@ -18,10 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from warplane.analysis import FLOWING_PHASES as FLOWING  # noqa: E402
 from warplane.render import save_figure  # noqa: E402
-from warplane.sweep import load_results  # noqa: E402
+from stored import load_points  # noqa: E402
 
 
 def onset_table(results) -> dict:
@@ -109,7 +110,7 @@ def main(argv=None):
     ap.add_argument("--title", default="")
     a = ap.parse_args(argv)
     folder = Path(a.dir)
-    results = load_results(folder)
+    results = load_points(folder)
     if not results:
         raise SystemExit(f"{folder}: no point files")
     if a.kind == "onset":

@@ -3,13 +3,14 @@
     python media/reproduction/pack_sweep.py SWEEP_DIR [SWEEP_DIR ...] --out media/reproduction/results/NAME \
         [--every 10] [--append]
 
-Copies each sweep's point files (``points/*.json``: averages, phase, C_yy zeros, flow_stopped_at) into
-``OUT/points/`` and its ``sweep.toml`` as ``OUT/<sweep name>.toml`` (as ``OUT/<sweep directory's
+Gathers each sweep's point files (``points/*.json``: averages, phase, C_yy zeros, flow_stopped_at) into
+one file, ``OUT/points.json`` (read by ``stored.load_points``), copies its ``sweep.toml`` as ``OUT/<sweep name>.toml`` (as ``OUT/<sweep directory's
 name>.toml`` where another config of the sweep's name is there already), and writes ``OUT/series.npz``:
 Phi(t), Phi_y(t), u_d(t) of every point, float32, one sample every ``--every`` time units, under the
 keys ``<point key>__time``, ``<point key>__order_parameter``, ... .  The full series (``points/*.npz``)
-stay in the sweep directory.  ``warplane phase-diagram OUT`` draws Fig. 4 from the packed folder (seeds
-of one state point are averaged); ``--relabel`` needs the full series and is not available there.
+stay in the sweep directory.  ``python media/reproduction/stored.py unpack OUT DIR`` writes the points
+back as ``DIR/points/*.json``, from which ``warplane phase-diagram DIR`` draws Fig. 4 (seeds of one
+state point are averaged); ``--relabel`` needs the full series and is not available there.
 ``--append`` adds the sweeps to an existing packed folder (its points and series stay; a point key
 that is there already is an error), so that a later seed joins the stored ones without their full
 series.
@@ -24,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+from stored import POINTS_FILE, load_points, write_points  # noqa: E402
 from warplane.io import atomic_write  # noqa: E402
 from warplane.sweep import CONFIG_FILE, POINTS_DIR, SweepConfig, load_results, load_series  # noqa: E402
 
@@ -51,13 +54,13 @@ def pack(sweep_dirs, out, every: float, append: bool = False) -> dict:
     if not every > 0:
         raise ValueError(f"--every must be a positive time, got {every!r}")
     out = Path(out)
-    arrays, n = {}, 0
+    arrays, rows = {}, []
     if append:
-        if not (out / "series.npz").is_file():
-            raise ValueError(f"--append: {str(out)!r} is not a packed folder (no series.npz)")
+        if not (out / "series.npz").is_file() or not (out / POINTS_FILE).is_file():
+            raise ValueError(f"--append: {str(out)!r} is not a packed folder (no series.npz, {POINTS_FILE})")
         with np.load(out / "series.npz") as z:
             arrays = {k: z[k] for k in z.files}
-        n = len(list((out / POINTS_DIR).glob("*.json")))
+        rows = load_points(out)
     sweeps = [(d, load_results(d)) for d in map(Path, sweep_dirs)]    # every check before anything is written
     for d, results in sweeps:
         if not results:
@@ -65,23 +68,23 @@ def pack(sweep_dirs, out, every: float, append: bool = False) -> dict:
         for r in results:
             if f"{r['key']}__time" in arrays:
                 raise ValueError(f"point {r['key']!r} of {str(d)!r} is already in {str(out)!r}")
-    (out / POINTS_DIR).mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     for d, results in sweeps:
         if (d / CONFIG_FILE).is_file():
             shutil.copyfile(d / CONFIG_FILE, config_target(d, out))
         for r in results:
             key = r["key"]
-            shutil.copyfile(d / POINTS_DIR / f"{key}.json", out / POINTS_DIR / f"{key}.json")
+            rows.append(r)
             s = load_series(d, key)
             t = s["time"]
             stride = max(1, int(round(every / float(t[1] - t[0])))) if t.size > 1 else 1
             arrays[f"{key}__time"] = t[::stride].astype(np.float32)
             for name in SERIES:
                 arrays[f"{key}__{name}"] = s[name][::stride].astype(np.float32)
-            n += 1
     with atomic_write(out / "series.npz", "wb") as fh:
         np.savez_compressed(fh, **arrays)
-    return {"points": n, "series": out / "series.npz"}
+    write_points(out, rows)
+    return {"points": len(rows), "series": out / "series.npz"}
 
 
 def main(argv=None):

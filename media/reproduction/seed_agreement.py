@@ -25,7 +25,8 @@ sys.path.insert(0, os.path.dirname(__file__))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 from arrest_statistics import fisher_exact  # noqa: E402
 from warplane.io import atomic_write  # noqa: E402
-from warplane.sweep import load_results, point_phase  # noqa: E402
+from warplane.sweep import point_phase  # noqa: E402
+from stored import load_points  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_DIRS = [HERE / "results" / "diagram_t10000", HERE / "results" / "diagram_pp_t10000"]
@@ -37,7 +38,7 @@ def labels_by_seed(dirs) -> dict:
     """{seed: {(V0, a_y/a_x): (label, flow_stopped_at)}} over the point files of ``dirs``."""
     out = collections.defaultdict(dict)
     for d in dirs:
-        for r in load_results(d):
+        for r in load_points(d):
             point = (float(r["V0"]), float(r["friction_ratio"]))
             if point in out[int(r["seed"])]:
                 raise ValueError(f"seed {r['seed']} has two runs at {point} ({d})")
