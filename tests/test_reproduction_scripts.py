@@ -561,7 +561,7 @@ def test_the_by_phase_table_in_the_docs_is_the_stored_one():
 
 
 def test_gpu_runner_collect_waits_for_and_packs_the_sweeps_start_ran(tmp_path):
-    """run_issue16_gpu.sh: `collect` without NAMES takes the sweeps `start` ran in OUTDIR (it once
+    """run_gpu_sweeps.sh: `collect` without NAMES takes the sweeps `start` ran in OUTDIR (it once
     waited out its time for the default sweep while the started one had finished).  The sweep itself
     is a stand-in python3 that fails at once, so nothing runs on any device."""
     import os
@@ -573,7 +573,7 @@ def test_gpu_runner_collect_waits_for_and_packs_the_sweeps_start_ran(tmp_path):
     fake.chmod(0o755)
     out = tmp_path / "o"
     env = dict(os.environ, PATH=f"{fake.parent}:{os.environ['PATH']}", NAMES="diagram_pp_t10000_seed3")
-    script = str(ROOT / "run_issue16_gpu.sh")
+    script = str(ROOT / "run_gpu_sweeps.sh")
     subprocess.run(["bash", script, "start", str(out)], env=env, cwd=ROOT.parents[1], check=True,
                    capture_output=True, timeout=60)
     del env["NAMES"]

@@ -1,4 +1,4 @@
-"""Check the numbers of docs/reproduction.md that a close reading questioned (issue 16, item 7).
+"""Check the numbers of docs/reproduction.md that a close reading questioned, from the stored results.
 
     python media/reproduction/check_reproduction_claims.py [--results media/reproduction/results]
 

@@ -1,5 +1,5 @@
 """The energy balance, the transverse coherence and the species demixing by phase, over the L = 80
-diagram (issue 16, items 3 and 4), from stored sweep point files.
+diagram, from stored sweep point files.
 
     python media/reproduction/diagram_by_phase.py [RESULT_DIR ...] [--json OUT.json]
         [--points-json RUNS.json] [--output media/reproduction/diagram_by_phase.png]

@@ -1,4 +1,4 @@
-"""The transverse coherence kappa per state point, from the runs of run_gas_criterion.py (issue 16, item 3).
+"""The transverse coherence kappa per state point, from the runs of run_gas_criterion.py.
 
     python media/reproduction/run_gas_criterion.py --out SCRATCH          # L = 40, float64, CPU (~4 min a point)
     python media/reproduction/gas_criterion.py SCRATCH [SCRATCH ...] [--long media/reproduction/results/long_points_t10000.npz]

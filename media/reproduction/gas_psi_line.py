@@ -1,4 +1,4 @@
-"""Where the gas-like criterion psi < 0.1 holds (issue 16, item 3), from stored results only:
+"""Where the gas-like criterion psi < 0.1 holds, from stored results only:
 
 (a) psi along a_y/a_x = 0 and 0.1 against V0 at L = 80 -- the t = 10^4 diagram's per-point seeds 2
     and 3 (``results/diagram_pp_t10000``, V0 <= 10, float32 GPU), the gas sweep's V0 = 20 batch

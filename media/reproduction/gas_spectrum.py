@@ -1,4 +1,4 @@
-"""The velocity spectrum S_y(k) per run, the active-turbulence candidate for the gas criterion (issue 16, item 3).
+"""The velocity spectrum S_y(k) per run, the active-turbulence candidate for the gas criterion.
 
     python media/reproduction/gas_spectrum.py SCRATCH [SCRATCH ...] [--stride 1]
         [--out media/reproduction/results/gas_criterion] [--figure media/reproduction/gas_spectrum.png]

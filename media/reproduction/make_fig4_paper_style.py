@@ -1,4 +1,4 @@
-"""Fig. 4 in the paper's own style next to ours, from stored sweep results (issue 16, item 5).
+"""Fig. 4 in the paper's own style next to ours, from stored sweep results.
 
     python media/reproduction/make_fig4_paper_style.py [RESULT_DIR ...] [--ax 1] [--L 80]
         [--output media/reproduction/fig4_paper_style.png]

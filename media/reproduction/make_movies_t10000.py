@@ -1,4 +1,4 @@
-"""The t = 10^4 movies of the Fig. 2 and Fig. 5 points from recorded frames (issue 16, item 6).
+"""The t = 10^4 movies of the Fig. 2 and Fig. 5 points from recorded frames.
 
     python media/reproduction/make_movies_t10000.py FRAMES_DIR [--names fig2 fig5] [--width 1280]
         [--crf 30] [--max-mb 5] [--frame-stride 1] [--fps 25] [--preset slow] [--series-every 5]

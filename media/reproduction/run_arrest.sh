@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The arrest-statistics sweeps (docs/reproduction.md, "Arrest statistics") on one GPU, all four at once
 # (they share the card): float32, 16 seeds of (5, 0.2), (5, 0.5), (4, 0), (4, 1); float64, 4 seeds each.
-#   export PYTHONPATH=/tmp/site:$PWD; bash media/reproduction/run_arrest.sh OUTDIR
+#   bash media/reproduction/run_arrest.sh OUTDIR
 # A sweep that is stopped resumes from its batch checkpoint when the same command runs again.
 # Writes OUTDIR/<name>/ (a sweep directory each) and OUTDIR/<name>.log; prints the wall times last.
 set -uo pipefail

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The box-size sweeps (docs/reproduction.md, "Arrest statistics"): (5, 0.2) and (4, 0) at L = 120,
+# The box-size sweeps (docs/reproduction.md, "Box size"): (5, 0.2) and (4, 0) at L = 120,
 # 8 seeds each, t = 10^4, both at once on one GPU, each stopped after LIMIT seconds (default 480; a
 # stopped sweep continues from its batch checkpoint when run again on the same machine), then packed:
-#   export PYTHONPATH=/tmp/site:$PWD; bash media/reproduction/run_box.sh WORKDIR OUT.tar.gz [LIMIT]
+#   bash media/reproduction/run_box.sh WORKDIR OUT.tar.gz [LIMIT]
 set -uo pipefail
 work=${1:?usage: run_box.sh WORKDIR OUT.tar.gz [LIMIT]}; tarball=${2:?}; limit=${3:-480}
 mkdir -p "$work/packed"

@@ -1,4 +1,4 @@
-"""Runs for choosing the gas-like criterion (issue 16, item 3): short float64 CPU runs at L = 40.
+"""Runs for choosing the gas-like criterion: short float64 CPU runs at L = 40.
 
     python media/reproduction/run_gas_criterion.py --out SCRATCH [--points 20,1 4,0 ...] [--L 40]
         [--t-end 800] [--average-from 400] [--frame-every 4] [--seed 0] [--checkpoint-every T]

@@ -1,4 +1,4 @@
-"""Record the frames of the t = 10^4 movies of the Fig. 2 and Fig. 5 points (issue 16, item 6).
+"""Record the frames of the t = 10^4 movies of the Fig. 2 and Fig. 5 points.
 
     python media/reproduction/run_movie_frames.py --out DIR [--device cuda:0] [--t-end 10000]
         [--frame-every 25] [--phi-every 1] [--points fig2 fig5] [--precision P]

@@ -1,4 +1,4 @@
-"""Sorted against unsorted runs, statistically: Phi and u_d over seeds (issue 14's correctness check).
+"""Sorted against unsorted runs, statistically: Phi and u_d over seeds (a correctness check of the spatial sort).
 
     python media/reproduction/sorting_statistics.py [--seeds 8] [--workers 1] [--V0 4] [--out DIR]
 

@@ -1,4 +1,4 @@
-r"""Energy balance of one sweep point over its averaging window (paper's Discussion, eq. ene; issue 16, item 4).
+r"""Energy balance of one sweep point over its averaging window (paper's Discussion, eq. ene).
 
 From the series a sweep records (the columns of ``Simulation.thermo()``: ``time``,
 ``kinetic_energy_x``, ``kinetic_energy_y``, ``drift_velocity``, ``total_energy``), the window means

@@ -1,4 +1,4 @@
-r"""Collective against gas-like transverse motion: the same-cell correlation of v (issue 16, item 3).
+r"""Collective against gas-like transverse motion: the same-cell correlation of v.
 
 The paper's Fig. 4 separates a "turbulence-like" phase (large-scale convective flow) from a "uniform
 gas-like" phase (high kinetic temperature, no collective motion).  C_yy's first zeros cannot tell
@@ -364,7 +364,7 @@ def _split_disordered(phase, phi, phi_std, value, threshold) -> str:
 class SpeciesDemixing:
     r"""Local demixing of the two species: how much more often than chance two neighbours are alike.
 
-    The second candidate for the gas-like criterion (issue 16, item 3), from positions and species
+    The second candidate for the gas-like criterion, from positions and species
     only: a uniform gas-like mixture has its species mixed at the scale of one particle, lanes and
     the turbulence-like flow's bent lanes and domains do not.  Over the neighbour pairs of a frame
     (unordered pairs closer than ``r_shell``, minimum image; the default 1.5 sigma is the first

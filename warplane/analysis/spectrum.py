@@ -1,4 +1,4 @@
-r"""The velocity spectrum of the particles: the active-turbulence measure (issue 16, item 3).
+r"""The velocity spectrum of the particles: the active-turbulence measure.
 
 Active and bacterial turbulence is told from a disordered gas by where the kinetic energy sits in
 Fourier space (e.g. Wensink et al., PNAS 109, 14308 (2012)): a gas of independent velocities spreads
