@@ -1,5 +1,6 @@
-"""media/reproduction/box_size.py: its trend fit against an independent reference, and the stored
-box-size summary against the point files it summarises."""
+"""Checks of the stored box-size results (media/reproduction/results/box_L*_t10000, box_size_t10000.json,
+cyy_cell_size/): the summary against the point files it summarises, and box_size.py's trend fit
+against an independent reference.  No simulation runs here."""
 
 import json
 import math
@@ -45,7 +46,7 @@ def test_stored_summary_is_the_one_the_point_files_give():
                    for p in groups[(r["V0"], r["friction_ratio"], r["L"])])
 
 
-def test_a_mislabelled_box_is_refused(tmp_path):
+def test_stored_box_loader_refuses_a_mislabelled_box(tmp_path):
     src = ROOT / "media/reproduction/results/box_L120_t10000"
     dst = tmp_path / "box_L120_t10000" / "box_L120_V5_t10000"
     dst.mkdir(parents=True)
@@ -56,7 +57,7 @@ def test_a_mislabelled_box_is_refused(tmp_path):
         box_size.load({120.0: "box_L120_t10000"}, results=str(tmp_path))
 
 
-def test_cell_size_table_is_the_one_the_stored_snapshots_give():
+def test_stored_cell_size_table_is_the_one_the_stored_snapshots_give():
     import cyy_cell_size
 
     rows = cyy_cell_size.measure(str(ROOT / "media/reproduction/results/long_points_t10000.npz"))

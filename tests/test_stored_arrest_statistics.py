@@ -1,5 +1,6 @@
-"""media/reproduction/arrest_statistics.py: its statistics against independent references, and the
-stored arrest results it summarises."""
+"""Checks of the stored arrest results (media/reproduction/results/arrest_t10000/): the summary against
+the point files and series it summarises, and arrest_statistics.py's statistics against independent
+references.  No simulation runs here."""
 
 import json
 import math

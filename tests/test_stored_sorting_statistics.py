@@ -1,5 +1,6 @@
-"""media/reproduction/sorting_statistics.py: Welch's t against a hand computation, the comparison's
-bookkeeping on synthetic results, and the stored result: sorted and unsorted runs agree statistically."""
+"""Checks of the stored sorting-statistics results (media/reproduction/results/sorting_statistics*/):
+sorted and unsorted runs agree statistically, and sorting_statistics.py's Welch t and bookkeeping
+against hand computations.  No simulation runs here (sorting_statistics.py makes the stored runs)."""
 
 import json
 import math
@@ -60,7 +61,7 @@ def test_stored_statistics_are_those_of_the_stored_seed_values(name):
         assert f["sorted"] == sum(v >= 0.01 for v in r["drift_velocity"]["sorted"]) and V0 > 0
 
 
-def test_sorted_and_unsorted_runs_flow_equally_often_at_V0_4():
+def test_stored_sorted_and_unsorted_runs_flow_equally_often_at_V0_4():
     """At V0 = 4 (L = 20) runs flow or jam (a bimodal outcome): the fraction that flows agrees."""
     rows = _stored("sorting_statistics")["rows"]
     for r in rows:
@@ -70,7 +71,7 @@ def test_sorted_and_unsorted_runs_flow_equally_often_at_V0_4():
     assert ss.fisher_p(pooled[1], n, pooled[0], n) >= 0.05
 
 
-def test_sorted_and_unsorted_runs_agree_where_every_run_flows():
+def test_stored_sorted_and_unsorted_runs_agree_where_every_run_flows():
     """At V0 = 10 (L = 20) the averages agree: every permutation p and Fisher p >= 0.01."""
     for r in _stored("sorting_statistics_V10")["rows"]:
         assert r["flowing"]["fisher_p"] >= 0.01
