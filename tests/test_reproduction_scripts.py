@@ -582,3 +582,20 @@ def test_gpu_runner_collect_waits_for_and_packs_the_sweeps_start_ran(tmp_path):
                        capture_output=True, text=True, timeout=90)
     assert "diagram_pp_t10000_seed3: 0 point files; rc 3" in r.stdout, r.stdout + r.stderr
     assert "diagram_gas_t10000" not in r.stdout
+
+
+def test_stalls_finds_restarts_and_the_permanent_stop():
+    """stalls.stalls on a hand-made u_d(t): flow, a stall of 100 time units, flow, a stop for good; the
+    last stall starts where warplane.analysis.flow_stop_time puts the stop."""
+    from warplane.analysis import flow_stop_time
+
+    st = load("stalls")
+    t = np.arange(0.0, 1001.0, 10.0)
+    ud = np.where((t >= 300) & (t < 400), 0.0, 2.0)
+    ud = np.where(t >= 700, 0.0, ud)
+    out = st.stalls(t, ud, V0=4.0)
+    assert len(out) == 2 and out[1][1] is None
+    a, b = out[0]
+    assert 300 <= a <= 350 and 400 <= b <= 450            # the 50-unit mean lags the stall
+    assert out[1][0] == flow_stop_time(t, ud, 4.0)
+    assert st.stalls(t, np.zeros_like(t), 4.0) == []        # never flowed: no stall
