@@ -238,6 +238,11 @@ def test_check_reproduction_claims_prints_the_corrected_numbers(capsys):
     assert "quiet (no drop) for >= 1000 over [(1451.0, 5173.0)]; last drop at t = 5390" in text
     assert "seed 1: stored flow_stopped_at = 931.0" in text
     assert "V0 = 3-6: all runs within 0.0091" in text
+    assert "x_c / L = 0.206, 0.195, 0.189 at L = 80, 120, 160; x_c = 2.70 + 0.1723 L" in text
+    assert "(4, 0): float32 seeds 4-15 stop 9/12, float64 seeds 0-3 2/4, Fisher p = 0.55" in text
+    assert "324 distinct runs with V0 >= 3: 51 stop for good; 17 runs flow again after a stall" in text
+    assert "seed 12 float32: 50-unit mean of u_d/V0 < 0.01 over 560-580, 790-870, 6920-end" in text
+    assert "4: 0.878" in text and "20: 0.551" in text
 
 
 def test_gas_criterion_runs_and_table(tmp_path, capsys):

@@ -121,6 +121,69 @@ def fig6_L40(res: Path) -> dict:
     return out
 
 
+def xc_scaling(res: Path) -> dict:
+    """C_yy's first zero x_c against L (box_size_t10000.json): a straight line x_c = a + b L through the
+    three boxes' means, and the exponent of x_c ~ L^alpha (least squares in log-log)."""
+    rows = json.loads((res / "box_size_t10000.json").read_text())["rows"]
+    out = {}
+    for pt in sorted({(r["V0"], r["friction_ratio"]) for r in rows}):
+        rs = sorted((r for r in rows if (r["V0"], r["friction_ratio"]) == pt), key=lambda r: r["L"])
+        L = np.array([r["L"] for r in rs])
+        xc = np.array([r["cyy_first_zero_x"]["mean"] for r in rs])
+        b, a = np.polyfit(L, xc, 1)
+        alpha = np.polyfit(np.log(L), np.log(xc), 1)[0]
+        out[pt] = (a, b, alpha)
+        print(f"[x_c(L)] ({pt[0]:g}, {pt[1]:g}): x_c / L = {', '.join(f'{x / l:.3f}' for x, l in zip(xc, L))} at "
+              f"L = {', '.join(f'{l:g}' for l in L)}; x_c = {a:.2f} + {b:.4f} L; x_c ~ L^{alpha:.2f}")
+    return out
+
+
+def precision_independent(res: Path) -> dict:
+    """float64 seeds 0-3 start from the initial conditions of float32 seeds 0-3: the stop fractions
+    compared on independent samples (float32 seeds 4-15 against float64 seeds 0-3)."""
+    sys.path.insert(0, str(HERE))
+    import arrest_statistics as ars
+
+    groups = ars.load(str(res / "arrest_t10000"))
+    out = {}
+    for (V0, fr) in sorted({(k[0], k[1]) for k in groups}):
+        f32 = [p for p in groups[(V0, fr, "float32")] if p["seed"] >= 4]
+        f64 = groups[(V0, fr, "float64")]
+        k32 = sum(p["flow_stopped_at"] is not None for p in f32)
+        k64 = sum(p["flow_stopped_at"] is not None for p in f64)
+        p = ars.fisher_exact(k32, len(f32) - k32, k64, len(f64) - k64)
+        shared = sorted({p["seed"] for p in f64})
+        out[(V0, fr)] = (k32, len(f32), k64, len(f64), p)
+        print(f"[float32 vs float64] ({V0:g}, {fr:g}): float32 seeds 4-15 stop {k32}/{len(f32)}, float64 seeds "
+              f"{shared[0]}-{shared[-1]} {k64}/{len(f64)}, Fisher p = {p:.2f}")
+    return out
+
+
+def stall_summary(res: Path) -> dict:
+    """Stalls and restarts of the flow (stalls.json, written by stalls.py)."""
+    d = json.loads((res / "stalls.json").read_text())
+    print(f"[stalls] {d['runs']} distinct runs with V0 >= {d['V0_min']:g}: {d['stopped_for_good']} stop for good; "
+          f"{d['runs_with_a_restart']} runs flow again after a stall ({d['restarts']} restarts), "
+          f"{d['restarted_then_stopped_for_good']} of them stop for good later")
+    for r in d["run_list"]:
+        if r["restarts"] and r["stopped_for_good_at"] is not None:
+            st = ", ".join(f"{a:g}-{'end' if b is None else f'{b:g}'}" for a, b in r["stalls"])
+            print(f"  {r['folder']} ({r['V0']:g}, {r['friction_ratio']:g}) L = {r['L']:g} seed {r['seed']} "
+                  f"{r['precision']}: 50-unit mean of u_d/V0 < 0.01 over {st}")
+    return d
+
+
+def lane_column(res: Path) -> dict:
+    """Phi at a_y/a_x = 1 from V0 = 4 to 20 (the diagram's seeds 0-1 and the gas sweep, t = 10^4)."""
+    rows = load_points(res / "diagram_t10000") + load_points(res / "diagram_gas_t10000")
+    out = {}
+    for V0 in sorted({r["V0"] for r in rows}):
+        v = [r["order_parameter"] for r in rows if r["V0"] == V0 and r["friction_ratio"] == 1.0]
+        out[V0] = float(np.mean(v))
+    print("[Phi, a_y/a_x = 1, V0 = 1-20] " + ", ".join(f"{V0:g}: {m:.3f}" for V0, m in out.items()))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", default=str(HERE / "results"))
@@ -131,6 +194,10 @@ def main(argv=None):
     yc_over_L(res)
     lane_phi(res)
     fig6_L40(res)
+    xc_scaling(res)
+    precision_independent(res)
+    stall_summary(res)
+    lane_column(res)
 
 
 if __name__ == "__main__":
