@@ -184,6 +184,26 @@ def lane_column(res: Path) -> dict:
     return out
 
 
+def onset_late_flow(res: Path) -> dict:
+    """At a_x = 1, V0 = 2.25 (the a_x scan, t = 2000): how fast the seeds that flow by t = 2000 drift
+    early (250 <= t <= 500, the thinned series) and over the window 1000-2000 (the point files); and the
+    t = 500 coarse scan's onset (stage_a.npz)."""
+    d = res / "onset_ax_t2000"
+    z = np.load(d / "series.npz")
+    out = {}
+    for r in load_points(d):
+        if r["ax"] == 1.0 and r["V0"] == 2.25 and r["phase"] not in ("no-flow", "jammed"):
+            t, u = z[f"{r['key']}__time"], z[f"{r['key']}__drift_velocity"] / r["V0"]
+            early = float(u[(t >= 250) & (t <= 500)].mean())
+            out[r["seed"]] = (early, r["drift_velocity"] / r["V0"])
+    print(f"[onset, a_x = 1, V0 = 2.25] flowing seeds {sorted(out)}: u_d/V0 over 250-500 "
+          f"{min(v[0] for v in out.values()):.3f}-{max(v[0] for v in out.values()):.3f}, over 1000-2000 "
+          f"{min(v[1] for v in out.values()):.3f}-{max(v[1] for v in out.values()):.3f}")
+    a = np.load(res / "stage_a.npz")
+    print("[onset, t = 500 coarse scan] " + ", ".join(f"a_x = {x:g}: V0 = {o:g}" for x, o in zip(a["ax"], a["onset"])))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", default=str(HERE / "results"))
@@ -198,6 +218,7 @@ def main(argv=None):
     precision_independent(res)
     stall_summary(res)
     lane_column(res)
+    onset_late_flow(res)
 
 
 if __name__ == "__main__":
