@@ -49,7 +49,7 @@ def config_target(sweep_dir: Path, out: Path) -> Path:
 
 
 def pack(sweep_dirs, out, every: float, append: bool = False) -> dict:
-    """Copy the point files and thin the series of ``sweep_dirs`` into ``out``; returns counts.
+    """Gather the point files and thin the series of ``sweep_dirs`` into ``out``; returns counts.
     ``append``: keep what ``out`` holds and add to it (a key present in both is an error)."""
     if not every > 0:
         raise ValueError(f"--every must be a positive time, got {every!r}")
