@@ -32,7 +32,7 @@ MOVIES = {
     "lanes-L80": (wl.Params(L=80.0, V0=4.0, friction_ratio=1.0), 0, 2_500_000, 10_000, 25),
     "buckling-L80": (wl.Params(L=80.0, V0=5.0, friction_ratio=0.2), 0, 2_500_000, 10_000, 25),
     # the Fig. 5 point (V0 = 5, a_y/a_x = 0.5), where lanes break up and re-form; seed 2 is the GPU seed
-    # with the most early break-ups (docs/reproduction.md row 5; a CPU run follows its own trajectory)
+    # with the most early break-ups (docs/reproduction.md, "Φ spikes (Fig. 5)"; a CPU run follows its own trajectory)
     "spikes-L80": (wl.Params(L=80.0, V0=5.0, friction_ratio=0.5), 2, 2_500_000, 10_000, 25),
 }
 WIDTH_PX = 640

@@ -1,4 +1,4 @@
-"""C_yy's first zeros against the coarse-graining cell at fixed L = 80 (docs/reproduction.md, "Box size").
+"""C_yy's first zeros against the coarse-graining cell at fixed L = 80 (docs/reproduction.md, "Correlation lengths and box size").
 
     python media/reproduction/cyy_cell_size.py [--out media/reproduction/results/cyy_cell_size/cyy_cell_size.json]
 

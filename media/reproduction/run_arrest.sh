@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The arrest-statistics sweeps (docs/reproduction.md, "Arrest statistics") on one GPU, all four at once
+# The arrest-statistics sweeps (docs/reproduction.md, "Arrest: how often, when, and for good?") on one GPU, all four at once
 # (they share the card): float32, 16 seeds of (5, 0.2), (5, 0.5), (4, 0), (4, 1); float64, 4 seeds each.
 #   bash media/reproduction/run_arrest.sh OUTDIR
 # A sweep that is stopped resumes from its batch checkpoint when the same command runs again.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The box-size sweeps (docs/reproduction.md, "Box size"): (5, 0.2) and (4, 0) at L = 120,
+# The box-size sweeps (docs/reproduction.md, "Correlation lengths and box size"): (5, 0.2) and (4, 0) at L = 120,
 # 8 seeds each, t = 10^4, both at once on one GPU, each stopped after LIMIT seconds (default 480; a
 # stopped sweep continues from its batch checkpoint when run again on the same machine), then packed:
 #   bash media/reproduction/run_box.sh WORKDIR OUT.tar.gz [LIMIT]

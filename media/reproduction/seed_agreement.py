@@ -1,4 +1,4 @@
-"""How alike the seeds of the stored L = 80, t = 10^4 diagram are (docs/reproduction.md, open question 5).
+"""How alike the seeds of the stored L = 80, t = 10^4 diagram are (docs/reproduction.md, "The phase diagram (Fig. 4)").
 
     python media/reproduction/seed_agreement.py [RESULT_DIR ...] [--json OUT.json]
 

@@ -2,7 +2,8 @@ r"""Collective against gas-like transverse motion: the same-cell correlation of 
 
 The paper's Fig. 4 separates a "turbulence-like" phase (large-scale convective flow) from a "uniform
 gas-like" phase (high kinetic temperature, no collective motion).  C_yy's first zeros cannot tell
-them apart in a periodic box, since they scale with L (docs/reproduction.md, rows 7 and 9).  A
+them apart in a periodic box, since they scale with L (docs/reproduction.md, "Correlation lengths and
+box size").  A
 measure that does not need the box's largest scales: tile the box by square cells of ~2 sigma (as
 :func:`~warplane.analysis.velocity_field` does) and ask how much of the transverse velocity v_i of a
 particle is shared by the other particles of its cell.  With V_c = (1/n_c) sum_{i in c} v_i,
