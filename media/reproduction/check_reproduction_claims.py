@@ -133,8 +133,8 @@ def xc_scaling(res: Path) -> dict:
         b, a = np.polyfit(L, xc, 1)
         alpha = np.polyfit(np.log(L), np.log(xc), 1)[0]
         out[pt] = (a, b, alpha)
-        print(f"[x_c(L)] ({pt[0]:g}, {pt[1]:g}): x_c / L = {', '.join(f'{x / l:.3f}' for x, l in zip(xc, L))} at "
-              f"L = {', '.join(f'{l:g}' for l in L)}; x_c = {a:.2f} + {b:.4f} L; x_c ~ L^{alpha:.2f}")
+        print(f"[x_c(L)] ({pt[0]:g}, {pt[1]:g}): x_c / L = {', '.join(f'{x / b_:.3f}' for x, b_ in zip(xc, L))} at "
+              f"L = {', '.join(f'{b_:g}' for b_ in L)}; x_c = {a:.2f} + {b:.4f} L; x_c ~ L^{alpha:.2f}")
     return out
 
 

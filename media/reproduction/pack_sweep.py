@@ -4,8 +4,9 @@
         [--every 10] [--append]
 
 Gathers each sweep's point files (``points/*.json``: averages, phase, C_yy zeros, flow_stopped_at) into
-one file, ``OUT/points.json`` (read by ``stored.load_points``), copies its ``sweep.toml`` as ``OUT/<sweep name>.toml`` (as ``OUT/<sweep directory's
-name>.toml`` where another config of the sweep's name is there already), and writes ``OUT/series.npz``:
+one file, ``OUT/points.json`` (read by ``stored.load_points``), copies its ``sweep.toml`` as
+``OUT/<sweep name>.toml`` (as ``OUT/<sweep directory's name>.toml`` where another config of the sweep's
+name is there already), and writes ``OUT/series.npz``:
 Phi(t), Phi_y(t), u_d(t) of every point, float32, one sample every ``--every`` time units, under the
 keys ``<point key>__time``, ``<point key>__order_parameter``, ... .  The full series (``points/*.npz``)
 stay in the sweep directory.  ``python media/reproduction/stored.py unpack OUT DIR`` writes the points

@@ -20,7 +20,6 @@ to every 50: ``git show 09223a4:media/reproduction/results/diagram_t10000/series
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -71,7 +70,8 @@ def analyse(folders, V0_min: float = 3.0) -> dict:
         every, repeats = None, 0
         for p in pts:
             # the seed that started the run: per_point sweeps record it as derived_seed
-            ident = (p["V0"], p["friction_ratio"], p["ax"], p["L"], p.get("derived_seed", p["seed"]), p.get("precision"))
+            ident = (p["V0"], p["friction_ratio"], p["ax"], p["L"], p.get("derived_seed", p["seed"]),
+                     p.get("precision"))
             if ident in seen:
                 repeats += 1
                 continue
@@ -107,8 +107,9 @@ def main(argv=None):
             st = ", ".join(f"{s[0]:g}-{'end' if s[1] is None else f'{s[1]:g}'}" for s in r["stalls"])
             print(f"{r['folder']}: ({r['V0']:g}, {r['friction_ratio']:g}) L = {r['L']:g} seed {r['seed']} "
                   f"{r['precision']}: stalls {st}")
-    print(f"{out['runs']} distinct runs with V0 >= {a.V0_min:g} "
-          f"({sum(f['repeats_left_out'] for f in out['folders'].values())} repeats left out): {out['stopped_for_good']} stop for good, "
+    repeats = sum(f["repeats_left_out"] for f in out["folders"].values())
+    print(f"{out['runs']} distinct runs with V0 >= {a.V0_min:g} ({repeats} repeats left out): "
+          f"{out['stopped_for_good']} stop for good, "
           f"{out['runs_with_a_restart']} runs restart after a stall ({out['restarts']} restarts; "
           f"{out['restarted_then_stopped_for_good']} of these runs stop for good later)")
     if a.json:
