@@ -243,6 +243,7 @@ def test_check_reproduction_claims_prints_the_corrected_numbers(capsys):
     assert "324 distinct runs with V0 >= 3: 51 stop for good; 17 runs flow again after a stall" in text
     assert "seed 12 float32: 50-unit mean of u_d/V0 < 0.01 over 560-580, 790-870, 6920-end" in text
     assert "4: 0.878" in text and "20: 0.551" in text
+    assert "(5, 0.2) Phi: 0.361 +- 0.002 (10 runs) against 0.374 +- 0.003 (2): z = 3.3" in text
 
 
 def test_gas_criterion_runs_and_table(tmp_path, capsys):

@@ -8,6 +8,7 @@ Loads the stored results and prints, claim by claim, the numbers the text should
 import argparse
 import collections
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -204,6 +205,24 @@ def onset_late_flow(res: Path) -> dict:
     return out
 
 
+def precision_averages(res: Path) -> dict:
+    """float64 against float32: the averages over the seeds that flow to t = 10^4 (arrest summary.json),
+    their difference in combined standard errors."""
+    rows = json.loads((res / "arrest_t10000" / "summary.json").read_text())
+    by = {(r["V0"], r["friction_ratio"], r["precision"]): r for r in rows}
+    out = {}
+    for (V0, fr) in sorted({(r["V0"], r["friction_ratio"]) for r in rows}):
+        a, b = by[(V0, fr, "float32")], by[(V0, fr, "float64")]
+        for k in ("order_parameter", "drift_velocity"):
+            x, y = a[k], b[k]
+            z = (y["mean"] - x["mean"]) / math.hypot(x["sem"], y["sem"])
+            out[(V0, fr, k)] = z
+            name = "u_d/V0" if k == "drift_velocity" else "Phi"           # summary.json stores u_d / V0
+            print(f"[float64 - float32 averages] ({V0:g}, {fr:g}) {name}: {x['mean']:.3f} +- {x['sem']:.3f} "
+                  f"({x['n']} runs) against {y['mean']:.3f} +- {y['sem']:.3f} ({y['n']}): z = {z:.1f}")
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", default=str(HERE / "results"))
@@ -219,6 +238,7 @@ def main(argv=None):
     stall_summary(res)
     lane_column(res)
     onset_late_flow(res)
+    precision_averages(res)
 
 
 if __name__ == "__main__":
