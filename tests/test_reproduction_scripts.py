@@ -124,7 +124,10 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
     packed = tmp_path / "packed"
     info = pack.pack([out], packed, every=0.1)                 # samples every 0.05: every second one kept
     assert info["points"] == 8 and (packed / "tiny_onset.toml").is_file()
-    assert load_results(packed) == load_results(out)
+    stored = load("stored")
+    by_key = lambda rows: sorted(rows, key=lambda r: r["key"])     # noqa: E731
+    assert stored.load_points(packed) == by_key(load_results(out))      # one points.json, the point files' records
+    assert not (packed / "points").exists() and (packed / "points.json").is_file()
     data = np.load(packed / "series.npz")
     for r in load_results(out):
         s = load_series(out, r["key"])
@@ -140,7 +143,7 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
     run_sweep(cfg2, out2, progress=False)
     before = dict(np.load(packed / "series.npz"))
     info = pack.pack([out2], packed, every=0.1, append=True)
-    assert info["points"] == 9 and len(load_results(packed)) == 9
+    assert info["points"] == 9 and len(stored.load_points(packed)) == 9
     after = np.load(packed / "series.npz")
     for k, v in before.items():
         np.testing.assert_array_equal(after[k], v)              # the stored series untouched
@@ -163,14 +166,14 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
     with pytest.raises(ValueError, match="not a packed folder"):
         pack.pack([out2], tmp_path / "nothing", every=0.1, append=True)
     pack.pack([out], packed, every=0.1)                        # as before, for what follows
-    (r8,) = load_results(out3)
-    for f in (packed / "points").glob("*.json"):
-        if f.stem in (r7["key"], r8["key"]):
-            f.unlink()
-    assert cli.main(["phase-diagram", str(packed), "-q"]) == 0  # Fig. 4 from the packed folder
+    assert len(stored.load_points(packed)) == 8
+    unpacked = tmp_path / "unpacked"
+    assert stored.unpack(packed, unpacked) == 8
+    assert load_results(unpacked) == by_key(load_results(out))
+    assert cli.main(["phase-diagram", str(unpacked), "-q"]) == 0  # Fig. 4 from the unpacked stored folder
 
     figs = load("make_sweep_figures")
-    table = figs.onset_table(load_results(packed))
+    table = figs.onset_table(stored.load_points(packed))
     assert sorted(table) == [1.0, 2.0]
     for ax, row in table.items():
         rs = [r for r in load_results(out) if r["ax"] == ax]
@@ -235,6 +238,12 @@ def test_check_reproduction_claims_prints_the_corrected_numbers(capsys):
     assert "quiet (no drop) for >= 1000 over [(1451.0, 5173.0)]; last drop at t = 5390" in text
     assert "seed 1: stored flow_stopped_at = 931.0" in text
     assert "V0 = 3-6: all runs within 0.0091" in text
+    assert "x_c / L = 0.206, 0.195, 0.189 at L = 80, 120, 160; x_c = 2.70 + 0.1723 L" in text
+    assert "(4, 0): float32 seeds 4-15 stop 9/12, float64 seeds 0-3 2/4, Fisher p = 0.55" in text
+    assert "324 distinct runs with V0 >= 3: 51 stop for good; 17 runs flow again after a stall" in text
+    assert "seed 12 float32: 50-unit mean of u_d/V0 < 0.01 over 560-580, 790-870, 6920-end" in text
+    assert "4: 0.878" in text and "20: 0.551" in text
+    assert "(5, 0.2) Phi: 0.361 +- 0.002 (10 runs) against 0.374 +- 0.003 (2): z = 3.3" in text
 
 
 def test_gas_criterion_runs_and_table(tmp_path, capsys):
@@ -558,7 +567,7 @@ def test_the_by_phase_table_in_the_docs_is_the_stored_one():
 
 
 def test_gpu_runner_collect_waits_for_and_packs_the_sweeps_start_ran(tmp_path):
-    """run_issue16_gpu.sh: `collect` without NAMES takes the sweeps `start` ran in OUTDIR (it once
+    """run_gpu_sweeps.sh: `collect` without NAMES takes the sweeps `start` ran in OUTDIR (it once
     waited out its time for the default sweep while the started one had finished).  The sweep itself
     is a stand-in python3 that fails at once, so nothing runs on any device."""
     import os
@@ -570,7 +579,7 @@ def test_gpu_runner_collect_waits_for_and_packs_the_sweeps_start_ran(tmp_path):
     fake.chmod(0o755)
     out = tmp_path / "o"
     env = dict(os.environ, PATH=f"{fake.parent}:{os.environ['PATH']}", NAMES="diagram_pp_t10000_seed3")
-    script = str(ROOT / "run_issue16_gpu.sh")
+    script = str(ROOT / "run_gpu_sweeps.sh")
     subprocess.run(["bash", script, "start", str(out)], env=env, cwd=ROOT.parents[1], check=True,
                    capture_output=True, timeout=60)
     del env["NAMES"]
@@ -579,3 +588,20 @@ def test_gpu_runner_collect_waits_for_and_packs_the_sweeps_start_ran(tmp_path):
                        capture_output=True, text=True, timeout=90)
     assert "diagram_pp_t10000_seed3: 0 point files; rc 3" in r.stdout, r.stdout + r.stderr
     assert "diagram_gas_t10000" not in r.stdout
+
+
+def test_stalls_finds_restarts_and_the_permanent_stop():
+    """stalls.stalls on a hand-made u_d(t): flow, a stall of 100 time units, flow, a stop for good; the
+    last stall starts where warplane.analysis.flow_stop_time puts the stop."""
+    from warplane.analysis import flow_stop_time
+
+    st = load("stalls")
+    t = np.arange(0.0, 1001.0, 10.0)
+    ud = np.where((t >= 300) & (t < 400), 0.0, 2.0)
+    ud = np.where(t >= 700, 0.0, ud)
+    out = st.stalls(t, ud, V0=4.0)
+    assert len(out) == 2 and out[1][1] is None
+    a, b = out[0]
+    assert 300 <= a <= 350 and 400 <= b <= 450            # the 50-unit mean lags the stall
+    assert out[1][0] == flow_stop_time(t, ud, 4.0)
+    assert st.stalls(t, np.zeros_like(t), 4.0) == []        # never flowed: no stall

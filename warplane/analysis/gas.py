@@ -1,8 +1,9 @@
-r"""Collective against gas-like transverse motion: the same-cell correlation of v (issue 16, item 3).
+r"""Collective against gas-like transverse motion: the same-cell correlation of v.
 
 The paper's Fig. 4 separates a "turbulence-like" phase (large-scale convective flow) from a "uniform
 gas-like" phase (high kinetic temperature, no collective motion).  C_yy's first zeros cannot tell
-them apart in a periodic box, since they scale with L (docs/reproduction.md, rows 7 and 9).  A
+them apart in a periodic box, since they scale with L (docs/reproduction.md, "Correlation lengths and
+box size").  A
 measure that does not need the box's largest scales: tile the box by square cells of ~2 sigma (as
 :func:`~warplane.analysis.velocity_field` does) and ask how much of the transverse velocity v_i of a
 particle is shared by the other particles of its cell.  With V_c = (1/n_c) sum_{i in c} v_i,
@@ -364,7 +365,7 @@ def _split_disordered(phase, phi, phi_std, value, threshold) -> str:
 class SpeciesDemixing:
     r"""Local demixing of the two species: how much more often than chance two neighbours are alike.
 
-    The second candidate for the gas-like criterion (issue 16, item 3), from positions and species
+    The second candidate for the gas-like criterion, from positions and species
     only: a uniform gas-like mixture has its species mixed at the scale of one particle, lanes and
     the turbulence-like flow's bent lanes and domains do not.  Over the neighbour pairs of a frame
     (unordered pairs closer than ``r_shell``, minimum image; the default 1.5 sigma is the first
