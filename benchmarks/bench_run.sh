@@ -1,5 +1,7 @@
-# Sourced by the GPU check scripts (blocks_check.sh, smem_check.sh, regs_check.sh):
-#   [VAR=VALUE ...] bench_run NAME ARGS...
+# A helper for A/B timings on a GPU machine: source it, set S (arguments for every run) and R (the results
+# folder), then  [VAR=VALUE ...] bench_run NAME ARGS...  for each variant, e.g.
+#   S="--device cuda:0 --sizes 80" R=ab; mkdir -p $R; . benchmarks/bench_run.sh
+#   bench_run graph --step-path graph; bench_run blocks --step-path blocks; cat $R/table.txt
 # runs benchmarks/bench_engine.py $S ARGS --out $R/NAME (90 s at most; VAR=VALUE reach it as the
 # environment), its log in $R/NAME.log, a failure in $R/failed.txt, its table rows prefixed by NAME in
 # $R/table.txt.

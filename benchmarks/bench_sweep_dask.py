@@ -1,15 +1,15 @@
 """CPU sweep on Dask: the same 16 state points in this process (the baseline), on ``--scheduler local:1``
 and on ``local:2``, each configuration run ``--rounds`` times, alternately.
 
-    python benchmarks/bench_sweep_dask.py [--rounds 2] [--steps 10000] [--out benchmarks/results]
+    python benchmarks/bench_sweep_dask.py [--rounds 2] [--steps 10000] [--out DIR]
 
 Points: L = 20 (N = 400), V0 in {2, 4}, a_y/a_x in {0.2, 1}, seeds {0, 1, 2, 3}; on the CPU a point is
 one Dask task.  "wall" is the whole sweep as the command line runs it, starting and stopping the local
 cluster included; "sweep" leaves out the cluster's start and shutdown (the time of ``run_sweep``).
 Overhead per task = (wall of local:1 - wall in-process) / 16, from the medians over rounds.  The load
 average of the machine is recorded before each run (the machine may be shared: say so with the
-figures).  Prints a table last and writes benchmarks/results/DATE_HHMM_cpu_bench_sweep_dask.json
-(the UTC start time).
+figures).  Prints a table last and writes DIR/DATE_HHMM_cpu_bench_sweep_dask.json (the UTC start time;
+DIR is the current directory by default); its figures go into benchmarks/results.csv (case sweep_dask).
 """
 
 import argparse
@@ -72,7 +72,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--steps", type=int, default=10000)
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results"))
+    ap.add_argument("--out", default=".")
     a = ap.parse_args(argv)
     cfg = SweepConfig.from_dict({"params": {"L": 20.0, "init_steps": 200},
                                  "sweep": {"V0": [2.0, 4.0], "friction_ratio": [0.2, 1.0], "seeds": [0, 1, 2, 3]},

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # The Dask stack for a GPU machine without a package registry: downloads into .device/wheels/ (git-ignored)
-# the wheels that the machine's image lacks (KINDS.md's package list: it has click, cloudpickle, cuda-core,
-# fsspec, jinja2, msgpack, nvidia-ml-py, pandas, psutil, pyyaml, sortedcontainers, toolz, urllib3) at the
-# versions dask-cuda pins (rapids-dask-dependency 26.10: dask, distributed 2026.7.1; the set that ran
-# `--scheduler local-cuda` on an H200 in session 2). Install there with `bash .device/warp/install.sh
-# finish` (every wheel under .device/wheels/, --no-deps), or on its own:
-#   python3 -m pip install -q --no-index --no-deps --no-compile --upgrade --target /tmp/site .device/wheels/*.whl
+# the wheels of dask, distributed and dask-cuda at the versions dask-cuda pins (rapids-dask-dependency
+# 26.10: dask, distributed 2026.7.1; the set that ran `--scheduler local-cuda` on an H200), for Python 3.12
+# on x86-64 Linux, without their common dependencies (click, cloudpickle, fsspec, jinja2, msgpack, pandas,
+# psutil, pyyaml, sortedcontainers, toolz, urllib3 ...: install those too where the machine lacks them).
+# Copy .device/wheels/ to the machine and install there:
+#   python3 -m pip install --no-index --no-deps .device/wheels/*.whl
 # Usage (here, in the checkout): bash benchmarks/device_dask_wheels.sh    (~1 MB a wheel, ~4 MB in all)
 set -euo pipefail
 top=$(git rev-parse --show-toplevel)

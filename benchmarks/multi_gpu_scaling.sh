@@ -5,12 +5,11 @@
 # and 8 GPUs (those the machine has), one after the other; wall time of the whole command (cluster start
 # included) and the GPUs' busy time (the batches' own wall times, summed over batches / GPUs), particle-
 # steps/s in all and per GPU, scaling efficiency T_1 / (g T_g); every run's point files compared with the
-# one-GPU run's (`dask_cuda_check.sh --compare`, scalars within RTOL). Everything in $OUT/multi_gpu_scaling/
+# one-GPU run's (`compare_points.py`, numbers within RTOL). Everything in $OUT/multi_gpu_scaling/
 # and one tarball $OUT/multi_gpu_scaling.tgz; a table last.
 #
-# Usage, on the GPU machine (Warp, dask, distributed, dask-cuda installed; see docs/performance.md):
-#   export PYTHONPATH=/tmp/site:$PWD
-#   bash benchmarks/multi_gpu_scaling.sh
+# Usage, on the GPU machine, in the checkout (warplane with ".[dask]" and dask-cuda installed):
+#   bash benchmarks/multi_gpu_scaling.sh            # OUT=DIR to choose where (default ./multi_gpu_scaling_out)
 # Environment: GPUS (default "1 2 4 8", those above the machine's count are skipped), BUDGET (seconds for
 #   the whole call, default 570: a run that cannot finish in what is left is stopped and marked), RTOL
 #   (1e-6), SIZE (L, 80), T_END (1000), PER_BATCH (16), and for a dry run on a CPU machine DEVICE (cuda),
@@ -23,7 +22,7 @@ start=$(date +%s)
 budget=${BUDGET:-570}
 left() { echo $(( budget - ($(date +%s) - start) )); }
 here=$(cd "$(dirname "$0")" && pwd)
-OUT=${OUT:-/tmp/multi_gpu_scaling_out}
+OUT=${OUT:-multi_gpu_scaling_out}
 R="$OUT/multi_gpu_scaling"
 rm -rf "$R" && mkdir -p "$R"
 L=${SIZE:-80}; T_END=${T_END:-1000}; PER_BATCH=${PER_BATCH:-16}; DEVICE=${DEVICE:-cuda}
@@ -78,7 +77,7 @@ for g in ${GPUS:-1 2 4 8}; do
   echo "g $g rc $rc wall $wall" | tee -a "$R/g$g.log"
   rows+=("$g | $rc | $wall")
   if [ "$g" -gt 1 ] && [ -d "$R/g1/points" ]; then
-    RTOL=${RTOL:-1e-6} bash "$here/dask_cuda_check.sh" --compare "$R/g1" "$R/g$g" > "$R/compare_g$g.txt" 2>&1
+    python3 "$here/compare_points.py" "$R/g$g/points" "$R/g1/points" --tol "${RTOL:-1e-6}" > "$R/compare_g$g.txt" 2>&1
     echo "compare with g1: rc $? $(head -1 "$R/compare_g$g.txt")" | tee -a "$R/g$g.log"
   fi
 done

@@ -137,15 +137,9 @@ def test_a_cluster_raises_its_rebuild_flag_through_the_barrier_and_one_block_thr
 def test_block_kernel_register_budget_reaches_the_cubin():
     """``max_registers`` is what the compiled block kernel gets, and more registers spill less: with 64 a
     thread (all a block of 1024 threads may have) the float32 kernel's stack frame is a few words (24
-    bytes since the grouped row build of session 22; none before), with 32 well over a hundred bytes
-    (benchmarks/probe/cubin_regs.py prints the table)."""
-    import importlib.util
-    import pathlib
-
-    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks/probe/cubin_regs.py"
-    spec = importlib.util.spec_from_file_location("cubin_regs", path)
-    probe = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(probe)
+    bytes since the grouped row build; none before), with 32 well over a hundred bytes (tests/cubin.py
+    reads them from the cubin)."""
+    import cubin as probe
     k = K.get_kernels(wp.float32, "wca")
     try:
         r64 = probe.kernel_resources(K.get_block_kernel(k, 1024, cluster=2, max_registers=64).module)
