@@ -232,7 +232,7 @@ for label, d in json.load(open(os.path.join(ROOT, f))).items():
 # 8. figures of the old journal that no stored file holds (docs/performance.md at the commit of `journal`)
 journal = "docs/performance.md"
 jtext = open(os.path.join(ROOT, journal)).read().splitlines()
-jcommit = git("log", "-1", "--format=%h").strip()
+jcommit = git("log", "-1", "--format=%h", "--", journal).strip()  # the journal as last written
 
 
 def jline(snippet):
@@ -315,6 +315,42 @@ for (lever, verdict, why, device, date, n, R, path, metric, after, before, cmd, 
                      precision="float64" if device.startswith("CPU") else "float32", metric=metric, value=after,
                      unit={"us_per_step": "us", "us_per_build": "us"}.get(metric, ""), baseline="the same call without the lever",
                      baseline_value=before, variant=lever, tables="levers", command=cmd, source=source, note=f"{verdict}: {why}"))
+
+# 10. what the block kernel's time is bound by: Nsight Compute on one 200-step launch of 64 x 6400 (H100)
+PROFILE_CMD = "ncu --section SpeedOfLight on one replica-block launch of 64 x 6400 (bench_engine.py's state)"
+for metric, value, unit, snip in [
+        ("us_per_step_under_profiler", "23.8", "us", "23.8 µs/step under the profiler"),
+        ("issue_slots_busy", "55.8", "%", "23.8 µs/step under the profiler, issue"),
+        ("l1_hit_rate", "77", "%", "slots busy 55.8 % (IPC 2.38 of 4), L1 hit rate 77 %"),
+        ("l2_hit_rate", "89", "%", "slots busy 55.8 % (IPC 2.38 of 4), L1 hit rate 77 %, L2 89 %"),
+        ("dram_throughput", "11.7", "% of peak", "DRAM throughput 11.7 % — neither"),
+        ("instructions_per_particle_step", "870", "", "**~870 instructions a particle a step**")]:
+    line = jline(snip)
+    rows.append(dict(date="2026-12-24", commit=jcommit, device=H100, case="profile", N=6400, replicas=64, path="blocks",
+                     precision="float32", metric=metric, value=value, unit=unit, baseline="", baseline_value="",
+                     variant="", tables="", command=PROFILE_CMD, source=line,
+                     note="the block kernel of 2026-12-24 (32 registers, 1024 threads a block, global gathers)"))
+
+# 11. which rows the page's tables draw (the tables column)
+def tag(r, t):
+    r["tables"] = " ".join(sorted(set(r["tables"].split()) | {t}))
+
+
+for r in rows:
+    s, v = r["source"], r["variant"]
+    cur = False
+    if r["date"] == "2026-12-25" and r["device"].startswith("NVIDIA H100"):
+        cur = ("(flag_ab/single_flag.log)" in s or ("(flag_ab/bench_flag.log)" in s and r["replicas"] == 8)
+               or ("(flag_ab/flag1_vs_flagall.txt)" in s and v == "new") or ("(launch_scan/table.txt)" in s and v == "graph")
+               or (r["case"] == "diagram_t10000" and r["value"] == "176"))
+    if r["date"] == "2026-12-24" and r["device"] == "NVIDIA H200":
+        cur = "bench_ab/bench_new." in s or (r["case"] == "diagram_t10000" and r["value"] == "208")
+    if r["device"].startswith("CPU, 2-core AMD"):
+        cur = ("bench_cpu_after_" in s and r["case"] == "single") or (r["date"] == "2026-12-25" and r["case"] == "cpu_vs_lammps")
+    if cur:
+        tag(r, "current")
+    if r["date"] == "2026-12-13" and r["case"] == "single" and (r["device"].startswith("NVIDIA H100") or r["device"].startswith("CPU")):
+        tag(r, "scaling")
 
 rows.sort(key=lambda r: (r["date"], r["device"], r["case"], int(r["replicas"]), r["source"], r["variant"]))
 with open(os.path.join(ROOT, "benchmarks", "results.csv"), "w", newline="") as fh:
