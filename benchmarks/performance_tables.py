@@ -9,6 +9,7 @@ everything outside them is prose and is left alone. Which rows a block draws:
 * ``current``  rows whose ``tables`` column names ``current``, grouped by device;
 * ``scaling``  rows whose ``tables`` column names ``scaling``;
 * ``diagram``  every row of case ``diagram_t10000``;
+* ``profile``  every row of case ``profile`` (what a kernel's time is bound by);
 * ``levers``   every row of case ``lever`` (``variant`` the lever, ``note`` "verdict: why",
   ``baseline_value`` before, ``value`` after);
 * ``plan``     every row of case ``plan`` (the step path's plan: N, replicas, path, us_per_step).
@@ -18,6 +19,7 @@ Columns of the file: see ``COLUMNS`` and docs/performance.md ("The results file"
 
 import argparse
 import csv
+import math
 import os
 import re
 import sys
@@ -27,7 +29,7 @@ RESULTS = os.path.join(ROOT, "benchmarks", "results.csv")
 PAGE = os.path.join(ROOT, "docs", "performance.md")
 COLUMNS = ["date", "commit", "device", "case", "N", "replicas", "path", "precision", "metric", "value", "unit",
            "baseline", "baseline_value", "variant", "tables", "command", "source", "note"]
-BLOCKS = ("current", "scaling", "diagram", "levers", "plan")
+BLOCKS = ("current", "scaling", "diagram", "profile", "levers", "plan")
 DEVICE_ORDER = ("NVIDIA H100", "NVIDIA H200", "CPU")
 BEGIN = "<!-- generated: {name} (python benchmarks/performance_tables.py; edit benchmarks/results.csv, not this block) -->"
 END = "<!-- end generated: {name} -->"
@@ -55,8 +57,9 @@ def _num(x, digits=3):
         m, e = f"{x:.{digits - 1}e}".split("e")
         return f"{m}e{int(e)}"
     if abs(x) >= 10 ** digits:
-        return f"{round(x):,}"
-    return f"{x:.{digits}g}" if abs(x) >= 1 else f"{x:.{digits}g}"
+        return f"{round(x, digits - 1 - int(math.floor(math.log10(abs(x))))):,.0f}"
+    out = f"{x:#.{digits}g}"  # 3.50, not 3.5: the digits measured
+    return out.rstrip(".") if "e" not in out else out
 
 
 def _range(values, fmt=_num):
@@ -74,7 +77,7 @@ def _device_key(device):
 
 def _system(r):
     n, R = int(r["N"]), int(r["replicas"])
-    return f"one system, N = {n:,}" if R == 1 else f"{R} × {n:,}"
+    return f"one system, N = {n}" if R == 1 else f"{R} × {n}"
 
 
 def _steps(rows):
@@ -117,18 +120,21 @@ def block_current(rows):
             lines += ["| measurement | value | baseline (same run) |", "|---|---:|---|"]
             for r in sorted(other, key=lambda r: (r["case"], r["metric"])):
                 if r["case"] == "diagram_t10000":
-                    what = f"the 64-point t = 10^4 phase diagram ({r['replicas']} × {int(r['N']):,}, 10^7 steps), wall time"
+                    what = f"the 64-point t = 10^4 phase diagram ({r['replicas']} × {r['N']}, 10^7 steps), wall time"
                     lines.append(f"| {what} | {_num(r['value'])} s | – |")
                 elif r["metric"] == "ratio_to_lammps":
-                    lines.append(f"| warplane / LAMMPS step time, median over interleaved rounds, N = {int(r['N']):,}, {r['precision']} "
+                    lines.append(f"| warplane / LAMMPS step time, median over interleaved rounds, N = {r['N']}, {r['precision']} "
                                  f"| {float(r['value']):.2f} | LAMMPS serial |")
                 elif r["case"] == "cpu_vs_lammps":
                     lines.append(f"| warplane step, median over those rounds | {_num(r['value'])} µs | LAMMPS {_num(r['baseline_value'])} µs |")
                 else:
                     lines.append(f"| {r['case']} {r['metric']} | {_num(r['value'])} {r['unit']} | {r['baseline_value'] or '–'} |")
             lines.append("")
-        cmds = sorted({r["command"] for r in drows})
-        lines += ["Commands: " + "; ".join(f"`{c}`" for c in cmds) + ".", ""]
+        cmds = []
+        for r in sorted(drows, key=lambda r: (r["case"] not in ("single", "ensemble"), int(r["replicas"]), r["path"])):
+            if r["command"] not in cmds:
+                cmds.append(r["command"])
+        lines += ["Commands:", ""] + [f"* `{c}`" for c in cmds] + [""]
     return "\n".join(lines).rstrip()
 
 
@@ -139,7 +145,7 @@ def block_scaling(rows):
     for r in sorted(sel, key=lambda r: (_device_key(r["device"]), r["date"], int(r["N"]) * int(r["replicas"]))):
         us, _, ps = _steps([r])
         ratio = f"{float(r['baseline_value']) / float(r['value']):.1f}×" if r["baseline_value"] else "–"
-        lines.append(f"| {r['device']} | {r['date']} | {int(r['N']) * int(r['replicas']):,} | {r['path']} | {us} | {ps} "
+        lines.append(f"| {r['device']} | {r['date']} | {int(r['N']) * int(r['replicas'])} | {r['path']} | {us} | {ps} "
                      f"| {_baseline([r])} | {ratio} |")
     return "\n".join(lines)
 
@@ -150,6 +156,15 @@ def block_diagram(rows):
     for r in sorted(sel, key=lambda r: (r["date"], -float(r["value"]))):
         what = "; ".join(x for x in (r["variant"], r["note"]) if x)
         lines.append(f"| {r['date']} | {r['device']} | {r['path']} | {_num(r['value'])} s | {what} |")
+    return "\n".join(lines)
+
+
+def block_profile(rows):
+    sel = [r for r in rows if r["case"] == "profile"]
+    lines = ["| date | device | system | measurement | value | how |", "|---|---|---|---|---:|---|"]
+    for r in sel:
+        value = f"{_num(r['value'])} {r['unit']}".strip()
+        lines.append(f"| {r['date']} | {r['device']} | {_system(r)} | {r['metric'].replace('_', ' ')} | {value} | {r['command']}; {r['note']} |")
     return "\n".join(lines)
 
 
@@ -181,7 +196,7 @@ def block_plan(rows):
     for (device, date, n, R, path), g in sorted(groups.items(), key=lambda kv: (_device_key(kv[0][0]),) + kv[0][1:]):
         us, _, ps = _steps(g)
         note = "; ".join(sorted({x for r in g for x in (r["variant"], r["note"]) if x}))
-        lines.append(f"| {device} | {date} | {n:,} | {R} | {path} | {us} | {ps} | {note} |")
+        lines.append(f"| {device} | {date} | {n} | {R} | {path} | {us} | {ps} | {note} |")
     return "\n".join(lines)
 
 
