@@ -1,4 +1,4 @@
-"""Per-point energy balance (warplane.analysis.point_energy_balance, issue 16 item 4).
+"""Per-point energy balance (warplane.analysis.point_energy_balance).
 
 Against an independent numpy computation from snapshots taken at the same steps as the recorded
 thermo rows, and against the conservation identity dE/dt = W' - Q'_hk - Q'_ex of eq. (ene) over a

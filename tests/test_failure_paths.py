@@ -1,4 +1,4 @@
-"""Failure paths that used to hide or lose data (issue 12): a movie that cannot be written, a refused
+"""Failure paths that used to hide or lose data: a movie that cannot be written, a refused
 resume that changed the run, leftovers of killed writers, limits checked up front, messages naming
 the file, and small things a user notices."""
 

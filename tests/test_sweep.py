@@ -645,7 +645,7 @@ def test_read_phase_csv_is_deprecated_and_still_reads(tmp_path):
                      "phases": "lane;gas"}]
 
 
-# ------------------------------------------------------------------------------------ seed_mode (issue 16)
+# ------------------------------------------------------------------------------------ seed_mode ----------
 def small(seed_mode=None, **run) -> SweepConfig:
     """2 points (V0 = 1, 4) of seed 0, 200 steps."""
     sw = {"V0": [1.0, 4.0], "friction_ratio": [1.0], "seeds": [0]}
