@@ -77,15 +77,14 @@ def _device_key(device):
 
 def _system(r):
     n, R = int(r["N"]), int(r["replicas"])
-    return f"one system, N = {n}" if R == 1 else f"{R} × {n}"
+    return f"{R} × {n}"
 
 
 def _steps(rows):
+    """µs/step (the range over the rows), and steps/s and particle-steps/s of the best of them."""
     us = [float(r["value"]) for r in rows]
     n_all = int(rows[0]["N"]) * int(rows[0]["replicas"])
-    steps = _range([1e6 / u for u in us])
-    psteps = _range([n_all * 1e6 / u for u in us])
-    return _range(us), steps, psteps
+    return _range(us), _num(1e6 / min(us)), _num(n_all * 1e6 / min(us))
 
 
 def _baseline(rows):
@@ -108,7 +107,7 @@ def block_current(rows):
         lines += [f"**{device}** ({', '.join(dates)})", ""]
         steps = [r for r in drows if r["case"] in ("single", "ensemble") and r["metric"] == "us_per_step"]
         if steps:
-            lines += ["| system | step path | precision | µs/step | steps/s | particle-steps/s | naive Warp step (same run) |",
+            lines += ["| replicas × N | step path | precision | µs/step | steps/s | particle-steps/s | naive Warp step (same run) |",
                       "|---|---|---|---:|---:|---:|---:|"]
             groups = _group(steps, lambda r: (int(r["replicas"]), r["path"], r["precision"], int(r["N"])))
             for (R, path, prec, n), g in sorted(groups.items()):
@@ -159,19 +158,28 @@ def block_diagram(rows):
     return "\n".join(lines)
 
 
+PROFILE_LABELS = {"us_per_step_under_profiler": "µs/step under the profiler", "issue_slots_busy": "issue slots busy",
+                  "l1_hit_rate": "L1 hit rate", "l2_hit_rate": "L2 hit rate", "dram_throughput": "DRAM throughput",
+                  "instructions_per_particle_step": "instructions a particle a step"}
+
+
 def block_profile(rows):
     sel = [r for r in rows if r["case"] == "profile"]
-    lines = ["| date | device | system | measurement | value | how |", "|---|---|---|---|---:|---|"]
-    for r in sel:
-        value = f"{_num(r['value'])} {r['unit']}".strip()
-        lines.append(f"| {r['date']} | {r['device']} | {_system(r)} | {r['metric'].replace('_', ' ')} | {value} | {r['command']}; {r['note']} |")
-    return "\n".join(lines)
+    lines = []
+    for (date, device, command, note, R, n), g in _group(
+            sel, lambda r: (r["date"], r["device"], r["command"], r["note"], r["replicas"], r["N"])).items():
+        lines += [f"{device}, {date}, {R} × {n}: `{command}`; {note}.", "",
+                  "| measurement | value |", "|---|---:|"]
+        lines += [f"| {PROFILE_LABELS.get(r['metric'], r['metric'])} | {r['value']} {r['unit'].replace('us', 'µs')}".rstrip() + " |"
+                  for r in g]
+        lines.append("")
+    return "\n".join(lines).rstrip()
 
 
 def _with_unit(value, metric):
     unit = {"us_per_step": " µs/step", "us_per_build": " µs a build", "particle_steps_per_s": " particle-steps/s",
             "ratio_to_lammps": " × LAMMPS"}.get(metric, "")
-    return f"{_num(value)}{unit}"
+    return f"{value}{unit}"
 
 
 def block_levers(rows):
@@ -180,9 +188,8 @@ def block_levers(rows):
     order = {"kept": 0, "dropped": 1}
     for r in sorted(sel, key=lambda r: (r["device"].startswith("CPU"), order.get(r["note"].split(":")[0].split()[0], 2), r["date"])):
         verdict, _, why = r["note"].partition(": ")
-        change = f"{_num(r['baseline_value'])} → {_with_unit(r['value'], r['metric'])}"
-        system = _system(r).replace("one system, ", "")
-        lines.append(f"| {r['variant']} | {verdict} | {change} | {r['device']}, {system}, {r['date']} | {why} |")
+        change = f"{r['baseline_value']} → {_with_unit(r['value'], r['metric'])}"  # as stored
+        lines.append(f"| {r['variant']} | {verdict} | {change} | {r['device']}, {_system(r)}, {r['date']} | {why} |")
     return "\n".join(lines)
 
 

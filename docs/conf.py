@@ -50,4 +50,5 @@ napoleon_use_ivar = True
 html_theme = "furo"
 html_title = f"warplane {release}"
 html_static_path = ["_static"]
+html_css_files = ["custom.css"]
 suppress_warnings = ["myst.header"]
