@@ -75,6 +75,14 @@ def _device_key(device):
     return (len(DEVICE_ORDER), device)
 
 
+def _short(device):
+    """"NVIDIA H100 80GB HBM3" -> "H100", "CPU, 2-core AMD EPYC VM" -> "2-core AMD EPYC" (narrow tables)."""
+    m = re.match(r"NVIDIA (H\d+)", device)
+    if m:
+        return m.group(1)
+    return device.replace("CPU, ", "").replace(" VM", "").replace(" @ 2.00 GHz", "")
+
+
 def _system(r):
     n, R = int(r["N"]), int(r["replicas"])
     return f"{R} × {n}"
@@ -154,7 +162,7 @@ def block_diagram(rows):
     lines = ["| date | device | step path | wall time | what changed / note |", "|---|---|---|---:|---|"]
     for r in sorted(sel, key=lambda r: (r["date"], -float(r["value"]))):
         what = "; ".join(x for x in (r["variant"], r["note"]) if x)
-        lines.append(f"| {r['date']} | {r['device']} | {r['path']} | {_num(r['value'])} s | {what} |")
+        lines.append(f"| {r['date']} | {_short(r['device'])} | {r['path']} | {_num(r['value'])} s | {what} |")
     return "\n".join(lines)
 
 
@@ -189,7 +197,7 @@ def block_levers(rows):
     for r in sorted(sel, key=lambda r: (r["device"].startswith("CPU"), order.get(r["note"].split(":")[0].split()[0], 2), r["date"])):
         verdict, _, why = r["note"].partition(": ")
         change = f"{r['baseline_value']} → {_with_unit(r['value'], r['metric'])}"  # as stored
-        lines.append(f"| {r['variant']} | {verdict} | {change} | {r['device']}, {_system(r)}, {r['date']} | {why} |")
+        lines.append(f"| {r['variant']} | {verdict} | {change} | {_short(r['device'])}, {_system(r)}, {r['date']} | {why} |")
     return "\n".join(lines)
 
 
