@@ -3,8 +3,7 @@ machines lack: references are numpy (forces, energy), a stored CPU float64 traje
 (tests/data/cpu_float64_reference.npz, written by tests/data/make_cuda_reference.py), or other CUDA
 runs (graph loop against host loop, replicas against single systems).
 
-Run on a GPU machine with ``python -m pytest tests/test_cuda.py -q`` and keep the log with the date
-and the card in benchmarks/results/."""
+Run on a GPU machine with ``python -m pytest tests/test_cuda.py -q``."""
 
 import csv
 import json
