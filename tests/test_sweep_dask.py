@@ -197,7 +197,7 @@ class _FakeAsCompleted:
 def _fake_dask_run(monkeypatch, statuses):
     """run_on_dask over one point whose task's future goes through ``statuses``; (its return, the
     results stored)."""
-    import distributed
+    distributed = pytest.importorskip("distributed")  # the [dask] extra; the fast tier runs without it
 
     pt = config().points()[0]
     fut = _FakeFuture("k", statuses, {"done": [({"key": pt.key}, {})], "failed": []})
