@@ -142,25 +142,26 @@ def test_the_plan_takes_the_blocks_for_small_replicas_and_the_graphs_for_large_o
 
 
 def test_the_plan_picks_the_measured_fastest_path_at_each_size_of_the_stored_measurements():
-    """Checks plan_for against the stored H100 and H200 timings (benchmarks/plan_measurements.json, from
-    a flowing state): at every tabulated (N, replicas) the path "auto" plans is within 5 % of the fastest path
-    measured there (the spatial sort, which changes the sums' order, is not a path)."""
-    import json
+    """Checks plan_for against the stored H100 and H200 timings (the rows of case "plan" in
+    benchmarks/results.csv, from a flowing state): at every tabulated (N, replicas) the path "auto"
+    plans is within 5 % of the fastest path measured there (the spatial sort, which changes the sums'
+    order, is not a path)."""
+    import csv
     from pathlib import Path
 
     from warplane.plan import plan_for
 
-    data = json.loads((Path(__file__).parents[1] / "benchmarks" / "plan_measurements.json").read_text())
-    assert {m["device"] for m in data["measurements"]} == {"NVIDIA H100 80GB HBM3", "NVIDIA H200"}
-    for m in data["measurements"]:  # both have 132 multiprocessors of sm_90
-        times: dict = {}
-        for r in m["rows"]:
-            if "us_per_step" in r and r["path"] in ("graph", "blocks") and not r["sort_every"]:
-                times.setdefault((r["N"], r["replicas"]), {})[r["path"]] = r["us_per_step"]
-        assert len(times) >= 12
-        for (n, R), t in times.items():
-            path = plan_for(n, R, "cuda:0", sm_count=132, arch=90).path
-            assert t[path] <= 1.05 * min(t.values()), (m["device"], n, R, path, t)
+    with open(Path(__file__).parents[1] / "benchmarks" / "results.csv", newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["case"] == "plan"]
+    assert {r["device"] for r in rows} == {"NVIDIA H100 80GB HBM3", "NVIDIA H200"}
+    times: dict = {}
+    for r in rows:  # both cards have 132 multiprocessors of sm_90
+        if r["path"] in ("graph", "blocks") and not r["variant"].startswith("sort_every"):
+            times.setdefault((r["device"], int(r["N"]), int(r["replicas"])), {})[r["path"]] = float(r["value"])
+    assert len(times) >= 24
+    for (device, n, R), t in times.items():
+        path = plan_for(n, R, "cuda:0", sm_count=132, arch=90).path
+        assert t[path] <= 1.05 * min(t.values()), (device, n, R, path, t)
 
 
 def test_a_plan_is_validated_and_an_explicit_one_is_kept():

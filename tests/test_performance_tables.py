@@ -84,7 +84,14 @@ def test_a_plan_row_reaches_the_plan_section(tables, tmp_path):
     assert tables.main(["--results", str(results), "--page", str(page)]) == 0
     text = page.read_text()
     section = text[text.index(tables.BEGIN.format(name="plan")):text.index(tables.END.format(name="plan"))]
-    assert "| NVIDIA H100 80GB HBM3 | 2027-01-01 | 6400 | 4 | blocks | 4.25 |" in section
+    # a pivot a (device, date, N, replicas): the graph and blocks columns, the plan's own timing
+    assert "| H100 | 2027-01-01 | 6400 | 4 | - | 4.25 | - | - | - |" in section
+    auto = dict(plan, path="auto", value="4.30", variant="plan: blocks")
+    _write(results, rows + [plan, auto])
+    assert tables.main(["--results", str(results), "--page", str(page)]) == 0
+    text = page.read_text()
+    section = text[text.index(tables.BEGIN.format(name="plan")):text.index(tables.END.format(name="plan"))]
+    assert "| H100 | 2027-01-01 | 6400 | 4 | - | 4.25 | 4.30 (blocks) | 1.012 | 5.95e+09 |" in section
 
 
 def test_a_results_file_without_its_columns_or_with_a_bad_value_is_refused(tables, tmp_path):
