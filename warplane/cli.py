@@ -170,6 +170,16 @@ def _check_device(device: str) -> None:
         raise UsageError(f"device {device!r} is not available: {err}") from None
 
 
+def _cuda_here() -> bool:
+    """Whether this process has a CUDA device (a sweep's workers may have one where it has none)."""
+    import warp as wp
+
+    from . import _warp
+
+    _warp.init()
+    return wp.is_cuda_available()
+
+
 def cmd_resume(args) -> int:
     """Continue a run.  Every check (configuration, checkpoint, files, device, the simulation built)
     passes before anything in the run directory is changed: a refused resume leaves it as it was."""
@@ -328,7 +338,7 @@ def cmd_sweep(args) -> int:
     rc = config.run
     n = len(config.points())
     per_batch = 1 if rc.device == "cpu" else rc.replicas_per_batch
-    if (rc.device != "cpu" and rc.thermo_every % _graph_block()   # the replica blocks run any step count
+    if (rc.device != "cpu" and rc.thermo_every % _graph_block() and _cuda_here()   # blocks: any step count
             and any(plan_for(config.params.replace(L=L).N, per_batch, rc.device).path == "graph"
                     for L in config.L)):
         _warn(f"thermo_every = {rc.thermo_every} not a multiple of {_graph_block()}: steps between samples run "

@@ -22,7 +22,7 @@ from .chunks import Chunks
 from .graphs import CapturedGraphs
 from .host import HostLoop, StepCommands
 
-__all__ = ["CapturedGraphs", "Chunks", "HostLoop", "ReplicaBlocks", "StepCommands", "make_stepper"]
+__all__ = ["make_stepper"]
 
 
 def make_stepper(plan: Plan, state: DeviceState, explicit: bool = False):
