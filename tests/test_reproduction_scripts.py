@@ -1,5 +1,5 @@
 """The paper-reproduction scripts of media/reproduction run end to end (tiny CPU versions), so they
-do not rot between GPU sessions."""
+do not rot between GPU runs."""
 
 import json
 from pathlib import Path
