@@ -1,0 +1,250 @@
+"""The live explorer's model (warplane.live.Explorer) and its widgets, without a browser: a knob reaches the
+engine at the next chunk and is logged, pause stops stepping, reset restores the initial state bit for
+bit, a checkpoint loads and continues, refused values, a blow-up leaves the last good state."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import warplane as wl
+from warplane.io import load_checkpoint, read_checkpoint
+from warplane.live import KNOB_RANGES, KNOBS, Drawing, Explorer, encode_image
+
+P = wl.Params(L=16, V0=4.0, ax=5.0, friction_ratio=1.0)   # N = 256, flowing within t ~ 50 (notebooks/README.md)
+SPF = 40
+
+
+def fresh(seed=0):
+    return wl.Simulation(P, seed=seed)
+
+
+def same_state(a: dict, b: dict) -> bool:
+    return all(np.array_equal(a[k], b[k]) for k in ("x", "vh", "image", "species")) and a["step"] == b["step"] \
+        and a["params"] == b["params"]
+
+
+def test_a_change_reaches_the_engine_at_the_next_chunk_and_is_logged_with_its_step():
+    ex = Explorer(fresh(), steps_per_frame=SPF)
+    ex.advance(2)
+    assert ex.set_params(friction_ratio=0.2).friction_ratio == 0.2
+    assert ex.sim.engine.params[0].friction_ratio == 1.0 and ex.pending == {"friction_ratio": 0.2}
+    assert ex.log == []
+    ex.advance(1)
+    assert ex.sim.engine.params[0].friction_ratio == 0.2 and ex.params.ay == pytest.approx(0.2 * P.ax)
+    assert ex.pending == {}
+    assert ex.log == [{"event": "params", "step": 2 * SPF, "time": pytest.approx(2 * SPF * P.dt),
+                       "changes": {"friction_ratio": [1.0, 0.2]}}]
+    assert ex.step == 3 * SPF
+    # the same as switching the engine by hand at that step, bit for bit
+    ref = fresh()
+    ref.run(2 * SPF)
+    ref.engine.switch_params([P.replace(friction_ratio=0.2)])
+    ref.run(SPF)
+    assert same_state(ex.sim.state_dict(), ref.state_dict())
+
+
+def test_changes_set_between_chunks_merge_and_a_change_back_is_no_change():
+    ex = Explorer(fresh(), steps_per_frame=SPF)
+    ex.set_params(V0=5.0)
+    ex.set_params(ax=2.0, V0=4.0)                  # V0 back to the running value: nothing to change
+    assert ex.pending == {"ax": 2.0}
+    ex.advance(1)
+    assert (ex.params.V0, ex.params.ax) == (4.0, 2.0)
+    assert ex.log[-1]["changes"] == {"ax": [5.0, 2.0]}
+
+
+@pytest.mark.parametrize("key", sorted(KNOBS))
+def test_slider_ranges_are_values_params_accepts(key):
+    lo, hi, step = KNOB_RANGES[key]
+    assert 0 < step < hi - lo
+    P.replace(**{key: lo})
+    P.replace(**{key: hi})
+    with pytest.raises(ValueError, match=key):
+        P.replace(**{key: lo - 1e-9})              # the slider's low is Params' bound
+
+
+def test_a_refused_value_names_the_parameter_and_changes_nothing():
+    ex = Explorer(fresh(), steps_per_frame=SPF)
+    with pytest.raises(ValueError, match=r"parameter 'V0' must be .*>= 0"):
+        ex.set_params(V0=-1.0)
+    with pytest.raises(ValueError, match="friction_ratio"):
+        ex.set_params(friction_ratio=float("nan"))
+    with pytest.raises(ValueError, match=r"changes only \['V0', 'ax', 'friction_ratio'\].*'dt'"):
+        ex.set_params(dt=0.002)
+    assert ex.pending == {}
+    ex.advance(1)
+    assert ex.params == P and ex.log == []
+    with pytest.raises(ValueError, match="steps_per_frame"):
+        ex.steps_per_frame = 0
+    with pytest.raises(ValueError, match="Simulation"):
+        Explorer(wl.Ensemble([P, P], seeds=[0, 1]))
+
+
+def _wait(cond, timeout=60.0):
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            raise AssertionError("timed out")
+        time.sleep(0.01)
+
+
+def test_play_steps_in_the_background_and_pause_stops_it():
+    ex = Explorer(fresh(), steps_per_frame=SPF)
+    seen = []
+    ex.add_listener(lambda e: seen.append(e.step))
+    ex.play()
+    try:
+        _wait(lambda: ex.step >= 3 * SPF)
+        assert ex.playing
+        with pytest.raises(RuntimeError, match="pause"):
+            ex.advance(1)
+        ex.set_params(V0=3.0)                      # from another thread, taken at the next chunk
+        _wait(lambda: ex.params.V0 == 3.0)
+    finally:
+        ex.pause()
+    assert not ex.playing
+    stopped = ex.step
+    assert stopped % SPF == 0 and seen[-1] == stopped
+    time.sleep(0.3)
+    assert ex.step == stopped and seen[-1] == stopped
+    assert ex.log[-1]["event"] == "params" and ex.log[-1]["step"] % SPF == 0
+    ex.advance(1)                                   # stepping by hand again once paused
+    assert ex.step == stopped + SPF
+
+
+def test_reset_restores_the_initial_state_and_parameters_bit_for_bit():
+    sim = fresh()
+    start = sim.state_dict()
+    ex = Explorer(sim, steps_per_frame=SPF)
+    ex.advance(2)
+    ex.set_params(V0=5.0, friction_ratio=0.2)
+    ex.advance(2)
+    ex.set_params(ax=1.0)                           # pending at the reset: dropped
+    ex.reset()
+    assert same_state(ex.sim.state_dict(), start) and ex.params == P and ex.pending == {}
+    assert ex.step == 0 and len(ex.series()["time"]) == 1 and ex.log[-1] == {"event": "reset", "step": 4 * SPF}
+    assert ex.sim is sim                            # the object the explorer was given keeps running
+    ex.advance(3)
+    ref = fresh()
+    ref.run(3 * SPF)
+    assert same_state(ex.sim.state_dict(), ref.state_dict())
+
+
+def test_save_writes_a_checkpoint_that_loads_and_continues_bit_for_bit(tmp_path):
+    ex = Explorer(fresh(), steps_per_frame=SPF)
+    ex.advance(1)
+    ex.set_params(friction_ratio=0.5)
+    ex.advance(1)
+    path = ex.save_checkpoint(tmp_path / "live.npz")
+    back = load_checkpoint(path)
+    assert back.step == 2 * SPF and back.params == P.replace(friction_ratio=0.5)
+    _, extra = read_checkpoint(path)
+    assert extra["explorer_log"] == [{"event": "params", "step": SPF, "time": SPF * P.dt,
+                                      "changes": {"friction_ratio": [1.0, 0.5]}}]
+    ex.advance(2)
+    back.run(2 * SPF)
+    assert same_state(back.state_dict(), ex.sim.state_dict())
+
+
+def test_a_blow_up_is_undone_back_to_the_last_good_state_and_shown():
+    ex = Explorer(fresh(), steps_per_frame=500)
+    ex.advance(1)
+    good = ex.sim.state_dict()
+    ex.set_params(V0=400.0)                         # accepted by Params; the drive outruns dt mid-chunk
+    assert ex.advance(1) == 0
+    assert "went bad at step" in ex.error and "last good state (step 500" in ex.error
+    bad_step = int(ex.error.split("went bad at step ")[1].split()[0])
+    assert 500 < bad_step < 1000                    # it went bad inside the chunk ...
+    assert same_state(ex.sim.state_dict(), good)    # ... and the chunk was undone, the old V0 back
+    assert ex.params.V0 == 4.0 and not ex.playing and ex.pending == {}
+    assert ex.log[-1]["event"] == "undone" and ex.log[-1]["changes"] == {"V0": [4.0, 400.0]}
+    ex.advance(1)                                   # it goes on from there
+    assert ex.error is None and ex.step == 1000
+
+
+def test_a_blow_up_while_playing_stops_the_thread_not_the_caller():
+    ex = Explorer(fresh(), steps_per_frame=500)
+    ex.set_params(V0=1e6)
+    ex.play()
+    _wait(lambda: not ex.playing)
+    ex.pause()
+    assert ex.error and ex.step == 0 and ex.params.V0 == 4.0
+
+
+def test_write_movie_from_the_last_frames(tmp_path):
+    ex = Explorer(fresh(), steps_per_frame=SPF, movie_frames=3)
+    with pytest.raises(ValueError, match="no frames"):
+        ex.write_movie(tmp_path / "none.mp4")
+    ex.advance(2)
+    ex.set_params(V0=2.0)
+    ex.advance(3)
+    assert [s.step for s in ex.movie_snapshots] == [3 * SPF, 4 * SPF, 5 * SPF]
+    out = ex.write_movie(tmp_path / "last.gif", width_px=256)
+    assert out.is_file() and out.stat().st_size > 1000
+    import imageio.v3 as iio
+
+    assert len(iio.imread(out, index=None)) == 3
+
+
+def test_series_and_drawing():
+    ex = Explorer(fresh(), steps_per_frame=SPF)
+    ex.advance(3)
+    s = ex.series()
+    assert list(s["step"]) == [0, SPF, 2 * SPF, 3 * SPF]
+    assert s["order_parameter"][-1] == pytest.approx(ex.sim.order_parameter())
+    assert s["drift_velocity"][-1] == pytest.approx(ex.sim.thermo()["drift_velocity"])
+    d = Drawing(width_px=512)
+    frame = d.frame(ex.sim.snapshot(), ex.params)
+    strips = d.strips(s["time"], s["order_parameter"], s["drift_velocity"], V0=P.V0)
+    assert frame.shape[1] == strips.shape[1] == 512 and frame.dtype == strips.dtype == np.uint8
+    again = d.strips(s["time"], s["order_parameter"], s["drift_velocity"], V0=P.V0)
+    assert np.array_equal(strips, again)            # a blitted frame is the fully drawn one
+    assert encode_image(frame)[:2] == b"\xff\xd8" and encode_image(frame, "png")[:4] == b"\x89PNG"
+    with pytest.raises(ValueError, match="one length"):
+        d.strips([0, 1], [0.5], [0.1, 0.2])
+
+
+# ---------------------------------------------------------------------- the widgets (no browser)
+def test_the_view_forwards_sliders_and_buttons_and_redraws(tmp_path):
+    pytest.importorskip("ipywidgets")
+    from warplane.live import explore
+
+    view = explore(fresh(), steps_per_frame=SPF, width_px=512, directory=tmp_path)
+    ex = view.explorer
+    first = view.frame.value
+    assert first[:2] == b"\xff\xd8" and "step 0" in view.status.value
+    view.sliders["friction_ratio"].value = 0.3          # what the browser's slider does
+    assert ex.pending == {"friction_ratio": 0.3} and ex.sim.engine.params[0].friction_ratio == 1.0
+    view.buttons["step"].click()
+    assert ex.sim.engine.params[0].friction_ratio == 0.3 and ex.log[-1]["step"] == 0
+    assert view.frame.value != first and "a_y/a_x = 0.3" in view.status.value
+    assert "data-friction-ratio='0.3'" in view.status.value
+    view.sliders["V0"].value = -2.0                      # a slider cannot go below Params' bound
+    assert view.sliders["V0"].value == 0.0 and ex.pending["V0"] == 0.0
+    view.steps.value = 100
+    assert ex.steps_per_frame == 100
+    view.buttons["save"].click()
+    assert (tmp_path / f"explorer-{ex.step}.npz").is_file()
+    view.buttons["movie"].click()
+    assert (tmp_path / f"explorer-{ex.step}.mp4").is_file()
+    view.buttons["play"].click()
+    _wait(lambda: ex.step >= SPF + 200)
+    view.buttons["pause"].click()
+    assert not ex.playing and "[paused]" in view.status.value
+    view.buttons["reset"].click()
+    assert ex.step == 0 and view.sliders["friction_ratio"].value == 1.0 and view.sliders["V0"].value == 4.0
+
+
+def test_the_view_shows_a_blow_up():
+    pytest.importorskip("ipywidgets")
+    from warplane.live import explore
+
+    view = explore(fresh(), steps_per_frame=SPF, width_px=256)
+    view.sliders["V0"].max = 1e6
+    view.sliders["V0"].value = 1e6
+    view.buttons["step"].click()
+    assert "warplane-error" in view.message.value and "went bad" in view.message.value
+    assert view.explorer.step == 0 and view.sliders["V0"].value == 4.0
