@@ -11,7 +11,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-NOTEBOOKS = ["01_state_point", "02_friction_ratio_instability", "03_analysis"]
+NOTEBOOKS = ["01_state_point", "02_friction_ratio_instability", "03_analysis", "04_live_explorer"]
 
 
 def _code(nb_path):

@@ -16,11 +16,12 @@ nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
 NOTEBOOK_DIR = pathlib.Path(__file__).resolve().parent.parent / "notebooks"
-EXPECTED = ("01_state_point.ipynb", "02_friction_ratio_instability.ipynb", "03_analysis.ipynb")
+EXPECTED = ("01_state_point.ipynb", "02_friction_ratio_instability.ipynb", "03_analysis.ipynb",
+            "04_live_explorer.ipynb")
 CELL_TIMEOUT_S = 300
 
 
-def test_the_three_notebooks_are_present():
+def test_the_notebooks_are_present():
     found = sorted(p.name for p in NOTEBOOK_DIR.glob("*.ipynb"))
     assert found == sorted(EXPECTED)
 
@@ -73,6 +74,18 @@ assert c_turb.first_zero_x < c_turb.first_zero_y, (c_turb.first_zero_x, c_turb.f
 assert abs(eb.residual) < 1e-3 * work, (eb.residual, work)
 assert abs(eb.residual - float(np.sum(0.5 * np.diff(eb.time) * (eb.housekeeping_rate[1:]
                                                                 + eb.housekeeping_rate[:-1])))) > 0.1 * work
+""",
+    "04_live_explorer.ipynb": """
+# the explorer opened at V0 = 5, a_y/a_x = 1; the scripted switch to the Fig. 2 point reached the engine at
+# the start of frame 11 (step 2000) and is logged there; the widget's status line shows the running values
+assert ex.log == [{"event": "params", "step": 2000, "time": 2.0, "changes": {"friction_ratio": [1.0, 0.2]}}], ex.log
+assert ex.sim.engine.params[0].friction_ratio == 0.2 and ex.params.V0 == 5.0 and ex.step == 4000
+assert list(ex.series()["step"][[0, -1]]) == [0, 4000] and len(ex.series()["step"]) == 21
+assert "a_y/a_x = 0.2" in view.status.value and not ex.playing
+import os
+from warplane.io import load_checkpoint
+back = load_checkpoint("explorer.npz")
+assert back.step == 4000 and back.params.friction_ratio == 0.2 and os.path.getsize("explorer.mp4") > 10_000
 """,
 }
 
