@@ -31,7 +31,7 @@ extensions = [
 ]
 
 source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb", ".rst": "restructuredtext"}
-exclude_patterns = ["_build", "**/.ipynb_checkpoints", "refresh_notebooks.py"]
+exclude_patterns = ["_build", "**/.ipynb_checkpoints", "refresh_notebooks.py", "make_live_still.py"]
 
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 myst_heading_anchors = 3

@@ -63,11 +63,11 @@ def test_site_builds_without_warnings_with_api_pages_and_notebook_figures(tmp_pa
     assert proc.returncode == 0, f"sphinx failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     # an API entry for every public name of every public module
     import warplane
-    from warplane import analysis, io, render, sweep
+    from warplane import analysis, io, live, render, sweep
     from warplane.sweep import dask_runner
 
     api = (out / "api.html").read_text()
-    missing = [f"{m.__name__}.{n}" for m in (warplane, analysis, render, io, sweep, dask_runner) for n in m.__all__
+    missing = [f"{m.__name__}.{n}" for m in (warplane, analysis, render, live, io, sweep, dask_runner) for n in m.__all__
                if f'id="{m.__name__}.{n}"' not in api]
     assert not missing, f"no API entry for {missing}"
     # each notebook page carries its figures (images written next to the site) and the headline pages exist
@@ -76,7 +76,7 @@ def test_site_builds_without_warnings_with_api_pages_and_notebook_figures(tmp_pa
         imgs = re.findall(r'<img[^>]*src="([^"]+)"', page)
         assert imgs, f"the {name} page shows no figure"
         assert all((out / "notebooks" / i).resolve().is_file() for i in imgs), f"{name}: an image is missing"
-    for page in ("index", "getting-started", "model", "cli", "reproduction", "performance"):
+    for page in ("index", "getting-started", "model", "cli", "reproduction", "performance", "live"):
         assert (out / f"{page}.html").is_file(), f"no {page} page"
     index = (out / "index.html").read_text()
     assert len(re.findall(r"<img", index)) >= 4, "the front page opens with the pictures"
