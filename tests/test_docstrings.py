@@ -1,7 +1,7 @@
 """The docstrings that the API reference shows are complete.
 
-Every public name in ``__all__`` of :mod:`warplane`, :mod:`warplane.analysis`, :mod:`warplane.render`
-and :mod:`warplane.io` that is a function or a class has a docstring, and every parameter of its
+Every public name in ``__all__`` of :mod:`warplane`, :mod:`warplane.analysis`, :mod:`warplane.render`,
+:mod:`warplane.io` and :mod:`warplane.live` that is a function or a class has a docstring, and every parameter of its
 signature (``self`` / ``cls`` aside; ``*args`` / ``**kwargs`` by their names) has an entry in a
 numpy-style ``Parameters`` (or ``Other Parameters``) section: a line ``name :`` (or ``a, b :`` for a
 group) at the section's indentation.  A class's constructor parameters are described in the class
@@ -23,11 +23,11 @@ from pathlib import Path
 import pytest
 
 import warplane
-from warplane import analysis, io, render, sweep
+from warplane import analysis, io, live, render, sweep
 from warplane.sweep import dask_runner
 
 ROOT = Path(__file__).resolve().parents[1]
-MODULES = (warplane, analysis, render, io)
+MODULES = (warplane, analysis, render, io, live)
 # modules whose constants need an autodata entry too (their callables' Parameters sections are not
 # complete yet, so they are not in MODULES)
 CONSTANT_MODULES = MODULES + (sweep, dask_runner)

@@ -19,4 +19,4 @@ from .drawing import Drawing, encode_image
 from .model import KNOB_RANGES, KNOBS, Explorer
 from .view import ExplorerView, explore   # ipywidgets is imported when a view is made
 
-__all__ = ["Explorer", "ExplorerView", "explore", "Drawing", "encode_image", "KNOBS", "KNOB_RANGES"]
+__all__ = ["Explorer", "ExplorerView", "explore", "Drawing", "encode_image"]

@@ -31,6 +31,19 @@ def encode_image(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 85) -> bytes
 
     JPEG takes ~3 ms for a 1024 x 496 frame on one CPU core, PNG ~25 ms (and twice the bytes);
     the explorer sends JPEG.
+
+    Parameters
+    ----------
+    rgb : numpy.ndarray
+        The image, shape (H, W, 3), dtype uint8; anything else raises ``ValueError``.
+    fmt : {"jpeg", "png"}, default "jpeg"
+        The encoding.
+    quality : int, default 85
+        JPEG quality, 1 .. 95 (PNG: ignored).
+
+    Returns
+    -------
+    bytes
     """
     from PIL import Image
 
@@ -40,7 +53,7 @@ def encode_image(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 85) -> bytes
         raise ValueError(f"image must be an (H, W, 3) uint8 array, got {rgb.dtype} {rgb.shape}")
     buf = io.BytesIO()
     if fmt == "jpeg":
-        Image.fromarray(rgb).save(buf, "JPEG", quality=int(quality))
+        Image.fromarray(rgb).save(buf, "JPEG", quality=require_int("quality", quality, 1, 95))
     else:
         Image.fromarray(rgb).save(buf, "PNG", compress_level=1)
     return buf.getvalue()
@@ -70,7 +83,16 @@ class Drawing:
 
     # ------------------------------------------------------------------ the Fig. 2 frame
     def frame(self, snapshot, params: Params) -> np.ndarray:
-        """The frame of ``snapshot`` with ``params``' caption and colour scale, (H, W, 3) uint8."""
+        """The frame of ``snapshot`` with ``params``' caption and colour scale, (H, W, 3) uint8.
+
+        Parameters
+        ----------
+        snapshot : warplane.Snapshot
+            The state to draw (its L and N those of ``params``).
+        params : warplane.Params
+            The parameters it runs with: the caption (V0, a_y/a_x) and the colour scale (0 .. V0); a
+            change builds a new :class:`~warplane.render.FrameRenderer`.
+        """
         if self._renderer is None or params != self._renderer_params:
             if self._renderer is not None:
                 self._renderer.close()

@@ -213,6 +213,11 @@ class Explorer:
         """Run ``frames`` chunks in this thread (listeners called after each); stops early at a
         blow-up (see :attr:`error`).  Refused (``RuntimeError``) while :meth:`play` is stepping.
 
+        Parameters
+        ----------
+        frames : int, default 1
+            Chunks of :attr:`steps_per_frame` steps, an integer >= 0.
+
         Returns
         -------
         int
@@ -231,7 +236,19 @@ class Explorer:
         return done
 
     def add_listener(self, fn: Callable) -> Callable:
-        """Call ``fn(explorer)`` after every chunk (and after a reset), in the thread that ran it."""
+        """Call ``fn(explorer)`` after every chunk (and after a reset), in the thread that ran it.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(explorer)``; an exception it raises while playing stops the playing (shown in
+            :attr:`error`).
+
+        Returns
+        -------
+        callable
+            ``fn``.
+        """
         if not callable(fn):
             raise ValueError(f"listener must be callable, got {type(fn).__name__}")
         self._listeners.append(fn)
@@ -311,6 +328,11 @@ class Explorer:
         """Write the current state as a warplane checkpoint (:func:`warplane.io.save_checkpoint`), the
         explorer's log under ``extra["explorer_log"]``; :func:`warplane.io.load_checkpoint` continues it.
 
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.npz`` file, written atomically (an old one is left intact on an error).
+
         Returns
         -------
         pathlib.Path
@@ -331,8 +353,9 @@ class Explorer:
             The movie file, ``.mp4`` or ``.gif``.
         fps : float, default 20
             Frames per second of the movie.
-        **renderer_options
-            ``cell_size``, ``width_px``, ... of :class:`warplane.render.FrameRenderer`.
+        **renderer_options : Any
+            ``width_px`` (default 768) and ``cell_size`` (default 2) of the frames, as for
+            :class:`warplane.render.FrameRenderer`.
 
         Returns
         -------

@@ -212,7 +212,7 @@ def explore(sim, steps_per_frame: int = 200, width_px: int = 768, play: bool = F
         Start stepping at once.
     directory : str or os.PathLike, default "."
         Where the save and movie buttons write.
-    **explorer_options
+    **explorer_options : Any
         ``history``, ``movie_frames`` of :class:`Explorer`.
 
     Returns
