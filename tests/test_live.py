@@ -115,6 +115,26 @@ def test_play_steps_in_the_background_and_pause_stops_it():
     assert ex.step == stopped + SPF
 
 
+def test_a_knob_does_not_wait_for_the_chunk_under_way():
+    ex = Explorer(fresh(), steps_per_frame=20_000)          # a chunk of ~1 s or more on a CPU core
+    started = []
+    ex.add_listener(lambda e: started.append(e.step))
+    ex.play()
+    try:
+        _wait(lambda: started)                              # the second chunk is under way now
+        t0 = time.perf_counter()
+        ex.set_params(V0=3.0)
+        took = time.perf_counter() - t0
+        assert 20_000 <= ex.sim.step < 40_000 and ex.pending == {"V0": 3.0}
+    finally:
+        ex.pause()                                          # after the chunk under way
+    assert took < 0.1, f"set_params waited {took:.3f} s"
+    assert ex.step == 40_000 and ex.params.V0 == 4.0 and ex.pending == {"V0": 3.0}
+    ex.steps_per_frame = 10
+    ex.advance(1)
+    assert ex.log[-1]["step"] == 40_000 and ex.params.V0 == 3.0
+
+
 def test_reset_restores_the_initial_state_and_parameters_bit_for_bit():
     sim = fresh()
     start = sim.state_dict()

@@ -76,7 +76,8 @@ class Explorer:
         self.steps_per_frame = steps_per_frame
         self._history = require_int("history", history, 2)
         self._movie_frames = require_int("movie_frames", movie_frames, 1)
-        self._lock = threading.RLock()
+        self._lock = threading.RLock()          # the state: held while a chunk runs, a reset, a save
+        self._knobs = threading.Lock()          # the pending changes and the switch (never held over a run)
         self._initial_state = sim.state_dict()
         self._pending: dict[str, float] = {}
         self.log: list[dict] = []
@@ -115,7 +116,7 @@ class Explorer:
     @property
     def pending(self) -> dict:
         """Changes set but not yet applied (they are at the start of the next chunk): name -> value."""
-        with self._lock:
+        with self._knobs:
             return dict(self._pending)
 
     def set_params(self, **changes: float) -> Params:
@@ -136,7 +137,7 @@ class Explorer:
         unknown = sorted(set(changes) - set(KNOBS))
         if unknown:
             raise ValueError(f"the explorer changes only {sorted(KNOBS)} of a running system, not {unknown}")
-        with self._lock:
+        with self._knobs:      # not the state lock: a slider does not wait for the chunk under way
             new = self.params.replace(**{**self._pending, **changes})   # Params validates (names the parameter)
             pending = {**self._pending, **changes}
             self._pending = {k: getattr(new, k) for k in pending if getattr(new, k) != getattr(self.params, k)}
@@ -179,18 +180,20 @@ class Explorer:
             step0 = self.sim.step
             applied = None
             try:
-                if self._pending:
-                    old = self.params
-                    new = old.replace(**self._pending)
-                    self.sim.engine.switch_params([new])
-                    applied = {k: [getattr(old, k), getattr(new, k)] for k in self._pending}
-                    self._pending = {}
+                with self._knobs:
+                    if self._pending:
+                        old = self.params
+                        new = old.replace(**self._pending)
+                        self.sim.engine.switch_params([new])
+                        applied = {k: [getattr(old, k), getattr(new, k)] for k in self._pending}
+                        self._pending = {}
                 t0 = _time.perf_counter()
                 self.sim.run(self._steps_per_frame)
                 dt = _time.perf_counter() - t0
             except SimulationError as err:
-                self._restore(good)
-                self._pending = {}
+                with self._knobs:
+                    self._restore(good)
+                    self._pending = {}
                 self.error = (f"{err} -- the explorer went back to the last good state (step {step0}"
                               + (f", before the change {applied}" if applied else "") + ") and paused.")
                 self._playing.clear()
@@ -315,8 +318,9 @@ class Explorer:
         self.pause()
         with self._lock:
             self.log.append({"event": "reset", "step": self.sim.step})
-            self._restore(self._initial_state)
-            self._pending = {}
+            with self._knobs:
+                self._restore(self._initial_state)
+                self._pending = {}
             self.error = None
             self.steps_per_second = None
             self._clear_record()
