@@ -268,3 +268,21 @@ def test_the_view_shows_a_blow_up():
     view.buttons["step"].click()
     assert "warplane-error" in view.message.value and "went bad" in view.message.value
     assert view.explorer.step == 0 and view.sliders["V0"].value == 4.0
+
+
+def test_the_frame_rate_benchmark_runs_and_writes_its_json(tmp_path):
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_live.py"
+    spec = importlib.util.spec_from_file_location("bench_live", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "r" / "live.json"
+    bench.main(["--out", str(out), "--L", "16", "--frames", "2", "--seconds", "0.3", "--warmup", "10",
+                "--steps-per-frame", "20", "--width", "256"])
+    r = json.loads(out.read_text())
+    assert r["N"] == 256 and r["steps_per_frame"] == 20 and r["stepping"]["n"] == r["drawing"]["n"] == 2
+    assert r["stepping"]["mean_s"] > 0 and r["drawing"]["mean_s"] > 0 and r["playing"]["frames"] >= 1
+    assert r["sequential_frames_per_s"] == pytest.approx(1 / (r["stepping"]["mean_s"] + r["drawing"]["mean_s"]))

@@ -64,7 +64,7 @@ class ExplorerView:
                               style=style, layout=w.Layout(width="460px"))
             s.observe(self._on_slider, names="value")
             self.sliders[key] = s
-        self.steps = w.IntSlider(value=explorer.steps_per_frame, min=10, max=max(5000, explorer.steps_per_frame),
+        self.steps = w.IntSlider(value=explorer.steps_per_frame, min=10, max=max(20_000, explorer.steps_per_frame),
                                  step=10, description="steps / frame", continuous_update=False, style=style,
                                  layout=w.Layout(width="460px"))
         self.steps.observe(self._on_steps, names="value")
