@@ -12,6 +12,7 @@ everything outside them is prose and is left alone. Which rows a block draws:
 * ``profile``  every row of case ``profile`` (what a kernel's time is bound by);
 * ``levers``   every row of case ``lever`` (``variant`` the lever, ``note`` "verdict: why",
   ``baseline_value`` before, ``value`` after);
+* ``live``     every row of case ``live`` (the live explorer's frames: stepping, drawing, playing).
 * ``plan``     every row of case ``plan`` (the step path's plan: N, replicas, path, us_per_step).
 
 Columns of the file: see ``COLUMNS`` and docs/performance.md ("The results file").
@@ -29,7 +30,7 @@ RESULTS = os.path.join(ROOT, "benchmarks", "results.csv")
 PAGE = os.path.join(ROOT, "docs", "performance.md")
 COLUMNS = ["date", "commit", "device", "case", "N", "replicas", "path", "precision", "metric", "value", "unit",
            "baseline", "baseline_value", "variant", "tables", "command", "source", "note"]
-BLOCKS = ("current", "scaling", "diagram", "profile", "levers", "plan")
+BLOCKS = ("current", "scaling", "diagram", "profile", "levers", "plan", "live")
 DEVICE_ORDER = ("NVIDIA H100", "NVIDIA H200", "CPU")
 BEGIN = "<!-- generated: {name} (python benchmarks/performance_tables.py; edit benchmarks/results.csv, not this block) -->"
 END = "<!-- end generated: {name} -->"
@@ -240,6 +241,20 @@ def block_plan(rows):
             g = paths.get(key, {}).get("graph", (None, ""))[0]
             lines.append(f"| {_short(device)} | {date} | {n} | {R} | {_num(g) if g else '-'} | " +
                          " | ".join(_num(sorts[key][k]) if k in sorts[key] else "-" for k in ks) + " |")
+    return "\n".join(lines)
+
+
+def block_live(rows):
+    sel = [r for r in rows if r["case"] == "live"]
+    if not sel:
+        return "No live-explorer measurements in benchmarks/results.csv yet."
+    lines = ["| device | date | setting | stepping ms/frame | drawing ms/frame | frames/s playing | note |",
+             "|---|---|---|---:|---:|---:|---|"]
+    groups = _group(sel, lambda r: (r["device"], r["date"], r["variant"], r["source"]))
+    for (device, date, variant, _), g in sorted(groups.items(), key=lambda kv: (_device_key(kv[0][0]),) + kv[0][1:]):
+        m = {r["metric"]: r["value"] for r in g}
+        lines.append(f"| {_short(device)} | {date} | {variant} | {_num(m.get('stepping_ms_per_frame'))} | "
+                     f"{_num(m.get('drawing_ms_per_frame'))} | {_num(m.get('frames_per_s'))} | {g[0]['note']} |")
     return "\n".join(lines)
 
 

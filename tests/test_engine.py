@@ -217,3 +217,33 @@ def test_checkpoint_of_one_replica_continues_it_bitwise(ens, tmp_path):
     one.run(200)
     a, b = whole.snapshot(1), one.snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
+def test_load_state_in_place_continues_bit_for_bit_and_keeps_the_attached_operations():
+    """Engine.load_state puts a saved state back into the same engine: the run from it equals the run
+    that went on from the save, bit for bit, the attached operation still fires, and a state of
+    another shape is refused by name."""
+    import numpy as np
+    import warplane as wl
+
+    p = wl.Params(L=12.0, V0=5.0, friction_ratio=0.2, init_steps=50)
+    sim = wl.Simulation(p, seed=2)
+    calls = []
+    sim.attach(lambda s: calls.append(s.step), every=50)
+    sim.run(100)
+    saved = sim.state_dict()
+    sim.run(150)
+    ref = sim.snapshot()
+    sim.engine.switch_params([p.replace(V0=2.0)])   # the live parameters may differ from the state's
+    sim.engine.load_state(saved)
+    assert sim.step == 100 and sim.params.V0 == 5.0
+    calls.clear()
+    sim.run(150)
+    assert calls == [150, 200, 250]
+    got = sim.snapshot()
+    assert np.array_equal(got.positions, ref.positions) and np.array_equal(got.velocities, ref.velocities)
+    other = wl.Simulation(p.replace(L=14.0), seed=2).state_dict()
+    with pytest.raises(ValueError, match="'L'"):
+        sim.engine.load_state(other)
+    with pytest.raises(ValueError, match="not a warplane state"):
+        sim.engine.load_state({"format": "x"})

@@ -24,7 +24,7 @@ def test_readme_is_short_and_its_setup_commands_are_what_ci_runs():
           if line.strip().startswith("python3 ")]
     first_block = re.search(r"## Set up and run\n.*?```bash\n(.*?)```", README, re.S).group(1)
     commands = [line.split("#")[0].strip() for line in first_block.splitlines() if line.strip()]
-    assert commands == ci == ['python3 -m pip install -e ".[test,docs,dask]"', "python3 -m pytest"]
+    assert commands == ci == ['python3 -m pip install -e ".[test,docs,dask,live]"', "python3 -m pytest"]
     assert "```bash\nwarplane run " in README, "the main job, warplane run, is not shown as a command"
     assert 'python -m pytest -m "not slow"' in README and '".[test]"' in README
 

@@ -169,6 +169,34 @@ class Engine:
         self._stepper.invalidate()
         return self
 
+    def load_state(self, state: dict) -> None:
+        """Put a :meth:`state_dict` of this engine's shape (the same replicas, box, potential,
+        precision and ``sort_every``; V0, a_x and a_y/a_x may differ) in place: the run continues from
+        it bit for bit, and the attached operations stay attached (:meth:`from_state_dict` builds a
+        new engine instead)."""
+        s = self.state
+        if state.get("format") != STATE_FORMAT:
+            raise ValueError(f"not a warplane state (format {state.get('format')!r}, expected {STATE_FORMAT!r})")
+        params = [Params.from_dict(d) for d in state["params"]]
+        if len(params) != s.R:
+            raise ValueError(f"the state holds {len(params)} replicas, this engine {s.R}")
+        for old, new in zip(s.params, params):
+            for key in _COMMON + ("init_steps",):
+                if getattr(new, key) != getattr(old, key):
+                    raise ValueError(f"the state's '{key}' ({getattr(new, key)!r}) differs from this engine's "
+                                     f"({getattr(old, key)!r}): use Engine.from_state_dict")
+        for key, have in (("precision", s.precision), ("sort_every", self._order.sort_every)):
+            if state.get(key, 0 if key == "sort_every" else None) != have:
+                raise ValueError(f"the state's {key} ({state.get(key)!r}) differs from this engine's ({have!r}): "
+                                 "use Engine.from_state_dict")
+        if float(state["skin"]) != s.nlist.skin:
+            raise ValueError(f"the state's skin ({state['skin']!r}) differs from this engine's ({s.nlist.skin!r})")
+        s.params = params
+        s.seeds = [int(x) for x in state["seeds"]]
+        s.set_param_arrays(params)
+        self._readouts.restore(state)
+        self._stepper.invalidate()
+
     def _load_snapshots(self, snaps: Sequence[Snapshot]) -> None:
         """Set x_n, v_n from host snapshots and derive v_{n-1/2} with the current parameters."""
         s = self.state

@@ -35,7 +35,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..engine import Engine, SimulationError
+from ..errors import SimulationError
 from ..params import Params
 from ..simulation import Simulation
 from ..validation import require_int
@@ -169,8 +169,9 @@ class Explorer:
 
     # ------------------------------------------------------------------ stepping
     def _restore(self, state: dict) -> None:
-        """Give ``self.sim`` an engine restored from ``state`` (exact: the same trajectory on)."""
-        self.sim._engine = Engine.from_state_dict(state, device=self.sim.device)
+        """Put ``state`` back into ``self.sim``'s engine (exact: the same trajectory on; attached
+        operations stay)."""
+        self.sim.engine.load_state(state)
 
     def _chunk(self) -> bool:
         """One chunk: apply the pending changes, run steps_per_frame steps, record.  A SimulationError
