@@ -519,7 +519,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             pass
     try:
         with warnings.catch_warnings():
-            warnings.showwarning = _show_warning
+            shown: set[str] = set()     # each message once (a file read by two steps of a command)
+
+            def show(message, *rest, **kw) -> None:
+                if str(message) not in shown:
+                    shown.add(str(message))
+                    _show_warning(message, *rest, **kw)
+
+            warnings.showwarning = show
             return int(args.func(args))
     except NotAvailableError as err:
         print(f"warplane: error: {err}", file=sys.stderr)

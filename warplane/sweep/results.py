@@ -209,11 +209,10 @@ def write_phase_diagram(out_dir: str | Path, output: str | Path | None = None, t
 
     from ..io.atomic import atomic_write
     from ..render import figure_phase_diagram, save_figure
-    from .store import load_failures, load_results
+    from .store import _load_points
 
     out = Path(out_dir)
-    results = load_results(out)
-    failures = load_failures(out)
+    results, failures = _load_points(out)       # each file read once: one warning per unusable file
     if failures:
         warnings.warn(f"{len(failures)} state point(s) failed and are left out of the phase diagram: "
                       + "; ".join(f"{r['key']}: {r['error']}" for r in failures[:3])

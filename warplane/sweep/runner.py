@@ -503,7 +503,7 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
     rc = config.run
     spec = parse_scheduler(rc.scheduler, "run key 'scheduler'")
     out = prepare_directory(config, out_dir, overwrite=overwrite, resume=resume)
-    done = finished_keys(out)
+    done = finished_keys(out, config)
     points = config.points()
     todo = [pt for pt in points if pt.key not in done]
     computed: list[str] = []

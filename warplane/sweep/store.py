@@ -38,26 +38,148 @@ def _write_point_scalars(points_dir: Path, result: dict) -> None:
     atomic_write_text(points_dir / f"{result['key']}.json", json.dumps(result, indent=1) + "\n")
 
 
-def _point_problem(path: Path) -> tuple[dict | None, str | None]:
-    """(the point file's content, None), or (None, why it cannot be used)."""
+#: The fields every point file holds, with the JSON types they may have (None: null allowed).
+_COMMON_FIELDS = (("key", (str,)), ("V0", (float,)), ("friction_ratio", (float,)), ("ax", (float,)),
+                  ("L", (float,)), ("N", (int,)), ("seed", (int,)), ("params", (dict,)), ("phase", (str,)))
+#: ... and those of a finished (not failed) point.
+_DONE_FIELDS = (("steps", (int,)), ("t_end", (float,)), ("average_from", (float,)),
+                ("order_parameter", (float,)), ("order_parameter_std", (float,)), ("order_parameter_y", (float,)),
+                ("drift_velocity", (float,)), ("drift_velocity_std", (float,)))
+#: Optional fields that the readers use, with their types.
+_OPTIONAL_FIELDS = (("samples_averaged", (int,)), ("seed_mode", (str,)), ("derived_seed", (int,)),
+                    ("sort_every", (int,)), ("precision", (str,)), ("cyy_frames", (int,)),
+                    ("cyy_cell", (float, None)), ("cyy_first_zero_x", (float, None)),
+                    ("cyy_first_zero_y", (float, None)), ("species_demixing", (float, None)),
+                    ("phase_demixing", (str, None)), ("flow_stopped_at", (float, None)),
+                    ("error", (str,)), ("error_step", (int, None)))
+
+
+def _json_type_ok(value, types) -> bool:
+    if value is None:
+        return None in types
+    if isinstance(value, bool):
+        return False
+    if float in types and isinstance(value, (int, float)):
+        return True
+    return any(t is not None and t is not float and isinstance(value, t) for t in types)
+
+
+def _type_name(types) -> str:
+    names = {str: "a string", int: "an integer", float: "a number", dict: "a table", None: "null"}
+    return " or ".join(names[t] for t in types)
+
+
+def _schema_problem(data: dict) -> str | None:
+    """Why a point file's content (of the right format) cannot be used, or None."""
+    failed = data.get("phase") == FAILED_PHASE
+    fields = _COMMON_FIELDS + (() if failed else _DONE_FIELDS)
+    missing = [k for k, _ in fields if k not in data]
+    if failed and "error" not in data:
+        missing.append("error")
+    if missing:
+        return f"lacks the field(s) {missing}"
+    for key, types in fields + _OPTIONAL_FIELDS:
+        if key in data and not _json_type_ok(data[key], types):
+            return f"has a field {key!r} that is not {_type_name(types)} ({data[key]!r:.60})"
+    for key in ("V0", "friction_ratio", "ax", "L") + (() if failed else (
+            "t_end", "average_from", "order_parameter", "order_parameter_std", "order_parameter_y",
+            "drift_velocity", "drift_velocity_std")):
+        if not math.isfinite(data[key]):
+            return f"has a field {key!r} that is not finite ({data[key]!r})"
+    return None
+
+
+def _stored_point(data: dict) -> StatePoint:
+    """The state point a point file's content describes (ValueError if its params are invalid)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        params = Params.from_dict(data["params"])
+    return StatePoint(params, int(data["seed"]), data.get("seed_mode", "shared"))
+
+
+def _identity_problem(path: Path, data: dict) -> str | None:
+    """Why a point file's content is not the point its name says, or None."""
+    try:
+        point = _stored_point(data)
+    except ValueError as err:
+        return f"has invalid 'params' ({err})"
+    p = point.params
+    for key, value in (("V0", p.V0), ("friction_ratio", p.friction_ratio), ("ax", p.ax), ("L", p.L), ("N", p.N)):
+        if data[key] != value:
+            return f"has {key} = {data[key]!r} but its 'params' give {value!r}"
+    if point.seed_mode != "shared" and data.get("derived_seed") != point.run_seed:
+        return f"has derived_seed = {data.get('derived_seed')!r}, not the seed {point.run_seed} of its point"
+    if data["key"] != point.key or path.stem != point.key:
+        return (f"holds the point {point.key} (its key {data['key']!r}), not the point {path.stem} its name "
+                f"says")
+    return None
+
+
+def _config_problem(data: dict, expected: StatePoint, run) -> str | None:
+    """Why a point file (of the point ``expected``'s name) was not computed by this sweep, or None."""
+    point = _stored_point(data)
+    if point.params != expected.params:
+        a, b = point.params.to_dict(), expected.params.to_dict()
+        diff = [f"{k} = {a.get(k)!r} (the sweep: {b.get(k)!r})" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+        return f"was computed with other params ({'; '.join(diff)})"
+    if point.seed_mode != expected.seed_mode:
+        return f"has seed_mode {point.seed_mode!r}, the sweep {expected.seed_mode!r}"
+    if data["phase"] == FAILED_PHASE:
+        if data.get("steps") not in (None, run.steps):
+            return f"has steps = {data['steps']!r}, the sweep {run.steps}"
+        return None
+    dt = expected.params.dt
+    start = math.ceil(run.average_from / dt - 1e-9)
+    checks = [("steps", data["steps"], run.steps), ("average_from", data["average_from"], float(start * dt)),
+              ("sort_every", data.get("sort_every", 0), run.sort_every)]
+    if "samples_averaged" in data:
+        checks.append(("samples_averaged", data["samples_averaged"],
+                       run.steps // run.thermo_every - math.ceil(start / run.thermo_every) + 1))
+    if run.precision != "auto" and "precision" in data:
+        checks.append(("precision", data["precision"], run.precision))
+    for key, have, want in checks:
+        if have != want:
+            return f"has {key} = {have!r}, the sweep's settings give {want!r}"
+    t_end = run.steps * dt
+    if abs(data["t_end"] - t_end) > 1e-9 * max(1.0, t_end):
+        return f"has t_end = {data['t_end']!r}, the sweep's settings give {t_end!r}"
+    if ("species_demixing" in data) != bool(run.demixing_every):
+        return ("holds the species demixing psi, the sweep records none (demixing_every = 0)" if "species_demixing"
+                in data else f"lacks the species demixing psi of the sweep (demixing_every = {run.demixing_every})")
+    if data.get("cyy_frames") and not run.correlation_every:
+        return "holds C_yy zeros, the sweep records none (correlation_every = 0)"
+    return None
+
+
+def _point_problem(path: Path, expected: StatePoint | None = None, run=None) -> tuple[dict | None, str | None]:
+    """(the point file's content, None), or (None, why it cannot be used): a file that is not a point
+    file, lacks a field or has one of the wrong type, holds another point than its name says or, with
+    ``expected`` (the sweep's point of that name) and ``run`` (the sweep's [run] settings), was
+    computed with other result-defining settings."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
         return None, f"cannot be read ({err.strerror or err})"
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         return None, f"is not valid JSON ({err})"
+    except RecursionError:
+        return None, "is not valid JSON (nested too deeply)"
     if not isinstance(data, dict) or data.get("format") != POINT_FORMAT:
         found = data.get("format") if isinstance(data, dict) else type(data).__name__
-        return None, f"is not a warplane point file (format {found!r}, expected {POINT_FORMAT!r})"
-    return data, None
+        return None, f"is not a warplane point file (format {found!r:.60}, expected {POINT_FORMAT!r})"
+    why = _schema_problem(data) or _identity_problem(path, data)
+    if why is None and expected is not None:
+        why = _config_problem(data, expected, run)
+    return (None, why) if why is not None else (data, None)
 
 
-def _read_point(path: Path, unusable: str | None = None) -> dict | None:
+def _read_point(path: Path, unusable: str | None = None, expected: StatePoint | None = None,
+                run=None) -> dict | None:
     """A point file's content, or None; with ``unusable`` (what happens to such a point) a file that
-    exists but cannot be used is reported by a RuntimeWarning naming it."""
-    data, why = _point_problem(path)
+    exists but cannot be used (:func:`_point_problem`) is reported by a RuntimeWarning naming it."""
+    data, why = _point_problem(path, expected, run)
     if why is not None and unusable is not None:
-        warnings.warn(f"the point file {path} {why}; {unusable}", RuntimeWarning, stacklevel=2)
+        warnings.warn(f"the point file {path} {why}; {unusable}", RuntimeWarning, stacklevel=3)
     return data
 
 
@@ -114,11 +236,18 @@ def remove_leftovers(out_dir: str | Path) -> list[Path]:
     return found
 
 
-def finished_keys(out_dir: str | Path) -> set[str]:
-    """Keys of the points with a complete result file."""
+def finished_keys(out_dir: str | Path, config: SweepConfig | None = None) -> set[str]:
+    """Keys of the points with a complete result file; with ``config`` only the sweep's points whose
+    file agrees with it (its name, the point's values, seed and result-defining run settings): a file
+    that does not is reported by a warning naming it, and its point is computed again."""
     d = Path(out_dir) / POINTS_DIR
-    return ({p.stem for p in d.glob("*.json") if _read_point(p, "the point is computed again") is not None}
-            if d.is_dir() else set())
+    if not d.is_dir():
+        return set()
+    again = "the point is computed again"
+    if config is None:
+        return {p.stem for p in d.glob("*.json") if _read_point(p, again) is not None}
+    return {pt.key for pt in config.points() if (d / f"{pt.key}.json").is_file()
+            and _read_point(d / f"{pt.key}.json", again, pt, config.run) is not None}
 
 
 RESULT_FIELDS = (("V0", float), ("friction_ratio", float), ("ax", float), ("L", float), ("N", int),
@@ -127,28 +256,47 @@ RESULT_FIELDS = (("V0", float), ("friction_ratio", float), ("ax", float), ("L", 
                  ("phase", "U10"), ("key", "U128"))
 
 
+def _load_points(out: Path) -> tuple[list[dict], list[dict]]:
+    """(finished points, failure records) of a sweep directory, each point file read and checked once
+    (:func:`_point_problem`; with ``sweep.toml`` against the sweep's points and run settings, in the
+    sweep's order): one warning names each file that is left out."""
+    d = out / POINTS_DIR
+    if not d.is_dir():
+        raise ValueError(f"{str(out)!r} is not a sweep directory ({POINTS_DIR}/ is missing)")
+    left_out = "it is left out (run the sweep again to recompute it)"
+    files = sorted(d.glob("*.json"))
+    results = {}
+    if (out / CONFIG_FILE).is_file():
+        config = SweepConfig.load(out / CONFIG_FILE)
+        expected = {pt.key: pt for pt in config.points()}
+        for p in files:
+            if p.stem not in expected:
+                warnings.warn(f"the point file {p} is not a point of the sweep in {out / CONFIG_FILE}; it is "
+                              f"left out", RuntimeWarning, stacklevel=3)
+            elif (r := _read_point(p, left_out, expected[p.stem], config.run)) is not None:
+                results[p.stem] = r
+        results = {k: results[k] for k in expected if k in results}
+    else:
+        results = {p.stem: r for p in files if (r := _read_point(p, left_out)) is not None}
+    rows = list(results.values())
+    return ([r for r in rows if r["phase"] != FAILED_PHASE], [r for r in rows if r["phase"] == FAILED_PHASE])
+
+
 def load_results(out_dir: str | Path, as_array: bool = False, failed: bool = False):
     """The finished points of a sweep directory: a list of dicts (the point files), in the sweep's
     order when ``sweep.toml`` is there, or with ``as_array`` a numpy structured array of RESULT_FIELDS.
     Points whose simulation failed (``phase`` = ``"failed"``, :func:`failure_result`) are left out;
-    ``failed=True`` returns only those (see also :func:`load_failures`)."""
-    out = Path(out_dir)
-    d = out / POINTS_DIR
-    if not d.is_dir():
-        raise ValueError(f"{str(out)!r} is not a sweep directory ({POINTS_DIR}/ is missing)")
-    results = {p.stem: r for p in sorted(d.glob("*.json"))
-               if (r := _read_point(p, "it is left out (run the sweep again to recompute it)")) is not None}
-    order = list(results)
-    if (out / CONFIG_FILE).is_file():
-        keys = [pt.key for pt in SweepConfig.load(out / CONFIG_FILE).points()]
-        order = [k for k in keys if k in results] + [k for k in order if k not in set(keys)]
-    rows = [results[k] for k in order if (results[k].get("phase") == FAILED_PHASE) == bool(failed)]
+    ``failed=True`` returns only those (see also :func:`load_failures`).  A point file that cannot be
+    used -- not valid JSON, a field missing or of the wrong type, another point than its name says,
+    or (with ``sweep.toml``) not a point of the sweep or computed with other settings -- is left out
+    with a RuntimeWarning naming it."""
+    done, failures = _load_points(Path(out_dir))
     if failed:
-        return rows
+        return failures
     if not as_array:
-        return rows
-    arr = np.zeros(len(rows), dtype=[(n, t) for n, t in RESULT_FIELDS])
-    for i, r in enumerate(rows):
+        return done
+    arr = np.zeros(len(done), dtype=[(n, t) for n, t in RESULT_FIELDS])
+    for i, r in enumerate(done):
         for n, _ in RESULT_FIELDS:
             arr[i][n] = r[n]
     return arr
@@ -160,14 +308,36 @@ def load_failures(out_dir: str | Path) -> list[dict]:
     return load_results(out_dir, failed=True)
 
 
+#: The columns of a point's series file that the readers need.
+SERIES_COLUMNS = ("step", "time", "order_parameter", "order_parameter_y", "drift_velocity")
+
+
 def load_series(out_dir: str | Path, key: str) -> dict[str, np.ndarray]:
     """The recorded series of one point (the columns of ``thermo()``: step, time, order_parameter,
     order_parameter_y, drift_velocity, energies ...)."""
+    import zipfile
+
     path = Path(out_dir) / POINTS_DIR / f"{key}.npz"
     if not path.is_file():
         raise ValueError(f"no series file {str(path)!r}")
-    with np.load(path) as z:
-        return {k: z[k] for k in z.files}
+    again = "delete it and its .json file, and run the sweep again to recompute the point"
+    try:
+        with path.open("rb") as fh:
+            if fh.read(4) != b"PK\x03\x04":
+                raise ValueError("not an .npz file")
+        with np.load(path, allow_pickle=False) as z:
+            series = {k: z[k] for k in z.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as err:
+        why = "not an .npz file" if "allow_pickle" in str(err) else (getattr(err, "strerror", None) or err)
+        raise ValueError(f"the series file {str(path)!r} is unreadable ({why}); {again}") from None
+    missing = [k for k in SERIES_COLUMNS if k not in series]
+    if missing:
+        raise ValueError(f"the series file {str(path)!r} lacks the column(s) {missing}; {again}")
+    lengths = {len(np.atleast_1d(series[k])) for k in SERIES_COLUMNS}
+    if len(lengths) != 1 or 0 in lengths or any(series[k].dtype.kind not in "iuf" for k in SERIES_COLUMNS):
+        raise ValueError(f"the series file {str(path)!r} has columns {list(SERIES_COLUMNS)} that are not numbers "
+                         f"of one length >= 1; {again}")
+    return series
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,170 @@
+"""Files changed by hand or by a fault between two commands: point files that hold another point,
+lack fields or nest too deeply, impossible checkpoint contents, unreadable series files and rewrites
+that must keep a file's mode.  Each is refused or set aside with a message naming the file, never a
+traceback."""
+
+import csv
+import json
+import os
+import shutil
+import stat
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warplane import cli
+
+SWEEP_TOML = """[params]
+L = 10.0
+init_steps = 50
+[sweep]
+V0 = [1.0]
+friction_ratio = [0.2, 1.0]
+[run]
+steps = {steps}
+thermo_every = 100
+"""
+KEY_A = "V0=1.0_ar=0.2_ax=1.0_L=10.0_seed=0"
+KEY_B = "V0=1.0_ar=1.0_ax=1.0_L=10.0_seed=0"
+SCALARS = ("order_parameter", "order_parameter_std", "order_parameter_y", "drift_velocity", "phase")
+DEEP = "[" * 200000
+
+
+def run_main(args, capsys):
+    code = cli.main([str(a) for a in args])
+    _, err = capsys.readouterr()
+    assert "Traceback" not in err and "Error:" not in err, err
+    return code, err
+
+
+def warnings_naming(err: str, path: Path) -> list[str]:
+    return [ln for ln in err.splitlines() if ln.startswith(f"warplane: warning: the point file {path}")]
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory):
+    """A finished sweep of two points (copy it before changing it)."""
+    base = tmp_path_factory.mktemp("sweep")
+    cfg = base / "s.toml"
+    cfg.write_text(SWEEP_TOML.format(steps=200))
+    assert cli.main(["sweep", str(cfg), "--out", str(base / "sweep"), "-q"]) == 0
+    return base / "sweep"
+
+
+def copy_sweep(src: Path, tmp_path: Path) -> tuple[Path, Path]:
+    out = tmp_path / "sweep"
+    shutil.copytree(src, out)
+    return out, out / "sweep.toml"
+
+
+def csv_rows(out: Path) -> list[dict]:
+    with open(out / "phase_diagram.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def point(out: Path, key: str) -> dict:
+    return json.loads((out / "points" / f"{key}.json").read_text())
+
+
+# ------------------------------------------------------------------ a point file holding another point
+def test_a_point_file_edited_to_another_point_is_left_out_and_recomputed(tmp_path, capsys, sweep_dir):
+    out, cfg = copy_sweep(sweep_dir, tmp_path)
+    original = point(out, KEY_A)
+    bad = out / "points" / f"{KEY_A}.json"
+    edited = dict(original, V0=3.0, key=KEY_A.replace("V0=1.0", "V0=3.0"))
+    edited["params"] = dict(original["params"], V0=3.0)
+    bad.write_text(json.dumps(edited))
+    code, err = run_main(["phase-diagram", out, "-q"], capsys)
+    assert code == 0 and len(warnings_naming(err, bad)) == 1 and "left out" in err, err
+    assert [r["V0"] for r in csv_rows(out)] == ["1.0"]                 # no row of V0 = 3.0
+    code, err = run_main(["sweep", cfg, "--out", out, "-q"], capsys)
+    assert code == 0 and len(warnings_naming(err, bad)) == 1 and "computed again" in err, err
+    assert {k: point(out, KEY_A)[k] for k in SCALARS} == {k: original[k] for k in SCALARS}
+
+
+def test_a_point_file_copied_over_another_is_left_out_and_recomputed(tmp_path, capsys, sweep_dir):
+    out, cfg = copy_sweep(sweep_dir, tmp_path)
+    original = point(out, KEY_A)
+    bad = out / "points" / f"{KEY_A}.json"
+    shutil.copy(out / "points" / f"{KEY_B}.json", bad)
+    code, err = run_main(["phase-diagram", out, "-q"], capsys)
+    assert code == 0 and len(warnings_naming(err, bad)) == 1, err
+    assert [r["friction_ratio"] for r in csv_rows(out)] == ["1.0"]     # not a doubled point
+    code, err = run_main(["sweep", cfg, "--out", out, "-q"], capsys)
+    assert code == 0 and len(warnings_naming(err, bad)) == 1 and "computed again" in err, err
+    assert {k: point(out, KEY_A)[k] for k in SCALARS} == {k: original[k] for k in SCALARS}
+    code, err = run_main(["phase-diagram", out, "-q"], capsys)
+    assert code == 0 and "warning" not in err and len(csv_rows(out)) == 2, err
+
+
+def test_a_point_file_of_other_run_settings_is_recomputed(tmp_path, capsys, sweep_dir):
+    """A file of the same point but another [run] steps (and t_end): not a result of this sweep."""
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(SWEEP_TOML.format(steps=300))
+    out = tmp_path / "long"
+    assert run_main(["sweep", cfg, "--out", out, "-q"], capsys)[0] == 0
+    for suffix in (".json", ".npz"):
+        shutil.copy(sweep_dir / "points" / (KEY_A + suffix), out / "points" / (KEY_A + suffix))
+    bad = out / "points" / f"{KEY_A}.json"
+    code, err = run_main(["phase-diagram", out, "-q"], capsys)
+    assert code == 0 and len(warnings_naming(err, bad)) == 1 and "steps" in err, err
+    code, err = run_main(["sweep", cfg, "--out", out, "-q"], capsys)
+    assert code == 0 and "computed again" in err, err
+    assert point(out, KEY_A)["steps"] == 300
+
+
+def test_a_point_file_not_of_the_sweep_is_left_out(tmp_path, capsys, sweep_dir):
+    out, _ = copy_sweep(sweep_dir, tmp_path)
+    stray = out / "points" / f"{KEY_A.replace('V0=1.0', 'V0=3.0')}.json"
+    edited = point(out, KEY_A)
+    edited.update(V0=3.0, key=stray.stem, params=dict(edited["params"], V0=3.0))
+    stray.write_text(json.dumps(edited))
+    code, err = run_main(["phase-diagram", out, "-q"], capsys)
+    assert code == 0 and len(warnings_naming(err, stray)) == 1 and "not a point of the sweep" in err, err
+    assert [r["V0"] for r in csv_rows(out)] == ["1.0", "1.0"]                 # no row of V0 = 3.0
+
+
+# ------------------------------------------------------------------ missing or mistyped fields, deep nesting
+@pytest.mark.parametrize("content", [
+    '{"format": "warplane-sweep-point-1"}',
+    "order_parameter=abc",
+    "params=7",
+    DEEP,
+], ids=["format-only", "mistyped", "params-not-a-table", "nested"])
+def test_an_unusable_point_file_is_reported_by_every_reader_and_recomputed(tmp_path, capsys, sweep_dir, content):
+    out, cfg = copy_sweep(sweep_dir, tmp_path)
+    bad = out / "points" / f"{KEY_A}.json"
+    if "=" in content and not content.startswith("{"):
+        key, value = content.split("=")
+        data = point(out, KEY_A)
+        data[key] = value if not value.isdigit() else int(value)
+        content = json.dumps(data)
+    bad.write_text(content)
+    for args in (["phase-diagram", out, "-q"], ["phase-diagram", out, "--relabel", "-q"]):
+        code, err = run_main(args, capsys)
+        assert code == 0 and len(warnings_naming(err, bad)) == 1, (args, err)
+        assert len(csv_rows(out)) == 1
+    code, err = run_main(["sweep", cfg, "--out", out, "-q"], capsys)
+    assert code == 0 and len(warnings_naming(err, bad)) == 1 and "computed again" in err, err
+    assert point(out, KEY_A)["format"] == "warplane-sweep-point-1"
+    assert run_main(["phase-diagram", out, "-q"], capsys) == (0, "")
+
+
+# ------------------------------------------------------------------ unreadable series files
+@pytest.mark.parametrize("content", [os.urandom(256), b"PK\x03\x04 cut short"], ids=["random", "cut"])
+def test_relabel_names_an_unreadable_series_file_and_suggests_no_unsafe_load(tmp_path, capsys, sweep_dir, content):
+    out, _ = copy_sweep(sweep_dir, tmp_path)
+    series = out / "points" / f"{KEY_A}.npz"
+    series.write_bytes(content)
+    code, err = run_main(["phase-diagram", out, "--relabel", "-q"], capsys)
+    assert code == cli.EXIT_USAGE and str(series) in err and "unreadable" in err, err
+    assert "allow_pickle" not in err and "unsafe" not in err
+
+
+def test_relabel_names_a_series_file_without_its_columns(tmp_path, capsys, sweep_dir):
+    out, _ = copy_sweep(sweep_dir, tmp_path)
+    series = out / "points" / f"{KEY_A}.npz"
+    np.savez(series, step=np.arange(3))
+    code, err = run_main(["phase-diagram", out, "--relabel", "-q"], capsys)
+    assert code == cli.EXIT_USAGE and str(series) in err and "'time'" in err, err
