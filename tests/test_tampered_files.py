@@ -14,6 +14,9 @@ import numpy as np
 import pytest
 
 from warplane import cli
+from warplane.io import read_checkpoint, save_checkpoint
+
+from test_failure_paths import snapshot_dir, write_config
 
 SWEEP_TOML = """[params]
 L = 10.0
@@ -151,6 +154,14 @@ def test_an_unusable_point_file_is_reported_by_every_reader_and_recomputed(tmp_p
     assert run_main(["phase-diagram", out, "-q"], capsys) == (0, "")
 
 
+def test_a_deeply_nested_configuration_names_the_file(tmp_path, capsys):
+    cfg = tmp_path / "deep.toml"
+    cfg.write_text("[params]\nL = " + DEEP + "\n")
+    for args in (["run", cfg, "--out", tmp_path / "o", "-q"], ["sweep", cfg, "--out", tmp_path / "s", "-q"]):
+        code, err = run_main(args, capsys)
+        assert code == cli.EXIT_USAGE and f"warplane: error: configuration file {str(cfg)!r}" in err, err
+
+
 # ------------------------------------------------------------------ unreadable series files
 @pytest.mark.parametrize("content", [os.urandom(256), b"PK\x03\x04 cut short"], ids=["random", "cut"])
 def test_relabel_names_an_unreadable_series_file_and_suggests_no_unsafe_load(tmp_path, capsys, sweep_dir, content):
@@ -168,3 +179,76 @@ def test_relabel_names_a_series_file_without_its_columns(tmp_path, capsys, sweep
     np.savez(series, step=np.arange(3))
     code, err = run_main(["phase-diagram", out, "--relabel", "-q"], capsys)
     assert code == cli.EXIT_USAGE and str(series) in err and "'time'" in err, err
+
+
+# ------------------------------------------------------------------ impossible checkpoint contents
+SMALL = {"L": 10.0, "V0": 4.0, "friction_ratio": 1.0, "init_steps": 100}
+RUN = {"steps": 400, "trajectory_every": 100, "thermo_every": 50, "checkpoint_every": 200,
+       "movie": False, "plot": False}
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    base = tmp_path_factory.mktemp("finished")
+    cfg = write_config(base / "c.toml", SMALL, RUN)
+    assert cli.main(["run", str(cfg), "--out", str(base / "run"), "-q"]) == 0
+    return base / "run"
+
+
+def tamper_checkpoint(path: Path, state=None, arrays=None, meta_text=None) -> None:
+    """Rewrite a checkpoint with some state entries or arrays changed (or its meta text replaced)."""
+    with np.load(path) as z:
+        entries = {k: z[k] for k in z.files}
+    meta = json.loads(str(entries["meta"][()]))
+    meta["state"].update(state or {})
+    entries["meta"] = np.array(meta_text if meta_text is not None else json.dumps(meta))
+    entries.update(arrays or {})
+    np.savez(path, **entries)
+
+
+def _x(ck: Path, change):
+    x = read_checkpoint(ck)[0]["x"].copy()
+    return change(x)
+
+
+IMPOSSIBLE = [
+    ("step", dict(state={"step": -5})),
+    ("step", dict(state={"step": 2.5})),
+    ("x", dict(arrays={"x": lambda ck: _x(ck, lambda x: (x.__setitem__((0, 0), 1e6), x)[1])})),
+    ("x", dict(arrays={"x": lambda ck: _x(ck, lambda x: (x.__setitem__((3, 1), np.nan), x)[1])})),
+    ("x", dict(arrays={"x": lambda ck: _x(ck, lambda x: x.astype(np.float32))})),
+    ("vh", dict(arrays={"vh": lambda ck: read_checkpoint(ck)[0]["vh"][:-1]})),
+    ("params", dict(state={"params": [{"L": "ten"}]})),
+    ("meta", dict(meta_text=DEEP)),
+]
+
+
+@pytest.mark.parametrize("field,change", IMPOSSIBLE,
+                         ids=["negative-step", "float-step", "far-outside", "nan", "float32", "short", "params",
+                              "nested-meta"])
+def test_impossible_checkpoint_contents_are_refused_naming_file_and_field(tmp_path, capsys, finished_run, field,
+                                                                          change):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run, run)
+    ck = run / "checkpoint.npz"
+    arrays = {k: f(ck) for k, f in change.get("arrays", {}).items()}
+    tamper_checkpoint(ck, change.get("state"), arrays, change.get("meta_text"))
+    with pytest.raises(ValueError) as info:
+        read_checkpoint(ck)
+    assert str(ck) in str(info.value) and repr(field) in str(info.value), info.value
+    before = snapshot_dir(run)
+    code, err = run_main(["resume", run, "--steps", "600", "-q"], capsys)
+    assert code == cli.EXIT_USAGE and str(ck) in err and repr(field) in err, err
+    assert snapshot_dir(run) == before
+
+
+def test_a_checkpoint_this_program_writes_reads_back(tmp_path):
+    """The checks refuse nothing real: positions in the box, float32 runs, ensembles."""
+    import warplane as wl
+
+    for sim in (wl.Simulation(wl.Params(L=10.0, init_steps=20), precision="float32"),
+                wl.Ensemble([wl.Params(L=10.0, init_steps=20), wl.Params(L=10.0, V0=2.0, init_steps=20)], seeds=[0, 1])):
+        sim.run(50)
+        path = save_checkpoint(sim, tmp_path / "c.npz")
+        state, _ = read_checkpoint(path)
+        assert state["step"] == 50 and state["x"].dtype == np.dtype(sim.precision)

@@ -243,6 +243,8 @@ def read_toml(path: str | Path) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"configuration file {str(path)!r} is not valid TOML: {err}") from None
+    except RecursionError:
+        raise ValueError(f"configuration file {str(path)!r} is not valid TOML (nested too deeply)") from None
 
 
 def load_config(path: str | Path, steps: int | None = None) -> Config:

@@ -140,19 +140,77 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
             meta = json.loads(str(data["meta"][()]))
             arrays = {k: data[k].copy() for k in data.files if k != "meta" and not k.startswith(EXTRA_PREFIX)}
             extra_arrays = {k[len(EXTRA_PREFIX):]: data[k].copy() for k in data.files if k.startswith(EXTRA_PREFIX)}
+    except RecursionError:
+        raise ValueError(f"{str(path)!r} is not a readable warplane checkpoint: its 'meta' entry is nested "
+                         f"too deeply") from None
     except (zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError, ValueError) as err:
         if isinstance(err, ValueError) and "warplane checkpoint" in str(err):
             raise
         raise ValueError(f"{str(path)!r} is not a readable warplane checkpoint: {err}") from None
-    if meta.get("checkpoint_format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{str(path)!r}: checkpoint format {meta.get('checkpoint_format')!r} is not "
+    if not isinstance(meta, dict) or meta.get("checkpoint_format") != CHECKPOINT_FORMAT:
+        found = meta.get("checkpoint_format") if isinstance(meta, dict) else None
+        raise ValueError(f"{str(path)!r}: checkpoint format {found!r:.60} is not "
                          f"supported (expected {CHECKPOINT_FORMAT!r})")
+    if not isinstance(meta.get("state"), dict) or not isinstance(meta.get("extra") or {}, dict):
+        raise ValueError(f"{str(path)!r} is not a readable warplane checkpoint: its 'meta' entry has no "
+                         f"'state' table")
     state = dict(meta["state"])
     state.update(arrays)
+    _check_state(path, state)
     extra = dict(meta.get("extra") or {})
     if extra_arrays:
         extra["arrays"] = extra_arrays
     return state, extra
+
+
+def _check_state(path: Path, state: dict) -> None:
+    """Refuse what a checkpoint of this program can never hold, naming the file and the field: a
+    step that is not an integer >= 0, params that are not valid :class:`~warplane.Params`, a
+    precision other than float32 / float64, positions or velocities of another dtype than that
+    precision, of another particle number than the params give, not finite, or positions more than
+    one box length outside the box [0, L)."""
+    from ..params import Params
+
+    def bad(field: str, why: str) -> ValueError:
+        return ValueError(f"{str(path)!r}: the checkpoint's {field!r} {why}; it is not a checkpoint this "
+                          f"program writes (was it changed?)")
+
+    step = state.get("step")
+    if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+        raise bad("step", f"must be an integer >= 0, got {step!r:.60}")
+    precision = state.get("precision")
+    if precision not in ("float32", "float64"):
+        raise bad("precision", f"must be 'float32' or 'float64', got {precision!r:.60}")
+    plist = state.get("params")
+    if not isinstance(plist, list) or not plist or not all(isinstance(p, dict) for p in plist):
+        raise bad("params", "must be a non-empty list of parameter tables")
+    try:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            params = [Params.from_dict(p) for p in plist]
+    except (ValueError, TypeError) as err:
+        raise bad("params", f"are not valid ({err})") from None
+    n = sum(p.N for p in params)
+    for field in ("x", "vh") + (("x_build",) if "x_build" in state else ()):
+        a = state.get(field)
+        if not isinstance(a, np.ndarray):
+            raise bad(field, "is missing")
+        if a.dtype != np.dtype(precision):
+            raise bad(field, f"has dtype {a.dtype}, not the run's precision {precision}")
+        if a.ndim != 2 or a.shape[0] != n or a.shape[1] not in (2, 3):
+            raise bad(field, f"has shape {a.shape}, expected ({n}, 2 or 3) for N = {n} particles")
+        if not np.isfinite(a).all():
+            raise bad(field, "holds values that are not finite (NaN or infinity)")
+    start = 0
+    for r, p in enumerate(params):
+        xy = state["x"][start:start + p.N, :2]
+        start += p.N
+        if (xy < -p.L).any() or (xy >= 2.0 * p.L).any():
+            where = f" of replica {r}" if len(params) > 1 else ""
+            raise bad("x", f"holds positions{where} beyond one box length outside the box [0, L = {p.L:g}) "
+                           f"(from {xy.min():g} to {xy.max():g})")
 
 
 def load_checkpoint(path: str | os.PathLike, device: str = "cpu"):
