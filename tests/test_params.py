@@ -34,6 +34,33 @@ def test_invalid_values_name_the_parameter(name, value, match):
         wl.Params(**{name: value})
 
 
+def test_init_steps_has_the_upper_bound_of_a_runs_steps():
+    from warplane.limits import MAX_STEPS
+
+    assert wl.Params(init_steps=MAX_STEPS).init_steps == MAX_STEPS
+    for value in (MAX_STEPS + 1, 2 ** 63 - 1):
+        with pytest.raises(ValueError, match=r"parameter 'init_steps' must be an integer in \[0, 1000000000000\]"):
+            wl.Params(init_steps=value)
+
+
+@pytest.mark.parametrize("kw", [dict(potential="lj", cutoff=1e-300), dict(potential="lj", cutoff=1e-25),
+                                dict(potential="yukawa", kappa=4.0, cutoff=1e-300)])
+def test_a_cutoff_at_which_the_potential_overflows_names_cutoff_and_its_range(kw):
+    with pytest.raises(ValueError, match=r"parameter 'cutoff' = 1e-\d+ is too small .* allowed: .* >= [\d.e+-]+ sigma"):
+        wl.Params(L=10.0, **kw)
+    assert wl.Params(L=10.0, potential="lj", cutoff=1e-20).cutoff == 1e-20    # finite there (the skin limits runs)
+
+
+def test_simulation_with_such_parameters_raises_value_errors_naming_them():
+    with pytest.raises(ValueError, match="'cutoff'"):
+        wl.Simulation(wl.Params(L=10.0, potential="lj", cutoff=1e-300, init_steps=0))
+    for skin in (float("nan"), float("inf"), -0.1):
+        with pytest.raises(ValueError, match=r"^skin must be .*>= 0 \(Verlet-list skin in sigma, at most twice the cut-off\)"):
+            wl.Simulation(wl.Params(L=10.0, init_steps=0), skin=skin)
+    with pytest.raises(ValueError, match="^skin must be finite"):
+        wl.Ensemble([wl.Params(L=10.0, init_steps=0)] * 2, seeds=[0, 1], skin=float("nan"))
+
+
 def test_particle_number_must_be_even_integer():
     with pytest.raises(ValueError, match="even"):
         wl.Params(L=9.0, density=1.0)  # N = 81

@@ -146,3 +146,14 @@ def test_validation_imports_no_warp():
     imported |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     assert imported <= {"__future__", "math", "numbers", "typing", "numpy"}, imported
     assert not any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(tree))   # no relative imports
+
+
+def test_check_skin():
+    from warplane.validation import check_skin
+
+    assert check_skin(0.4) == 0.4 and check_skin(0) == 0.0 and check_skin(2.0, cutoff=1.0) == 2.0
+    for value, message in ((float("nan"), "must be finite and >= 0"), (-1.0, "must be >= 0"),
+                           (True, "must be a number"), (3.0, "must be in [0, 2]")):
+        with pytest.raises(ValueError) as info:
+            check_skin(value, cutoff=1.0 if value == 3.0 else None)
+        assert str(info.value).startswith(f"skin {message}"), info.value

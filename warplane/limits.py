@@ -64,7 +64,12 @@ def max_box_side(density: float, cutoff: float, skin: float, replicas: int = 1) 
 
 
 def check_particle_arrays(L: float, density: float, cutoff: float, skin: float, replicas: int = 1) -> None:
-    """ValueError naming 'L' (and the largest allowed L) if the arrays would exceed Warp's limit."""
+    """ValueError naming 'L' (and the largest allowed L) if the arrays would exceed Warp's limit;
+    a skin that is not a finite number >= 0 is a ValueError naming 'skin'
+    (:func:`warplane.validation.check_skin`)."""
+    from .validation import check_skin
+
+    check_skin(skin)
     if array_bytes(L, density, cutoff, skin, replicas) <= MAX_ARRAY_BYTES:
         return
     n = round(density * L * L)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from .limits import MAX_STEPS
 from .potentials import LJ_CUTOFF, POTENTIAL_TABLE, POTENTIALS, WCA_CUTOFF, YUKAWA_CUTOFF
 from .validation import require_choice, require_int, require_real
 
@@ -39,6 +40,17 @@ def _number(name: str, value: Any, *, low: float | None = None, low_open: bool =
             high: float | None = None, note: str | None = None) -> float:
     """A real scalar parameter as float (:func:`warplane.validation.require_real`, named "parameter 'name'")."""
     return require_real(f"parameter '{name}'", value, low, high, low_open=low_open, note=note)
+
+
+def _finite_at(pot, params, r: float) -> bool:
+    """Whether the potential's energy and force at distance ``r`` are finite numbers."""
+    import numpy as np
+
+    try:
+        with np.errstate(all="ignore"):
+            return bool(np.isfinite(pot.energy(float(r), params)) and np.isfinite(pot.force(float(r), params)))
+    except (OverflowError, ZeroDivisionError):
+        return False
 
 
 @dataclass(frozen=True)
@@ -84,7 +96,8 @@ class Params:
         Speed ``|v_i|`` of the initial velocities (random directions), in sqrt(epsilon / m); >= 0.
         The paper uses 6.
     init_steps : int, default 1000
-        Steps of undamped, undriven integration in the initial protocol; an integer >= 0.  The
+        Steps of undamped, undriven integration in the initial protocol; an integer in [0, 10^12]
+        (:data:`warplane.limits.MAX_STEPS`, the bound of a run's steps).  The
         paper uses 1000.
     kappa : float or None, default None
         Inverse screening length of the Yukawa potential, in 1/sigma; > 0.  Required for, and only
@@ -130,7 +143,8 @@ class Params:
             warnings.warn(f"dt = {self.dt} is large for the stiff WCA core (paper: 0.001); "
                           "watch the energy conservation", RuntimeWarning, stacklevel=3)
         set_("v_init", _number("v_init", self.v_init, low=0.0))
-        set_("init_steps", require_int("parameter 'init_steps'", self.init_steps, low=0, integral_float=True))
+        set_("init_steps", require_int("parameter 'init_steps'", self.init_steps, low=0, high=MAX_STEPS,
+                                       integral_float=True))   # as run steps: see warplane.limits
         # particle number: an even integer
         n_float = self.density * self.L ** 2
         n = round(n_float)
@@ -192,6 +206,15 @@ class Params:
                                  f"{default:.6g} (WCA is the LJ potential cut at its minimum), got {rc!r}; "
                                  "use potential = 'lj' for another cut-off")
             rc = default
+        if not _finite_at(pot, self, rc):
+            # the smallest cut-off (in sigma, to 3 digits) at which the potential is a finite number
+            lo, hi = math.log(rc / self.sigma), math.log(default / self.sigma)
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if _finite_at(pot, self, math.exp(mid) * self.sigma) else (mid, hi)
+            raise ValueError(f"parameter 'cutoff' = {rc!r} is too small for potential {self.potential!r}: "
+                             f"phi(cutoff) overflows; allowed: a finite cutoff > 0 at which phi is a finite "
+                             f"number, here >= {math.exp(hi):.3g} sigma (default {default:g})")
         set_("cutoff", rc)
 
     # ---- conversion -----------------------------------------------------------------------

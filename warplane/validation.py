@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["describe_range", "require_real", "require_int", "require_int_text", "require_choice", "require_str",
+__all__ = ["check_skin", "describe_range", "require_real", "require_int", "require_int_text", "require_choice", "require_str",
            "require_bool", "require_number_list", "require_snapshot", "require_snapshot_of"]
 
 
@@ -96,6 +96,26 @@ def require_real(name: str | None, value: Any, low=None, high=None, *, low_open:
             or (high is not None and (x >= high if high_open else x > high))):
         raise ValueError(f"{_subject(name)}must be {allowed}, got {value!r}")
     return x
+
+
+def check_skin(skin: Any, cutoff: float | None = None) -> float:
+    """The Verlet-list skin ``skin`` as float, if it is a finite real number >= 0 (and, with
+    ``cutoff``, <= 2 ``cutoff``, the range of :class:`warplane.neighbors.NeighborList`); else a
+    ValueError naming ``skin`` and that range.
+
+    Parameters
+    ----------
+    skin : Any
+        The value to check, in sigma.
+    cutoff : float or None, default None
+        The interaction cut-off in sigma; None: no upper bound is checked here.
+
+    Returns
+    -------
+    float
+    """
+    return require_real("skin", skin, 0.0, None if cutoff is None else 2.0 * cutoff,
+                        note="Verlet-list skin in sigma, at most twice the cut-off")
 
 
 def require_int(name: str | None, value: Any, low=None, high=None, *, multiple: int = 1,
