@@ -252,3 +252,53 @@ def test_a_checkpoint_this_program_writes_reads_back(tmp_path):
         path = save_checkpoint(sim, tmp_path / "c.npz")
         state, _ = read_checkpoint(path)
         assert state["step"] == 50 and state["x"].dtype == np.dtype(sim.precision)
+
+
+# ------------------------------------------------------------------ rewrites keep a file's mode
+@pytest.fixture
+def umask_022():
+    old = os.umask(0o022)
+    yield
+    os.umask(old)
+
+
+def private(directory: Path) -> dict:
+    """Make every file under ``directory`` 0600 (as made under umask 077); returns {path: mode}."""
+    for p in directory.rglob("*"):
+        if p.is_file():
+            p.chmod(0o600)
+    return modes(directory)
+
+
+def modes(directory: Path) -> dict:
+    return {str(p.relative_to(directory)): stat.S_IMODE(p.stat().st_mode) for p in directory.rglob("*") if p.is_file()}
+
+
+def test_rewritten_run_files_keep_their_mode(tmp_path, capsys, finished_run, umask_022):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run, run)
+    for args in (["analyze", run, "-q"], ["resume", run, "--steps", "600", "-q"], ["movie", run, "-q"],
+                 ["analyze", run, "-q"], ["movie", run, "-q"]):
+        before = private(run)
+        code, err = run_main(args, capsys)
+        assert code == 0, (args, err)
+        after = modes(run)
+        assert {k: after[k] for k in before} == before, args
+    assert {"checkpoint.npz", "config.toml", "thermo.csv", "trajectory.gsd", "movie.mp4",
+            "analysis/summary.json"} <= set(after)
+    (run / "movie.mp4").unlink()
+    assert run_main(["movie", run, "-q"], capsys)[0] == 0
+    assert stat.S_IMODE((run / "movie.mp4").stat().st_mode) == 0o644        # a new file: the umask's
+
+
+def test_rewritten_sweep_files_keep_their_mode(tmp_path, capsys, sweep_dir, umask_022):
+    out, cfg = copy_sweep(sweep_dir, tmp_path)
+    assert run_main(["phase-diagram", out, "-q"], capsys)[0] == 0
+    (out / "points" / f"{KEY_A}.json").write_text("{}")          # computed again: its files are rewritten
+    for args in (["phase-diagram", out, "-q"], ["sweep", cfg, "--out", out, "-q"]):
+        before = private(out)
+        code, err = run_main(args, capsys)
+        assert code == 0, (args, err)
+        after = modes(out)
+        assert {k: after[k] for k in before} == before, args
+    assert {"phase_diagram.csv", "phase_diagram.png", f"points/{KEY_A}.json", f"points/{KEY_A}.npz"} <= set(after)

@@ -9,12 +9,13 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import stat
 import tempfile
 import warnings
 from pathlib import Path
 from typing import IO, Iterator
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "fsync_path", "fsync_directory",
+__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "file_mode", "fsync_path", "fsync_directory",
            "leftover_temporaries"]
 
 # Temporary names of warplane's writers (tempfile.mkstemp: 8 characters of [a-z0-9_]):
@@ -55,6 +56,15 @@ def _umask() -> int:
     return mask
 
 
+def file_mode(path: str | os.PathLike) -> int:
+    """The permission bits a file written to ``path`` gets: those of the file already there (a
+    rewrite keeps them, e.g. 0600 of a file made under umask 077), else the usual ``0666 & ~umask``."""
+    try:
+        return stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        return 0o666 & ~_umask()
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "wb", encoding: str | None = None,
                  newline: str | None = None) -> Iterator[IO]:
@@ -62,6 +72,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", encoding: str | None
 
     The data goes to a temporary ``.<name>.<random>.tmp`` in the same directory, is fsync'ed and
     renamed over ``path``; on an exception the temporary file is removed and ``path`` is untouched.
+    The new file keeps the mode of the file it replaces (:func:`file_mode`).
 
     Parameters
     ----------
@@ -84,7 +95,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", encoding: str | None
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual permissions
+        os.chmod(tmp, file_mode(path))  # mkstemp creates 0600: the old file's mode, or the usual one
         if mode == "w":
             fh = os.fdopen(fd, "w", encoding=encoding or "utf-8", newline=newline)
         else:

@@ -177,11 +177,12 @@ class GSDWriter:
         if every is not None and self._sim is None:
             raise ValueError("GSDWriter 'every' needs a Simulation to attach to, not Params")
         self.path = Path(path)
+        from .atomic import file_mode
+
+        keep = file_mode(self.path)      # a trajectory written again keeps its mode
         self._file = gsd.hoomd.open(str(self.path), mode)
         if mode != "a":  # gsd creates files 0640; give the trajectory the usual permissions (0644 under umask 022)
-            from .atomic import _umask
-
-            os.chmod(self.path, 0o666 & ~_umask())
+            os.chmod(self.path, keep)
         self._flush_every = flush_every
         self._unflushed = 0
         self.frames_written = 0

@@ -189,9 +189,9 @@ class MovieWriter:
         fd, self._tmp = tempfile.mkstemp(dir=self.path.parent if str(self.path.parent) else ".",
                                          prefix=f".{self.path.name}.", suffix=f".part.{self.format}")
         os.close(fd)
-        mask = os.umask(0o022)
-        os.umask(mask)
-        os.chmod(self._tmp, 0o666 & ~mask)     # mkstemp makes 0600; give the movie the usual permissions
+        from ..io.atomic import file_mode
+
+        os.chmod(self._tmp, file_mode(self.path))   # mkstemp makes 0600: the old movie's mode, or the usual one
         if self.format == "mp4":
             codec = ["-vcodec", "libx264", "-pix_fmt", "yuv420p", "-v", "error",
                      "-crf", str(self.crf), "-preset", self.preset]
