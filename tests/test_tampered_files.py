@@ -302,3 +302,27 @@ def test_rewritten_sweep_files_keep_their_mode(tmp_path, capsys, sweep_dir, umas
         after = modes(out)
         assert {k: after[k] for k in before} == before, args
     assert {"phase_diagram.csv", "phase_diagram.png", f"points/{KEY_A}.json", f"points/{KEY_A}.npz"} <= set(after)
+
+
+# ------------------------------------------------------------------ progress written to a file
+def progress_lines(err: str, desc: str) -> list[str]:
+    return [ln for ln in err.replace("\r", "\n").splitlines() if ln.startswith(desc) and "%" in ln]
+
+
+def test_progress_into_a_file_is_a_line_every_few_percent(tmp_path, capsys):
+    """Where stderr is no terminal (here captured), a run and a sweep write plain lines, not a bar
+    redrawn per refresh."""
+    cfg = write_config(tmp_path / "c.toml", SMALL, dict(RUN, steps=4000, trajectory_every=1000,
+                                                         checkpoint_every=4000, name="prog"))
+    code, err = run_main(["run", cfg, "--out", tmp_path / "run"], capsys)
+    assert code == 0, err
+    lines = progress_lines(err, "prog")
+    assert "\r" not in err and 1 <= len(lines) <= 21, err
+    assert lines[-1].startswith("prog: 100% (4000/4000 step)"), lines
+    sweep_cfg = tmp_path / "s.toml"
+    sweep_cfg.write_text(SWEEP_TOML.format(steps=2000))
+    code, err = run_main(["sweep", sweep_cfg, "--out", tmp_path / "sweep"], capsys)
+    assert code == 0, err
+    lines = progress_lines(err, "s (2 of 2 points)")
+    assert "\r" not in err and 1 <= len(lines) <= 21, err
+    assert lines[-1].startswith("s (2 of 2 points): 100% (4000/4000 step)"), lines

@@ -193,15 +193,14 @@ class _Run:
         """Run to ``steps`` through the simulation's run loop: thermo rows, trajectory frames,
         checkpoints and the progress bar attached on their triggers (in that order at a common
         step); the stop flag is polled after every event."""
-        from tqdm import tqdm
-
+        from .progress import progress_bar
         from .triggers import Periodic
 
         sim = self.sim
         end = self.config.run.steps
         dt = self.config.params.dt
-        bar = tqdm(total=end, initial=sim.step, unit="step", disable=self.quiet, dynamic_ncols=True,
-                   file=sys.stderr, desc=self.config.run.name, mininterval=0.5, smoothing=0.1)
+        bar = progress_bar(total=end, initial=sim.step, unit="step", disable=self.quiet, dynamic_ncols=True,
+                           file=sys.stderr, desc=self.config.run.name, mininterval=0.5, smoothing=0.1)
         shown = [sim.step]
 
         def progress(s) -> None:
@@ -477,11 +476,11 @@ def analyze_run(out: Path, t_min: float | None = None, quiet: bool = True) -> di
     p = config.params
     prof = Profiles(p.L, strip_width=p.sigma, mass=p.mass, t_min=t_min)
     corr = VelocityCorrelation(cell_size=2.0 * p.sigma)
-    from tqdm import tqdm
+    from .progress import progress_bar
 
     n_frames = trajectory_length(out / TRAJECTORY_FILE)
-    for snap in tqdm(read_trajectory(out / TRAJECTORY_FILE), total=n_frames, disable=quiet, unit="frame",
-                     desc="analyze", file=sys.stderr):
+    for snap in progress_bar(read_trajectory(out / TRAJECTORY_FILE), total=n_frames, disable=quiet, unit="frame",
+                             desc="analyze", file=sys.stderr):
         if prof.accumulate(snap):
             corr.accumulate(snap)
     if prof.n_frames == 0:

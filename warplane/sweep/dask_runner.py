@@ -290,7 +290,7 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     are cancelled, the running ones are told (a Dask Event) to checkpoint their batch and return, and are waited for up to
     ``grace`` seconds.  Returns {"lost": {key: why} (tasks that raised, e.g. KilledWorker), "stopped": bool}."""
     from distributed import Event, as_completed
-    from tqdm import tqdm
+    from ..progress import progress_bar
 
     cpu = _is_cpu(rc.device)
     batches = [[pt] for pt in todo] if cpu else _batches(todo, rc.replicas_per_batch)
@@ -315,8 +315,8 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     lost: dict[str, str] = {}
     losses: dict[str, int] = {}
     stopped = False
-    bar = tqdm(total=len(todo), unit="point", disable=not progress or not todo, dynamic_ncols=True,
-               desc=label or f"{rc.name} ({len(todo)} points on Dask)", mininterval=0.5, smoothing=0.1)
+    bar = progress_bar(total=len(todo), unit="point", disable=not progress or not todo, dynamic_ncols=True,
+                       desc=label or f"{rc.name} ({len(todo)} points on Dask)", mininterval=0.5, smoothing=0.1)
     ac = as_completed(list(futures))
     deadline = math.inf
     try:

@@ -492,8 +492,7 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
     Returns {"computed": [keys], "skipped": [keys], "failed": [keys], "lost": {key: why},
     "interrupted": bool, "out": Path, "total", "wall_seconds"}.
     """
-    from tqdm import tqdm
-
+    from ..progress import progress_bar
     from .dask_runner import parse_scheduler
 
     if not isinstance(config, SweepConfig):
@@ -524,9 +523,9 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
 
     on_dask = (client is not None or spec is not None) and bool(todo)
     t0 = time.perf_counter()
-    bar = tqdm(total=len(todo) * rc.steps, unit="step", disable=not progress or not todo or on_dask,
-               dynamic_ncols=True,
-               desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
+    bar = progress_bar(total=len(todo) * rc.steps, unit="step", disable=not progress or not todo or on_dask,
+                       dynamic_ncols=True,
+                       desc=f"{rc.name} ({len(todo)} of {len(points)} points)", mininterval=0.5, smoothing=0.1)
     settings = BatchSettings.from_run(rc, checkpoint_dir=out / CHECKPOINT_DIR)
     try:
         if on_dask:
