@@ -94,6 +94,21 @@ def test_cli_scheduler_validation(tmp_path, capsys):
         assert not (tmp_path / "o").exists()
 
 
+def test_scheduler_forms_python_would_misread_are_warplane_errors(tmp_path, capsys):
+    """A non-ASCII digit (int() accepts none of them as a count) and an inproc:// address (a
+    scheduler of the same process, which a sweep cannot start): warplane's message, not Python's."""
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text())
+    for bad, message in (("local:\u00b2", "--scheduler local:N needs a number of workers N >= 1, got 'local:\u00b2'"),
+                         ("local:\u0663", "needs a number of workers"),
+                         ("inproc://x", "an inproc:// address reaches a scheduler in the same process only")):
+        code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", bad, "-q"], capsys)
+        assert code == cli.EXIT_USAGE and err.startswith("warplane: error: --scheduler ") and message in err, err
+        assert "tcp://HOST:PORT" in err and not (tmp_path / "o").exists()
+        with pytest.raises(ValueError, match="run key 'scheduler'"):
+            config(run={"scheduler": bad})
+
+
 @pytest.mark.slow
 def test_local_cuda_without_dask_cuda_or_gpu_is_a_clear_error(tmp_path, capsys, monkeypatch):
     pytest.importorskip("distributed")

@@ -40,10 +40,10 @@ from .runner import BatchSettings, _batches, _checkpoint_path, _is_cpu, _precomp
 
 __all__ = ["SchedulerSpec", "parse_scheduler", "connect", "run_batch", "run_on_dask", "SCHEDULER_FORMS"]
 
-SCHEDULER_FORMS = ("tcp://HOST:PORT (a running Dask scheduler; also tls://, ucx://, ws://, wss://, inproc://), "
+SCHEDULER_FORMS = ("tcp://HOST:PORT (a running Dask scheduler; also tls://, ucx://, ws://, wss://), "
                    "local:N (a LocalCluster of N single-threaded worker processes, N >= 1) or local-cuda "
                    "(dask-cuda's LocalCUDACluster, one worker per GPU)")
-_ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|ws|wss|inproc)://\S+$")
+_ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|ws|wss)://\S+$")
 _INSTALL = 'pip install -e ".[dask]"  (or: pip install "dask[distributed]")'
 
 
@@ -70,10 +70,14 @@ def parse_scheduler(value: Any, what: str = "--scheduler") -> SchedulerSpec | No
         return SchedulerSpec("local-cuda")
     if text.startswith("local:"):
         n = text[len("local:"):]
-        if not n.isdigit() or int(n) < 1:
+        if not (n.isascii() and n.isdigit()) or int(n) < 1:
             raise ValueError(f"{what} local:N needs a number of workers N >= 1, got {value!r}; allowed: "
                              f"{SCHEDULER_FORMS}")
         return SchedulerSpec("local", n_workers=int(n))
+    if text.lower().startswith("inproc://"):
+        raise ValueError(f"{what} {value!r}: an inproc:// address reaches a scheduler in the same process only, "
+                         f"which a sweep cannot start; from Python pass run_sweep(..., client=Client(...)); "
+                         f"allowed: {SCHEDULER_FORMS}")
     if _ADDRESS_RE.match(text):
         return SchedulerSpec("address", address=text)
     raise ValueError(f"{what} must be {SCHEDULER_FORMS}; got {value!r}")
