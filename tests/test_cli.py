@@ -391,6 +391,16 @@ def test_bench_small(capsys):
     assert run_main(["bench", "--N", "101"], capsys)[0] == 2
 
 
+def test_bench_checks_its_csv_file_before_the_benchmark(tmp_path, capsys, monkeypatch):
+    def no_bench(*a, **k):
+        raise AssertionError("the benchmark ran")
+
+    monkeypatch.setattr(cli, "bench", no_bench)
+    for path, why in ((tmp_path / "missing" / "b.csv", "does not exist"), (tmp_path, "is a directory")):
+        code, err = run_main(["bench", "--N", "100", "--steps", "10", "--csv", path], capsys)
+        assert code == cli.EXIT_IO and f"warplane: error: cannot write --csv {str(path)!r}" in err and why in err, err
+
+
 # ------------------------------------------------------------------ movie, analyze, examples
 @pytest.mark.slow
 def test_movie_and_analyze(tmp_path, capsys):

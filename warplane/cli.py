@@ -265,6 +265,8 @@ def cmd_bench(args) -> int:
             raise UsageError(f"--N values must be even perfect squares >= {n_min} (density 1, box side "
                              f"L = sqrt(N) >= {math.sqrt(n_min):g}), got {n}")
     _check_device(args.device)
+    if args.csv:
+        _check_writable(Path(args.csv), "--csv")     # before the benchmark, not after it
     rows = bench(args.device, sizes, args.steps, quiet=False)
     if args.csv:
         from .io.atomic import atomic_write
@@ -274,6 +276,22 @@ def cmd_bench(args) -> int:
             w.writeheader()
             w.writerows(rows)
     return EXIT_OK
+
+
+def _check_writable(path: Path, what: str) -> None:
+    """OSError naming ``what`` and ``path`` unless a file can be written there (its directory exists and
+    is writable, and ``path`` is not a directory)."""
+    import os
+
+    directory = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise OSError(f"cannot write {what} {str(path)!r}: it is a directory")
+    if not directory.is_dir():
+        raise OSError(f"cannot write {what} {str(path)!r}: the directory {str(directory)!r} does not "
+                      f"exist")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise OSError(f"cannot write {what} {str(path)!r}: the directory {str(directory)!r} is not "
+                      f"writable")
 
 
 def _sweep_config_path(args) -> tuple[Path, Path | None]:
