@@ -491,6 +491,42 @@ def test_cpu_workers_stop_and_resume(tmp_path):
     assert len(again["computed"]) == 8 - len(summary["computed"])
 
 
+@pytest.mark.slow
+def test_workers_of_a_killed_sweep_leave_quietly(tmp_path):
+    """SIGKILL of `sweep --workers 2`: its worker processes end soon, printing nothing (no
+    BrokenPipeError traceback, no leaked-semaphore warning), and the same command continues."""
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text(sweep={**SWEEP, "seeds": [0]}, run={**RUN, "steps": 30000}))
+    out, log = tmp_path / "o", tmp_path / "stderr.txt"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "warplane.cli", "sweep", str(path), "--out", str(out),
+                                 "--workers", "2", "-q"], stderr=err, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (out / "points").is_dir():
+            time.sleep(0.2)
+        time.sleep(4.0)                        # the workers are computing their first points
+        assert proc.poll() is None, log.read_text()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:     # the process group: the workers and the resource tracker
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("the workers of the killed sweep are still running")
+        time.sleep(0.5)
+        assert log.read_text() == ""
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
 def test_simulation_error_survives_pickling():
     import pickle
 

@@ -416,10 +416,54 @@ def _run_one_batch(batch: Sequence[StatePoint], settings: BatchSettings, should_
 
 
 def _ignore_sigint() -> None:
-    """Worker initialiser: Ctrl-C reaches the whole process group; only the parent handles it."""
+    """Ctrl-C reaches the whole process group; only the parent handles it."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+#: Seconds between a worker process's checks that the sweep's process is still there.
+PARENT_POLL_SECONDS = 0.5
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Leave this worker process at once, silently, when the process that started it is gone
+    (killed with SIGKILL: it can take no result any more, and the point it had is computed again
+    by the next run, from its checkpoint where there is one)."""
+    import os
+
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_SECONDS)
+    os._exit(0)
+
+
+def _start_worker(parent: int) -> None:
+    """Worker initialiser: Ctrl-C ignored (:func:`_ignore_sigint`), and a daemon thread that ends the
+    worker when the sweep's process ``parent`` is gone (:func:`_exit_with_parent`) -- orphaned
+    workers printed BrokenPipeError tracebacks when their point was done."""
+    import threading
+
+    _ignore_sigint()
+    threading.Thread(target=_exit_with_parent, args=(parent,), name="warplane-parent-watch", daemon=True).start()
+
+
+def _start_resource_tracker_quietly() -> None:
+    """Start multiprocessing's resource tracker (if it is not running yet) with its leaked-semaphore
+    warning off: after a SIGKILL of the sweep the tracker removes the pool's semaphores, as it should,
+    and would say so in a UserWarning that is of no use to the user."""
+    import os
+    from multiprocessing import resource_tracker
+
+    old = os.environ.get("PYTHONWARNINGS")
+    quiet = "ignore:resource_tracker:UserWarning"
+    os.environ["PYTHONWARNINGS"] = quiet if not old else f"{old},{quiet}"
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        if old is None:
+            del os.environ["PYTHONWARNINGS"]
+        else:
+            os.environ["PYTHONWARNINGS"] = old
 
 
 def _precompile(precision) -> None:
@@ -452,8 +496,11 @@ def _run_points_in_processes(todo, settings: BatchSettings, workers: int, on_don
     main = sys.modules["__main__"]
     hidden = {k: main.__dict__.pop(k) for k in ("__file__",) if k in main.__dict__}
     spec, main.__spec__ = getattr(main, "__spec__", None), None
+    import os
+
+    _start_resource_tracker_quietly()
     try:
-        pool = ctx.Pool(min(workers, len(todo)), initializer=_ignore_sigint)
+        pool = ctx.Pool(min(workers, len(todo)), initializer=_start_worker, initargs=(os.getpid(),))
     finally:
         main.__dict__.update(hidden)
         main.__spec__ = spec
