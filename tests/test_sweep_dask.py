@@ -3,6 +3,7 @@ give the point files of the in-process sweep bit for bit; resume, failure record
 
 import functools
 import json
+import logging
 import os
 import sys
 import threading
@@ -354,13 +355,14 @@ def test_run_key_scheduler_sends_the_sweep_to_dask(client, straight, tmp_path, m
     opened = []
 
     @contextmanager
-    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0):
-        opened.append((spec, what))
+    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0, quiet=False):
+        opened.append((spec, what, quiet))
         yield client
 
     monkeypatch.setattr(sweep_dask, "connect", fake_connect)
     summary = run_sweep(config(run={"scheduler": "tcp://127.0.0.1:1"}), tmp_path / "d", progress=False)
-    assert opened == [(sweep_dask.SchedulerSpec("address", address="tcp://127.0.0.1:1"), "run key 'scheduler'")]
+    assert opened == [(sweep_dask.SchedulerSpec("address", address="tcp://127.0.0.1:1"), "run key 'scheduler'",
+                       True)]                                       # progress=False: Dask's warnings off
     assert len(summary["computed"]) == 4
     same_point_files(straight, tmp_path / "d")
 
@@ -397,7 +399,7 @@ def test_simulation_error_is_recorded_as_the_points_failure_and_not_retried(clie
     monkeypatch.setattr(sweep_dask, "_task", functools.partial(counting_task, str(marks)))
 
     @contextmanager
-    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0):
+    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0, quiet=False):
         yield client
 
     monkeypatch.setattr(sweep_dask, "connect", fake_connect)
@@ -436,6 +438,40 @@ def test_worker_killed_mid_task_is_retried_and_continues_from_its_checkpoint(cli
     assert len(summary["computed"]) == 4 and not summary["lost"] and not summary["interrupted"]
     same_point_files(straight, out)
     assert not list((out / "checkpoints").glob("*.npz"))
+
+
+@pytest.mark.slow
+def test_quiet_sweep_shows_no_dask_warnings_when_a_worker_is_restarted(tmp_path, capfd, monkeypatch):
+    """--quiet on a local cluster whose worker dies mid-task: the nanny restarts it and the task is
+    retried, as without --quiet, but Dask's "Restarting worker" warnings are not printed."""
+    pytest.importorskip("distributed")
+    import cloudpickle
+
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    victim = config().points()[1].key
+    monkeypatch.setattr(sweep_dask, "_task", functools.partial(dying_task, str(marks), victim))
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text(run={**RUN, "checkpoint_every": 200}))
+    records = []
+    handler = logging.Handler()
+    handler.emit = records.append                 # what Dask's own stderr handler would print
+    dask_log = logging.getLogger("distributed")
+    dask_log.addHandler(handler)
+    this = sys.modules[__name__]
+    registered = this.__name__ in cloudpickle.cloudpickle._PICKLE_BY_VALUE_MODULES    # by the client fixture
+    if not registered:
+        cloudpickle.register_pickle_by_value(this)        # dying_task, sent to the cluster's workers
+    try:
+        code = cli.main(["sweep", str(path), "--out", str(tmp_path / "d"), "--scheduler", "local:1", "-q"])
+    finally:
+        if not registered:
+            cloudpickle.unregister_pickle_by_value(this)
+        dask_log.removeHandler(handler)
+    err = capfd.readouterr().err
+    assert code == 0 and (marks / "died").exists() and (marks / "retried-with-checkpoint=True").exists(), err
+    shown = [f"{r.name}: {r.getMessage()}" for r in records if logging.WARNING <= r.levelno < logging.ERROR]
+    assert not shown and "Restarting worker" not in err and "distributed." not in err, (shown, err)
 
 
 @pytest.mark.slow

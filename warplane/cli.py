@@ -361,7 +361,8 @@ def cmd_sweep(args) -> int:
                      f"averages from t = {rc.average_from:g}) on {rc.device}, {how}; results in {out / POINTS_DIR}")
     with _StopFlag() as stop:
         try:
-            with _dt_warning_shown(), (connect(spec, rc.device, what) if spec is not None else nullcontext()) as client:
+            with _dt_warning_shown(), (connect(spec, rc.device, what, quiet=args.quiet) if spec is not None
+                                       else nullcontext()) as client:
                 summary = run_sweep(config, out, progress=not args.quiet, overwrite=args.overwrite,
                                     resume=args.resume, should_stop=lambda: stop.signum is not None, client=client)
         except SimulationError as err:

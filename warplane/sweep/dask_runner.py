@@ -131,14 +131,41 @@ _LOOPBACK = {"host": "127.0.0.1", "scheduler_port": 0, "dashboard_address": "127
 
 
 @contextmanager
-def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--scheduler", timeout: float = 60.0):
+def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--scheduler", timeout: float = 60.0,
+            quiet: bool = False):
     """A :class:`distributed.Client` of ``scheduler`` (a string as :func:`parse_scheduler` reads, or a
-    SchedulerSpec); a local cluster is started here and shut down on leaving."""
+    SchedulerSpec); a local cluster is started here and shut down on leaving.  ``quiet``: Dask's
+    warnings (a nanny's "Restarting worker" ...) are not shown, in this process nor in the workers
+    of a local cluster; its errors still are."""
+    import logging
+
     spec = parse_scheduler(scheduler, what) if not isinstance(scheduler, SchedulerSpec) else scheduler
     if spec is None:
         raise ValueError(f"{what}: no scheduler given")
     distributed = _import_distributed(what)
+    # Dask's loggers: "distributed" and those of its own level (distributed.client ... do not propagate)
+    logs = [logging.getLogger("distributed")] + [
+        log for name, log in logging.root.manager.loggerDict.items()
+        if name.startswith("distributed.") and isinstance(log, logging.Logger) and log.level != logging.NOTSET]
+    shown = [log.level for log in logs]
+    if quiet:
+        for log in logs:
+            log.setLevel(max(log.level, logging.ERROR))
+    try:
+        with _connected(distributed, spec, device, what, timeout, quiet) as client:
+            yield client
+    finally:
+        for log, level in zip(logs, shown):
+            log.setLevel(level)
+
+
+@contextmanager
+def _connected(distributed, spec: SchedulerSpec, device: str, what: str, timeout: float, quiet: bool):
+    """The client of :func:`connect` (its local cluster started here, both closed on leaving)."""
+    import logging
+
     cluster = None
+    silence = {"silence_logs": logging.ERROR} if quiet else {}
     if spec.kind == "address":
         try:
             client = distributed.Client(spec.address, timeout=timeout)
@@ -159,10 +186,10 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
             if spec.kind == "local-cuda":
                 from dask_cuda import LocalCUDACluster
 
-                cluster = LocalCUDACluster(threads_per_worker=1, preload=[__name__], **_LOOPBACK)
+                cluster = LocalCUDACluster(threads_per_worker=1, preload=[__name__], **_LOOPBACK, **silence)
             else:
                 cluster = distributed.LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
-                                                   preload=[__name__], **_LOOPBACK)
+                                                   preload=[__name__], **_LOOPBACK, **silence)
         except Exception as err:
             raise ValueError(f"{what} {'local-cuda' if spec.kind == 'local-cuda' else f'local:{spec.n_workers}'}: "
                              f"the local Dask cluster did not start ({type(err).__name__}: {err})") from None
@@ -170,8 +197,6 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
     try:
         yield client
     finally:
-        import logging
-
         log = logging.getLogger("distributed")
         level = log.level
         log.setLevel(logging.ERROR)     # a stopped sweep: "worker still alive after 4 s, killing" ...

@@ -580,7 +580,8 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, device: str | None = Non
 
             from .dask_runner import connect, run_on_dask
 
-            with nullcontext(client) if client is not None else connect(spec, rc.device, "run key 'scheduler'") as c:
+            with nullcontext(client) if client is not None else connect(spec, rc.device, "run key 'scheduler'",
+                                                                                     quiet=not progress) as c:
                 lost = run_on_dask(c, todo, rc, out, on_done, on_failed, should_stop=should_stop, progress=progress,
                                    checkpoint_dir=out / CHECKPOINT_DIR,
                                    label=f"{rc.name} ({len(todo)} of {len(points)} points)")["lost"]
