@@ -75,11 +75,13 @@ def documented_parameters(doc: str | None) -> set[str]:
     return names
 
 
-def _signature_params(func, drop_first: bool) -> list[str]:
+def _signature_params(func, drop_first: bool) -> list[str] | None:
+    """The parameter names of ``func``'s signature (``self`` / ``cls`` aside); None where Python
+    cannot read the signature (then its parameters cannot be checked: an offence, not a pass)."""
     try:
         sig = inspect.signature(func)
     except (TypeError, ValueError):
-        return []
+        return None
     params = list(sig.parameters.values())
     if drop_first and params and params[0].name in ("self", "cls"):
         params = params[1:]
@@ -142,12 +144,16 @@ def collect():
     return items
 
 
-def offenders():
-    """{qualified name: what is missing} for every incomplete docstring."""
+def offenders(items=None):
+    """{qualified name: what is missing} for every incomplete docstring (of ``items``, as
+    :func:`collect` returns them; None: all of them)."""
     out = {}
-    for qual, doc, params, _ in collect():
+    for qual, doc, params, _ in collect() if items is None else items:
         if not (doc and doc.strip()):
             out[qual] = "no docstring"
+            continue
+        if params is None:
+            out[qual] = "its signature cannot be read (inspect.signature fails), so its parameters cannot be checked"
             continue
         missing = [p for p in params if p not in documented_parameters(doc)]
         if missing:
@@ -176,6 +182,14 @@ def test_the_parser_reads_numpy_parameter_sections():
     f : float
     """
     assert documented_parameters(doc) == {"a", "b", "c", "args", "d"}
+
+
+def test_an_unreadable_signature_is_an_offence():
+    assert _signature_params(type, drop_first=False) is None      # a builtin without a signature
+    assert _signature_params(lambda self, x, *a, **k: None, drop_first=True) == ["x", "a", "k"]
+    items = [("documented", "Summary.\n\nParameters\n----------\nx : int\n    A number.\n", ["x"], None),
+             ("unreadable", "Summary.", None, None)]
+    assert list(offenders(items)) == ["unreadable"] and "cannot be read" in offenders(items)["unreadable"]
 
 
 def test_every_public_function_and_class_documents_its_parameters():
