@@ -154,6 +154,14 @@ def test_an_unusable_point_file_is_reported_by_every_reader_and_recomputed(tmp_p
     assert run_main(["phase-diagram", out, "-q"], capsys) == (0, "")
 
 
+def test_phase_diagram_warns_once_per_unusable_point_file(tmp_path, capsys, sweep_dir):
+    out, _ = copy_sweep(sweep_dir, tmp_path)
+    bad = out / "points" / f"{KEY_A}.json"
+    bad.write_text('{"format": "warplane-sweep-po')          # cut short
+    code, err = run_main(["phase-diagram", out, "-q"], capsys)
+    assert code == 0 and len(warnings_naming(err, bad)) == 1, err
+
+
 def test_a_deeply_nested_configuration_names_the_file(tmp_path, capsys):
     cfg = tmp_path / "deep.toml"
     cfg.write_text("[params]\nL = " + DEEP + "\n")
