@@ -189,14 +189,19 @@ def test_pack_sweep_and_the_sweep_figures(tmp_path):
 
 
 def _fake_points(d, rows):
-    from warplane.sweep import POINT_FORMAT, POINTS_DIR
+    """Point files (complete, as a sweep writes them; made-up results) of L = 80 runs to t = 10^4."""
+    import warplane as wl
+    from warplane.sweep import POINT_FORMAT, POINTS_DIR, StatePoint
 
     (d / POINTS_DIR).mkdir(parents=True)
     for V0, ratio, seed, phase, phi, prec in rows:
-        key = f"V0={V0!r}_ar={ratio!r}_ax=1.0_L=80.0_seed={seed}" + ("" if prec == "float32" else "_f64")
+        params = wl.Params(L=80.0, V0=V0, friction_ratio=ratio)
+        key = StatePoint(params, seed).key
         (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(
-            {"format": POINT_FORMAT, "key": key, "V0": V0, "friction_ratio": ratio, "ax": 1.0, "L": 80.0, "seed": seed,
-             "precision": prec, "t_end": 10000.0, "phase": phase, "order_parameter": phi}))
+            {"format": POINT_FORMAT, "key": key, "V0": V0, "friction_ratio": ratio, "ax": 1.0, "L": 80.0, "N": 6400,
+             "seed": seed, "params": params.to_dict(), "steps": 10_000_000, "t_end": 10000.0, "average_from": 5000.0,
+             "order_parameter": phi, "order_parameter_std": 0.01, "order_parameter_y": 0.1, "drift_velocity": 1.0,
+             "drift_velocity_std": 0.1, "phase": phase, "precision": prec}))
 
 
 def test_fig4_paper_style_from_a_tiny_results_dir(tmp_path, capsys):
@@ -206,11 +211,12 @@ def test_fig4_paper_style_from_a_tiny_results_dir(tmp_path, capsys):
                      (4.0, 0.0, 0, "jammed", 0.15, "float32"), (4.0, 0.0, 1, "turbulence", 0.30, "float32"),
                      (4.0, 1.0, 0, "lane", 0.88, "float32"), (3.0, 0.0, 0, "jammed", 0.1, "float32")])
     _fake_points(b, [(4.0, 0.0, 0, "jammed", 0.15, "float32"),            # the same trajectory again: once
-                     (4.0, 0.0, 0, "turbulence", 0.34, "float64"),        # another precision: a run of its own
                      (4.0, 0.0, 2, "turbulence", 0.26, "float32")])
+    c = tmp_path / "c"
+    _fake_points(c, [(4.0, 0.0, 0, "turbulence", 0.34, "float64")])       # another precision: a run of its own
     fig4 = load("make_fig4_paper_style")
     out = tmp_path / "fig4.png"
-    rows = fig4.main([str(a), str(b), "--output", str(out)])
+    rows = fig4.main([str(a), str(b), str(c), "--output", str(out)])
     by = {(r["V0"], r["friction_ratio"]): r for r in rows}
     assert by[(4.0, 0.0)]["n"] == 4 and by[(4.0, 0.0)]["labels"] == {"jammed": 1, "turbulence": 3}
     assert by[(4.0, 0.0)]["phi_flowing"] == pytest.approx(0.30)
