@@ -204,6 +204,23 @@ def _fake_points(d, rows):
              "drift_velocity_std": 0.1, "phase": phase, "precision": prec}))
 
 
+def _complete_point(fields: dict) -> dict:
+    """A made-up point file's fields completed to what a sweep writes (format, key from its values,
+    N, params, steps to t = 10^4, averages); the given fields are kept as they are."""
+    import warplane as wl
+    from warplane.sweep import POINT_FORMAT, StatePoint
+
+    ax = fields.get("ax", 1.0)
+    params = wl.Params(L=fields["L"], V0=fields["V0"], friction_ratio=fields["friction_ratio"], ax=ax)
+    point = StatePoint(params, fields["seed"], fields.get("seed_mode", "shared"))
+    full = {"format": POINT_FORMAT, "key": point.key, "V0": fields["V0"], "friction_ratio": fields["friction_ratio"],
+            "ax": ax, "L": fields["L"], "N": params.N, "seed": fields["seed"], **point.seed_fields(),
+            "params": params.to_dict(), "steps": 10_000_000, "t_end": 10000.0, "average_from": 5000.0,
+            "order_parameter": 0.5, "order_parameter_std": 0.01, "order_parameter_y": 0.1, "drift_velocity": 1.0,
+            "drift_velocity_std": 0.1}
+    return {**full, **fields}
+
+
 def test_fig4_paper_style_from_a_tiny_results_dir(tmp_path, capsys):
     """Bins of the flowing seeds' Phi, non-flow symbols, jammed counts, duplicates counted once."""
     a, b = tmp_path / "a", tmp_path / "b"
@@ -310,8 +327,8 @@ def test_fig4_paper_style_tells_per_point_runs_apart_by_their_derived_seed(tmp_p
     _fake_points(b, [(4.0, 0.0, 2, "jammed", 0.10, "float32")])
     f = next((b / POINTS_DIR).glob("*.json"))
     d = json.loads(f.read_text())
-    d.update(seed_mode="per_point", derived_seed=123456789)
-    f.write_text(json.dumps(d))
+    f.write_text(json.dumps(_complete_point({k: d[k] for k in ("V0", "friction_ratio", "L", "seed", "phase",
+                                                                "order_parameter")} | {"seed_mode": "per_point"})))
     rows = load("make_fig4_paper_style").collect([a, b])
     assert rows[0]["n"] == 2 and rows[0]["labels"] == {"turbulence": 1, "jammed": 1}
 
@@ -328,22 +345,22 @@ def test_diagram_by_phase_means_and_table(tmp_path, capsys):
         (15.0, 1.0, 0, "turbulence", 30.0, 3.0, 20.0, 7.0, 0.3), (1.0, 0.0, 0, "no-flow", 0.0, 0.0, 0.1, 0.1, 0.2)]
     for V0, ar, seed, phase, w, hk, ex, ey, kappa in rows:
         key = f"V0={V0!r}_ar={ar!r}_ax=1.0_L=80.0_seed={seed}"
-        (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
+        (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(_complete_point(dict(
             format=POINT_FORMAT, key=key, V0=V0, friction_ratio=ar, ax=1.0, L=80.0, seed=seed, phase=phase,
             order_parameter=0.5, drift_velocity=w / V0, temperature_x=1.0, temperature_y=0.5, work_rate=w,
             housekeeping_rate=hk, excess_rate=ex + ey, excess_rate_x=ex, excess_rate_y=ey,
             excess_share_y=ey / (ex + ey), energy_drift=0.0, transverse_coherence=kappa,
-            **({"species_demixing": 1.0 - kappa} if phase == "lane" else {}))))
+            **({"species_demixing": 1.0 - kappa} if phase == "lane" else {})))))
     key = "V0=2.0_ar=1.0_ax=1.0_L=80.0_seed=0"   # an older point file: no energy balance stored
-    (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
+    (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(_complete_point(dict(
         format=POINT_FORMAT, key=key, V0=2.0, friction_ratio=1.0, ax=1.0, L=80.0, seed=0, phase="lane",
-        order_parameter=0.8, drift_velocity=1.0)))
+        order_parameter=0.8, drift_velocity=1.0))))
     # an older point file with the window means only: its balance is derived (a_x = 2, a_y = 1, m = 1)
     key = "V0=5.0_ar=0.5_ax=2.0_L=80.0_seed=0"
-    (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
+    (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(_complete_point(dict(
         format=POINT_FORMAT, key=key, V0=5.0, friction_ratio=0.5, ax=2.0, L=80.0, seed=0, phase="jammed",
         order_parameter=0.3, drift_velocity=0.5, drift_velocity_std=0.2, temperature_x=1.5, temperature_y=0.5,
-        params=wl.Params(L=80.0, V0=5.0, friction_ratio=0.5, ax=2.0).to_dict())))
+        params=wl.Params(L=80.0, V0=5.0, friction_ratio=0.5, ax=2.0).to_dict()))))
     bp = load("diagram_by_phase")
     out = tmp_path / "bp.png"
     bp.main([str(d), "--json", str(tmp_path / "bp.json"), "--output", str(out), "--points-json",
@@ -447,10 +464,10 @@ def test_excess_heat_by_state_groups_runs_and_takes_the_welch_difference(tmp_pat
     for phase, vals in qex.items():
         for q in vals:
             key = f"V0=5.0_ar=0.5_ax=1.0_L=80.0_seed={seed}"
-            (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(dict(
+            (d / POINTS_DIR / f"{key}.json").write_text(json.dumps(_complete_point(dict(
                 format=POINT_FORMAT, key=key, V0=5.0, friction_ratio=0.5, ax=1.0, L=80.0, seed=seed, phase=phase,
                 precision="float32", work_rate=10.0, housekeeping_rate=10.0 - q, excess_rate=q,
-                excess_rate_x=0.9 * q, excess_rate_y=0.1 * q)))
+                excess_rate_x=0.9 * q, excess_rate_y=0.1 * q))))
             seed += 1
     eh = load("excess_heat_by_state")
     eh.main([str(d), "--json", str(tmp_path / "eh.json")])
@@ -488,9 +505,9 @@ def test_gas_psi_line_selects_the_lines_and_fits_psi_against_L(tmp_path, capsys)
         d = res / directory / POINTS_DIR
         d.mkdir(parents=True, exist_ok=True)
         key = f"V0={V0!r}_ar={ar!r}_ax=1.0_L={L!r}_seed={seed}"
-        (d / f"{key}.json").write_text(json.dumps(dict(
+        (d / f"{key}.json").write_text(json.dumps(_complete_point(dict(
             format=POINT_FORMAT, key=key, V0=V0, friction_ratio=ar, L=L, seed=seed, phase=phase,
-            average_from=5000.0, t_end=10000.0, species_demixing=psi, species_demixing_error=0.01)))
+            average_from=5000.0, t_end=10000.0, species_demixing=psi, species_demixing_error=0.01))))
 
     point("diagram_pp_t10000", 10.0, 0.0, 80.0, 2, "turbulence", 0.2)
     point("diagram_pp_t10000", 4.0, 0.1, 80.0, 2, "jammed", 0.6)
