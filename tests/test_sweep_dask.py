@@ -23,6 +23,9 @@ from warplane.sweep.dask_runner import parse_scheduler
 
 import test_sweep
 
+#: Why a test that needs Dask is skipped without it.
+NEEDS_DASK = 'needs dask and distributed, the "dask" extra: pip install -e ".[dask]"'
+
 BASE = {"L": 10.0, "init_steps": 200}
 SWEEP = {"V0": [1.0, 4.0], "friction_ratio": [0.2, 1.0], "seeds": [0]}        # 4 points, N = 100
 RUN = {"steps": 1000, "thermo_every": 100}
@@ -112,7 +115,7 @@ def test_scheduler_forms_python_would_misread_are_warplane_errors(tmp_path, caps
 
 @pytest.mark.slow
 def test_local_cuda_without_dask_cuda_or_gpu_is_a_clear_error(tmp_path, capsys, monkeypatch):
-    pytest.importorskip("distributed")
+    pytest.importorskip("distributed", reason=NEEDS_DASK)
     import warp as wp
 
     if wp.get_cuda_device_count() > 0:
@@ -213,7 +216,7 @@ class _FakeAsCompleted:
 def _fake_dask_run(monkeypatch, statuses):
     """run_on_dask over one point whose task's future goes through ``statuses``; (its return, the
     results stored)."""
-    import distributed
+    distributed = pytest.importorskip("distributed", reason=NEEDS_DASK)
 
     pt = config().points()[0]
     fut = _FakeFuture("k", statuses, {"done": [({"key": pt.key}, {})], "failed": []})
@@ -252,7 +255,7 @@ def test_sweep_dask_is_a_deprecated_alias_of_the_dask_runner(monkeypatch):
 # ------------------------------------------------------------------------------------ on a LocalCluster
 @pytest.fixture(scope="module")
 def client():
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip("distributed", reason=NEEDS_DASK)
     import cloudpickle
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])     # the wrapped tasks below
@@ -339,7 +342,7 @@ def test_per_point_seeds_on_dask_give_the_in_process_point_files_bitwise(client,
 
 @pytest.mark.slow
 def test_cli_scheduler_local_2_gives_the_in_process_point_files_bitwise(straight, tmp_path, capsys):
-    pytest.importorskip("distributed")
+    pytest.importorskip("distributed", reason=NEEDS_DASK)
     path = tmp_path / "s.toml"
     path.write_text(toml_text())
     code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", "local:2"], capsys)
@@ -444,7 +447,7 @@ def test_worker_killed_mid_task_is_retried_and_continues_from_its_checkpoint(cli
 def test_quiet_sweep_shows_no_dask_warnings_when_a_worker_is_restarted(tmp_path, capfd, monkeypatch):
     """--quiet on a local cluster whose worker dies mid-task: the nanny restarts it and the task is
     retried, as without --quiet, but Dask's "Restarting worker" warnings are not printed."""
-    pytest.importorskip("distributed")
+    pytest.importorskip("distributed", reason=NEEDS_DASK)
     import cloudpickle
 
     marks = tmp_path / "marks"

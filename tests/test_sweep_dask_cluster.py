@@ -20,7 +20,7 @@ from warplane import cli
 from warplane.sweep import dask_runner as sweep_dask
 from warplane.sweep import run_sweep
 
-from test_sweep_dask import config, same_point_files, toml_text
+from test_sweep_dask import NEEDS_DASK, config, same_point_files, toml_text
 
 ROOT = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).with_name("dask")       # the venv's `dask` command
@@ -130,7 +130,7 @@ class Processes:
 
 @pytest.fixture
 def dask_processes(tmp_path):
-    pytest.importorskip("distributed")
+    pytest.importorskip("distributed", reason=NEEDS_DASK)
     if not DASK.is_file():
         pytest.skip(f"no dask command next to {sys.executable}")
     procs = Processes(tmp_path)
@@ -221,7 +221,7 @@ def test_local_cluster_listens_on_loopback_only(monkeypatch):
     """--scheduler local:N: the scheduler, every worker and nanny and the dashboard are on 127.0.0.1
     (as the client sees them), warplane asks for that explicitly, and none of their ports accepts a
     connection on this machine's other address (where a port open on all interfaces does)."""
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip("distributed", reason=NEEDS_DASK)
     asked = []
     real = distributed.LocalCluster
 
@@ -254,7 +254,7 @@ def test_local_cluster_listens_on_loopback_only(monkeypatch):
 def test_local_cuda_cluster_is_asked_for_loopback(monkeypatch):
     """--scheduler local-cuda (here a stand-in dask_cuda, no GPU): LocalCUDACluster is asked for the
     loopback interface (host, free scheduler port, dashboard)."""
-    pytest.importorskip("distributed")
+    pytest.importorskip("distributed", reason=NEEDS_DASK)
     asked = []
 
     class LocalCUDACluster:
