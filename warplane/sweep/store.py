@@ -90,7 +90,8 @@ def _schema_problem(data: dict) -> str | None:
 
 
 def _stored_point(data: dict) -> StatePoint:
-    """The state point a point file's content describes (ValueError if its params are invalid)."""
+    """The state point a point file's content describes (ValueError if its params or seed_mode are
+    invalid)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         params = Params.from_dict(data["params"])
@@ -101,8 +102,8 @@ def _identity_problem(path: Path, data: dict) -> str | None:
     """Why a point file's content is not the point its name says, or None."""
     try:
         point = _stored_point(data)
-    except ValueError as err:
-        return f"has invalid 'params' ({err})"
+    except (ValueError, TypeError) as err:      # Params' checks, or seed_mode's
+        return f"does not describe a valid state point ({err})"
     p = point.params
     for key, value in (("V0", p.V0), ("friction_ratio", p.friction_ratio), ("ax", p.ax), ("L", p.L), ("N", p.N)):
         if data[key] != value:
