@@ -496,7 +496,7 @@ def test_workers_of_a_killed_sweep_leave_quietly(tmp_path):
     """SIGKILL of `sweep --workers 2`: its worker processes end soon, printing nothing (no
     BrokenPipeError traceback, no leaked-semaphore warning), and the same command continues."""
     path = tmp_path / "s.toml"
-    path.write_text(toml_text(sweep={**SWEEP, "seeds": [0]}, run={**RUN, "steps": 30000}))
+    path.write_text(toml_text(sweep={**SWEEP, "seeds": [0]}, run={**RUN, "steps": 200_000}))   # ~10 s a point
     out, log = tmp_path / "o", tmp_path / "stderr.txt"
     with open(log, "w") as err:
         proc = subprocess.Popen([sys.executable, "-m", "warplane.cli", "sweep", str(path), "--out", str(out),
@@ -505,7 +505,7 @@ def test_workers_of_a_killed_sweep_leave_quietly(tmp_path):
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not (out / "points").is_dir():
             time.sleep(0.2)
-        time.sleep(4.0)                        # the workers are computing their first points
+        time.sleep(3.0)                        # the workers are computing their first points
         assert proc.poll() is None, log.read_text()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()

@@ -192,9 +192,9 @@ def test_external_scheduler_a_worker_killed_mid_sweep_every_point_is_still_compu
     assert len(client.scheduler_info(n_workers=-1)["workers"]) == 1           # the killed one stayed dead
     same_point_files(ref, out)
     assert not list((out / "checkpoints").glob("*.npz"))
-    # the client's progress: a bar over points with its ETA (elapsed<remaining) before the end, the dashboard
-    assert re.search(r"\b[1-3]/4 \[\d\d:\d\d<\d\d:\d\d", text), text
-    assert re.search(r"4/4 \[", text) and f"on the Dask scheduler {address}" in text, text
+    # the client's progress over points (a log file: lines, warplane.progress) with its ETA before the end
+    assert re.search(r"\b[1-3]/4 point\), \d+ s, .*~\d+ s left$", text, re.M), text
+    assert re.search(r"100% \(4/4 point\)", text) and f"on the Dask scheduler {address}" in text, text
     assert re.search(r"dashboard http://127\.0\.0\.1:\d+/status", text), text
 
 
