@@ -118,7 +118,10 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     ----------
     path : str or os.PathLike
         A file written by :func:`save_checkpoint`.  A missing file, a file that is not a warplane
-        checkpoint or one of another :data:`CHECKPOINT_FORMAT` raises ``ValueError``.
+        checkpoint, one of another :data:`CHECKPOINT_FORMAT` or one holding what this program never
+        writes (a step < 0; positions or velocities of another dtype than its precision, not
+        finite, or positions more than one box length outside the box) raises ``ValueError``
+        naming the file and the field.
 
     Returns
     -------
