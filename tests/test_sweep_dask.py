@@ -3,6 +3,7 @@ give the point files of the in-process sweep bit for bit; resume, failure record
 
 import functools
 import json
+import logging
 import os
 import sys
 import threading
@@ -21,6 +22,9 @@ from warplane.sweep import SweepConfig, load_failures, load_results, run_sweep
 from warplane.sweep.dask_runner import parse_scheduler
 
 import test_sweep
+
+#: Why a test that needs Dask is skipped without it.
+NEEDS_DASK = 'needs dask and distributed, the "dask" extra: pip install -e ".[dask]"'
 
 BASE = {"L": 10.0, "init_steps": 200}
 SWEEP = {"V0": [1.0, 4.0], "friction_ratio": [0.2, 1.0], "seeds": [0]}        # 4 points, N = 100
@@ -94,9 +98,24 @@ def test_cli_scheduler_validation(tmp_path, capsys):
         assert not (tmp_path / "o").exists()
 
 
+def test_scheduler_forms_python_would_misread_are_warplane_errors(tmp_path, capsys):
+    """A non-ASCII digit (int() accepts none of them as a count) and an inproc:// address (a
+    scheduler of the same process, which a sweep cannot start): warplane's message, not Python's."""
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text())
+    for bad, message in (("local:\u00b2", "--scheduler local:N needs a number of workers N >= 1, got 'local:\u00b2'"),
+                         ("local:\u0663", "needs a number of workers"),
+                         ("inproc://x", "an inproc:// address reaches a scheduler in the same process only")):
+        code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", bad, "-q"], capsys)
+        assert code == cli.EXIT_USAGE and err.startswith("warplane: error: --scheduler ") and message in err, err
+        assert "tcp://HOST:PORT" in err and not (tmp_path / "o").exists()
+        with pytest.raises(ValueError, match="run key 'scheduler'"):
+            config(run={"scheduler": bad})
+
+
 @pytest.mark.slow
 def test_local_cuda_without_dask_cuda_or_gpu_is_a_clear_error(tmp_path, capsys, monkeypatch):
-    pytest.importorskip("distributed")
+    pytest.importorskip("distributed", reason=NEEDS_DASK)
     import warp as wp
 
     if wp.get_cuda_device_count() > 0:
@@ -197,7 +216,7 @@ class _FakeAsCompleted:
 def _fake_dask_run(monkeypatch, statuses):
     """run_on_dask over one point whose task's future goes through ``statuses``; (its return, the
     results stored)."""
-    distributed = pytest.importorskip("distributed")  # the [dask] extra; the fast tier runs without it
+    distributed = pytest.importorskip("distributed", reason=NEEDS_DASK)
 
     pt = config().points()[0]
     fut = _FakeFuture("k", statuses, {"done": [({"key": pt.key}, {})], "failed": []})
@@ -236,7 +255,7 @@ def test_sweep_dask_is_a_deprecated_alias_of_the_dask_runner(monkeypatch):
 # ------------------------------------------------------------------------------------ on a LocalCluster
 @pytest.fixture(scope="module")
 def client():
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip("distributed", reason=NEEDS_DASK)
     import cloudpickle
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])     # the wrapped tasks below
@@ -323,7 +342,7 @@ def test_per_point_seeds_on_dask_give_the_in_process_point_files_bitwise(client,
 
 @pytest.mark.slow
 def test_cli_scheduler_local_2_gives_the_in_process_point_files_bitwise(straight, tmp_path, capsys):
-    pytest.importorskip("distributed")
+    pytest.importorskip("distributed", reason=NEEDS_DASK)
     path = tmp_path / "s.toml"
     path.write_text(toml_text())
     code, err = run_main(["sweep", path, "--out", tmp_path / "o", "--scheduler", "local:2"], capsys)
@@ -339,13 +358,14 @@ def test_run_key_scheduler_sends_the_sweep_to_dask(client, straight, tmp_path, m
     opened = []
 
     @contextmanager
-    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0):
-        opened.append((spec, what))
+    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0, quiet=False):
+        opened.append((spec, what, quiet))
         yield client
 
     monkeypatch.setattr(sweep_dask, "connect", fake_connect)
     summary = run_sweep(config(run={"scheduler": "tcp://127.0.0.1:1"}), tmp_path / "d", progress=False)
-    assert opened == [(sweep_dask.SchedulerSpec("address", address="tcp://127.0.0.1:1"), "run key 'scheduler'")]
+    assert opened == [(sweep_dask.SchedulerSpec("address", address="tcp://127.0.0.1:1"), "run key 'scheduler'",
+                       True)]                                       # progress=False: Dask's warnings off
     assert len(summary["computed"]) == 4
     same_point_files(straight, tmp_path / "d")
 
@@ -382,7 +402,7 @@ def test_simulation_error_is_recorded_as_the_points_failure_and_not_retried(clie
     monkeypatch.setattr(sweep_dask, "_task", functools.partial(counting_task, str(marks)))
 
     @contextmanager
-    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0):
+    def fake_connect(spec, device="cpu", what="--scheduler", timeout=60.0, quiet=False):
         yield client
 
     monkeypatch.setattr(sweep_dask, "connect", fake_connect)
@@ -421,6 +441,40 @@ def test_worker_killed_mid_task_is_retried_and_continues_from_its_checkpoint(cli
     assert len(summary["computed"]) == 4 and not summary["lost"] and not summary["interrupted"]
     same_point_files(straight, out)
     assert not list((out / "checkpoints").glob("*.npz"))
+
+
+@pytest.mark.slow
+def test_quiet_sweep_shows_no_dask_warnings_when_a_worker_is_restarted(tmp_path, capfd, monkeypatch):
+    """--quiet on a local cluster whose worker dies mid-task: the nanny restarts it and the task is
+    retried, as without --quiet, but Dask's "Restarting worker" warnings are not printed."""
+    pytest.importorskip("distributed", reason=NEEDS_DASK)
+    import cloudpickle
+
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    victim = config().points()[1].key
+    monkeypatch.setattr(sweep_dask, "_task", functools.partial(dying_task, str(marks), victim))
+    path = tmp_path / "s.toml"
+    path.write_text(toml_text(run={**RUN, "checkpoint_every": 200}))
+    records = []
+    handler = logging.Handler()
+    handler.emit = records.append                 # what Dask's own stderr handler would print
+    dask_log = logging.getLogger("distributed")
+    dask_log.addHandler(handler)
+    this = sys.modules[__name__]
+    registered = this.__name__ in cloudpickle.cloudpickle._PICKLE_BY_VALUE_MODULES    # by the client fixture
+    if not registered:
+        cloudpickle.register_pickle_by_value(this)        # dying_task, sent to the cluster's workers
+    try:
+        code = cli.main(["sweep", str(path), "--out", str(tmp_path / "d"), "--scheduler", "local:1", "-q"])
+    finally:
+        if not registered:
+            cloudpickle.unregister_pickle_by_value(this)
+        dask_log.removeHandler(handler)
+    err = capfd.readouterr().err
+    assert code == 0 and (marks / "died").exists() and (marks / "retried-with-checkpoint=True").exists(), err
+    shown = [f"{r.name}: {r.getMessage()}" for r in records if logging.WARNING <= r.levelno < logging.ERROR]
+    assert not shown and "Restarting worker" not in err and "distributed." not in err, (shown, err)
 
 
 @pytest.mark.slow

@@ -275,6 +275,8 @@ def cmd_bench(args) -> int:
             raise UsageError(f"--N values must be even perfect squares >= {n_min} (density 1, box side "
                              f"L = sqrt(N) >= {math.sqrt(n_min):g}), got {n}")
     _check_device(args.device)
+    if args.csv:
+        _check_writable(Path(args.csv), "--csv")     # before the benchmark, not after it
     rows = bench(args.device, sizes, args.steps, quiet=False)
     if args.csv:
         from .io.atomic import atomic_write
@@ -284,6 +286,22 @@ def cmd_bench(args) -> int:
             w.writeheader()
             w.writerows(rows)
     return EXIT_OK
+
+
+def _check_writable(path: Path, what: str) -> None:
+    """OSError naming ``what`` and ``path`` unless a file can be written there (its directory exists and
+    is writable, and ``path`` is not a directory)."""
+    import os
+
+    directory = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise OSError(f"cannot write {what} {str(path)!r}: it is a directory")
+    if not directory.is_dir():
+        raise OSError(f"cannot write {what} {str(path)!r}: the directory {str(directory)!r} does not "
+                      f"exist")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise OSError(f"cannot write {what} {str(path)!r}: the directory {str(directory)!r} is not "
+                      f"writable")
 
 
 def _sweep_config_path(args) -> tuple[Path, Path | None]:
@@ -354,7 +372,8 @@ def cmd_sweep(args) -> int:
                      f"averages from t = {rc.average_from:g}) on {rc.device}, {how}; results in {out / POINTS_DIR}")
     with _StopFlag() as stop:
         try:
-            with _dt_warning_shown(), (connect(spec, rc.device, what) if spec is not None else nullcontext()) as client:
+            with _dt_warning_shown(), (connect(spec, rc.device, what, quiet=args.quiet) if spec is not None
+                                       else nullcontext()) as client:
                 summary = run_sweep(config, out, progress=not args.quiet, overwrite=args.overwrite,
                                     resume=args.resume, should_stop=lambda: stop.signum is not None, client=client)
         except SimulationError as err:
@@ -530,7 +549,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             pass
     try:
         with warnings.catch_warnings():
-            warnings.showwarning = _show_warning
+            shown: set[str] = set()     # each message once (a file read by two steps of a command)
+
+            def show(message, *rest, **kw) -> None:
+                if str(message) not in shown:
+                    shown.add(str(message))
+                    _show_warning(message, *rest, **kw)
+
+            warnings.showwarning = show
             return int(args.func(args))
     except NotAvailableError as err:
         print(f"warplane: error: {err}", file=sys.stderr)

@@ -40,10 +40,10 @@ from .runner import BatchSettings, _batches, _checkpoint_path, _is_cpu, _precomp
 
 __all__ = ["SchedulerSpec", "parse_scheduler", "connect", "run_batch", "run_on_dask", "SCHEDULER_FORMS"]
 
-SCHEDULER_FORMS = ("tcp://HOST:PORT (a running Dask scheduler; also tls://, ucx://, ws://, wss://, inproc://), "
+SCHEDULER_FORMS = ("tcp://HOST:PORT (a running Dask scheduler; also tls://, ucx://, ws://, wss://), "
                    "local:N (a LocalCluster of N single-threaded worker processes, N >= 1) or local-cuda "
                    "(dask-cuda's LocalCUDACluster, one worker per GPU)")
-_ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|ws|wss|inproc)://\S+$")
+_ADDRESS_RE = re.compile(r"^(tcp|tls|ucx|ws|wss)://\S+$")
 _INSTALL = 'pip install -e ".[dask]"  (or: pip install "dask[distributed]")'
 
 
@@ -70,10 +70,14 @@ def parse_scheduler(value: Any, what: str = "--scheduler") -> SchedulerSpec | No
         return SchedulerSpec("local-cuda")
     if text.startswith("local:"):
         n = text[len("local:"):]
-        if not n.isdigit() or int(n) < 1:
+        if not (n.isascii() and n.isdigit()) or int(n) < 1:
             raise ValueError(f"{what} local:N needs a number of workers N >= 1, got {value!r}; allowed: "
                              f"{SCHEDULER_FORMS}")
         return SchedulerSpec("local", n_workers=int(n))
+    if text.lower().startswith("inproc://"):
+        raise ValueError(f"{what} {value!r}: an inproc:// address reaches a scheduler in the same process only, "
+                         f"which a sweep cannot start; from Python pass run_sweep(..., client=Client(...)); "
+                         f"allowed: {SCHEDULER_FORMS}")
     if _ADDRESS_RE.match(text):
         return SchedulerSpec("address", address=text)
     raise ValueError(f"{what} must be {SCHEDULER_FORMS}; got {value!r}")
@@ -127,14 +131,41 @@ _LOOPBACK = {"host": "127.0.0.1", "scheduler_port": 0, "dashboard_address": "127
 
 
 @contextmanager
-def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--scheduler", timeout: float = 60.0):
+def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--scheduler", timeout: float = 60.0,
+            quiet: bool = False):
     """A :class:`distributed.Client` of ``scheduler`` (a string as :func:`parse_scheduler` reads, or a
-    SchedulerSpec); a local cluster is started here and shut down on leaving."""
+    SchedulerSpec); a local cluster is started here and shut down on leaving.  ``quiet``: Dask's
+    warnings (a nanny's "Restarting worker" ...) are not shown, in this process nor in the workers
+    of a local cluster; its errors still are."""
+    import logging
+
     spec = parse_scheduler(scheduler, what) if not isinstance(scheduler, SchedulerSpec) else scheduler
     if spec is None:
         raise ValueError(f"{what}: no scheduler given")
     distributed = _import_distributed(what)
+    # Dask's loggers: "distributed" and those of its own level (distributed.client ... do not propagate)
+    logs = [logging.getLogger("distributed")] + [
+        log for name, log in logging.root.manager.loggerDict.items()
+        if name.startswith("distributed.") and isinstance(log, logging.Logger) and log.level != logging.NOTSET]
+    shown = [log.level for log in logs]
+    if quiet:
+        for log in logs:
+            log.setLevel(max(log.level, logging.ERROR))
+    try:
+        with _connected(distributed, spec, device, what, timeout, quiet) as client:
+            yield client
+    finally:
+        for log, level in zip(logs, shown):
+            log.setLevel(level)
+
+
+@contextmanager
+def _connected(distributed, spec: SchedulerSpec, device: str, what: str, timeout: float, quiet: bool):
+    """The client of :func:`connect` (its local cluster started here, both closed on leaving)."""
+    import logging
+
     cluster = None
+    silence = {"silence_logs": logging.ERROR} if quiet else {}
     if spec.kind == "address":
         try:
             client = distributed.Client(spec.address, timeout=timeout)
@@ -155,10 +186,10 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
             if spec.kind == "local-cuda":
                 from dask_cuda import LocalCUDACluster
 
-                cluster = LocalCUDACluster(threads_per_worker=1, preload=[__name__], **_LOOPBACK)
+                cluster = LocalCUDACluster(threads_per_worker=1, preload=[__name__], **_LOOPBACK, **silence)
             else:
                 cluster = distributed.LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
-                                                   preload=[__name__], **_LOOPBACK)
+                                                   preload=[__name__], **_LOOPBACK, **silence)
         except Exception as err:
             raise ValueError(f"{what} {'local-cuda' if spec.kind == 'local-cuda' else f'local:{spec.n_workers}'}: "
                              f"the local Dask cluster did not start ({type(err).__name__}: {err})") from None
@@ -166,8 +197,6 @@ def connect(scheduler: str | SchedulerSpec, device: str = "cpu", what: str = "--
     try:
         yield client
     finally:
-        import logging
-
         log = logging.getLogger("distributed")
         level = log.level
         log.setLevel(logging.ERROR)     # a stopped sweep: "worker still alive after 4 s, killing" ...
@@ -290,7 +319,7 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     are cancelled, the running ones are told (a Dask Event) to checkpoint their batch and return, and are waited for up to
     ``grace`` seconds.  Returns {"lost": {key: why} (tasks that raised, e.g. KilledWorker), "stopped": bool}."""
     from distributed import Event, as_completed
-    from tqdm import tqdm
+    from ..progress import progress_bar
 
     cpu = _is_cpu(rc.device)
     batches = [[pt] for pt in todo] if cpu else _batches(todo, rc.replicas_per_batch)
@@ -315,8 +344,8 @@ def run_on_dask(client, todo: Sequence, rc, out: Path, on_done: Callable[[dict, 
     lost: dict[str, str] = {}
     losses: dict[str, int] = {}
     stopped = False
-    bar = tqdm(total=len(todo), unit="point", disable=not progress or not todo, dynamic_ncols=True,
-               desc=label or f"{rc.name} ({len(todo)} points on Dask)", mininterval=0.5, smoothing=0.1)
+    bar = progress_bar(total=len(todo), unit="point", disable=not progress or not todo, dynamic_ncols=True,
+                       desc=label or f"{rc.name} ({len(todo)} points on Dask)", mininterval=0.5, smoothing=0.1)
     ac = as_completed(list(futures))
     deadline = math.inf
     try:
