@@ -26,7 +26,7 @@ from .rundir import (ANALYSIS_DIR, ANALYSIS_FILES, CHECKPOINT_FILE, CONFIG_FILE,
                      EXIT_IO, EXIT_OK, EXIT_RUN, EXIT_USAGE, MOVIE_FILE, PHI_PLOT_FILE, RUN_FILES, THERMO_FILE,
                      TRAJECTORY_FILE, NotAvailableError, UsageError, _check_resumable, _clear_run_directory,
                      _execute, _finish_outputs, _Frames, _graph_block, _prepare_resume, _remove_leftovers, _Run,
-                     _run_directory_check, _say, _signal_name, _simulation_error_message, _thermo_rows,
+                     _run_directory_check, _say, _signal_name, _StopFlag, _simulation_error_message, _thermo_rows,
                      _ThermoCSV, _truncate_thermo, _warn, analyze_run, make_movie, plot_order_parameter)
 from .validation import require_int_text
 
@@ -45,49 +45,6 @@ def _raise_interrupted(signum, frame):
     raise _Interrupted(signum)
 
 
-class _StopFlag:
-    """SIGINT/SIGTERM set a flag checked between chunks of steps (a second SIGINT aborts at once)."""
-
-    #: The flags entered and not yet left, innermost last (the initial protocol polls the innermost).
-    active: list = []
-
-    def __init__(self):
-        self.signum: int | None = None
-        self._old: dict = {}
-
-    def stopped(self) -> bool:
-        return self.signum is not None
-
-    def _handler(self, signum, frame):
-        if self.signum is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.signum = signum
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:  # not the main thread: no handlers
-                pass
-        _StopFlag.active.append(self)
-        return self
-
-    def release(self) -> None:
-        """Give the signals back their previous handlers (idempotent)."""
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        self._old = {}
-
-    def __exit__(self, *exc):
-        self.release()
-        if self in _StopFlag.active:
-            _StopFlag.active.remove(self)
-        return False
-
-
-
-
-# ------------------------------------------------------------------------------------ commands
 def _load_run_config(args):
     from .config import default_config, load_config
 

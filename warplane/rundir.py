@@ -12,16 +12,12 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from .io.thermo import ThermoCSV as _ThermoCSV
 from .io.thermo import format_value as _fmt
 from .io.thermo import read_thermo
 from .io.thermo import thermo_rows as _raw_thermo_rows
 from .io.thermo import truncate_thermo as _raw_truncate_thermo
-
-if TYPE_CHECKING:
-    from .cli import _StopFlag
 
 #: Exit codes of the ``warplane`` command (docs/cli.md).
 EXIT_OK = 0
@@ -49,6 +45,51 @@ class UsageError(ValueError):
 
 class NotAvailableError(RuntimeError):
     """A command whose implementation is not in this installation (exit code 2)."""
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM set a flag checked between chunks of steps (a second SIGINT aborts at once)."""
+
+    #: The flags entered and not yet left, innermost last (the initial protocol polls the innermost).
+    active: list = []
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._old: dict = {}
+
+    def stopped(self) -> bool:
+        return self.signum is not None
+
+    def _handler(self, signum, frame):
+        if self.signum is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handler)
+            except ValueError:  # not the main thread: no handlers
+                pass
+        _StopFlag.active.append(self)
+        return self
+
+    def release(self) -> None:
+        """Give the signals back their previous handlers (idempotent)."""
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old = {}
+
+    def __exit__(self, *exc):
+        self.release()
+        if self in _StopFlag.active:
+            _StopFlag.active.remove(self)
+        return False
+
+
+
+
+# ------------------------------------------------------------------------------------ commands
 
 
 def _say(quiet: bool, *msg) -> None:

@@ -26,12 +26,15 @@ The package, a module a job:
 
 * :mod:`~warplane.sweep.config`: :class:`SweepConfig`, :class:`SweepRun`, :class:`StatePoint`, the key
   lists, the seeds of ``seed_mode``;
+* :mod:`~warplane.sweep.scheduler`: where the points run (``--scheduler``, :class:`SchedulerSpec`);
 * :mod:`~warplane.sweep.runner`: :func:`run_points` (in this process, :class:`BatchSettings`), batch
-  checkpoints, worker processes, :func:`run_sweep`;
+  checkpoints, worker processes;
+* :mod:`~warplane.sweep.dispatch`: :func:`run_sweep`, the sweep as a whole (here, workers or Dask);
 * :mod:`~warplane.sweep.store`: the sweep directory and its point files (:func:`load_results`,
   :func:`load_series`, :func:`load_failures`, :func:`relabel_points`);
-* :mod:`~warplane.sweep.results`: a point's scalars (:func:`point_result`, :func:`failure_result`) and
-  the phase diagram (:func:`aggregate_seeds`, :func:`write_phase_diagram`);
+* :mod:`~warplane.sweep.results`: a point's scalars (:func:`point_result`, :func:`failure_result`),
+  its phase and the seeds averaged (:func:`aggregate_seeds`);
+* :mod:`~warplane.sweep.diagram`: the phase diagram's CSV and figure (:func:`write_phase_diagram`);
 * :mod:`~warplane.sweep.dask_runner`: the points as Dask tasks (needs dask only when used).
 """
 
@@ -40,9 +43,10 @@ from __future__ import annotations
 from .config import (CHECKPOINT_DIR, CONFIG_FILE, CSV_FILE, EXECUTION_KEYS, FAILED_PHASE, FIGURE_FILE, POINT_FORMAT,
                      POINTS_DIR, SEED_MODES, SWEEP_KEYS, SWEEP_RUN_KEYS, TOP_KEYS, StatePoint, SweepConfig, SweepRun,
                      check_seed_mode, derive_seed)
-from .results import (CSV_COLUMNS, aggregate_seeds, failure_result, figure_phase, point_phase, point_result,
-                      read_phase_csv, write_phase_diagram)
-from .runner import BatchSettings, _batches, _resume_batch, run_points, run_sweep
+from .diagram import read_phase_csv, write_phase_diagram
+from .dispatch import run_sweep
+from .results import CSV_COLUMNS, aggregate_seeds, failure_result, figure_phase, point_phase, point_result
+from .runner import BatchSettings, _batches, _resume_batch, run_points
 from .store import (RESULT_FIELDS, finished_keys, load_failures, load_results, load_series, prepare_directory,
                     relabel_points, remove_leftovers)
 

@@ -25,6 +25,7 @@ import numpy as np
 from ..config import RunConfig, _NAME_RE, check_run_limits, pop_steps, read_toml, tables_to_toml
 from ..params import Params
 from ..validation import require_number_list
+from .scheduler import parse_scheduler
 
 POINT_FORMAT = "warplane-sweep-point-1"
 CONFIG_FILE = "sweep.toml"
@@ -209,8 +210,6 @@ class SweepConfig:
         if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
             raise ValueError(f"run key 'workers' must be an integer >= 1, got {workers!r}")
         scheduler = rt.pop("scheduler", "")
-        from .dask_runner import parse_scheduler     # (needs no dask)
-
         parse_scheduler(scheduler, "run key 'scheduler'")
         # name, device, precision, skin, thermo_every: the checks of `warplane run`
         rc = RunConfig(steps=steps, **rt)
