@@ -1,7 +1,10 @@
 """Frame rate of the live explorer (warplane.live): stepping and drawing measured apart, then together.
 
     python benchmarks/bench_live.py --out results.json [--L 40] [--device cpu] [--steps-per-frame 200]
-                                    [--frames 40] [--width 768] [--seconds 5]
+                                    [--frames 40] [--width 768] [--seconds 5] [--backend raster]
+
+    # on a GPU (needs numpy, matplotlib, Pillow and warp only: no ipywidgets, gsd or imageio)
+    python benchmarks/bench_live.py --device cuda:0 --L 80 --steps-per-frame 1000 --out live_gpu_L80.json
 
 At the Fig. 2 point (V0 = 5, a_y/a_x = 0.2, a_x = 1) after ``--warmup`` steps, it times
 
@@ -9,7 +12,8 @@ At the Fig. 2 point (V0 = 5, a_y/a_x = 0.2, a_x = 1) after ``--warmup`` steps, i
   last-good-state copy, the thermo read-out and the kept snapshot), ``--frames`` times;
 * **drawing**: what the widget view does after a chunk (:meth:`warplane.live.ExplorerView.redraw`
   without a browser): the snapshot, the Fig. 2 frame, the Phi / u_d strips and their JPEG encoding,
-  ``--frames`` times;
+  ``--frames`` times, with ``--backend`` ``raster`` (numpy + Pillow, the explorer's) or ``matplotlib``
+  (the movies' :class:`warplane.render.FrameRenderer`);
 * **playing**: ``Explorer.play()`` with the drawing as its listener, frames counted over ``--seconds``
   of wall time (the frame rate a user sees, less the browser's decoding).
 
@@ -67,13 +71,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--width", type=int, default=768, help="picture width, px")
     ap.add_argument("--seconds", type=float, default=5.0, help="wall time of the playing measurement")
     ap.add_argument("--warmup", type=int, default=2000, help="steps run before timing")
+    ap.add_argument("--backend", default="raster", choices=("raster", "matplotlib"), help="how the pictures are drawn")
     a = ap.parse_args(argv)
 
     p = wl.Params(L=a.L, V0=5.0, friction_ratio=0.2)
     sim = wl.Simulation(p, device=a.device, seed=0)
     sim.run(a.warmup)
     ex = Explorer(sim, steps_per_frame=a.steps_per_frame, movie_frames=50)
-    drawing = Drawing(width_px=a.width)
+    drawing = Drawing(width_px=a.width, backend=a.backend)
     ex.advance(2)                      # list capacity, graphs, renderer built: not timed
     draw_once(ex, drawing)
 
@@ -105,7 +110,7 @@ def main(argv=None) -> dict:
                     "python": sys.version.split()[0], "platform": platform.platform()},
         "device": sim.device, "precision": sim.precision,
         "L": a.L, "N": p.N, "V0": p.V0, "friction_ratio": p.friction_ratio, "ax": p.ax,
-        "steps_per_frame": a.steps_per_frame, "width_px": a.width, "frames_timed": a.frames,
+        "steps_per_frame": a.steps_per_frame, "width_px": a.width, "backend": a.backend, "frames_timed": a.frames,
         "stepping": {**st, "steps_per_s": a.steps_per_frame / st["mean_s"], "frames_per_s": 1.0 / st["mean_s"]},
         "drawing": {**dr, "frames_per_s": 1.0 / dr["mean_s"], "bytes_per_frame": statistics.fmean(nbytes)},
         "sequential_frames_per_s": 1.0 / (st["mean_s"] + dr["mean_s"]),
@@ -116,7 +121,7 @@ def main(argv=None) -> dict:
     res["meets_target"] = res["playing"]["frames_per_s"] >= res["target_frames_per_s"]
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(res, indent=2) + "\n")
-    print(f"L = {a.L:g} (N = {p.N}) on {sim.device}, {a.steps_per_frame} steps/frame, {a.width} px: "
+    print(f"L = {a.L:g} (N = {p.N}) on {sim.device}, {a.steps_per_frame} steps/frame, {a.width} px ({a.backend}): "
           f"stepping {1e3 * st['mean_s']:.1f} ms/frame ({res['stepping']['steps_per_s']:,.0f} steps/s), "
           f"drawing {1e3 * dr['mean_s']:.1f} ms/frame, sequential {res['sequential_frames_per_s']:.1f} frames/s, "
           f"playing {res['playing']['frames_per_s']:.1f} frames/s (target {res['target_frames_per_s']:g}); "

@@ -227,6 +227,103 @@ def test_series_and_drawing():
         d.strips([0, 1], [0.5], [0.1, 0.2])
 
 
+# ---------------------------------------------------------------------- the raster drawing
+FEW = wl.Params(L=16.0, V0=4.0, friction_ratio=0.5, density=4 / 256)       # N = 4 particles, placed by hand
+
+
+def few(positions, species=(1, 1, -1, -1), velocities=None):
+    v = np.zeros((4, 2)) if velocities is None else velocities
+    return wl.Snapshot(np.asarray(positions, float), v, np.asarray(species), FEW.L, time=12.5)
+
+
+def test_the_raster_frame_has_the_frame_renderers_layout():
+    from warplane.live.raster import RasterFrame
+
+    for width in (256, 512, 768):
+        r = RasterFrame(FEW, width_px=width)
+        frame = r.render(few([(4, 4), (4, 12), (12, 4), (12, 12)]))
+        assert frame.shape == r.shape and frame.shape[1] == width and frame.shape[0] % 16 == 0
+        assert frame.dtype == np.uint8
+    d = Drawing(width_px=512)
+    assert d.backend == "raster" and d.frame(few([(4, 4)] * 4), FEW).shape == RasterFrame(FEW, width_px=512).shape
+    with pytest.raises(ValueError, match="L = 16"):
+        r.render(wl.Snapshot(np.zeros((4, 2)), np.zeros((4, 2)), np.array([1, 1, -1, -1]), 8.0))
+    with pytest.raises(ValueError, match="backend"):
+        Drawing(backend="svg")
+
+
+def test_the_species_colours_are_where_the_particles_are():
+    from warplane.live.raster import BACKGROUND, BLUE, EDGE, WHITE, RasterFrame
+
+    r = RasterFrame(FEW, width_px=768)                    # 19 px a sigma
+    frame = r.render(few([(4, 4), (4.3, 12), (12, 4.6), (11.5, 11.2)]))
+    px = lambda x, y: tuple(frame[r.pixel_of("particles", x, y)])      # noqa: E731
+    assert px(4, 4) == BLUE and px(4.3, 12) == BLUE
+    assert px(12, 4.6) == WHITE and px(11.5, 11.2) == WHITE
+    rim = [px(12 + 0.5 * np.cos(a) * 0.93, 4.6 + 0.5 * np.sin(a) * 0.93) for a in np.linspace(0, 6, 12)]
+    assert all(max(c) < 120 for c in rim) and EDGE in rim, rim   # the white disks' dark rim
+    assert px(8, 8) == BACKGROUND and px(4 + 0.7, 4) == BACKGROUND   # between and just outside the disks
+    assert px(4, 4 + 0.45) != BACKGROUND                  # inside the disk of diameter sigma ...
+    assert px(4, 4 + 0.56) == BACKGROUND                  # ... and not beyond it
+    blue = np.all(frame == BLUE, axis=-1).sum()
+    assert 2 * 0.8 * np.pi * (19 / 2) ** 2 < blue < 2 * 1.1 * np.pi * (19 / 2) ** 2   # two disks' area
+
+
+def test_a_disk_at_the_box_edge_wraps_round_the_periodic_box():
+    from warplane.live.raster import BACKGROUND, BLUE, RasterFrame
+
+    r = RasterFrame(FEW, width_px=768)
+    frame = r.render(few([(0.1, 8), (8, 15.9), (0.2, 0.2), (8, 8)], species=(1, 1, 1, -1)))
+    px = lambda x, y: tuple(frame[r.pixel_of("particles", x, y)])      # noqa: E731
+    assert px(0.1, 8) == BLUE and px(15.85, 8) == BLUE    # the part beyond x = 0 at the right edge
+    assert px(8, 15.9) == BLUE and px(8, 0.2) == BLUE     # beyond y = L at the bottom
+    for x, y in ((15.9, 15.9), (0.2, 15.9), (15.9, 0.2)):  # the corner disk in all four corners
+        assert px(x, y) == BLUE, (x, y)
+    assert px(15.3, 8) == BACKGROUND and px(8, 0.8) == BACKGROUND
+
+
+def test_the_velocity_field_is_drawn_as_arrows_coloured_by_speed():
+    from warplane.live.raster import RasterFrame
+
+    r = RasterFrame(FEW, width_px=512)
+    pos = [(3, 3), (3, 13), (13, 3), (13, 13)]
+    still = r.render(few(pos))
+    moving = r.render(few(pos, velocities=np.array([[4.0, 0.0], [0.0, 2.0], [-1.0, 0.0], [3.0, 3.0]])))
+    top, left, P = r.top, r.x2, r.P
+    still_field, field = still[top:top + P, left:left + P], moving[top:top + P, left:left + P]
+    assert np.all(still_field == 255)                       # no velocity: no arrows, a white panel
+    assert not np.array_equal(still_field, field) and np.all(still[:, :left] == moving[:, :left])
+    drawn = np.any(field != 255, axis=-1)
+    assert 4 * 10 < drawn.sum() < 4 * 400                   # four arrows, in the four occupied cells
+    assert drawn[r.pixel_of("field", 3, 3)[0] - top].any()  # the one at (3, 3) on its row
+    colours = {tuple(c) for c in field[drawn]}
+    assert tuple(r.lut[255]) in colours and tuple(r.lut[63]) in colours   # |v| = 4 = V0 and 1
+
+
+def test_the_strips_follow_the_series():
+    d = Drawing(width_px=512)
+    t = np.linspace(0.0, 50.0, 51)
+    low = d.strips(t, np.full(51, 0.1), np.full(51, 1.0), V0=4.0)
+    high = d.strips(t, np.full(51, 0.9), np.full(51, 1.0), V0=4.0)
+    assert low.shape == (150, 512, 3) and not np.array_equal(low, high)
+    blue = np.array([0x1F, 0x4F, 0xD1])
+    rows = lambda img: np.flatnonzero(np.all(img[:, :256] == blue, axis=-1).any(axis=1))   # noqa: E731
+    assert rows(high).max() < rows(low).min()               # Phi = 0.9 drawn above Phi = 0.1
+    assert np.array_equal(low, d.strips(t, np.full(51, 0.1), np.full(51, 1.0), V0=4.0))
+    longer = d.strips(np.linspace(0.0, 200.0, 51), np.full(51, 0.1), np.full(51, 1.0), V0=4.0)
+    assert not np.array_equal(low, longer)                  # a new time axis
+    gap = np.full(51, 1.0)
+    gap[20:30] = np.nan                                     # a gap in u_d is left out, not an error
+    assert d.strips(t, np.full(51, 0.1), gap, V0=4.0).shape == low.shape
+
+
+def test_the_matplotlib_drawing_stays_selectable():
+    d = Drawing(width_px=512, backend="matplotlib")
+    frame = d.frame(few([(4, 4), (4, 12), (12, 4), (12, 12)]), FEW)
+    strips = d.strips([0.0, 1.0], [0.2, 0.3], [0.0, 1.0], V0=4.0)
+    assert frame.shape[1] == strips.shape[1] == 512
+
+
 # ---------------------------------------------------------------------- the widgets (no browser)
 def test_the_view_forwards_sliders_and_buttons_and_redraws(tmp_path):
     pytest.importorskip("ipywidgets")
@@ -286,3 +383,27 @@ def test_the_frame_rate_benchmark_runs_and_writes_its_json(tmp_path):
     assert r["N"] == 256 and r["steps_per_frame"] == 20 and r["stepping"]["n"] == r["drawing"]["n"] == 2
     assert r["stepping"]["mean_s"] > 0 and r["drawing"]["mean_s"] > 0 and r["playing"]["frames"] >= 1
     assert r["sequential_frames_per_s"] == pytest.approx(1 / (r["stepping"]["mean_s"] + r["drawing"]["mean_s"]))
+
+
+def test_the_frame_rate_benchmark_needs_no_widgets_gsd_or_imageio(tmp_path):
+    """What a GPU machine with numpy, matplotlib, Pillow and warp only can run."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    code = f"""
+import importlib.abc, sys
+class Refuse(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("ipywidgets", "IPython", "gsd", "imageio", "imageio_ffmpeg", "tqdm"):
+            raise ImportError("refused: " + name)
+sys.meta_path.insert(0, Refuse())
+sys.argv = ["bench_live.py", "--out", {str(tmp_path / "live.json")!r}, "--L", "16", "--frames", "2",
+            "--seconds", "0.2", "--warmup", "10", "--steps-per-frame", "20", "--width", "256"]
+exec(compile(open({str(root / "benchmarks" / "bench_live.py")!r}).read(), "bench_live.py", "exec"))
+"""
+    env = {**__import__("os").environ, "PYTHONPATH": str(root)}
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert (tmp_path / "live.json").is_file() and "(raster)" in run.stdout

@@ -1,10 +1,12 @@
 """What the explorer draws, without widgets: the Fig. 2 frame of the current state (particles |
-coarse-grained velocity field, :class:`warplane.render.FrameRenderer`), the Phi(t) and u_d(t)
-strips, and their encoding as JPEG / PNG bytes for an image widget.
+coarse-grained velocity field), the Phi(t) and u_d(t) strips, and their encoding as JPEG / PNG bytes
+for an image widget.
 
-:class:`Drawing` keeps one frame renderer for the current parameters (the caption names V0 and
-a_y/a_x, the colour scale runs to V0) and builds a new one when they change; the strips are one
-small matplotlib figure on an Agg canvas, redrawn each frame.
+:class:`Drawing` keeps one frame drawer for the current parameters (the caption names V0 and
+a_y/a_x, the colour scale runs to V0) and builds a new one when they change.  By default it draws
+with numpy and Pillow (:mod:`warplane.live.raster`, a few ms a frame, so that a GPU's stepping is
+not held up); ``backend="matplotlib"`` draws the frame with :class:`warplane.render.FrameRenderer`
+and the strips with a small matplotlib figure, as the movies are drawn (tens of ms a frame).
 """
 
 from __future__ import annotations
@@ -13,16 +15,15 @@ import io
 import math
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from ..params import Params
-from ..render import FrameRenderer
 from ..validation import require_choice, require_int
+from .raster import RasterFrame, RasterStrips
 
-__all__ = ["Drawing", "encode_image", "IMAGE_FORMATS"]
+__all__ = ["Drawing", "encode_image", "IMAGE_FORMATS", "BACKENDS"]
 
 IMAGE_FORMATS = ("jpeg", "png")
+BACKENDS = ("raster", "matplotlib")
 _DPI = 100.0
 
 
@@ -70,14 +71,26 @@ class Drawing:
         Coarse-graining cell of the velocity field, in sigma (as :class:`~warplane.render.FrameRenderer`).
     strip_height_px : int, default 150
         Height of the strips figure, in [80, 1000].
+    backend : {"raster", "matplotlib"}, default "raster"
+        "raster": numpy and Pillow (:mod:`warplane.live.raster`), ~6 ms for frame and strips at
+        L = 80 and 768 px on one CPU core; "matplotlib": :class:`warplane.render.FrameRenderer` and
+        a matplotlib figure (~50 ms), the look of the movies.
     """
 
-    def __init__(self, width_px: int = 768, cell_size: float = 2.0, strip_height_px: int = 150):
+    def __init__(self, width_px: int = 768, cell_size: float = 2.0, strip_height_px: int = 150,
+                 backend: str = "raster"):
         self.width_px = require_int("width_px", width_px, 256, 3840, multiple=16)
         self.cell_size = cell_size
         self.strip_height_px = require_int("strip_height_px", strip_height_px, 80, 1000)
-        FrameRenderer(None, cell_size=cell_size, width_px=self.width_px).close()   # check the options now
-        self._renderer: FrameRenderer | None = None
+        self.backend = require_choice("backend", backend, BACKENDS)
+        if self.backend == "matplotlib":      # warplane.render (and its movie and trajectory packages) only here
+            from ..render import FrameRenderer
+
+            FrameRenderer(None, cell_size=cell_size, width_px=self.width_px).close()   # check the options now
+        elif not (isinstance(cell_size, (int, float)) and not isinstance(cell_size, bool)
+                  and math.isfinite(cell_size) and cell_size > 0):
+            raise ValueError(f"cell_size must be a positive number, got {cell_size!r}")
+        self._renderer = None
         self._renderer_params: Params | None = None
         self._strips = None
 
@@ -91,17 +104,33 @@ class Drawing:
             The state to draw (its L and N those of ``params``).
         params : warplane.Params
             The parameters it runs with: the caption (V0, a_y/a_x) and the colour scale (0 .. V0); a
-            change builds a new :class:`~warplane.render.FrameRenderer`.
+            change builds a new frame drawer.
         """
         if self._renderer is None or params != self._renderer_params:
-            if self._renderer is not None:
-                self._renderer.close()
-            self._renderer = FrameRenderer(params, cell_size=self.cell_size, width_px=self.width_px)
+            self._close_renderer()
+            if self.backend == "raster":
+                if not isinstance(params, Params):
+                    raise ValueError(f"params must be a warplane.Params, got {type(params).__name__}")
+                if not 0 < self.cell_size <= params.L:
+                    raise ValueError(f"cell_size must be in (0, L = {params.L:g}], got {self.cell_size!r}")
+                self._renderer = RasterFrame(params, cell_size=self.cell_size, width_px=self.width_px)
+            else:
+                from ..render import FrameRenderer
+
+                self._renderer = FrameRenderer(params, cell_size=self.cell_size, width_px=self.width_px)
             self._renderer_params = params
         return self._renderer.render(snapshot)
 
+    def _close_renderer(self) -> None:
+        if self._renderer is not None and not isinstance(self._renderer, RasterFrame):
+            self._renderer.close()
+        self._renderer = None
+
     # ------------------------------------------------------------------ the strips
     def _build_strips(self) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
         W, H = self.width_px, self.strip_height_px
         fig = Figure(figsize=(W / _DPI, H / _DPI), dpi=_DPI, facecolor="white")
         canvas = FigureCanvasAgg(fig)
@@ -147,15 +176,19 @@ class Drawing:
         V0 : float or None
             Top of the u_d axis at least (the drift of a box of perfect lanes); None: the data's.
         """
-        if self._strips is None:
-            self._build_strips()
-        fig, canvas, axes, lines = self._strips
         t = np.asarray(time, dtype=float)
         series = (np.asarray(order_parameter, dtype=float), np.asarray(drift_velocity, dtype=float))
         if any(len(s) != len(t) for s in series):
             raise ValueError(f"time, order_parameter and drift_velocity must have one length, got "
                              f"{len(t)}, {len(series[0])}, {len(series[1])}")
         limits = self._strip_limits_of(t, series[1], V0)
+        if self.backend == "raster":
+            if self._strips is None:
+                self._strips = RasterStrips(self.width_px, self.strip_height_px)
+            return self._strips.draw(t, series[0], series[1], limits)
+        if self._strips is None:
+            self._build_strips()
+        fig, canvas, axes, lines = self._strips
         if limits != self._strip_limits:     # axes and ticks drawn again, kept as the background
             for ax in axes:
                 ax.set_xlim(limits[0], limits[1])
@@ -171,7 +204,5 @@ class Drawing:
 
     def close(self) -> None:
         """Release the figures."""
-        if self._renderer is not None:
-            self._renderer.close()
-        self._renderer = None
+        self._close_renderer()
         self._strips = None

@@ -374,7 +374,7 @@ class Explorer:
             frames = list(self._snapshots)
         if not frames:
             raise ValueError("no frames to write yet: advance or play the explorer first")
-        draw = Drawing(width_px=renderer_options.pop("width_px", 768), **renderer_options)
+        draw = Drawing(width_px=renderer_options.pop("width_px", 768), backend="matplotlib", **renderer_options)
         try:
             with MovieWriter(path, fps=fps) as movie:
                 for snap, params in frames:
