@@ -72,8 +72,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--seconds", type=float, default=5.0, help="wall time of the playing measurement")
     ap.add_argument("--warmup", type=int, default=2000, help="steps run before timing")
     ap.add_argument("--backend", default="raster", choices=("raster", "matplotlib"), help="how the pictures are drawn")
+    ap.add_argument("--compare", choices=("raster", "matplotlib"), default=None,
+                    help="also time the drawing with this backend, on the same state (a baseline of the same run)")
     a = ap.parse_args(argv)
 
+    load_start = os.getloadavg()
     p = wl.Params(L=a.L, V0=5.0, friction_ratio=0.2)
     sim = wl.Simulation(p, device=a.device, seed=0)
     sim.run(a.warmup)
@@ -93,6 +96,17 @@ def main(argv=None) -> dict:
         nbytes.append(draw_once(ex, drawing))
         draw_s.append(time.perf_counter() - t0)
 
+    compared = None
+    if a.compare:
+        other = Drawing(width_px=a.width, backend=a.compare)
+        draw_once(ex, other)
+        cmp_s = []
+        for _ in range(a.frames):
+            t0 = time.perf_counter()
+            draw_once(ex, other)
+            cmp_s.append(time.perf_counter() - t0)
+        compared = {"backend": a.compare, **summary(cmp_s)}
+
     frames = []
     ex.add_listener(lambda e: (draw_once(e, drawing), frames.append(time.perf_counter())))
     t0 = time.perf_counter()
@@ -106,13 +120,15 @@ def main(argv=None) -> dict:
     res = {
         "benchmark": "bench_live",
         "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "machine": {"cpu": cpu_name(), "cores": os.cpu_count(), "load_average_at_end": os.getloadavg(),
+        "machine": {"cpu": cpu_name(), "cores": os.cpu_count(), "load_average_at_start": load_start,
+                    "load_average_at_end": os.getloadavg(),
                     "python": sys.version.split()[0], "platform": platform.platform()},
         "device": sim.device, "precision": sim.precision,
         "L": a.L, "N": p.N, "V0": p.V0, "friction_ratio": p.friction_ratio, "ax": p.ax,
         "steps_per_frame": a.steps_per_frame, "width_px": a.width, "backend": a.backend, "frames_timed": a.frames,
         "stepping": {**st, "steps_per_s": a.steps_per_frame / st["mean_s"], "frames_per_s": 1.0 / st["mean_s"]},
         "drawing": {**dr, "frames_per_s": 1.0 / dr["mean_s"], "bytes_per_frame": statistics.fmean(nbytes)},
+        "drawing_compared": compared,
         "sequential_frames_per_s": 1.0 / (st["mean_s"] + dr["mean_s"]),
         "playing": {"frames": played, "wall_s": wall, "frames_per_s": played / wall,
                     "steps_per_s": played * a.steps_per_frame / wall},
@@ -121,11 +137,12 @@ def main(argv=None) -> dict:
     res["meets_target"] = res["playing"]["frames_per_s"] >= res["target_frames_per_s"]
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(res, indent=2) + "\n")
+    vs = f" ({a.compare}: {1e3 * compared['mean_s']:.1f})" if compared else ""
     print(f"L = {a.L:g} (N = {p.N}) on {sim.device}, {a.steps_per_frame} steps/frame, {a.width} px ({a.backend}): "
           f"stepping {1e3 * st['mean_s']:.1f} ms/frame ({res['stepping']['steps_per_s']:,.0f} steps/s), "
-          f"drawing {1e3 * dr['mean_s']:.1f} ms/frame, sequential {res['sequential_frames_per_s']:.1f} frames/s, "
+          f"drawing {1e3 * dr['mean_s']:.1f} ms/frame{vs}, sequential {res['sequential_frames_per_s']:.1f} frames/s, "
           f"playing {res['playing']['frames_per_s']:.1f} frames/s (target {res['target_frames_per_s']:g}); "
-          f"load average {os.getloadavg()[0]:.2f}")
+          f"load average {load_start[0]:.2f} at the start, {os.getloadavg()[0]:.2f} at the end")
     return res
 
 
