@@ -11,7 +11,7 @@ At the Fig. 2 point (V0 = 5, a_y/a_x = 0.2, a_x = 1) after ``--warmup`` steps, i
 * **stepping**: one chunk of the model, ``Explorer.advance(1)`` with no listener (the steps, the
   last-good-state copy, the thermo read-out and the kept snapshot), ``--frames`` times;
 * **drawing**: what the widget view does after a chunk (:meth:`warplane.live.ExplorerView.redraw`
-  without a browser): the snapshot, the Fig. 2 frame, the Phi / u_d strips and their JPEG encoding,
+  without a browser): the snapshot (the one the chunk kept), the Fig. 2 frame, the Phi / u_d strips and their JPEG encoding,
   ``--frames`` times, with ``--backend`` ``raster`` (numpy + Pillow, the explorer's) or ``matplotlib``
   (the movies' :class:`warplane.render.FrameRenderer`);
 * **playing**: ``Explorer.play()`` with the drawing as its listener, frames counted over ``--seconds``
@@ -51,7 +51,7 @@ def draw_once(ex: Explorer, drawing: Drawing) -> int:
     """The view's redraw without widgets; returns the bytes it would send."""
     p = ex.params
     ser = ex.series()
-    frame = encode_image(drawing.frame(ex.sim.snapshot(), p))
+    frame = encode_image(drawing.frame(ex.snapshot(), p))
     strips = encode_image(drawing.strips(ser["time"], ser["order_parameter"], ser["drift_velocity"], V0=p.V0))
     return len(frame) + len(strips)
 

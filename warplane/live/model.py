@@ -161,6 +161,14 @@ class Explorer:
         return {"step": rows[:, 0].astype(np.int64), "time": rows[:, 1], "order_parameter": rows[:, 2],
                 "drift_velocity": rows[:, 3]}
 
+    def snapshot(self):
+        """The current state as a :class:`warplane.Snapshot`: the one kept after the last chunk while it
+        is still current (no second copy from the engine for the pictures), else a new one."""
+        with self._lock:
+            if self._snapshots and self._snapshots[-1][0].step == self.sim.step:
+                return self._snapshots[-1][0]
+            return self.sim.snapshot()
+
     @property
     def movie_snapshots(self) -> list:
         """The snapshots of the last chunks kept for :meth:`write_movie` (oldest first)."""

@@ -1,21 +1,17 @@
 """The explorer's pictures drawn with numpy and Pillow, fast enough for a GPU's frame rate.
 
-:class:`RasterFrame` draws the Fig. 2 frame like :class:`warplane.render.FrameRenderer` (particles |
-coarse-grained velocity field, colour bar, caption with t, V0 and a_y/a_x) and :class:`RasterStrips`
-the Phi(t) and u_d(t) strips, each in a few milliseconds where matplotlib takes tens:
+:class:`RasterFrame` draws the Fig. 2 frame laid out as :class:`warplane.render.FrameRenderer` does
+(particles | coarse-grained velocity field, colour bar, caption with t, V0 and a_y/a_x), and
+:class:`RasterStrips` the Phi(t) and u_d(t) strips, in a few ms where matplotlib takes tens:
 
-* the axes, ticks, titles, colour bar and caption are drawn once with Pillow into a background, kept
-  until the parameters (or the strips' axis limits) change;
-* the particles are precomputed antialiased disk stamps (diameter sigma, 4 x 4 sub-pixel phases,
-  s = +1 blue, s = -1 white with a thin dark edge, the colours of warplane's renderer), summed into
-  coverage maps by index arithmetic (``numpy.bincount``) on a canvas with a margin that is folded back
-  onto the opposite side, so a disk at the box edge wraps as in the periodic box;
-* the velocity field (:func:`warplane.analysis.velocity_field`) is unit arrows coloured by ``|<v>|``
-  (matplotlib's colormap as a lookup table), their shafts and heads a fixed set of sample points
-  rotated and written into the image by fancy indexing;
-* the strips are Pillow polylines over a cached background.
-
-The text font is matplotlib's DejaVu Sans (Pillow's default font where it is missing).
+* axes, ticks, titles, colour bar and caption are drawn once with Pillow into a kept background;
+* particles: antialiased disk stamps (diameter sigma, 4 x 4 sub-pixel phases; s = +1 blue, s = -1
+  white with a thin dark edge, the renderer's colours) summed into coverage maps by index arithmetic
+  (``numpy.add.at``) on a canvas whose margin is folded onto the opposite side (the periodic box);
+  the three coverages, 16 levels each, index a palette of their blends;
+* velocity field (:func:`warplane.analysis.velocity_field`): unit arrows coloured by ``|<v>|`` (the
+  matplotlib colormap as a table), a fixed set of sample points rotated and written by fancy indexing;
+* strips: Pillow polylines over a kept background.  Text: matplotlib's DejaVu Sans.
 """
 
 from __future__ import annotations
@@ -31,12 +27,9 @@ from ..params import Params
 
 __all__ = ["RasterFrame", "RasterStrips"]
 
-BLUE = (0x1F, 0x4F, 0xD1)       # s = +1 (warplane.render._panels.BLUE)
-WHITE = (0xFF, 0xFF, 0xFF)      # s = -1
-EDGE = (0x26, 0x26, 0x26)       # the white disks' edge
-BACKGROUND = (0xC8, 0xC8, 0xC8)  # particle panel (voids)
-INK = (0x20, 0x20, 0x20)
-GRID = (0xE4, 0xE4, 0xE4)
+# the colours of warplane.render._panels: s = +1, s = -1, the white disks' edge, the particle panel
+BLUE, WHITE, EDGE, BACKGROUND = (0x1F, 0x4F, 0xD1), (0xFF, 0xFF, 0xFF), (0x26, 0x26, 0x26), (0xC8, 0xC8, 0xC8)
+INK, GRID = (0x20, 0x20, 0x20), (0xE4, 0xE4, 0xE4)
 _PHASES = 4                     # sub-pixel positions of a disk stamp, per axis
 _LEVELS = 16                    # coverage levels of each of the three disk layers
 
@@ -46,25 +39,19 @@ def _palette() -> np.ndarray:
     level of coverage (index (blue * LEVELS + edge) * LEVELS + white), as matplotlib paints them."""
     a = np.linspace(0.0, 1.0, _LEVELS)
     c = np.broadcast_to(np.asarray(BACKGROUND, float), (_LEVELS, _LEVELS, _LEVELS, 3)).copy()
-    for axis, ink in enumerate((BLUE, EDGE, WHITE)):
-        shape = [1, 1, 1, 1]
-        shape[axis] = _LEVELS
-        w = a.reshape(shape)
+    for w, ink in zip((a[:, None, None, None], a[:, None, None], a[:, None]), (BLUE, EDGE, WHITE)):
         c += w * (np.asarray(ink, float) - c)
     return (c.reshape(-1, 3) + 0.5).astype(np.uint8)
 
 
 def _font(px: float):
-    size = max(6, int(round(px)))
-    try:
+    try:                                       # the font of the matplotlib pictures
         import matplotlib
 
-        return ImageFont.truetype(os.path.join(matplotlib.get_data_path(), "fonts", "ttf", "DejaVuSans.ttf"), size)
+        path = os.path.join(matplotlib.get_data_path(), "fonts", "ttf", "DejaVuSans.ttf")
+        return ImageFont.truetype(path, max(6, round(px)))
     except (ImportError, OSError):      # pragma: no cover - matplotlib ships the font
-        try:
-            return ImageFont.load_default(size)
-        except TypeError:
-            return ImageFont.load_default()
+        return ImageFont.load_default()
 
 
 def _text(draw, xy, text: str, font, anchor: str = "la", fill=INK) -> None:
@@ -102,7 +89,7 @@ def disk_stamps(diameter_px: float, inner_px: float, phases: int = _PHASES, supe
     centred at ``(qx + 0.5) / phases`` right and ``(qy + 0.5) / phases`` up of a pixel's lower left
     corner; offset (dy, dx) is the pixel (row up, column) relative to that pixel; values are the
     covered fraction of each pixel (float32)."""
-    h = int(math.ceil(0.5 * diameter_px)) + 1
+    h = math.ceil(0.5 * diameter_px) + 1
     k = 2 * h + 1
     sub = (np.arange(k * supersample) + 0.5) / supersample - h           # sub-sample coordinates
     outer = np.empty((phases, phases, k, k), np.float32)
@@ -123,8 +110,7 @@ class _Disks:
     """Coverage maps of the disks of one P x P pixel panel of a periodic box of side L."""
 
     def __init__(self, P: int, L: float, sigma: float):
-        self.P, self.L = P, float(L)
-        self.scale = P / self.L
+        self.P, self.scale = P, P / float(L)
         d = sigma * self.scale
         edge = min(max(0.6, d / 14.0), 0.25 * d)     # as FrameRenderer's discs
         self.offsets, self.outer, self.inner = disk_stamps(d, d - 2.0 * edge)
@@ -134,15 +120,15 @@ class _Disks:
         # stamps in palette levels, so that the summed coverage + 0.5, cut at LEVELS - 0.5, truncates to a level
         self.outer, self.inner = ((_LEVELS - 1) * np.stack([self.outer, self.inner])).astype(np.float64)
 
-    def _buffers(self, n: int) -> None:
+        self._n = None
+
+    def _buffers(self, n: int, n_white: int) -> None:
         m = len(self.flat_offsets)
-        self._n = n
-        self._canvas = np.zeros((3, self.side, self.side))
-        self._flat = np.empty((n, m), np.intp)
-        self._weights = np.empty((n, m))
-        self._c = np.empty((n, 2))
-        self._base = np.empty((n, 2), np.intp)
+        self._n, self._canvas = (n, n_white), np.zeros((3, self.side, self.side))
         self._levels = np.empty((3, self.P, self.P), np.int32)
+        self._flat = [np.empty((k, m), np.intp) for k in (n, n_white)]
+        self._weights = [np.empty((k, m)) for k in (n, n_white)]
+        self._c, self._base = np.empty((n, 2)), np.empty((n, 2), np.intp)
 
     def levels(self, positions: np.ndarray, plus: np.ndarray) -> np.ndarray:
         """(blue, edge, white) coverage as levels 0 .. LEVELS - 1 of the palette, (3, P, P) int32 (a
@@ -150,10 +136,10 @@ class _Disks:
 
         Every large array is a buffer kept between frames: fresh ones of a megabyte each frame cost
         more in page faults than the arithmetic."""
-        n = len(positions)
-        if getattr(self, "_n", None) != n:
-            self._buffers(n)
-        c, base, flat, w, canvas = self._c, self._base, self._flat, self._weights, self._canvas
+        white = np.flatnonzero(~plus)
+        if self._n != (len(positions), len(white)):
+            self._buffers(len(positions), len(white))
+        c, base, canvas = self._c, self._base, self._canvas
         np.multiply(positions, self.scale, out=c)
         c %= self.P
         np.copyto(base, c, casting="unsafe")                 # c >= 0: truncation is floor
@@ -166,17 +152,14 @@ class _Disks:
         m, P = self.margin, self.P
         canvas.fill(0.0)
         canvas[:, m:m + P, m:m + P] = 0.5                   # rounding to the nearest level
-        flat_canvas = canvas.reshape(-1)
-        # blue disks into layer 0, white ones into layer 1 (their dark edge: the full disk) ...
-        np.add(np.where(plus, centre, centre + A)[:, None], self.flat_offsets[None, :], out=flat)
-        np.take(self.outer, phase, axis=0, out=w)
-        np.add.at(flat_canvas, flat.reshape(-1), w.reshape(-1))
-        # ... and their white inside into layer 2 (the blue ones' weights zero)
-        np.add(np.where(plus, centre, centre + 2 * A)[:, None], self.flat_offsets[None, :], out=flat)
-        np.take(self.inner, phase, axis=0, out=w)
-        w *= ~plus[:, None]
-        np.add.at(flat_canvas, flat.reshape(-1), w.reshape(-1))
-        m, P = self.margin, self.P                           # the margins folded onto the opposite sides
+        # blue disks into layer 0, white ones into layer 1 (their dark edge: the full disk), and the
+        # white ones' inside into layer 2
+        passes = ((np.where(plus, centre, centre + A), self.outer, phase),
+                  (centre[white] + 2 * A, self.inner, phase[white]))
+        for (start, stamps, ph), flat, w in zip(passes, self._flat, self._weights):
+            np.add(start[:, None], self.flat_offsets[None, :], out=flat)
+            np.take(stamps, ph, axis=0, out=w)
+            np.add.at(canvas.reshape(-1), flat.reshape(-1), w.reshape(-1))
         canvas[:, P:P + m, :] += canvas[:, :m, :]          # the margins folded onto the opposite sides
         canvas[:, m:2 * m, :] += canvas[:, P + m:, :]
         canvas[:, :, P:P + m] += canvas[:, :, :m]
@@ -194,26 +177,21 @@ class _Arrows:
     def __init__(self, cell_px: float, n: int, origin: int, P: int, W: int, H: int):
         length, width = 0.8 * cell_px, max(1.0, 0.12 * cell_px)      # as FrameRenderer's quiver
         head_len, head_w = min(3.6 * 0.12 * cell_px, 0.5 * length), max(3.2 * 0.12 * cell_px, 2.0)
-        step = 0.7
-        pts = []
-        base = 0.5 * length - head_len
-        for s in np.arange(-0.5 * length, base + 1e-9, step):           # the shaft
-            for p in np.arange(-0.5 * (width - 1), 0.5 * (width - 1) + 1e-9, step):
-                pts.append((s, p))
-        for s in np.arange(base, 0.5 * length + 1e-9, step):            # the head, a filled triangle
-            half = 0.5 * (head_w - 1) * (0.5 * length - s) / head_len
-            for p in np.arange(-half, half + 1e-9, step):
-                pts.append((s, p))
+        step, base = 0.7, 0.5 * length - head_len
+        pts = [(a, b) for a in np.arange(-0.5 * length, base + 1e-9, step)             # the shaft
+               for b in np.arange(-0.5 * (width - 1), 0.5 * (width - 1) + 1e-9, step)]
+        for a in np.arange(base, 0.5 * length + 1e-9, step):                       # the head, a filled triangle
+            half = 0.5 * (head_w - 1) * (0.5 * length - a) / head_len
+            pts += [(a, b) for b in np.arange(-half, half + 1e-9, step)]
         self.s, self.p = (np.array(pts).T).astype(np.float32)
-        self.n, self.P, self.W, self.origin = n, P, W, origin
+        self.n, self.P, self.W, self.origin, self.trash = n, P, W, origin, H * W   # trash: the pixel after the image
         centres = ((np.arange(n) + 0.5) * cell_px).astype(np.float32)
         self.cx = np.tile(centres, n)[:, None]                          # cell k = j * n + i at (x[i], y[j])
         self.cy = np.repeat(centres, n)[:, None]
-        M = len(self.s)
-        self.x, self.y, self.t = (np.empty((n * n, M), np.float32) for _ in range(3))
-        self.ix, self.iy = np.empty((n * n, M), np.intp), np.empty((n * n, M), np.intp)
-        self.colours = np.empty((n * n, M, 3), np.uint8)
-        self.trash = H * W                      # the pixel after the image
+        shape = (n * n, len(self.s))
+        self.x, self.y, self.t = (np.empty(shape, np.float32) for _ in range(3))
+        self.ix, self.iy = np.empty(shape, np.intp), np.empty(shape, np.intp)
+        self.colours = np.empty((*shape, 3), np.uint8)
 
     def pixels(self, ux, uy, empty) -> np.ndarray:
         """Flat pixel index of every sample point of the arrows along (ux, uy) (n * n, M); the empty
@@ -230,12 +208,10 @@ class _Arrows:
         y += self.cy
         np.clip(x, 0, self.P - 1, out=x)
         np.clip(y, 0, self.P - 1, out=y)
-        np.copyto(ix, x, casting="unsafe")
+        np.copyto(ix, x, casting="unsafe")                 # >= 0: truncation is floor
         np.copyto(iy, y, casting="unsafe")
-        np.subtract(self.P - 1, iy, out=iy)
-        iy *= self.W
+        np.subtract(self.origin + (self.P - 1) * self.W, iy * self.W, out=iy)   # image rows run down
         ix += iy
-        ix += self.origin
         ix[empty] = self.trash
         return ix
 
@@ -261,7 +237,7 @@ class RasterFrame:
         if not isinstance(params, Params):
             raise ValueError(f"params must be a warplane.Params, got {type(params).__name__}")
         self.params, self.cell_size, self.width_px = params, float(cell_size), int(width_px)
-        self.lut = (np.asarray(matplotlib.colormaps[cmap](np.linspace(0.0, 1.0, 256)))[:, :3] * 255 + 0.5).astype(np.uint8)
+        self.lut = (matplotlib.colormaps[cmap](np.linspace(0.0, 1.0, 256))[:, :3] * 255 + 0.5).astype(np.uint8)
         self.speed_max = params.V0 if params.V0 > 0 else 1.0
         W = self.width_px
         s = W / 1024.0
@@ -269,24 +245,20 @@ class RasterFrame:
         cap, bot, top = 34 * s, 28 * s, 8 * s
         self.P = P = int((W - lm - gap - cbgap - cbw - cbr - rm) / 2.0)
         self.height_px = H = int(16 * math.ceil((P + cap + bot + top) / 16.0))
-        self.top = int(round(cap + top + (H - (P + cap + bot + top)) / 2.0))
-        self.x1 = int(round(lm))
-        self.x2 = self.x1 + P + int(round(gap))
-        self.cb = (self.x2 + P + int(round(cbgap)), max(4, int(round(cbw))))
-        self._s, self._cap_y = s, int(round(0.5 * cap))
-        self.font = _font(12.5 * s)
-        self.small = _font(0.9 * 12.5 * s)
-        self.caption_font = _font(1.1 * 12.5 * s)
+        self.top = round(cap + top + (H - (P + cap + bot + top)) / 2.0)
+        self.x1, self.x2 = round(lm), round(lm) + P + round(gap)
+        self.cb = (self.x2 + P + round(cbgap), max(4, round(cbw)))
+        self._s, self._cap_y = s, round(0.5 * cap)
+        self.font, self.small, self.caption_font = _font(12.5 * s), _font(0.9 * 12.5 * s), _font(1.1 * 12.5 * s)
         self.disks = _Disks(P, params.L, params.sigma)
         self.background = self._draw_background()
         self._palette = _palette()
         self._arrows = None
-        self._time_box = (self.x1, 0, self.x1 + int(W * 0.3), 2 * self._cap_y)
+        title_top = self.top - 3 * s - 1 - self.font.getmetrics()[0]       # the time label's box ends above it
+        self._time_box = (self.x1, 0, self.x1 + int(W * 0.3), max(self._cap_y + 1, min(2 * self._cap_y, int(title_top))))
         self._time_image = Image.new("RGB", (self._time_box[2] - self._time_box[0], self._time_box[3]), "white")
 
-    @property
-    def shape(self) -> tuple[int, int, int]:
-        return (self.height_px, self.width_px, 3)
+    shape = property(lambda self: (self.height_px, self.width_px, 3), doc="(H, W, 3) of the frames")
 
     def pixel_of(self, panel: str, x, y):
         """Image (row, col) of data point(s) (x, y), in sigma, in the ``"particles"`` or ``"field"`` panel."""
@@ -302,8 +274,7 @@ class RasterFrame:
         W, H, P, s, p = self.width_px, self.height_px, self.P, self._s, self.params
         im = Image.new("RGB", (W, H), "white")
         d = ImageDraw.Draw(im)
-        y0, tick = self.top, max(2, int(round(3 * s)))
-        L = p.L
+        y0, tick, L = self.top, max(2, round(3 * s)), p.L
         for x0, title in ((self.x1, "particles"), (self.x2, "velocity field")):
             d.rectangle([x0 - 1, y0 - 1, x0 + P, y0 + P], outline=INK)
             _text(d, (x0 + P / 2, y0 - 3 * s - 1), title, self.font, "mb")
@@ -319,7 +290,7 @@ class RasterFrame:
         im.paste(Image.fromarray(np.repeat(ramp[:, None, :], cw, axis=1)), (cx, y0))
         d.rectangle([cx - 1, y0 - 1, cx + cw, y0 + P], outline=INK)
         for v in _nice_ticks(0.0, self.speed_max, 5):
-            py = y0 + P - int(round(v / self.speed_max * P))
+            py = y0 + P - round(v / self.speed_max * P)
             d.line([cx + cw, py, cx + cw + tick, py], fill=INK)
             _text(d, (cx + cw + tick + 2, py), _label(v), self.small, "lm")
         lab = Image.new("RGB", (int(self.font.getlength("|<v>|")) + 4, self.font.size + 6), "white")
@@ -344,10 +315,9 @@ class RasterFrame:
         P, y0 = self.P, self.top
         lv = self.disks.levels(np.asarray(snapshot.positions, dtype=np.float64), np.asarray(snapshot.species) > 0)
         code = lv[0]                                       # palette entry (blue * LEVELS + edge) * LEVELS + white
-        code *= _LEVELS
-        code += lv[1]
-        code *= _LEVELS
-        code += lv[2]
+        for k in (1, 2):
+            code *= _LEVELS
+            code += lv[k]
         np.take(self._palette, code[::-1], axis=0, out=img[y0:y0 + P, self.x1:self.x1 + P], mode="clip")
         self._draw_field(buf.reshape(-1, 3), velocity_field(snapshot, cell_size=self.cell_size))
         self._draw_time(img, float(getattr(snapshot, "time", 0.0)))
@@ -390,14 +360,12 @@ class RasterStrips:
     def __init__(self, width_px: int = 768, height_px: int = 150):
         W, H = self.width_px, self.height_px = int(width_px), int(height_px)
         s = W / 768.0
-        self.font = _font(8.0 * s * 100 / 72)
-        self.small = _font(0.85 * 8.0 * s * 100 / 72)
+        self.font, self.small = _font(8.0 * s * 100 / 72), _font(0.85 * 8.0 * s * 100 / 72)
         aw = 0.92 * W / 2.18
         left = [0.07 * W, 0.07 * W + 1.18 * aw]
-        self.boxes = [(int(round(x)), int(round(0.14 * H)), int(round(x + aw)), int(round(0.72 * H))) for x in left]
-        self.line_width = max(1, int(round(1.4 * s)))
-        self._limits = None
-        self._background = None
+        self.boxes = [(round(x), round(0.14 * H), round(x + aw), round(0.72 * H)) for x in left]
+        self.line_width = max(1, round(1.4 * s))
+        self._limits = self._background = None
 
     def _draw_background(self, limits) -> Image.Image:
         t0, t1, u0, u1 = limits
@@ -427,7 +395,8 @@ class RasterStrips:
         t0, t1, u0, u1 = limits
         im = self._background.copy()
         d = ImageDraw.Draw(im)
-        for (x0, y0, x1, y1), y, (lo, hi), colour in zip(self.boxes, (phi, ud), ((0.0, 1.0), (u0, u1)), self.COLOURS):
+        boxes = self.boxes if len(t) else []
+        for (x0, y0, x1, y1), y, (lo, hi), colour in zip(boxes, (phi, ud), ((0.0, 1.0), (u0, u1)), self.COLOURS):
             px = x0 + (t - t0) * ((x1 - x0) / (t1 - t0))
             py = y1 - (np.clip(y, lo, hi) - lo) * ((y1 - y0) / (hi - lo))
             good = np.isfinite(py)

@@ -92,7 +92,7 @@ class ExplorerView:
         t0 = _time.perf_counter()
         ex = self.explorer
         p = ex.params
-        snap = ex.sim.snapshot()
+        snap = ex.snapshot()
         ser = ex.series()
         self.frame.value = encode_image(self.drawing.frame(snap, p))
         self.strips.value = encode_image(self.drawing.strips(ser["time"], ser["order_parameter"],
