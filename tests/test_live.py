@@ -227,6 +227,18 @@ def test_series_and_drawing():
         d.strips([0, 1], [0.5], [0.1, 0.2])
 
 
+def test_the_pictures_take_the_snapshot_the_chunk_kept_while_it_is_current():
+    ex = Explorer(fresh(), steps_per_frame=SPF)
+    first = ex.snapshot()
+    assert first.step == 0 and np.array_equal(first.positions, ex.sim.snapshot().positions)
+    ex.advance(2)
+    assert ex.snapshot() is ex.movie_snapshots[-1] and ex.snapshot().step == 2 * SPF
+    ex.sim.run(5)                                           # stepped past it by hand: a new one
+    assert ex.snapshot().step == 2 * SPF + 5 and np.array_equal(ex.snapshot().positions, ex.sim.snapshot().positions)
+    ex.reset()
+    assert ex.snapshot().step == 0 and np.array_equal(ex.snapshot().positions, first.positions)
+
+
 # ---------------------------------------------------------------------- the raster drawing
 FEW = wl.Params(L=16.0, V0=4.0, friction_ratio=0.5, density=4 / 256)       # N = 4 particles, placed by hand
 
