@@ -269,7 +269,7 @@ def test_the_species_colours_are_where_the_particles_are():
 
     r = RasterFrame(FEW, width_px=768)                    # 19 px a sigma
     frame = r.render(few([(4, 4), (4.3, 12), (12, 4.6), (11.5, 11.2)]))
-    px = lambda x, y: tuple(frame[r.pixel_of("particles", x, y)])      # noqa: E731
+    px = lambda x, y: tuple(frame[r.pixel_of("particles", x, y)])
     assert px(4, 4) == BLUE and px(4.3, 12) == BLUE
     assert px(12, 4.6) == WHITE and px(11.5, 11.2) == WHITE
     rim = [px(12 + 0.5 * np.cos(a) * 0.93, 4.6 + 0.5 * np.sin(a) * 0.93) for a in np.linspace(0, 6, 12)]
@@ -286,7 +286,7 @@ def test_a_disk_at_the_box_edge_wraps_round_the_periodic_box():
 
     r = RasterFrame(FEW, width_px=768)
     frame = r.render(few([(0.1, 8), (8, 15.9), (0.2, 0.2), (8, 8)], species=(1, 1, 1, -1)))
-    px = lambda x, y: tuple(frame[r.pixel_of("particles", x, y)])      # noqa: E731
+    px = lambda x, y: tuple(frame[r.pixel_of("particles", x, y)])
     assert px(0.1, 8) == BLUE and px(15.85, 8) == BLUE    # the part beyond x = 0 at the right edge
     assert px(8, 15.9) == BLUE and px(8, 0.2) == BLUE     # beyond y = L at the bottom
     for x, y in ((15.9, 15.9), (0.2, 15.9), (15.9, 0.2)):  # the corner disk in all four corners
@@ -319,7 +319,7 @@ def test_the_strips_follow_the_series():
     high = d.strips(t, np.full(51, 0.9), np.full(51, 1.0), V0=4.0)
     assert low.shape == (150, 512, 3) and not np.array_equal(low, high)
     blue = np.array([0x1F, 0x4F, 0xD1])
-    rows = lambda img: np.flatnonzero(np.all(img[:, :256] == blue, axis=-1).any(axis=1))   # noqa: E731
+    rows = lambda img: np.flatnonzero(np.all(img[:, :256] == blue, axis=-1).any(axis=1))
     assert rows(high).max() < rows(low).min()               # Phi = 0.9 drawn above Phi = 0.1
     assert np.array_equal(low, d.strips(t, np.full(51, 0.1), np.full(51, 1.0), V0=4.0))
     longer = d.strips(np.linspace(0.0, 200.0, 51), np.full(51, 0.1), np.full(51, 1.0), V0=4.0)
@@ -416,6 +416,6 @@ sys.argv = ["bench_live.py", "--out", {str(tmp_path / "live.json")!r}, "--L", "1
 exec(compile(open({str(root / "benchmarks" / "bench_live.py")!r}).read(), "bench_live.py", "exec"))
 """
     env = {**__import__("os").environ, "PYTHONPATH": str(root)}
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300, check=False)
     assert run.returncode == 0, run.stderr[-3000:]
     assert (tmp_path / "live.json").is_file() and "(raster)" in run.stdout
