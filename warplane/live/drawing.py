@@ -72,7 +72,7 @@ class Drawing:
     strip_height_px : int, default 150
         Height of the strips figure, in [80, 1000].
     backend : {"raster", "matplotlib"}, default "raster"
-        "raster": numpy and Pillow (:mod:`warplane.live.raster`), ~6 ms for frame and strips at
+        "raster": numpy and Pillow (:mod:`warplane.live.raster`), ~7 ms for frame, strips and JPEG at
         L = 80 and 768 px on one CPU core; "matplotlib": :class:`warplane.render.FrameRenderer` and
         a matplotlib figure (~50 ms), the look of the movies.
     """
