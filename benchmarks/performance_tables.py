@@ -209,7 +209,7 @@ def block_plan(rows):
     paths = {}
     sorts = {}
     for r in sel:
-        key = (r["device"], r["date"], int(r["N"]), int(r["replicas"]))
+        key = (r["device"], r["date"], r["commit"], int(r["N"]), int(r["replicas"]))
         if r["variant"].startswith("sort_every="):
             sorts.setdefault(key, {})[int(r["variant"].split("=")[1])] = float(r["value"])
         else:
@@ -217,10 +217,10 @@ def block_plan(rows):
             if r["variant"].startswith("before the plan"):
                 took += ", before the plan"
             paths.setdefault(key, {})[r["path"]] = (float(r["value"]), took)
-    lines = ["| device | date | N | replicas | graph µs/step | blocks µs/step | auto µs/step (path) | auto / fastest | particle-steps/s (auto) |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| device | date | commit | N | replicas | graph µs/step | blocks µs/step | auto µs/step (path) | auto / fastest | particle-steps/s (auto) |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for key in sorted(paths, key=lambda k: (_device_key(k[0]),) + k[1:]):
-        device, date, n, R = key
+        device, date, commit, n, R = key
         p = paths[key]
         g, b = p.get("graph", (None, ""))[0], p.get("blocks", (None, ""))[0]
         auto, took = p.get("auto", (None, ""))
@@ -228,18 +228,18 @@ def block_plan(rows):
         ratio = f"{auto / fastest:.3f}" if auto is not None else "-"
         shown = f"{_num(auto)} ({took})" if auto is not None else "-"
         ps = f"{R * n / (auto * 1e-6):.3g}" if auto is not None else "-"
-        lines.append(f"| {_short(device)} | {date} | {n} | {R} | {_num(g) if g else '-'} | {_num(b) if b else '-'} | "
+        lines.append(f"| {_short(device)} | {date} | {commit} | {n} | {R} | {_num(g) if g else '-'} | {_num(b) if b else '-'} | "
                      f"{shown} | {ratio} | {ps} |")
     if sorts:
         ks = sorted({k for s in sorts.values() for k in s})
         lines += ["", "The spatial sort on the graph path (``sort_every``; it changes the order of the force sums, "
                   "so it is a user's choice, not a path):", "",
-                  "| device | date | N | replicas | graph µs/step, unsorted | " + " | ".join(f"sort_every={k}" for k in ks) + " |",
-                  "|---|---|---:|---:|---:|" + "---:|" * len(ks)]
+                  "| device | date | commit | N | replicas | graph µs/step, unsorted | " + " | ".join(f"sort_every={k}" for k in ks) + " |",
+                  "|---|---|---|---:|---:|---:|" + "---:|" * len(ks)]
         for key in sorted(sorts, key=lambda k: (_device_key(k[0]),) + k[1:]):
-            device, date, n, R = key
+            device, date, commit, n, R = key
             g = paths.get(key, {}).get("graph", (None, ""))[0]
-            lines.append(f"| {_short(device)} | {date} | {n} | {R} | {_num(g) if g else '-'} | " +
+            lines.append(f"| {_short(device)} | {date} | {commit} | {n} | {R} | {_num(g) if g else '-'} | " +
                          " | ".join(_num(sorts[key][k]) if k in sorts[key] else "-" for k in ks) + " |")
     return "\n".join(lines)
 

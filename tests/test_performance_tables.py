@@ -54,9 +54,12 @@ def test_the_current_figures_come_from_rows_tagged_current(tables):
     devices = {r["device"] for r in current}
     assert any(d.startswith("NVIDIA H100") for d in devices) and any(d.startswith("CPU") for d in devices)
     block = tables.block_current(rows)
+    groups: dict = {}
     for r in current:
         if r["metric"] == "us_per_step" and r["case"] in ("single", "ensemble"):
-            assert tables._num(r["value"]) in block, r
+            groups.setdefault((r["device"], r["replicas"], r["path"], r["precision"], r["N"]), []).append(float(r["value"]))
+    for key, values in groups.items():   # each system's range over its current rows
+        assert tables._range(values) in block, key
 
 
 def test_a_changed_figure_makes_the_check_fail(tables, tmp_path, capsys):
@@ -85,13 +88,13 @@ def test_a_plan_row_reaches_the_plan_section(tables, tmp_path):
     text = page.read_text()
     section = text[text.index(tables.BEGIN.format(name="plan")):text.index(tables.END.format(name="plan"))]
     # a pivot a (device, date, N, replicas): the graph and blocks columns, the plan's own timing
-    assert "| H100 | 2027-01-01 | 6400 | 4 | - | 4.25 | - | - | - |" in section
+    assert "| H100 | 2027-01-01 | abc1234 | 6400 | 4 | - | 4.25 | - | - | - |" in section
     auto = dict(plan, path="auto", value="4.30", variant="plan: blocks")
     _write(results, rows + [plan, auto])
     assert tables.main(["--results", str(results), "--page", str(page)]) == 0
     text = page.read_text()
     section = text[text.index(tables.BEGIN.format(name="plan")):text.index(tables.END.format(name="plan"))]
-    assert "| H100 | 2027-01-01 | 6400 | 4 | - | 4.25 | 4.30 (blocks) | 1.012 | 5.95e+09 |" in section
+    assert "| H100 | 2027-01-01 | abc1234 | 6400 | 4 | - | 4.25 | 4.30 (blocks) | 1.012 | 5.95e+09 |" in section
 
 
 def test_a_results_file_without_its_columns_or_with_a_bad_value_is_refused(tables, tmp_path):
