@@ -100,3 +100,20 @@ def test_from_dict_and_toml(tmp_path):
         wl.Params.from_toml(bad)
     with pytest.raises(ValueError, match=r"no \[run\] table"):
         wl.Params.from_toml(f, table="run")
+
+
+def test_potential_params_are_checked_against_the_potentials_table_entry():
+    """``potential_params`` takes only the parameters the potential's table row names (none for the
+    built-in potentials: kappa has its own field), refuses a non-mapping by name, and is left out of
+    to_dict where empty, so that files written before it existed compare equal."""
+    import warplane as wl
+
+    p = wl.Params(L=20.0)
+    assert p.potential_params == () and "potential_params" not in p.to_dict()
+    assert wl.Params.from_dict(p.to_dict()) == p and hash(p) == hash(wl.Params.from_dict(p.to_dict()))
+    with pytest.raises(ValueError, match=r"potential_params': \['alpha'\] not parameters of potential 'wca'; allowed: none"):
+        wl.Params(L=20.0, potential_params={"alpha": 1.0})
+    with pytest.raises(ValueError, match="potential_params' must be a mapping"):
+        wl.Params(L=20.0, potential_params=5)
+    with pytest.raises(AttributeError, match="no attribute 'alpha'"):
+        p.alpha

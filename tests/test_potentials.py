@@ -300,3 +300,91 @@ def test_float32_pair_reciprocal_is_the_division_bitwise_on_the_cpu():
     IEEE division over its whole range (device_checks.reciprocal_mismatches; the CUDA case, where it is
     CUDA's division without the slow-path test, is in test_cuda.py)."""
     assert reciprocal_mismatches("cpu") == ""
+
+
+MORSE_ROW = '''
+def _morse_energy(r, p):
+    x = np.exp(-p.alpha * (r - p.sigma))
+    return p.epsilon * (x * x - 2.0 * x)
+
+
+def _morse_force(r, p):
+    x = np.exp(-p.alpha * (r - p.sigma))
+    return 2.0 * p.alpha * p.epsilon * (x * x - x)
+
+
+POTENTIAL_TABLE["morse"] = PairPotential("morse", 2.5, _morse_energy, _morse_force, parameters=("alpha",),
+                                         description="Morse eps [e^(-2 alpha (r - s)) - 2 e^(-alpha (r - s))]")
+'''
+
+MORSE_FUNC = '''
+    def morse_pair(r2: dtype, pp: PairParams):
+        r = wp.sqrt(r2)
+        x = wp.exp(-pp.alpha * (r - pp.sigma))
+        e = pp.epsilon * (x * x - dtype(2.0) * x)
+        ff = dtype(2.0) * pp.alpha * pp.epsilon * (x * x - x) * rcp(r)
+        return ff, e
+
+    morse_pair.__name__ = morse_pair.__qualname__ = "morse_pair" + tag
+    funcs["morse"] = wp.func(morse_pair)
+'''
+
+MORSE_CHECK = '''
+import numpy as np
+import warplane as wl
+from warplane.potentials import POTENTIAL_TABLE
+
+rng = np.random.default_rng(3)
+L = 12.0
+side = 10
+a = L / side
+pos = (np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2) + 0.5) * a
+pos += rng.uniform(-0.1, 0.1, pos.shape)
+p = wl.Params(L=L, density=len(pos) / L ** 2, potential="morse", potential_params={"alpha": 2.0}, cutoff=2.5,
+              init_steps=0)
+assert p.alpha == 2.0 and p.to_dict()["potential_params"] == {"alpha": 2.0}
+assert wl.Params.from_dict(p.to_dict()) == p
+sim = wl.Simulation.from_snapshot(p, wl.Snapshot(pos, np.zeros_like(pos), np.tile([1, -1], len(pos) // 2), L))
+d = pos[:, None, :] - pos[None, :, :]
+d -= L * np.round(d / L)
+r = np.hypot(d[..., 0], d[..., 1])
+np.fill_diagonal(r, np.inf)
+pot = POTENTIAL_TABLE["morse"]
+fmag = np.where(np.isfinite(r), pot.pair_force(np.where(np.isfinite(r), r, 1.0), p), 0.0)
+f_ref = np.sum((fmag / np.where(np.isfinite(r), r, 1.0))[..., None] * d, axis=1)
+e_ref = 0.5 * np.sum(np.where(np.isfinite(r), pot.pair_energy(np.where(np.isfinite(r), r, 1.0), p), 0.0))
+np.testing.assert_allclose(sim.forces(), f_ref, rtol=1e-10, atol=1e-10 * np.abs(f_ref).max())
+assert abs(sim.potential_energy() - e_ref) < 1e-9 * abs(e_ref)
+sim.run(20)
+print("morse ok", sim.potential_energy())
+'''
+
+
+@pytest.mark.slow
+def test_a_new_potential_with_its_own_parameter_touches_the_table_and_its_wp_func_only(tmp_path):
+    """A copy of the package with Morse (its own parameter ``alpha``) added in two places only -- a row
+    of potentials.POTENTIAL_TABLE and a wp.func in kernels/forces.py's _pair_funcs -- runs it: Params
+    validates and stores ``alpha`` (``potential_params``), the CPU forces and energy match the O(N^2)
+    numpy sum of the table's own functions."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "warplane"
+    pkg = tmp_path / "warplane"
+    shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    pot = pkg / "potentials.py"
+    text = pot.read_text()
+    anchor = "#: Accepted values of ``Params.potential``."
+    assert anchor in text
+    pot.write_text(text.replace(anchor, MORSE_ROW + anchor))
+    forces = pkg / "kernels" / "forces.py"
+    text = forces.read_text()
+    anchor = '    assert set(funcs) == set(POTENTIALS)'
+    assert anchor in text
+    forces.write_text(text.replace(anchor, MORSE_FUNC + anchor))
+    out = subprocess.run([sys.executable, "-c", MORSE_CHECK], cwd=tmp_path, capture_output=True, text=True,
+                         env={**__import__("os").environ, "PYTHONPATH": str(tmp_path)}, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "morse ok" in out.stdout

@@ -106,6 +106,12 @@ class Params:
         Interaction cut-off radius r_c, in sigma; > 0.  None: the potential's own (2^(1/6) sigma
         for WCA, 2.5 sigma for LJ, 3 sigma for Yukawa).  WCA's cut-off is fixed at 2^(1/6) sigma
         (use "lj" for another).  phi is shifted so that phi(r_c) = 0.
+    potential_params : mapping of str to float, optional
+        The parameters of a pair potential that its row of :data:`warplane.potentials.POTENTIAL_TABLE`
+        names (``PairPotential.parameters``) other than ``kappa``, which has a field of its own; each a
+        finite number > 0, read as ``params.<name>``.  Required for, and only accepted with, the
+        potential that names them; stored as sorted (name, value) pairs.  The built-in potentials
+        have none.
     """
 
     L: float = 80.0
@@ -122,6 +128,15 @@ class Params:
     init_steps: int = 1000
     kappa: float | None = None
     cutoff: float | None = None
+    potential_params: Any = ()
+
+    def __getattr__(self, name: str):
+        """A potential's own parameter (``potential_params``) read as an attribute, ``params.alpha``."""
+        if not name.startswith("_"):
+            for key, value in object.__getattribute__(self, "__dict__").get("potential_params", ()):
+                if key == name:
+                    return value
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
@@ -195,6 +210,27 @@ class Params:
         elif self.kappa is not None:
             raise ValueError(f"parameter 'kappa' applies only to potential 'yukawa', not {self.potential!r}; "
                              f"leave it out (got {self.kappa!r})")
+        own = tuple(name for name in pot.parameters if name != "kappa")
+        given = self.potential_params
+        if given is None:
+            given = ()
+        if isinstance(given, Mapping):
+            given = tuple(given.items())
+        try:
+            given = dict(given)
+        except (TypeError, ValueError):
+            raise ValueError("parameter 'potential_params' must be a mapping of parameter names to numbers, "
+                             f"got {self.potential_params!r}") from None
+        unknown = sorted(set(map(str, given)) - set(own))
+        if unknown:
+            raise ValueError(f"parameter 'potential_params': {unknown} not parameters of potential "
+                             f"{self.potential!r}; allowed: {list(own) or 'none'}")
+        missing = [name for name in own if name not in given]
+        if missing:
+            raise ValueError(f"parameter 'potential_params' needs {missing} for potential {self.potential!r}: "
+                             "each a finite number > 0")
+        set_("potential_params", tuple(sorted(
+            (name, _number(f"potential_params['{name}']", given[name], low=0.0, low_open=True)) for name in own)))
         default = self.default_cutoff
         if self.cutoff is None:
             set_("cutoff", default)
@@ -221,7 +257,8 @@ class Params:
     def to_dict(self) -> dict[str, Any]:
         """The fields as a dict.
 
-        ``kappa`` is left out where unused, and so is the default ``cutoff`` of WCA and LJ, so that
+        ``kappa`` and ``potential_params`` are left out where unused (``potential_params`` as a dict
+        where used), and so is the default ``cutoff`` of WCA and LJ, so that
         the files of runs made before these keys existed (checkpoints, run and sweep configurations)
         compare equal to their parameters.
 
@@ -233,6 +270,10 @@ class Params:
         d = dataclasses.asdict(self)
         if d["kappa"] is None:
             del d["kappa"]
+        if d["potential_params"]:
+            d["potential_params"] = dict(d["potential_params"])
+        else:
+            del d["potential_params"]
         if self.potential in ("wca", "lj") and d["cutoff"] == self.default_cutoff:
             del d["cutoff"]
         return d

@@ -15,8 +15,9 @@ are generated per potential, so the hot loop has no branch on the potential.
 Adding a potential: an entry here and a ``wp.func`` in ``kernels.forces._pair_funcs`` (a test checks
 that both tables name the same potentials, and compares the two against each other).  A parameter of
 its own is named in the entry's ``parameters``: the kernels' ``PairParams`` takes its fields from
-there (and ``pair_params`` fills them from the Params field of that name, which warplane/params.py
-validates).
+there, ``Params(potential_params={name: value})`` carries it from the user (validated against the
+entry: a finite number > 0, read as ``p.<name>``), and ``pair_params`` fills the struct from it.
+Yukawa's ``kappa`` keeps a field of its own.
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ class PairPotential:
         ``force(r, p)``: -dphi/dr, the force magnitude along the pair axis in epsilon / sigma
         (positive: repulsive).
     parameters : tuple of str, default ()
-        Params fields the potential reads besides sigma, epsilon and cutoff (Yukawa: "kappa").
+        Parameters the potential reads besides sigma, epsilon and cutoff (Yukawa: "kappa", a Params
+        field; any other name comes from ``Params.potential_params``).
     fixed_cutoff : bool, default False
         The potential is defined by its cut-off (WCA, eq. (wca)), which may not be changed.
     description : str, default ""

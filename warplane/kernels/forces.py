@@ -26,7 +26,9 @@ Adding a pair potential with a parameter of its own, say Morse with ``alpha``, t
 
        funcs = {..., "morse": morse_pair}
 
-(the Params field that carries ``alpha`` from the user is the host side's, warplane/params.py).
+A user gives ``alpha`` as ``Params(potential="morse", potential_params={"alpha": 1.5})`` (or the same
+table in TOML): Params checks it against the row's ``parameters`` and reads it as ``p.alpha``, with no
+edit of warplane/params.py (tests/test_potentials.py adds Morse this way to a copy of the package).
 
 Row sums: :func:`_row_funcs` generates, per precision and pair function, :func:`pair_terms` and the
 one neighbour-row loop (``make_row_sum``) in its variants -- the full row (``pair_force``, the CUDA
