@@ -62,7 +62,14 @@ class _Attached:
     active: bool = True
 
 
-_COMMON = ("L", "density", "mass", "sigma", "epsilon", "dt", "potential", "kappa", "cutoff")
+_COMMON = ("L", "density", "mass", "sigma", "epsilon", "dt", "potential", "kappa", "cutoff", "potential_params")
+#: What a running system keeps: all but V0, a_x and a_y/a_x (switch_params, load_state).
+_KEPT = _COMMON + ("init_steps",)
+
+
+def _differing(a: Params, b: Params, keys: tuple) -> str | None:
+    """The first of ``keys`` in which ``a`` and ``b`` differ, or None."""
+    return next((key for key in keys if getattr(a, key) != getattr(b, key)), None)
 
 
 def _resolve_plan(step_path, n: int, replicas: int, device: str, precision: str, builder: str,
@@ -106,9 +113,8 @@ class Engine:
                 raise ValueError(f"params must be a warplane.Params, got {type(p).__name__}")
         p0 = params_list[0]
         for p in params_list[1:]:
-            for key in _COMMON:
-                if getattr(p, key) != getattr(p0, key):
-                    raise ValueError(f"all replicas must share '{key}' (got {getattr(p, key)!r} and "
+            if (key := _differing(p, p0, _COMMON)) is not None:
+                raise ValueError(f"all replicas must share '{key}' (got {getattr(p, key)!r} and "
                                      f"{getattr(p0, key)!r}); only V0, ax, friction_ratio and the seed may differ")
         if len(seeds) != len(params_list):
             raise ValueError(f"seeds must have one entry per replica ({len(params_list)}), got {len(seeds)}")
@@ -181,10 +187,9 @@ class Engine:
         if len(params) != s.R:
             raise ValueError(f"the state holds {len(params)} replicas, this engine {s.R}")
         for old, new in zip(s.params, params):
-            for key in _COMMON + ("init_steps",):
-                if getattr(new, key) != getattr(old, key):
-                    raise ValueError(f"the state's '{key}' ({getattr(new, key)!r}) differs from this engine's "
-                                     f"({getattr(old, key)!r}): use Engine.from_state_dict")
+            if (key := _differing(new, old, _KEPT)) is not None:
+                raise ValueError(f"the state's '{key}' ({getattr(new, key)!r}) differs from this engine's "
+                                 f"({getattr(old, key)!r}): use Engine.from_state_dict")
         for key, have in (("precision", s.precision), ("sort_every", self._order.sort_every)):
             if state.get(key, 0 if key == "sort_every" else None) != have:
                 raise ValueError(f"the state's {key} ({state.get(key)!r}) differs from this engine's ({have!r}): "
@@ -263,10 +268,9 @@ class Engine:
         for old, new in zip(s.params, params_list):
             if not isinstance(new, Params):
                 raise ValueError(f"params must be a warplane.Params, got {type(new).__name__}")
-            for key in _COMMON + ("init_steps",):
-                if getattr(new, key) != getattr(old, key):
-                    raise ValueError(f"only V0, ax and friction_ratio can change in a running system, not "
-                                     f"'{key}' ({getattr(old, key)!r} -> {getattr(new, key)!r})")
+            if (key := _differing(new, old, _KEPT)) is not None:
+                raise ValueError(f"only V0, ax and friction_ratio can change in a running system, not "
+                                 f"'{key}' ({getattr(old, key)!r} -> {getattr(new, key)!r})")
         self._switch_params(params_list)
         s.params = params_list
         self._stepper.invalidate()  # captured graphs froze the old drive's move bound
