@@ -75,6 +75,7 @@ def time_case(p, snap, replicas: int, device: str, path: str, sort_every: int, r
     if plan is not None:
         out["plan"] = {k: getattr(plan, k) for k in ("path", "block_dim", "cluster", "launch_steps", "sort_every")
                        if hasattr(plan, k)}
+        out["sort_every_run"] = eng.sort_every
     else:
         out["plan"] = dict(block_dim=getattr(eng, "_block_dim", None), cluster=getattr(eng, "_cluster", None))
     del eng
@@ -87,7 +88,8 @@ def main(argv=None):
     ap.add_argument("--sizes", default="6400,25600,102400,409600,1638400", help="particles per replica")
     ap.add_argument("--replicas", default="1,8,64")
     ap.add_argument("--paths", default="graph,blocks,auto")
-    ap.add_argument("--sort", default="0", help="sort_every values to try (comma-separated; 0 = off)")
+    ap.add_argument("--sort", default="plan", help="sort_every values to try (comma-separated; 0 = off, "
+                    "plan = the plan's choice)")
     ap.add_argument("--sort-from", type=int, default=102400, help="try sort_every > 0 only from this N on")
     ap.add_argument("--flow-time", type=float, default=50.0)
     ap.add_argument("--repeats", type=int, default=3)
@@ -110,7 +112,7 @@ def main(argv=None):
     sizes = [int(s) for s in args.sizes.split(",") if s]
     reps = [int(s) for s in args.replicas.split(",") if s]
     paths = [s for s in args.paths.split(",") if s]
-    sorts = [int(s) for s in args.sort.split(",") if s]
+    sorts = [None if s == "plan" else int(s) for s in args.sort.split(",") if s]
     for n in sizes:
         p, snap, flow_s = flowing_state(n, device, args.flow_time)
         print(f"N = {n}: flowing state in {flow_s:.1f} s", flush=True)
@@ -121,14 +123,15 @@ def main(argv=None):
                 for se in sorts:
                     if se and n < args.sort_from:
                         continue
-                    row = dict(head, N=n, replicas=R, path=path, sort_every=se, flow_time=args.flow_time)
+                    row = dict(head, N=n, replicas=R, path=path, sort_every="plan" if se is None else se,
+                               flow_time=args.flow_time)
                     try:
                         row.update(time_case(p, snap, R, device, path, se, args.repeats, args.target_s))
                         row["particle_steps_per_s"] = R * n / (row["us_per_step"] * 1e-6)
                     except (ValueError, RuntimeError, MemoryError) as err:  # refused (size limits) or failed
                         row["error"] = f"{type(err).__name__}: {err}"
                     print(json.dumps(row), flush=True)
-                    name = f"plan_N{n}_R{R}_{path}_s{se}.json"
+                    name = f"plan_N{n}_R{R}_{path}_s{'plan' if se is None else se}.json"
                     with open(os.path.join(args.out, name + ".tmp"), "w") as fh:
                         json.dump(row, fh)
                     os.replace(os.path.join(args.out, name + ".tmp"), os.path.join(args.out, name))

@@ -115,7 +115,7 @@ def test_the_plan_takes_the_blocks_for_small_replicas_and_the_graphs_for_large_o
     """plan_for on an H100's figures (132 multiprocessors, sm_90), no GPU needed: the replica blocks
     while a replica is at most BLOCKS_UP_TO[its cluster] particles, the graphs beyond; the CPU's host
     loop; an explicit path wins; the blocks need the cells builder."""
-    from warplane.plan import BLOCKS_UP_TO, Plan, plan_for
+    from warplane.plan import BLOCKS_UP_TO, SORT_EVERY, SORT_FROM, Plan, plan_for
 
     h100 = dict(device="cuda:0", sm_count=132, arch=90)
     one = plan_for(6400, 1, **h100)
@@ -125,7 +125,12 @@ def test_the_plan_takes_the_blocks_for_small_replicas_and_the_graphs_for_large_o
     assert plan_for(BLOCKS_UP_TO[16] + 1, 1, **h100).path == "graph"
     assert plan_for(25600, 8, **h100).path == "blocks" and plan_for(102400, 8, **h100).path == "graph"
     assert plan_for(102400, 64, **h100).path == "blocks" and plan_for(409600, 32, **h100).path == "graph"
-    assert plan_for(1638400, 1, **h100) == Plan("graph")
+    assert plan_for(1638400, 1, **h100) == Plan("graph", sort_every=SORT_EVERY)
+    # the graph path sorts from SORT_FROM particles a replica on; the blocks and the host loop never
+    assert plan_for(SORT_FROM, 1, **h100).sort_every == SORT_EVERY
+    assert plan_for(SORT_FROM - 2, 1, **h100, step_path="graph").sort_every == 0
+    assert plan_for(1638400, 1, **h100, step_path="blocks").sort_every == 0
+    assert plan_for(1638400, 1, "cpu").sort_every == 0
     assert plan_for(6400, 1, **h100, builder="hashgrid").path == "graph"
     assert plan_for(6400, 1, **h100, step_path="graph").path == "graph"
     assert plan_for(1638400, 1, **h100, step_path="blocks").path == "blocks"

@@ -1,5 +1,6 @@
 """Spatial sorting of the particles (warplane.sorting): the order users see is the original one,
-sorted and unsorted runs agree to round-off, states round-trip, replicas keep their index ranges."""
+sorted and unsorted runs keep the same trajectory bit for bit (neighbour rows sorted by tag), states
+round-trip, replicas keep their index ranges."""
 
 import numpy as np
 import pytest
@@ -89,9 +90,10 @@ def test_a_sort_only_permutes_the_slots_read_outs_keep_the_original_order(start,
     a, b = plain.snapshot(), srt.snapshot()
     assert np.array_equal(a.positions, b.positions)               # bit for bit: a permutation and back
     assert np.array_equal(a.species, b.species) and np.array_equal(a.images, b.images)
-    # forces and v_n are sums over neighbour rows, which now run in another order: round-off
-    np.testing.assert_allclose(b.velocities, a.velocities, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(srt.forces(), plain.forces(), rtol=0, atol=1e-11)
+    # forces and v_n are sums over neighbour rows sorted by tag: the same sums, bit for bit
+    assert np.array_equal(b.velocities, a.velocities)
+    assert np.array_equal(srt.forces(), plain.forces())
+    # the pair energy is a sum over the slots (a thermo sum): the same to round-off
     assert srt.potential_energy() == pytest.approx(plain.potential_energy(), rel=1e-12)
     assert srt.order_parameter() == plain.order_parameter()       # integer strip counts
     sa, sb = plain.state_dict(), srt.state_dict()
@@ -100,20 +102,43 @@ def test_a_sort_only_permutes_the_slots_read_outs_keep_the_original_order(start,
 
 
 @pytest.mark.parametrize("device", DEVICES)
-def test_sorted_and_unsorted_runs_agree_to_round_off(start, device):
+def test_sorted_and_unsorted_runs_keep_the_same_trajectory_bit_for_bit(start, device):
     plain, srt = pair(start, device)
     plain.run(STEPS)
     srt.run(STEPS)
     assert srt.engine._order.sorts >= 2
     a, b = plain.snapshot(), srt.snapshot()
-    assert np.array_equal(a.species, b.species)
-    np.testing.assert_allclose(unwrapped(b), unwrapped(a), rtol=0, atol=1e-9)
-    np.testing.assert_allclose(b.velocities, a.velocities, rtol=0, atol=1e-8)
+    assert np.array_equal(a.species, b.species) and np.array_equal(a.images, b.images)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+    # a thermo sum runs over the slots: the same to round-off only
     assert srt.thermo()["drift_velocity"] == pytest.approx(plain.thermo()["drift_velocity"], rel=1e-9)
     # and a sorted run is deterministic: it repeats bit for bit
     again = pair(start, device)[1].run(STEPS)
     assert np.array_equal(again.snapshot().positions, b.positions)
     assert np.array_equal(again.engine._order.host_tag(), srt.engine._order.host_tag())
+
+
+@pytest.mark.parametrize("variant", ["full_rows", "blocks", "hashgrid", "per_particle_cells"])
+def test_sorting_keeps_the_trajectory_bit_for_bit_on_the_other_kernels(start, variant):
+    """The CUDA kernels run here on the CPU: the full-row step (the graph path's kernel), the replica
+    blocks, the hashgrid builder and the per-particle cells builder, sorted against unsorted."""
+    p, snap = start
+    kw = dict(device="cpu", precision="float64")
+    if variant == "blocks":
+        kw["step_path"] = "blocks"
+    if variant == "hashgrid":
+        kw["neighbor_builder"] = "hashgrid"
+    sims = [wl.Simulation.from_snapshot(p, snap, sort_every=se, **kw) for se in (0, 50)]
+    for sim in sims:
+        if variant == "full_rows":
+            sim.engine.state.serial_step = False
+        if variant == "per_particle_cells":
+            sim.engine.state.nlist.serial_build = False
+        sim.run(150)
+    assert sims[1].engine._order.sorts >= 2
+    a, b = (s.snapshot() for s in sims)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+    assert np.array_equal(a.images, b.images)
 
 
 def test_sorts_happen_at_multiples_of_sort_every(start):

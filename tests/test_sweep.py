@@ -824,31 +824,31 @@ def test_per_point_seeds_are_the_same_in_worker_processes_and_ensemble_batches(t
             assert r["drift_velocity"] == pytest.approx(q["drift_velocity"], rel=1e-12, abs=1e-14)
 
 
-def test_sort_every_reaches_the_points_and_is_result_defining(tmp_path):
+def test_sort_every_reaches_the_points_and_changes_no_result(tmp_path):
     """[run] sort_every: validated, passed to each point's simulation (the point file records it), kept
-    out of sweep.toml when off, and a change is refused on resume; the sorted points agree with the
-    unsorted ones to round-off over a short run."""
+    out of sweep.toml when not given; the sorted points are the unsorted ones bit for bit (positions and
+    the integer strip counts; the drift, a sum over the slots, to round-off), and a change on resume
+    is accepted (an execution key)."""
     base = {"params": {"L": 10.0, "init_steps": 100, "V0": 4.0}, "sweep": {"V0": [4.0], "friction_ratio": [0.5],
                                                                                "seeds": [0]},
             "run": {"steps": 400, "thermo_every": 100, "precision": "float64"}}
     with pytest.raises(ValueError, match="sort_every"):
         SweepConfig.from_dict({**base, "run": {**base["run"], "sort_every": -1}}, name="t")
     plain = SweepConfig.from_dict(base, name="t")
-    assert "sort_every" not in plain.to_toml()
+    assert plain.run.sort_every is None and "sort_every" not in plain.to_toml()
     cfg = SweepConfig.from_dict({**base, "run": {**base["run"], "sort_every": 100}}, name="t")
     assert cfg.run.sort_every == 100 and "sort_every = 100" in cfg.to_toml()
     stored = tmp_path / "s.toml"
     stored.write_text(cfg.to_toml())
     assert SweepConfig.load(stored).run.sort_every == 100
-    assert cfg.differences(plain) == ["[run] sort_every: 100 -> 0"]
+    assert cfg.differences(plain) == []
     run_sweep(plain, tmp_path / "a", progress=False)
     run_sweep(cfg, tmp_path / "b", progress=False)
     (ra,), (rb,) = load_results(tmp_path / "a"), load_results(tmp_path / "b")
     assert "sort_every" not in ra and rb["sort_every"] == 100
-    assert rb["order_parameter"] == pytest.approx(ra["order_parameter"], rel=1e-6)
-    assert rb["drift_velocity"] == pytest.approx(ra["drift_velocity"], rel=1e-6)
-    with pytest.raises(ValueError, match="sort_every"):
-        sweep.prepare_directory(plain, tmp_path / "b")
+    assert rb["order_parameter"] == ra["order_parameter"]
+    assert rb["drift_velocity"] == pytest.approx(ra["drift_velocity"], rel=1e-12)
+    sweep.prepare_directory(plain, tmp_path / "b")   # a resume with another sort_every: accepted
 
 
 def test_point_files_hold_the_energy_balance_the_transverse_coherence_and_the_demixing(tmp_path):

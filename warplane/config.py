@@ -47,7 +47,7 @@ class RunConfig:
     precision: str = "auto"
     seed: int = 0
     skin: float = 0.4
-    sort_every: int = 0
+    sort_every: int | None = None
     trajectory_every: int = 1000
     checkpoint_every: int = 10000
     thermo_every: int = 100
@@ -80,7 +80,8 @@ class RunConfig:
         require_choice("run key 'precision'", self.precision, PRECISIONS)
         object.__setattr__(self, "skin", require_real("run key 'skin'", self.skin, low=0.0, low_open=True,
                                                       note="Verlet-list skin in sigma"))
-        _check_int("sort_every", self.sort_every, low=0)  # steps between spatial sorts, 0 = off
+        if self.sort_every is not None:  # steps between spatial sorts, 0 = off, None = the plan's
+            _check_int("sort_every", self.sort_every, low=0)
         for key in ("movie", "plot"):
             require_bool(f"run key '{key}'", getattr(self, key))
 
@@ -118,8 +119,7 @@ class Config:
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         # sort_every only where set: config.toml files of runs without it stay as they were
-        run = {k: v for k, v in dataclasses.asdict(self.run).items()
-               if v is not None and not (k == "sort_every" and v == 0)}
+        run = {k: v for k, v in dataclasses.asdict(self.run).items() if v is not None}
         return {"params": self.params.to_dict(), "run": run}
 
     def to_toml(self) -> str:

@@ -62,11 +62,16 @@ class DeviceState:
         self.rebuild = wp.ones(1, dtype=int, device=dev)
         self.status = wp.zeros(ST_SIZE, dtype=int, device=dev)
         self.groups = wp.array(np.repeat(np.arange(self.R, dtype=np.int32), self.n), dtype=int, device=dev)
+        # tag[i]: the original index of the particle in slot i; slot[t]: the slot of the particle tagged t
+        # (the identity until a spatial sort, warplane.sorting).  Neighbour rows are sorted by tag and the
+        # CPU's step runs in tag order, so the slot order never enters a sum.
+        self.tag = wp.array(np.arange(N, dtype=np.int32), dtype=int, device=dev)
+        self.slot = wp.array(np.arange(N, dtype=np.int32), dtype=int, device=dev)
         self.V0 = wp.zeros(self.R, dtype=dtype, device=dev)
         self.ax = wp.zeros(self.R, dtype=dtype, device=dev)
         self.ay = wp.zeros(self.R, dtype=dtype, device=dev)
         self.nlist = NeighborList(k, N, p0.L, p0.cutoff, skin, self.groups, p0.density, dev,
-                                  builder=neighbor_builder, n_groups=self.R)
+                                  builder=neighbor_builder, n_groups=self.R, order=(self.tag, self.slot))
         self.set_param_arrays(self.params)
 
     @property
@@ -96,8 +101,8 @@ class DeviceState:
                 d(0.5 * p.dt / p.mass)]
 
     def step_args(self, parity: int, trigger: float, max_move: float) -> list:
-        """The ``step`` kernel's arguments from x[parity] (``step_serial`` takes ``nlist.first`` after
-        them): the pair arguments, dt, the list's build positions, the rebuild trigger^2, the
+        """The ``step`` kernel's arguments from x[parity] (``step_serial`` takes ``nlist.first`` and
+        ``slot`` after them): the pair arguments, dt, the list's build positions, the rebuild trigger^2, the
         unchecked steps' move bound^2, the blow-up bound^2, x_{n+1}, images, the rebuild flag, status,
         the CPU's scatter buffer."""
         p = self.params[0]
@@ -116,7 +121,7 @@ class DeviceState:
         return [self.x[0], self.x[1]] + pair[1:] + [
             d(p.dt), nl.x_build, d((0.5 * nl.skin) ** 2), d((MAX_STEP * p.sigma) ** 2), self.image, rflag,
             self.status, self.f_acc, self.groups, nl.dims, d(nl.cell_width), nl.cell_count, nl.cell_members,
-            d(nl.r_list), nl.first, int(steps), self.parity, threads_per_replica]
+            d(nl.r_list), nl.first, int(steps), self.parity, threads_per_replica, self.tag, self.slot]
 
     # ------------------------------------------------------------------ host-requested evaluations
     def ensure_list(self) -> None:

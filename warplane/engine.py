@@ -105,7 +105,7 @@ class Engine:
 
     def __init__(self, params_list: Sequence[Params], seeds: Sequence[int], device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int | None = None,
-                 neighbor_builder: str | None = None, sort_every: int = 0, step_path="auto"):
+                 neighbor_builder: str | None = None, sort_every: int | None = None, step_path="auto"):
         if not params_list:
             raise ValueError("at least one parameter set is needed")
         for p in params_list:
@@ -130,7 +130,9 @@ class Engine:
         self.state = s = DeviceState(params_list, seeds, device, precision, dtype, skin, neighbor_builder)
         self.plan, explicit = _resolve_plan(step_path, s.n, s.R, device, precision, s.nlist.builder, graph_block)
         self._stepper = make_stepper(self.plan, s, explicit)
-        self._order = ParticleOrder(s, sort_every, self.plan.graph_block)  # spatial sorting (sorting.py)
+        # spatial sorting (sorting.py): the plan's period unless given; it changes no trajectory
+        self._order = ParticleOrder(s, self.plan.sort_every if sort_every is None else sort_every,
+                                    self.plan.graph_block)
         self._readouts = Readouts(s, self._order, self.plan.graph_block)
         self._attached: list[_Attached] = []
 
@@ -163,21 +165,23 @@ class Engine:
         return self
 
     @classmethod
-    def from_state_dict(cls, state: dict, device: str = "cpu", step_path="auto") -> "Engine":
+    def from_state_dict(cls, state: dict, device: str = "cpu", step_path="auto",
+                        sort_every: int | None = None) -> "Engine":
         """Rebuild an engine from :meth:`state_dict` (exact continuation on the same device, on any
-        step path: they give the same trajectory)."""
+        step path and with any ``sort_every``: they give the same trajectory; default None: the
+        plan's)."""
         if state.get("format") != STATE_FORMAT:
             raise ValueError(f"not a warplane state (format {state.get('format')!r}, expected {STATE_FORMAT!r})")
         params = [Params.from_dict(d) for d in state["params"]]
         self = cls(params, state["seeds"], device, state["precision"], float(state["skin"]),
-                   _stored_graph_block(state), sort_every=int(state.get("sort_every", 0)), step_path=step_path)
+                   _stored_graph_block(state), sort_every=sort_every, step_path=step_path)
         self._readouts.restore(state)
         self._stepper.invalidate()
         return self
 
     def load_state(self, state: dict) -> None:
         """Put a :meth:`state_dict` of this engine's shape (the same replicas, box, potential,
-        precision and ``sort_every``; V0, a_x and a_y/a_x may differ) in place: the run continues from
+        precision; V0, a_x and a_y/a_x may differ) in place: the run continues from
         it bit for bit, and the attached operations stay attached (:meth:`from_state_dict` builds a
         new engine instead)."""
         s = self.state
@@ -190,10 +194,9 @@ class Engine:
             if (key := _differing(new, old, _KEPT)) is not None:
                 raise ValueError(f"the state's '{key}' ({getattr(new, key)!r}) differs from this engine's "
                                  f"({getattr(old, key)!r}): use Engine.from_state_dict")
-        for key, have in (("precision", s.precision), ("sort_every", self._order.sort_every)):
-            if state.get(key, 0 if key == "sort_every" else None) != have:
-                raise ValueError(f"the state's {key} ({state.get(key)!r}) differs from this engine's ({have!r}): "
-                                 "use Engine.from_state_dict")
+        if state.get("precision") != s.precision:
+            raise ValueError(f"the state's precision ({state.get('precision')!r}) differs from this engine's "
+                             f"({s.precision!r}): use Engine.from_state_dict")
         if float(state["skin"]) != s.nlist.skin:
             raise ValueError(f"the state's skin ({state['skin']!r}) differs from this engine's ({s.nlist.skin!r})")
         s.params = params

@@ -53,9 +53,10 @@ class Ensemble(Face):
         faster on every device; same trajectory).
     sort_every : int, optional
         Steps between spatial sorts of the particles along a Hilbert curve (better memory
-        locality; per replica, on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.
-        Read-outs keep the original particle order; the force sums then run in another order, so
-        a sorted run differs from an unsorted one by round-off (see :mod:`warplane.sorting`).
+        locality; per replica, on CUDA rounded up to whole graph blocks), an integer >= 0 (0:
+        never); default None: the plan's (:func:`warplane.plan.plan_for`).  Read-outs keep the
+        original particle order, and the trajectory is the unsorted run's, bit for bit
+        (:mod:`warplane.sorting`).
     step_path : str or warplane.plan.Plan, optional
         How the steps are launched (see :mod:`warplane.plan`): "auto" (default: the plan measured
         fastest for the size, the replicas and the device, :func:`warplane.plan.plan_for`), "graph"
@@ -69,7 +70,8 @@ class Ensemble(Face):
 
     def __init__(self, params: Sequence[Params], seeds: Sequence[int] | None = None, device: str = "cpu",
                  precision: str | None = None, skin: float = 0.4, graph_block: int | None = None,
-                 neighbor_builder: str | None = None, should_stop=None, sort_every: int = 0, step_path: str = "auto"):
+                 neighbor_builder: str | None = None, should_stop=None, sort_every: int | None = None,
+                 step_path: str = "auto"):
         params = list(params)
         seeds = list(range(len(params))) if seeds is None else list(seeds)
         if len(seeds) != len(params):

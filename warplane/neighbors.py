@@ -1,7 +1,8 @@
 """Neighbour search: ``wp.HashGrid`` sizing for a periodic box and a Verlet list with a skin.
 
 The list holds, for every particle, all particles of the same replica within
-r_list = cutoff + skin (minimum image).  It stays valid while no particle has moved more than
+r_list = cutoff + skin (minimum image), each row sorted by the particles' tags (``order``: the tag of
+each slot and the slot of each tag, :mod:`warplane.sorting`).  It stays valid while no particle has moved more than
 skin/2 since the build; the step kernel raises the one-element ``rebuild`` flag when that happens
 and the list is rebuilt before the next force evaluation.
 
@@ -72,7 +73,7 @@ class NeighborList:
 
     def __init__(self, kernels, n_total: int, L: float, cutoff: float, skin: float, groups: wp.array,
                  density: float, device: str, capacity: int | None = None, builder: str | None = None,
-                 n_groups: int = 1):
+                 n_groups: int = 1, order: tuple[wp.array, wp.array] | None = None):
         if not (isinstance(skin, (int, float)) and not isinstance(skin, bool) and 0.0 <= skin <= cutoff * 2):
             raise ValueError(f"skin must be a number in [0, {2 * cutoff:g}] (twice the cut-off), got {skin!r}")
         self.k = kernels
@@ -90,6 +91,10 @@ class NeighborList:
         self.builder = builder
         self.groups = groups
         self.n_groups = int(n_groups)
+        if order is None:  # the particles' tags and the slots of the tags (warplane.sorting): the identity
+            ident = np.arange(n_total, dtype=np.int32)
+            order = (wp.array(ident, dtype=int, device=device), wp.array(ident, dtype=int, device=device))
+        self.tag, self.slot = order
         if builder == "hashgrid":
             self.grid = wp.HashGrid(self.dims, self.dims, 1, device=device, dtype=kernels.dtype)
             self.grid.reserve(n_total)
@@ -135,11 +140,13 @@ class NeighborList:
             self.grid.build(self.x3, self.cell_width, groups=self.groups)
             wp.launch(self.k.build_list, dim=self.n_total,
                       inputs=[self.grid.id, x, self.groups, d(self.L), d(self.r_list),
-                              self.nbr, self.count, self.first, self.x_build, status], device=self.device)
+                              self.nbr, self.count, self.first, self.x_build, status, self.tag, self.slot],
+                      device=self.device)
         else:
             self.cell_count.zero_()
             cells = [x, self.groups, self.dims, d(self.cell_width), self.cell_count, self.cell_members]
-            rows = [d(self.L), d(self.r_list), self.nbr, self.count, self.first, self.x_build, status]
+            rows = [d(self.L), d(self.r_list), self.nbr, self.count, self.first, self.x_build, status, self.tag,
+                    self.slot]
             if self.serial_build:  # CPU: one launch of one thread, no call per particle (kernels.build_cells_serial)
                 wp.launch(self.k.build_cells_serial, dim=1, inputs=cells + rows, device=self.device)
             else:

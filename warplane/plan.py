@@ -1,4 +1,4 @@
-"""How an engine steps: a :class:`Plan` (path, block size, cluster, steps a launch), chosen once.
+"""How an engine steps: a :class:`Plan` (path, block size, cluster, steps a launch, spatial sort), chosen once.
 
 Three step paths give the same trajectory, bit for bit; only their speed differs:
 
@@ -13,7 +13,10 @@ of replicas and the device.  The replica blocks win while a replica is small eno
 given to it: a replica gets a cluster of up to 16 blocks (:func:`cluster_size`), so few large
 replicas use a small part of the GPU, where the graph path uses all of it.  The thresholds
 (:data:`BLOCKS_UP_TO`) are measured from a flowing state with ``benchmarks/bench_plan.py`` (the table
-"How the step path is chosen" in docs/performance.md).  A user can pass a :class:`Plan` instead
+"How the step path is chosen" in docs/performance.md).  The graph path sorts the particles along a
+Hilbert curve every :data:`SORT_EVERY` steps for replicas of at least :data:`SORT_FROM` particles
+(measured the same way: a flowing state scrambles the slots, and the neighbour gathers then miss the
+caches); the sort changes no trajectory (:mod:`warplane.sorting`).  A user can pass a :class:`Plan` instead
 (``step_path=plan_for(...).replace(...)``, or ``Plan(...)``); an engine keeps it as ``engine.plan``.
 """
 
@@ -22,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-__all__ = ["BLOCKS_UP_TO", "GRAPH_BLOCK", "LAUNCH_STEPS", "MAX_BLOCK_DIM", "MAX_CLUSTER", "MAX_NONPORTABLE_CLUSTER",
+__all__ = ["BLOCKS_UP_TO", "GRAPH_BLOCK", "SORT_EVERY", "SORT_FROM", "LAUNCH_STEPS", "MAX_BLOCK_DIM", "MAX_CLUSTER", "MAX_NONPORTABLE_CLUSTER",
            "NONPORTABLE_REPLICAS", "PATHS", "STEP_PATHS", "Plan", "block_registers", "block_size",
            "cluster_size", "plan_for"]
 
@@ -50,6 +53,10 @@ NONPORTABLE_REPLICAS = 4
 #: sizes timed (16 blocks: 6,400 / 25,600; 8: 25,600 / 102,400; 2: above 102,400), and each
 #: threshold is the geometric middle of its pair, or the largest size timed.
 BLOCKS_UP_TO = {16: 12_800, 8: 51_200, 4: 102_400, 2: 102_400, 1: 102_400}
+#: The graph path sorts replicas of at least SORT_FROM particles every SORT_EVERY steps (measured from
+#: a flowing state with benchmarks/bench_plan.py --sort; docs/performance.md, the levers).
+SORT_EVERY = 1000
+SORT_FROM = 102_400
 
 
 @dataclass(frozen=True)
@@ -70,6 +77,9 @@ class Plan:
         path runs one thread a replica (for tests), whatever these say.
     registers : int
         The block kernel's register budget (0: the compiler's choice).
+    sort_every : int
+        Steps between spatial sorts of the particles (0: never; :mod:`warplane.sorting`); an
+        engine's ``sort_every`` argument overrides it.  It changes the speed, never the trajectory.
     """
 
     path: str
@@ -78,12 +88,13 @@ class Plan:
     block_dim: int = 0
     cluster: int = 1
     registers: int = 0
+    sort_every: int = 0
 
     def __post_init__(self):
         if self.path not in PATHS:
             raise ValueError(f"Plan.path must be one of {PATHS}, got {self.path!r}")
         for name, low in (("graph_block", 2), ("launch_steps", 1), ("block_dim", 0), ("cluster", 1),
-                          ("registers", 0)):
+                          ("registers", 0), ("sort_every", 0)):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < low:
                 raise ValueError(f"Plan.{name} must be a whole number >= {low}, got {v!r}")
@@ -192,5 +203,7 @@ def plan_for(n: int, replicas: int = 1, device: str = "cpu", precision: str | No
     if step_path == "blocks":
         return blocks
     if step_path == "graph" or builder != "cells":
-        return Plan("graph", **chunk)
-    return blocks if n <= BLOCKS_UP_TO.get(blocks.cluster, 0) else Plan("graph", **chunk)
+        return Plan("graph", sort_every=SORT_EVERY if n >= SORT_FROM else 0, **chunk)
+    if n <= BLOCKS_UP_TO.get(blocks.cluster, 0):
+        return blocks
+    return Plan("graph", sort_every=SORT_EVERY if n >= SORT_FROM else 0, **chunk)

@@ -58,9 +58,10 @@ class Simulation(Face):
         None: "cells" (the faster on every device; same trajectory).
     sort_every : int, optional
         Steps between spatial sorts of the particles along a Hilbert curve (better memory
-        locality; on CUDA rounded up to whole graph blocks), an integer >= 0; default 0: never.
-        Read-outs keep the original particle order; the force sums then run in another order, so
-        a sorted run differs from an unsorted one by round-off (see :mod:`warplane.sorting`).
+        locality; on CUDA rounded up to whole graph blocks), an integer >= 0 (0: never); default
+        None: the plan's (:func:`warplane.plan.plan_for`: on for large systems on the graph path).
+        Read-outs keep the original particle order, and the trajectory is the unsorted run's, bit
+        for bit (neighbour rows are sorted by the particles' tags, :mod:`warplane.sorting`).
     step_path : str or warplane.plan.Plan, optional
         How the steps are launched (see :mod:`warplane.plan`): "auto" (default: the plan measured
         fastest for the size, the replicas and the device, :func:`warplane.plan.plan_for`), "graph"
@@ -77,7 +78,8 @@ class Simulation(Face):
 
     def __init__(self, params: Params, device: str = "cpu", seed: int = 0, precision: str | None = None,
                  skin: float = 0.4, graph_block: int | None = None, neighbor_builder: str | None = None,
-                 should_stop: Callable[[], bool] | None = None, sort_every: int = 0, step_path: str = "auto"):
+                 should_stop: Callable[[], bool] | None = None, sort_every: int | None = None,
+                 step_path: str = "auto"):
         self._engine = Engine.initial([params], [seed], device=device, precision=precision, skin=skin,
                                       graph_block=graph_block, neighbor_builder=neighbor_builder,
                                       should_stop=should_stop, sort_every=sort_every, step_path=step_path)
@@ -85,7 +87,7 @@ class Simulation(Face):
     @classmethod
     def from_snapshot(cls, params: Params, snapshot: Snapshot, device: str = "cpu",
                       precision: str | None = None, skin: float = 0.4, graph_block: int | None = None,
-                      seed: int = 0, neighbor_builder: str | None = None, sort_every: int = 0,
+                      seed: int = 0, neighbor_builder: str | None = None, sort_every: int | None = None,
                       step_path: str = "auto") -> "Simulation":
         """Start from a given state (no initial protocol); time and step are taken from the snapshot.
 
@@ -112,7 +114,8 @@ class Simulation(Face):
         neighbor_builder : str, optional
             "hashgrid" or "cells"; default None: "cells" (the faster on every device; same trajectory).
         sort_every : int, optional
-            Steps between spatial sorts of the particles (integer >= 0); default 0: never.
+            Steps between spatial sorts of the particles (integer >= 0, 0: never); default None: the
+            plan's.
         step_path : str, optional
             "auto" (default), "graph" or "blocks": as for :class:`Simulation`.
 

@@ -20,11 +20,15 @@ original order, with ``tag`` and ``sort_every`` beside them so that a restore pu
 back in its slot and continues bit for bit; a state without ``tag`` -- written before sorting
 existed -- loads with the identity).
 
-Round-off: the force on i is summed over its neighbour row sorted by slot index (and on the CPU
-each pair is evaluated by the thread of the smaller slot index), so after a sort the summation
-order differs and a sorted run departs from an unsorted one by round-off (~1e-16 relative per
-step in float64, growing as the chaotic dynamics amplify it).  Sorting is deterministic: a sorted
-run repeats bit for bit, on the same device, with the same ``sort_every``.
+No round-off: the force on i is summed over its neighbour row sorted by tag (and on the CPU the
+particles run in tag order, each pair evaluated by its particle of the smaller tag,
+:mod:`warplane.kernels.neighbors`), so the sums see the same particles in the same order whatever
+slots they sit in: a sorted run keeps the unsorted run's trajectory bit for bit, on every device and
+step path, for every ``sort_every``.  Only the read-outs that sum over all particles in slot order
+(the thermo sums of :mod:`warplane.readout`: kinetic energies, drift, pair energy) may differ in their
+last bits.  The kernels read the tags and their inverse (``slot[tag[i]] = i``) from the
+:class:`~warplane.device_state.DeviceState` (``state.tag``, ``state.slot``, the identity until the
+first sort).
 """
 
 # (no "from __future__ import annotations": Warp reads the kernels' annotations as objects)
@@ -128,7 +132,13 @@ def get_sort_kernels(dtype):
         species_out[i] = species[j]
         tag_out[i] = tag[j]
 
-    return sort_keys, gather
+    @wp.kernel(module="unique", enable_backward=False)
+    def invert(tag: wp.array(dtype=int), slot: wp.array(dtype=int)):
+        """slot[tag[i]] = i: the slot of each tag."""
+        i = wp.tid()
+        slot[tag[i]] = i
+
+    return sort_keys, gather, invert
 
 
 class ParticleOrder:
@@ -137,14 +147,14 @@ class ParticleOrder:
     ``state`` is the :class:`~warplane.device_state.DeviceState` whose arrays are reordered (an
     engine holds one ParticleOrder); on CUDA sorts fall on whole graph blocks of ``graph_block``
     steps.  ``tag`` is None while the order is the original one (nothing is permuted on read-out
-    then: the unsorted path is unchanged bit for bit).
+    then); the device arrays the kernels read are the state's ``tag`` and ``slot``.
     """
 
     def __init__(self, state, sort_every: int = 0, graph_block: int | None = None):
         self._e = state
         self._block = graph_block
         self.sort_every = check_sort_every(sort_every)
-        self.tag: wp.array | None = None   # device, int32; None = identity
+        self._sorted = False               # False: the state's tag and slot are the identity
         self._tag_host: np.ndarray | None = None
         self._scratch = None
         self.sorts = 0
@@ -185,9 +195,13 @@ class ParticleOrder:
                 x=wp.zeros(N, dtype=k.pos, device=dev), vh=wp.zeros(N, dtype=k.vec2, device=dev),
                 image=wp.zeros(N, dtype=wp.vec2i, device=dev), species=wp.zeros(N, dtype=wp.int8, device=dev),
                 tag=wp.zeros(N, dtype=int, device=dev))
-        if self.tag is None:
-            self.tag = wp.array(np.arange(e.N, dtype=np.int32), dtype=int, device=e.device)
         return self._scratch
+
+    @property
+    def tag(self) -> wp.array | None:
+        """The device tags (``tag[i]``: the original index of the particle in slot i), None while
+        they are the identity."""
+        return self._e.tag if self._sorted else None
 
     def sort(self) -> None:
         """Reorder the particles along the Hilbert curve now (per replica) and request a list rebuild."""
@@ -195,7 +209,7 @@ class ParticleOrder:
         p = e.params[0]
         dev = e.device
         s = self._buffers()
-        sort_keys, gather = get_sort_kernels(e.k.dtype)
+        sort_keys, gather, invert = get_sort_kernels(e.k.dtype)
         nc = max(1, int(p.L // p.sigma))
         bits = _curve_bits(nc)
         x = e.x[e.parity]
@@ -203,14 +217,16 @@ class ParticleOrder:
                   device=dev)
         end_bit = 2 * bits + max(1, int(e.R - 1).bit_length())
         wp.utils.radix_sort_pairs(s["keys"], s["values"], e.N, 0, min(63, end_bit))
-        wp.launch(gather, dim=e.N, inputs=[s["values"], x, e.vh, e.image, e.species, self.tag,
+        wp.launch(gather, dim=e.N, inputs=[s["values"], x, e.vh, e.image, e.species, e.tag,
                                             s["x"], s["vh"], s["image"], s["species"], s["tag"]], device=dev)
         # copy back into the same arrays: recorded launches and captured graphs keep their pointers
         wp.copy(x, s["x"])
         wp.copy(e.vh, s["vh"])
         wp.copy(e.image, s["image"])
         wp.copy(e.species, s["species"])
-        wp.copy(self.tag, s["tag"])
+        wp.copy(e.tag, s["tag"])
+        wp.launch(invert, dim=e.N, inputs=[e.tag, e.slot], device=dev)
+        self._sorted = True
         self._tag_host = None
         e.rebuild.fill_(1)       # rows hold old slot indices: rebuild before the next force
         self.sorts += 1
@@ -218,10 +234,10 @@ class ParticleOrder:
     # ---------------------------------------------------------------- read-out and state
     def host_tag(self) -> np.ndarray | None:
         """``tag`` on the host (cached until the next sort), None for the identity."""
-        if self.tag is None:
+        if not self._sorted:
             return None
         if self._tag_host is None:
-            self._tag_host = self.tag.numpy().copy()
+            self._tag_host = self._e.tag.numpy().copy()
         return self._tag_host
 
     def to_original(self, a: np.ndarray) -> np.ndarray:
@@ -236,8 +252,17 @@ class ParticleOrder:
 
     def reset(self) -> None:
         """Back to the original order (the arrays were just loaded in that order)."""
-        self.tag = None
+        if self._sorted:
+            self._set(np.arange(self._e.N, dtype=np.int32))
+        self._sorted = False
         self._tag_host = None
+
+    def _set(self, tag: np.ndarray) -> None:
+        """The state's tag and slot arrays from host tags (a permutation of 0 .. N-1)."""
+        slot = np.empty_like(tag)
+        slot[tag] = np.arange(tag.size, dtype=np.int32)
+        self._e.tag.assign(tag)
+        self._e.slot.assign(slot)
 
     def state(self, sl: slice) -> dict:
         """The state-dict entries of the slots ``sl`` (one replica or all): ``sort_every``, and
@@ -261,6 +286,7 @@ class ParticleOrder:
         n = self._e.n
         if np.any(tag // n != np.arange(N) // n):
             raise ValueError("state 'tag' moves particles between replicas")
-        self.tag = wp.array(tag, dtype=int, device=self._e.device)
+        self._set(tag)
+        self._sorted = True
         self._tag_host = tag.copy()
         return {k: np.asarray(v)[tag] for k, v in arrays.items()}

@@ -33,9 +33,9 @@ import functools
 from .access import (_DIV, _RCP, _VEC2_ACCESS, div_f32, ldi, ldi2, ldi8, load2_f32, load2_f64, rcp_f32, rcp_f64,
                      sti, sti2, store2_f32, store2_f64)
 from .blocks import _block_kernel, block_sync, block_sync_or, cluster_flag, cluster_sync, get_block_kernel
-from .forces import PAIR_PARAMETERS, _pair_funcs, _row_funcs, _types, pair_params, row_first
+from .forces import PAIR_PARAMETERS, WIDE, _pair_funcs, _row_funcs, _types, pair_params
 from .integrate import _integrate_funcs, _step_kernels
-from .neighbors import _neighbor_funcs, sort_row, wrap_cell
+from .neighbors import _neighbor_funcs, sort_by_tag, sort_row, wrap_cell
 from .reductions import (TH_PAIR_ENERGY, TH_SUM_SU, TH_SUM_U, TH_SUM_U2, TH_SUM_V, TH_SUM_V2, THERMO_COLUMNS,
                          _reduction_kernels, clear_rebuild, gather_rebuild, spread_rebuild, strip_order)
 from .status import (ERR_FAST, ERR_NONFINITE, ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_ERROR, ST_MAXCOUNT, ST_OVERFLOW,
@@ -45,7 +45,7 @@ __all__ = ["get_kernels", "get_block_kernel", "pair_params", "PAIR_PARAMETERS", 
            "ERR_NONFINITE", "ERR_FAST", "ST_ERROR", "ST_OVERFLOW", "ST_MAXCOUNT", "ST_CELL_OVERFLOW",
            "ST_CELL_MAXCOUNT", "ST_UNSAFE", "ST_SIZE", "TH_SUM_U2", "TH_SUM_V2", "TH_SUM_SU", "TH_SUM_U", "TH_SUM_V",
            "TH_PAIR_ENERGY", "load2_f32", "load2_f64", "store2_f32", "store2_f64", "ldi", "ldi2", "ldi8", "sti",
-           "sti2", "rcp_f32", "rcp_f64", "div_f32", "row_first", "sort_row", "wrap_cell", "block_sync",
+           "sti2", "rcp_f32", "rcp_f64", "div_f32", "sort_by_tag", "sort_row", "wrap_cell", "block_sync",
            "cluster_sync", "block_sync_or", "cluster_flag", "clear_rebuild", "strip_order", "spread_rebuild",
            "gather_rebuild"]
 
@@ -95,7 +95,6 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
     ns.energy_force = energy_force
     ns.block_energy_force = block_energy_force or energy_force
     ns.funcs = dict(pair_force=rows.pair_force, pair_force_serial_from=rows.pair_force_serial_from,
-                    row_first=row_first,
                     integrate=kick.integrate, bin_one=lists.bin_one, pair_terms=rows.pair_terms,
                     row_from_cells=lists.row_from_cells)
     return ns

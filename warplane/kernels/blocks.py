@@ -121,7 +121,8 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
     pos = vec2  # positions (x, y) in [0, L)
     pair_force = _row_funcs(dtype, energy_force).pair_force
     load2, _ = _VEC2_ACCESS[dtype]
-    integrate = _integrate_funcs(dtype).integrate
+    kick = _integrate_funcs(dtype)
+    own_reads, integrate = kick.own_reads, kick.integrate
     lists = _neighbor_funcs(dtype)
     bin_one, row_from_cells = lists.bin_one, lists.row_from_cells
 
@@ -130,7 +131,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
                       dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),
                       cell_members: wp.array2d(dtype=int), L: dtype, r_list: dtype, nbr: wp.array2d(dtype=int),
                       nbr_count: wp.array(dtype=int), nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos),
-                      status: wp.array(dtype=int)):
+                      status: wp.array(dtype=int), tag: wp.array(dtype=int), slot: wp.array(dtype=int)):
         """Replica r's Verlet list by its own block: clear its cells, bin its particles, build their
         rows (:func:`bin_one`, :func:`row_from_cells`: the same rows as the ``cells`` builder)."""
         c0 = r * dims * dims
@@ -142,7 +143,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
         sync()
         for i in range(r * n + lane, (r + 1) * n, bd):
             row_from_cells(i, x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
-                           nbr_first, x_build, status)
+                           nbr_first, x_build, status, tag, slot)
         sync()
         return 0
 
@@ -166,7 +167,8 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
         for i in range(r * n + lane, (r + 1) * n, bd):
             fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
             xi = load2(x, i)
-            xn, crossed = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0r, a_x, a_y, L, half_dt_m, dt,
+            v, sp, xb = own_reads(i, vh, species, x_build)
+            xn, crossed = integrate(i, vec2(fe[0], fe[1]), xi, v, sp, xb, vh, V0r, a_x, a_y, L, half_dt_m, dt,
                                     x_build, trigger2, max_move2, max_step2, x_out, image, rflag, rslot, status)
             if crossed:
                 crossed_any = 1
@@ -187,7 +189,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
                    status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), group: wp.array(dtype=int),
                    dims: int, cell_width: dtype, cell_count: wp.array(dtype=int),
                    cell_members: wp.array2d(dtype=int), r_list: dtype, nbr_first: wp.array(dtype=int), steps: int,
-                   parity: int, bd: int):
+                   parity: int, bd: int, tag: wp.array(dtype=int), tag_slot: wp.array(dtype=int)):
         """``steps`` velocity-Verlet steps of every replica, ``bd`` threads a replica (one thread
         block, or a cluster of blocks; on the CPU bd = 1: one thread a replica), with no launch
         between steps.
@@ -234,10 +236,10 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
             if pend != 0:
                 if par == 0:
                     block_rebuild(r, lane, bd, n, x0, group, dims, cell_width, cell_count, cell_members, L, r_list,
-                                  nbr, nbr_count, nbr_first, x_build, status)
+                                  nbr, nbr_count, nbr_first, x_build, status, tag, tag_slot)
                 else:
                     block_rebuild(r, lane, bd, n, x1, group, dims, cell_width, cell_count, cell_members, L, r_list,
-                                  nbr, nbr_count, nbr_first, x_build, status)
+                                  nbr, nbr_count, nbr_first, x_build, status, tag, tag_slot)
             crossed = int(0)
             if par == 0:
                 crossed = block_step(r, lane, bd, x0, vh, species, nbr, nbr_count, V0r, a_x, a_y, n, L, pp, half_dt_m,

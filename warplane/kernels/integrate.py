@@ -36,7 +36,7 @@ import types
 
 import warp as wp
 
-from .access import _VEC2_ACCESS, ldi8
+from .access import _VEC2_ACCESS, ldi, ldi8
 from .forces import _row_funcs, _types
 from .status import ERR_FAST, ERR_NONFINITE, ST_ERROR, ST_UNSAFE
 
@@ -56,13 +56,23 @@ def _integrate_funcs(dtype):
         return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
 
     @wp.func
-    def integrate(i: int, fe: vec2, xi: pos, vh: wp.array(dtype=vec2),
-                  species: wp.array(dtype=wp.int8), V0r: dtype, a_x: dtype, a_y: dtype, L: dtype,
+    def own_reads(i: int, vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8), x_build: wp.array(dtype=pos)):
+        """Particle i's v_{n-1/2}, species and position at the last list build: what :func:`integrate`
+        needs of i besides the force.  The ``step`` kernel reads them before the force loop (their
+        latency overlaps the row's gathers); the replica blocks read them after it (before, they
+        made the block kernel slower: more registers live across the loop, docs/performance.md)."""
+        return load2(vh, i), ldi8(species, i), load2(x_build, i)
+
+    @wp.func
+    def integrate(i: int, fe: vec2, xi: pos, v: vec2, sp: wp.int8, xb: pos, vh: wp.array(dtype=vec2),
+                  V0r: dtype, a_x: dtype, a_y: dtype, L: dtype,
                   half_dt_m: dtype, dt: dtype,
                   x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
-        """Given F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
+        """Given F(x_n) = fe, x_n = xi, and particle i's v_{n-1/2} = v, species sp and position at the
+        last list build xb (read by the caller: :func:`own_reads`): complete v_n, half-kick to
+        v_{n+1/2}, drift to x_{n+1},
         wrap, tests (particle i, of a replica whose V0, a_x, a_y are ``V0r``, ``a_x``, ``a_y``: read once
         by the caller); returns the position stored in x_out[i] and whether the particle crossed the
         list's trigger.  The rebuild request is raised in ``rebuild[rslot]`` for rslot >= 0 (0 for the
@@ -73,12 +83,7 @@ def _integrate_funcs(dtype):
         the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
         checked every k steps and trigger = skin/2 - (k - 1) max_move, with steps longer than
         max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step).
-        Particle i's v_{n-1/2}, species and position at the last build are read here, after the force
-        (read before the force loop in the replica blocks, so that their latency would overlap the
-        gathers, they made the block kernel slower: docs/performance.md)."""
-        v = load2(vh, i)
-        sp = ldi8(species, i)
-        xb = load2(x_build, i)
+        """
         w = dtype(sp) * V0r
         # complete v_n (implicit half-kick), then the explicit half-kick to v_{n+1/2}
         u = implicit_kick(v[0], fe[0], a_x, w, half_dt_m)
@@ -138,7 +143,7 @@ def _integrate_funcs(dtype):
 
         return vec2(nx, ny), crossed
 
-    return types.SimpleNamespace(implicit_kick=implicit_kick, integrate=integrate)
+    return types.SimpleNamespace(implicit_kick=implicit_kick, own_reads=own_reads, integrate=integrate)
 
 
 @functools.cache
@@ -149,10 +154,10 @@ def _step_kernels(dtype, energy_force):
     load2, store2 = _VEC2_ACCESS[dtype]
     pos = vec2  # positions (x, y) in [0, L)
     rows = _row_funcs(dtype, energy_force)
-    pair_force, pair_force_energy = rows.pair_force, rows.pair_force_energy
+    pair_force_wide, pair_force_energy = rows.pair_force_wide, rows.pair_force_energy
     pair_force_serial_from = rows.pair_force_serial_from
     kick = _integrate_funcs(dtype)
-    implicit_kick, integrate = kick.implicit_kick, kick.integrate
+    implicit_kick, own_reads, integrate = kick.implicit_kick, kick.own_reads, kick.integrate
 
     @wp.kernel(module="unique", enable_backward=False)
     def step(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -167,12 +172,13 @@ def _step_kernels(dtype, energy_force):
         on the CPU where a test asks for full rows): the force at x_n summed over i's full row
         (``f_acc`` unused), then :func:`integrate`; writes x_{n+1}, v_{n+1/2}."""
         i = wp.tid()
-        fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
+        v, sp, xb = own_reads(i, vh, species, x_build)
+        fe = pair_force_wide(i, x, nbr, nbr_count, L, pp, f_acc)
         r = int(0)
         if V0.shape[0] > 1:  # the replica; no integer division for a single system (CPU)
             r = i // n_per_replica
-        xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m, dt,
-                                x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
+        xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), v, sp, xb, vh, V0[r], ax[r], ay[r], L, half_dt_m,
+                                dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_serial(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -182,21 +188,26 @@ def _step_kernels(dtype, energy_force):
                     half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype,
                     max_step2: dtype,
                     x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
-                    status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), nbr_first: wp.array(dtype=int)):
+                    status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), nbr_first: wp.array(dtype=int),
+                    slot: wp.array(dtype=int)):
         """The CPU step: each pair evaluated once (:func:`pair_force_serial_from`), launched as ONE
-        Warp thread (dim = 1) that runs the particles in index order itself.  Warp's CPU backend runs a
+        Warp thread (dim = 1) that runs the particles in tag order itself (``slot[t]``, the slot of
+        the particle tagged t: index order until a spatial sort, :mod:`warplane.sorting`).  Warp's CPU backend runs a
         kernel's threads one after another anyway, but each thread is a call that copies the launch's
         arguments (16 arrays here); the loop pays that once a step (docs/performance.md).  The
-        pair-once scheme needs the particles in index order, which the loop now guarantees itself.
-        The j > i part of each row starts at ``nbr_first[i]``, stored by the list build (instead of a
-        scan of the row a step)."""
-        for i in range(x.shape[0]):
+        pair-once scheme needs the particles in tag order, which the loop guarantees itself.
+        The part of each row of larger tags starts at ``nbr_first[i]``, stored by the list build
+        (instead of a scan of the row a step)."""
+        for t in range(x.shape[0]):
+            i = ldi(slot, t)
             fe = pair_force_serial_from(i, x, nbr, nbr_count, L, pp, f_acc, nbr_first[i])
             r = int(0)
             if V0.shape[0] > 1:
                 r = i // n_per_replica
-            xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m,
-                                    dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
+            v, sp, xb = own_reads(i, vh, species, x_build)
+            xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), v, sp, xb, vh, V0[r], ax[r], ay[r], L,
+                                    half_dt_m, dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0,
+                                    status)
 
     @wp.kernel(module="unique", enable_backward=False)
     def finish(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),

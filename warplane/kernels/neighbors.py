@@ -2,9 +2,14 @@
 
 The host side (when to build, capacities, growth after an overflow) is :mod:`warplane.neighbors`.
 Every builder fills, for each particle i, row i of ``nbr[k, i]`` with every j != i of its replica
-within r_list (minimum image), sorted by index (:func:`sort_row`: the force sums then run over j in
-increasing order whatever the build time or builder), its count, the position of its first j > i
-(``nbr_first``, :func:`warplane.kernels.forces.row_first`) and its position at the build
+within r_list (minimum image), sorted by the particles' tags (``tag[j]``, the original index of the
+particle in slot j, :mod:`warplane.sorting`; the slot index itself until a spatial sort): the force
+sums then run over the same particles in the same order whatever the build time, the builder or the
+slots the particles sit in, so a sorted run keeps the unsorted run's trajectory bit for bit.  Rows
+hold slots: a row's slots are turned into tags, sorted (:func:`sort_row`) and turned back through
+``slot`` (the inverse map, ``slot[tag[j]] = j``) by :func:`finish_row`.  Also stored: the row's
+count, the position of its first neighbour of a larger tag (``nbr_first``, where the CPU's pair-once
+sum starts) and the particle's position at the build
 (``x_build``, for the rebuild test); a row or cell past its capacity is counted, not stored, and
 reported in the status array (ST_OVERFLOW, ST_CELL_OVERFLOW and their max counts).
 
@@ -24,10 +29,10 @@ import types
 import warp as wp
 
 from .access import _VEC2_ACCESS, ldi, ldi2, sti, sti2
-from .forces import _types, row_first
+from .forces import _types
 from .status import ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_MAXCOUNT, ST_OVERFLOW
 
-__all__ = ["sort_row", "wrap_cell"]
+__all__ = ["sort_by_tag", "sort_row", "wrap_cell"]
 
 
 @wp.func
@@ -47,6 +52,25 @@ def sort_row(nbr: wp.array2d(dtype=int), i: int, start: int, count: int):
             sti2(nbr, b + 1, i, nb)
             b -= 1
         sti2(nbr, b + 1, i, key)
+
+
+@wp.func
+def sort_by_tag(nbr: wp.array2d(dtype=int), i: int, start: int, count: int, ti: int, tag: wp.array(dtype=int),
+                slot: wp.array(dtype=int)):
+    """Sort the slots at positions [start, count) of particle i's row by their tags (:func:`sort_row`
+    on the tags, then back to slots through ``slot``); returns the position of the row's first
+    entry whose tag exceeds ``ti`` (i's tag: the row's length if none)."""
+    m = wp.min(count, nbr.shape[0])
+    for k in range(start, m):
+        sti2(nbr, k, i, ldi(tag, ldi2(nbr, k, i)))
+    sort_row(nbr, i, start, count)
+    first = m
+    for k in range(m - 1, start - 1, -1):
+        tk = ldi2(nbr, k, i)
+        if tk > ti:
+            first = k
+        sti2(nbr, k, i, ldi(slot, tk))
+    return first
 
 
 @wp.func
@@ -88,12 +112,13 @@ def _neighbor_funcs(dtype):
 
     @wp.func
     def finish_row(i: int, xi: pos, c: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
-        """Sort the row, store its count, the position of its first j > i (:func:`row_first`) and
-        the reference position, report an overflow."""
-        sort_row(nbr, i, 0, c)
+                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int),
+                   tag: wp.array(dtype=int), slot: wp.array(dtype=int)):
+        """Sort the row by tag (:func:`sort_by_tag`), store its count, the position of its first
+        neighbour of a larger tag than i's and the reference position, report an overflow."""
+        first = sort_by_tag(nbr, i, 0, c, ldi(tag, i), tag, slot)
         nbr_count[i] = c
-        nbr_first[i] = row_first(i, nbr, nbr_count)
+        nbr_first[i] = first
         x_build[i] = xi
         if c > nbr.shape[0]:   # the max count is read only after an overflow (NeighborList.grow)
             status[ST_OVERFLOW] = 1
@@ -110,7 +135,8 @@ def _neighbor_funcs(dtype):
     @wp.kernel(module="unique", enable_backward=False)
     def build_list(grid: wp.uint64, x: wp.array(dtype=pos), group: wp.array(dtype=int), L: dtype,
                    r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
+                   nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int),
+                   tag: wp.array(dtype=int), slot: wp.array(dtype=int)):
         """Verlet list nbr[k, i]: every j != i of the same replica within r_list (minimum image)."""
         tid = wp.tid()
         i = wp.hash_grid_point_id(grid, tid)
@@ -122,7 +148,7 @@ def _neighbor_funcs(dtype):
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
-        finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status)
+        finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status, tag, slot)
 
     @wp.func
     def bin_one(i: int, x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
@@ -146,7 +172,8 @@ def _neighbor_funcs(dtype):
     def row_from_cells(i: int, x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                        cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                        r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                       nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
+                       nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int),
+                       tag: wp.array(dtype=int), slot: wp.array(dtype=int)):
         """Particle i's row of the Verlet list from the 3 x 3 surrounding cells (periodic)."""
         xi = load2(x, i)
         cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
@@ -179,7 +206,7 @@ def _neighbor_funcs(dtype):
                     c = append_near(i, xi, j1, x1, s + 1 < m, L, r2max, nbr, c)
                     c = append_near(i, xi, j2, x2, s + 2 < m, L, r2max, nbr, c)
                     c = append_near(i, xi, j3, x3, s + 3 < m, L, r2max, nbr, c)
-        finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status)
+        finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status, tag, slot)
         return 0
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -193,40 +220,44 @@ def _neighbor_funcs(dtype):
     def build_list_cells(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                          cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                          r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                         nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int)):
+                         nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int),
+                         tag: wp.array(dtype=int), slot: wp.array(dtype=int)):
         """Verlet list nbr[k, i] from the 3 x 3 surrounding cells (periodic), same result set as build_list."""
         row_from_cells(wp.tid(), x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
-                       nbr_first, x_build, status)
+                       nbr_first, x_build, status, tag, slot)
 
     @wp.kernel(module="unique", enable_backward=False)
     def build_cells_serial(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                            cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                            r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                            nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos),
-                           status: wp.array(dtype=int)):
+                           status: wp.array(dtype=int), tag: wp.array(dtype=int), slot: wp.array(dtype=int)):
         """The CPU cell-list build in one launch of ONE thread (dim = 1), each pair tested once.
 
-        Bins the particles (:func:`bin_one`, in index order, so each cell lists its members in
-        increasing order), then visits them in index order: i tests only the candidates j > i of its
-        3 x 3 cells (each cell's tail, scanned from its end down to the first j <= i, so the j < i
-        members cost one comparison a cell, not one each), appends the close ones to its own row and
-        then itself to each of their rows.  Row j thus receives its entries i < j in increasing order
-        before j's own turn, which appends (and sorts) the j' > j part behind them: every row comes
-        out sorted, with the same entries as :func:`build_list_cells` and ``build_list`` (the distance
-        test is symmetric in i, j exactly), and its j > i start (``nbr_first``) is known without a
-        scan.  Half the distance tests of a per-particle build (the builders' :func:`add_candidate`)
-        and a quarter of its sorting.  Counts past the capacity are counted, not stored, and reported
-        as an overflow, as :func:`finish_row` does (the caller grows the list and builds again)."""
+        Bins the particles (:func:`bin_one`, in tag order, so each cell lists its members in
+        increasing tag), then visits them in tag order: i tests only the candidates j of a larger tag
+        in its 3 x 3 cells (each cell's tail, scanned from its end down to the first tag <= i's, so
+        the others cost one comparison a cell, not one each), appends the close ones to its own row
+        (sorted by tag, :func:`sort_by_tag`) and then itself to each of their rows.  Row j thus
+        receives its entries of smaller tags in increasing tag order before j's own turn, which
+        appends the larger-tag part behind them: every row comes out sorted by tag, with the same
+        entries as :func:`build_list_cells` and ``build_list`` (the distance test is symmetric in i, j
+        exactly), and the start of its larger-tag part (``nbr_first``) is known without a scan.  Half
+        the distance tests of a per-particle build (the builders' :func:`add_candidate`) and a quarter
+        of its sorting.  Counts past the capacity are counted, not stored, and reported as an
+        overflow, as :func:`finish_row` does (the caller grows the list and builds again)."""
         n = x.shape[0]
         cap = nbr.shape[0]
         ccap = cell_members.shape[1]
         r2max = r_list * r_list
-        for i in range(n):
+        for t in range(n):
+            i = ldi(slot, t)
             bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
             sti(nbr_count, i, 0)
-        for i in range(n):
+        for t in range(n):
+            i = ldi(slot, t)
             xi = load2(x, i)
-            c0 = ldi(nbr_count, i)  # the entries j < i, appended in increasing order by the particles before i
+            c0 = ldi(nbr_count, i)  # the entries of smaller tags, appended in increasing tag by the particles before i
             c = c0
             cx = wp.clamp(int(xi[0] / cell_width), 0, dims - 1)
             cy = wp.clamp(int(xi[1] / cell_width), 0, dims - 1)
@@ -236,16 +267,16 @@ def _neighbor_funcs(dtype):
                 for ox in range(-1, 2):
                     xx = wrap_cell(cx + ox, dims)
                     cell = base + yy * dims + xx
-                    # the cell's members are in index order (binned in index order above): its j > i
-                    # are its tail, scanned from the end down to the first j <= i
+                    # the cell's members are in tag order (binned in tag order above): those of a
+                    # larger tag than i's are its tail, scanned from the end down to the first tag <= t
                     s = wp.min(ldi(cell_count, cell), ccap) - 1
                     while s >= 0:
                         j = ldi2(cell_members, cell, s)
-                        if j <= i:
+                        if ldi(tag, j) <= t:
                             break
                         c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
                         s -= 1
-            sort_row(nbr, i, c0, c)
+            sort_by_tag(nbr, i, c0, c, t, tag, slot)
             sti(nbr_count, i, c)
             sti(nbr_first, i, wp.min(c0, cap))
             for k in range(c0, wp.min(c, cap)):

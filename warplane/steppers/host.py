@@ -34,8 +34,9 @@ class StepCommands:
             if trigger <= 0.0:
                 raise ValueError(f"skin {nl.skin:g} leaves no room for {check_every - 1} unchecked steps")
         inputs = s.step_args(parity, trigger, max_move)
-        if s.serial_step:  # CPU: one thread runs the particles in index order, each pair evaluated once
-            return wp.launch(s.k.step_serial, dim=1, inputs=inputs + [nl.first], device=s.device, record_cmd=True)
+        if s.serial_step:  # CPU: one thread runs the particles in tag order, each pair evaluated once
+            return wp.launch(s.k.step_serial, dim=1, inputs=inputs + [nl.first, s.slot], device=s.device,
+                             record_cmd=True)
         return wp.launch(s.k.step, dim=s.N, inputs=inputs, device=s.device, record_cmd=True)
 
     def __call__(self, check_every: int = 1, max_move: float | None = None):

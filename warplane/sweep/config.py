@@ -42,7 +42,7 @@ SWEEP_RUN_KEYS = ("name", "steps", "t_end", "average_from", "thermo_every", "cor
                   "precision", "replicas_per_batch", "workers", "skin", "checkpoint_every", "scheduler",
                   "sort_every", "demixing_every")
 #: [run] keys that only say how the points are computed; they may change between a sweep and its resumption.
-EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers", "checkpoint_every", "scheduler")
+EXECUTION_KEYS = ("name", "device", "replicas_per_batch", "workers", "checkpoint_every", "scheduler", "sort_every")
 #: The ``phase`` of a point whose simulation failed (a failure record, see :func:`failure_result`).
 FAILED_PHASE = "failed"
 CHECKPOINT_DIR = "checkpoints"
@@ -65,7 +65,7 @@ class SweepRun:
     workers: int = 1
     checkpoint_every: int = 0
     scheduler: str = ""
-    sort_every: int = 0
+    sort_every: int | None = None
     demixing_every: int = 0
 
     @property
@@ -275,14 +275,15 @@ class SweepConfig:
 
     def to_toml(self) -> str:
         """TOML text that :meth:`load` reads back to an equal SweepConfig (``seed_mode`` is written only
-        when it is not the default "shared", ``sort_every`` only when sorting is on and ``demixing_every``
+        when it is not the default "shared", ``sort_every`` only when given and ``demixing_every``
         only when on: the sweep.toml of such sweeps is unchanged)."""
         data = self.to_dict()
         if self.seed_mode == "shared":
             del data["sweep"]["seed_mode"]
-        for key in ("sort_every", "demixing_every"):
-            if not getattr(self.run, key):
-                del data["run"][key]
+        if self.run.sort_every is None:
+            data["run"].pop("sort_every", None)
+        if not self.run.demixing_every:
+            del data["run"]["demixing_every"]
         return tables_to_toml(data, "# warplane sweep configuration (see docs/cli.md)")
 
     def differences(self, other: "SweepConfig") -> list[str]:

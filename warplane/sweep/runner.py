@@ -69,9 +69,9 @@ class BatchSettings:
         Where the batch in flight is checkpointed (None: an unfinished batch is dropped).
     checkpoint_every : int, default 0
         > 0 (with ``checkpoint_dir``): steps between checkpoints of the batch in flight.
-    sort_every : int, default 0
-        > 0: steps between spatial sorts of the particles (``Engine(sort_every=...)``; a sorted run
-        differs from an unsorted one by round-off); 0: off.
+    sort_every : int or None, default None
+        Steps between spatial sorts of the particles (``Engine(sort_every=...)``; 0: off, None: the
+        plan's); it changes no trajectory, only the speed.
     demixing_every : int, default 0
         > 0: every that many steps at t >= average_from each point's snapshot is added to its
         :class:`~warplane.analysis.SpeciesDemixing` (the first-shell demixing psi, stored as
@@ -88,7 +88,7 @@ class BatchSettings:
     correlation_every: int = 0
     checkpoint_dir: str | Path | None = None
     checkpoint_every: int = 0
-    sort_every: int = 0
+    sort_every: int | None = None
     demixing_every: int = 0
 
     def __post_init__(self) -> None:

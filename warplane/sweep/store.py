@@ -131,8 +131,7 @@ def _config_problem(data: dict, expected: StatePoint, run) -> str | None:
         return None
     dt = expected.params.dt
     start = math.ceil(run.average_from / dt - 1e-9)
-    checks = [("steps", data["steps"], run.steps), ("average_from", data["average_from"], float(start * dt)),
-              ("sort_every", data.get("sort_every", 0), run.sort_every)]
+    checks = [("steps", data["steps"], run.steps), ("average_from", data["average_from"], float(start * dt))]
     if "samples_averaged" in data:
         checks.append(("samples_averaged", data["samples_averaged"],
                        run.steps // run.thermo_every - math.ceil(start / run.thermo_every) + 1))
