@@ -50,7 +50,7 @@ def slot_keys(engine):
 
 
 # ---------------------------------------------------------------------------------- options
-@pytest.mark.parametrize("bad", [-1, 1.5, True, "100", None])
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "100"])
 def test_sort_every_must_be_a_non_negative_integer(bad):
     p = wl.Params(L=10.0, init_steps=0)
     with pytest.raises(ValueError, match="sort_every must be an integer >= 0"):
@@ -59,12 +59,23 @@ def test_sort_every_must_be_a_non_negative_integer(bad):
         wl.Ensemble([p, p], sort_every=bad)
 
 
+def test_sort_every_none_is_the_plans():
+    """None (the default) takes Plan.sort_every: off on the CPU's host loop and on an explicit plan
+    without it, the plan's period on one with it (a Plan passed as step_path)."""
+    from warplane.plan import Plan
+
+    p = wl.Params(L=10.0, init_steps=0)
+    assert wl.Simulation(p).sort_every == 0
+    assert wl.Simulation(p, step_path=Plan("host", sort_every=70)).sort_every == 70
+    assert wl.Simulation(p, step_path=Plan("host", sort_every=70), sort_every=0).sort_every == 0
+
+
 def test_run_config_key_and_its_check():
     with pytest.raises(ValueError, match="run key 'sort_every' must be an integer >= 0"):
         RunConfig(steps=10, sort_every=-5)
     cfg = config_from_dict({"params": {"L": 20.0}, "run": {"steps": 10, "sort_every": 300}})
     assert cfg.run.sort_every == 300 and cfg.to_dict()["run"]["sort_every"] == 300
-    # off (the default): not written, so config.toml files of runs without sorting do not change
+    # not given (the default: the plan's): not written, so config.toml files of runs without it do not change
     assert "sort_every" not in config_from_dict({"params": {}, "run": {"steps": 10}}).to_dict()["run"]
 
 

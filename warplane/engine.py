@@ -169,12 +169,13 @@ class Engine:
                         sort_every: int | None = None) -> "Engine":
         """Rebuild an engine from :meth:`state_dict` (exact continuation on the same device, on any
         step path and with any ``sort_every``: they give the same trajectory; default None: the
-        plan's)."""
+        state's, else the plan's)."""
         if state.get("format") != STATE_FORMAT:
             raise ValueError(f"not a warplane state (format {state.get('format')!r}, expected {STATE_FORMAT!r})")
         params = [Params.from_dict(d) for d in state["params"]]
         self = cls(params, state["seeds"], device, state["precision"], float(state["skin"]),
-                   _stored_graph_block(state), sort_every=sort_every, step_path=step_path)
+                   _stored_graph_block(state), sort_every=state.get("sort_every") if sort_every is None else sort_every,
+                   step_path=step_path)
         self._readouts.restore(state)
         self._stepper.invalidate()
         return self
