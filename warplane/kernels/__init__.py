@@ -33,7 +33,7 @@ import functools
 from .access import (_DIV, _RCP, _VEC2_ACCESS, div_f32, ldi, ldi2, ldi8, load2_f32, load2_f64, rcp_f32, rcp_f64,
                      sti, sti2, store2_f32, store2_f64)
 from .blocks import _block_kernel, block_sync, block_sync_or, cluster_flag, cluster_sync, get_block_kernel
-from .forces import PAIR_PARAMETERS, WIDE, _pair_funcs, _row_funcs, _types, pair_params
+from .forces import PAIR_PARAMETERS, _pair_funcs, _row_funcs, _types, pair_params
 from .integrate import _integrate_funcs, _step_kernels
 from .neighbors import _neighbor_funcs, sort_by_tag, sort_row, wrap_cell
 from .reductions import (TH_PAIR_ENERGY, TH_SUM_SU, TH_SUM_U, TH_SUM_U2, TH_SUM_V, TH_SUM_V2, THERMO_COLUMNS,

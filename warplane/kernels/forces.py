@@ -31,10 +31,9 @@ table in TOML): Params checks it against the row's ``parameters`` and reads it a
 edit of warplane/params.py (tests/test_potentials.py adds Morse this way to a copy of the package).
 
 Row sums: :func:`_row_funcs` generates, per precision and pair function, :func:`pair_terms` and the
-one neighbour-row loop (``make_row_sum``) in its variants -- the full row (``pair_force``: the replica
-blocks; ``pair_force_wide``, its first entries gathered at once: the CUDA step), the full row with the
-pair energy (``pair_force_energy``: ``finish`` and ``half_step_velocity``) and the CPU's pair-once sum
-(``pair_force_serial_from``).
+one neighbour-row loop (``make_row_sum``) in its variants -- the full row (``pair_force``, the CUDA
+step and the replica blocks), the full row with the pair energy (``pair_force_energy``: ``finish``
+and ``half_step_velocity``) and the CPU's pair-once sum (``pair_force_serial_from``).
 """
 
 
@@ -46,11 +45,8 @@ import warp as wp
 from ..potentials import POTENTIAL_TABLE, POTENTIALS
 from .access import _DIV, _RCP, _VEC2_ACCESS, ldi, ldi2
 
-__all__ = ["PAIR_PARAMETERS", "WIDE", "pair_params"]
+__all__ = ["PAIR_PARAMETERS", "pair_params"]
 
-#: Entries of a neighbour row that the ``step`` kernel gathers before it reads the row's count
-#: (``full_row_sum_wide`` in :func:`_row_funcs`).
-WIDE = 8
 #: The fields of ``PairParams`` that every potential gets (cut-off^2, shift, epsilon, sigma, sigma^2).
 _COMMON_FIELDS = ("rc2", "shift", "epsilon", "sigma", "sigma2")
 #: The potentials' own parameters, from the potential table: one ``PairParams`` field each (0 for the
@@ -160,21 +156,15 @@ def _row_funcs(dtype, energy_force):
         e = wp.where(inside, e, dtype(0.0))
         return vec3(ff * dx, ff * dy, e), inside
 
-    def make_row_sum(name: str, serial: bool, energy: bool, wide: bool = False):
-        """The one neighbour-row loop, generated in four variants (``serial``, ``energy`` and ``wide``
-        are compile-time constants: ``wp.static`` drops the code of the other variants):
+    def make_row_sum(name: str, serial: bool, energy: bool):
+        """The one neighbour-row loop, generated in three variants (``serial`` and ``energy`` are
+        compile-time constants: ``wp.static`` drops the code of the other variants):
 
         * ``full_row_sum`` (serial = energy = False, through ``pair_force``): the force on i summed
-          over its whole row (paper eq. wca for WCA); any backend, the replica blocks.
+          over its whole row (paper eq. wca for WCA); any backend, the CUDA step.
         * ``full_row_sum_energy`` (energy = True, through ``pair_force_energy``): also half of i's
           pair energy, phi(r) + shift (phi(r_c) + shift = 0), in the third component; ``finish`` and
           ``half_step_velocity``.
-        * ``full_row_sum_wide`` (wide = True, through ``pair_force_wide``: the CUDA ``step`` kernel):
-          the full row with its first :data:`WIDE` entries read and gathered before the count is
-          known (their addresses do not depend on it; entries past the count are masked to exact
-          zeros like every padded slot), then the rest four at a time: one round trip to memory for
-          the typical row instead of one for the count and one a group of four.  At density 1 and
-          the default skin a row has ~7 entries.
         * ``pair_force_serial_from`` (serial = True): when particles run one after another in tag
           order (:func:`step_serial`, the CPU) each pair is evaluated once, by its particle of the
           smaller tag, which adds it to its own force and subtracts it from f_acc[j] of the later
@@ -220,50 +210,7 @@ def _row_funcs(dtype, energy_force):
                     store2(f_acc, j1, load2(f_acc, j1) - vec2(t1[0], t1[1]))
                 store2(f_acc, i, vec2(dtype(0.0), dtype(0.0)))
             else:
-                start = int(0)
-                if wp.static(wide):
-                    j0 = ldi2(nbr, 0, i)
-                    j1 = ldi2(nbr, wp.min(1, cap - 1), i)
-                    j2 = ldi2(nbr, wp.min(2, cap - 1), i)
-                    j3 = ldi2(nbr, wp.min(3, cap - 1), i)
-                    j4 = ldi2(nbr, wp.min(4, cap - 1), i)
-                    j5 = ldi2(nbr, wp.min(5, cap - 1), i)
-                    j6 = ldi2(nbr, wp.min(6, cap - 1), i)
-                    j7 = ldi2(nbr, wp.min(7, cap - 1), i)
-                    x0 = load2(x, j0)
-                    x1 = load2(x, j1)
-                    x2 = load2(x, j2)
-                    x3 = load2(x, j3)
-                    x4 = load2(x, j4)
-                    x5 = load2(x, j5)
-                    x6 = load2(x, j6)
-                    x7 = load2(x, j7)
-                    t0, in0 = pair_terms(xi, x0, L, pp, 0 < m)
-                    t1, in1 = pair_terms(xi, x1, L, pp, 1 < m)
-                    t2, in2 = pair_terms(xi, x2, L, pp, 2 < m)
-                    t3, in3 = pair_terms(xi, x3, L, pp, 3 < m)
-                    t4, in4 = pair_terms(xi, x4, L, pp, 4 < m)
-                    t5, in5 = pair_terms(xi, x5, L, pp, 5 < m)
-                    t6, in6 = pair_terms(xi, x6, L, pp, 6 < m)
-                    t7, in7 = pair_terms(xi, x7, L, pp, 7 < m)
-                    fx += t0[0]
-                    fy += t0[1]
-                    fx += t1[0]
-                    fy += t1[1]
-                    fx += t2[0]
-                    fy += t2[1]
-                    fx += t3[0]
-                    fy += t3[1]
-                    fx += t4[0]
-                    fy += t4[1]
-                    fx += t5[0]
-                    fy += t5[1]
-                    fx += t6[0]
-                    fy += t6[1]
-                    fx += t7[0]
-                    fy += t7[1]
-                    start = WIDE
-                for kb in range(start, m, 4):
+                for kb in range(0, m, 4):
                     k1 = wp.min(kb + 1, cap - 1)
                     k2 = wp.min(kb + 2, cap - 1)
                     k3 = wp.min(kb + 3, cap - 1)
@@ -303,7 +250,6 @@ def _row_funcs(dtype, energy_force):
 
     full_rows = make_row_sum("full_row_sum", serial=False, energy=False)
     full_rows_energy = make_row_sum("full_row_sum_energy", serial=False, energy=True)
-    full_rows_wide = make_row_sum("full_row_sum_wide", serial=False, energy=False, wide=True)
     pair_force_serial_from = make_row_sum("pair_force_serial_from", serial=True, energy=False)
 
     @wp.func
@@ -313,17 +259,10 @@ def _row_funcs(dtype, energy_force):
         return full_rows(i, x, nbr, nbr_count, L, pp, f_acc, 0)
 
     @wp.func
-    def pair_force_wide(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                        L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
-        """:func:`pair_force` with the row's first WIDE entries gathered at once (the same sum, bit for bit)."""
-        return full_rows_wide(i, x, nbr, nbr_count, L, pp, f_acc, 0)
-
-    @wp.func
     def pair_force_energy(i: int, x: wp.array(dtype=pos), nbr: wp.array2d(dtype=int),
                           nbr_count: wp.array(dtype=int), L: dtype, pp: PairParams, f_acc: wp.array(dtype=vec2)):
         """The force on i over its whole row and half its pair energy (``f_acc`` unused)."""
         return full_rows_energy(i, x, nbr, nbr_count, L, pp, f_acc, 0)
 
-    return types.SimpleNamespace(pair_terms=pair_terms, pair_force=pair_force, pair_force_wide=pair_force_wide,
-                                 pair_force_energy=pair_force_energy,
+    return types.SimpleNamespace(pair_terms=pair_terms, pair_force=pair_force, pair_force_energy=pair_force_energy,
                                  pair_force_serial_from=pair_force_serial_from)

@@ -58,9 +58,9 @@ def _integrate_funcs(dtype):
     @wp.func
     def own_reads(i: int, vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8), x_build: wp.array(dtype=pos)):
         """Particle i's v_{n-1/2}, species and position at the last list build: what :func:`integrate`
-        needs of i besides the force.  The ``step`` kernel reads them before the force loop (their
-        latency overlaps the row's gathers); the replica blocks read them after it (before, they
-        made the block kernel slower: more registers live across the loop, docs/performance.md)."""
+        needs of i besides the force.  The step kernels read them after the force loop (read before
+        it, they made the block kernel slower, docs/performance.md, and the graph path's step kernel
+        gained nothing)."""
         return load2(vh, i), ldi8(species, i), load2(x_build, i)
 
     @wp.func
@@ -154,7 +154,7 @@ def _step_kernels(dtype, energy_force):
     load2, store2 = _VEC2_ACCESS[dtype]
     pos = vec2  # positions (x, y) in [0, L)
     rows = _row_funcs(dtype, energy_force)
-    pair_force_wide, pair_force_energy = rows.pair_force_wide, rows.pair_force_energy
+    pair_force, pair_force_energy = rows.pair_force, rows.pair_force_energy
     pair_force_serial_from = rows.pair_force_serial_from
     kick = _integrate_funcs(dtype)
     implicit_kick, own_reads, integrate = kick.implicit_kick, kick.own_reads, kick.integrate
@@ -172,8 +172,8 @@ def _step_kernels(dtype, energy_force):
         on the CPU where a test asks for full rows): the force at x_n summed over i's full row
         (``f_acc`` unused), then :func:`integrate`; writes x_{n+1}, v_{n+1/2}."""
         i = wp.tid()
+        fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
         v, sp, xb = own_reads(i, vh, species, x_build)
-        fe = pair_force_wide(i, x, nbr, nbr_count, L, pp, f_acc)
         r = int(0)
         if V0.shape[0] > 1:  # the replica; no integer division for a single system (CPU)
             r = i // n_per_replica
