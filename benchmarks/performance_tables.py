@@ -232,8 +232,8 @@ def block_plan(rows):
                      f"{shown} | {ratio} | {ps} |")
     if sorts:
         ks = sorted({k for s in sorts.values() for k in s})
-        lines += ["", "The spatial sort on the graph path (``sort_every``; it changes the order of the force sums, "
-                  "so it is a user's choice, not a path):", "",
+        lines += ["", "The spatial sort on the graph path (``sort_every``, measured before the neighbour rows were sorted by "
+                  "tag; since then it changes no trajectory, and the plan sorts every 1000 steps from N = 102,400):", "",
                   "| device | date | commit | N | replicas | graph µs/step, unsorted | " + " | ".join(f"sort_every={k}" for k in ks) + " |",
                   "|---|---|---|---:|---:|---:|" + "---:|" * len(ks)]
         for key in sorted(sorts, key=lambda k: (_device_key(k[0]),) + k[1:]):
