@@ -5,6 +5,8 @@
 #   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8; ~150 s a batch on an
 #                            H100 or H200)
 #   diagram_pp_t10000_seed3  the L = 80 diagram's fourth seed (64 points, t = 10^4; 402 s alone on an H200)
+#   arrest_size_V{4,5}_t10000, arrest_L40_t2000, gas_L320_t5000   arrest against the box and the gas edge
+#                            at L = 320 (NAMES="..."; packed by `post` under results/, see arrest_size.py)
 # Both are stored in media/reproduction/results/.  `start` copies the stored points of the gas sweep
 # into the new sweep directory, so that the sweep skips them (run again, it finds nothing left to do),
 # and `post` appends new points to them.
@@ -103,6 +105,19 @@ post)
       python3 $R/pack_sweep.py "$tmp/diagram_gas_t10000" --out $g
     fi
   fi
+  # the box-size sweeps (arrest_size.py, the gas edge at L = 320): packed, or appended to what is stored
+  for n in arrest_size_V4_t10000 arrest_size_V5_t10000 arrest_L40_t2000 gas_L320_t5000; do
+    ls "$tmp/$n"/points/*.json > /dev/null 2>&1 || continue
+    case $n in arrest_size_*) dst=$R/results/arrest_size_t10000/$n ;; *) dst=$R/results/$n/$n ;; esac
+    if [ -f "$dst/points.json" ]; then
+      for k in $(python3 -c "import json, sys; print(' '.join(r['key'] for r in json.load(open(sys.argv[1]))))" "$dst/points.json"); do
+        rm -f "$tmp/$n/points/$k.json"
+      done
+      ls "$tmp/$n"/points/*.json > /dev/null 2>&1 && python3 $R/pack_sweep.py "$tmp/$n" --out "$dst" --every 10 --append
+    else
+      python3 $R/pack_sweep.py "$tmp/$n" --out "$dst" --every 10
+    fi
+  done
   python3 $R/diagram_by_phase.py --json $R/results/diagram_by_phase.json --points-json $R/results/diagram_by_phase_runs.json
   python3 $R/make_fig4_paper_style.py
   # palette PNGs, as media/README.md's Size rule asks (a quarter of the size)
