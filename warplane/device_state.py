@@ -67,11 +67,18 @@ class DeviceState:
         # CPU's step runs in tag order, so the slot order never enters a sum.
         self.tag = wp.array(np.arange(N, dtype=np.int32), dtype=int, device=dev)
         self.slot = wp.array(np.arange(N, dtype=np.int32), dtype=int, device=dev)
+        # True once the slots are not the identity: the kernels' by_tag variants (rows sorted by tag,
+        # the CPU's step in tag order); before that the plain ones, whose index order is the same
+        self.by_tag = False
         self.V0 = wp.zeros(self.R, dtype=dtype, device=dev)
         self.ax = wp.zeros(self.R, dtype=dtype, device=dev)
         self.ay = wp.zeros(self.R, dtype=dtype, device=dev)
         self.nlist = NeighborList(k, N, p0.L, p0.cutoff, skin, self.groups, p0.density, dev,
                                   builder=neighbor_builder, n_groups=self.R, order=(self.tag, self.slot))
+
+    def set_by_tag(self, by_tag: bool) -> None:
+        """Use the kernels that order the sums by tag (the slots were permuted) or the plain ones."""
+        self.by_tag = self.nlist.by_tag = bool(by_tag)
         self.set_param_arrays(self.params)
 
     @property

@@ -95,6 +95,7 @@ class NeighborList:
             ident = np.arange(n_total, dtype=np.int32)
             order = (wp.array(ident, dtype=int, device=device), wp.array(ident, dtype=int, device=device))
         self.tag, self.slot = order
+        self.by_tag = False  # True: the builders sort rows by tag (kernels.by_tag), DeviceState.set_by_tag
         if builder == "hashgrid":
             self.grid = wp.HashGrid(self.dims, self.dims, 1, device=device, dtype=kernels.dtype)
             self.grid.reserve(n_total)
@@ -135,10 +136,11 @@ class NeighborList:
     def launch_build(self, x: wp.array, rebuild: wp.array, status: wp.array) -> None:
         """Build the list at positions ``x`` and clear the rebuild request (no host synchronisation)."""
         d = self.k.dtype
+        rows_k = self.k.by_tag if self.by_tag else self.k  # the row builders (bin and lift read no tags)
         if self.builder == "hashgrid":
             wp.launch(self.k.lift_positions, dim=self.n_total, inputs=[x, self.x3], device=self.device)
             self.grid.build(self.x3, self.cell_width, groups=self.groups)
-            wp.launch(self.k.build_list, dim=self.n_total,
+            wp.launch(rows_k.build_list, dim=self.n_total,
                       inputs=[self.grid.id, x, self.groups, d(self.L), d(self.r_list),
                               self.nbr, self.count, self.first, self.x_build, status, self.tag, self.slot],
                       device=self.device)
@@ -148,10 +150,10 @@ class NeighborList:
             rows = [d(self.L), d(self.r_list), self.nbr, self.count, self.first, self.x_build, status, self.tag,
                     self.slot]
             if self.serial_build:  # CPU: one launch of one thread, no call per particle (kernels.build_cells_serial)
-                wp.launch(self.k.build_cells_serial, dim=1, inputs=cells + rows, device=self.device)
+                wp.launch(rows_k.build_cells_serial, dim=1, inputs=cells + rows, device=self.device)
             else:
                 wp.launch(self.k.bin_particles, dim=self.n_total, inputs=cells + [status], device=self.device)
-                wp.launch(self.k.build_list_cells, dim=self.n_total, inputs=cells + rows, device=self.device)
+                wp.launch(rows_k.build_list_cells, dim=self.n_total, inputs=cells + rows, device=self.device)
         wp.launch(self.k.clear_rebuild, dim=1, inputs=[rebuild], device=self.device)
 
     def build(self, x: wp.array, rebuild: wp.array, status: wp.array) -> None:

@@ -227,6 +227,7 @@ class ParticleOrder:
         wp.copy(e.tag, s["tag"])
         wp.launch(invert, dim=e.N, inputs=[e.tag, e.slot], device=dev)
         self._sorted = True
+        e.set_by_tag(True)
         self._tag_host = None
         e.rebuild.fill_(1)       # rows hold old slot indices: rebuild before the next force
         self.sorts += 1
@@ -255,6 +256,7 @@ class ParticleOrder:
         if self._sorted:
             self._set(np.arange(self._e.N, dtype=np.int32))
         self._sorted = False
+        self._e.set_by_tag(False)
         self._tag_host = None
 
     def _set(self, tag: np.ndarray) -> None:
@@ -288,5 +290,6 @@ class ParticleOrder:
             raise ValueError("state 'tag' moves particles between replicas")
         self._set(tag)
         self._sorted = True
+        self._e.set_by_tag(True)
         self._tag_host = tag.copy()
         return {k: np.asarray(v)[tag] for k, v in arrays.items()}

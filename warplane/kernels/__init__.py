@@ -29,6 +29,7 @@ come from a ``functools.cache`` d factory per precision (and pair function) in t
 
 
 import functools
+import types
 
 from .access import (_DIV, _RCP, _VEC2_ACCESS, div_f32, ldi, ldi2, ldi8, load2_f32, load2_f64, rcp_f32, rcp_f64,
                      sti, sti2, store2_f32, store2_f64)
@@ -50,9 +51,11 @@ __all__ = ["get_kernels", "get_block_kernel", "pair_params", "PAIR_PARAMETERS", 
            "gather_rebuild"]
 
 #: The kernels of one precision that :func:`get_kernels` gathers, by the factory that makes them.
-_STEP_KERNELS = ("step", "step_serial", "finish", "half_step_velocity")
+_STEP_KERNELS = ("step", "step_serial", "step_serial_by_tag", "finish", "half_step_velocity")
 _LIST_KERNELS = ("lift_positions", "build_list", "bin_particles", "build_list_cells", "build_cells_serial")
 _REDUCTION_KERNELS = ("sum_kinetic", "strip_counts")
+#: The list kernels that read the particles' tags (their ``by_tag`` twins in ``kernels.by_tag``).
+_TAGGED_LIST_KERNELS = ("build_list", "build_list_cells", "build_cells_serial")
 
 
 class _Kernels:
@@ -90,6 +93,9 @@ def _get_kernels(dtype, energy_force, block_energy_force=None) -> _Kernels:
                            (_reduction_kernels(dtype), _REDUCTION_KERNELS)):
         for name in names:
             setattr(ns, name, getattr(factory, name))
+    # the builders whose rows are sorted by tag (an engine whose particles were sorted, warplane.sorting)
+    tagged = _neighbor_funcs(dtype, True)
+    ns.by_tag = types.SimpleNamespace(**{name: getattr(tagged, name) for name in _TAGGED_LIST_KERNELS})
     ns.clear_rebuild, ns.strip_order = clear_rebuild, strip_order
     ns.spread_rebuild, ns.gather_rebuild = spread_rebuild, gather_rebuild
     ns.energy_force = energy_force

@@ -100,21 +100,23 @@ def cluster_flag(op: int, slot: int, c: int) -> int:
     ...
 
 
-def get_block_kernel(k, block_dim: int, cluster: int = 1, regs: int = 0):
+def get_block_kernel(k, block_dim: int, cluster: int = 1, regs: int = 0, by_tag: bool = False):
     """The replica-block kernel ``run_blocks`` of kernels ``k`` (:func:`warplane.kernels.get_kernels`),
     compiled for CUDA thread blocks of ``block_dim`` threads (``__launch_bounds__``) and, for
     ``cluster`` > 1, clusters of that many blocks (one replica a cluster, synchronised with
     :func:`cluster_sync`); cached.
 
     ``regs`` > 0 compiles the kernel with ``__maxnreg__(regs)`` (registers a thread,
-    at most 65536 / block_dim) instead of ``__launch_bounds__(block_dim)``."""
+    at most 65536 / block_dim) instead of ``__launch_bounds__(block_dim)``.  ``by_tag``: the rows
+    rebuilt in the kernel are sorted by the particles' tags (particles sorted in memory,
+    :mod:`warplane.sorting`)."""
     if regs and not 0 < regs <= 65536 // block_dim:
         raise ValueError(f"regs must be in 1..{65536 // block_dim} for {block_dim} threads a block, got {regs}")
-    return _block_kernel(k.dtype, k.block_energy_force, int(block_dim), int(cluster), int(regs))
+    return _block_kernel(k.dtype, k.block_energy_force, int(block_dim), int(cluster), int(regs), bool(by_tag))
 
 
 @functools.cache
-def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int = 0):
+def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int = 0, by_tag: bool = False):
     """``run_blocks`` of one precision, pair function, block size, cluster size and register budget."""
     sync = cluster_sync if cluster > 1 else block_sync
     _, vec2, PairParams, _ = _types(dtype)
@@ -123,7 +125,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
     load2, _ = _VEC2_ACCESS[dtype]
     kick = _integrate_funcs(dtype)
     own_reads, integrate = kick.own_reads, kick.integrate
-    lists = _neighbor_funcs(dtype)
+    lists = _neighbor_funcs(dtype, by_tag)
     bin_one, row_from_cells = lists.bin_one, lists.row_from_cells
 
     @wp.func

@@ -149,7 +149,7 @@ def _integrate_funcs(dtype):
 @functools.cache
 def _step_kernels(dtype, energy_force):
     """The step kernels of one precision and pair function ``energy_force``: a namespace of ``step``,
-    ``step_serial``, ``finish`` and ``half_step_velocity``."""
+    ``step_serial``, ``step_serial_by_tag``, ``finish`` and ``half_step_velocity``."""
     vec3, vec2, PairParams, min_image = _types(dtype)
     load2, store2 = _VEC2_ACCESS[dtype]
     pos = vec2  # positions (x, y) in [0, L)
@@ -180,34 +180,44 @@ def _step_kernels(dtype, energy_force):
         xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), v, sp, xb, vh, V0[r], ax[r], ay[r], L, half_dt_m,
                                 dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
 
-    @wp.kernel(module="unique", enable_backward=False)
-    def step_serial(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
-                    nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
-                    V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
-                    n_per_replica: int, L: dtype, pp: PairParams,
-                    half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype,
-                    max_step2: dtype,
-                    x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
-                    status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), nbr_first: wp.array(dtype=int),
-                    slot: wp.array(dtype=int)):
-        """The CPU step: each pair evaluated once (:func:`pair_force_serial_from`), launched as ONE
-        Warp thread (dim = 1) that runs the particles in tag order itself (``slot[t]``, the slot of
-        the particle tagged t: index order until a spatial sort, :mod:`warplane.sorting`).  Warp's CPU backend runs a
-        kernel's threads one after another anyway, but each thread is a call that copies the launch's
-        arguments (16 arrays here); the loop pays that once a step (docs/performance.md).  The
-        pair-once scheme needs the particles in tag order, which the loop guarantees itself.
-        The part of each row of larger tags starts at ``nbr_first[i]``, stored by the list build
-        (instead of a scan of the row a step)."""
-        for t in range(x.shape[0]):
-            i = ldi(slot, t)
-            fe = pair_force_serial_from(i, x, nbr, nbr_count, L, pp, f_acc, nbr_first[i])
-            r = int(0)
-            if V0.shape[0] > 1:
-                r = i // n_per_replica
-            v, sp, xb = own_reads(i, vh, species, x_build)
-            xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), v, sp, xb, vh, V0[r], ax[r], ay[r], L,
-                                    half_dt_m, dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0,
-                                    status)
+    def make_step_serial(by_tag: bool):
+        """``step_serial`` (index order) or ``step_serial_by_tag`` (tag order): wp.static reads ``by_tag``."""
+
+        def step_serial(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
+                        nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
+                        V0: wp.array(dtype=dtype), ax: wp.array(dtype=dtype), ay: wp.array(dtype=dtype),
+                        n_per_replica: int, L: dtype, pp: PairParams,
+                        half_dt_m: dtype, dt: dtype, x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype,
+                        max_step2: dtype,
+                        x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
+                        status: wp.array(dtype=int), f_acc: wp.array(dtype=vec2), nbr_first: wp.array(dtype=int),
+                        slot: wp.array(dtype=int)):
+            """The CPU step: each pair evaluated once (:func:`pair_force_serial_from`), launched as ONE
+            Warp thread (dim = 1) that runs the particles in tag order itself: in index order, or, in
+            the ``step_serial_by_tag`` variant (particles sorted in memory, :mod:`warplane.sorting`),
+            through ``slot[t]``, the slot of the particle tagged t.  Warp's CPU backend runs a
+            kernel's threads one after another anyway, but each thread is a call that copies the launch's
+            arguments (16 arrays here); the loop pays that once a step (docs/performance.md).  The
+            pair-once scheme needs the particles in tag order, which the loop guarantees itself.
+            The part of each row of larger tags starts at ``nbr_first[i]``, stored by the list build
+            (instead of a scan of the row a step)."""
+            for t in range(x.shape[0]):
+                i = t
+                if wp.static(by_tag):
+                    i = ldi(slot, t)
+                fe = pair_force_serial_from(i, x, nbr, nbr_count, L, pp, f_acc, nbr_first[i])
+                r = int(0)
+                if V0.shape[0] > 1:
+                    r = i // n_per_replica
+                v, sp, xb = own_reads(i, vh, species, x_build)
+                xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), v, sp, xb, vh, V0[r], ax[r], ay[r], L,
+                                        half_dt_m, dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0,
+                                        status)
+
+        step_serial.__name__ = step_serial.__qualname__ = "step_serial" + ("_by_tag" if by_tag else "")
+        return wp.kernel(module="unique", enable_backward=False)(step_serial)
+
+    step_serial, step_serial_by_tag = make_step_serial(False), make_step_serial(True)
 
     @wp.kernel(module="unique", enable_backward=False)
     def finish(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -244,5 +254,5 @@ def _step_kernels(dtype, energy_force):
         vh_out[i] = vec2(vi[0] * (dtype(1.0) + a_x * half_dt_m) - half_dt_m * (fe[0] + a_x * w),
                          vi[1] * (dtype(1.0) + a_y * half_dt_m) - half_dt_m * fe[1])
 
-    return types.SimpleNamespace(step=step, step_serial=step_serial, finish=finish,
-                                 half_step_velocity=half_step_velocity)
+    return types.SimpleNamespace(step=step, step_serial=step_serial, step_serial_by_tag=step_serial_by_tag,
+                                 finish=finish, half_step_velocity=half_step_velocity)

@@ -32,7 +32,7 @@ from .access import _VEC2_ACCESS, ldi, ldi2, sti, sti2
 from .forces import _types
 from .status import ST_CELL_MAXCOUNT, ST_CELL_OVERFLOW, ST_MAXCOUNT, ST_OVERFLOW
 
-__all__ = ["sort_by_tag", "sort_row", "wrap_cell"]
+__all__ = ["row_first", "sort_by_tag", "sort_row", "wrap_cell"]
 
 
 @wp.func
@@ -80,16 +80,37 @@ def wrap_cell(c: int, dims: int):
     return wp.where(c < 0, c + dims, wp.where(c >= dims, c - dims, c))
 
 
+@wp.func
+def row_first(i: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int)):
+    """The position in i's row (sorted by index) of its first neighbour j > i (the row's length if none)."""
+    m = wp.min(ldi(nbr_count, i), nbr.shape[0])
+    first = int(0)
+    while first < m and ldi2(nbr, first, i) < i:
+        first += 1
+    return first
+
+
 @functools.cache
-def _neighbor_funcs(dtype):
+def _neighbor_funcs(dtype, by_tag: bool = False):
     """The list builders of one precision: a namespace of the row functions ``append_near``,
     ``add_candidate``, ``finish_row``, ``bin_one``, ``row_from_cells`` and the kernels
     ``lift_positions``, ``build_list``, ``bin_particles``, ``build_list_cells``, ``build_cells_serial``."""
     vec3, vec2, PairParams, min_image = _types(dtype)
     load2, store2 = _VEC2_ACCESS[dtype]
     pos = vec2  # positions (x, y) in [0, L)
+    suffix = "_by_tag" if by_tag else ""  # one Warp function or kernel name a variant
 
-    @wp.func
+    def named(f):
+        f.__name__ = f.__qualname__ = f.__name__ + suffix
+        return f
+
+    def func(f):
+        return wp.func(named(f))
+
+    def kernel(f):
+        return wp.kernel(module="unique", enable_backward=False)(named(f))
+
+    @func
     def append_near(i: int, xi: pos, j: int, xj: pos, valid: bool, L: dtype, r2max: dtype,
                     nbr: wp.array2d(dtype=int), c: int):
         """Append j (its position ``xj`` already gathered) to i's row if ``valid`` and j != i is within
@@ -104,35 +125,39 @@ def _neighbor_funcs(dtype):
                 return c + 1
         return c
 
-    @wp.func
+    @func
     def add_candidate(i: int, xi: pos, j: int, x: wp.array(dtype=pos), L: dtype, r2max: dtype,
                       nbr: wp.array2d(dtype=int), c: int):
         """:func:`append_near` of particle j, gathered here."""
         return append_near(i, xi, j, load2(x, j), True, L, r2max, nbr, c)
 
-    @wp.func
+    @func
     def finish_row(i: int, xi: pos, c: int, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int),
                    tag: wp.array(dtype=int), slot: wp.array(dtype=int)):
-        """Sort the row by tag (:func:`sort_by_tag`), store its count, the position of its first
+        """Sort the row (by tag, :func:`sort_by_tag`, in the ``by_tag`` variant; else by index, which is
+        the same order while the tags are the identity), store its count, the position of its first
         neighbour of a larger tag than i's and the reference position, report an overflow."""
-        first = sort_by_tag(nbr, i, 0, c, ldi(tag, i), tag, slot)
         nbr_count[i] = c
-        nbr_first[i] = first
+        if wp.static(by_tag):
+            nbr_first[i] = sort_by_tag(nbr, i, 0, c, ldi(tag, i), tag, slot)
+        else:
+            sort_row(nbr, i, 0, c)
+            nbr_first[i] = row_first(i, nbr, nbr_count)
         x_build[i] = xi
         if c > nbr.shape[0]:   # the max count is read only after an overflow (NeighborList.grow)
             status[ST_OVERFLOW] = 1
             wp.atomic_max(status, ST_MAXCOUNT, c)
         return 0
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @kernel
     def lift_positions(x: wp.array(dtype=pos), x3: wp.array(dtype=vec3)):
         """x3[i] = (x, y, 0): the points ``wp.HashGrid.build`` takes."""
         i = wp.tid()
         xi = x[i]
         x3[i] = vec3(xi[0], xi[1], dtype(0.0))
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @kernel
     def build_list(grid: wp.uint64, x: wp.array(dtype=pos), group: wp.array(dtype=int), L: dtype,
                    r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
                    nbr_first: wp.array(dtype=int), x_build: wp.array(dtype=pos), status: wp.array(dtype=int),
@@ -150,7 +175,7 @@ def _neighbor_funcs(dtype):
             c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
         finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status, tag, slot)
 
-    @wp.func
+    @func
     def bin_one(i: int, x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                 cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), status: wp.array(dtype=int)):
         """Append particle i to its cell (cell_count must be zero before).  Cell indices are clamped:
@@ -168,7 +193,7 @@ def _neighbor_funcs(dtype):
             wp.atomic_max(status, ST_CELL_MAXCOUNT, slot + 1)
         return 0
 
-    @wp.func
+    @func
     def row_from_cells(i: int, x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                        cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                        r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
@@ -209,14 +234,14 @@ def _neighbor_funcs(dtype):
         finish_row(i, xi, c, nbr, nbr_count, nbr_first, x_build, status, tag, slot)
         return 0
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @kernel
     def bin_particles(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                       cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int),
                       status: wp.array(dtype=int)):
         """Append each particle to its cell (:func:`bin_one`)."""
         bin_one(wp.tid(), x, group, dims, cell_width, cell_count, cell_members, status)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @kernel
     def build_list_cells(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                          cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                          r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
@@ -226,7 +251,7 @@ def _neighbor_funcs(dtype):
         row_from_cells(wp.tid(), x, group, dims, cell_width, cell_count, cell_members, L, r_list, nbr, nbr_count,
                        nbr_first, x_build, status, tag, slot)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @kernel
     def build_cells_serial(x: wp.array(dtype=pos), group: wp.array(dtype=int), dims: int, cell_width: dtype,
                            cell_count: wp.array(dtype=int), cell_members: wp.array2d(dtype=int), L: dtype,
                            r_list: dtype, nbr: wp.array2d(dtype=int), nbr_count: wp.array(dtype=int),
@@ -251,11 +276,15 @@ def _neighbor_funcs(dtype):
         ccap = cell_members.shape[1]
         r2max = r_list * r_list
         for t in range(n):
-            i = ldi(slot, t)
+            i = t
+            if wp.static(by_tag):
+                i = ldi(slot, t)
             bin_one(i, x, group, dims, cell_width, cell_count, cell_members, status)
             sti(nbr_count, i, 0)
         for t in range(n):
-            i = ldi(slot, t)
+            i = t
+            if wp.static(by_tag):
+                i = ldi(slot, t)
             xi = load2(x, i)
             c0 = ldi(nbr_count, i)  # the entries of smaller tags, appended in increasing tag by the particles before i
             c = c0
@@ -272,11 +301,17 @@ def _neighbor_funcs(dtype):
                     s = wp.min(ldi(cell_count, cell), ccap) - 1
                     while s >= 0:
                         j = ldi2(cell_members, cell, s)
-                        if ldi(tag, j) <= t:
+                        tj = j
+                        if wp.static(by_tag):
+                            tj = ldi(tag, j)
+                        if tj <= t:
                             break
                         c = add_candidate(i, xi, j, x, L, r2max, nbr, c)
                         s -= 1
-            sort_by_tag(nbr, i, c0, c, t, tag, slot)
+            if wp.static(by_tag):
+                sort_by_tag(nbr, i, c0, c, t, tag, slot)
+            else:
+                sort_row(nbr, i, c0, c)
             sti(nbr_count, i, c)
             sti(nbr_first, i, wp.min(c0, cap))
             for k in range(c0, wp.min(c, cap)):

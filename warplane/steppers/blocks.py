@@ -56,8 +56,8 @@ class ReplicaBlocks:
     def _kernel(self):
         s = self.s
         if s.device == "cpu":
-            return get_block_kernel(s.k, 1, 1)
-        return get_block_kernel(s.k, self.plan.block_dim, self.plan.cluster, self.plan.registers)
+            return get_block_kernel(s.k, 1, 1, by_tag=s.by_tag)
+        return get_block_kernel(s.k, self.plan.block_dim, self.plan.cluster, self.plan.registers, by_tag=s.by_tag)
 
     def _check_cluster(self) -> None:
         """A non-portable cluster size: can this device launch it?  (Else 8, or an error for a plan

@@ -67,7 +67,7 @@ class CapturedGraphs:
         rebuilds the list if the step kernel requested it."""
         s = self.s
         nl = s.nlist
-        key = (check_every, nl.capacity, getattr(nl, "cell_capacity", 0), s.parity)
+        key = (check_every, nl.capacity, getattr(nl, "cell_capacity", 0), s.parity, s.by_tag)
         if key not in self._graphs:
             cmds = self.commands(check_every, self.max_move())
             with wp.ScopedCapture(device=s.device) as cap:

@@ -35,15 +35,15 @@ class StepCommands:
                 raise ValueError(f"skin {nl.skin:g} leaves no room for {check_every - 1} unchecked steps")
         inputs = s.step_args(parity, trigger, max_move)
         if s.serial_step:  # CPU: one thread runs the particles in tag order, each pair evaluated once
-            return wp.launch(s.k.step_serial, dim=1, inputs=inputs + [nl.first, s.slot], device=s.device,
-                             record_cmd=True)
+            kernel = s.k.step_serial_by_tag if s.by_tag else s.k.step_serial
+            return wp.launch(kernel, dim=1, inputs=inputs + [nl.first, s.slot], device=s.device, record_cmd=True)
         return wp.launch(s.k.step, dim=s.N, inputs=inputs, device=s.device, record_cmd=True)
 
     def __call__(self, check_every: int = 1, max_move: float | None = None):
         """The two launches (parity 0 and 1) with a rebuild test every ``check_every`` steps; above 1
         the unchecked steps may each move ``max_move`` (the rebuild trigger shrinks by their sum)."""
         nl = self.s.nlist
-        key = (check_every, nl.capacity, nl.cell_capacity if nl.builder == "cells" else 0)
+        key = (check_every, nl.capacity, nl.cell_capacity if nl.builder == "cells" else 0, self.s.by_tag)
         if key not in self._cache:
             self._cache[key] = [self._record(0, check_every, max_move), self._record(1, check_every, max_move)]
         return self._cache[key]
