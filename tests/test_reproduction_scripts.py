@@ -628,3 +628,48 @@ def test_stalls_finds_restarts_and_the_permanent_stop():
     assert 300 <= a <= 350 and 400 <= b <= 450            # the 50-unit mean lags the stall
     assert out[1][0] == flow_stop_time(t, ud, 4.0)
     assert st.stalls(t, np.zeros_like(t), 4.0) == []        # never flowed: no stall
+
+
+def test_arrest_size_intervals_lag_test_and_hazard_fits_against_references():
+    """arrest_size.py's statistics on hand-made inputs: the exact Poisson interval against its tabulated
+    values (Garwood: k = 0 -> [0, 3.689], k = 5 -> [1.623, 11.668]), the Wilson interval against its
+    formula, the lag test against the closed-form exponential likelihoods, and the Poisson fits of the
+    stop hazard against L recovering the exponent and the length of counts drawn exactly from each law."""
+    a = load("arrest_size")
+    assert a.poisson_interval(0) == pytest.approx([0.0, 3.6889], abs=2e-4)
+    assert a.poisson_interval(5) == pytest.approx([1.6235, 11.6683], abs=2e-4)
+    lo, hi = a.wilson(3, 10)
+    assert (lo, hi) == pytest.approx((0.1078, 0.6032), abs=2e-4)
+    assert a.chi2_1_sf(3.841) == pytest.approx(0.05, abs=2e-4)
+    # lag test: stops at 100 + {200, 300, 400}, one run censored at t_end = 1100
+    r = a.lag_test([300.0, 400.0, 500.0], 1, 1100.0)
+    T0 = 200 + 300 + 400 + 1000
+    T1 = 0 + 100 + 200 + 800
+    ll0 = 3 * np.log(3 / T0) - 3
+    ll1 = 3 * np.log(3 / T1) - 3
+    assert r["lag"] == 200 and r["rate_no_lag"] == pytest.approx(3 / T0)
+    assert r["lr_statistic"] == pytest.approx(2 * (ll1 - ll0))
+    assert a.lag_test([500.0], 3, 1100.0) is None                  # one stop: no test
+    # the hazard fits: counts exactly lambda(L) T with T = 1e6 (large: the ML sits at the truth)
+    L = np.array([40.0, 56.0, 80.0, 113.0, 160.0])
+    T = 1e6
+    power = [dict(L=x, stopped_for_good=float(2e-4 * (x / 80) ** -1.5 * T), flowing_time=T) for x in L]
+    f = a.fit_rate_vs_L(power)
+    assert f["power_law"]["alpha"] == pytest.approx(1.5, abs=0.01) and f["preferred"] == "power_law"
+    assert f["power_law"]["A_at_L80"] == pytest.approx(2e-4, rel=1e-3)
+    expo = [dict(L=x, stopped_for_good=float(2e-4 * np.exp(-(x - 80) / 40) * T), flowing_time=T) for x in L]
+    g = a.fit_rate_vs_L(expo)
+    assert g["exponential"]["length"] == pytest.approx(40.0, rel=0.01) and g["preferred"] == "exponential"
+
+
+def test_stored_arrest_size_results_print_the_reports_numbers(tmp_path, capsys):
+    """arrest_size.py on the stored runs (this checks the stored files, not the engine): the numbers the
+    report's section "Arrest and the box" quotes."""
+    out = load("arrest_size").main(["--json", str(tmp_path / "a.json"), "--figure", ""])
+    text = capsys.readouterr().out
+    assert "L = 40: 13/16 stop for good (0.57-0.93)" in text
+    assert "L = 56: 15/16 stop for good (0.72-0.99)" in text
+    by = {r["L"]: r for r in out["points"]["4,0"]["by_L"]}
+    assert by[80.0]["stopped_for_good"] == 11 and by[160.0]["stopped_for_good"] == 0
+    assert out["points"]["4,0"]["fit"]["power_law"]["alpha"] == pytest.approx(1.77, abs=0.01)
+    assert out["L40_t2000"]["4,1"]["stopped_for_good"] == 0 and out["L40_t2000"]["4,1"]["runs"] == 32

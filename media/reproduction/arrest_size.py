@@ -236,13 +236,16 @@ def main(argv=None):
             ax[1].errorbar(L[ok], rate[ok, 0], yerr=[rate[ok, 0] - rate[ok, 1], rate[ok, 2] - rate[ok, 0]], fmt="o",
                            color=c, capsize=3, label=f"({key}) stops for good")
             st = np.array([r["stall_rate"] for r in pt["by_L"]])
-            ax[1].plot(L, st[:, 0], "s--", color=c, mfc="none", label=f"({key}) stalls")
+            seen = st[:, 0] > 0   # a box without a stall has no point on the log scale
+            ax[1].plot(L[seen], st[seen, 0], "s--", color=c, mfc="none", label=f"({key}) stalls")
             if pt["fit"]:
                 f = pt["fit"]["power_law"]
                 Lf = np.linspace(L.min(), L.max(), 100)
                 ax[1].plot(Lf, f["A_at_L80"] * (Lf / 80) ** (-f["alpha"]), ":", color=c)
+                e = pt["fit"]["exponential"]
+                ax[1].plot(Lf, e["A_at_L80"] * np.exp(-(Lf - 80) * e["inverse_length"]), "-.", color=c, lw=0.8)
         ax[0].set(xlabel="L", ylabel="fraction stopped for good by t = $10^4$", ylim=(-0.02, 1.02))
-        ax[1].set(xlabel="L", ylabel="rate per unit flowing time", xscale="log", yscale="log")
+        ax[1].set(xlabel="L", ylabel="rate per unit flowing time", xscale="log", yscale="log", ylim=(3e-6, 1e-3))
         ax[0].legend(fontsize=8)
         ax[1].legend(fontsize=7)
         fig.tight_layout()
