@@ -65,15 +65,17 @@ def test_cuda_kernels_of_every_potential_compile(ptx_accesses):
 
 
 def test_every_cuda_kernel_compiles(ptx_accesses):
-    """Every kernel the engine launches on CUDA (float32, WCA), the spatial sort's and the replica
-    blocks in clusters (sm_90 ``barrier.cluster``) compile to PTX."""
+    """Every kernel the engine launches on CUDA (float32, WCA), their tag-ordered twins, the spatial
+    sort's and the replica blocks in clusters (sm_90 ``barrier.cluster``) compile to PTX."""
     from warplane.sorting import get_sort_kernels
 
     k = K.get_kernels(wp.float32, "wca")
     modules = {v.module for v in vars(k).values() if isinstance(v, wp.Kernel)}
+    modules |= {v.module for v in vars(k.by_tag).values() if isinstance(v, wp.Kernel)}  # after a sort
     modules |= {kern.module for kern in get_sort_kernels(wp.float32)}
     modules.add(K.get_block_kernel(k, 128, cluster=2).module)
-    assert len(modules) >= 15
+    modules.add(K.get_block_kernel(k, 128, cluster=2, by_tag=True).module)
+    assert len(modules) >= 20
     for m in sorted(modules, key=lambda m: m.name):
         ptx_accesses(m)
 

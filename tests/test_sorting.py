@@ -235,3 +235,18 @@ def test_gsd_frames_of_a_sorted_run_are_in_the_original_order(start, tmp_path):
     a, b = frames["plain"], frames["sorted"]
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.species, b.species)
     assert np.array_equal(a.images, b.images) and np.array_equal(b.species, start[1].species)
+
+
+def test_load_state_takes_a_sorted_state_into_an_unsorted_engine_bit_for_bit(start):
+    """Engine.load_state of a state whose particles were sorted (its tag a permutation) into an engine
+    that never sorts: the run continues as the sorted one does, bit for bit (the rows follow the tags)."""
+    plain, srt = pair(start, "cpu")
+    srt.run(STEPS)
+    state = srt.state_dict()
+    assert state["sort_every"] == 50 and "tag" in state
+    plain.engine.load_state(state)
+    assert plain.sort_every == 0 and plain.engine.state.by_tag
+    plain.run(STEPS)
+    srt.run(STEPS)
+    a, b = plain.snapshot(), srt.snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
