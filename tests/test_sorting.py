@@ -250,3 +250,17 @@ def test_load_state_takes_a_sorted_state_into_an_unsorted_engine_bit_for_bit(sta
     srt.run(STEPS)
     a, b = plain.snapshot(), srt.snapshot()
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+
+
+def test_a_sort_inside_the_initial_protocol_keeps_its_zero_drive_and_the_trajectory():
+    """Sorts that fall inside the initial protocol (a_x = a_y = V0 = 0 there) leave its parameters
+    alone: the protocol and the driven run after it are the unsorted ones, bit for bit."""
+    p = wl.Params(L=10.0, init_steps=100, V0=4.0, friction_ratio=0.5)
+    plain = wl.Simulation(p, seed=0, precision="float64")
+    srt = wl.Simulation(p, seed=0, precision="float64", sort_every=30)
+    assert srt.engine._order.sorts >= 3                            # at protocol steps 0, 30, 60, 90
+    for _ in range(2):
+        a, b = plain.snapshot(), srt.snapshot()
+        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+        plain.run(100)
+        srt.run(100)

@@ -75,11 +75,11 @@ class DeviceState:
         self.ay = wp.zeros(self.R, dtype=dtype, device=dev)
         self.nlist = NeighborList(k, N, p0.L, p0.cutoff, skin, self.groups, p0.density, dev,
                                   builder=neighbor_builder, n_groups=self.R, order=(self.tag, self.slot))
+        self.set_param_arrays(self.params)
 
     def set_by_tag(self, by_tag: bool) -> None:
         """Use the kernels that order the sums by tag (the slots were permuted) or the plain ones."""
         self.by_tag = self.nlist.by_tag = bool(by_tag)
-        self.set_param_arrays(self.params)
 
     @property
     def dtype(self):
