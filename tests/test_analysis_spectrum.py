@@ -178,3 +178,27 @@ def test_plot_draws_the_spectrum_and_the_null_line():
     x, y = ax.lines[0].get_data()
     np.testing.assert_allclose(y, s.shell_spectrum)
     assert ax.lines[1].get_ydata()[0] == 1.0
+
+
+def test_state_dict_round_trip_goes_on_accumulating_bit_for_bit():
+    """from_state_dict(state_dict()) after some frames, then more frames: the same sums as one
+    accumulator over all of them; an empty one round-trips empty."""
+    from warplane.analysis import VelocitySpectrum
+
+    rng = np.random.default_rng(4)
+    L = 12.0
+    frames = [Snapshot(rng.uniform(0, L, (50, 2)), rng.normal(size=(50, 2)), np.repeat([1, -1], 25), L, float(i))
+              for i in range(4)]
+    whole = VelocitySpectrum(wavelength_min=2.0)
+    for f in frames:
+        whole.accumulate(f)
+    part = VelocitySpectrum(wavelength_min=2.0)
+    for f in frames[:2]:
+        part.accumulate(f)
+    back = VelocitySpectrum.from_state_dict(part.state_dict())
+    for f in frames[2:]:
+        back.accumulate(f)
+    assert back.n_frames == 4 and np.array_equal(back.mode_spectrum, whole.mode_spectrum)
+    assert np.array_equal(back.shell_spectrum, whole.shell_spectrum)
+    empty = VelocitySpectrum.from_state_dict(VelocitySpectrum(3.0, "x").state_dict())
+    assert empty.n_frames == 0 and empty.component == "x" and empty.wavelength_min == 3.0

@@ -673,3 +673,25 @@ def test_stored_arrest_size_results_print_the_reports_numbers(tmp_path, capsys):
     assert by[80.0]["stopped_for_good"] == 11 and by[160.0]["stopped_for_good"] == 0
     assert out["points"]["4,0"]["fit"]["power_law"]["alpha"] == pytest.approx(1.77, abs=0.01)
     assert out["L40_t2000"]["4,1"]["stopped_for_good"] == 0 and out["L40_t2000"]["4,1"]["runs"] == 32
+
+
+@pytest.mark.slow
+def test_run_large_box_continues_from_its_checkpoint_bit_for_bit(tmp_path, capsys):
+    """run_large_box.py at a tiny size on the CPU: stopped by its wall limit after the first checkpoint and
+    run again, it ends where one uninterrupted run does (series, C_yy zeros, spectrum); the averages are
+    those of the stored series, and the spectrum's box-mode share is its first shell's share of <v_y^2>."""
+    big = load("run_large_box")
+    common = ["--device", "cpu", "--L", "12", "--points", "4,0", "--seeds", "2", "--t-end", "40",
+              "--frame-every", "4", "--checkpoint-every", "10", "--wavelength-min", "3", "--precision", "float64"]
+    whole = big.main(common + ["--out", str(tmp_path / "a")])
+    assert big.main(common + ["--out", str(tmp_path / "b"), "--wall-limit", "0"]) is None   # stopped at t = 10
+    again = big.main(common + ["--out", str(tmp_path / "b")])
+    assert "continuing from t = 10" in capsys.readouterr().out
+    assert json.dumps(whole) == json.dumps(again)            # NaN zeros of a tiny box compare as text
+    za, zb = np.load(tmp_path / "a" / "series.npz"), np.load(tmp_path / "b" / "series.npz")
+    assert za.files == zb.files and all(np.array_equal(za[k], zb[k]) for k in za.files)
+    r = whole[0]
+    key = "V0=4.0_ar=0.0_L=12.0_seed=0"
+    t, ud = za["time"], za[f"{key}__drift_velocity"]
+    assert r["frames"] == 6 and r["drift_over_V0"] == pytest.approx(ud[t >= 20].mean() / 4.0, rel=1e-6)
+    assert r["box_mode_share"] == pytest.approx(r["shell_spectrum"][0] * r["shell_modes"][0] / r["N"])

@@ -120,6 +120,35 @@ class VelocitySpectrum:
         self.n_frames += 1
         return self
 
+    def state_dict(self) -> dict:
+        """The accumulated sums as numpy values (for :meth:`from_state_dict`: a checkpoint of a long run)."""
+        return {"wavelength_min": np.float64(self.wavelength_min), "component": np.array(self.component),
+                "subtract_species_mean": np.bool_(self.subtract_species_mean),
+                "L": np.float64(np.nan if self.L is None else self.L), "n_frames": np.int64(self.n_frames),
+                "n_particles": np.int64(self.n_particles), "square_sum": np.float64(self._square_sum),
+                "power": np.zeros((0, 0)) if self._power is None else np.array(self._power)}
+
+    @classmethod
+    def from_state_dict(cls, state) -> "VelocitySpectrum":
+        """The accumulator whose sums :meth:`state_dict` returned (it goes on accumulating bit for bit).
+
+        Parameters
+        ----------
+        state : Mapping
+            A dict from :meth:`state_dict` (or an ``npz`` holding its entries).
+
+        Returns
+        -------
+        VelocitySpectrum
+        """
+        s = cls(float(state["wavelength_min"]), str(state["component"]), bool(state["subtract_species_mean"]))
+        if int(state["n_frames"]):
+            s.L, s.n_frames, s.n_particles = float(state["L"]), int(state["n_frames"]), int(state["n_particles"])
+            s.n_max = int(math.floor(s.L / s.wavelength_min + 1e-9))
+            s._power = np.array(state["power"], dtype=np.float64)
+            s._square_sum = float(state["square_sum"])
+        return s
+
     def _need(self):
         if self.n_frames == 0:
             raise ValueError("no frames accumulated")
