@@ -169,11 +169,18 @@ def block_diagram(rows):
 
 PROFILE_LABELS = {"us_per_step_under_profiler": "µs/step under the profiler", "issue_slots_busy": "issue slots busy",
                   "l1_hit_rate": "L1 hit rate", "l2_hit_rate": "L2 hit rate", "dram_throughput": "DRAM throughput",
-                  "instructions_per_particle_step": "instructions a particle a step"}
+                  "instructions_per_particle_step": "instructions a particle a step",
+                  "engine_us_per_step": "the engine's step (graph path)", "step_kernel_us": "the step kernel alone",
+                  "list_build_us": "one neighbour-list build", "builds_per_step": "list builds a step"}
+
+
+#: The metrics of the step's parts (benchmarks/bench_step_parts.py): one table a call, a row per N and sort.
+PART_METRICS = ("engine_us_per_step", "step_kernel_us", "list_build_us", "builds_per_step")
 
 
 def block_profile(rows):
-    sel = [r for r in rows if r["case"] == "profile"]
+    sel = [r for r in rows if r["case"] == "profile" and r["metric"] not in PART_METRICS]
+    parts = [r for r in rows if r["case"] == "profile" and r["metric"] in PART_METRICS]
     lines = []
     for (date, device, command, note, R, n), g in _group(
             sel, lambda r: (r["date"], r["device"], r["command"], r["note"], r["replicas"], r["N"])).items():
@@ -181,6 +188,15 @@ def block_profile(rows):
                   "| measurement | value |", "|---|---:|"]
         lines += [f"| {PROFILE_LABELS.get(r['metric'], r['metric'])} | {r['value']} {r['unit'].replace('us', 'µs')}".rstrip() + " |"
                   for r in g]
+        lines.append("")
+    for (date, device, command, note), g in _group(parts, lambda r: (r["date"], r["device"], r["command"], r["note"])).items():
+        lines += [f"{device}, {date}: `{command}`; {note}.", "",
+                  "| N | sort | " + " | ".join(PROFILE_LABELS[m] for m in PART_METRICS) + " |",
+                  "|---:|---|" + "---:|" * len(PART_METRICS)]
+        for (n, variant), cells in _group(g, lambda r: (r["N"], r["variant"])).items():
+            by = {r["metric"]: r for r in cells}
+            vals = [f"{by[m]['value']} {by[m]['unit'].replace('us', 'µs')}".rstrip() if m in by else "–" for m in PART_METRICS]
+            lines.append(f"| {n} | {variant} | " + " | ".join(vals) + " |")
         lines.append("")
     return "\n".join(lines).rstrip()
 
