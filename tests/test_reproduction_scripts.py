@@ -695,3 +695,31 @@ def test_run_large_box_continues_from_its_checkpoint_bit_for_bit(tmp_path, capsy
     t, ud = za["time"], za[f"{key}__drift_velocity"]
     assert r["frames"] == 6 and r["drift_over_V0"] == pytest.approx(ud[t >= 20].mean() / 4.0, rel=1e-6)
     assert r["box_mode_share"] == pytest.approx(r["shell_spectrum"][0] * r["shell_modes"][0] / r["N"])
+
+
+def test_gpu_runner_start_puts_a_sweeps_stored_points_in_its_directory(tmp_path):
+    """run_gpu_sweeps.sh start for a box-size arrest sweep with stored points: they are unpacked into the
+    new sweep directory (sweep.toml, one point file each), which the sweep then continues: the same
+    sweep (prepare_directory accepts it) with those points done.  The sweep run itself is a stand-in
+    that fails at once (python3 -m ...), so nothing runs on any device."""
+    import os
+    import subprocess
+    import sys
+
+    from warplane import sweep
+    from warplane.sweep import SweepConfig, load_results
+
+    fake = tmp_path / "bin" / "python3"
+    fake.parent.mkdir()
+    fake.write_text(f'#!/bin/sh\nif [ "$1" = "-m" ]; then exit 3; fi\nexec {sys.executable} "$@"\n')
+    fake.chmod(0o755)
+    out = tmp_path / "o"
+    name = "arrest_size_V4_t10000"
+    env = dict(os.environ, PATH=f"{fake.parent}:{os.environ['PATH']}", NAMES=name)
+    subprocess.run(["bash", str(ROOT / "run_gpu_sweeps.sh"), "start", str(out)], env=env, cwd=ROOT.parents[1],
+                   check=True, capture_output=True, timeout=120)
+    d = out / name
+    assert (d / "sweep.toml").is_file() and not (d / "series.npz").exists()
+    assert len(list((d / "points").glob("*.json"))) == 32
+    sweep.prepare_directory(SweepConfig.load(ROOT / "sweeps" / f"{name}.toml"), d)   # the same sweep
+    assert {r["L"] for r in load_results(d)} == {40.0, 56.0}

@@ -7,9 +7,9 @@
 #   diagram_pp_t10000_seed3  the L = 80 diagram's fourth seed (64 points, t = 10^4; 402 s alone on an H200)
 #   arrest_size_V{4,5}_t10000, arrest_L40_t2000, gas_L320_t5000   arrest against the box and the gas edge
 #                            at L = 320 (NAMES="..."; packed by `post` under results/, see arrest_size.py)
-# Both are stored in media/reproduction/results/.  `start` copies the stored points of the gas sweep
-# into the new sweep directory, so that the sweep skips them (run again, it finds nothing left to do),
-# and `post` appends new points to them.
+# Both are stored in media/reproduction/results/.  `start` copies the stored points of a sweep (the gas
+# sweep, the box-size arrest sweeps) into the new sweep directory, so that the sweep skips them (run
+# again, it finds nothing left to do), and `post` appends new points to them.
 #
 #   bash media/reproduction/run_gpu_sweeps.sh start OUTDIR && \
 #     bash media/reproduction/run_gpu_sweeps.sh collect OUTDIR 540     # in the same call (below)
@@ -36,13 +36,16 @@ case $mode in
 start)
   out=${1:?usage: run_gpu_sweeps.sh start OUTDIR}
   mkdir -p "$out"
-  # the gas sweep goes on from its stored points: those are skipped
-  g=media/reproduction/results/diagram_gas_t10000
-  if [[ " $names " == *" diagram_gas_t10000 "* ]] && [ ! -e "$out/diagram_gas_t10000" ] && [ -f $g/points.json ]; then
-    python3 media/reproduction/stored.py unpack $g "$out/diagram_gas_t10000" > /dev/null
-    rm -f "$out/diagram_gas_t10000/series.npz"
-    mv "$out/diagram_gas_t10000/diagram_gas_t10000.toml" "$out/diagram_gas_t10000/sweep.toml"
-  fi
+  # a sweep with stored points (the gas sweep, the box-size arrest sweeps) goes on from them: they are skipped
+  for n in $names; do
+    case $n in arrest_size_*) g=media/reproduction/results/arrest_size_t10000/$n ;; *) g=media/reproduction/results/$n ;; esac
+    [ -f "$g/points.json" ] || g=media/reproduction/results/$n/$n
+    if [ ! -e "$out/$n" ] && [ -f "$g/points.json" ]; then
+      python3 media/reproduction/stored.py unpack "$g" "$out/$n" > /dev/null
+      rm -f "$out/$n/series.npz"
+      mv "$out/$n/$n.toml" "$out/$n/sweep.toml"
+    fi
+  done
   one() { t0=$(date +%s); python3 -m warplane.cli sweep "$sw/$1.toml" --out "$out/$1" --quiet > "$out/$1.log" 2>&1
           echo "rc $? wall $(( $(date +%s) - t0 )) s" >> "$out/$1.log"; }
   if [ -n "${SEQUENTIAL:-}" ]; then   # one after the other, in the order given (the first finishes soonest)
