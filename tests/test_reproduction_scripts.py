@@ -723,3 +723,39 @@ def test_gpu_runner_start_puts_a_sweeps_stored_points_in_its_directory(tmp_path)
     assert len(list((d / "points").glob("*.json"))) == 32
     sweep.prepare_directory(SweepConfig.load(ROOT / "sweeps" / f"{name}.toml"), d)   # the same sweep
     assert {r["L"] for r in load_results(d)} == {40.0, 56.0}
+
+
+def test_checkpoint_summary_reads_a_batch_checkpoint_against_its_own_series(tmp_path):
+    """checkpoint_summary.py on a batch checkpoint written by the sweep runner (two replicas, frames of
+    psi and C_yy taken): the window means are numpy's over the stored rows (T_x without the drift's
+    kinetic energy, as the point files), psi is the demixing accumulator's, its frames are the frames."""
+    from warplane.analysis import SpeciesDemixing, TransverseCoherence, VelocityCorrelation
+    from warplane.sweep import runner
+
+    p = wl.Params(L=12.0, V0=4.0, friction_ratio=0.5, init_steps=50)
+    ens = wl.Ensemble([p, p.replace(V0=5.0)], seeds=[0, 1], precision="float64")
+    rows, corrs = [ens.thermo()], [VelocityCorrelation(cell_size=2.0) for _ in range(2)]
+    cohs, dmxs = [TransverseCoherence(cell_size=2.0) for _ in range(2)], [SpeciesDemixing() for _ in range(2)]
+    for k in range(6):
+        ens.run(50)
+        rows.append(ens.thermo())
+        if k >= 2:
+            for c, h, d, snap in zip(corrs, cohs, dmxs, ens.snapshots()):
+                c.accumulate(snap), h.accumulate(snap), d.accumulate(snap)
+    settings = {"keys": ["a", "b"], "steps": 1000, "thermo_every": 50, "average_from": 0.15, "correlation_every": 50,
+                "demixing_every": 50}
+    ck = tmp_path / "a+2.npz"
+    runner._save_batch(ck, ens, settings, rows, corrs, cohs, dmxs)
+    out = load("checkpoint_summary").main([str(ck), "--json", str(tmp_path / "s.json")])
+    t = np.array([r["time"] for r in rows])
+    w = t >= 0.15 - 1e-9
+    for i, r in enumerate(out["runs"]):
+        ud = np.array([row["drift_velocity"][i] for row in rows])[w]
+        kx = np.array([row["kinetic_energy_x"][i] for row in rows])[w]
+        phi = np.array([row["order_parameter"][i] for row in rows])[w]
+        assert r["t_reached"] == pytest.approx(0.3) and r["samples"] == int(w.sum())
+        assert r["order_parameter"] == pytest.approx(phi.mean()) and r["drift_over_V0"] == pytest.approx(ud.mean() / r["V0"])
+        assert r["temperature_x"] == pytest.approx(np.mean((kx - 0.5 * ens.N * ud ** 2) / ens.N))
+        assert r["psi"] == pytest.approx(dmxs[i].as_fields()["species_demixing"])
+        assert r["psi_frames"] == pytest.approx(dmxs[i].frame_values) and len(r["psi_frames"]) == 4
+    assert json.loads((tmp_path / "s.json").read_text())["runs"][1]["V0"] == 5.0

@@ -104,8 +104,9 @@ def summarise(ens, rows, corrs, specs, labels, args) -> list:
         rec = dict(lab, L=args.L, N=n, t_end=float(t[-1]), frames=specs[i].n_frames,
                    order_parameter=float(col["order_parameter"][window].mean()),
                    drift_over_V0=float(ud[window].mean() / lab["V0"]),
-                   temperature_x=float(2 * col["kinetic_energy_x"][window].mean() / n),
-                   temperature_y=float(2 * col["kinetic_energy_y"][window].mean() / n),
+                   # as analysis.phase_features (the point files): T_x without the drift's kinetic energy
+                   temperature_x=float(np.mean((col["kinetic_energy_x"][window] - 0.5 * ens.params[i].mass * n * ud[window] ** 2) / n)),
+                   temperature_y=float(np.mean(col["kinetic_energy_y"][window] / n)),
                    flow_stopped_at=flow_stop_time(t, ud, lab["V0"]))
         try:
             rec["cyy_first_zero_x"], rec["cyy_first_zero_y"] = float(corrs[i].first_zero_x), float(corrs[i].first_zero_y)
