@@ -264,3 +264,17 @@ def test_a_sort_inside_the_initial_protocol_keeps_its_zero_drive_and_the_traject
         assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
         plain.run(100)
         srt.run(100)
+
+
+@pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
+@pytest.mark.parametrize("path", ["graph", "blocks"])
+def test_cuda_sorted_runs_keep_the_trajectory_on_each_step_path(start, path):
+    """On CUDA, on the graph path (its captured graphs recaptured for the tag-ordered builds after the
+    first sort) and on the replica blocks: sorted and unsorted runs, bit for bit."""
+    p, snap = start
+    kw = dict(device="cuda:0", precision="float64", step_path=path)
+    plain = wl.Simulation.from_snapshot(p, snap, **kw).run(2 * STEPS)
+    srt = wl.Simulation.from_snapshot(p, snap, sort_every=200, **kw).run(2 * STEPS)
+    assert srt.engine._order.sorts >= 3 and srt.engine.state.by_tag
+    a, b = plain.snapshot(), srt.snapshot()
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
