@@ -2,9 +2,9 @@
 
     python media/reproduction/arrest_size.py [--json results/arrest_size.json] [--figure arrest_size.png]
 
-Reads the stored t = 10^4 runs of (4, 0) and (5, 0.2), float32, a u_d row every t = 1: L = 40, 56, 114
-(``results/arrest_size_t10000/``), L = 80 (``results/arrest_t10000/``), L = 120 and 160
-(``results/box_L*_t10000/``), and the L = 40 runs to t = 2000 at (4, 0.5), (4, 1), (5, 0.5), (5, 1)
+Reads the stored t = 10^4 runs of (4, 0) and (5, 0.2), float32, a u_d row every t = 1: L = 40, 56, 114,
+226 (``results/arrest_size_t10000/``), L = 80 (``results/arrest_t10000/``), L = 120 and 160
+(``results/box_L*_t10000/``, seeds 0-7 and 8-15), and the L = 40 runs to t = 2000 at (4, 0.5), (4, 1), (5, 0.5), (5, 1)
 (``results/arrest_L40_t2000/``); a folder not stored yet is left out (and named in the output).
 
 For each run the stalls of :func:`stalls.stalls` (u_d / V0 averaged over the preceding 50 time units
@@ -45,7 +45,9 @@ RES = HERE / "results"
 POINTS = ((4.0, 0.0), (5.0, 0.2))
 FOLDERS = [RES / "arrest_size_t10000" / "arrest_size_V4_t10000", RES / "arrest_size_t10000" / "arrest_size_V5_t10000",
            RES / "arrest_t10000" / "arrest_V4_t10000", RES / "arrest_t10000" / "arrest_V5_t10000",
-           *sorted(RES.glob("box_L*_t10000/box_*"))]
+           *sorted(RES.glob("box_L*_t10000/box_*")),
+           *sorted(p for p in RES.glob("arrest_size_t10000/arrest_size_*")   # L = 226, once stored
+                   if p.name not in ("arrest_size_V4_t10000", "arrest_size_V5_t10000"))]
 L40 = RES / "arrest_L40_t2000" / "arrest_L40_t2000"
 FLOW_FROM = 100.0  # the first time a stall can be seen: 50 of start-up and a 50-long window
 

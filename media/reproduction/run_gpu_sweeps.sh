@@ -5,8 +5,9 @@
 #   diagram_gas_t10000       the diagram to V0 = 20 (24 points in batches of 8; ~150 s a batch on an
 #                            H100 or H200)
 #   diagram_pp_t10000_seed3  the L = 80 diagram's fourth seed (64 points, t = 10^4; 402 s alone on an H200)
-#   arrest_size_V{4,5}_t10000, arrest_L40_t2000, gas_L320_t5000   arrest against the box and the gas edge
-#                            at L = 320 (NAMES="..."; packed by `post` under results/, see arrest_size.py)
+#   arrest_size_V{4,5}_t10000, arrest_size_L226_V{4,5}_t10000, box_L{120,160}_V{4,5}_t10000_seeds8,
+#   arrest_L40_t2000, gas_L{320,640}_t5000   arrest against the box and the gas edge at L = 320 and 640
+#                            (NAMES="..."; packed by `post` under results/, see arrest_size.py)
 # Both are stored in media/reproduction/results/.  `start` copies the stored points of a sweep (the gas
 # sweep, the box-size arrest sweeps) into the new sweep directory, so that the sweep skips them (run
 # again, it finds nothing left to do), and `post` appends new points to them.
@@ -38,7 +39,11 @@ start)
   mkdir -p "$out"
   # a sweep with stored points (the gas sweep, the box-size arrest sweeps) goes on from them: they are skipped
   for n in $names; do
-    case $n in arrest_size_*) g=media/reproduction/results/arrest_size_t10000/$n ;; *) g=media/reproduction/results/$n ;; esac
+    case $n in
+      arrest_size_*) g=media/reproduction/results/arrest_size_t10000/$n ;;
+      box_L*) g=media/reproduction/results/${n%%_V*}_t10000/$n ;;
+      *) g=media/reproduction/results/$n ;;
+    esac
     [ -f "$g/points.json" ] || g=media/reproduction/results/$n/$n
     if [ ! -e "$out/$n" ] && [ -f "$g/points.json" ]; then
       python3 media/reproduction/stored.py unpack "$g" "$out/$n" > /dev/null
@@ -109,9 +114,14 @@ post)
     fi
   fi
   # the box-size sweeps (arrest_size.py, the gas edge at L = 320): packed, or appended to what is stored
-  for n in arrest_size_V4_t10000 arrest_size_V5_t10000 arrest_L40_t2000 gas_L320_t5000; do
+  for d in "$tmp"/arrest_size_* "$tmp"/arrest_L40_t2000 "$tmp"/gas_L*_t5000 "$tmp"/box_L*_seeds8; do
+    n=$(basename "$d")
     ls "$tmp/$n"/points/*.json > /dev/null 2>&1 || continue
-    case $n in arrest_size_*) dst=$R/results/arrest_size_t10000/$n ;; *) dst=$R/results/$n/$n ;; esac
+    case $n in
+      arrest_size_*) dst=$R/results/arrest_size_t10000/$n ;;
+      box_L*) dst=$R/results/${n%%_V*}_t10000/$n ;;      # beside seeds 0-7 of the same box
+      *) dst=$R/results/$n/$n ;;
+    esac
     if [ -f "$dst/points.json" ]; then
       for k in $(python3 -c "import json, sys; print(' '.join(r['key'] for r in json.load(open(sys.argv[1]))))" "$dst/points.json"); do
         rm -f "$tmp/$n/points/$k.json"
