@@ -687,14 +687,18 @@ def test_run_large_box_continues_from_its_checkpoint_bit_for_bit(tmp_path, capsy
     assert big.main(common + ["--out", str(tmp_path / "b"), "--wall-limit", "0"]) is None   # stopped at t = 10
     again = big.main(common + ["--out", str(tmp_path / "b")])
     assert "continuing from t = 10" in capsys.readouterr().out
-    assert json.dumps(whole) == json.dumps(again)            # NaN zeros of a tiny box compare as text
+    drop = ("batch_wall_seconds",)
+    assert json.dumps([{k: v for k, v in r.items() if k not in drop} for r in whole]) == \
+        json.dumps([{k: v for k, v in r.items() if k not in drop} for r in again])   # NaNs compare as text
     za, zb = np.load(tmp_path / "a" / "series.npz"), np.load(tmp_path / "b" / "series.npz")
     assert za.files == zb.files and all(np.array_equal(za[k], zb[k]) for k in za.files)
     r = whole[0]
-    key = "V0=4.0_ar=0.0_L=12.0_seed=0"
-    t, ud = za["time"], za[f"{key}__drift_velocity"]
-    assert r["frames"] == 6 and r["drift_over_V0"] == pytest.approx(ud[t >= 20].mean() / 4.0, rel=1e-6)
+    t, ud = za[f"{r['key']}__time"], za[f"{r['key']}__drift_velocity"]
+    assert r["frames"] == 6 and r["drift_velocity"] == pytest.approx(ud[t >= 20].mean(), rel=1e-6)
     assert r["box_mode_share"] == pytest.approx(r["shell_spectrum"][0] * r["shell_modes"][0] / r["N"])
+    # a stored sweep folder: stored.load_points reads it, as box_size.py does
+    stored = load("stored")
+    assert [p["key"] for p in stored.load_points(tmp_path / "a")] == sorted(p["key"] for p in whole)
 
 
 def test_gpu_runner_start_puts_a_sweeps_stored_points_in_its_directory(tmp_path):

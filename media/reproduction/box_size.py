@@ -4,7 +4,8 @@
 
 Reads the packed sweeps (pack_sweep.py) of the two points at L = 80 (``results/arrest_t10000``, the
 float32 seeds), L = 120 (``results/box_L120_t10000``) and L = 160 (``results/box_L160_t10000``), all
-float32 to t = 10^4 with the averages over 5000 <= t <= 10^4, and per (V0, a_y/a_x, L) gives what
+float32 to t = 10^4 with the averages over 5000 <= t <= 10^4, and, where stored, L = 320 and 640
+(``results/box_L{320,640}_t20000``: run_large_box.py, to t = 2x10^4, the averages over its second half), and per (V0, a_y/a_x, L) gives what
 arrest_statistics.py gives per state point (stop fraction with its 95 % Wilson interval, the stop
 times, the constant-hazard lifetime, the averages over the seeds that flow to the end), plus
 
@@ -32,6 +33,8 @@ import arrest_statistics as ars  # noqa: E402
 
 RESULTS = os.path.join(HERE, "results")
 SOURCES = {80.0: "arrest_t10000", 120.0: "box_L120_t10000", 160.0: "box_L160_t10000"}
+#: The large boxes (run_large_box.py: t = 2x10^4, the averages over its second half), where stored.
+LARGE = {320.0: "box_L320_t20000", 640.0: "box_L640_t20000"}
 POINTS = ((5.0, 0.2), (4.0, 0.0))
 QUANTITIES = ("order_parameter", "drift_velocity", "temperature_x", "temperature_y", "cyy_first_zero_x",
               "cyy_first_zero_y")
@@ -175,7 +178,8 @@ def main(argv=None):
     ap.add_argument("--figure", default=os.path.join(HERE, "box_size_t10000.png"))
     ap.add_argument("--summary", default=os.path.join(RESULTS, "box_size_t10000.json"))
     args = ap.parse_args(argv)
-    groups = load(results=args.results)
+    sources = dict(SOURCES, **{L: f for L, f in LARGE.items() if os.path.isdir(os.path.join(args.results, f))})
+    groups = load(sources, results=args.results)
     summary = summarise(groups)
     with open(args.summary + ".part", "w") as fh:
         json.dump(summary, fh, indent=1)

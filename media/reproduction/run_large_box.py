@@ -14,10 +14,12 @@ t = t_end / 2 on, a frame every --frame-every time units adds to each replica's 
 Every --checkpoint-every time units ``DIR/checkpoint.npz`` is written atomically: the ensemble's exact
 state, the series so far and the C_yy and spectrum sums.  The same command continues from it (bit for
 bit); --wall-limit SECONDS stops after the first checkpoint past that wall time (for machines lent for
-short calls: call again to go on).  At the end ``DIR/large_box.json`` holds, per replica, the averages
-over t >= t_end / 2 (Phi, u_d / V0, T_x, T_y), C_yy's first zeros x_c and y_c, the spectrum's shells
-(k, S) and the share of <v_y^2> in the box's longest modes (shell 1, wavelengths L and L / sqrt 2),
-``flow_stopped_at``, and ``DIR/series.npz`` Phi(t), u_d(t) every t = 1.
+short calls: call again to go on).  At the end DIR is a stored sweep folder (as ``pack_sweep.py``
+writes): ``points.json``, a point file a replica (``warplane.sweep.point_result``: the averages over
+t >= t_end / 2, the phase, C_yy's first zeros, ``flow_stopped_at``, the energy balance) with its
+spectrum's shells (k, S) and the share of <v_y^2> in the box's longest modes (shell 1, wavelengths L
+and L / sqrt 2); ``series.npz``, Phi, Phi_y and u_d every t = 1; ``large_box.json``, the settings.
+Stored as ``results/box_L<L>_t20000/large_box/`` it joins ``box_size.py``.
 """
 
 import argparse
@@ -32,11 +34,14 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 import warplane as wl  # noqa: E402
-from warplane.analysis import VelocityCorrelation, VelocitySpectrum, flow_stop_time  # noqa: E402
+from warplane.analysis import VelocityCorrelation, VelocitySpectrum  # noqa: E402
 from warplane.io import atomic_write  # noqa: E402
 from warplane.io.checkpoint import read_checkpoint, save_checkpoint  # noqa: E402
+from warplane.sweep import StatePoint, point_result  # noqa: E402
 
-SERIES = ("time", "order_parameter", "order_parameter_y", "drift_velocity", "kinetic_energy_x", "kinetic_energy_y")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from stored import write_points  # noqa: E402
+
 THERMO_EVERY = 1.0  # time units between thermo rows
 
 
@@ -62,7 +67,7 @@ def settings_of(args) -> dict:
 
 
 def save(path: Path, ens, rows, corrs, specs, settings) -> None:
-    arrays = {f"series__{k}": np.array([r[k] for r in rows]) for k in SERIES}
+    arrays = {f"series__{k}": np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}
     for i, (c, s) in enumerate(zip(corrs, specs)):
         arrays.update({f"corr{i}__{k}": v for k, v in c.state_dict().items() if v is not None})
         arrays.update({f"spec{i}__{k}": v for k, v in s.state_dict().items()})
@@ -77,8 +82,8 @@ def resume(path: Path, device: str, settings: dict):
         raise SystemExit(f"{path} was written by another command ({extra.get('large_box')}); use another --out")
     arrays = extra["arrays"]
     ens = wl.Ensemble.from_state_dict(state, device=device)
-    n = len(arrays["series__time"])
-    rows = [{k: arrays[f"series__{k}"][j] for k in SERIES} for j in range(n)]
+    cols = {k[len("series__"):]: v for k, v in arrays.items() if k.startswith("series__")}
+    rows = [{k: v[j] for k, v in cols.items()} for j in range(len(cols["time"]))]
 
     def part(prefix, i):
         return {k.split("__", 1)[1]: v for k, v in arrays.items() if k.startswith(f"{prefix}{i}__")}
@@ -89,29 +94,20 @@ def resume(path: Path, device: str, settings: dict):
 
 
 def row_of(ens) -> dict:
-    th = ens.thermo()
-    return {k: (np.float64(th[k]) if k == "time" else np.asarray(th[k], dtype=np.float64)) for k in SERIES}
+    return ens.thermo()
 
 
-def summarise(ens, rows, corrs, specs, labels, args) -> list:
-    t = np.array([r["time"] for r in rows])
-    window = t >= args.t_end / 2 - 1e-9
+def summarise(ens, rows, corrs, specs, labels, args, precision: str) -> list:
+    """A point file for each replica (``warplane.sweep.point_result``: the averages over t >= t_end / 2,
+    the phase, C_yy's first zeros, the energy balance, ``flow_stopped_at``), with its spectrum."""
+    data = {k: np.array([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}
     out = []
     for i, lab in enumerate(labels):
-        col = {k: np.array([r[k][i] for r in rows]) for k in SERIES if k != "time"}
-        ud = col["drift_velocity"]
-        n = ens.N
-        rec = dict(lab, L=args.L, N=n, t_end=float(t[-1]), frames=specs[i].n_frames,
-                   order_parameter=float(col["order_parameter"][window].mean()),
-                   drift_over_V0=float(ud[window].mean() / lab["V0"]),
-                   # as analysis.phase_features (the point files): T_x without the drift's kinetic energy
-                   temperature_x=float(np.mean((col["kinetic_energy_x"][window] - 0.5 * ens.params[i].mass * n * ud[window] ** 2) / n)),
-                   temperature_y=float(np.mean(col["kinetic_energy_y"][window] / n)),
-                   flow_stopped_at=flow_stop_time(t, ud, lab["V0"]))
-        try:
-            rec["cyy_first_zero_x"], rec["cyy_first_zero_y"] = float(corrs[i].first_zero_x), float(corrs[i].first_zero_y)
-        except ValueError as err:       # no frame, or a static box
-            rec["cyy_error"] = str(err)
+        series = {k: v[:, i if v.shape[1] > 1 else 0] for k, v in data.items()}
+        series["step"] = series["step"].astype(np.int64)
+        rec = point_result(StatePoint(ens.params[i], lab["seed"]), series, args.t_end / 2,
+                           corrs[i] if corrs[i].n_frames else None)
+        rec.update(precision=precision, drift_over_V0=rec["drift_velocity"] / lab["V0"], frames=specs[i].n_frames)
         try:
             s = specs[i]
             rec.update(k=[float(v) for v in s.k], shell_spectrum=[float(v) for v in s.shell_spectrum],
@@ -173,22 +169,24 @@ def main(argv=None):
                 print("wall limit: stopped after the checkpoint; run the same command again to go on")
                 return None
     save(ck, ens, rows, corrs, specs, settings)
-    res = summarise(ens, rows, corrs, specs, labels, args)
-    t = np.array([r["time"] for r in rows], dtype=np.float32)
-    arrays = {"time": t}
-    for i, lab in enumerate(labels):
-        key = f"V0={lab['V0']!r}_ar={lab['friction_ratio']!r}_L={args.L!r}_seed={lab['seed']}"
-        arrays[f"{key}__order_parameter"] = np.array([r["order_parameter"][i] for r in rows], dtype=np.float32)
-        arrays[f"{key}__drift_velocity"] = np.array([r["drift_velocity"][i] for r in rows], dtype=np.float32)
+    res = summarise(ens, rows, corrs, specs, labels, args, ens.precision)
+    # the layout of a stored sweep folder (pack_sweep.py): points.json and series.npz, keyed by point
+    t = np.array([np.atleast_1d(r["time"])[0] for r in rows], dtype=np.float32)
+    arrays = {}
+    for i, r in enumerate(res):
+        arrays[f"{r['key']}__time"] = t
+        for name in ("order_parameter", "order_parameter_y", "drift_velocity"):
+            arrays[f"{r['key']}__{name}"] = np.array([np.atleast_1d(row[name])[i] for row in rows], dtype=np.float32)
     with atomic_write(out / "series.npz", "wb") as fh:
         np.savez_compressed(fh, **arrays)
+    write_points(out, res)
     with atomic_write(out / "large_box.json", "w") as fh:
-        json.dump({"settings": settings, "runs": res}, fh, indent=1)
+        json.dump({"settings": settings}, fh, indent=1)
     for r in res:
         print(f"({r['V0']:g}, {r['friction_ratio']:g}) seed {r['seed']}: Phi {r['order_parameter']:.3f}, "
-              f"u_d/V0 {r['drift_over_V0']:.3f}, T_y {r['temperature_y']:.3f}, x_c {r.get('cyy_first_zero_x', math.nan):.1f}, "
-              f"y_c {r.get('cyy_first_zero_y', math.nan):.1f}, box-mode share {r.get('box_mode_share', math.nan):.3f}, "
-              f"stop {r['flow_stopped_at']}")
+              f"u_d/V0 {r['drift_over_V0']:.3f}, T_y {r['temperature_y']:.3f}, x_c {r.get('cyy_first_zero_x') or math.nan:.1f}, "
+              f"y_c {r.get('cyy_first_zero_y') or math.nan:.1f}, box-mode share {r.get('box_mode_share', math.nan):.3f}, "
+              f"{r['phase']}, stop {r['flow_stopped_at']}")
     return res
 
 
