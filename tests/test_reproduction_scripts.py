@@ -682,7 +682,8 @@ def test_run_large_box_continues_from_its_checkpoint_bit_for_bit(tmp_path, capsy
     those of the stored series, and the spectrum's box-mode share is its first shell's share of <v_y^2>."""
     big = load("run_large_box")
     common = ["--device", "cpu", "--L", "12", "--points", "4,0", "--seeds", "2", "--t-end", "40",
-              "--frame-every", "4", "--checkpoint-every", "10", "--wavelength-min", "3", "--precision", "float64"]
+              "--frame-every", "4", "--spectrum-every", "8", "--checkpoint-every", "10", "--wavelength-min", "3",
+              "--precision", "float64"]
     whole = big.main(common + ["--out", str(tmp_path / "a")])
     assert big.main(common + ["--out", str(tmp_path / "b"), "--wall-limit", "0"]) is None   # stopped at t = 10
     again = big.main(common + ["--out", str(tmp_path / "b")])
@@ -694,7 +695,7 @@ def test_run_large_box_continues_from_its_checkpoint_bit_for_bit(tmp_path, capsy
     assert za.files == zb.files and all(np.array_equal(za[k], zb[k]) for k in za.files)
     r = whole[0]
     t, ud = za[f"{r['key']}__time"], za[f"{r['key']}__drift_velocity"]
-    assert r["frames"] == 6 and r["drift_velocity"] == pytest.approx(ud[t >= 20].mean(), rel=1e-6)
+    assert r["frames"] == 3 and r["cyy_frames"] == 6 and r["drift_velocity"] == pytest.approx(ud[t >= 20].mean(), rel=1e-6)
     assert r["box_mode_share"] == pytest.approx(r["shell_spectrum"][0] * r["shell_modes"][0] / r["N"])
     # a stored sweep folder: stored.load_points reads it, as box_size.py does
     stored = load("stored")

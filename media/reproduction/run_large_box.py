@@ -3,13 +3,15 @@ velocity spectrum over the second half (docs/reproduction.md, "Correlation lengt
 
     python media/reproduction/run_large_box.py --device cuda:0 --L 320 --seeds 4 --out DIR
         [--points 4,0 5,0.2] [--t-end 20000] [--frame-every 20] [--checkpoint-every 1000]
-        [--wall-limit SECONDS] [--wavelength-min 8]
+        [--wall-limit SECONDS] [--wavelength-min 8] [--spectrum-every T]
 
 One Ensemble of points x seeds replicas (seeds 0 .. --seeds - 1 of the paper's initial protocol at each
 point, a_x = 1, float32 on CUDA), a thermo row every t = 1 (Phi, Phi_y, u_d, K_x, K_y); from
 t = t_end / 2 on, a frame every --frame-every time units adds to each replica's C_yy
 (``analysis.VelocityCorrelation``, 2 sigma cells, as the sweeps) and to its spectrum of v_y
-(``analysis.VelocitySpectrum``, wavelengths down to --wavelength-min sigma: the long-wavelength end).
+(``analysis.VelocitySpectrum``, wavelengths down to --wavelength-min sigma: the long-wavelength end;
+every --spectrum-every time units, a multiple of the frames': its exact particle sums cost
+~N (2 L / wavelength_min)^2 a frame, seconds at L = 640).
 
 Every --checkpoint-every time units ``DIR/checkpoint.npz`` is written atomically: the ensemble's exact
 state, the series so far and the C_yy and spectrum sums.  The same command continues from it (bit for
@@ -63,7 +65,8 @@ def build(args):
 
 def settings_of(args) -> dict:
     return {"L": args.L, "points": list(args.points), "seeds": args.seeds, "t_end": args.t_end,
-            "frame_every": args.frame_every, "wavelength_min": args.wavelength_min, "precision": args.precision}
+            "frame_every": args.frame_every, "spectrum_every": args.spectrum_every or args.frame_every,
+            "wavelength_min": args.wavelength_min, "precision": args.precision}
 
 
 def save(path: Path, ens, rows, corrs, specs, settings) -> None:
@@ -127,6 +130,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--t-end", type=float, default=20000.0)
     ap.add_argument("--frame-every", type=float, default=20.0)
+    ap.add_argument("--spectrum-every", type=float, default=None,
+                    help="time units between the spectrum's frames (a multiple of --frame-every; default: every frame)")
     ap.add_argument("--checkpoint-every", type=float, default=1000.0)
     ap.add_argument("--wall-limit", type=float, default=math.inf)
     ap.add_argument("--wavelength-min", type=float, default=8.0)
@@ -141,10 +146,12 @@ def main(argv=None):
     dt = params[0].dt
     thermo_steps = int(round(THERMO_EVERY / dt))
     frame_steps = int(round(args.frame_every / dt))
+    spectrum_steps = int(round((args.spectrum_every or args.frame_every) / dt))
     ck_steps = int(round(args.checkpoint_every / dt))
     total = int(round(args.t_end / dt))
-    if frame_steps % thermo_steps or ck_steps % thermo_steps or total % thermo_steps:
-        raise SystemExit("--frame-every, --checkpoint-every and --t-end must be whole multiples of t = 1")
+    if frame_steps % thermo_steps or ck_steps % thermo_steps or total % thermo_steps or spectrum_steps % frame_steps:
+        raise SystemExit("--frame-every, --checkpoint-every and --t-end must be whole multiples of t = 1, "
+                         "--spectrum-every one of --frame-every")
     t0 = time.perf_counter()
     got = resume(ck, args.device, settings)
     if got is None:
@@ -159,9 +166,11 @@ def main(argv=None):
         ens.run(thermo_steps)
         rows.append(row_of(ens))
         if ens.step % frame_steps == 0 and ens.time >= args.t_end / 2 - 1e-9:
+            spectrum = ens.step % spectrum_steps == 0
             for c, s, snap in zip(corrs, specs, ens.snapshots()):
                 c.accumulate(snap)
-                s.accumulate(snap)
+                if spectrum:
+                    s.accumulate(snap)
         if ens.step % ck_steps == 0 and ens.step < total:
             save(ck, ens, rows, corrs, specs, settings)
             print(f"t = {ens.time:g}: checkpoint ({time.perf_counter() - t0:.0f} s)", flush=True)
