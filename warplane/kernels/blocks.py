@@ -123,8 +123,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
     pos = vec2  # positions (x, y) in [0, L)
     pair_force = _row_funcs(dtype, energy_force).pair_force
     load2, _ = _VEC2_ACCESS[dtype]
-    kick = _integrate_funcs(dtype)
-    own_reads, integrate = kick.own_reads, kick.integrate
+    integrate = _integrate_funcs(dtype).integrate
     lists = _neighbor_funcs(dtype, by_tag)
     bin_one, row_from_cells = lists.bin_one, lists.row_from_cells
 
@@ -169,8 +168,7 @@ def _block_kernel(dtype, energy_force, block_dim: int, cluster: int, regs: int =
         for i in range(r * n + lane, (r + 1) * n, bd):
             fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
             xi = load2(x, i)
-            v, sp, xb = own_reads(i, vh, species, x_build)
-            xn, crossed = integrate(i, vec2(fe[0], fe[1]), xi, v, sp, xb, vh, V0r, a_x, a_y, L, half_dt_m, dt,
+            xn, crossed = integrate(i, vec2(fe[0], fe[1]), xi, vh, species, V0r, a_x, a_y, L, half_dt_m, dt,
                                     x_build, trigger2, max_move2, max_step2, x_out, image, rflag, rslot, status)
             if crossed:
                 crossed_any = 1

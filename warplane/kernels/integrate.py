@@ -56,23 +56,13 @@ def _integrate_funcs(dtype):
         return (vh + half_dt_m * (f + a * w)) / (dtype(1.0) + a * half_dt_m)
 
     @wp.func
-    def own_reads(i: int, vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8), x_build: wp.array(dtype=pos)):
-        """Particle i's v_{n-1/2}, species and position at the last list build: what :func:`integrate`
-        needs of i besides the force.  The step kernels read them after the force loop (read before
-        it, they made the block kernel slower, docs/performance.md, and the graph path's step kernel
-        gained nothing)."""
-        return load2(vh, i), ldi8(species, i), load2(x_build, i)
-
-    @wp.func
-    def integrate(i: int, fe: vec2, xi: pos, v: vec2, sp: wp.int8, xb: pos, vh: wp.array(dtype=vec2),
-                  V0r: dtype, a_x: dtype, a_y: dtype, L: dtype,
+    def integrate(i: int, fe: vec2, xi: pos, vh: wp.array(dtype=vec2),
+                  species: wp.array(dtype=wp.int8), V0r: dtype, a_x: dtype, a_y: dtype, L: dtype,
                   half_dt_m: dtype, dt: dtype,
                   x_build: wp.array(dtype=pos), trigger2: dtype, max_move2: dtype, max_step2: dtype,
                   x_out: wp.array(dtype=pos), image: wp.array(dtype=wp.vec2i), rebuild: wp.array(dtype=int),
                   rslot: int, status: wp.array(dtype=int)):
-        """Given F(x_n) = fe, x_n = xi, and particle i's v_{n-1/2} = v, species sp and position at the
-        last list build xb (read by the caller: :func:`own_reads`): complete v_n, half-kick to
-        v_{n+1/2}, drift to x_{n+1},
+        """Given F(x_n) = fe and x_n = xi: complete v_n, half-kick to v_{n+1/2}, drift to x_{n+1},
         wrap, tests (particle i, of a replica whose V0, a_x, a_y are ``V0r``, ``a_x``, ``a_y``: read once
         by the caller); returns the position stored in x_out[i] and whether the particle crossed the
         list's trigger.  The rebuild request is raised in ``rebuild[rslot]`` for rslot >= 0 (0 for the
@@ -83,7 +73,12 @@ def _integrate_funcs(dtype):
         the last build (trigger = skin/2 when the request is checked every step; on CUDA it is
         checked every k steps and trigger = skin/2 - (k - 1) max_move, with steps longer than
         max_move flagged in status[ST_UNSAFE] so that the caller redoes the block checking every step).
-        """
+        Particle i's v_{n-1/2}, species and position at the last build are read here, after the force
+        (read before the force loop in the replica blocks, so that their latency would overlap the
+        gathers, they made the block kernel slower: docs/performance.md)."""
+        v = load2(vh, i)
+        sp = ldi8(species, i)
+        xb = load2(x_build, i)
         w = dtype(sp) * V0r
         # complete v_n (implicit half-kick), then the explicit half-kick to v_{n+1/2}
         u = implicit_kick(v[0], fe[0], a_x, w, half_dt_m)
@@ -143,7 +138,7 @@ def _integrate_funcs(dtype):
 
         return vec2(nx, ny), crossed
 
-    return types.SimpleNamespace(implicit_kick=implicit_kick, own_reads=own_reads, integrate=integrate)
+    return types.SimpleNamespace(implicit_kick=implicit_kick, integrate=integrate)
 
 
 @functools.cache
@@ -157,7 +152,7 @@ def _step_kernels(dtype, energy_force):
     pair_force, pair_force_energy = rows.pair_force, rows.pair_force_energy
     pair_force_serial_from = rows.pair_force_serial_from
     kick = _integrate_funcs(dtype)
-    implicit_kick, own_reads, integrate = kick.implicit_kick, kick.own_reads, kick.integrate
+    implicit_kick, integrate = kick.implicit_kick, kick.integrate
 
     @wp.kernel(module="unique", enable_backward=False)
     def step(x: wp.array(dtype=pos), vh: wp.array(dtype=vec2), species: wp.array(dtype=wp.int8),
@@ -173,12 +168,11 @@ def _step_kernels(dtype, energy_force):
         (``f_acc`` unused), then :func:`integrate`; writes x_{n+1}, v_{n+1/2}."""
         i = wp.tid()
         fe = pair_force(i, x, nbr, nbr_count, L, pp, f_acc)
-        v, sp, xb = own_reads(i, vh, species, x_build)
         r = int(0)
         if V0.shape[0] > 1:  # the replica; no integer division for a single system (CPU)
             r = i // n_per_replica
-        xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), v, sp, xb, vh, V0[r], ax[r], ay[r], L, half_dt_m,
-                                dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
+        xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L, half_dt_m, dt,
+                                x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0, status)
 
     def make_step_serial(by_tag: bool):
         """``step_serial`` (index order) or ``step_serial_by_tag`` (tag order): wp.static reads ``by_tag``."""
@@ -209,8 +203,7 @@ def _step_kernels(dtype, energy_force):
                 r = int(0)
                 if V0.shape[0] > 1:
                     r = i // n_per_replica
-                v, sp, xb = own_reads(i, vh, species, x_build)
-                xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), v, sp, xb, vh, V0[r], ax[r], ay[r], L,
+                xn, crossed = integrate(i, vec2(fe[0], fe[1]), load2(x, i), vh, species, V0[r], ax[r], ay[r], L,
                                         half_dt_m, dt, x_build, trigger2, max_move2, max_step2, x_out, image, rebuild, 0,
                                         status)
 
