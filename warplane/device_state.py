@@ -67,9 +67,6 @@ class DeviceState:
         # CPU's step runs in tag order, so the slot order never enters a sum.
         self.tag = wp.array(np.arange(N, dtype=np.int32), dtype=int, device=dev)
         self.slot = wp.array(np.arange(N, dtype=np.int32), dtype=int, device=dev)
-        # True once the slots are not the identity: the kernels' by_tag variants (rows sorted by tag,
-        # the CPU's step in tag order); before that the plain ones, whose index order is the same
-        self.by_tag = False
         self.V0 = wp.zeros(self.R, dtype=dtype, device=dev)
         self.ax = wp.zeros(self.R, dtype=dtype, device=dev)
         self.ay = wp.zeros(self.R, dtype=dtype, device=dev)
@@ -77,9 +74,17 @@ class DeviceState:
                                   builder=neighbor_builder, n_groups=self.R, order=(self.tag, self.slot))
         self.set_param_arrays(self.params)
 
+    @property
+    def by_tag(self) -> bool:
+        """True once the slots are not the identity (a spatial sort, or a state loaded with its tags): the
+        kernels' by_tag variants then run (rows sorted by tag, the CPU's step in tag order); before
+        that the plain ones, whose index order is the same.  The list's flag (``nlist.by_tag``), set
+        by :meth:`set_by_tag`."""
+        return self.nlist.by_tag
+
     def set_by_tag(self, by_tag: bool) -> None:
         """Use the kernels that order the sums by tag (the slots were permuted) or the plain ones."""
-        self.by_tag = self.nlist.by_tag = bool(by_tag)
+        self.nlist.by_tag = bool(by_tag)
 
     @property
     def dtype(self):

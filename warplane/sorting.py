@@ -154,7 +154,6 @@ class ParticleOrder:
         self._e = state
         self._block = graph_block
         self.sort_every = check_sort_every(sort_every)
-        self._sorted = False               # False: the state's tag and slot are the identity
         self._tag_host: np.ndarray | None = None
         self._scratch = None
         self.sorts = 0
@@ -201,7 +200,7 @@ class ParticleOrder:
     def tag(self) -> wp.array | None:
         """The device tags (``tag[i]``: the original index of the particle in slot i), None while
         they are the identity."""
-        return self._e.tag if self._sorted else None
+        return self._e.tag if self._e.by_tag else None
 
     def sort(self) -> None:
         """Reorder the particles along the Hilbert curve now (per replica) and request a list rebuild."""
@@ -226,7 +225,6 @@ class ParticleOrder:
         wp.copy(e.species, s["species"])
         wp.copy(e.tag, s["tag"])
         wp.launch(invert, dim=e.N, inputs=[e.tag, e.slot], device=dev)
-        self._sorted = True
         e.set_by_tag(True)
         self._tag_host = None
         e.rebuild.fill_(1)       # rows hold old slot indices: rebuild before the next force
@@ -235,7 +233,7 @@ class ParticleOrder:
     # ---------------------------------------------------------------- read-out and state
     def host_tag(self) -> np.ndarray | None:
         """``tag`` on the host (cached until the next sort), None for the identity."""
-        if not self._sorted:
+        if not self._e.by_tag:
             return None
         if self._tag_host is None:
             self._tag_host = self._e.tag.numpy().copy()
@@ -253,9 +251,8 @@ class ParticleOrder:
 
     def reset(self) -> None:
         """Back to the original order (the arrays were just loaded in that order)."""
-        if self._sorted:
+        if self._e.by_tag:
             self._set(np.arange(self._e.N, dtype=np.int32))
-        self._sorted = False
         self._e.set_by_tag(False)
         self._tag_host = None
 
@@ -289,7 +286,6 @@ class ParticleOrder:
         if np.any(tag // n != np.arange(N) // n):
             raise ValueError("state 'tag' moves particles between replicas")
         self._set(tag)
-        self._sorted = True
         self._e.set_by_tag(True)
         self._tag_host = tag.copy()
         return {k: np.asarray(v)[tag] for k, v in arrays.items()}
