@@ -38,6 +38,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parents[1]))
+import arrest_statistics as ars  # noqa: E402
 from stalls import stalls  # noqa: E402
 from stored import load_points  # noqa: E402
 
@@ -52,37 +53,15 @@ L40 = RES / "arrest_L40_t2000" / "arrest_L40_t2000"
 FLOW_FROM = 100.0  # the first time a stall can be seen: 50 of start-up and a 50-long window
 
 
-def wilson(k: int, n: int, z: float = 1.96):
-    if n == 0:
-        return [math.nan, math.nan]
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return [max(0.0, c - h), min(1.0, c + h)]
+def wilson(k: int, n: int) -> list:
+    """The 95 % Wilson interval of k / n (arrest_statistics.wilson), as a list."""
+    return list(ars.wilson(k, n))
 
 
-def _poisson_cdf(k: int, mu: float) -> float:
-    term, s = math.exp(-mu), 0.0
-    for i in range(k + 1):
-        s += term
-        term *= mu / (i + 1)
-    return s
-
-
-def poisson_interval(k: int, level: float = 0.95):
-    """Exact (Garwood) interval of a Poisson mean from a count k."""
-    a = (1 - level) / 2
-
-    def solve(f, lo, hi):
-        for _ in range(200):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)
-        return 0.5 * (lo + hi)
-
-    low = 0.0 if k == 0 else solve(lambda m: _poisson_cdf(k - 1, m) - (1 - a), 0.0, 10 * k + 10)
-    high = solve(lambda m: _poisson_cdf(k, m) - a, 0.0, 10 * k + 50)
-    return [low, high]
+def poisson_interval(k: int) -> list:
+    """Exact (Garwood) 95 % interval of a Poisson mean from a count k: [chi2(0.025, 2k) / 2,
+    chi2(0.975, 2k + 2) / 2], the quantiles of arrest_statistics (its lifetime's interval)."""
+    return [0.0 if k == 0 else ars._chi2_ppf(0.025, 2 * k) / 2, ars._chi2_ppf(0.975, 2 * k + 2) / 2]
 
 
 def chi2_1_sf(x: float) -> float:
