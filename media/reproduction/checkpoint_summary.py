@@ -4,7 +4,7 @@
 
 CHECKPOINT: a batch checkpoint of ``warplane sweep`` (``DIR/checkpoints/<first key>+<points>.npz``).  For
 each point of the batch, from the series and the accumulators stored in it: the time reached; Phi, u_d / V0,
-T_x = (K_x - m N u_d^2 / 2) / N and T_y = K_y / N (as ``analysis.phase_features``) over average_from <= t <= the time reached (the sweep's window, cut short); the
+T_x and T_y (``analysis.phase_features``, as the point files) over average_from <= t <= the time reached (the sweep's window, cut short); the
 first-shell demixing psi of the frames taken so far (``analysis.SpeciesDemixing``: its frames' values, their
 mean and the standard error of the mean over frames) and C_yy's first zeros where frames were taken.  The
 same numbers a finished point file would hold over a shorter window; nothing is run.
@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
-from warplane.analysis import SpeciesDemixing, VelocityCorrelation  # noqa: E402
+from warplane import Params  # noqa: E402
+from warplane.analysis import SpeciesDemixing, VelocityCorrelation, phase_features  # noqa: E402
 from warplane.io.checkpoint import read_checkpoint  # noqa: E402
 
 
@@ -43,12 +44,12 @@ def summary(path) -> dict:
                "run_seed": int(state["seeds"][i]), "t_reached": float(t[-1]),
                "window": [float(settings["average_from"]), float(t[-1])], "samples": int(window.sum())}
         if window.any():
-            ud = col("drift_velocity")[window]
-            # as analysis.phase_features (the point files): T_x without the drift's kinetic energy
-            rec.update(order_parameter=float(col("order_parameter")[window].mean()),
-                       drift_over_V0=float(ud.mean() / p["V0"]),
-                       temperature_x=float(np.mean((col("kinetic_energy_x")[window] - 0.5 * p["mass"] * n * ud ** 2) / n)),
-                       temperature_y=float(np.mean(col("kinetic_energy_y")[window] / n)))
+            series = {k: col(k) for k in ("drift_velocity", "order_parameter", "order_parameter_y",
+                                          "kinetic_energy_x", "kinetic_energy_y")}
+            series["time"] = t
+            f = phase_features(series, Params.from_dict(p), t_min=float(settings["average_from"]))  # as the point files
+            rec.update(order_parameter=f.phi, drift_over_V0=f.flow, temperature_x=f.temperature_x,
+                       temperature_y=f.temperature_y)
         st = {k.split("__", 1)[1]: v for k, v in arrays.items() if k.startswith(f"dmx{i}__")}
         if st:
             d = SpeciesDemixing.from_state_dict(st)
